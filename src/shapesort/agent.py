@@ -1,0 +1,326 @@
+"""A from-scratch Double DQN (seed paper, sections V and VI) in PyTorch.
+
+- :class:`QNetwork`: the paper's MLP, 10 -> 256 -> 256 -> 3 with ReLU.
+- :class:`ReplayBuffer`: preallocated typed numpy arrays with a ring index, sampled with
+  its own seeded ``numpy.random.Generator``; it keeps ``terminated`` apart from
+  ``truncated`` so that a time-limit truncation is bootstrapped through.
+- :class:`DoubleDQNAgent`: epsilon-greedy acting and the Double DQN update, in which the
+  policy net picks the next action and the target net evaluates it (paper, eq. in VI).
+
+Nothing here knows about the env beyond the sizes of its spaces.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections import deque
+from typing import Any, NamedTuple
+
+import numpy as np
+import torch
+from torch import nn
+
+
+class QNetwork(nn.Module):
+    """The paper's Q-network: ``obs_dim -> hidden -> hidden -> n_actions`` with ReLU."""
+
+    def __init__(self, obs_dim: int = 10, n_actions: int = 3, hidden: int = 256):
+        super().__init__()
+        self.obs_dim, self.n_actions, self.hidden = obs_dim, n_actions, hidden
+        self.net = nn.Sequential(
+            nn.Linear(obs_dim, hidden), nn.ReLU(),
+            nn.Linear(hidden, hidden), nn.ReLU(),
+            nn.Linear(hidden, n_actions),
+        )
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.net(obs)
+
+
+@torch.no_grad()
+def argmax_actions(net: nn.Module, obs: np.ndarray, device: torch.device) -> np.ndarray:
+    """The argmax action of ``net`` for each row of ``obs`` ((B, obs_dim) or (obs_dim,))."""
+    x = torch.as_tensor(np.asarray(obs, dtype=np.float32), device=device)
+    return net(x.reshape(-1, x.shape[-1])).argmax(dim=1).cpu().numpy()
+
+
+class Batch(NamedTuple):
+    """A sampled minibatch, as tensors on the agent's device."""
+
+    obs: torch.Tensor          # (B, obs_dim) float32
+    actions: torch.Tensor      # (B,) int64
+    rewards: torch.Tensor      # (B,) float32: the (n-step) discounted reward sum
+    next_obs: torch.Tensor     # (B, obs_dim) float32: the state to bootstrap from
+    terminated: torch.Tensor   # (B,) float32: 1 where no bootstrapping from next_obs
+    truncated: torch.Tensor    # (B,) float32: 1 where a time limit cut the episode (bootstrapped)
+    discounts: torch.Tensor    # (B,) float32: gamma ** (steps between obs and next_obs)
+
+
+class ReplayBuffer:
+    """A ring buffer of transitions in preallocated numpy arrays.
+
+    Args:
+        capacity: transitions kept; the oldest are overwritten first. The paper uses
+            50,000. Larger keeps early random experience longer (more diverse, staler).
+        obs_dim: length of an observation vector.
+        seed: seed of the buffer's own Generator, so sampling is reproducible and does
+            not disturb any other random stream.
+    """
+
+    def __init__(self, *, capacity: int = 50_000, obs_dim: int = 10, seed: int | None = None):
+        if capacity < 1:
+            raise ValueError(f"capacity must be positive, got {capacity}")
+        self.capacity = int(capacity)
+        self.obs_dim = int(obs_dim)
+        self.obs = np.zeros((capacity, obs_dim), dtype=np.float32)
+        self.next_obs = np.zeros((capacity, obs_dim), dtype=np.float32)
+        self.actions = np.zeros(capacity, dtype=np.int64)
+        self.rewards = np.zeros(capacity, dtype=np.float32)
+        self.terminated = np.zeros(capacity, dtype=np.float32)
+        self.truncated = np.zeros(capacity, dtype=np.float32)
+        self.discounts = np.zeros(capacity, dtype=np.float32)
+        self.pos = 0       # next slot to write
+        self.size = 0      # filled slots
+        self.rng = np.random.default_rng(seed)
+
+    def __len__(self) -> int:
+        return self.size
+
+    def add(self, obs, action: int, reward: float, next_obs, terminated: bool,
+            truncated: bool, discount: float) -> None:
+        i = self.pos
+        self.obs[i] = obs
+        self.actions[i] = action
+        self.rewards[i] = reward
+        self.next_obs[i] = next_obs
+        self.terminated[i] = terminated
+        self.truncated[i] = truncated
+        self.discounts[i] = discount
+        self.pos = (i + 1) % self.capacity
+        self.size = min(self.size + 1, self.capacity)
+
+    def sample_indices(self, batch_size: int) -> np.ndarray:
+        if self.size == 0:
+            raise ValueError("cannot sample from an empty replay buffer")
+        return self.rng.integers(0, self.size, size=batch_size)
+
+    def sample(self, batch_size: int, device: torch.device | str = "cpu") -> Batch:
+        idx = self.sample_indices(batch_size)
+        to = lambda a: torch.from_numpy(a[idx]).to(device, non_blocking=True)  # noqa: E731
+        return Batch(to(self.obs), to(self.actions), to(self.rewards), to(self.next_obs),
+                     to(self.terminated), to(self.truncated), to(self.discounts))
+
+    # Tensors, not numpy arrays or pickled objects, so the checkpoint loads with
+    # torch.load(weights_only=True) (user-expectations.md: checkpoints).
+    def state_dict(self) -> dict[str, Any]:
+        n = self.size
+        return {
+            "capacity": self.capacity, "obs_dim": self.obs_dim, "pos": self.pos, "size": n,
+            "rng": self.rng.bit_generator.state,
+            **{name: torch.from_numpy(getattr(self, name)[:n].copy()) for name in self._fields},
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        if int(state["obs_dim"]) != self.obs_dim:
+            raise ValueError(f"buffer obs_dim {state['obs_dim']} != {self.obs_dim}")
+        n = int(state["size"])
+        if n > self.capacity:
+            raise ValueError(f"saved buffer holds {n} transitions, more than capacity {self.capacity}")
+        for name in self._fields:
+            data = state[name].numpy()
+            if data.shape[0] != n:
+                raise ValueError(f"buffer field {name!r} has {data.shape[0]} rows, expected {n}")
+            getattr(self, name)[:n] = data
+        self.size = n
+        self.pos = int(state["pos"]) % self.capacity
+        self.rng.bit_generator.state = state["rng"]
+
+    _fields = ("obs", "next_obs", "actions", "rewards", "terminated", "truncated", "discounts")
+
+
+class NStepCollector:
+    """Turns the stream of one-step transitions into ``n``-step ones for a ReplayBuffer.
+
+    The stored reward is ``sum_k gamma**k r_k`` over up to ``n`` steps and the stored
+    discount is ``gamma**k`` for the ``k`` steps it spans. At a terminal step every pending
+    transition is flushed as terminal; at a truncation they are flushed bootstrapping from
+    the last real observation, since a time limit is not a terminal state.
+
+    Args:
+        n: steps per return. 1 is plain DQN; larger spreads a reward back along the move
+            sequence faster, at the price of some bias from exploratory actions.
+        gamma: the discount.
+    """
+
+    def __init__(self, *, n: int, gamma: float):
+        if n < 1:
+            raise ValueError(f"n must be >= 1, got {n}")
+        self.n, self.gamma = n, gamma
+        self.pending: deque = deque()
+
+    def add(self, buffer: ReplayBuffer, obs, action: int, reward: float, next_obs,
+            terminated: bool, truncated: bool) -> None:
+        self.pending.append((obs, action, reward))
+        if terminated or truncated:
+            while self.pending:
+                self._emit(buffer, next_obs, terminated, truncated)
+        elif len(self.pending) == self.n:
+            self._emit(buffer, next_obs, False, False)
+
+    def _emit(self, buffer: ReplayBuffer, next_obs, terminated: bool, truncated: bool) -> None:
+        ret = 0.0
+        for k, (_, _, r) in enumerate(self.pending):
+            ret += self.gamma ** k * r
+        obs, action, _ = self.pending.popleft()
+        buffer.add(obs, action, ret, next_obs, terminated, truncated,
+                   self.gamma ** (len(self.pending) + 1))
+
+    def clear(self) -> None:
+        self.pending.clear()
+
+
+def resolve_device(device: str) -> torch.device:
+    """``auto`` picks CUDA when present, else CPU; ``cuda`` without a GPU is an error."""
+    if device == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if device == "cuda" and not torch.cuda.is_available():
+        raise ValueError("--device cuda was asked for, but PyTorch sees no CUDA GPU")
+    if device not in ("cpu", "cuda"):
+        raise ValueError(f"device must be auto, cpu or cuda, got {device!r}")
+    return torch.device(device)
+
+
+class DoubleDQNAgent:
+    """Double DQN with epsilon-greedy exploration.
+
+    All arguments are keyword-only. The defaults are the paper's values (section VI).
+
+    Args:
+        obs_dim, n_actions: sizes of the env's spaces.
+        hidden: width of the two hidden layers (paper: 256).
+        lr: Adam learning rate (paper: 1e-3). Lower is steadier but slower.
+        gamma: discount (paper: 0.99). Higher looks further ahead, but shrinks the gaps
+            between the values of neighbouring moves to about 1 - gamma of the value,
+            which is what lets the paper's values settle into move loops
+            (learning-findings.md).
+        loss: ``"mse"`` (the paper) or ``"huber"`` (robust to large TD errors).
+        eps_start, eps_decay, eps_min: epsilon starts at ``eps_start`` and is multiplied
+            by ``eps_decay`` after every episode, down to ``eps_min`` (paper: 1.0, 0.98,
+            0.05). A faster decay exploits sooner and risks settling on a poor policy.
+        grad_clip: max gradient norm, or None for no clipping (paper: none).
+        device: ``torch.device`` for both networks.
+        seed: seeds the exploration Generator (the networks draw from torch's global
+            generator, which the trainer seeds once).
+    """
+
+    def __init__(self, *, obs_dim: int = 10, n_actions: int = 3, hidden: int = 256,
+                 lr: float = 1e-3, gamma: float = 0.99, loss: str = "mse",
+                 eps_start: float = 1.0, eps_decay: float = 0.98, eps_min: float = 0.05,
+                 grad_clip: float | None = None, device: torch.device | str = "cpu",
+                 seed: int | None = None):
+        if loss not in ("mse", "huber"):
+            raise ValueError(f"loss must be 'mse' or 'huber', got {loss!r}")
+        self.device = torch.device(device)
+        self.n_actions = n_actions
+        self.gamma = gamma
+        self.loss_name = loss
+        self.eps_decay, self.eps_min = eps_decay, eps_min
+        self.epsilon = eps_start
+        self.grad_clip = grad_clip
+        self.policy_net = QNetwork(obs_dim, n_actions, hidden).to(self.device)
+        self.target_net = QNetwork(obs_dim, n_actions, hidden).to(self.device)
+        self.target_net.load_state_dict(self.policy_net.state_dict())
+        self.target_net.requires_grad_(False)
+        self.optimizer = torch.optim.Adam(self.policy_net.parameters(), lr=lr)
+        self.rng = np.random.default_rng(seed)
+        self.updates = 0
+
+    # ------------------------------------------------------------------ acting
+    def greedy_actions(self, obs: np.ndarray) -> np.ndarray:
+        """The argmax action for each row of ``obs`` (a (B, obs_dim) or (obs_dim,) array)."""
+        return argmax_actions(self.policy_net, obs, self.device)
+
+    def greedy_action(self, obs: np.ndarray) -> int:
+        return int(self.greedy_actions(obs)[0])
+
+    def act(self, obs: np.ndarray) -> int:
+        """Epsilon-greedy action for one observation."""
+        if self.rng.random() < self.epsilon:
+            return int(self.rng.integers(self.n_actions))
+        return self.greedy_action(obs)
+
+    def act_batch(self, obs: np.ndarray) -> np.ndarray:
+        """Epsilon-greedy actions for a batch of observations, with one forward pass."""
+        greedy = self.greedy_actions(obs)
+        explore = self.rng.random(len(greedy)) < self.epsilon
+        random_actions = self.rng.integers(self.n_actions, size=len(greedy))
+        return np.where(explore, random_actions, greedy)
+
+    def decay_epsilon(self) -> None:
+        """Once per episode (paper: epsilon <- max(eps_min, epsilon * decay))."""
+        self.epsilon = max(self.eps_min, self.epsilon * self.eps_decay)
+
+    def sync_target(self) -> None:
+        self.target_net.load_state_dict(self.policy_net.state_dict())
+
+    # ------------------------------------------------------------------ learning
+    def td_targets(self, batch: Batch) -> torch.Tensor:
+        """Double DQN targets ``r + discount * (1 - terminated) * Q_target(s', argmax_a Q_policy(s', a))``.
+
+        ``truncated`` plays no part: a time-limit cut is bootstrapped through.
+        """
+        with torch.no_grad():
+            next_actions = self.policy_net(batch.next_obs).argmax(dim=1, keepdim=True)
+            next_q = self.target_net(batch.next_obs).gather(1, next_actions).squeeze(1)
+            return batch.rewards + batch.discounts * (1.0 - batch.terminated) * next_q
+
+    def update(self, batch: Batch) -> float:
+        """One gradient step on a minibatch; returns the loss."""
+        targets = self.td_targets(batch)
+        q = self.policy_net(batch.obs).gather(1, batch.actions.unsqueeze(1)).squeeze(1)
+        if self.loss_name == "mse":
+            loss = nn.functional.mse_loss(q, targets)
+        else:
+            loss = nn.functional.smooth_l1_loss(q, targets)
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        if self.grad_clip is not None:
+            nn.utils.clip_grad_norm_(self.policy_net.parameters(), self.grad_clip)
+        self.optimizer.step()
+        self.updates += 1
+        return float(loss.detach())
+
+    # ------------------------------------------------------------------ state
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "policy_net": self.policy_net.state_dict(),
+            "target_net": self.target_net.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "epsilon": float(self.epsilon),
+            "updates": int(self.updates),
+            "rng": self.rng.bit_generator.state,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.policy_net.load_state_dict(state["policy_net"])
+        self.target_net.load_state_dict(state["target_net"])
+        # Optimizer.load_state_dict keeps references to same-device tensors; copy them so
+        # that the agent never shares moment estimates with the dict it was loaded from.
+        self.optimizer.load_state_dict(copy.deepcopy(state["optimizer"]))
+        self.epsilon = float(state["epsilon"])
+        self.updates = int(state["updates"])
+        self.rng.bit_generator.state = state["rng"]
+
+
+class GreedyPolicy:
+    """The greedy (argmax) policy of a Q-network: ``policy(obs_batch) -> actions``.
+
+    Evaluation uses this, with no exploration and no learning (paper, section V).
+    """
+
+    def __init__(self, net: QNetwork, device: torch.device | str = "cpu"):
+        self.device = torch.device(device)
+        self.net = net.to(self.device).eval()
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return argmax_actions(self.net, obs, self.device)
