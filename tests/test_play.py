@@ -1,0 +1,39 @@
+import pygame
+import pytest
+
+import shapesort.rendering as rendering
+from shapesort.play import main, play
+
+
+@pytest.fixture(autouse=True)
+def fast_frames(monkeypatch):
+    monkeypatch.setattr(rendering, "DROP_FRAMES", 1)
+
+
+def post_keys(*keys):
+    pygame.display.init()  # the event queue needs the video system
+    for key in keys:
+        pygame.event.post(pygame.event.Event(pygame.KEYDOWN, key=key))
+
+
+def test_keyboard_play_scores_an_episode(capsys):
+    # one trial: three lefts put x at 340 (triangle bin 1), drop; drop again at 340 (green)
+    post_keys(pygame.K_LEFT, pygame.K_LEFT, pygame.K_LEFT, pygame.K_SPACE, pygame.K_SPACE)
+    returns = play(trials=1, seed=0, max_episodes=1)
+    assert len(returns) == 1 and returns[0] in (-20, 0, 30)
+    assert "score" in capsys.readouterr().out
+
+
+def test_escape_quits_and_closing_the_window_exits_0(capsys):
+    post_keys(pygame.K_ESCAPE)
+    assert play(trials=1, seed=0) == []
+    pygame.display.init()
+    pygame.event.post(pygame.event.Event(pygame.QUIT))
+    assert main(["--trials", "2", "--seed", "1"]) == 0
+    assert "no episode finished" in capsys.readouterr().out
+
+
+def test_bad_arguments_exit_2():
+    with pytest.raises(SystemExit) as exc:
+        main(["--trials", "0"])
+    assert exc.value.code == 2
