@@ -179,6 +179,16 @@ class NStepCollector:
         self.pending.clear()
 
 
+def _adam(params, lr: float) -> torch.optim.Optimizer:
+    """Adam, fused where this torch supports it: one kernel for the whole step is about a
+    quarter faster on this small net (benchmarks/throughput.py), with the same math."""
+    params = list(params)
+    try:
+        return torch.optim.Adam(params, lr=lr, fused=True)
+    except (RuntimeError, TypeError, ValueError):
+        return torch.optim.Adam(params, lr=lr)
+
+
 def resolve_device(device: str) -> torch.device:
     """``auto`` picks CUDA when present, else CPU; ``cuda`` without a GPU is an error."""
     if device == "auto":
@@ -231,7 +241,7 @@ class DoubleDQNAgent:
         self.target_net = QNetwork(obs_dim, n_actions, hidden).to(self.device)
         self.target_net.load_state_dict(self.policy_net.state_dict())
         self.target_net.requires_grad_(False)
-        self.optimizer = torch.optim.Adam(self.policy_net.parameters(), lr=lr)
+        self.optimizer = _adam(self.policy_net.parameters(), lr)
         self.rng = np.random.default_rng(seed)
         self.updates = 0
 

@@ -138,8 +138,8 @@ class TrialTable:
     """
 
     returns: np.ndarray    # (4, 4) trial return, [shape, color]
-    steps: np.ndarray      # (4, 4) steps taken
-    unfinished: np.ndarray  # (4, 4) bool: hit the per-trial step cap
+    steps: np.ndarray      # (4, 4) steps taken (until the loop was found, for a loop)
+    unfinished: np.ndarray  # (4, 4) bool: loops, or hit the per-trial step cap
 
     def expected_return(self, max_trials: int = 5) -> float:
         return float(max_trials * self.returns.mean())
@@ -150,7 +150,13 @@ class TrialTable:
 
 
 def greedy_trial_table(policy: Policy, *, max_steps: int = STEPS_PER_TRIAL_LIMIT) -> TrialTable:
-    """Run the 16 possible trials in lockstep, one batched forward pass per step."""
+    """Run the 16 possible trials in lockstep, one batched forward pass per step.
+
+    The policy is deterministic, and so are the dynamics within a trial, so a trial that
+    comes back to a (stage, x) it has visited loops forever without another drop. It is
+    stopped there and marked unfinished: the same outcome as running it to the step cap,
+    found in a few steps instead of ``max_steps``.
+    """
     envs = []
     obs = np.zeros((16, 10), dtype=np.float32)
     for i in range(16):
@@ -159,17 +165,26 @@ def greedy_trial_table(policy: Policy, *, max_steps: int = STEPS_PER_TRIAL_LIMIT
         envs.append(env)
     returns = np.zeros(16)
     steps = np.zeros(16, dtype=np.int64)
-    done = np.zeros(16, dtype=bool)
+    finished = np.zeros(16, dtype=bool)
+    active = np.ones(16, dtype=bool)
+    visited: list[set] = [{(0, envs[i].x)} for i in range(16)]
     for _ in range(max_steps):
         actions = policy(obs)
-        for i in np.flatnonzero(~done):
+        for i in np.flatnonzero(active):
             obs[i], reward, terminated, _, _ = envs[i].step(int(actions[i]))
             returns[i] += reward
             steps[i] += 1
-            done[i] = terminated
-        if done.all():
+            state = (envs[i].stage, envs[i].x)
+            if terminated:
+                finished[i] = True
+                active[i] = False
+            elif state in visited[i]:
+                active[i] = False  # a loop
+            else:
+                visited[i].add(state)
+        if not active.any():
             break
-    return TrialTable(returns.reshape(4, 4), steps.reshape(4, 4), ~done.reshape(4, 4))
+    return TrialTable(returns.reshape(4, 4), steps.reshape(4, 4), ~finished.reshape(4, 4))
 
 
 # --------------------------------------------------------------------------- model files

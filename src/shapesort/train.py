@@ -75,8 +75,8 @@ class TrainConfig:
     eps_decay: float = _opt("epsilon multiplier after each episode", default=0.98)
     eps_min: float = _opt("epsilon floor", default=0.05)
     target_sync_episodes: int = _opt("copy the policy net to the target net every N episodes (0: off)", default=0)
-    target_sync_steps: int = _opt("copy the policy net to the target net every N env steps (0: off)", default=500)
-    n_step: int = _opt("steps per bootstrapped return", default=3)
+    target_sync_steps: int = _opt("copy the policy net to the target net every N env steps (0: off)", default=100)
+    n_step: int = _opt("steps per bootstrapped return", default=1)
     updates_per_step: int = _opt("gradient updates per env step", default=1)
     learning_starts: int = _opt("env steps before the first update", default=64)
     loss: str = _opt("mse (the paper) or huber", default="mse")
@@ -206,27 +206,32 @@ def _model_file(agent: DoubleDQNAgent, config: TrainConfig, episode: int, greedy
     }
 
 
-def _load_resume_state(folder: Path, log) -> dict | None:
-    """The newest readable checkpoint in ``folder``, falling back to the previous one."""
+def _load_resume_state(folder: Path, log) -> tuple[dict | None, bool]:
+    """The newest readable checkpoint in ``folder``, falling back to the previous one.
+
+    Returns ``(state, from_previous)``; raises ``CheckpointError`` when neither is usable.
+    """
     latest, previous = folder / CHECKPOINT_NAME, folder / PREVIOUS_NAME
     if not latest.exists() and not previous.exists():
-        return None
+        return None, False
     try:
-        return safe_load(latest, expected_format=CHECKPOINT_FORMAT)
+        return safe_load(latest, expected_format=CHECKPOINT_FORMAT), False
     except CheckpointError as err:
-        if previous.exists():
+        if previous.is_file():
             try:
                 state = safe_load(previous, expected_format=CHECKPOINT_FORMAT)
             except CheckpointError:
                 raise err from None
             log(f"warning: {err}; resuming from the previous checkpoint {previous}")
-            return state
+            return state, True
         raise
 
 
 def _check_resumable(saved: dict, config: TrainConfig, explicit: set[str]) -> TrainConfig:
     """Keep the checkpoint's learner; allow run-length and I/O fields to change."""
-    saved_cfg = saved["config"]
+    saved_cfg = saved.get("config")
+    if not isinstance(saved_cfg, dict):
+        raise CheckpointError(f"{config.checkpoint_dir}/{CHECKPOINT_NAME}: holds no training config")
     clashes = [
         f"--{name.replace('_', '-')} {getattr(config, name)} (checkpoint: {saved_cfg.get(name)})"
         for name in LEARNER_FIELDS
@@ -238,7 +243,11 @@ def _check_resumable(saved: dict, config: TrainConfig, explicit: set[str]) -> Tr
             + "; drop these flags to resume, or pass --fresh to start over"
         )
     merged = {**config.to_dict(), **{k: saved_cfg[k] for k in LEARNER_FIELDS if k in saved_cfg}}
-    return TrainConfig(**merged)
+    try:
+        return TrainConfig(**merged)
+    except (TypeError, ValueError) as err:
+        raise CheckpointError(
+            f"{config.checkpoint_dir}/{CHECKPOINT_NAME}: holds an unusable config ({err})") from None
 
 
 def _truncate_metrics(path: Path, rows: int) -> None:
@@ -278,7 +287,7 @@ def train(config: TrainConfig, *, explicit: set[str] | None = None, log=None) ->
     for stale in remove_stale_temp_files(folder):
         log(f"removed a temp file left by an interrupted run: {stale}")
 
-    saved = None if config.fresh else _load_resume_state(folder, log)
+    saved, from_previous = (None, False) if config.fresh else _load_resume_state(folder, log)
     if saved is not None:
         config = _check_resumable(saved, config, explicit)
     try:
@@ -342,8 +351,15 @@ def train(config: TrainConfig, *, explicit: set[str] | None = None, log=None) ->
             "elapsed": elapsed_before + time.perf_counter() - start_time,
         }
 
+    # After falling back to checkpoint.prev.pt, the first save must not rotate the unreadable
+    # checkpoint.pt over the good previous one.
+    rotate = not from_previous
+
     def save_checkpoint() -> None:
-        atomic_save(checkpoint_state(), folder / CHECKPOINT_NAME, keep_previous=folder / PREVIOUS_NAME)
+        nonlocal rotate
+        previous = folder / PREVIOUS_NAME if rotate else None
+        atomic_save(checkpoint_state(), folder / CHECKPOINT_NAME, keep_previous=previous)
+        rotate = True
 
     if saved is None:
         save_checkpoint()  # episode 0: a resumable state exists from the start
@@ -521,6 +537,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (TrainingError, CheckpointError, DisplayUnavailable) as err:
         print(f"shapesort-train: error: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # before the loop took over the signals: nothing was changed
+        print("shapesort-train: interrupted during start-up", file=sys.stderr)
+        return 130
     folder = result.checkpoint_dir
     if result.stopped_by in ("interrupt", "sigterm", "window"):
         how = {"interrupt": "interrupted", "sigterm": "terminated", "window": "window closed"}[result.stopped_by]
