@@ -146,7 +146,7 @@ def test_same_seed_same_objects_and_reset_without_seed_continues_the_stream():
     assert b[1] == 1
 
 
-@pytest.mark.parametrize("action", [3, -1, 1.5, "x", np.array([0, 1]), None, True, np.float32(1.0)])
+@pytest.mark.parametrize("action", [3, -1, 1.5, "x", float("nan"), np.array([0, 1]), np.zeros((2, 2)), None, True, np.float32(1.0)])
 def test_invalid_actions_raise(action):
     env = ShapeSortEnv()
     env.reset(seed=0)

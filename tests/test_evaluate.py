@@ -151,3 +151,14 @@ def test_eval_bad_arguments_exit_2(argv, capsys):
     with pytest.raises(SystemExit) as exc:
         main(argv)
     assert exc.value.code == 2 and "Traceback" not in capsys.readouterr().err
+
+
+def test_closing_the_window_in_the_cli_prints_a_summary_and_exits_0(tmp_path, capsys):
+    import pygame
+
+    path = save_model(tmp_path / "model.pt")
+    pygame.display.init()
+    pygame.event.post(pygame.event.Event(pygame.QUIT))
+    assert main(["--model", str(path), "--episodes", "5", "--render", "human"]) == 0
+    out = capsys.readouterr().out
+    assert "window closed" in out and "episodes: 0" in out

@@ -56,7 +56,10 @@ def atomic_save(obj: Any, path: Path, *, keep_previous: Path | None = None) -> N
     """
     path = Path(path)
     folder = path.parent
-    fd, tmp = tempfile.mkstemp(prefix=TMP_PREFIX + path.name + ".", dir=folder)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=TMP_PREFIX + path.name + ".", dir=folder)
+    except OSError as err:
+        raise CheckpointError(f"{path}: could not be written ({err.strerror or err})") from None
     try:
         with os.fdopen(fd, "wb") as fh:
             torch.save(obj, fh)

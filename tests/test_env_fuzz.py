@@ -1,0 +1,77 @@
+"""Property-based fuzzing of the env's invariants (issue 4): arbitrary seeds and actions."""
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import shapesort
+from shapesort.env import BIN_WIDTH, COLORS, SHAPES
+
+REWARDS = {-10.0, 0.0, 10.0, 20.0}
+
+
+@settings(max_examples=150, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), max_trials=st.integers(1, 5),
+       actions=st.lists(st.integers(0, 2), min_size=1, max_size=600),
+       limit=st.integers(1, 120))
+def test_every_step_keeps_the_invariants(seed, max_trials, actions, limit):
+    env = shapesort.make_env(max_trials=max_trials, max_episode_steps=limit)
+    obs, info = env.reset(seed=seed)
+    total, shape_right, trials, steps = 0.0, False, 0, 0
+    for action in actions:
+        prev = obs
+        obs, reward, terminated, truncated, info = env.step(action)
+        steps += 1
+        total += reward
+        # the observation lies in the space and is one-hot consistent
+        assert env.observation_space.contains(obs)
+        assert obs[0] in (0.0, 1.0) and obs[1:5].sum() == 1 and obs[5:9].sum() == 1
+        x = round(float(obs[9]) * 800)
+        assert x % 20 == 0 and 0 <= x <= 800
+        # the rewards follow the rules, judged from the observation before the step
+        assert reward in REWARDS
+        px = round(float(prev[9]) * 800)
+        bin_ = min(px // BIN_WIDTH, 3)
+        if action in (0, 1):
+            assert reward == 0 and not info["dropped"]
+            assert x == (max(0, px - 20) if action == 0 else min(800, px + 20))
+            assert obs[0] == prev[0] and np.array_equal(obs[1:9], prev[1:9])
+        elif prev[0] == 0:
+            right = bin_ == prev[1:5].argmax()
+            assert reward == (10 if right else -10) and info["drop_bin"] == bin_
+            assert obs[0] == 1 and x == px and np.array_equal(obs[1:9], prev[1:9])
+            shape_right = right
+        else:
+            right = bin_ == prev[5:9].argmax()
+            assert reward == (10 if right else -10) + (10 if right and shape_right else 0)
+            assert info["trial_end"]
+            trials += 1
+            if not terminated:  # a new object from x = 400
+                assert obs[0] == 0 and x == 400
+        # the info agrees with the observation and the running totals
+        assert info["score"] == total and info["trials_done"] == trials
+        if not terminated:
+            assert info["stage"] == obs[0]
+            assert info["shape"] == SHAPES[obs[1:5].argmax()] and info["color"] == COLORS[obs[5:9].argmax()]
+        # termination after exactly max_trials trials; the time limit truncates
+        assert terminated == (trials == max_trials)
+        assert truncated == (steps >= limit)  # TimeLimit flags the limit step, terminal or not
+        if terminated or truncated:
+            break
+    env.close()
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), actions=st.lists(st.integers(0, 2), max_size=80))
+def test_the_same_seed_replays_the_same_episode(seed, actions):
+    def run():
+        env = shapesort.ShapeSortEnv()
+        out = [env.reset(seed=seed)[0].tobytes()]
+        for a in actions:
+            obs, r, term, trunc, _ = env.step(a)
+            out.append((obs.tobytes(), r))
+            if term:
+                break
+        return out
+
+    assert run() == run()
