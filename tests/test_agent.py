@@ -158,3 +158,23 @@ def test_device_choice():
     if not torch.cuda.is_available():
         with pytest.raises(ValueError, match="CUDA"):
             resolve_device("cuda")
+
+
+def test_single_observation_acting_matches_the_network_after_updates_and_loads():
+    torch.manual_seed(0)
+    agent = DoubleDQNAgent(seed=0)
+    obs = np.random.default_rng(0).random((64, 10), dtype=np.float32)
+    batch = Batch(torch.from_numpy(obs), torch.zeros(64, dtype=torch.int64), torch.full((64,), 30.0),
+                  torch.from_numpy(obs), torch.ones(64), torch.zeros(64), torch.full((64,), 0.9))
+
+    def agree():
+        q = agent.policy_net(torch.from_numpy(obs)).detach().numpy()
+        return all(agent.greedy_action(o) == int(q[i].argmax()) for i, o in enumerate(obs))
+
+    assert agree()
+    for _ in range(20):
+        agent.update(batch)  # in-place optimizer steps
+    assert agree()
+    other = DoubleDQNAgent(seed=1)
+    agent.load_state_dict(other.state_dict())
+    assert agree()

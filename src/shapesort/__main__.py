@@ -1,4 +1,4 @@
-"""``python -m shapesort {train,eval,play}``: the console scripts, without installing them."""
+"""``python -m shapesort {train,eval,play,plot}``: the console scripts, without installing them."""
 
 from __future__ import annotations
 
@@ -7,7 +7,8 @@ import sys
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    commands = {"train": "shapesort.train", "eval": "shapesort.evaluate", "play": "shapesort.play"}
+    commands = {"train": "shapesort.train", "eval": "shapesort.evaluate", "play": "shapesort.play",
+                "plot": "shapesort.plot"}
     if not argv or argv[0] not in commands:
         choices = ",".join(commands)
         print(f"usage: python -m shapesort {{{choices}}} [options]\n"

@@ -160,7 +160,8 @@ class NStepCollector:
 
     def add(self, buffer: ReplayBuffer, obs, action: int, reward: float, next_obs,
             terminated: bool, truncated: bool) -> None:
-        self.pending.append((obs, action, reward))
+        # copy: callers may reuse the array they passed (the trainer's lockstep obs buffer)
+        self.pending.append((np.array(obs, dtype=np.float32), action, reward))
         if terminated or truncated:
             while self.pending:
                 self._emit(buffer, next_obs, terminated, truncated)
@@ -244,6 +245,16 @@ class DoubleDQNAgent:
         self.optimizer = _adam(self.policy_net.parameters(), lr)
         self.rng = np.random.default_rng(seed)
         self.updates = 0
+        # Acting on one observation through torch costs ~48 us of call overhead, about as
+        # much as the rest of the step outside the update; a numpy forward over zero-copy
+        # views of the CPU weights costs ~10 us (benchmarks/throughput.py). The optimizer
+        # and load_state_dict update parameters in place, so the views never go stale.
+        self._numpy_layers = None
+        if self.device.type == "cpu":
+            self._numpy_layers = [
+                (m.weight.detach().numpy(), m.bias.detach().numpy())
+                for m in self.policy_net.net if isinstance(m, nn.Linear)
+            ]
 
     # ------------------------------------------------------------------ acting
     def greedy_actions(self, obs: np.ndarray) -> np.ndarray:
@@ -251,7 +262,16 @@ class DoubleDQNAgent:
         return argmax_actions(self.policy_net, obs, self.device)
 
     def greedy_action(self, obs: np.ndarray) -> int:
-        return int(self.greedy_actions(obs)[0])
+        """The argmax action for one observation."""
+        if self._numpy_layers is None:
+            return int(self.greedy_actions(obs)[0])
+        h = np.asarray(obs, dtype=np.float32)
+        last = len(self._numpy_layers) - 1
+        for i, (weight, bias) in enumerate(self._numpy_layers):
+            h = weight @ h + bias
+            if i < last:
+                h = np.maximum(h, 0.0)
+        return int(h.argmax())
 
     def act(self, obs: np.ndarray) -> int:
         """Epsilon-greedy action for one observation."""

@@ -62,11 +62,13 @@ class EvalMetrics:
 
 def evaluate(policy: Policy, *, episodes: int = 100, seed: int = DEFAULT_EVAL_SEED,
              max_trials: int = 5, render_mode: str | None = None,
-             on_frame: Callable[[np.ndarray], None] | None = None) -> EvalMetrics:
+             on_frame: Callable[[np.ndarray], None] | None = None,
+             frame_episodes: int | None = None) -> EvalMetrics:
     """Run ``episodes`` greedy episodes of ShapeSort-v0 and measure them.
 
     The first reset uses ``seed``; later ones continue the env's stream, so one seed fixes
-    the whole evaluation. With ``render_mode="rgb_array"`` each frame goes to ``on_frame``.
+    the whole evaluation. With ``render_mode="rgb_array"`` each frame of the first
+    ``frame_episodes`` episodes (default: all) goes to ``on_frame``.
     With ``"human"``, closing the window ends the evaluation early (``window_closed``).
     """
     if episodes < 1:
@@ -80,7 +82,9 @@ def evaluate(policy: Policy, *, episodes: int = 100, seed: int = DEFAULT_EVAL_SE
     try:
         for ep in range(episodes):
             obs, info = env.reset(seed=seed if ep == 0 else None)
-            if on_frame is not None and render_mode == "rgb_array":
+            frames_wanted = (on_frame is not None and render_mode == "rgb_array"
+                             and (frame_episodes is None or ep < frame_episodes))
+            if frames_wanted:
                 on_frame(env.render())
             ep_return = 0.0
             while True:
@@ -92,7 +96,7 @@ def evaluate(policy: Policy, *, episodes: int = 100, seed: int = DEFAULT_EVAL_SE
                     true = info["sorted_shape"] if info["drop_stage"] == 0 else info["sorted_color"]
                     conf = shape_conf if info["drop_stage"] == 0 else color_conf
                     conf[true, info["drop_bin"]] += 1
-                if on_frame is not None and render_mode == "rgb_array":
+                if frames_wanted:
                     on_frame(env.render())
                 if render_mode == "human" and env.unwrapped.window_closed:
                     closed = True
@@ -256,27 +260,95 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"seed of the held-out evaluation stream (default: {DEFAULT_EVAL_SEED})")
     p.add_argument("--trials", type=positive_int, default=5, help="trials per episode (default: 5)")
     p.add_argument("--json", action="store_true", help="print exactly one JSON object and nothing else")
+    p.add_argument("--record", type=Path, default=None, metavar="OUT",
+                   help="record the first --record-episodes greedy episodes to OUT.gif (or .mp4 with "
+                        "imageio-ffmpeg); needs pip install 'shapesort[video]'")
+    p.add_argument("--record-episodes", type=positive_int, default=1,
+                   help="episodes to record with --record (default: 1)")
     return p
+
+
+def check_recording(path: Path) -> None:
+    """Fail before any work when the writer for ``path`` is missing (user-expectations.md)."""
+    suffix = path.suffix.lower()
+    if suffix not in (".gif", ".mp4"):
+        raise RecordingError(f"--record {path}: the file must end in .gif or .mp4")
+    try:
+        import imageio  # noqa: F401
+    except ImportError:
+        raise RecordingError(
+            "--record needs imageio: pip install 'shapesort[video]' (or pip install imageio)") from None
+    if suffix == ".mp4":
+        try:
+            import imageio_ffmpeg  # noqa: F401
+        except ImportError:
+            raise RecordingError("--record .mp4 needs imageio-ffmpeg: pip install imageio-ffmpeg "
+                                 "(or record a .gif)") from None
+    if not path.parent.exists():
+        raise RecordingError(f"--record {path}: the folder {path.parent} does not exist")
+
+
+class RecordingError(Exception):
+    """A recording that cannot be made; one line."""
+
+
+def write_video(frames: list[np.ndarray], path: Path, *, fps: int = 10, scale: float = 0.5) -> Path:
+    """Write rgb frames to a GIF or MP4, downscaled by ``scale``, atomically."""
+    import os
+    import tempfile
+
+    import imageio.v3 as iio
+    from PIL import Image
+
+    if scale != 1:
+        size = (int(frames[0].shape[1] * scale), int(frames[0].shape[0] * scale))
+        frames = [np.asarray(Image.fromarray(f).resize(size, Image.LANCZOS)) for f in frames]
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=path.suffix, dir=path.parent or ".")
+    os.close(fd)
+    try:
+        if path.suffix.lower() == ".gif":
+            iio.imwrite(tmp, np.stack(frames), extension=".gif", duration=int(1000 / fps), loop=0)
+        else:
+            iio.imwrite(tmp, np.stack(frames), extension=".mp4", fps=fps)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     model = args.model if args.model is not None else default_model_path()
+    render = None if args.render == "none" else args.render
+    frames: list[np.ndarray] = []
+    on_frame = None
     try:
+        if args.record is not None:
+            check_recording(args.record)
+            if render == "human":
+                raise RecordingError("--record draws rgb_array frames: use it with --render none or rgb_array")
+            render = "rgb_array"
+            on_frame = frames.append
         policy, _ = load_policy(model)
-    except CheckpointError as err:
+    except (CheckpointError, RecordingError) as err:
         print(f"shapesort-eval: error: {err}", file=sys.stderr)
         return 2
-    render = None if args.render == "none" else args.render
     try:
-        metrics = evaluate(policy, episodes=args.episodes, seed=args.seed,
-                           max_trials=args.trials, render_mode=render)
+        metrics = evaluate(policy, episodes=args.episodes, seed=args.seed, max_trials=args.trials,
+                           render_mode=render, on_frame=on_frame, frame_episodes=args.record_episodes)
     except DisplayUnavailable as err:
         print(f"shapesort-eval: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("shapesort-eval: interrupted", file=sys.stderr)
         return 130
+    if args.record is not None:
+        write_video(frames, args.record)
+        if not args.json:
+            print(f"recorded {min(args.record_episodes, metrics.episodes)} episode(s), "
+                  f"{len(frames)} frames: {args.record}")
     if args.json:
         print(json.dumps({**metrics.summary(), "model": str(model), "seed": args.seed}))
     else:

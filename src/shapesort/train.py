@@ -64,6 +64,14 @@ class TrainConfig:
     eval_every: int = _opt("greedy evaluation every this many episodes", default=1)
     stop_at_return: float | None = _opt(
         "stop once the greedy return reaches this ('none' trains all episodes)", default=150.0)
+    max_env_steps: int | None = _opt(
+        "also stop after the episode in which this many env steps is reached ('none': no cap)", default=None)
+    tensorboard: bool = _opt(
+        "log return, accuracy, loss, epsilon, greedy return and steps/s to DIR/tensorboard "
+        "(needs pip install 'shapesort[tensorboard]')", default=False)
+    num_envs: int = _opt(
+        "envs stepped in lockstep with one batched forward pass; with more than one, "
+        "updates_per_step counts vector steps (as SB3 does)", default=1)
     threads: int = _opt("torch CPU threads; 1 is fastest for this small net and keeps runs repeatable", default=1)
     progress: bool = _opt("show a progress bar", default=True)
     # ---- the learner (fixed for the life of a run: a resume keeps the checkpoint's)
@@ -86,9 +94,11 @@ class TrainConfig:
     def __post_init__(self):
         problems = []
         for name in ("episodes", "trials", "eval_every", "threads", "batch_size", "buffer_size",
-                     "n_step", "updates_per_step"):
+                     "n_step", "updates_per_step", "num_envs"):
             if getattr(self, name) < 1:
                 problems.append(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.max_env_steps is not None and self.max_env_steps < 1:
+            problems.append(f"max_env_steps must be >= 1 or None, got {self.max_env_steps}")
         for name in ("target_sync_episodes", "target_sync_steps", "learning_starts"):
             if getattr(self, name) < 0:
                 problems.append(f"{name} must be >= 0, got {getattr(self, name)}")
@@ -126,7 +136,7 @@ class TrainConfig:
 LEARNER_FIELDS = (
     "seed", "trials", "preset", "lr", "gamma", "batch_size", "buffer_size", "eps_start",
     "eps_decay", "eps_min", "target_sync_episodes", "target_sync_steps", "n_step",
-    "updates_per_step", "learning_starts", "loss", "trial_end_terminal",
+    "updates_per_step", "learning_starts", "loss", "trial_end_terminal", "num_envs",
 )
 
 #: ``paper``: the seed paper's values exactly (section VI): MSE, Adam 1e-3, gamma 0.99,
@@ -152,7 +162,7 @@ class TrainResult:
     solved_episode: int | None    # first episode whose greedy return reached the target
     solved_env_steps: int | None
     wall_seconds: float           # this call alone
-    stopped_by: str               # "episodes", "target", "interrupt", "sigterm", "window"
+    stopped_by: str               # "episodes", "target", "max_env_steps", "interrupt", "sigterm", "window"
     checkpoint_dir: Path
     model_path: Path | None
 
@@ -304,9 +314,12 @@ def train(config: TrainConfig, *, explicit: set[str] | None = None, log=None) ->
         eps_decay=config.eps_decay, eps_min=config.eps_min, device=device, seed=int(explore_seed),
     )
     buffer = ReplayBuffer(capacity=config.buffer_size, obs_dim=10, seed=int(buffer_seed))
-    collector = NStepCollector(n=config.n_step, gamma=config.gamma)
-    env = make_env(max_trials=config.trials, render_mode=None if config.render == "none" else "human",
-                   disable_env_checker=True)
+    k = config.num_envs
+    collectors = [NStepCollector(n=config.n_step, gamma=config.gamma) for _ in range(k)]
+    render_mode = None if config.render == "none" else "human"
+    # Only the first env draws when watching: one window, whatever --num-envs is.
+    envs = [make_env(max_trials=config.trials, render_mode=render_mode if i == 0 else None,
+                     disable_env_checker=True) for i in range(k)]
     episode = env_steps = 0
     best_return = -float("inf")
     greedy_return = float("nan")
@@ -318,8 +331,11 @@ def train(config: TrainConfig, *, explicit: set[str] | None = None, log=None) ->
             agent.load_state_dict(saved["agent"])
             buffer.load_state_dict(saved["buffer"])
             torch.set_rng_state(saved["torch_rng"])
-            env.unwrapped.np_random = np.random.Generator(np.random.PCG64())
-            env.unwrapped.np_random.bit_generator.state = saved["env_rng"]
+            if len(saved["env_rngs"]) != k:
+                raise ValueError(f"it holds {len(saved['env_rngs'])} env streams, not {k}")
+            for env, rng_state in zip(envs, saved["env_rngs"]):
+                env.unwrapped.np_random = np.random.Generator(np.random.PCG64())
+                env.unwrapped.np_random.bit_generator.state = rng_state
             episode, env_steps = int(saved["episode"]), int(saved["env_steps"])
             best_return = float(saved["best_return"])
             greedy_return = float(saved["greedy_return"])
@@ -327,7 +343,8 @@ def train(config: TrainConfig, *, explicit: set[str] | None = None, log=None) ->
             elapsed_before = float(saved["elapsed"])
             _truncate_metrics(metrics_path, int(saved["metrics_rows"]))
         except (KeyError, TypeError, ValueError, RuntimeError) as err:
-            env.close()
+            for env in envs:
+                env.close()
             reason = str(err).strip().splitlines()[0][:120] if str(err).strip() else type(err).__name__
             raise TrainingError(f"{folder / CHECKPOINT_NAME}: cannot resume from it ({reason})") from None
         log(f"resuming from {folder / CHECKPOINT_NAME} at episode {episode} ({env_steps} env steps)")
@@ -344,7 +361,7 @@ def train(config: TrainConfig, *, explicit: set[str] | None = None, log=None) ->
             "architecture": {"obs_dim": 10, "n_actions": 3, "hidden": agent.policy_net.hidden},
             "agent": agent.state_dict(), "buffer": buffer.state_dict(),
             "torch_rng": torch.get_rng_state(),
-            "env_rng": env.unwrapped.np_random.bit_generator.state,
+            "env_rngs": [env.unwrapped.np_random.bit_generator.state for env in envs],
             "episode": episode, "env_steps": env_steps, "metrics_rows": episode,
             "best_return": best_return, "greedy_return": greedy_return,
             "solved_episode": solved_episode, "solved_env_steps": solved_steps,
@@ -363,6 +380,7 @@ def train(config: TrainConfig, *, explicit: set[str] | None = None, log=None) ->
 
     if saved is None:
         save_checkpoint()  # episode 0: a resumable state exists from the start
+    tb = _tensorboard_writer(folder, env_steps) if config.tensorboard else None
     progress = _progress_bar(config, episode)
     new_metrics = not metrics_path.exists()
     metrics_file = open(metrics_path, "a", newline="")
@@ -372,66 +390,94 @@ def train(config: TrainConfig, *, explicit: set[str] | None = None, log=None) ->
     stopped_by = "episodes"
     greedy_policy = agent.greedy_actions
     target = config.stop_at_return
+    trials = config.trials
+    can_update = lambda: env_steps >= config.learning_starts and len(buffer) >= config.batch_size  # noqa: E731
     try:
         with _StopFlag() as stop:
             while episode < config.episodes:
                 if target is not None and solved_episode is not None and greedy_return >= target:
                     stopped_by = "target"
                     break
-                # ---- one episode
-                obs, info = env.reset(seed=config.seed if episode == 0 else None)
-                ep_return, ep_steps, losses, truncated = 0.0, 0, [], False
-                while True:
-                    action = agent.act(obs)
-                    next_obs, reward, terminated, truncated, info = env.step(action)
-                    ep_return += reward
-                    ep_steps += 1
-                    env_steps += 1
-                    cut = terminated or (config.trial_end_terminal and info["trial_end"])
-                    collector.add(buffer, obs, action, reward, next_obs, cut, truncated)
-                    if env_steps >= config.learning_starts and len(buffer) >= config.batch_size:
+                if config.max_env_steps is not None and env_steps >= config.max_env_steps:
+                    stopped_by = "max_env_steps"
+                    break
+                # ---- one round: each of n envs plays one episode, in lockstep, with one
+                # batched forward pass per step (n = 1 is the plain DQN loop). Rounds end
+                # with every env between episodes, so a checkpoint needs no env mid-state.
+                round_start = time.perf_counter()
+                n = min(k, config.episodes - episode)
+                obs = np.stack([envs[i].reset(seed=config.seed + i if episode == 0 else None)[0]
+                                for i in range(n)])
+                active = np.ones(n, dtype=bool)
+                ep_return, ep_steps = np.zeros(n), np.zeros(n, dtype=np.int64)
+                final_info: list[dict] = [{}] * n
+                final_truncated = np.zeros(n, dtype=bool)
+                losses: list[float] = []
+                while active.any():
+                    idx = np.flatnonzero(active)
+                    actions = [agent.act(obs[0])] if n == 1 else agent.act_batch(obs[idx])
+                    for i, action in zip(idx, actions):
+                        action = int(action)
+                        next_obs, reward, terminated, truncated, info = envs[i].step(action)
+                        ep_return[i] += reward
+                        ep_steps[i] += 1
+                        env_steps += 1
+                        cut = terminated or (config.trial_end_terminal and info["trial_end"])
+                        collectors[i].add(buffer, obs[i], action, reward, next_obs, cut, truncated)
+                        obs[i] = next_obs
+                        if terminated or truncated:
+                            active[i] = False
+                            final_info[i], final_truncated[i] = info, truncated
+                            collectors[i].clear()
+                        if n == 1 and can_update():  # one env: update after its step, as in DQN
+                            for _ in range(config.updates_per_step):
+                                losses.append(agent.update(buffer.sample(config.batch_size, device)))
+                        if config.target_sync_steps and env_steps % config.target_sync_steps == 0:
+                            agent.sync_target()
+                    if n > 1 and can_update():  # several envs: updates per vector step (as SB3)
                         for _ in range(config.updates_per_step):
                             losses.append(agent.update(buffer.sample(config.batch_size, device)))
-                    if config.target_sync_steps and env_steps % config.target_sync_steps == 0:
-                        agent.sync_target()
-                    obs = next_obs
                     if stop.signal is not None:
                         raise _Interrupted("sigterm" if stop.signal == signal.SIGTERM else "interrupt")
-                    if config.render == "human" and env.unwrapped.window_closed:
+                    if config.render == "human" and envs[0].unwrapped.window_closed:
                         raise _Interrupted("window")
-                    if terminated or truncated:
-                        break
-                collector.clear()
-                episode += 1
-                agent.decay_epsilon()
-                if config.target_sync_episodes and episode % config.target_sync_episodes == 0:
-                    agent.sync_target()
 
-                # ---- greedy evaluation: the 16 possible trials decide every episode
-                if episode % config.eval_every == 0 or episode == config.episodes:
-                    greedy_return = greedy_trial_table(greedy_policy).expected_return(config.trials)
+                # ---- the round's episodes: schedules, greedy evaluation, log, checkpoint
+                first = episode
+                for _ in range(n):
+                    episode += 1
+                    agent.decay_epsilon()
+                    if config.target_sync_episodes and episode % config.target_sync_episodes == 0:
+                        agent.sync_target()
+                if episode // config.eval_every > first // config.eval_every or episode == config.episodes:
+                    # the 16 possible trials decide every greedy episode
+                    greedy_return = greedy_trial_table(greedy_policy).expected_return(trials)
                     if greedy_return > best_return:
                         best_return = greedy_return
                         atomic_save(_model_file(agent, config, episode, greedy_return), folder / BEST_NAME)
                     if target is not None and solved_episode is None and greedy_return >= target:
                         solved_episode, solved_steps = episode, env_steps
-
-                # ---- log, then checkpoint (resume drops rows the checkpoint did not see)
-                trials = config.trials
-                writer.writerow([
-                    episode, env_steps, ep_return, info["shape_correct"] / trials,
-                    info["color_correct"] / trials, info["both_correct"] / trials, ep_steps,
-                    int(truncated), round(agent.epsilon, 6),
-                    round(float(np.mean(losses)), 6) if losses else "",
-                    "" if np.isnan(greedy_return) else greedy_return,
-                    round(elapsed_before + time.perf_counter() - start_time, 3),
-                ])
+                loss = round(float(np.mean(losses)), 6) if losses else ""
+                elapsed = round(elapsed_before + time.perf_counter() - start_time, 3)
+                for i in range(n):  # log, then checkpoint (resume drops rows it did not see)
+                    info = final_info[i]
+                    writer.writerow([
+                        first + i + 1, env_steps, ep_return[i], info["shape_correct"] / trials,
+                        info["color_correct"] / trials, info["both_correct"] / trials, int(ep_steps[i]),
+                        int(final_truncated[i]), round(agent.epsilon, 6), loss,
+                        "" if np.isnan(greedy_return) else greedy_return, elapsed,
+                    ])
                 metrics_file.flush()
                 save_checkpoint()
+                if tb is not None:
+                    _log_tensorboard(tb, env_steps, float(ep_return.mean()), final_info, trials, losses,
+                                     agent.epsilon, greedy_return, int(ep_steps.sum()),
+                                     time.perf_counter() - round_start)
                 if progress is not None:
-                    progress.update(1)
+                    right = sum(f["shape_correct"] + f["color_correct"] for f in final_info)
+                    progress.update(n)
                     progress.set_postfix(
-                        ret=f"{ep_return:.0f}", acc=f"{(info['shape_correct'] + info['color_correct']) / (2 * trials):.0%}",
+                        ret=f"{ep_return.mean():.0f}", acc=f"{right / (2 * trials * n):.0%}",
                         greedy=f"{greedy_return:.0f}", eps=f"{agent.epsilon:.2f}", refresh=False)
             else:
                 if target is not None and solved_episode is not None and greedy_return >= target:
@@ -440,12 +486,15 @@ def train(config: TrainConfig, *, explicit: set[str] | None = None, log=None) ->
         stopped_by = why.args[0]
     finally:
         metrics_file.close()
+        if tb is not None:
+            tb.close()
         if progress is not None:
             progress.close()
-        env.close()
+        for env in envs:
+            env.close()
 
     model_path = None
-    if stopped_by in ("episodes", "target"):
+    if stopped_by in ("episodes", "target", "max_env_steps"):
         model_path = folder / MODEL_NAME
         atomic_save(_model_file(agent, config, episode, greedy_return), model_path)
     return TrainResult(
@@ -460,13 +509,39 @@ class _Interrupted(Exception):
     pass
 
 
+def _tensorboard_writer(folder: Path, global_step: int):
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:
+        raise TrainingError(
+            "--tensorboard needs the tensorboard package: pip install 'shapesort[tensorboard]'") from None
+    # purge_step drops events a killed run logged after its last checkpoint, so a resumed
+    # run continues the same curves from the restored global step (user-expectations.md).
+    return SummaryWriter(log_dir=str(folder / "tensorboard"), purge_step=global_step or None)
+
+
+def _log_tensorboard(tb, step, ep_return, infos, trials, losses, epsilon, greedy, ep_steps, seconds):
+    """One point per round (per episode with one env), against the global env step."""
+    tb.add_scalar("train/return", ep_return, step)
+    tb.add_scalar("train/shape_accuracy", np.mean([i["shape_correct"] for i in infos]) / trials, step)
+    tb.add_scalar("train/color_accuracy", np.mean([i["color_correct"] for i in infos]) / trials, step)
+    tb.add_scalar("train/epsilon", epsilon, step)
+    if losses:
+        tb.add_scalar("train/loss", float(np.mean(losses)), step)
+    if not np.isnan(greedy):
+        tb.add_scalar("eval/greedy_return", greedy, step)
+    if seconds > 0:
+        tb.add_scalar("perf/steps_per_second", ep_steps / seconds, step)
+
+
 def _progress_bar(config: TrainConfig, initial: int):
     if not config.progress:
         return None
     from tqdm import tqdm
 
+    # disable=None: a bar on a terminal, none when stderr is a file or a pipe (CI logs)
     return tqdm(total=config.episodes, initial=initial, unit="ep", desc="train",
-                dynamic_ncols=True, file=sys.stderr)
+                dynamic_ncols=True, file=sys.stderr, disable=None)
 
 
 # --------------------------------------------------------------------------- CLI
@@ -477,6 +552,12 @@ def _parse_optional_float(text: str) -> float | None:
         return float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number or 'none', got {text!r}") from None
+
+
+def _parse_optional_positive_int(text: str) -> int | None:
+    if text.lower() in ("none", "off"):
+        return None
+    return positive_int(text)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -506,28 +587,62 @@ def build_parser() -> argparse.ArgumentParser:
             parser.add_argument(flag, action=argparse.BooleanOptionalAction, help=help_text)
         elif f.name == "stop_at_return":
             parser.add_argument(flag, type=_parse_optional_float, metavar="R", help=help_text)
+        elif f.name == "max_env_steps":
+            parser.add_argument(flag, type=_parse_optional_positive_int, metavar="N", help=help_text)
         elif f.name in choices:
             parser.add_argument(flag, choices=choices[f.name], help=help_text)
         elif isinstance(default, int) and f.name in ("episodes", "trials", "eval_every", "threads",
                                                      "batch_size", "buffer_size", "n_step",
-                                                     "updates_per_step"):
+                                                     "updates_per_step", "num_envs"):
             parser.add_argument(flag, type=positive_int, help=help_text)
         else:
             parser.add_argument(flag, type=type(default), help=help_text)
+    parser.add_argument("--config", type=Path, metavar="FILE",
+                        help="take fields from FILE (JSON or TOML, e.g. a run's config.json); flags override it")
     # ArgumentDefaultsHelpFormatter would print "==SUPPRESS==": the defaults are in the help text.
     parser.formatter_class = argparse.HelpFormatter
     return parser
 
 
+def load_config_file(path: Path) -> dict[str, Any]:
+    """Fields from a JSON (or TOML) config, such as the ``config.json`` every run writes."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as err:
+        raise ValueError(f"--config {path}: cannot read it ({err.strerror or err})") from None
+    try:
+        if path.suffix.lower() == ".toml":
+            import tomllib
+
+            data = tomllib.loads(text)
+        else:
+            data = json.loads(text)
+    except (ValueError, ImportError) as err:
+        raise ValueError(f"--config {path}: not valid {path.suffix.lstrip('.') or 'JSON'} ({err})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"--config {path}: expected an object of config fields")
+    data.pop("shapesort_version", None)
+    known = {f.name for f in fields(TrainConfig)}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise ValueError(f"--config {path}: unknown field(s) {', '.join(unknown)}")
+    return data
+
+
 def config_from_args(argv: Sequence[str] | None = None) -> tuple[TrainConfig, set[str]]:
+    """The config that ``argv`` asks for: preset, then ``--config FILE``, then flags."""
     parser = build_parser()
     args = vars(parser.parse_args(argv))
-    preset = args.get("preset", "default")
     try:
-        config = TrainConfig.from_preset(preset, **{k: v for k, v in args.items() if k != "preset"})
-    except ValueError as err:
+        from_file = load_config_file(args.pop("config")) if "config" in args else {}
+        preset = args.get("preset", from_file.get("preset", "default"))
+        values = {**from_file, **args}
+        values.pop("preset", None)
+        config = TrainConfig.from_preset(preset, **values)
+    except (TypeError, ValueError) as err:
         parser.error(str(err))
-    return config, set(args)
+    return config, set(from_file) | set(args)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -550,11 +665,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         return {"interrupt": 130, "sigterm": 143, "window": 0}[result.stopped_by]
     solved = (f"; reached {config.stop_at_return:g} at episode {result.solved_episode} "
               f"({result.solved_env_steps} env steps)") if result.solved_episode else ""
+    from shapesort.plot import plot_runs
+
+    curve = plot_runs([folder], folder / "learning_curve.png", title=f"shapesort-train, seed {config.seed}")
     print(
         f"trained {result.episodes} episodes, {result.env_steps} env steps, "
         f"{result.wall_seconds:.1f} s; greedy return {result.greedy_return:.1f} "
         f"(best {result.best_return:.1f}){solved}\n"
-        f"model: {result.model_path}  best: {folder / BEST_NAME}  metrics: {folder / METRICS_NAME}\n"
+        f"model: {result.model_path}  best: {folder / BEST_NAME}\n"
+        f"metrics: {folder / METRICS_NAME}  curve: {curve}  config: {folder / CONFIG_NAME}\n"
         f"watch it: shapesort-eval --model {result.model_path} --render human", file=sys.stderr)
     return 0
 

@@ -1,0 +1,177 @@
+"""Learning curves from ``metrics.csv``: ``shapesort-plot DIR [DIR ...]`` and the API behind it.
+
+matplotlib runs headless (the Agg backend); nothing here opens a window.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+METRICS_NAME = "metrics.csv"
+
+
+class PlotError(Exception):
+    """A run folder without usable metrics; the message names it."""
+
+
+def load_metrics(folder: Path) -> dict[str, np.ndarray]:
+    """The columns of ``folder/metrics.csv`` as float arrays (blank cells are NaN)."""
+    path = Path(folder)
+    if path.is_dir():
+        path = path / METRICS_NAME
+    if not path.is_file():
+        raise PlotError(f"{path}: no such file (train into this folder first)")
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    if not rows:
+        raise PlotError(f"{path}: holds no episodes yet")
+    try:
+        return {key: np.array([float(r[key]) if r[key] not in ("", None) else np.nan for r in rows])
+                for key in rows[0]}
+    except ValueError as err:
+        raise PlotError(f"{path}: is not a shapesort metrics file ({err})") from None
+
+
+def bootstrap_ci(samples: np.ndarray, *, level: float = 0.95, resamples: int = 2000,
+                 seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Percentile bootstrap interval of the mean over axis 0 (runs) at each column."""
+    samples = np.asarray(samples, dtype=float)
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, len(samples), size=(resamples, len(samples)))
+    means = samples[idx].mean(axis=1)  # (resamples, columns)
+    alpha = (1 - level) / 2
+    return np.quantile(means, alpha, axis=0), np.quantile(means, 1 - alpha, axis=0)
+
+
+def on_grid(runs: list[dict[str, np.ndarray]], x: str, y: str, points: int = 200):
+    """Resample each run's ``y`` against ``x`` onto one grid, carrying the last value forward.
+
+    Runs that stopped early (at the target) keep their final score, which is what their saved
+    model scores from then on.
+    """
+    end = max(run[x][-1] for run in runs)
+    grid = np.linspace(0, end, points)
+    values = []
+    for run in runs:
+        xs, ys = run[x], run[y]
+        keep = ~np.isnan(ys)
+        xs, ys = xs[keep], ys[keep]
+        pos = np.searchsorted(xs, grid, side="right") - 1
+        values.append(np.where(pos >= 0, ys[np.clip(pos, 0, None)], np.nan))
+    return grid, np.array(values)
+
+
+def _smooth(y: np.ndarray, window: int) -> np.ndarray:
+    if window <= 1 or len(y) < window:
+        return y
+    kernel = np.ones(window) / window
+    padded = np.concatenate([np.full(window - 1, y[0]), y])
+    return np.convolve(padded, kernel, mode="valid")
+
+
+def plot_runs(folders: Sequence[Path], out: Path, *, smooth: int = 10, title: str | None = None) -> Path:
+    """Return and accuracy against episodes; several runs overlaid with their mean and a band."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    runs = [load_metrics(f) for f in folders]
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+    panels = [("return", "episode return", (-150, 155)),
+              ("accuracy", "sorting accuracy (shape and color)", (0, 1.02))]
+    for ax, (key, label, ylim) in zip(axes, panels):
+        curves = []
+        for folder, run in zip(folders, runs):
+            y = run["return"] if key == "return" else (run["shape_accuracy"] + run["color_accuracy"]) / 2
+            y = _smooth(y, smooth)
+            curves.append((run["episode"], y))
+            ax.plot(run["episode"], y, lw=0.8, alpha=0.35 if len(runs) > 1 else 0.9,
+                    label=Path(folder).name if len(runs) <= 6 else None)
+        if key == "return" and "greedy_return" in runs[0]:
+            for run in runs:
+                ax.plot(run["episode"], run["greedy_return"], lw=0.8, ls=":", color="black", alpha=0.5)
+        if len(runs) > 1:
+            length = min(len(c[1]) for c in curves)
+            stack = np.array([c[1][:length] for c in curves])
+            mean, std = stack.mean(axis=0), stack.std(axis=0)
+            episodes = curves[0][0][:length]
+            ax.plot(episodes, mean, lw=2, color="C3", label=f"mean of {len(runs)}")
+            ax.fill_between(episodes, mean - std, mean + std, color="C3", alpha=0.2, label="±1 std")
+        ax.set_xlabel("episode")
+        ax.set_ylabel(label + (f" (moving mean of {smooth})" if smooth > 1 else ""))
+        ax.set_ylim(*ylim)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="lower right", fontsize=8)
+    axes[0].set_title("training return (ε-greedy); dotted: greedy evaluation")
+    axes[1].set_title("accuracy per episode")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out
+
+
+def plot_greedy_curves(groups: dict[str, Sequence[Path]], out: Path, *, x: str = "env_steps",
+                       title: str = "greedy return (mean and 95% bootstrap interval over seeds)") -> Path:
+    """Greedy return against env steps for groups of runs, each with a 95% bootstrap band."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for i, (label, folders) in enumerate(groups.items()):
+        runs = [load_metrics(f) for f in folders]
+        grid, values = on_grid(runs, x, "greedy_return")
+        ok = ~np.isnan(values).any(axis=0)
+        lo, hi = bootstrap_ci(values[:, ok])
+        ax.plot(grid[ok], values[:, ok].mean(axis=0), color=f"C{i}", lw=2, label=f"{label} ({len(runs)} seeds)")
+        ax.fill_between(grid[ok], lo, hi, color=f"C{i}", alpha=0.25)
+    ax.axhline(150, color="black", lw=0.8, ls="--")
+    ax.set_xlabel(x.replace("_", " "))
+    ax.set_ylabel("greedy return (best 150)")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right")
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(
+        prog="shapesort-plot",
+        description="Plot learning curves (return and accuracy against episodes) from training folders.")
+    p.add_argument("folders", nargs="+", type=Path, help="training folders (each with a metrics.csv)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="PNG to write (default: FOLDER/learning_curve.png for one folder, curves.png for several)")
+    p.add_argument("--smooth", type=int, default=10, help="moving-mean window in episodes (default: 10; 1: none)")
+    p.add_argument("--title", default=None)
+    args = p.parse_args(argv)
+    if args.smooth < 1:
+        p.error("--smooth must be >= 1")
+    out = args.out or (args.folders[0] / "learning_curve.png" if len(args.folders) == 1 else Path("curves.png"))
+    try:
+        written = plot_runs(args.folders, out, smooth=args.smooth, title=args.title)
+    except PlotError as err:
+        print(f"shapesort-plot: error: {err}", file=sys.stderr)
+        return 2
+    print(written)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
