@@ -60,6 +60,21 @@ def test_trial_table_predicts_the_episode_return_of_a_greedy_policy():
     assert abs(m.mean_return - table.expected_return()) < 8
 
 
+def test_trial_table_accounts_for_loops_that_forfeit_the_rest_of_the_episode():
+    # perfect, except that crosses are pushed into the left wall forever
+    def loops_on_crosses(obs):
+        acts = oracle_policy(obs)
+        return np.where((obs[:, 4] == 1) & (obs[:, 0] == 0), 0, acts)
+
+    table = greedy_trial_table(loops_on_crosses)
+    assert table.unfinished.sum() == 4 and not table.solved
+    exact = sum(0.75 ** t for t in range(5)) * 0.75 * 30
+    assert table.expected_return(5) == pytest.approx(exact)
+    m = evaluate(loops_on_crosses, episodes=400, seed=2)
+    assert abs(m.mean_return - exact) < 6  # 400 episodes: the standard error is about 2.5
+    assert m.truncated_episodes > 200
+
+
 def test_eval_json_on_a_saved_model(tmp_path, capsys):
     path = save_model(tmp_path / "model.pt")
     assert main(["--model", str(path), "--episodes", "3", "--json"]) == 0

@@ -135,18 +135,27 @@ class TrialTable:
     """The greedy policy's outcome for each of the 16 (shape, color) objects.
 
     A greedy policy is deterministic and every trial starts at x = 400, so these 16 trials
-    decide every episode: the expected greedy return is exactly ``max_trials`` times their
-    mean, provided each finishes within its share of the time limit. A trial that does not
-    (``unfinished``) scores only what it earned before the cap, which can only under-state
-    the policy.
+    decide every episode. A trial that does not loop visits each (stage, x) at most once, so
+    it ends within 84 steps, inside its 100-step share of the time limit. A trial that loops
+    keeps what it earned before the loop and runs the episode into the time limit, which
+    forfeits the trials after it. ``expected_return`` accounts for both, so it is the exact
+    expected greedy episode return, not an optimistic one.
     """
 
-    returns: np.ndarray    # (4, 4) trial return, [shape, color]
-    steps: np.ndarray      # (4, 4) steps taken (until the loop was found, for a loop)
-    unfinished: np.ndarray  # (4, 4) bool: loops, or hit the per-trial step cap
+    returns: np.ndarray     # (4, 4) trial return, [shape, color]
+    steps: np.ndarray       # (4, 4) steps taken (until the loop was found, for a loop)
+    unfinished: np.ndarray  # (4, 4) bool: the trial loops
 
     def expected_return(self, max_trials: int = 5) -> float:
-        return float(max_trials * self.returns.mean())
+        """Exact expected episode return over uniformly random objects."""
+        loops = self.unfinished.reshape(-1)
+        p_loop = loops.mean()
+        finished_mean = self.returns.reshape(-1)[~loops].mean() if (~loops).any() else 0.0
+        looped_mean = self.returns.reshape(-1)[loops].mean() if loops.any() else 0.0
+        per_trial = (1 - p_loop) * finished_mean + p_loop * looped_mean
+        # trial t is played only if the t trials before it all finished
+        reached = sum((1 - p_loop) ** t for t in range(max_trials))
+        return float(reached * per_trial)
 
     @property
     def solved(self) -> bool:
