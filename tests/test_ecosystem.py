@@ -151,3 +151,19 @@ def test_python_dash_m_shapesort_dispatches():
         assert out.returncode == 0 and "usage:" in out.stdout, out.stderr
     out = subprocess.run([sys.executable, "-m", "shapesort", "dance"], capture_output=True, text=True)
     assert out.returncode == 2 and "expected one of" in out.stderr
+
+
+def test_quickstart_notebook_runs_headless(tmp_path, monkeypatch):
+    import nbformat
+    from nbclient import NotebookClient
+
+    monkeypatch.setenv("SHAPESORT_NB_EPISODES", "8")
+    monkeypatch.setenv("SHAPESORT_NB_DIR", str(tmp_path / "run"))
+    nb = nbformat.read(ROOT / "examples" / "quickstart.ipynb", as_version=4)
+    NotebookClient(nb, timeout=300, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}).execute()
+    outputs = [o for cell in nb.cells if cell.cell_type == "code" for o in cell.get("outputs", [])]
+    assert not [o for o in outputs if o.output_type == "error"]
+    assert any("image/png" in o.get("data", {}) for o in outputs)
+    assert (tmp_path / "run" / "model.pt").is_file()
+    text = "".join(o.get("text", "") for o in outputs)
+    assert "8 episodes" in text and "mean_return" in text

@@ -176,3 +176,49 @@ def test_help_shows_field_docs_and_paper_values(capsys):
         main(["--help"])
     out = capsys.readouterr().out
     assert "--target-sync-episodes" in out and "paper preset: 10" in out and "discount factor" in out
+
+
+def test_lockstep_envs_log_every_episode_and_resume_exactly(tmp_path):
+    straight, split = tmp_path / "straight", tmp_path / "split"
+    kw = dict(seed=2, num_envs=3, n_step=2)
+    train(tiny(straight, episodes=7, **kw))
+    train(tiny(split, episodes=3, **kw))
+    train(tiny(split, episodes=7, **kw))
+    assert [int(r["episode"]) for r in rows(straight)] == list(range(1, 8))
+    _assert_same(_state(straight), _state(split))
+    assert len(_state(straight)["env_rngs"]) == 3
+    # the three envs draw different objects: their first episodes differ
+    first = rows(straight)[:3]
+    assert len({(r["return"], r["steps"]) for r in first}) > 1
+    with pytest.raises(TrainingError, match="--num-envs"):
+        train(tiny(split, episodes=8, seed=2, num_envs=2, n_step=2), explicit={"num_envs"})
+
+
+def test_a_short_seeded_run_beats_a_random_policy_by_a_clear_margin(tmp_path):
+    """80 episodes (about 4k steps, ~15 s): random scores about -50, this about +20."""
+    from shapesort.baselines import RandomPolicy
+    from shapesort.evaluate import evaluate, load_policy
+
+    result = train(TrainConfig.from_preset("default", episodes=80, seed=0, checkpoint_dir=str(tmp_path),
+                                           progress=False, device="cpu", stop_at_return=None))
+    policy, _ = load_policy(result.model_path)
+    trained = evaluate(policy, episodes=50)
+    random = evaluate(RandomPolicy(0), episodes=50)
+    assert trained.mean_return > random.mean_return + 40
+    assert trained.shape_accuracy > random.shape_accuracy + 0.3
+
+
+def test_tensorboard_curves_continue_across_a_resume(tmp_path):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    train(tiny(tmp_path, episodes=2, tensorboard=True))
+    steps_before = _state(tmp_path)["env_steps"]
+    train(tiny(tmp_path, episodes=4, tensorboard=True))
+    acc = EventAccumulator(str(tmp_path / "tensorboard"))
+    acc.Reload()
+    tags = set(acc.Tags()["scalars"])
+    assert {"train/return", "train/shape_accuracy", "train/color_accuracy", "train/epsilon",
+            "train/loss", "eval/greedy_return", "perf/steps_per_second"} <= tags
+    steps = [e.step for e in acc.Scalars("train/return")]
+    assert len(steps) == 4 and steps == sorted(steps) and steps[1] == steps_before
+    assert steps[-1] == _state(tmp_path)["env_steps"]

@@ -515,9 +515,10 @@ def _tensorboard_writer(folder: Path, global_step: int):
     except ImportError:
         raise TrainingError(
             "--tensorboard needs the tensorboard package: pip install 'shapesort[tensorboard]'") from None
-    # purge_step drops events a killed run logged after its last checkpoint, so a resumed
+    # purge_step drops events a killed run logged after its last checkpoint (those at the
+    # checkpoint's own step were logged after it was saved, and stay), so a resumed
     # run continues the same curves from the restored global step (user-expectations.md).
-    return SummaryWriter(log_dir=str(folder / "tensorboard"), purge_step=global_step or None)
+    return SummaryWriter(log_dir=str(folder / "tensorboard"), purge_step=global_step + 1 if global_step else None)
 
 
 def _log_tensorboard(tb, step, ep_return, infos, trials, losses, epsilon, greedy, ep_steps, seconds):
