@@ -73,12 +73,17 @@ def _assert_same(a, b, path="ckpt"):
         assert a == b, path
 
 
-def test_train_n_then_resume_m_equals_one_run_of_n_plus_m(tmp_path):
+def straight_and_split(tmp_path, first, total, **kw):
+    """One run of ``total`` episodes, and one of ``first`` resumed to ``total``."""
     straight, split = tmp_path / "straight", tmp_path / "split"
-    kw = dict(seed=3, n_step=3, target_sync_steps=40)
-    train(tiny(straight, episodes=6, **kw))
-    train(tiny(split, episodes=2, **kw))
-    train(tiny(split, episodes=6, **kw))
+    train(tiny(straight, episodes=total, **kw))
+    train(tiny(split, episodes=first, **kw))
+    train(tiny(split, episodes=total, **kw))
+    return straight, split
+
+
+def test_train_n_then_resume_m_equals_one_run_of_n_plus_m(tmp_path):
+    straight, split = straight_and_split(tmp_path, 2, 6, seed=3, n_step=3, target_sync_steps=40)
     # weights, optimizer, epsilon, buffer, counters and every RNG stream, bit for bit
     _assert_same(_state(straight), _state(split))
     drop_time = lambda rs: [{k: v for k, v in r.items() if k != "time"} for r in rs]  # noqa: E731
@@ -179,11 +184,7 @@ def test_help_shows_field_docs_and_paper_values(capsys):
 
 
 def test_lockstep_envs_log_every_episode_and_resume_exactly(tmp_path):
-    straight, split = tmp_path / "straight", tmp_path / "split"
-    kw = dict(seed=2, num_envs=3, n_step=2)
-    train(tiny(straight, episodes=7, **kw))
-    train(tiny(split, episodes=3, **kw))
-    train(tiny(split, episodes=7, **kw))
+    straight, split = straight_and_split(tmp_path, 3, 7, seed=2, num_envs=3, n_step=2)
     assert [int(r["episode"]) for r in rows(straight)] == list(range(1, 8))
     _assert_same(_state(straight), _state(split))
     assert len(_state(straight)["env_rngs"]) == 3

@@ -75,6 +75,17 @@ def _smooth(y: np.ndarray, window: int) -> np.ndarray:
     return np.convolve(padded, kernel, mode="valid")
 
 
+def _save(fig, out: Path) -> Path:
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out
+
+
 def plot_runs(folders: Sequence[Path], out: Path, *, smooth: int = 10, title: str | None = None) -> Path:
     """Return and accuracy against episodes; several runs overlaid with their mean and a band."""
     import matplotlib
@@ -113,12 +124,7 @@ def plot_runs(folders: Sequence[Path], out: Path, *, smooth: int = 10, title: st
     axes[1].set_title("accuracy per episode")
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=100)
-    plt.close(fig)
-    return out
+    return _save(fig, out)
 
 
 def plot_greedy_curves(groups: dict[str, Sequence[Path]], out: Path, *, x: str = "env_steps",
@@ -143,12 +149,7 @@ def plot_greedy_curves(groups: dict[str, Sequence[Path]], out: Path, *, x: str =
     ax.set_title(title)
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right")
-    fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=100)
-    plt.close(fig)
-    return out
+    return _save(fig, out)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

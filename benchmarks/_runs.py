@@ -1,0 +1,38 @@
+"""Run one training in a fresh Python process and return what it did, with its peak memory.
+
+A fresh process per run keeps runs independent (no warm caches, one torch thread) and lets
+the peak resident memory of the whole run be read from the OS.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+_CHILD = r"""
+import json, resource, sys, time
+t0 = time.perf_counter()
+from shapesort.train import TrainConfig, train
+cfg = TrainConfig.from_preset(**json.loads(sys.argv[1]))
+r = train(cfg)
+print(json.dumps({
+    "episodes": r.episodes, "env_steps": r.env_steps, "greedy_return": r.greedy_return,
+    "best_return": r.best_return, "solved_episode": r.solved_episode,
+    "solved_env_steps": r.solved_env_steps, "train_seconds": r.wall_seconds,
+    "process_seconds": time.perf_counter() - t0, "stopped_by": r.stopped_by,
+    "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+}))
+"""
+
+
+def run_training(folder: Path, preset: str = "default", **overrides) -> dict:
+    """Train with ``preset`` and ``overrides`` into ``folder`` (fresh); returns the result dict."""
+    args = {"preset": preset, "checkpoint_dir": str(folder), "fresh": True, "progress": False,
+            "device": "cpu", **overrides}
+    out = subprocess.run([sys.executable, "-c", _CHILD, json.dumps(args)], capture_output=True,
+                         text=True, check=False)
+    if out.returncode != 0:
+        raise RuntimeError(f"training failed ({args}):\n{out.stderr[-2000:]}")
+    return {**json.loads(out.stdout.strip().splitlines()[-1]), "folder": str(folder), **overrides}

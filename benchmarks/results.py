@@ -1,0 +1,102 @@
+"""Regenerate docs/results.md, its learning-curve PNG and the README's GIF: one command.
+
+    python benchmarks/results.py            # runs every benchmark (about an hour on 2 cores)
+    python benchmarks/results.py --reuse    # only re-collects saved outputs and re-plots
+
+Runs, one after another so that timings do not compete: time_to_solve.py (10 seeds of each
+preset), ablation.py, vector_envs.py, throughput.py, env_speed.py and soak.py. Each one's
+printed output is kept in docs/data/<name>.txt; the curves come from the runs' metrics.csv
+files under runs/time_to_solve/. Run it from the repository root.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import platform
+import subprocess
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+DATA = ROOT / "docs" / "data"
+
+BENCHMARKS = {
+    "time_to_solve": ["time_to_solve.py", "--seeds", "10", "--paper-cap", "50000",
+                      "--json", str(DATA / "time_to_solve.json")],
+    "ablation": ["ablation.py", "--seeds", "3", "--cap", "30000", "--jobs", "1",
+                 "--json", str(DATA / "ablation.json")],
+    "vector_envs": ["vector_envs.py", "--seeds", "3", "--json", str(DATA / "vector_envs.json")],
+    "throughput": ["throughput.py", "--steps", "6000", "--repeats", "5"],
+    "env_speed": ["env_speed.py"],
+    "soak": ["soak.py"],
+}
+
+
+def run(name: str) -> str:
+    print(f"== {name}", flush=True)
+    out = subprocess.run([sys.executable, *BENCHMARKS[name]], cwd=ROOT, capture_output=True, text=True)
+    if out.returncode != 0:
+        raise SystemExit(f"{name} failed:\n{out.stderr[-3000:]}")
+    text = out.stdout
+    (DATA / f"{name}.txt").write_text(text)
+    print(text, flush=True)
+    return text
+
+
+def tables(text: str) -> str:
+    """What a benchmark printed after its per-run log: its tables and summary lines."""
+    text = text.strip()
+    return text.rsplit("\n\n", 1)[-1] if "\n\n" in text else text
+
+
+def curves() -> Path:
+    sys.path.insert(0, str(ROOT / "src"))
+    from shapesort.plot import plot_greedy_curves
+
+    groups = {}
+    for preset in ("default", "paper"):
+        folders = sorted((ROOT / "runs" / "time_to_solve" / preset).glob("seed*"))
+        if folders:
+            groups[f"--preset {preset}"] = folders
+    return plot_greedy_curves(groups, ROOT / "docs" / "learning_curves.png")
+
+
+def gif() -> Path | None:
+    model = ROOT / "runs" / "time_to_solve" / "default" / "seed0" / "model.pt"
+    if not model.exists():
+        return None
+    out = ROOT / "docs" / "agent.gif"
+    subprocess.run([sys.executable, "-m", "shapesort", "eval", "--model", str(model), "--episodes", "1",
+                    "--record", str(out)], cwd=ROOT, check=True, capture_output=True)
+    return out
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--reuse", action="store_true", help="use docs/data/*.txt instead of rerunning")
+    p.add_argument("--only", nargs="*", default=None, help="rerun only these benchmarks")
+    args = p.parse_args()
+    DATA.mkdir(parents=True, exist_ok=True)
+    outputs = {}
+    for name in BENCHMARKS:
+        saved = DATA / f"{name}.txt"
+        rerun = not args.reuse and (args.only is None or name in args.only)
+        outputs[name] = run(name) if rerun or not saved.exists() else saved.read_text()
+    png = curves()
+    gif()
+    import torch
+
+    machine = f"{platform.processor() or platform.machine()}, {platform.python_version()}, torch {torch.__version__}"
+    template = (HERE / "results_template.md").read_text()
+    doc = template.format(
+        date=datetime.date.today().isoformat(), machine=machine, png=png.name,
+        **{name: tables(text) for name, text in outputs.items()},
+    )
+    (ROOT / "docs" / "results.md").write_text(doc)
+    print(f"wrote docs/results.md and {png.relative_to(ROOT)}")
+
+
+if __name__ == "__main__":
+    main()

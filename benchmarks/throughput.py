@@ -1,0 +1,99 @@
+"""Training throughput: env steps per second at one batch-64 update per env step.
+
+    python benchmarks/throughput.py [--steps 6000] [--repeats 3]
+
+Measured in one process, alternating, with one torch thread each:
+- ceiling: one update alone (a batch-64 sample from a full 50k buffer, plus the Double DQN
+  gradient step), the most steps per second any loop with that update can reach;
+- shapesort: the real training loop (``train()``): acting, env step, replay, the update, the
+  target sync, a greedy evaluation and an atomic checkpoint after every episode;
+- SB3: Stable-Baselines3's DQN with the same network (256-256), batch, buffer, update ratio
+  and target sync (needs ``pip install stable-baselines3``; skipped with a note otherwise).
+Both learners run with a fixed epsilon of 0.05, so both pay for a forward pass on 95% of the
+steps. Prints medians over the repeats, and ratios of the medians.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import tempfile
+import time
+
+import numpy as np
+import torch
+
+import shapesort
+from shapesort.agent import DoubleDQNAgent, ReplayBuffer
+from shapesort.train import TrainConfig, train
+
+
+def ceiling(n: int) -> float:
+    agent = DoubleDQNAgent(seed=0)
+    buf = ReplayBuffer(capacity=50_000, seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(50_000):
+        buf.add(rng.random(10), int(rng.integers(3)), 0.0, rng.random(10), False, False, 0.9)
+    for _ in range(100):
+        agent.update(buf.sample(64))
+    start = time.perf_counter()
+    for _ in range(n):
+        agent.update(buf.sample(64))
+    return n / (time.perf_counter() - start)
+
+
+def shapesort_loop(n: int) -> float:
+    with tempfile.TemporaryDirectory() as folder:
+        cfg = TrainConfig(episodes=10**9, max_env_steps=n, stop_at_return=None, eps_start=0.05,
+                          eps_min=0.05, checkpoint_dir=folder, progress=False, device="cpu", seed=0)
+        result = train(cfg)
+        return result.env_steps / result.wall_seconds
+
+
+def sb3_loop(n: int) -> float:
+    from stable_baselines3 import DQN
+
+    env = shapesort.make_env()
+    model = DQN("MlpPolicy", env, learning_rate=1e-3, buffer_size=50_000, learning_starts=64,
+                batch_size=64, gamma=0.9, train_freq=1, gradient_steps=1, target_update_interval=100,
+                exploration_initial_eps=0.05, exploration_final_eps=0.05,
+                policy_kwargs={"net_arch": [256, 256]}, device="cpu", seed=0, verbose=0)
+    start = time.perf_counter()
+    model.learn(total_timesteps=n)
+    return n / (time.perf_counter() - start)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--steps", type=int, default=6000, help="env steps per measured run")
+    p.add_argument("--repeats", type=int, default=3)
+    args = p.parse_args()
+    torch.set_num_threads(1)
+    try:
+        import stable_baselines3  # noqa: F401
+        have_sb3 = True
+    except ImportError:
+        have_sb3 = False
+        print("stable-baselines3 is not installed: pip install stable-baselines3 (SB3 column skipped)")
+    shapesort_loop(500)  # warm-up: imports and first-call costs
+    results: dict[str, list[float]] = {"ceiling": [], "shapesort": [], "sb3": []}
+    for _ in range(args.repeats):
+        results["ceiling"].append(ceiling(args.steps // 2))
+        results["shapesort"].append(shapesort_loop(args.steps))
+        if have_sb3:
+            results["sb3"].append(sb3_loop(args.steps))
+    med = {k: statistics.median(v) for k, v in results.items() if v}
+    print(f"torch {torch.__version__}, 1 thread, {args.steps} env steps per run, {args.repeats} runs each")
+    print("| loop | steps/s (median) | runs |")
+    print("|---|---|---|")
+    print(f"| update alone (ceiling) | {med['ceiling']:.0f} | {', '.join(f'{v:.0f}' for v in results['ceiling'])} |")
+    print(f"| shapesort train() | {med['shapesort']:.0f} | {', '.join(f'{v:.0f}' for v in results['shapesort'])} |")
+    if have_sb3:
+        print(f"| SB3 DQN | {med['sb3']:.0f} | {', '.join(f'{v:.0f}' for v in results['sb3'])} |")
+    print(f"shapesort / ceiling: {med['shapesort'] / med['ceiling']:.1%}")
+    if have_sb3:
+        print(f"shapesort / SB3: {med['shapesort'] / med['sb3']:.2f}x")
+
+
+if __name__ == "__main__":
+    main()

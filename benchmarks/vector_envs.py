@@ -1,0 +1,52 @@
+"""How --num-envs K changes wall time (and env steps) to a greedy return of 150.
+
+    python benchmarks/vector_envs.py [--ks 1 2 4 8] [--seeds 3] [--cap 60000]
+
+With K envs, each batched step feeds K transitions and makes one update (updates_per_step
+counts vector steps, as in SB3), so K trades updates per transition for wall time. Each
+(K, seed) trains in a fresh process into runs/vector_envs/k<K>/seed<s>.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+from pathlib import Path
+
+from _runs import run_training
+
+RUNS = Path(__file__).resolve().parents[1] / "runs" / "vector_envs"
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--ks", type=int, nargs="+", default=[1, 2, 4, 8])
+    p.add_argument("--seeds", type=int, default=3)
+    p.add_argument("--cap", type=int, default=60_000)
+    p.add_argument("--json", type=Path, default=None)
+    args = p.parse_args()
+    rows = []
+    for k in args.ks:
+        for seed in range(args.seeds):
+            row = run_training(RUNS / f"k{k}" / f"seed{seed}", "default", seed=seed,
+                               num_envs=k, episodes=100_000, stop_at_return=150.0, max_env_steps=args.cap)
+            row.update(k=k, seed=seed)
+            rows.append(row)
+            print(f"K={k} seed {seed}: {'solved' if row['solved_env_steps'] else 'NOT solved'} after "
+                  f"{row['env_steps']} env steps, {row['train_seconds']:.1f} s", flush=True)
+    print(f"\n| --num-envs | solved (of {args.seeds}) | median s to 150 | median env steps | median updates |")
+    print("|---|---|---|---|---|")
+    for k in args.ks:
+        rs = [r for r in rows if r["k"] == k]
+        solved = sum(r["solved_env_steps"] is not None for r in rs)
+        steps = statistics.median(r["env_steps"] for r in rs)
+        print(f"| {k} | {solved} | {statistics.median(r['train_seconds'] for r in rs):.1f} | "
+              f"{steps:.0f} | ~{steps / k:.0f} |")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(rows, indent=1))
+
+
+if __name__ == "__main__":
+    main()
