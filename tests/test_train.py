@@ -41,6 +41,10 @@ def test_short_run_writes_checkpoint_model_metrics_and_config(tmp_path):
     assert {"return", "shape_accuracy", "color_accuracy", "steps", "epsilon", "loss", "time"} <= set(metrics[0])
     config = json.loads((tmp_path / "config.json").read_text())
     assert config["seed"] == 1 and "shapesort_version" in config
+    from shapesort.checkpoint import default_file_mode
+
+    # atomic writes go through mkstemp (0o600); the final files get open()'s usual mode
+    assert (tmp_path / "model.pt").stat().st_mode & 0o777 == default_file_mode()
 
 
 def test_resume_continues_to_the_total_and_appends_metrics(tmp_path):

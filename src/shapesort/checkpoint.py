@@ -48,6 +48,13 @@ def _fsync_dir(folder: Path) -> None:
         os.close(fd)
 
 
+def default_file_mode() -> int:
+    """0o666 less the umask: what ``open()`` would give; mkstemp's temp files are 0o600."""
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
 def atomic_save(obj: Any, path: Path, *, keep_previous: Path | None = None) -> None:
     """Write ``obj`` to ``path`` so that a crash at any moment leaves a complete file.
 
@@ -65,6 +72,7 @@ def atomic_save(obj: Any, path: Path, *, keep_previous: Path | None = None) -> N
             torch.save(obj, fh)
             fh.flush()
             os.fsync(fh.fileno())
+        os.chmod(tmp, default_file_mode())
         if keep_previous is not None and path.exists():
             os.replace(path, keep_previous)
         os.replace(tmp, path)

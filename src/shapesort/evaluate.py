@@ -19,7 +19,7 @@ import numpy as np
 from shapesort import COLORS, SHAPES, STEPS_PER_TRIAL_LIMIT, make_env
 from shapesort.checkpoint import (
     BEST_NAME, CHECKPOINT_FORMAT, CHECKPOINT_NAME, MODEL_FORMAT, MODEL_NAME, CheckpointError,
-    safe_load,
+    default_file_mode, safe_load,
 )
 from shapesort.env import DisplayUnavailable, ShapeSortEnv
 from shapesort._cli import positive_int
@@ -320,6 +320,7 @@ def write_video(frames: list[np.ndarray], path: Path, *, fps: int = 10, scale: f
             iio.imwrite(tmp, np.stack(frames), extension=".gif", duration=int(1000 / fps), loop=0)
         else:
             iio.imwrite(tmp, np.stack(frames), extension=".mp4", fps=fps)
+        os.chmod(tmp, default_file_mode())
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
