@@ -22,7 +22,7 @@ import numpy as np
 import torch
 
 import shapesort
-from shapesort import STEPS_PER_TRIAL_LIMIT, make_env
+from shapesort import make_env
 from shapesort._cli import positive_int
 from shapesort.agent import DoubleDQNAgent, NStepCollector, ReplayBuffer, resolve_device
 from shapesort.checkpoint import (
