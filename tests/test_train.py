@@ -230,3 +230,12 @@ def test_tensorboard_curves_continue_across_a_resume(tmp_path):
     steps = [e.step for e in acc.Scalars("train/return")]
     assert len(steps) == 4 and steps == sorted(steps) and steps[1] == steps_before
     assert steps[-1] == _state(tmp_path)["env_steps"]
+
+
+def test_checkpoints_can_skip_the_buffer_and_resume_says_so(tmp_path, capsys):
+    train(tiny(tmp_path, episodes=2, checkpoint_buffer=False))
+    ckpt = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
+    assert ckpt["buffer"] is None
+    result = train(tiny(tmp_path, episodes=3, checkpoint_buffer=False))
+    assert result.episodes == 3
+    assert "no replay buffer" in capsys.readouterr().err

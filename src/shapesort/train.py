@@ -66,6 +66,9 @@ class TrainConfig:
         "stop once the greedy return reaches this ('none' trains all episodes)", default=150.0)
     max_env_steps: int | None = _opt(
         "also stop after the episode in which this many env steps is reached ('none': no cap)", default=None)
+    checkpoint_buffer: bool = _opt(
+        "keep the replay buffer in checkpoint.pt (needed for an exact resume; without it "
+        "checkpoints are ~6 MB smaller and a resume starts with an empty buffer)", default=True)
     tensorboard: bool = _opt(
         "log return, accuracy, loss, epsilon, greedy return and steps/s to DIR/tensorboard "
         "(needs pip install 'shapesort[tensorboard]')", default=False)
@@ -329,7 +332,11 @@ def train(config: TrainConfig, *, explicit: set[str] | None = None, log=None) ->
     if saved is not None:
         try:
             agent.load_state_dict(saved["agent"])
-            buffer.load_state_dict(saved["buffer"])
+            if saved["buffer"] is not None:
+                buffer.load_state_dict(saved["buffer"])
+            else:
+                log("warning: the checkpoint holds no replay buffer (--no-checkpoint-buffer): "
+                    "resuming with an empty one, so this run will not match an uninterrupted one")
             torch.set_rng_state(saved["torch_rng"])
             if len(saved["env_rngs"]) != k:
                 raise ValueError(f"it holds {len(saved['env_rngs'])} env streams, not {k}")
@@ -359,7 +366,8 @@ def train(config: TrainConfig, *, explicit: set[str] | None = None, log=None) ->
             "shapesort_version": shapesort.__version__,
             "config": config.to_dict(),
             "architecture": {"obs_dim": 10, "n_actions": 3, "hidden": agent.policy_net.hidden},
-            "agent": agent.state_dict(), "buffer": buffer.state_dict(),
+            "agent": agent.state_dict(),
+            "buffer": buffer.state_dict() if config.checkpoint_buffer else None,
             "torch_rng": torch.get_rng_state(),
             "env_rngs": [env.unwrapped.np_random.bit_generator.state for env in envs],
             "episode": episode, "env_steps": env_steps, "metrics_rows": episode,
