@@ -106,9 +106,11 @@ class ReplayBuffer:
 
     def sample(self, batch_size: int, device: torch.device | str = "cpu") -> Batch:
         idx = self.sample_indices(batch_size)
-        to = lambda a: torch.from_numpy(a[idx]).to(device, non_blocking=True)  # noqa: E731
-        return Batch(to(self.obs), to(self.actions), to(self.rewards), to(self.next_obs),
-                     to(self.terminated), to(self.truncated), to(self.discounts))
+        device = torch.device(device)
+        if device.type == "cpu":  # from_numpy shares the gathered rows; .to() would only add overhead
+            return Batch(*(torch.from_numpy(getattr(self, name)[idx]) for name in Batch._fields))
+        return Batch(*(torch.from_numpy(getattr(self, name)[idx]).to(device, non_blocking=True)
+                       for name in Batch._fields))
 
     # Tensors, not numpy arrays or pickled objects, so the checkpoint loads with
     # torch.load(weights_only=True) (user-expectations.md: checkpoints).

@@ -37,6 +37,23 @@ BOTH_CORRECT_BONUS = 10.0
 STEPS_PER_TRIAL_LIMIT = 100
 
 
+def _one_hot_rows() -> np.ndarray:
+    """Observation rows with index 9 (x) left at 0, for every (stage, shape, color)."""
+    rows = np.zeros((2, len(SHAPES), len(COLORS), 10), dtype=np.float32)
+    for stage in range(2):
+        for shape in range(len(SHAPES)):
+            for color in range(len(COLORS)):
+                rows[stage, shape, color, 0] = stage
+                rows[stage, shape, color, 1 + shape] = 1.0
+                rows[stage, shape, color, 5 + color] = 1.0
+    return rows
+
+
+# Copying a prebuilt row is about twice as fast as filling a fresh array, and the
+# observation is built on every step (benchmarks/env_speed.py).
+_OBS_ROWS = _one_hot_rows()
+
+
 def bin_index(x: int) -> int:
     """Bin under position ``x``: bin i covers [200 i, 200 i + 200), and x = 800 is bin 3."""
     return min(int(x) // BIN_WIDTH, len(SHAPES) - 1)
@@ -196,13 +213,8 @@ class ShapeSortEnv(gym.Env):
             self.x = min(WIDTH, self.x + MOVE_PX)
         else:
             dropped = True
-            drop_stage = self.stage
-            drop_bin = bin_index(self.x)
+            drop_stage, drop_x, drop_bin = self.stage, self.x, bin_index(self.x)
             sorted_shape, sorted_color = self.shape, self.color
-            self._last_drop = {
-                "stage": self.stage, "x": self.x, "bin": drop_bin,
-                "shape": self.shape, "color": self.color,
-            }
             if self.stage == 0:
                 correct = drop_bin == self.shape
                 reward = CORRECT_REWARD if correct else WRONG_REWARD
@@ -223,10 +235,12 @@ class ShapeSortEnv(gym.Env):
                     self._needs_reset = True
                 else:
                     self._new_object()
-            self._last_drop["correct"] = correct
 
         self.score += reward
         if self.render_mode == "human":
+            if dropped:  # what the drop animation shows: the object before it left
+                self._last_drop = {"stage": drop_stage, "x": drop_x, "bin": drop_bin,
+                                   "shape": sorted_shape, "color": sorted_color, "correct": correct}
             self.render()
             self._last_drop = None
         info = self._info(
@@ -236,10 +250,7 @@ class ShapeSortEnv(gym.Env):
         return self._obs(), reward, terminated, False, info
 
     def _obs(self) -> np.ndarray:
-        obs = np.zeros(10, dtype=np.float32)
-        obs[0] = self.stage
-        obs[1 + self.shape] = 1.0
-        obs[5 + self.color] = 1.0
+        obs = _OBS_ROWS[self.stage, self.shape, self.color].copy()
         obs[9] = self.x / WIDTH
         return obs
 
@@ -310,6 +321,9 @@ class ShapeSortEnv(gym.Env):
 
 def _parse_action(action) -> int:
     """Accept a Python or NumPy integer (or a 0-d integer array) in {0, 1, 2}."""
+    # The common cases first, without the general checks (bool is not type int)
+    if (type(action) is int or type(action) is np.int64) and 0 <= action <= 2:
+        return int(action)
     value = action
     if isinstance(value, np.ndarray):
         if value.ndim != 0 and value.shape != (1,):
