@@ -13,6 +13,9 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import json
+import re
+import statistics
 import platform
 import subprocess
 import sys
@@ -46,9 +49,54 @@ def run(name: str) -> str:
 
 
 def tables(text: str) -> str:
-    """What a benchmark printed after its per-run log: its tables and summary lines."""
+    """What a benchmark printed after its per-run log: its tables and summary lines, with
+    the blank lines around each table that markdown needs."""
     text = text.strip()
-    return text.rsplit("\n\n", 1)[-1] if "\n\n" in text else text
+    text = text.rsplit("\n\n", 1)[-1] if "\n\n" in text else text
+    out: list[str] = []
+    for line in text.splitlines():
+        in_table = bool(out) and out[-1].startswith("|")
+        if line.startswith("|") != in_table and out and out[-1] != "":
+            out.append("")
+        out.append(line)
+    return "\n".join(out)
+
+
+def targets(outputs: dict[str, str]) -> str:
+    """Issue 3's targets next to what was measured."""
+    rows = json.loads((DATA / "time_to_solve.json").read_text())
+    default = [r for r in rows if r["preset"] == "default"]
+    med = lambda key: statistics.median(r[key] for r in default)  # noqa: E731
+    grab = lambda name, pattern: float(re.search(pattern, outputs[name]).group(1).replace(",", ""))  # noqa: E731
+    env_ratio = grab("env_speed", r"unwrapped\) \| [0-9,]+ \| ([0-9.]+)x")
+    measured = [
+        ("time to solve (default, median of 10 seeds)", "<= 60 s", f"{med('train_seconds'):.1f} s"),
+        ("env steps to solve (default, median)", "<= 30k", f"{med('env_steps'):,.0f}"),
+        ("seeds solved (default)", "10 of 10", f"{sum(r['solved_env_steps'] is not None for r in default)} of {len(default)}"),
+        ("throughput vs the update-alone ceiling", ">= 90%", f"{grab('throughput', r'ceiling: ([0-9.]+)%'):.1f}%"),
+        ("throughput vs SB3's DQN", ">= 1.5x", f"{grab('throughput', r'SB3: ([0-9.]+)x'):.2f}x"),
+        ("raw env step vs CartPole-v1 (unwrapped)", ">= 3x", f"{env_ratio:.2f}x"),
+        ("rgb_array frames/s", ">= 300", f"{grab('env_speed', r'rgb_array: ([0-9,]+) frames'):,.0f}"),
+        ("peak memory of a default training run", "<= 600 MB", f"{max(r['peak_rss_mb'] for r in default):.0f} MB"),
+    ]
+    lines = ["| figure | target | measured |", "|---|---|---|"]
+    lines += [f"| {a} | {b} | {c} |" for a, b, c in measured]
+    return "\n".join(lines)
+
+
+def heldout() -> str:
+    """shapesort-eval --episodes 100 --json on every default-preset model, held-out seed."""
+    lines = ["| training seed | mean return (100 episodes) | std | truncated episodes |", "|---|---|---|---|"]
+    for model in sorted((ROOT / "runs" / "time_to_solve" / "default").glob("seed*/model.pt"),
+                        key=lambda p: int(p.parent.name[4:])):
+        out = subprocess.run([sys.executable, "-m", "shapesort", "eval", "--model", str(model),
+                              "--episodes", "100", "--json"], cwd=ROOT, capture_output=True, text=True, check=True)
+        m = json.loads(out.stdout)
+        lines.append(f"| {model.parent.name[4:]} | {m['mean_return']:.1f} | {m['std_return']:.1f} | "
+                     f"{m['truncated_episodes']} |")
+    text = "\n".join(lines) + "\n"
+    (DATA / "heldout.txt").write_text(text)
+    return text
 
 
 def curves() -> Path:
@@ -84,14 +132,15 @@ def main() -> None:
         saved = DATA / f"{name}.txt"
         rerun = not args.reuse and (args.only is None or name in args.only)
         outputs[name] = run(name) if rerun or not saved.exists() else saved.read_text()
+    outputs["heldout"] = heldout()
     png = curves()
     gif()
     import torch
 
-    machine = f"{platform.processor() or platform.machine()}, {platform.python_version()}, torch {torch.__version__}"
+    machine = f"{platform.machine()}, Python {platform.python_version()}, torch {torch.__version__}"
     template = (HERE / "results_template.md").read_text()
     doc = template.format(
-        date=datetime.date.today().isoformat(), machine=machine, png=png.name,
+        date=datetime.date.today().isoformat(), machine=machine, png=png.name, targets=targets(outputs),
         **{name: tables(text) for name, text in outputs.items()},
     )
     (ROOT / "docs" / "results.md").write_text(doc)

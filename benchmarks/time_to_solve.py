@@ -72,8 +72,10 @@ def main() -> None:
     print("|---|---|---|---|---|---|")
     for preset in args.presets:
         s = summarize([r for r in all_rows if r["preset"] == preset])
-        print(f"| {preset} | {s['solved']}/{s['runs']} | {s['median_seconds']:.1f} | "
-              f"{s['median_env_steps']:.0f} | {s['median_final_greedy']:.1f} | {s['max_peak_rss_mb']:.0f} MB |")
+        # with half or more unsolved, the median is a run stopped at its cap: a lower bound
+        bound = "> " if 2 * s["solved"] <= s["runs"] else ""
+        print(f"| {preset} | {s['solved']}/{s['runs']} | {bound}{s['median_seconds']:.1f} | "
+              f"{bound}{s['median_env_steps']:.0f} | {s['median_final_greedy']:.1f} | {s['max_peak_rss_mb']:.0f} MB |")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(all_rows, indent=1))
