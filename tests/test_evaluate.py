@@ -91,9 +91,15 @@ def test_eval_text_report_has_confusion_tables(tmp_path, capsys):
     assert "shape -> bin" in out and "color -> bin" in out and "truncated episodes" in out
 
 
-def test_eval_renders_rgb_array_and_human_headless(tmp_path):
+def test_eval_renders_rgb_array_and_human_headless(tmp_path, monkeypatch):
+    import shapesort.rendering as rendering
+
+    drawn = []
+    real_frame = rendering.Renderer.frame
+    monkeypatch.setattr(rendering.Renderer, "frame", lambda self, scene: drawn.append(1) or real_frame(self, scene))
     path = save_model(tmp_path / "model.pt")
     assert main(["--model", str(path), "--episodes", "1", "--render", "rgb_array"]) == 0
+    assert len(drawn) > 10  # --render rgb_array really draws every frame
     frames = []
     evaluate(oracle_policy, episodes=1, render_mode="rgb_array", on_frame=frames.append)
     assert len(frames) > 10 and frames[0].shape == (600, 800, 3)

@@ -341,13 +341,16 @@ def main(argv: Sequence[str] | None = None) -> int:
                 raise RecordingError("--record draws rgb_array frames: use it with --render none or rgb_array")
             render = "rgb_array"
             on_frame = frames.append
+        elif render == "rgb_array":
+            on_frame = lambda frame: None  # noqa: E731  (draw every frame, as asked; keep none)
         policy, _ = load_policy(model)
     except (CheckpointError, RecordingError) as err:
         print(f"shapesort-eval: error: {err}", file=sys.stderr)
         return 2
     try:
         metrics = evaluate(policy, episodes=args.episodes, seed=args.seed, max_trials=args.trials,
-                           render_mode=render, on_frame=on_frame, frame_episodes=args.record_episodes)
+                           render_mode=render, on_frame=on_frame,
+                           frame_episodes=args.record_episodes if args.record is not None else None)
     except DisplayUnavailable as err:
         print(f"shapesort-eval: error: {err}", file=sys.stderr)
         return 2
@@ -355,7 +358,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("shapesort-eval: interrupted", file=sys.stderr)
         return 130
     if args.record is not None:
-        write_video(frames, args.record)
+        try:
+            write_video(frames, args.record)
+        except OSError as err:
+            print(f"shapesort-eval: error: {args.record}: could not be written ({err.strerror or err})",
+                  file=sys.stderr)
+            return 2
         if not args.json:
             print(f"recorded {min(args.record_episodes, metrics.episodes)} episode(s), "
                   f"{len(frames)} frames: {args.record}")
