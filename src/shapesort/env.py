@@ -193,7 +193,7 @@ class ShapeSortEnv(gym.Env):
         self._last_drop = None
         if self.render_mode == "human":
             self.render()
-        return self._obs(), self._info(dropped=False)
+        return self._obs(), self._info(False)
 
     def step(self, action):
         if self._needs_reset:
@@ -201,52 +201,45 @@ class ShapeSortEnv(gym.Env):
                 "step() called before reset() or after the episode ended: call env.reset() first"
             )
         action = _parse_action(action)
-        reward = 0.0
-        terminated = False
-        dropped = correct = trial_end = False
-        drop_stage = drop_bin = sorted_shape = sorted_color = -1
         self.steps_in_trial += 1
+        if action != DROP:  # a move: the common step, kept short (benchmarks/env_speed.py)
+            self.x = max(0, self.x - MOVE_PX) if action == LEFT else min(WIDTH, self.x + MOVE_PX)
+            if self.render_mode == "human":
+                self.render()
+            return self._obs(), 0.0, False, False, self._info(False)
 
-        if action == LEFT:
-            self.x = max(0, self.x - MOVE_PX)
-        elif action == RIGHT:
-            self.x = min(WIDTH, self.x + MOVE_PX)
+        # a drop: into the bin under the object
+        terminated = trial_end = False
+        drop_stage, drop_x, drop_bin = self.stage, self.x, bin_index(self.x)
+        sorted_shape, sorted_color = self.shape, self.color
+        if self.stage == 0:
+            correct = drop_bin == self.shape
+            reward = CORRECT_REWARD if correct else WRONG_REWARD
+            self.shape_drop_correct = correct
+            self.shape_correct += int(correct)
+            self.stage = 1  # same object, same x, now on the color conveyor
         else:
-            dropped = True
-            drop_stage, drop_x, drop_bin = self.stage, self.x, bin_index(self.x)
-            sorted_shape, sorted_color = self.shape, self.color
-            if self.stage == 0:
-                correct = drop_bin == self.shape
-                reward = CORRECT_REWARD if correct else WRONG_REWARD
-                self.shape_drop_correct = correct
-                self.shape_correct += int(correct)
-                self.stage = 1  # same object, same x, now on the color conveyor
+            correct = drop_bin == self.color
+            reward = CORRECT_REWARD if correct else WRONG_REWARD
+            if correct and self.shape_drop_correct:
+                reward += BOTH_CORRECT_BONUS
+                self.both_correct += 1
+            self.color_correct += int(correct)
+            self.trial += 1
+            trial_end = True
+            if self.trial >= self.max_trials:
+                terminated = True
+                self._needs_reset = True
             else:
-                correct = drop_bin == self.color
-                reward = CORRECT_REWARD if correct else WRONG_REWARD
-                if correct and self.shape_drop_correct:
-                    reward += BOTH_CORRECT_BONUS
-                    self.both_correct += 1
-                self.color_correct += int(correct)
-                self.trial += 1
-                trial_end = True
-                if self.trial >= self.max_trials:
-                    terminated = True
-                    self._needs_reset = True
-                else:
-                    self._new_object()
-
+                self._new_object()
         self.score += reward
         if self.render_mode == "human":
-            if dropped:  # what the drop animation shows: the object before it left
-                self._last_drop = {"stage": drop_stage, "x": drop_x, "bin": drop_bin,
-                                   "shape": sorted_shape, "color": sorted_color, "correct": correct}
+            # what the drop animation shows: the object as it was before it left
+            self._last_drop = {"stage": drop_stage, "x": drop_x, "bin": drop_bin,
+                               "shape": sorted_shape, "color": sorted_color, "correct": correct}
             self.render()
             self._last_drop = None
-        info = self._info(
-            dropped=dropped, drop_stage=drop_stage, drop_bin=drop_bin, correct=correct,
-            sorted_shape=sorted_shape, sorted_color=sorted_color, trial_end=trial_end,
-        )
+        info = self._info(True, drop_stage, drop_bin, correct, sorted_shape, sorted_color, trial_end)
         return self._obs(), reward, terminated, False, info
 
     def _obs(self) -> np.ndarray:
@@ -254,9 +247,10 @@ class ShapeSortEnv(gym.Env):
         obs[9] = self.x / WIDTH
         return obs
 
-    def _info(self, *, dropped: bool, drop_stage: int = -1, drop_bin: int = -1,
+    def _info(self, dropped: bool, drop_stage: int = -1, drop_bin: int = -1,
               correct: bool = False, sorted_shape: int = -1, sorted_color: int = -1,
               trial_end: bool = False) -> dict[str, Any]:
+        # positional: this runs on every step, and keyword passing costs measurably here
         return {
             "stage": self.stage,
             "trial": self.trial,
