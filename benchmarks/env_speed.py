@@ -4,7 +4,9 @@
 
 Both envs are stepped unwrapped (the class itself, no TimeLimit or checker wrappers) with the
 same pre-drawn random actions, resetting on termination; and then once more through
-``gym.make`` with its default wrappers. Prints medians over the repeats.
+``gym.make`` with its default wrappers. The two envs alternate in short blocks, and the ratio
+is the median of the per-block ratios, so the machine's drift between blocks cancels. Prints
+medians over the repeats.
 """
 
 from __future__ import annotations
@@ -43,9 +45,9 @@ def frames_per_second(n: int) -> float:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--steps", type=int, default=200_000)
-    p.add_argument("--repeats", type=int, default=5)
-    p.add_argument("--frames", type=int, default=1000)
+    p.add_argument("--steps", type=int, default=50_000, help="steps per block")
+    p.add_argument("--repeats", type=int, default=15, help="blocks of each env")
+    p.add_argument("--frames", type=int, default=300)
     args = p.parse_args()
     from gymnasium.envs.classic_control.cartpole import CartPoleEnv
 
@@ -60,13 +62,14 @@ def main() -> None:
         rows["cartpole (gym.make)"].append(steps_per_second(gym.make("CartPole-v1"), actions2))
         rows["fps"].append(frames_per_second(args.frames))
     med = {k: statistics.median(v) for k, v in rows.items()}
-    print(f"{args.steps} random steps per run, {args.repeats} runs, medians")
-    print("| env | steps/s | ratio to CartPole-v1 |")
+    ratio = lambda a, b: statistics.median(x / y for x, y in zip(rows[a], rows[b]))  # noqa: E731
+    print(f"{args.steps} random steps per block, {args.repeats} blocks of each, alternating; medians")
+    print("| env | steps/s | ratio to CartPole-v1 (median of per-block ratios) |")
     print("|---|---|---|")
-    print(f"| ShapeSortEnv (unwrapped) | {med['shapesort']:,.0f} | {med['shapesort'] / med['cartpole']:.2f}x |")
+    print(f"| ShapeSortEnv (unwrapped) | {med['shapesort']:,.0f} | {ratio('shapesort', 'cartpole'):.2f}x |")
     print(f"| CartPoleEnv (unwrapped) | {med['cartpole']:,.0f} | 1.00x |")
     print(f"| ShapeSort-v0 (gym.make) | {med['shapesort (gym.make)']:,.0f} | "
-          f"{med['shapesort (gym.make)'] / med['cartpole (gym.make)']:.2f}x |")
+          f"{ratio('shapesort (gym.make)', 'cartpole (gym.make)'):.2f}x |")
     print(f"| CartPole-v1 (gym.make) | {med['cartpole (gym.make)']:,.0f} | 1.00x |")
     print(f"rgb_array: {med['fps']:,.0f} frames/s (step + render, {args.frames} frames per run)")
 

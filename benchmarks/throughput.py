@@ -10,7 +10,7 @@ Measured in one process, alternating, with one torch thread each:
 - SB3: Stable-Baselines3's DQN with the same network (256-256), batch, buffer, update ratio
   and target sync (needs ``pip install stable-baselines3``; skipped with a note otherwise).
 Both learners run with a fixed epsilon of 0.05, so both pay for a forward pass on 95% of the
-steps. Prints medians over the repeats, and ratios of the medians.
+steps. Prints medians over the repeats, and the medians of the per-repeat ratios.
 """
 
 from __future__ import annotations
@@ -90,9 +90,11 @@ def main() -> None:
     print(f"| shapesort train() | {med['shapesort']:.0f} | {', '.join(f'{v:.0f}' for v in results['shapesort'])} |")
     if have_sb3:
         print(f"| SB3 DQN | {med['sb3']:.0f} | {', '.join(f'{v:.0f}' for v in results['sb3'])} |")
-    print(f"shapesort / ceiling: {med['shapesort'] / med['ceiling']:.1%}")
+    # ratios of runs made next to each other, so that the machine's drift cancels
+    ratio = lambda a, b: statistics.median(x / y for x, y in zip(results[a], results[b]))  # noqa: E731
+    print(f"shapesort / ceiling: {ratio('shapesort', 'ceiling'):.1%} (median of per-repeat ratios)")
     if have_sb3:
-        print(f"shapesort / SB3: {med['shapesort'] / med['sb3']:.2f}x")
+        print(f"shapesort / SB3: {ratio('shapesort', 'sb3'):.2f}x (median of per-repeat ratios)")
 
 
 if __name__ == "__main__":
