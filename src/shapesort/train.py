@@ -78,19 +78,27 @@ class TrainConfig:
     threads: int = _opt("torch CPU threads; 1 is fastest for this small net and keeps runs repeatable", default=1)
     progress: bool = _opt("show a progress bar", default=True)
     # ---- the learner (fixed for the life of a run: a resume keeps the checkpoint's)
-    lr: float = _opt("Adam learning rate", default=1e-3)
-    gamma: float = _opt("discount factor", default=0.9)
-    batch_size: int = _opt("minibatch size", default=64)
-    buffer_size: int = _opt("replay buffer capacity (transitions)", default=50_000)
-    eps_start: float = _opt("initial epsilon", default=1.0)
-    eps_decay: float = _opt("epsilon multiplier after each episode", default=0.98)
+    lr: float = _opt("Adam learning rate; higher learns faster, lower is steadier", default=1e-3)
+    gamma: float = _opt(
+        "discount factor; higher looks further ahead but shrinks the value gap between "
+        "neighbouring moves (at 0.99 the agent settles into move loops)", default=0.9)
+    batch_size: int = _opt("minibatch size; larger gives smoother updates that cost more", default=64)
+    buffer_size: int = _opt(
+        "replay buffer capacity (transitions); larger keeps older, more varied experience", default=50_000)
+    eps_start: float = _opt("initial epsilon (the share of random actions)", default=1.0)
+    eps_decay: float = _opt(
+        "epsilon multiplier after each episode; smaller exploits sooner and risks a poor policy", default=0.98)
     eps_min: float = _opt("epsilon floor", default=0.05)
     target_sync_episodes: int = _opt("copy the policy net to the target net every N episodes (0: off)", default=0)
-    target_sync_steps: int = _opt("copy the policy net to the target net every N env steps (0: off)", default=100)
-    n_step: int = _opt("steps per bootstrapped return", default=1)
-    updates_per_step: int = _opt("gradient updates per env step", default=1)
+    target_sync_steps: int = _opt(
+        "copy the policy net to the target net every N env steps (0: off); more often spreads "
+        "values along the move chain faster, less often is steadier", default=100)
+    n_step: int = _opt(
+        "steps per bootstrapped return; more spreads rewards back faster but adds bias from "
+        "exploratory moves", default=1)
+    updates_per_step: int = _opt("gradient updates per env step; more learns more per step, costs more time", default=1)
     learning_starts: int = _opt("env steps before the first update", default=64)
-    loss: str = _opt("mse (the paper) or huber", default="mse")
+    loss: str = _opt("mse (the paper) or huber (less swayed by large TD errors)", default="mse")
     trial_end_terminal: bool = _opt(
         "do not bootstrap across the end of a trial (the next object is independent of the past)", default=True)
 
