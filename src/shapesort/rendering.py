@@ -8,6 +8,7 @@ window (user-expectations.md: openai/gym #2924, #1409).
 from __future__ import annotations
 
 import os
+import sys
 from typing import Any
 
 import numpy as np
@@ -58,6 +59,12 @@ def _draw_shape(surface, shape: int, center: tuple[int, int], radius: int, color
         pygame.draw.rect(surface, color, pygame.Rect(cx - w // 2, cy - r, w, 2 * r))
 
 
+_NO_DISPLAY_MESSAGE = (
+    "no display found for render_mode='human': use --render rgb_array (or none), "
+    "or run under a virtual display such as xvfb-run"
+)
+
+
 class Renderer:
     """Draws scenes described by ``ShapeSortEnv._scene()``; owns the window in human mode."""
 
@@ -77,6 +84,12 @@ class Renderer:
 
     def _open_window(self) -> None:
         requested = os.environ.get("SDL_VIDEODRIVER", "")
+        no_display = _NO_DISPLAY_MESSAGE
+        # On Linux with neither X11 nor Wayland announced there is nothing to open; say so
+        # before SDL probes its drivers and prints its own noise to stderr.
+        if (sys.platform.startswith("linux") and not requested
+                and not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY")):
+            raise DisplayUnavailable(no_display)
         try:
             pygame.display.init()
             driver = pygame.display.get_driver()
@@ -84,10 +97,7 @@ class Renderer:
             # display. Refuse that unless the user asked for it (the tests do).
             if driver in ("offscreen", "dummy") and requested not in ("offscreen", "dummy"):
                 pygame.display.quit()
-                raise DisplayUnavailable(
-                    "no display found for render_mode='human': use --render rgb_array "
-                    "(or none), or run under a virtual display such as xvfb-run"
-                )
+                raise DisplayUnavailable(no_display)
             self.window = pygame.display.set_mode((WIDTH, HEIGHT))
         except pygame.error as err:
             raise DisplayUnavailable(
