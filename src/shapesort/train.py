@@ -422,17 +422,19 @@ def train(config: TrainConfig, *, explicit: set[str] | None = None, log=None) ->
                 # with every env between episodes, so a checkpoint needs no env mid-state.
                 round_start = time.perf_counter()
                 n = min(k, config.episodes - episode)
-                obs = np.stack([envs[i].reset(seed=config.seed + i if episode == 0 else None)[0]
-                                for i in range(n)])
-                active = np.ones(n, dtype=bool)
-                ep_return, ep_steps = np.zeros(n), np.zeros(n, dtype=np.int64)
+                # Plain lists: per-element numpy indexing costs more than the env step here.
+                obs = [envs[i].reset(seed=config.seed + i if episode == 0 else None)[0] for i in range(n)]
+                active = list(range(n))  # the envs still in their episode, in order
+                ep_return, ep_steps = [0.0] * n, [0] * n
                 final_info: list[dict] = [{}] * n
-                final_truncated = np.zeros(n, dtype=bool)
+                final_truncated = [False] * n
                 losses: list[float] = []
-                while active.any():
-                    idx = np.flatnonzero(active)
-                    actions = [agent.act(obs[0])] if n == 1 else agent.act_batch(obs[idx])
-                    for i, action in zip(idx, actions):
+                while active:
+                    if n == 1:
+                        actions = [agent.act(obs[0])]
+                    else:
+                        actions = agent.act_batch(np.stack([obs[i] for i in active]))
+                    for i, action in zip(list(active), actions):
                         action = int(action)
                         next_obs, reward, terminated, truncated, info = envs[i].step(action)
                         ep_return[i] += reward
@@ -442,7 +444,7 @@ def train(config: TrainConfig, *, explicit: set[str] | None = None, log=None) ->
                         collectors[i].add(buffer, obs[i], action, reward, next_obs, cut, truncated)
                         obs[i] = next_obs
                         if terminated or truncated:
-                            active[i] = False
+                            active.remove(i)
                             final_info[i], final_truncated[i] = info, truncated
                             collectors[i].clear()
                         if n == 1 and can_update():  # one env: update after its step, as in DQN
@@ -486,14 +488,14 @@ def train(config: TrainConfig, *, explicit: set[str] | None = None, log=None) ->
                 metrics_file.flush()
                 save_checkpoint()
                 if tb is not None:
-                    _log_tensorboard(tb, env_steps, float(ep_return.mean()), final_info, trials, losses,
-                                     agent.epsilon, greedy_return, int(ep_steps.sum()),
+                    _log_tensorboard(tb, env_steps, float(np.mean(ep_return)), final_info, trials, losses,
+                                     agent.epsilon, greedy_return, sum(ep_steps),
                                      time.perf_counter() - round_start)
                 if progress is not None:
                     right = sum(f["shape_correct"] + f["color_correct"] for f in final_info)
                     progress.update(n)
                     progress.set_postfix(
-                        ret=f"{ep_return.mean():.0f}", acc=f"{right / (2 * trials * n):.0%}",
+                        ret=f"{np.mean(ep_return):.0f}", acc=f"{right / (2 * trials * n):.0%}",
                         greedy=f"{greedy_return:.0f}", eps=f"{agent.epsilon:.2f}", refresh=False)
             else:
                 if target is not None and solved_episode is not None and greedy_return >= target:
