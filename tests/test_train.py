@@ -239,3 +239,13 @@ def test_checkpoints_can_skip_the_buffer_and_resume_says_so(tmp_path, capsys):
     result = train(tiny(tmp_path, episodes=3, checkpoint_buffer=False))
     assert result.episodes == 3
     assert "no replay buffer" in capsys.readouterr().err
+
+
+def test_the_stop_target_is_capped_at_the_best_return_of_the_trials(tmp_path, monkeypatch):
+    import shapesort.train as train_mod
+    from shapesort.evaluate import TrialTable
+
+    solved = TrialTable(np.full((4, 4), 30.0), np.ones((4, 4), int), np.zeros((4, 4), bool))
+    monkeypatch.setattr(train_mod, "greedy_trial_table", lambda policy: solved)
+    result = train(tiny(tmp_path, episodes=20, trials=2, stop_at_return=150.0))
+    assert result.stopped_by == "target" and result.greedy_return == 60 and result.episodes == 1

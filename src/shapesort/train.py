@@ -63,7 +63,8 @@ class TrainConfig:
     preset: str = _opt("default (solves the task) or paper (the seed paper's exact values)", default="default")
     eval_every: int = _opt("greedy evaluation every this many episodes", default=1)
     stop_at_return: float | None = _opt(
-        "stop once the greedy return reaches this ('none' trains all episodes)", default=150.0)
+        "stop once the greedy return reaches this, capped at the best possible (30 a trial; "
+        "'none' trains all episodes)", default=150.0)
     max_env_steps: int | None = _opt(
         "also stop after the episode in which this many env steps is reached ('none': no cap)", default=None)
     checkpoint_buffer: bool = _opt(
@@ -405,7 +406,8 @@ def train(config: TrainConfig, *, explicit: set[str] | None = None, log=None) ->
         writer.writerow(METRICS_COLUMNS)
     stopped_by = "episodes"
     greedy_policy = agent.greedy_actions
-    target = config.stop_at_return
+    # 150 is the best return of 5 trials; with --trials K the best is 30 K, so cap the target
+    target = None if config.stop_at_return is None else min(config.stop_at_return, 30.0 * config.trials)
     trials = config.trials
     can_update = lambda: env_steps >= config.learning_starts and len(buffer) >= config.batch_size  # noqa: E731
     try:
