@@ -120,7 +120,7 @@ def test_eval_record_without_imageio_names_the_pip_command(trained, tmp_path, ca
     monkeypatch.setitem(sys.modules, "imageio", None)  # import imageio now raises ImportError
     assert main(["--model", str(trained / "model.pt"), "--record", str(tmp_path / "a.gif")]) == 2
     err = capsys.readouterr().err
-    assert "pip install 'shapesort[video]'" in err and err.count("\n") == 1
+    assert "pip install imageio" in err and err.count("\n") == 1
 
 
 def test_config_file_reruns_a_run_and_flags_override_it(trained, tmp_path):

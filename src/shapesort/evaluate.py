@@ -271,7 +271,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print exactly one JSON object and nothing else")
     p.add_argument("--record", type=Path, default=None, metavar="OUT",
                    help="record the first --record-episodes greedy episodes to OUT.gif (or .mp4 with "
-                        "imageio-ffmpeg); needs pip install 'shapesort[video]'")
+                        "imageio-ffmpeg); needs pip install imageio")
     p.add_argument("--record-episodes", type=positive_int, default=1,
                    help="episodes to record with --record (default: 1)")
     return p
@@ -286,7 +286,7 @@ def check_recording(path: Path) -> None:
         import imageio  # noqa: F401
     except ImportError:
         raise RecordingError(
-            "--record needs imageio: pip install 'shapesort[video]' (or pip install imageio)") from None
+            "--record needs imageio: pip install imageio (from a clone: pip install -e '.[video]')") from None
     if suffix == ".mp4":
         try:
             import imageio_ffmpeg  # noqa: F401

@@ -72,7 +72,7 @@ class TrainConfig:
         "checkpoints are ~6 MB smaller and a resume starts with an empty buffer)", default=True)
     tensorboard: bool = _opt(
         "log return, accuracy, loss, epsilon, greedy return and steps/s to DIR/tensorboard "
-        "(needs pip install 'shapesort[tensorboard]')", default=False)
+        "(needs pip install tensorboard)", default=False)
     num_envs: int = _opt(
         "envs stepped in lockstep with one batched forward pass; with more than one, "
         "updates_per_step counts vector steps (as SB3 does)", default=1)
@@ -534,7 +534,8 @@ def _tensorboard_writer(folder: Path, global_step: int):
         from torch.utils.tensorboard import SummaryWriter
     except ImportError:
         raise TrainingError(
-            "--tensorboard needs the tensorboard package: pip install 'shapesort[tensorboard]'") from None
+            "--tensorboard needs the tensorboard package: pip install tensorboard "
+            "(from a clone: pip install -e '.[tensorboard]')") from None
     # purge_step drops events a killed run logged after its last checkpoint (those at the
     # checkpoint's own step were logged after it was saved, and stay), so a resumed
     # run continues the same curves from the restored global step (user-expectations.md).
