@@ -36,3 +36,18 @@ def run_training(folder: Path, preset: str = "default", **overrides) -> dict:
     if out.returncode != 0:
         raise RuntimeError(f"training failed ({args}):\n{out.stderr[-2000:]}")
     return {**json.loads(out.stdout.strip().splitlines()[-1]), "folder": str(folder), **overrides}
+
+
+def print_table(headers: list[str], rows: list[list]) -> None:
+    """A markdown table after a blank line (the per-run log above it stays separate)."""
+    print("\n| " + " | ".join(headers) + " |")
+    print("|" + "---|" * len(headers))
+    for row in rows:
+        print("| " + " | ".join(str(cell) for cell in row) + " |")
+
+
+def save_rows(path: Path | None, rows: list[dict]) -> None:
+    """Keep the per-run rows as JSON, for tables and plots made later without rerunning."""
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(rows, indent=1))

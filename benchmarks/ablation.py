@@ -13,12 +13,11 @@ arm, how many seeds solved, the median env steps, and the median greedy return a
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from _runs import run_training
+from _runs import print_table, run_training, save_rows
 
 RUNS = Path(__file__).resolve().parents[1] / "runs" / "ablation"
 
@@ -59,16 +58,15 @@ def main() -> None:
 
     with ThreadPoolExecutor(args.jobs) as pool:
         rows = list(pool.map(one, jobs))
-    print(f"\n| arm (from the paper preset) | solved (of {args.seeds}) | median env steps | median final greedy return |")
-    print("|---|---|---|---|")
+    table = []
     for arm in ARMS:
         rs = [r for r in rows if r["arm"] == arm]
-        solved = sum(r["solved_env_steps"] is not None for r in rs)
-        print(f"| {arm} | {solved} | {statistics.median(r['env_steps'] for r in rs):.0f} | "
-              f"{statistics.median(r['greedy_return'] for r in rs):.1f} |")
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(rows, indent=1))
+        table.append([arm, sum(r["solved_env_steps"] is not None for r in rs),
+                      f"{statistics.median(r['env_steps'] for r in rs):.0f}",
+                      f"{statistics.median(r['greedy_return'] for r in rs):.1f}"])
+    print_table(["arm (from the paper preset)", f"solved (of {args.seeds})", "median env steps",
+                 "median final greedy return"], table)
+    save_rows(args.json, rows)
 
 
 if __name__ == "__main__":

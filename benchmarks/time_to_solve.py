@@ -17,7 +17,7 @@ import json
 import statistics
 from pathlib import Path
 
-from _runs import run_training  # noqa: E402  (benchmarks/ is run as a script folder)
+from _runs import print_table, run_training, save_rows  # noqa: E402  (run as a script folder)
 
 RUNS = Path(__file__).resolve().parents[1] / "runs" / "time_to_solve"
 
@@ -68,17 +68,17 @@ def main() -> None:
     for preset in [] if args.from_json else args.presets:
         cap = args.paper_cap if preset == "paper" else args.default_cap
         all_rows += measure(preset, list(range(args.seeds)), cap)
-    print("\n| preset | solved | median s to 150 | median env steps | median final greedy | peak RSS |")
-    print("|---|---|---|---|---|---|")
+    table = []
     for preset in args.presets:
         s = summarize([r for r in all_rows if r["preset"] == preset])
         # with half or more unsolved, the median is a run stopped at its cap: a lower bound
         bound = "> " if 2 * s["solved"] <= s["runs"] else ""
-        print(f"| {preset} | {s['solved']}/{s['runs']} | {bound}{s['median_seconds']:.1f} | "
-              f"{bound}{s['median_env_steps']:.0f} | {s['median_final_greedy']:.1f} | {s['max_peak_rss_mb']:.0f} MB |")
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(all_rows, indent=1))
+        table.append([preset, f"{s['solved']}/{s['runs']}", f"{bound}{s['median_seconds']:.1f}",
+                      f"{bound}{s['median_env_steps']:.0f}", f"{s['median_final_greedy']:.1f}",
+                      f"{s['max_peak_rss_mb']:.0f} MB"])
+    print_table(["preset", "solved", "median s to 150", "median env steps", "median final greedy",
+                 "peak RSS"], table)
+    save_rows(args.json, all_rows)
 
 
 if __name__ == "__main__":

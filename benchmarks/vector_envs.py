@@ -10,11 +10,10 @@ counts vector steps, as in SB3), so K trades updates per transition for wall tim
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 from pathlib import Path
 
-from _runs import run_training
+from _runs import print_table, run_training, save_rows
 
 RUNS = Path(__file__).resolve().parents[1] / "runs" / "vector_envs"
 
@@ -35,17 +34,16 @@ def main() -> None:
             rows.append(row)
             print(f"K={k} seed {seed}: {'solved' if row['solved_env_steps'] else 'NOT solved'} after "
                   f"{row['env_steps']} env steps, {row['train_seconds']:.1f} s", flush=True)
-    print(f"\n| --num-envs | solved (of {args.seeds}) | median s to 150 | median env steps | median updates |")
-    print("|---|---|---|---|---|")
+    table = []
     for k in args.ks:
         rs = [r for r in rows if r["k"] == k]
-        solved = sum(r["solved_env_steps"] is not None for r in rs)
         steps = statistics.median(r["env_steps"] for r in rs)
-        print(f"| {k} | {solved} | {statistics.median(r['train_seconds'] for r in rs):.1f} | "
-              f"{steps:.0f} | ~{steps / k:.0f} |")
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(rows, indent=1))
+        table.append([k, sum(r["solved_env_steps"] is not None for r in rs),
+                      f"{statistics.median(r['train_seconds'] for r in rs):.1f}", f"{steps:.0f}",
+                      f"~{steps / k:.0f}"])
+    print_table(["--num-envs", f"solved (of {args.seeds})", "median s to 150", "median env steps",
+                 "median updates"], table)
+    save_rows(args.json, rows)
 
 
 if __name__ == "__main__":

@@ -178,9 +178,6 @@ class NStepCollector:
         buffer.add(obs, action, ret, next_obs, terminated, truncated,
                    self.gamma ** (len(self.pending) + 1))
 
-    def clear(self) -> None:
-        self.pending.clear()
-
 
 def _adam(params, lr: float) -> torch.optim.Optimizer:
     """Adam, fused where this torch supports it: one kernel for the whole step is about a

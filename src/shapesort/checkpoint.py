@@ -35,6 +35,13 @@ class CheckpointError(Exception):
     """A file that cannot be used as a shapesort checkpoint or model; the message names it."""
 
 
+def one_line(err: BaseException, limit: int = 120) -> str:
+    """The first line of an exception's message (or its type), short enough for one error line."""
+    text = str(err).strip()
+    reason = text.splitlines()[0] if text else type(err).__name__
+    return reason if len(reason) <= limit else reason[: limit - 3] + "..."
+
+
 def _fsync_dir(folder: Path) -> None:
     try:
         fd = os.open(folder, os.O_RDONLY)
@@ -114,11 +121,9 @@ def safe_load(path: Path, *, expected_format: str | tuple[str, ...]) -> dict[str
             warnings.simplefilter("ignore")
             data = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:  # noqa: BLE001 - every failure mode becomes one clear line
-        reason = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        reason = one_line(err)
         if "weights_only" in str(err) or "Unsupported global" in str(err):
             reason = "it holds objects that could run code, which shapesort refuses to load"
-        elif len(reason) > 120:
-            reason = reason[:117] + "..."
         raise CheckpointError(f"{path}: not a readable shapesort file ({reason})") from None
     if not isinstance(data, dict) or data.get("format") not in formats:
         raise CheckpointError(

@@ -19,7 +19,7 @@ import numpy as np
 from shapesort import COLORS, SHAPES, STEPS_PER_TRIAL_LIMIT, make_env
 from shapesort.checkpoint import (
     BEST_NAME, CHECKPOINT_FORMAT, CHECKPOINT_NAME, MODEL_FORMAT, MODEL_NAME, CheckpointError,
-    default_file_mode, safe_load,
+    default_file_mode, one_line, safe_load,
 )
 from shapesort.env import DisplayUnavailable, ShapeSortEnv
 from shapesort._cli import positive_int
@@ -217,8 +217,7 @@ def load_policy(path: Path, device: str = "cpu"):
         net = QNetwork(int(arch["obs_dim"]), int(arch["n_actions"]), int(arch["hidden"]))
         net.load_state_dict(state)
     except (KeyError, TypeError, ValueError, RuntimeError) as err:
-        reason = str(err).strip().splitlines()[0][:120] if str(err).strip() else type(err).__name__
-        raise CheckpointError(f"{path}: does not hold a matching Q-network ({reason})") from None
+        raise CheckpointError(f"{path}: does not hold a matching Q-network ({one_line(err)})") from None
     if net.obs_dim != 10 or net.n_actions != 3:
         raise CheckpointError(
             f"{path}: network is {net.obs_dim}->{net.n_actions}, ShapeSort needs 10->3"

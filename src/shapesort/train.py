@@ -11,6 +11,7 @@ import argparse
 import csv
 import dataclasses
 import json
+import os
 import signal
 import sys
 import time
@@ -27,7 +28,7 @@ from shapesort._cli import positive_int
 from shapesort.agent import DoubleDQNAgent, NStepCollector, ReplayBuffer, resolve_device
 from shapesort.checkpoint import (
     BEST_NAME, CHECKPOINT_FORMAT, CHECKPOINT_NAME, FORMAT_VERSION, MODEL_FORMAT, MODEL_NAME,
-    PREVIOUS_NAME, CheckpointError, atomic_save, remove_stale_temp_files, safe_load,
+    PREVIOUS_NAME, CheckpointError, atomic_save, one_line, remove_stale_temp_files, safe_load,
 )
 from shapesort.env import DisplayUnavailable
 from shapesort.evaluate import greedy_trial_table
@@ -217,11 +218,15 @@ class _StopFlag:
 
 
 # --------------------------------------------------------------------------- the run
+def _architecture(agent: DoubleDQNAgent) -> dict[str, int]:
+    net = agent.policy_net
+    return {"obs_dim": net.obs_dim, "n_actions": net.n_actions, "hidden": net.hidden}
+
+
 def _model_file(agent: DoubleDQNAgent, config: TrainConfig, episode: int, greedy: float) -> dict:
     net = agent.policy_net
     return {
-        "format": MODEL_FORMAT, "version": FORMAT_VERSION,
-        "architecture": {"obs_dim": net.obs_dim, "n_actions": net.n_actions, "hidden": net.hidden},
+        "format": MODEL_FORMAT, "version": FORMAT_VERSION, "architecture": _architecture(agent),
         "policy_net": {k: v.detach().cpu() for k, v in net.state_dict().items()},
         "config": config.to_dict(), "episode": episode, "greedy_return": greedy,
         "shapesort_version": shapesort.__version__,
@@ -302,12 +307,12 @@ def train(config: TrainConfig, *, explicit: set[str] | None = None, log=None) ->
         raise TrainingError(f"{folder}: cannot create the checkpoint folder ({err.strerror})") from None
     if not folder.is_dir():
         raise TrainingError(f"{folder}: is not a folder")
-    import os
-
     if not os.access(folder, os.W_OK | os.X_OK):
         raise TrainingError(f"{folder}: the checkpoint folder is not writable")
     for stale in remove_stale_temp_files(folder):
         log(f"removed a temp file left by an interrupted run: {stale}")
+    if config.tensorboard:
+        _require_tensorboard()  # fail before anything is written, not after the first checkpoint
 
     saved, from_previous = (None, False) if config.fresh else _load_resume_state(folder, log)
     if saved is not None:
@@ -361,8 +366,7 @@ def train(config: TrainConfig, *, explicit: set[str] | None = None, log=None) ->
         except (KeyError, TypeError, ValueError, RuntimeError) as err:
             for env in envs:
                 env.close()
-            reason = str(err).strip().splitlines()[0][:120] if str(err).strip() else type(err).__name__
-            raise TrainingError(f"{folder / CHECKPOINT_NAME}: cannot resume from it ({reason})") from None
+            raise TrainingError(f"{folder / CHECKPOINT_NAME}: cannot resume from it ({one_line(err)})") from None
         log(f"resuming from {folder / CHECKPOINT_NAME} at episode {episode} ({env_steps} env steps)")
     elif metrics_path.exists():
         metrics_path.unlink()  # a fresh run starts its own log
@@ -374,7 +378,7 @@ def train(config: TrainConfig, *, explicit: set[str] | None = None, log=None) ->
             "format": CHECKPOINT_FORMAT, "version": FORMAT_VERSION,
             "shapesort_version": shapesort.__version__,
             "config": config.to_dict(),
-            "architecture": {"obs_dim": 10, "n_actions": 3, "hidden": agent.policy_net.hidden},
+            "architecture": _architecture(agent),
             "agent": agent.state_dict(),
             "buffer": buffer.state_dict() if config.checkpoint_buffer else None,
             "torch_rng": torch.get_rng_state(),
@@ -409,11 +413,18 @@ def train(config: TrainConfig, *, explicit: set[str] | None = None, log=None) ->
     # 150 is the best return of 5 trials; with --trials K the best is 30 K, so cap the target
     target = None if config.stop_at_return is None else min(config.stop_at_return, 30.0 * config.trials)
     trials = config.trials
-    can_update = lambda: env_steps >= config.learning_starts and len(buffer) >= config.batch_size  # noqa: E731
+
+    def learn() -> None:
+        if env_steps >= config.learning_starts and len(buffer) >= config.batch_size:
+            for _ in range(config.updates_per_step):
+                losses.append(agent.update(buffer.sample(config.batch_size, device)))
+
+    def reached_target() -> bool:
+        return target is not None and solved_episode is not None and greedy_return >= target
     try:
         with _StopFlag() as stop:
             while episode < config.episodes:
-                if target is not None and solved_episode is not None and greedy_return >= target:
+                if reached_target():
                     stopped_by = "target"
                     break
                 if config.max_env_steps is not None and env_steps >= config.max_env_steps:
@@ -445,18 +456,15 @@ def train(config: TrainConfig, *, explicit: set[str] | None = None, log=None) ->
                         cut = terminated or (config.trial_end_terminal and info["trial_end"])
                         collectors[i].add(buffer, obs[i], action, reward, next_obs, cut, truncated)
                         obs[i] = next_obs
-                        if terminated or truncated:
+                        if terminated or truncated:  # the collector has flushed this episode
                             active.remove(i)
                             final_info[i], final_truncated[i] = info, truncated
-                            collectors[i].clear()
-                        if n == 1 and can_update():  # one env: update after its step, as in DQN
-                            for _ in range(config.updates_per_step):
-                                losses.append(agent.update(buffer.sample(config.batch_size, device)))
+                        if n == 1:  # one env: update after its step, as in DQN
+                            learn()
                         if config.target_sync_steps and env_steps % config.target_sync_steps == 0:
                             agent.sync_target()
-                    if n > 1 and can_update():  # several envs: updates per vector step (as SB3)
-                        for _ in range(config.updates_per_step):
-                            losses.append(agent.update(buffer.sample(config.batch_size, device)))
+                    if n > 1:  # several envs: updates per vector step (as SB3)
+                        learn()
                     if stop.signal is not None:
                         raise _Interrupted("sigterm" if stop.signal == signal.SIGTERM else "interrupt")
                     if config.render == "human" and envs[0].unwrapped.window_closed:
@@ -483,7 +491,7 @@ def train(config: TrainConfig, *, explicit: set[str] | None = None, log=None) ->
                     info = final_info[i]
                     writer.writerow([
                         first + i + 1, env_steps, ep_return[i], info["shape_correct"] / trials,
-                        info["color_correct"] / trials, info["both_correct"] / trials, int(ep_steps[i]),
+                        info["color_correct"] / trials, info["both_correct"] / trials, ep_steps[i],
                         int(final_truncated[i]), round(agent.epsilon, 6), loss,
                         "" if np.isnan(greedy_return) else greedy_return, elapsed,
                     ])
@@ -500,7 +508,7 @@ def train(config: TrainConfig, *, explicit: set[str] | None = None, log=None) ->
                         ret=f"{np.mean(ep_return):.0f}", acc=f"{right / (2 * trials * n):.0%}",
                         greedy=f"{greedy_return:.0f}", eps=f"{agent.epsilon:.2f}", refresh=False)
             else:
-                if target is not None and solved_episode is not None and greedy_return >= target:
+                if reached_target():
                     stopped_by = "target"
     except _Interrupted as why:
         stopped_by = why.args[0]
@@ -529,13 +537,17 @@ class _Interrupted(Exception):
     pass
 
 
-def _tensorboard_writer(folder: Path, global_step: int):
+def _require_tensorboard() -> None:
     try:
-        from torch.utils.tensorboard import SummaryWriter
+        import tensorboard  # noqa: F401
     except ImportError:
         raise TrainingError(
             "--tensorboard needs the tensorboard package: pip install tensorboard "
             "(from a clone: pip install -e '.[tensorboard]')") from None
+
+
+def _tensorboard_writer(folder: Path, global_step: int):
+    from torch.utils.tensorboard import SummaryWriter
     # purge_step drops events a killed run logged after its last checkpoint (those at the
     # checkpoint's own step were logged after it was saved, and stay), so a resumed
     # run continues the same curves from the restored global step (user-expectations.md).
