@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import copy
 from collections import deque
+from collections.abc import Iterable
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -28,13 +29,19 @@ class QNetwork(nn.Module):
         super().__init__()
         self.obs_dim, self.n_actions, self.hidden = obs_dim, n_actions, hidden
         self.net = nn.Sequential(
-            nn.Linear(obs_dim, hidden), nn.ReLU(),
-            nn.Linear(hidden, hidden), nn.ReLU(),
+            nn.Linear(obs_dim, hidden),
+            nn.ReLU(),
+            nn.Linear(hidden, hidden),
+            nn.ReLU(),
             nn.Linear(hidden, n_actions),
         )
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return self.net(obs)
+
+    def architecture(self) -> dict[str, int]:
+        """The sizes that rebuild this network: ``QNetwork(**net.architecture())``."""
+        return {"obs_dim": self.obs_dim, "n_actions": self.n_actions, "hidden": self.hidden}
 
 
 @torch.no_grad()
@@ -45,15 +52,18 @@ def argmax_actions(net: nn.Module, obs: np.ndarray, device: torch.device) -> np.
 
 
 class Batch(NamedTuple):
-    """A sampled minibatch, as tensors on the agent's device."""
+    """A sampled minibatch, as tensors on the agent's device.
 
-    obs: torch.Tensor          # (B, obs_dim) float32
-    actions: torch.Tensor      # (B,) int64
-    rewards: torch.Tensor      # (B,) float32: the (n-step) discounted reward sum
-    next_obs: torch.Tensor     # (B, obs_dim) float32: the state to bootstrap from
-    terminated: torch.Tensor   # (B,) float32: 1 where no bootstrapping from next_obs
-    truncated: torch.Tensor    # (B,) float32: 1 where a time limit cut the episode (bootstrapped)
-    discounts: torch.Tensor    # (B,) float32: gamma ** (steps between obs and next_obs)
+    It has no ``truncated`` field: a time-limit cut is bootstrapped through, so the update
+    never reads it (the buffer keeps it, for the record of each transition).
+    """
+
+    obs: torch.Tensor  # (B, obs_dim) float32
+    actions: torch.Tensor  # (B,) int64
+    rewards: torch.Tensor  # (B,) float32: the (n-step) discounted reward sum
+    next_obs: torch.Tensor  # (B, obs_dim) float32: the state to bootstrap from
+    terminated: torch.Tensor  # (B,) float32: 1 where no bootstrapping from next_obs
+    discounts: torch.Tensor  # (B,) float32: gamma ** (steps between obs and next_obs)
 
 
 class ReplayBuffer:
@@ -79,15 +89,23 @@ class ReplayBuffer:
         self.terminated = np.zeros(capacity, dtype=np.float32)
         self.truncated = np.zeros(capacity, dtype=np.float32)
         self.discounts = np.zeros(capacity, dtype=np.float32)
-        self.pos = 0       # next slot to write
-        self.size = 0      # filled slots
+        self.pos = 0  # next slot to write
+        self.size = 0  # filled slots
         self.rng = np.random.default_rng(seed)
 
     def __len__(self) -> int:
         return self.size
 
-    def add(self, obs, action: int, reward: float, next_obs, terminated: bool,
-            truncated: bool, discount: float) -> None:
+    def add(
+        self,
+        obs: np.ndarray,
+        action: int,
+        reward: float,
+        next_obs: np.ndarray,
+        terminated: bool,
+        truncated: bool,
+        discount: float,
+    ) -> None:
         i = self.pos
         self.obs[i] = obs
         self.actions[i] = action
@@ -109,15 +127,19 @@ class ReplayBuffer:
         device = torch.device(device)
         if device.type == "cpu":  # from_numpy shares the gathered rows; .to() would only add overhead
             return Batch(*(torch.from_numpy(getattr(self, name)[idx]) for name in Batch._fields))
-        return Batch(*(torch.from_numpy(getattr(self, name)[idx]).to(device, non_blocking=True)
-                       for name in Batch._fields))
+        return Batch(
+            *(torch.from_numpy(getattr(self, name)[idx]).to(device, non_blocking=True) for name in Batch._fields)
+        )
 
     # Tensors, not numpy arrays or pickled objects, so the checkpoint loads with
-    # torch.load(weights_only=True) (user-expectations.md: checkpoints).
+    # torch.load(weights_only=True), which unpickles tensors and plain containers only.
     def state_dict(self) -> dict[str, Any]:
         n = self.size
         return {
-            "capacity": self.capacity, "obs_dim": self.obs_dim, "pos": self.pos, "size": n,
+            "capacity": self.capacity,
+            "obs_dim": self.obs_dim,
+            "pos": self.pos,
+            "size": n,
             "rng": self.rng.bit_generator.state,
             **{name: torch.from_numpy(getattr(self, name)[:n].copy()) for name in self._fields},
         }
@@ -158,10 +180,18 @@ class NStepCollector:
         if n < 1:
             raise ValueError(f"n must be >= 1, got {n}")
         self.n, self.gamma = n, gamma
-        self.pending: deque = deque()
+        self.pending: deque[tuple[np.ndarray, int, float]] = deque()
 
-    def add(self, buffer: ReplayBuffer, obs, action: int, reward: float, next_obs,
-            terminated: bool, truncated: bool) -> None:
+    def add(
+        self,
+        buffer: ReplayBuffer,
+        obs: np.ndarray,
+        action: int,
+        reward: float,
+        next_obs: np.ndarray,
+        terminated: bool,
+        truncated: bool,
+    ) -> None:
         # copy: callers may reuse the array they passed (the trainer's lockstep obs buffer)
         self.pending.append((np.array(obs, dtype=np.float32), action, reward))
         if terminated or truncated:
@@ -170,16 +200,15 @@ class NStepCollector:
         elif len(self.pending) == self.n:
             self._emit(buffer, next_obs, False, False)
 
-    def _emit(self, buffer: ReplayBuffer, next_obs, terminated: bool, truncated: bool) -> None:
+    def _emit(self, buffer: ReplayBuffer, next_obs: np.ndarray, terminated: bool, truncated: bool) -> None:
         ret = 0.0
         for k, (_, _, r) in enumerate(self.pending):
-            ret += self.gamma ** k * r
+            ret += self.gamma**k * r
         obs, action, _ = self.pending.popleft()
-        buffer.add(obs, action, ret, next_obs, terminated, truncated,
-                   self.gamma ** (len(self.pending) + 1))
+        buffer.add(obs, action, ret, next_obs, terminated, truncated, self.gamma ** (len(self.pending) + 1))
 
 
-def _adam(params, lr: float) -> torch.optim.Optimizer:
+def _adam(params: Iterable[nn.Parameter], lr: float) -> torch.optim.Optimizer:
     """Adam, fused where this torch supports it: one kernel for the whole step is about a
     quarter faster on this small net (benchmarks/throughput.py), with the same math."""
     params = list(params)
@@ -194,7 +223,7 @@ def resolve_device(device: str) -> torch.device:
     if device == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     if device == "cuda" and not torch.cuda.is_available():
-        raise ValueError("--device cuda was asked for, but PyTorch sees no CUDA GPU")
+        raise ValueError("device 'cuda' was asked for, but PyTorch sees no CUDA GPU")
     if device not in ("cpu", "cuda"):
         raise ValueError(f"device must be auto, cpu or cuda, got {device!r}")
     return torch.device(device)
@@ -211,8 +240,8 @@ class DoubleDQNAgent:
         lr: Adam learning rate (paper: 1e-3). Lower is steadier but slower.
         gamma: discount (paper: 0.99). Higher looks further ahead, but shrinks the gaps
             between the values of neighbouring moves to about 1 - gamma of the value,
-            which is what lets the paper's values settle into move loops
-            (learning-findings.md).
+            which is what lets the paper's values settle into move loops (the README's
+            "How the default learner differs from the paper").
         loss: ``"mse"`` (the paper) or ``"huber"`` (robust to large TD errors).
         eps_start, eps_decay, eps_min: epsilon starts at ``eps_start`` and is multiplied
             by ``eps_decay`` after every episode, down to ``eps_min`` (paper: 1.0, 0.98,
@@ -223,11 +252,22 @@ class DoubleDQNAgent:
             generator, which the trainer seeds once).
     """
 
-    def __init__(self, *, obs_dim: int = 10, n_actions: int = 3, hidden: int = 256,
-                 lr: float = 1e-3, gamma: float = 0.99, loss: str = "mse",
-                 eps_start: float = 1.0, eps_decay: float = 0.98, eps_min: float = 0.05,
-                 grad_clip: float | None = None, device: torch.device | str = "cpu",
-                 seed: int | None = None):
+    def __init__(
+        self,
+        *,
+        obs_dim: int = 10,
+        n_actions: int = 3,
+        hidden: int = 256,
+        lr: float = 1e-3,
+        gamma: float = 0.99,
+        loss: str = "mse",
+        eps_start: float = 1.0,
+        eps_decay: float = 0.98,
+        eps_min: float = 0.05,
+        grad_clip: float | None = None,
+        device: torch.device | str = "cpu",
+        seed: int | None = None,
+    ):
         if loss not in ("mse", "huber"):
             raise ValueError(f"loss must be 'mse' or 'huber', got {loss!r}")
         self.device = torch.device(device)
@@ -252,7 +292,8 @@ class DoubleDQNAgent:
         if self.device.type == "cpu":
             self._numpy_layers = [
                 (m.weight.detach().numpy(), m.bias.detach().numpy())
-                for m in self.policy_net.net if isinstance(m, nn.Linear)
+                for m in self.policy_net.net
+                if isinstance(m, nn.Linear)
             ]
 
     # ------------------------------------------------------------------ acting

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from shapesort.env import BIN_WIDTH, DROP, LEFT, RIGHT, WIDTH
+from shapesort.spec import DROP, LEFT, N_ACTIONS, RIGHT, WIDTH, bin_indices
 
 
 def oracle_policy(obs: np.ndarray) -> np.ndarray:
@@ -16,7 +16,7 @@ def oracle_policy(obs: np.ndarray) -> np.ndarray:
     stage = obs[:, 0] > 0.5
     target = np.where(stage, obs[:, 5:9].argmax(axis=1), obs[:, 1:5].argmax(axis=1))
     x = np.rint(obs[:, 9] * WIDTH).astype(np.int64)
-    current = np.minimum(x // BIN_WIDTH, 3)
+    current = bin_indices(x)
     return np.where(current == target, DROP, np.where(current < target, RIGHT, LEFT))
 
 
@@ -27,4 +27,4 @@ class RandomPolicy:
         self.rng = np.random.default_rng(seed)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        return self.rng.integers(0, 3, size=len(np.atleast_2d(obs)))
+        return self.rng.integers(0, N_ACTIONS, size=len(np.atleast_2d(obs)))

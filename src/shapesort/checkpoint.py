@@ -1,13 +1,18 @@
-"""Checkpoint and model files: atomic writes and safe loads.
+"""The two file formats, and the only code that writes or reads them.
 
-The seed's original wrote its checkpoint in place, so a crash mid-write destroyed the only
-copy. Here every file is written to a temp file in the same folder, fsynced, and moved into
-place with ``os.replace``; the previous checkpoint is kept as ``checkpoint.prev.pt``. At
-every instant at least one of the two is complete (issue 4).
+- A **model** file (``model.pt``, ``best.pt``) holds a greedy policy: the Q-network's weights,
+  its sizes, the config that trained it and when. :func:`write_model`, :func:`read_model`.
+- A **checkpoint** (``checkpoint.pt``, and the one before it, ``checkpoint.prev.pt``) holds a
+  whole training run, so that a resume is exact: :class:`TrainingState`,
+  :func:`write_checkpoint`, :func:`read_checkpoint`, :func:`read_latest_checkpoint`.
+
+Every file is written to a temp file in the same folder, fsynced, and moved into place with
+``os.replace``, so a crash at any moment leaves the old file or the new one, never half of
+one; the seed's original wrote its checkpoint in place, and a crash mid-write lost it.
 
 Files hold plain dicts, lists, numbers, strings and tensors only, and are always read with
 ``torch.load(weights_only=True)``: loading a file never runs code from it, and there is no
-unsafe fallback (user-expectations.md: checkpoints).
+unsafe fallback (PyTorch's ``torch.load`` documentation: "weights_only").
 """
 
 from __future__ import annotations
@@ -15,10 +20,14 @@ from __future__ import annotations
 import os
 import tempfile
 import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
 import torch
+
+from shapesort.errors import CheckpointError, one_line
 
 CHECKPOINT_FORMAT = "shapesort-checkpoint"
 MODEL_FORMAT = "shapesort-model"
@@ -31,17 +40,7 @@ BEST_NAME = "best.pt"
 TMP_PREFIX = ".tmp-"
 
 
-class CheckpointError(Exception):
-    """A file that cannot be used as a shapesort checkpoint or model; the message names it."""
-
-
-def one_line(err: BaseException, limit: int = 120) -> str:
-    """The first line of an exception's message (or its type), short enough for one error line."""
-    text = str(err).strip()
-    reason = text.splitlines()[0] if text else type(err).__name__
-    return reason if len(reason) <= limit else reason[: limit - 3] + "..."
-
-
+# --------------------------------------------------------------------------- atomic files
 def _fsync_dir(folder: Path) -> None:
     try:
         fd = os.open(folder, os.O_RDONLY)
@@ -62,21 +61,23 @@ def default_file_mode() -> int:
     return 0o666 & ~umask
 
 
-def atomic_save(obj: Any, path: Path, *, keep_previous: Path | None = None) -> None:
-    """Write ``obj`` to ``path`` so that a crash at any moment leaves a complete file.
+def atomic_write(
+    path: Path, write: Callable[[Any], None], *, keep_previous: Path | None = None, suffix: str = ""
+) -> None:
+    """Call ``write(binary_file)`` on a temp file and move it to ``path`` once it is complete.
 
-    With ``keep_previous``, the file that ``path`` held before is moved there first.
-    Raises ``CheckpointError`` (after removing the temp file) when the write fails.
+    With ``keep_previous``, the file that ``path`` held before is moved there first. Raises
+    ``CheckpointError`` (after removing the temp file) when the write fails.
     """
     path = Path(path)
     folder = path.parent
     try:
-        fd, tmp = tempfile.mkstemp(prefix=TMP_PREFIX + path.name + ".", dir=folder)
+        fd, tmp = tempfile.mkstemp(prefix=TMP_PREFIX + path.name + ".", suffix=suffix, dir=folder)
     except OSError as err:
         raise CheckpointError(f"{path}: could not be written ({err.strerror or err})") from None
     try:
         with os.fdopen(fd, "wb") as fh:
-            torch.save(obj, fh)
+            write(fh)
             fh.flush()
             os.fsync(fh.fileno())
         os.chmod(tmp, default_file_mode())
@@ -92,6 +93,11 @@ def atomic_save(obj: Any, path: Path, *, keep_previous: Path | None = None) -> N
             raise CheckpointError(f"{path}: could not be written ({err.strerror or err})") from None
         raise
     _fsync_dir(folder)
+
+
+def atomic_save(obj: Any, path: Path, *, keep_previous: Path | None = None) -> None:
+    """``torch.save(obj)`` to ``path`` atomically (see :func:`atomic_write`)."""
+    atomic_write(path, lambda fh: torch.save(obj, fh), keep_previous=keep_previous)
 
 
 def remove_stale_temp_files(folder: Path) -> list[Path]:
@@ -126,12 +132,137 @@ def safe_load(path: Path, *, expected_format: str | tuple[str, ...]) -> dict[str
             reason = "it holds objects that could run code, which shapesort refuses to load"
         raise CheckpointError(f"{path}: not a readable shapesort file ({reason})") from None
     if not isinstance(data, dict) or data.get("format") not in formats:
-        raise CheckpointError(
-            f"{path}: not a shapesort {' or '.join(f.split('-')[1] for f in formats)} file"
-        )
+        raise CheckpointError(f"{path}: not a shapesort {' or '.join(f.split('-')[1] for f in formats)} file")
     if data.get("version") != FORMAT_VERSION:
         raise CheckpointError(
             f"{path}: format version {data.get('version')!r} is not supported "
             f"(this shapesort reads version {FORMAT_VERSION})"
         )
     return data
+
+
+def _typed(path: Path, data: dict[str, Any], cls: type) -> Any:
+    """An instance of the dataclass ``cls`` from ``data``, each field's type checked."""
+    values = {}
+    for f in fields(cls):
+        if f.name not in data:
+            raise CheckpointError(f"{path}: holds no {f.name!r}")
+        value, kinds = data[f.name], _KINDS[f.name]
+        if isinstance(value, bool) or not isinstance(value, kinds):
+            raise CheckpointError(f"{path}: its {f.name!r} is a {type(value).__name__}, not what shapesort writes")
+        values[f.name] = value
+    return cls(**values)
+
+
+# --------------------------------------------------------------------------- model files
+@dataclass
+class ModelFile:
+    """A greedy policy on disk: what ``model.pt`` and ``best.pt`` hold."""
+
+    architecture: dict[str, int]  # the Q-network's sizes: obs_dim, n_actions, hidden
+    policy_net: dict[str, torch.Tensor]
+    config: dict[str, Any]  # the TrainConfig that trained it
+    episode: int
+    greedy_return: float
+    shapesort_version: str
+
+
+def write_model(path: Path, model: ModelFile) -> None:
+    atomic_save({"format": MODEL_FORMAT, "version": FORMAT_VERSION, **_as_dict(model)}, path)
+
+
+def read_model(path: Path) -> ModelFile:
+    """The policy in a model file, or in a checkpoint (its current policy net)."""
+    data = safe_load(path, expected_format=(MODEL_FORMAT, CHECKPOINT_FORMAT))
+    if data["format"] == CHECKPOINT_FORMAT:
+        state = read_checkpoint(path, data=data)
+        agent = state.agent.get("policy_net")
+        return _typed(
+            path, {**_as_dict(state), "policy_net": agent, "greedy_return": float(state.greedy_return)}, ModelFile
+        )
+    return _typed(path, data, ModelFile)
+
+
+# --------------------------------------------------------------------------- checkpoints
+@dataclass
+class TrainingState:
+    """A whole training run between two rounds: what ``checkpoint.pt`` holds."""
+
+    config: dict[str, Any]
+    architecture: dict[str, int]
+    agent: dict[str, Any]  # DoubleDQNAgent.state_dict()
+    buffer: dict[str, Any] | None  # ReplayBuffer.state_dict(), or None (--no-checkpoint-buffer)
+    torch_rng: torch.Tensor
+    env_rngs: list[dict[str, Any]]  # each env's get_rng_state()
+    episode: int
+    env_steps: int
+    metrics_rows: int  # rows of metrics.csv that this state has seen
+    best_return: float
+    greedy_return: float
+    solved_episode: int | None
+    solved_env_steps: int | None
+    elapsed: float  # training seconds before this call
+    shapesort_version: str
+
+
+def write_checkpoint(folder: Path, state: TrainingState, *, rotate: bool = True) -> None:
+    """Write ``folder/checkpoint.pt``; with ``rotate`` the one it replaces becomes checkpoint.prev.pt."""
+    folder = Path(folder)
+    atomic_save(
+        {"format": CHECKPOINT_FORMAT, "version": FORMAT_VERSION, **_as_dict(state)},
+        folder / CHECKPOINT_NAME,
+        keep_previous=folder / PREVIOUS_NAME if rotate else None,
+    )
+
+
+def read_checkpoint(path: Path, *, data: dict[str, Any] | None = None) -> TrainingState:
+    data = safe_load(path, expected_format=CHECKPOINT_FORMAT) if data is None else data
+    return _typed(path, data, TrainingState)
+
+
+def read_latest_checkpoint(folder: Path, log: Callable[[str], None]) -> tuple[TrainingState | None, bool]:
+    """The newest readable checkpoint in ``folder``, falling back to the previous one.
+
+    Returns ``(state, from_previous)``, or ``(None, False)`` when the folder holds none; raises
+    ``CheckpointError`` when neither file is usable.
+    """
+    latest, previous = Path(folder) / CHECKPOINT_NAME, Path(folder) / PREVIOUS_NAME
+    if not latest.exists() and not previous.exists():
+        return None, False
+    try:
+        return read_checkpoint(latest), False
+    except CheckpointError as err:
+        if not previous.is_file():
+            raise
+        try:
+            state = read_checkpoint(previous)
+        except CheckpointError:
+            raise err from None
+        log(f"warning: {err}; resuming from the previous checkpoint {previous}")
+        return state, True
+
+
+def _as_dict(obj: Any) -> dict[str, Any]:
+    # not dataclasses.asdict, which deep-copies every tensor (the buffer is megabytes)
+    return {f.name: getattr(obj, f.name) for f in fields(obj)}
+
+
+_OPTIONAL_INT = (int, type(None))
+_KINDS: dict[str, type | tuple[type, ...]] = {
+    "architecture": dict,
+    "policy_net": dict,
+    "config": dict,
+    "agent": dict,
+    "buffer": (dict, type(None)),
+    "torch_rng": torch.Tensor,
+    "env_rngs": list,
+    "episode": int,
+    "env_steps": int,
+    "metrics_rows": int,
+    "best_return": (int, float),
+    "greedy_return": (int, float),
+    "solved_episode": _OPTIONAL_INT,
+    "solved_env_steps": _OPTIONAL_INT,
+    "elapsed": (int, float),
+    "shapesort_version": str,
+}

@@ -8,39 +8,41 @@ machine with no display and no pygame window ever opens outside ``render_mode="h
 from __future__ import annotations
 
 import numbers
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 
-SHAPES: tuple[str, ...] = ("circle", "triangle", "square", "cross")
-COLORS: tuple[str, ...] = ("red", "green", "blue", "yellow")
+from shapesort.errors import InvalidAction
+from shapesort.spec import (
+    BOTH_CORRECT_BONUS,
+    COLORS,
+    CORRECT_REWARD,
+    DEFAULT_TRIALS,
+    DROP,
+    LEFT,
+    MOVE_PX,
+    N_ACTIONS,
+    OBS_DIM,
+    SHAPES,
+    STAGES,
+    START_X,
+    WIDTH,
+    WRONG_REWARD,
+    best_return,
+    bin_index,
+)
 
-WIDTH = 800
-HEIGHT = 600
-BIN_WIDTH = 200
-START_X = 400
-MOVE_PX = 20
-
-LEFT, RIGHT, DROP = 0, 1, 2
-ACTION_NAMES: tuple[str, ...] = ("left", "right", "drop")
-
-CORRECT_REWARD = 10.0
-WRONG_REWARD = -10.0
-BOTH_CORRECT_BONUS = 10.0
-
-#: Steps per trial that the registered time limit allows (issue 2). An optimal trial
-#: needs at most 34 steps (11 moves, a drop, 21 moves, a drop), so 100 leaves room for
-#: exploration while a policy that loops is cut off after a bounded number of steps.
-STEPS_PER_TRIAL_LIMIT = 100
+if TYPE_CHECKING:
+    from shapesort.rendering import Renderer
 
 
 def _one_hot_rows() -> np.ndarray:
     """Observation rows with index 9 (x) left at 0, for every (stage, shape, color)."""
-    rows = np.zeros((2, len(SHAPES), len(COLORS), 10), dtype=np.float32)
-    for stage in range(2):
+    rows = np.zeros((STAGES, len(SHAPES), len(COLORS), OBS_DIM), dtype=np.float32)
+    for stage in range(STAGES):
         for shape in range(len(SHAPES)):
             for color in range(len(COLORS)):
                 rows[stage, shape, color, 0] = stage
@@ -52,19 +54,6 @@ def _one_hot_rows() -> np.ndarray:
 # Copying a prebuilt row is about twice as fast as filling a fresh array, and the
 # observation is built on every step (benchmarks/env_speed.py).
 _OBS_ROWS = _one_hot_rows()
-
-
-def bin_index(x: int) -> int:
-    """Bin under position ``x``: bin i covers [200 i, 200 i + 200), and x = 800 is bin 3."""
-    return min(int(x) // BIN_WIDTH, len(SHAPES) - 1)
-
-
-class DisplayUnavailable(RuntimeError):
-    """``render_mode="human"`` was asked for on a machine with no display."""
-
-
-class InvalidAction(ValueError):
-    """An action that is not one of the integers 0 (left), 1 (right), 2 (drop)."""
 
 
 class ShapeSortEnv(gym.Env):
@@ -134,27 +123,40 @@ class ShapeSortEnv(gym.Env):
     ``ShapeSortEnv(render_mode=None, max_trials=5)``; ``render_mode`` is ``None``,
     ``"human"`` (a pygame window with the drop animation, at ``metadata["render_fps"]``) or
     ``"rgb_array"`` (a ``(600, 800, 3)`` uint8 frame, drawn off-screen, no window).
+    ``env.best_return`` is the best episode return, ``30 * max_trials``.
+
+    ## Example
+
+    >>> import gymnasium as gym
+    >>> import shapesort  # registers the env
+    >>> env = gym.make("shapesort/ShapeSort-v0")
+    >>> obs, info = env.reset(seed=0)
+    >>> obs.shape, info["stage"], info["x"]
+    ((10,), 0, 400)
+
+    ## Version History
+
+    - v0: the seed paper's game, with a time limit of 100 steps a trial added.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
 
-    def __init__(self, render_mode: str | None = None, max_trials: int = 5):
+    def __init__(self, render_mode: str | None = None, max_trials: int = DEFAULT_TRIALS) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode must be None, 'human' or 'rgb_array', got {render_mode!r}"
-            )
+            raise ValueError(f"render_mode must be None, 'human' or 'rgb_array', got {render_mode!r}")
         if isinstance(max_trials, bool) or not isinstance(max_trials, numbers.Integral) or max_trials < 1:
             raise ValueError(f"max_trials must be a positive integer, got {max_trials!r}")
         self.render_mode = render_mode
-        self.max_trials = int(max_trials)
-        self.observation_space = spaces.Box(0.0, 1.0, shape=(10,), dtype=np.float32)
-        self.action_space = spaces.Discrete(3)
+        self.max_trials: int = int(max_trials)
+        self.observation_space = spaces.Box(0.0, 1.0, shape=(OBS_DIM,), dtype=np.float32)
+        self.action_space = spaces.Discrete(N_ACTIONS)
+        self.best_return = best_return(self.max_trials)
 
-        self._needs_reset = True
-        self._renderer = None  # shapesort.rendering.Renderer, created on the first frame
+        self._needs_reset: bool = True
+        self._renderer: Renderer | None = None  # created on the first frame
         self._last_drop: dict[str, Any] | None = None
         # Set once the user closes the human window; eval and play then stop cleanly.
-        self.window_closed = False
+        self.window_closed: bool = False
         self._new_episode_state()
 
     # ----------------------------------------------------------------------- dynamics
@@ -179,7 +181,9 @@ class ShapeSortEnv(gym.Env):
         self.shape_drop_correct = False
         self.steps_in_trial = 0
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         fixed = _parse_options(options)
         self._new_episode_state()
@@ -195,11 +199,9 @@ class ShapeSortEnv(gym.Env):
             self.render()
         return self._obs(), self._info(False)
 
-    def step(self, action):
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._needs_reset:
-            raise ResetNeeded(
-                "step() called before reset() or after the episode ended: call env.reset() first"
-            )
+            raise ResetNeeded("step() called before reset() or after the episode ended: call env.reset() first")
         action = _parse_action(action)
         self.steps_in_trial += 1
         if action != DROP:  # a move: the common step, kept short (benchmarks/env_speed.py)
@@ -235,8 +237,14 @@ class ShapeSortEnv(gym.Env):
         self.score += reward
         if self.render_mode == "human":
             # what the drop animation shows: the object as it was before it left
-            self._last_drop = {"stage": drop_stage, "x": drop_x, "bin": drop_bin,
-                               "shape": sorted_shape, "color": sorted_color, "correct": correct}
+            self._last_drop = {
+                "stage": drop_stage,
+                "x": drop_x,
+                "bin": drop_bin,
+                "shape": sorted_shape,
+                "color": sorted_color,
+                "correct": correct,
+            }
             self.render()
             self._last_drop = None
         info = self._info(True, drop_stage, drop_bin, correct, sorted_shape, sorted_color, trial_end)
@@ -247,9 +255,16 @@ class ShapeSortEnv(gym.Env):
         obs[9] = self.x / WIDTH
         return obs
 
-    def _info(self, dropped: bool, drop_stage: int = -1, drop_bin: int = -1,
-              correct: bool = False, sorted_shape: int = -1, sorted_color: int = -1,
-              trial_end: bool = False) -> dict[str, Any]:
+    def _info(
+        self,
+        dropped: bool,
+        drop_stage: int = -1,
+        drop_bin: int = -1,
+        correct: bool = False,
+        sorted_shape: int = -1,
+        sorted_color: int = -1,
+        trial_end: bool = False,
+    ) -> dict[str, Any]:
         # positional: this runs on every step, and keyword passing costs measurably here
         return {
             "stage": self.stage,
@@ -273,11 +288,10 @@ class ShapeSortEnv(gym.Env):
         }
 
     # ----------------------------------------------------------------------- rendering
-    def render(self):
+    def render(self) -> np.ndarray | None:
         if self.render_mode is None:
             gym.logger.warn(
-                "render() called without a render_mode; make the env with "
-                'render_mode="rgb_array" or "human"'
+                'render() called without a render_mode; make the env with render_mode="rgb_array" or "human"'
             )
             return None
         if self.render_mode == "human" and self.window_closed:
@@ -300,20 +314,35 @@ class ShapeSortEnv(gym.Env):
         open_trial = self.trial < self.max_trials
         attempts = 2 * self.trial + (self.stage if open_trial else 0)
         return {
-            "stage": self.stage, "trial": min(self.trial, self.max_trials - 1),
-            "max_trials": self.max_trials, "shape": self.shape, "color": self.color,
-            "x": self.x, "score": self.score,
+            "stage": self.stage,
+            "trial": min(self.trial, self.max_trials - 1),
+            "max_trials": self.max_trials,
+            "shape": self.shape,
+            "color": self.color,
+            "x": self.x,
+            "score": self.score,
             "accuracy": (drops / attempts) if attempts else None,
             "finished": self._needs_reset and self.trial >= self.max_trials,
         }
 
-    def close(self):
+    # ----------------------------------------------------------------------- RNG state
+    def get_rng_state(self) -> dict[str, Any]:
+        """The state of ``np_random``, the env's only source of randomness (a plain dict)."""
+        return dict(self.np_random.bit_generator.state)
+
+    def set_rng_state(self, state: dict[str, Any]) -> None:
+        """Restore a state from :meth:`get_rng_state`, so that a resumed run draws the same objects."""
+        generator = np.random.Generator(np.random.PCG64())
+        generator.bit_generator.state = state
+        self.np_random = generator
+
+    def close(self) -> None:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
 
 
-def _parse_action(action) -> int:
+def _parse_action(action: Any) -> int:
     """Accept a Python or NumPy integer (or a 0-d integer array) in {0, 1, 2}."""
     # The common cases first, without the general checks (bool is not type int)
     if (type(action) is int or type(action) is np.int64) and 0 <= action <= 2:
@@ -321,9 +350,7 @@ def _parse_action(action) -> int:
     value = action
     if isinstance(value, np.ndarray):
         if value.ndim != 0 and value.shape != (1,):
-            raise InvalidAction(
-                f"action must be one integer in {{0, 1, 2}}, got an array of shape {value.shape}"
-            )
+            raise InvalidAction(f"action must be one integer in {{0, 1, 2}}, got an array of shape {value.shape}")
         value = value.reshape(()).item()
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
         raise InvalidAction(
@@ -332,22 +359,18 @@ def _parse_action(action) -> int:
         )
     value = int(value)
     if not 0 <= value <= 2:
-        raise InvalidAction(
-            f"action must be 0 (left), 1 (right) or 2 (drop), got {value}"
-        )
+        raise InvalidAction(f"action must be 0 (left), 1 (right) or 2 (drop), got {value}")
     return value
 
 
-def _parse_options(options) -> dict[str, int]:
+def _parse_options(options: Any) -> dict[str, int]:
     if options is None:
         return {}
     if not isinstance(options, dict):
         raise ValueError(f"options must be a dict or None, got {type(options).__name__}")
     unknown = set(options) - {"shape", "color"}
     if unknown:
-        raise ValueError(
-            f"unknown reset option(s) {sorted(unknown)}; valid options are 'shape' and 'color'"
-        )
+        raise ValueError(f"unknown reset option(s) {sorted(unknown)}; valid options are 'shape' and 'color'")
     fixed = {}
     for key, names in (("shape", SHAPES), ("color", COLORS)):
         if key not in options or options[key] is None:
@@ -362,7 +385,5 @@ def _parse_options(options) -> dict[str, int]:
                 raise ValueError(f"options[{key!r}] index must be in 0..{len(names) - 1}, got {value}")
             fixed[key] = int(value)
         else:
-            raise ValueError(
-                f"options[{key!r}] must be a name from {list(names)} or an index, got {value!r}"
-            )
+            raise ValueError(f"options[{key!r}] must be a name from {list(names)} or an index, got {value!r}")
     return fixed

@@ -1,23 +1,20 @@
-"""Learning curves from ``metrics.csv``: ``shapesort-plot DIR [DIR ...]`` and the API behind it.
+"""Learning curves from ``metrics.csv``: the API behind ``shapesort-plot DIR [DIR ...]``.
 
 matplotlib runs headless (the Agg backend); nothing here opens a window.
 """
 
 from __future__ import annotations
 
-import argparse
 import csv
-import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
+from typing import Any
 
 import numpy as np
 
-METRICS_NAME = "metrics.csv"
-
-
-class PlotError(Exception):
-    """A run folder without usable metrics; the message names it."""
+from shapesort.errors import PlotError
+from shapesort.spec import best_return
+from shapesort.training_log import METRICS_NAME
 
 
 def load_metrics(folder: Path) -> dict[str, np.ndarray]:
@@ -32,14 +29,14 @@ def load_metrics(folder: Path) -> dict[str, np.ndarray]:
     if not rows:
         raise PlotError(f"{path}: holds no episodes yet")
     try:
-        return {key: np.array([float(r[key]) if r[key] not in ("", None) else np.nan for r in rows])
-                for key in rows[0]}
+        return {key: np.array([float(r[key]) if r[key] not in ("", None) else np.nan for r in rows]) for key in rows[0]}
     except ValueError as err:
         raise PlotError(f"{path}: is not a shapesort metrics file ({err})") from None
 
 
-def bootstrap_ci(samples: np.ndarray, *, level: float = 0.95, resamples: int = 2000,
-                 seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+def bootstrap_ci(
+    samples: np.ndarray, *, level: float = 0.95, resamples: int = 2000, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
     """Percentile bootstrap interval of the mean over axis 0 (runs) at each column."""
     samples = np.asarray(samples, dtype=float)
     rng = np.random.default_rng(seed)
@@ -49,7 +46,7 @@ def bootstrap_ci(samples: np.ndarray, *, level: float = 0.95, resamples: int = 2
     return np.quantile(means, alpha, axis=0), np.quantile(means, 1 - alpha, axis=0)
 
 
-def on_grid(runs: list[dict[str, np.ndarray]], x: str, y: str, points: int = 200):
+def on_grid(runs: list[dict[str, np.ndarray]], x: str, y: str, points: int = 200) -> tuple[np.ndarray, np.ndarray]:
     """Resample each run's ``y`` against ``x`` onto one grid, carrying the last value forward.
 
     Runs that stopped early (at the target) keep their final score, which is what their saved
@@ -75,7 +72,7 @@ def _smooth(y: np.ndarray, window: int) -> np.ndarray:
     return np.convolve(padded, kernel, mode="valid")
 
 
-def _save(fig, out: Path) -> Path:
+def _save(fig: Any, out: Path) -> Path:
     import matplotlib.pyplot as plt
 
     fig.tight_layout()
@@ -95,16 +92,24 @@ def plot_runs(folders: Sequence[Path], out: Path, *, smooth: int = 10, title: st
 
     runs = [load_metrics(f) for f in folders]
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
-    panels = [("return", "episode return", (-150, 155)),
-              ("accuracy", "sorting accuracy (shape and color)", (0, 1.02))]
+    best = best_return()
+    panels = [
+        ("return", "episode return", (-best, best + 5)),
+        ("accuracy", "sorting accuracy (shape and color)", (0, 1.02)),
+    ]
     for ax, (key, label, ylim) in zip(axes, panels):
         curves = []
         for folder, run in zip(folders, runs):
             y = run["return"] if key == "return" else (run["shape_accuracy"] + run["color_accuracy"]) / 2
             y = _smooth(y, smooth)
             curves.append((run["episode"], y))
-            ax.plot(run["episode"], y, lw=0.8, alpha=0.35 if len(runs) > 1 else 0.9,
-                    label=Path(folder).name if len(runs) <= 6 else None)
+            ax.plot(
+                run["episode"],
+                y,
+                lw=0.8,
+                alpha=0.35 if len(runs) > 1 else 0.9,
+                label=Path(folder).name if len(runs) <= 6 else None,
+            )
         if key == "return" and "greedy_return" in runs[0]:
             for run in runs:
                 ax.plot(run["episode"], run["greedy_return"], lw=0.8, ls=":", color="black", alpha=0.5)
@@ -127,8 +132,13 @@ def plot_runs(folders: Sequence[Path], out: Path, *, smooth: int = 10, title: st
     return _save(fig, out)
 
 
-def plot_greedy_curves(groups: dict[str, Sequence[Path]], out: Path, *, x: str = "env_steps",
-                       title: str = "greedy return (mean and 95% bootstrap interval over seeds)") -> Path:
+def plot_greedy_curves(
+    groups: dict[str, Sequence[Path]],
+    out: Path,
+    *,
+    x: str = "env_steps",
+    title: str = "greedy return (mean and 95% bootstrap interval over seeds)",
+) -> Path:
     """Greedy return against env steps for groups of runs, each with a 95% bootstrap band."""
     import matplotlib
 
@@ -143,36 +153,10 @@ def plot_greedy_curves(groups: dict[str, Sequence[Path]], out: Path, *, x: str =
         lo, hi = bootstrap_ci(values[:, ok])
         ax.plot(grid[ok], values[:, ok].mean(axis=0), color=f"C{i}", lw=2, label=f"{label} ({len(runs)} seeds)")
         ax.fill_between(grid[ok], lo, hi, color=f"C{i}", alpha=0.25)
-    ax.axhline(150, color="black", lw=0.8, ls="--")
+    ax.axhline(best_return(), color="black", lw=0.8, ls="--")
     ax.set_xlabel(x.replace("_", " "))
-    ax.set_ylabel("greedy return (best 150)")
+    ax.set_ylabel(f"greedy return (best {best_return():g})")
     ax.set_title(title)
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right")
     return _save(fig, out)
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(
-        prog="shapesort-plot",
-        description="Plot learning curves (return and accuracy against episodes) from training folders.")
-    p.add_argument("folders", nargs="+", type=Path, help="training folders (each with a metrics.csv)")
-    p.add_argument("--out", type=Path, default=None,
-                   help="PNG to write (default: FOLDER/learning_curve.png for one folder, curves.png for several)")
-    p.add_argument("--smooth", type=int, default=10, help="moving-mean window in episodes (default: 10; 1: none)")
-    p.add_argument("--title", default=None)
-    args = p.parse_args(argv)
-    if args.smooth < 1:
-        p.error("--smooth must be >= 1")
-    out = args.out or (args.folders[0] / "learning_curve.png" if len(args.folders) == 1 else Path("curves.png"))
-    try:
-        written = plot_runs(args.folders, out, smooth=args.smooth, title=args.title)
-    except PlotError as err:
-        print(f"shapesort-plot: error: {err}", file=sys.stderr)
-        return 2
-    print(written)
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -16,7 +16,8 @@ import numpy as np
 os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
 import pygame  # noqa: E402
 
-from shapesort.env import BIN_WIDTH, COLORS, HEIGHT, SHAPES, WIDTH, DisplayUnavailable  # noqa: E402
+from shapesort.errors import DisplayUnavailable  # noqa: E402
+from shapesort.spec import BIN_WIDTH, COLORS, HEIGHT, SHAPES, WIDTH, bin_index  # noqa: E402
 
 RGB = {
     "red": (220, 50, 47),
@@ -43,7 +44,7 @@ OBJECT_RADIUS = 22
 DROP_FRAMES = 8  # frames of the falling-object animation in human mode
 
 
-def _draw_shape(surface, shape: int, center: tuple[int, int], radius: int, color) -> None:
+def _draw_shape(surface: Any, shape: int, center: tuple[int, int], radius: int, color: tuple[int, int, int]) -> None:
     cx, cy = center
     r = radius
     name = SHAPES[shape]
@@ -66,14 +67,14 @@ _NO_DISPLAY_MESSAGE = (
 
 
 class Renderer:
-    """Draws scenes described by ``ShapeSortEnv._scene()``; owns the window in human mode."""
+    """Draws the scenes that ``ShapeSortEnv._scene()`` describes; owns the window in human mode."""
 
     def __init__(self, *, human: bool, fps: int):
         pygame.font.init()
         self.human = human
         self.fps = fps
-        self.window = None
-        self.clock = None
+        self.window: Any = None
+        self.clock: Any = None
         if human:
             self._open_window()
         self.canvas = pygame.Surface((WIDTH, HEIGHT))
@@ -87,8 +88,12 @@ class Renderer:
         no_display = _NO_DISPLAY_MESSAGE
         # On Linux with neither X11 nor Wayland announced there is nothing to open; say so
         # before SDL probes its drivers and prints its own noise to stderr.
-        if (sys.platform.startswith("linux") and not requested
-                and not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY")):
+        if (
+            sys.platform.startswith("linux")
+            and not requested
+            and not os.environ.get("DISPLAY")
+            and not os.environ.get("WAYLAND_DISPLAY")
+        ):
             raise DisplayUnavailable(no_display)
         try:
             pygame.display.init()
@@ -108,7 +113,7 @@ class Renderer:
         self.clock = pygame.time.Clock()
 
     # ---------------------------------------------------------------- static parts
-    def _text(self, text: str, color=LABEL, small: bool = False):
+    def _text(self, text: str, color: tuple[int, int, int] = LABEL, small: bool = False) -> Any:
         key = (text, small, color)
         surf = self._text_cache.get(key)
         if surf is None:
@@ -121,7 +126,7 @@ class Renderer:
     def _bin_rect(self, stage: int, index: int) -> pygame.Rect:
         return pygame.Rect(index * BIN_WIDTH + 8, BIN_TOP[stage], BIN_WIDTH - 16, BIN_HEIGHT)
 
-    def _draw_background(self):
+    def _draw_background(self) -> Any:
         bg = pygame.Surface((WIDTH, HEIGHT))
         bg.fill(BACKGROUND)
         for stage, names in ((0, SHAPES), (1, COLORS)):
@@ -150,13 +155,13 @@ class Renderer:
             color = BELT if stage == active else BELT_IDLE
             pygame.draw.rect(c, color, pygame.Rect(0, BELT_Y[stage], WIDTH, 12))
         if not scene["finished"]:
-            under = min(scene["x"] // BIN_WIDTH, 3)
+            under = bin_index(scene["x"])
             pygame.draw.rect(c, (250, 160, 0), self._bin_rect(active, under), 4)
             if not hide_object:
                 self._draw_object(scene["shape"], scene["color"], scene["x"], BELT_Y[active] - OBJECT_RADIUS - 2)
         self._draw_hud(scene)
 
-    def _draw_object(self, shape: int, color: int, x: int, y: int) -> None:
+    def _draw_object(self, shape: int, color: int, x: int, y: float) -> None:
         cx = min(max(int(x), OBJECT_RADIUS), WIDTH - OBJECT_RADIUS)  # keep it on screen at the walls
         _draw_shape(self.canvas, shape, (cx, int(y)), OBJECT_RADIUS, RGB[COLORS[color]])
         _draw_shape(self.canvas, shape, (cx, int(y)), 4, (255, 255, 255))

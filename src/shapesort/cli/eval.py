@@ -1,0 +1,129 @@
+"""``shapesort-eval``: run a trained policy greedily and report how it sorts."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from shapesort.cli import parser, print_json, run
+from shapesort.errors import RecordingError
+from shapesort.settings import add_options, at_least, check_fields, parse_options, setting
+
+if TYPE_CHECKING:
+    from shapesort.evaluate import EvalMetrics
+
+from shapesort.spec import COLORS, DEFAULT_EVAL_SEED, DEFAULT_TRIALS, SHAPES, best_return
+
+PROG = "shapesort-eval"
+
+
+@dataclass
+class EvalOptions:
+    model: Path | None = setting(
+        None,
+        "model or checkpoint file (default: checkpoints/model.pt, else best.pt, else checkpoint.pt)",
+        type=Path,
+        optional=True,
+        metavar="PATH",
+    )
+    episodes: int = setting(100, "episodes to run", type=int, bounds=at_least(1))
+    render: str = setting(
+        "none",
+        "none (fastest), human (a window), rgb_array (off-screen frames)",
+        type=str,
+        choices=("none", "human", "rgb_array"),
+    )
+    seed: int = setting(DEFAULT_EVAL_SEED, "seed of the held-out evaluation stream", type=int)
+    trials: int = setting(DEFAULT_TRIALS, "trials per episode", type=int, bounds=at_least(1))
+    json: bool = setting(False, "print exactly one JSON object on stdout and nothing else", type=bool)
+    record: Path | None = setting(
+        None,
+        "record the first --record-episodes greedy episodes to OUT.gif (or .mp4 with "
+        "imageio-ffmpeg); needs pip install imageio",
+        type=Path,
+        optional=True,
+        metavar="OUT",
+    )
+    record_episodes: int = setting(1, "episodes to record with --record", type=int, bounds=at_least(1))
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = parser(PROG, "Run a trained shapesort policy greedily (no learning, no exploration) and report how it sorts.")
+    add_options(p, EvalOptions)
+    return p
+
+
+def format_report(metrics: EvalMetrics, model: Path, max_trials: int = DEFAULT_TRIALS) -> str:
+    lines = [
+        f"model: {model}",
+        f"episodes: {metrics.episodes}" + ("  (window closed early)" if metrics.window_closed else ""),
+        f"return: {metrics.mean_return:.1f} +/- {metrics.std_return:.1f} (best possible {best_return(max_trials):g})",
+        f"shape accuracy: {100 * metrics.shape_accuracy:.1f}%",
+        f"color accuracy: {100 * metrics.color_accuracy:.1f}%",
+        f"both correct: {100 * metrics.both_correct_rate:.1f}% of trials",
+        f"steps per trial: {metrics.mean_steps_per_trial:.1f}",
+        f"truncated episodes: {metrics.truncated_episodes}",
+    ]
+    for title, names, conf in (("shape", SHAPES, metrics.shape_confusion), ("color", COLORS, metrics.color_confusion)):
+        lines.append("")
+        lines.append(f"{title} -> bin".ljust(12) + "".join(f"{n:>10}" for n in names))
+        for name, row in zip(names, conf):
+            lines.append(f"{name:<12}" + "".join(f"{v:>10}" for v in row))
+    return "\n".join(lines)
+
+
+def _evaluate(opts: EvalOptions) -> int:
+    from shapesort.evaluate import default_model_path, evaluate, load_policy
+    from shapesort.recording import check_recording, write_video
+
+    model = opts.model if opts.model is not None else default_model_path()
+    render = None if opts.render == "none" else opts.render
+    frames: list[np.ndarray] = []
+    on_frame = None
+    if opts.record is not None:
+        check_recording(opts.record)
+        if render == "human":
+            raise RecordingError("--record draws rgb_array frames: use it with --render none or rgb_array")
+        render, on_frame = "rgb_array", frames.append
+    elif render == "rgb_array":
+        on_frame = lambda frame: None  # noqa: E731  (draw every frame, as asked; keep none)
+    policy, _ = load_policy(model)
+    metrics = evaluate(
+        policy,
+        episodes=opts.episodes,
+        seed=opts.seed,
+        max_trials=opts.trials,
+        render_mode=render,
+        on_frame=on_frame,
+        frame_episodes=opts.record_episodes if opts.record is not None else None,
+    )
+    if opts.record is not None:
+        write_video(frames, opts.record)
+        if not opts.json:
+            print(
+                f"recorded {min(opts.record_episodes, metrics.episodes)} episode(s), "
+                f"{len(frames)} frames: {opts.record}"
+            )
+    if opts.json:
+        print_json({**metrics.summary(), "model": str(model), "seed": opts.seed})
+    else:
+        print(format_report(metrics, model, opts.trials))
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    opts, _ = parse_options(EvalOptions, build_parser(), argv)
+    return run(PROG, lambda: _evaluate(opts))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,112 @@
+"""``shapesort-train``: train a Double DQN, or resume one, from flags and an optional config file."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from dataclasses import fields
+from pathlib import Path
+from typing import Any
+
+from shapesort.cli import parser, print_json, run
+from shapesort.config import PRESETS, TrainConfig, load_config_file
+from shapesort.errors import ConfigError
+from shapesort.settings import add_options
+
+PROG = "shapesort-train"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = parser(
+        PROG,
+        "Train a Double DQN to sort objects by shape, then color. Resumes from "
+        "CHECKPOINT_DIR/checkpoint.pt unless --fresh; writes model.pt at the end.",
+    )
+    paper = {name: f"paper preset: {value}" for name, value in PRESETS["paper"].items()}
+    add_options(p, TrainConfig, notes=paper)
+    p.add_argument(
+        "--config",
+        type=Path,
+        metavar="FILE",
+        default=argparse.SUPPRESS,
+        help="take fields from FILE (JSON or TOML, e.g. a run's config.json); flags override it",
+    )
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help="print exactly one JSON object (what the run did) on stdout and nothing else",
+    )
+    return p
+
+
+def config_from_args(argv: Sequence[str] | None = None) -> tuple[TrainConfig, set[str]]:
+    """The config that ``argv`` asks for: the preset, then ``--config FILE``, then flags.
+
+    Also returns the names of the fields that the user set, in the file or by a flag.
+    """
+    return _parse(argv)[:2]
+
+
+def _parse(argv: Sequence[str] | None) -> tuple[TrainConfig, set[str], bool]:
+    p = build_parser()
+    args = vars(p.parse_args(argv))
+    as_json = args.pop("json")
+    try:
+        from_file = load_config_file(args.pop("config")) if "config" in args else {}
+        values = {**from_file, **args}
+        config = TrainConfig.from_preset(values.pop("preset", "default"), **values)
+    except ConfigError as err:
+        p.error(str(err))
+    return config, set(from_file) | set(args), as_json
+
+
+def _train(config: TrainConfig, explicit: set[str], as_json: bool) -> int:
+    from shapesort.checkpoint import BEST_NAME, CHECKPOINT_NAME
+    from shapesort.plot import plot_runs
+    from shapesort.trainer import CONFIG_NAME, train
+    from shapesort.training_log import METRICS_NAME
+
+    result = train(config, explicit=explicit)
+    folder = result.checkpoint_dir
+    if not result.finished:
+        how = {"interrupt": "interrupted", "sigterm": "terminated", "window": "window closed"}[result.stopped_by]
+        print(
+            f"{how} at episode {result.episodes}: the checkpoint {folder / CHECKPOINT_NAME} holds every "
+            f"finished episode; resume with: {PROG} --episodes {config.episodes} --checkpoint-dir {folder}",
+            file=sys.stderr,
+        )
+        return {"interrupt": 130, "sigterm": 143, "window": 0}[result.stopped_by]
+    curve = plot_runs([folder], folder / "learning_curve.png", title=f"{PROG}, seed {config.seed}")
+    if as_json:
+        print_json(_summary(result, curve))
+        return 0
+    solved = (
+        (f"; reached {config.stop_target:g} at episode {result.solved_episode} ({result.solved_env_steps} env steps)")
+        if result.solved_episode
+        else ""
+    )
+    print(
+        f"trained {result.episodes} episodes, {result.env_steps} env steps, "
+        f"{result.wall_seconds:.1f} s; greedy return {result.greedy_return:.1f} "
+        f"(best {result.best_return:.1f}){solved}\n"
+        f"model: {result.model_path}  best: {folder / BEST_NAME}\n"
+        f"metrics: {folder / METRICS_NAME}  curve: {curve}  config: {folder / CONFIG_NAME}\n"
+        f"watch it: shapesort-eval --model {result.model_path} --render human"
+    )
+    return 0
+
+
+def _summary(result: Any, curve: Path) -> dict[str, Any]:
+    data = {f.name: getattr(result, f.name) for f in fields(result)}
+    data = {k: str(v) if isinstance(v, Path) else v for k, v in data.items()}
+    return {**data, "curve": str(curve)}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    config, explicit, as_json = _parse(argv)
+    return run(PROG, lambda: _train(config, explicit, as_json))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

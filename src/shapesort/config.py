@@ -1,0 +1,245 @@
+"""The training config: :class:`TrainConfig`, its presets, and loading it from flags and files.
+
+Each field's help text is the ``--help``; its metadata also carries its type, range and
+choices, and whether a resumed run may change it (see :mod:`shapesort.settings`). A value from
+a flag or from a JSON or TOML file gets the same checks and the same one-line error.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+from shapesort.errors import ConfigError
+from shapesort.settings import above, at_least, between, check_fields, check_value, setting
+from shapesort.spec import DEFAULT_TRIALS, best_return
+
+RENDER_CHOICES = ("none", "human")
+DEVICE_CHOICES = ("auto", "cpu", "cuda")
+LOSS_CHOICES = ("mse", "huber")
+
+#: ``paper``: the seed paper's values exactly (section VI): MSE, Adam 1e-3, gamma 0.99,
+#: batch 64, a 50k buffer, epsilon x0.98 per episode, a target sync every 10 episodes,
+#: 1-step targets bootstrapped across trials, and no early stop.
+PRESETS: dict[str, dict[str, Any]] = {
+    "default": {},
+    "paper": {
+        "gamma": 0.99,
+        "n_step": 1,
+        "target_sync_episodes": 10,
+        "target_sync_steps": 0,
+        "trial_end_terminal": False,
+        "stop_at_return": None,
+        "episodes": 2000,
+    },
+}
+PRESET_CHOICES = tuple(PRESETS)
+
+
+@dataclass
+class TrainConfig:
+    """Everything that defines a training run.
+
+    The defaults are the ``default`` preset, which solves ShapeSort; ``PRESETS["paper"]`` holds
+    the seed paper's exact values (section VI). Fields marked ``fixed`` define the learner: a
+    resumed run keeps the checkpoint's values and refuses a flag that changes them.
+    """
+
+    # ---- the run
+    episodes: int = setting(
+        500, "total episodes to reach; a resumed run continues up to this", type=int, bounds=at_least(1)
+    )
+    seed: int = setting(0, "seed of every random stream (env, buffer, exploration, torch)", type=int, fixed=True)
+    checkpoint_dir: str = setting(
+        "checkpoints", "folder for checkpoint.pt, model.pt, best.pt, metrics.csv", type=str, metavar="DIR"
+    )
+    fresh: bool = setting(False, "ignore an existing checkpoint and start over", type=bool)
+    trials: int = setting(
+        DEFAULT_TRIALS, "trials per episode (the env's max_trials)", type=int, bounds=at_least(1), fixed=True
+    )
+    render: str = setting(
+        "none", "none, or human to watch training in a window (slow)", type=str, choices=RENDER_CHOICES
+    )
+    device: str = setting("auto", "auto (CUDA when present), cpu or cuda", type=str, choices=DEVICE_CHOICES)
+    preset: str = setting(
+        "default",
+        "default (solves the task) or paper (the seed paper's exact values)",
+        type=str,
+        choices=PRESET_CHOICES,
+        fixed=True,
+    )
+    eval_every: int = setting(1, "greedy evaluation every this many episodes", type=int, bounds=at_least(1))
+    stop_at_return: float | None = setting(
+        150.0,
+        "stop once the greedy return reaches this, capped at the best possible (30 a trial; "
+        "'none' trains all episodes)",
+        type=float,
+        optional=True,
+        metavar="R",
+    )
+    max_env_steps: int | None = setting(
+        None,
+        "also stop after the episode in which this many env steps is reached ('none': no cap)",
+        type=int,
+        bounds=at_least(1),
+        optional=True,
+        metavar="N",
+    )
+    checkpoint_buffer: bool = setting(
+        True,
+        "keep the replay buffer in checkpoint.pt (needed for an exact resume; without it "
+        "checkpoints are ~6 MB smaller and a resume starts with an empty buffer)",
+        type=bool,
+    )
+    tensorboard: bool = setting(
+        False,
+        "log return, accuracy, loss, epsilon, greedy return and steps/s to DIR/tensorboard "
+        "(needs pip install tensorboard)",
+        type=bool,
+    )
+    num_envs: int = setting(
+        1,
+        "envs stepped in lockstep with one batched forward pass; with more than one, "
+        "updates_per_step counts vector steps (as SB3 does)",
+        type=int,
+        bounds=at_least(1),
+        fixed=True,
+    )
+    threads: int = setting(
+        1, "torch CPU threads; 1 is fastest for this small net and keeps runs repeatable", type=int, bounds=at_least(1)
+    )
+    progress: bool = setting(True, "show a progress bar (on stderr, when it is a terminal)", type=bool)
+    # ---- the learner (fixed for the life of a run: a resume keeps the checkpoint's)
+    lr: float = setting(
+        1e-3, "Adam learning rate; higher learns faster, lower is steadier", type=float, bounds=above(0), fixed=True
+    )
+    gamma: float = setting(
+        0.9,
+        "discount factor; higher looks further ahead but shrinks the value gap between "
+        "neighbouring moves (at 0.99 the agent settles into move loops)",
+        type=float,
+        bounds=between(0, 1, open_low=True),
+        fixed=True,
+    )
+    batch_size: int = setting(
+        64, "minibatch size; larger gives smoother updates that cost more", type=int, bounds=at_least(1), fixed=True
+    )
+    buffer_size: int = setting(
+        50_000,
+        "replay buffer capacity (transitions); larger keeps older, more varied experience",
+        type=int,
+        bounds=at_least(1),
+        fixed=True,
+    )
+    eps_start: float = setting(
+        1.0, "initial epsilon (the share of random actions)", type=float, bounds=between(0, 1), fixed=True
+    )
+    eps_decay: float = setting(
+        0.98,
+        "epsilon multiplier after each episode; smaller exploits sooner and risks a poor policy",
+        type=float,
+        bounds=between(0, 1, open_low=True),
+        fixed=True,
+    )
+    eps_min: float = setting(0.05, "epsilon floor", type=float, bounds=between(0, 1), fixed=True)
+    target_sync_episodes: int = setting(
+        0, "copy the policy net to the target net every N episodes (0: off)", type=int, bounds=at_least(0), fixed=True
+    )
+    target_sync_steps: int = setting(
+        100,
+        "copy the policy net to the target net every N env steps (0: off); more often spreads "
+        "values along the move chain faster, less often is steadier",
+        type=int,
+        bounds=at_least(0),
+        fixed=True,
+    )
+    n_step: int = setting(
+        1,
+        "steps per bootstrapped return; more spreads rewards back faster but adds bias from exploratory moves",
+        type=int,
+        bounds=at_least(1),
+        fixed=True,
+    )
+    updates_per_step: int = setting(
+        1,
+        "gradient updates per env step; more learns more per step, costs more time",
+        type=int,
+        bounds=at_least(1),
+        fixed=True,
+    )
+    learning_starts: int = setting(64, "env steps before the first update", type=int, bounds=at_least(0), fixed=True)
+    loss: str = setting(
+        "mse", "mse (the paper) or huber (less swayed by large TD errors)", type=str, choices=LOSS_CHOICES, fixed=True
+    )
+    trial_end_terminal: bool = setting(
+        True,
+        "do not bootstrap across the end of a trial (the next object is independent of the past)",
+        type=bool,
+        fixed=True,
+    )
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+        if not self.target_sync_episodes and not self.target_sync_steps:
+            raise ConfigError("target_sync_episodes and target_sync_steps: one of them must be > 0, got 0 and 0")
+        if self.eps_min > self.eps_start:
+            raise ConfigError(f"eps_min: expected at most eps_start ({self.eps_start:g}), got {self.eps_min:g}")
+
+    @classmethod
+    def from_preset(cls, preset: str = "default", **overrides: Any) -> TrainConfig:
+        """The preset's values, with ``overrides`` on top."""
+        if preset not in PRESETS:
+            raise ConfigError(f"preset: expected one of {', '.join(PRESETS)}, got {preset!r}")
+        return cls(**{**PRESETS[preset], **overrides, "preset": preset})
+
+    @property
+    def stop_target(self) -> float | None:
+        """The greedy return to stop at: ``stop_at_return``, capped at the best possible."""
+        return None if self.stop_at_return is None else min(self.stop_at_return, best_return(self.trials))
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+#: The fields a resumed run may not change (those marked ``fixed``).
+FIXED_ON_RESUME: tuple[str, ...] = tuple(f.name for f in fields(TrainConfig) if f.metadata["fixed"])
+
+
+def load_config_file(path: Path) -> dict[str, Any]:
+    """Checked fields from a JSON (or TOML) config, such as the ``config.json`` every run writes."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as err:
+        reason = err.strerror if isinstance(err, OSError) else "not a text file"
+        raise ConfigError(f"--config {path}: cannot read it ({reason or err})") from None
+    try:
+        if path.suffix.lower() == ".toml":
+            data = _read_toml(text)
+        else:
+            data = json.loads(text)
+    except (ValueError, ImportError) as err:
+        raise ConfigError(f"--config {path}: not valid {path.suffix.lstrip('.') or 'JSON'} ({err})") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"--config {path}: expected an object of config fields")
+    data.pop("shapesort_version", None)
+    by_name = {f.name: f for f in fields(TrainConfig)}
+    unknown = sorted(set(data) - set(by_name))
+    if unknown:
+        raise ConfigError(f"--config {path}: unknown field(s) {', '.join(unknown)}")
+    try:
+        return {name: check_value(by_name[name], value) for name, value in data.items()}
+    except ConfigError as err:
+        raise ConfigError(f"--config {path}: {err}") from None
+
+
+def _read_toml(text: str) -> Any:
+    if sys.version_info >= (3, 11):
+        import tomllib
+
+        return tomllib.loads(text)
+    raise ImportError("reading TOML needs Python 3.11 or later; use a JSON file")

@@ -1,0 +1,206 @@
+"""Typed settings: one dataclass field per option, with its help, type, range and choices.
+
+Every command's options (``TrainConfig`` for training; the eval, play and plot options) are
+dataclasses whose fields come from :func:`setting`. From that one place come the ``--help``
+text, the argparse parser (one loop over the fields, as CleanRL turns its typed config into a
+CLI), and the checks that a value from a flag or a config file passes, each failing with one
+line that names the field, the value and what was expected.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import Field, field, fields
+from pathlib import Path
+from typing import Any
+
+from shapesort.errors import ConfigError
+
+#: A range check and the words that describe it, e.g. ``(lambda v: v >= 1, ">= 1")``.
+Bounds = tuple[Callable[[Any], bool], str]
+
+
+def at_least(low: float) -> Bounds:
+    return (lambda value: value >= low), f">= {low:g}"
+
+
+def above(low: float) -> Bounds:
+    return (lambda value: value > low), f"> {low:g}"
+
+
+def between(low: float, high: float, *, open_low: bool = False) -> Bounds:
+    if open_low:
+        return (lambda value: low < value <= high), f"in ({low:g}, {high:g}]"
+    return (lambda value: low <= value <= high), f"in [{low:g}, {high:g}]"
+
+
+def setting(
+    default: Any,
+    help: str,
+    *,
+    type: type,
+    bounds: Bounds | None = None,
+    choices: Sequence[str] | None = None,
+    optional: bool = False,
+    fixed: bool = False,
+    positional: bool = False,
+    metavar: str | None = None,
+) -> Any:
+    """A dataclass field that is also an option.
+
+    Args:
+        default: the default value (a list default is copied per instance).
+        help: the ``--help`` text; say what a larger or smaller value trades.
+        type: ``int``, ``float``, ``str``, ``bool`` or ``Path``.
+        bounds: a range check, from :func:`at_least`, :func:`above` or :func:`between`.
+        choices: the allowed strings.
+        optional: ``None`` is allowed too (``none`` on the command line).
+        fixed: a resumed training run may not change it (the learner's settings).
+        positional: a positional argument taking one or more values (a list).
+    """
+    metadata = {
+        "help": help,
+        "type": type,
+        "bounds": bounds,
+        "choices": choices,
+        "optional": optional,
+        "fixed": fixed,
+        "positional": positional,
+        "metavar": metavar,
+    }
+    if isinstance(default, list):
+        return field(default_factory=lambda: list(default), metadata=metadata)
+    return field(default=default, metadata=metadata)
+
+
+def expected(f: Field) -> str:
+    """What a field accepts, in words: "a positive integer", "one of mse, huber or none"."""
+    m = f.metadata
+    kind, bounds = m["type"], m["bounds"]
+    if m["choices"]:
+        words = "one of " + ", ".join(m["choices"])
+    elif kind is bool:
+        words = "true or false"
+    elif kind is int and bounds is not None and bounds[1] == ">= 1":
+        words = "a positive integer"
+    else:
+        words = {int: "an integer", float: "a number", str: "a string", Path: "a path"}[kind]
+        if bounds is not None:
+            words += " " + bounds[1]
+    if m["positional"]:
+        words = "one or more of " + words.removeprefix("a ").removeprefix("an ") + "s"
+    return words + (" or none" if m["optional"] else "")
+
+
+def check_value(f: Field, value: Any) -> Any:
+    """``value`` as field ``f`` stores it; raises ``ConfigError`` naming the field otherwise."""
+    m = f.metadata
+    if m["positional"]:
+        if not isinstance(value, (list, tuple)) or not value:
+            raise ConfigError(f"{f.name}: expected {expected(f)}, got {value!r}")
+        return [_check_one(f, item) for item in value]
+    return _check_one(f, value)
+
+
+def _check_one(f: Field, value: Any) -> Any:
+    m = f.metadata
+    if value is None and m["optional"]:
+        return None
+    kind = m["type"]
+    number = isinstance(value, (int, float)) and not isinstance(value, bool)
+    if kind is bool:
+        ok = isinstance(value, bool)
+    elif kind is int:
+        ok = number and float(value).is_integer()
+        value = int(value) if ok else value
+    elif kind is float:
+        ok = number and not math.isnan(value)
+        value = float(value) if ok else value
+    elif kind is Path:
+        ok = isinstance(value, (str, Path))
+        value = Path(value) if ok else value
+    else:
+        ok = isinstance(value, str)
+    ok = ok and (not m["choices"] or value in m["choices"])
+    ok = ok and (m["bounds"] is None or m["bounds"][0](value))
+    if not ok:
+        raise ConfigError(f"{f.name}: expected {expected(f)}, got {value!r}")
+    return value
+
+
+def check_fields(obj: Any) -> None:
+    """Check (and normalize: ints to floats, strings to paths) every field of a dataclass."""
+    for f in fields(obj):
+        setattr(obj, f.name, check_value(f, getattr(obj, f.name)))
+
+
+def _flag_parser(f: Field) -> Callable[[str], Any]:
+    """argparse's ``type=`` for field ``f``: text in, a checked value out."""
+    kind = f.metadata["type"]
+
+    def parse(text: str) -> Any:
+        value: Any = text
+        if f.metadata["optional"] and text.lower() in ("none", "off"):
+            return None
+        try:
+            if kind is int:
+                value = int(text)
+            elif kind is float:
+                value = float(text)
+            return _check_one(f, value)
+        except (ValueError, ConfigError):
+            raise argparse.ArgumentTypeError(f"expected {expected(f)}, got {text!r}") from None
+
+    return parse
+
+
+def add_options(
+    parser: argparse.ArgumentParser, options: type, *, notes: dict[str, str] | None = None, defaults: Any = None
+) -> None:
+    """Add one argument per field of the dataclass ``options``; the field's help is the --help.
+
+    ``notes`` adds a remark to a field's help (the paper preset's value, say), and ``defaults``
+    (an instance) gives the defaults to show. Arguments not given are left out of the parsed
+    namespace (``argument_default=SUPPRESS``), so a caller knows what the user set.
+    """
+    notes = notes or {}
+    for f in fields(options):
+        m = f.metadata
+        if defaults is not None:
+            default = getattr(defaults, f.name)
+        else:
+            default = f.default_factory() if callable(f.default_factory) else f.default
+        help_text = m["help"] + (f" ({notes[f.name]})" if f.name in notes else "")
+        if m["positional"]:
+            parser.add_argument(f.name, nargs="+", type=_flag_parser(f), metavar=m["metavar"], help=help_text)
+            continue
+        help_text += f" [default: {'none' if default is None else default}]"
+        flag = "--" + f.name.replace("_", "-")
+        if m["type"] is bool:
+            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=argparse.SUPPRESS, help=help_text)
+        elif m["choices"] and not m["optional"]:
+            parser.add_argument(flag, choices=m["choices"], default=argparse.SUPPRESS, help=help_text)
+        else:
+            parser.add_argument(
+                flag,
+                type=_flag_parser(f),
+                default=argparse.SUPPRESS,
+                metavar=m["metavar"] or _METAVARS[m["type"]],
+                help=help_text,
+            )
+
+
+_METAVARS = {int: "N", float: "X", str: "TEXT", Path: "PATH"}
+
+
+def parse_options(options: type, parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> tuple[Any, set[str]]:
+    """Parse ``argv`` into an instance of ``options``; also returns the names the user set."""
+    args = vars(parser.parse_args(argv))
+    names = {f.name for f in fields(options)}
+    given = {k: v for k, v in args.items() if k in names}
+    try:
+        return options(**given), set(given)
+    except ConfigError as err:  # a cross-field check (each value alone was checked by argparse)
+        parser.error(str(err))

@@ -1,0 +1,391 @@
+"""Train the Double DQN: :func:`train`, and the :class:`TrainingRun` that it drives.
+
+A run plays rounds. In a round each of ``num_envs`` envs plays one episode, in lockstep,
+with one batched forward pass per step (one env is the plain DQN loop). After a round come
+the epsilon and target-sync schedules, the greedy evaluation, the metrics rows and an atomic
+checkpoint. Rounds end with every env between episodes, so a checkpoint needs no env
+mid-state and a resume is exact. As in Dopamine, the agent is kept apart from the run that
+drives it, and both are checkpointed.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+import shapesort
+from shapesort.agent import DoubleDQNAgent, NStepCollector, ReplayBuffer, resolve_device
+from shapesort.checkpoint import (
+    BEST_NAME,
+    CHECKPOINT_NAME,
+    MODEL_NAME,
+    ModelFile,
+    TrainingState,
+    read_latest_checkpoint,
+    remove_stale_temp_files,
+    write_checkpoint,
+    write_model,
+)
+from shapesort.config import FIXED_ON_RESUME, TrainConfig
+from shapesort.errors import CheckpointError, ConfigError, TrainingError, one_line
+from shapesort.interrupts import Interrupted, StopFlag
+from shapesort.registration import make_env, shapesort_env
+from shapesort.spec import OBS_DIM
+from shapesort.training_log import EpisodeRecord, RoundSummary, RunLog, require_tensorboard
+from shapesort.trial_table import greedy_trial_table
+
+CONFIG_NAME = "config.json"
+#: How a run ends as asked (it then writes model.pt), or early.
+FINISHED_REASONS = ("episodes", "target", "max_env_steps")
+EARLY_REASONS = ("interrupt", "sigterm", "window")
+
+
+def _print_to_stderr(message: str) -> None:
+    print(message, file=sys.stderr)
+
+
+@dataclass
+class TrainResult:
+    """What a call to :func:`train` did."""
+
+    episodes: int  # episodes completed in total (this run and before)
+    env_steps: int
+    greedy_return: float  # the last greedy evaluation's expected return
+    best_return: float
+    solved_episode: int | None  # first episode whose greedy return reached the target
+    solved_env_steps: int | None
+    wall_seconds: float  # this call alone
+    stopped_by: str  # one of FINISHED_REASONS or EARLY_REASONS
+    checkpoint_dir: Path
+    model_path: Path | None  # model.pt, written when the run ended as asked
+
+    @property
+    def finished(self) -> bool:
+        return self.stopped_by in FINISHED_REASONS
+
+
+def train(
+    config: TrainConfig, *, explicit: set[str] | None = None, log: Callable[[str], None] | None = None
+) -> TrainResult:
+    """Train (or resume) a Double DQN as ``config`` says; the CLI is a thin layer over this.
+
+    ``explicit`` names the fields that the user set on purpose, so that a resume can refuse a
+    clash with the checkpoint's learner; by default every learner field counts as explicit.
+    ``log`` prints one line (default: stderr).
+    """
+    log = log or _print_to_stderr
+    start_time = time.perf_counter()
+    folder = _prepare_folder(Path(config.checkpoint_dir), log)
+    if config.tensorboard:
+        require_tensorboard()
+    saved, from_previous = (None, False) if config.fresh else read_latest_checkpoint(folder, log)
+    if saved is not None:
+        config = _resumed_config(saved, config, set(FIXED_ON_RESUME) if explicit is None else explicit)
+    run = TrainingRun(config, folder, start_time=start_time, log=log)
+    with run:
+        if saved is not None:
+            run.restore(saved, from_previous)
+            log(f"resuming from {folder / CHECKPOINT_NAME} at episode {run.episode} ({run.env_steps} env steps)")
+        run.open_log(resumed=saved is not None)
+        stopped_by = run.stop_reason()
+        try:
+            with StopFlag() as stop:
+                while stopped_by is None:
+                    run.finish_round(run.play_round(stop))
+                    stopped_by = run.stop_reason()
+        except Interrupted as why:
+            stopped_by = why.reason
+    model_path = None
+    if stopped_by in FINISHED_REASONS:
+        model_path = folder / MODEL_NAME
+        write_model(model_path, run.model_file())
+    return TrainResult(
+        episodes=run.episode,
+        env_steps=run.env_steps,
+        greedy_return=run.greedy_return,
+        best_return=run.best_return,
+        solved_episode=run.solved_episode,
+        solved_env_steps=run.solved_env_steps,
+        wall_seconds=time.perf_counter() - start_time,
+        stopped_by=stopped_by,
+        checkpoint_dir=folder,
+        model_path=model_path,
+    )
+
+
+class TrainingRun:
+    """One training run in one folder: the agent, its replay buffer, the envs and the counters.
+
+    Use it as a context manager (it closes the envs and the logs). :func:`train` is the loop:
+    ``restore`` or a fresh start, then ``play_round`` and ``finish_round`` until
+    ``stop_reason`` names one.
+    """
+
+    def __init__(
+        self, config: TrainConfig, folder: Path, *, start_time: float, log: Callable[[str], None] = _print_to_stderr
+    ):
+        self.config, self.folder, self.start_time, self._say = config, folder, start_time, log
+        try:
+            self.device = resolve_device(config.device)
+        except ValueError as err:
+            raise TrainingError(str(err)) from None
+        torch.set_num_threads(config.threads)
+        # ---- seeding: one block, every stream derived from config.seed
+        torch.manual_seed(config.seed)
+        buffer_seed, explore_seed = np.random.SeedSequence(config.seed).generate_state(2)
+        self.agent = DoubleDQNAgent(
+            lr=config.lr,
+            gamma=config.gamma,
+            loss=config.loss,
+            eps_start=config.eps_start,
+            eps_decay=config.eps_decay,
+            eps_min=config.eps_min,
+            device=self.device,
+            seed=int(explore_seed),
+        )
+        self.buffer = ReplayBuffer(capacity=config.buffer_size, obs_dim=OBS_DIM, seed=int(buffer_seed))
+        self.collectors = [NStepCollector(n=config.n_step, gamma=config.gamma) for _ in range(config.num_envs)]
+        # Only the first env draws when watching: one window, whatever --num-envs is.
+        render_mode = None if config.render == "none" else "human"
+        self.envs = [
+            make_env(max_trials=config.trials, render_mode=render_mode if i == 0 else None, disable_env_checker=True)
+            for i in range(config.num_envs)
+        ]
+        self.target = config.stop_target
+        self.episode = self.env_steps = 0
+        self.best_return = -float("inf")
+        self.greedy_return = float("nan")
+        self.solved_episode: int | None = None
+        self.solved_env_steps: int | None = None
+        self.elapsed_before = 0.0
+        self.log: RunLog | None = None
+        self._metrics_rows: int | None = None  # the rows to keep on resume; None: a fresh log
+        # After falling back to checkpoint.prev.pt, the first save must not rotate the unreadable
+        # checkpoint.pt over the good previous one.
+        self._rotate = True
+
+    def __enter__(self) -> TrainingRun:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.log is not None:
+            self.log.close()
+        for env in self.envs:
+            env.close()
+
+    # ------------------------------------------------------------------ checkpoints
+    def restore(self, saved: TrainingState, from_previous: bool) -> None:
+        """Continue from a checkpoint: the agent, the buffer, every RNG and every counter."""
+        try:
+            self.agent.load_state_dict(saved.agent)
+            if saved.buffer is not None:
+                self.buffer.load_state_dict(saved.buffer)
+            if len(saved.env_rngs) != len(self.envs):
+                raise ValueError(f"it holds {len(saved.env_rngs)} env streams, not {len(self.envs)}")
+            torch.set_rng_state(saved.torch_rng)
+            for env, rng_state in zip(self.envs, saved.env_rngs):
+                shapesort_env(env).set_rng_state(rng_state)
+        except (KeyError, TypeError, ValueError, RuntimeError) as err:
+            raise TrainingError(f"{self.folder / CHECKPOINT_NAME}: cannot resume from it ({one_line(err)})") from None
+        if saved.buffer is None:
+            self._say(
+                "warning: the checkpoint holds no replay buffer (--no-checkpoint-buffer): "
+                "resuming with an empty one, so this run will not match an uninterrupted one"
+            )
+        self.episode, self.env_steps = saved.episode, saved.env_steps
+        self.best_return, self.greedy_return = float(saved.best_return), float(saved.greedy_return)
+        self.solved_episode, self.solved_env_steps = saved.solved_episode, saved.solved_env_steps
+        self.elapsed_before = float(saved.elapsed)
+        self._metrics_rows = saved.metrics_rows
+        self._rotate = not from_previous
+
+    def open_log(self, *, resumed: bool) -> None:
+        """Write config.json and open the logs; a fresh run also writes its episode-0 checkpoint."""
+        config = self.config
+        (self.folder / CONFIG_NAME).write_text(
+            json.dumps({**config.to_dict(), "shapesort_version": shapesort.__version__}, indent=2) + "\n"
+        )
+        self.log = RunLog(
+            self.folder,
+            trials=config.trials,
+            metrics_rows=self._metrics_rows,
+            total_episodes=config.episodes,
+            tensorboard=config.tensorboard,
+            progress=config.progress,
+            global_step=self.env_steps,
+            initial_episode=self.episode,
+        )
+        if not resumed:
+            self.checkpoint()  # a resumable state exists from the start
+
+    def state(self) -> TrainingState:
+        return TrainingState(
+            config=self.config.to_dict(),
+            architecture=self.agent.policy_net.architecture(),
+            agent=self.agent.state_dict(),
+            buffer=self.buffer.state_dict() if self.config.checkpoint_buffer else None,
+            torch_rng=torch.get_rng_state(),
+            env_rngs=[shapesort_env(env).get_rng_state() for env in self.envs],
+            episode=self.episode,
+            env_steps=self.env_steps,
+            metrics_rows=self.episode,
+            best_return=self.best_return,
+            greedy_return=self.greedy_return,
+            solved_episode=self.solved_episode,
+            solved_env_steps=self.solved_env_steps,
+            elapsed=self.elapsed(),
+            shapesort_version=shapesort.__version__,
+        )
+
+    def checkpoint(self) -> None:
+        write_checkpoint(self.folder, self.state(), rotate=self._rotate)
+        self._rotate = True
+
+    def model_file(self) -> ModelFile:
+        return ModelFile(
+            architecture=self.agent.policy_net.architecture(),
+            policy_net={k: v.detach().cpu() for k, v in self.agent.policy_net.state_dict().items()},
+            config=self.config.to_dict(),
+            episode=self.episode,
+            greedy_return=self.greedy_return,
+            shapesort_version=shapesort.__version__,
+        )
+
+    def elapsed(self) -> float:
+        """Training seconds so far, over this call and the ones before it."""
+        return self.elapsed_before + time.perf_counter() - self.start_time
+
+    # ------------------------------------------------------------------ the loop
+    def stop_reason(self) -> str | None:
+        """Why the run should stop now, or None to play another round."""
+        if self.target is not None and self.solved_episode is not None and self.greedy_return >= self.target:
+            return "target"
+        if self.episode >= self.config.episodes:
+            return "episodes"
+        if self.config.max_env_steps is not None and self.env_steps >= self.config.max_env_steps:
+            return "max_env_steps"
+        return None
+
+    def play_round(self, stop: StopFlag) -> tuple[list[EpisodeRecord], list[float], float]:
+        """Each of n envs plays one episode; returns the episodes, the losses and the seconds."""
+        config, agent, envs = self.config, self.agent, self.envs
+        round_start = time.perf_counter()
+        n = min(config.num_envs, config.episodes - self.episode)
+        # Plain lists: per-element numpy indexing costs more than the env step here.
+        obs = [envs[i].reset(seed=config.seed + i if self.episode == 0 else None)[0] for i in range(n)]
+        active = list(range(n))  # the envs still in their episode, in order
+        ep_return, ep_steps = [0.0] * n, [0] * n
+        final_info: list[dict[str, Any]] = [{}] * n
+        final_truncated = [False] * n
+        losses: list[float] = []
+        while active:
+            actions = [agent.act(obs[0])] if n == 1 else agent.act_batch(np.stack([obs[i] for i in active]))
+            for i, action in zip(list(active), actions):
+                action = int(action)
+                next_obs, reward, terminated, truncated, info = envs[i].step(action)
+                ep_return[i] += float(reward)
+                ep_steps[i] += 1
+                self.env_steps += 1
+                cut = terminated or (config.trial_end_terminal and info["trial_end"])
+                self.collectors[i].add(self.buffer, obs[i], action, float(reward), next_obs, cut, truncated)
+                obs[i] = next_obs
+                if terminated or truncated:  # the collector has flushed this episode
+                    active.remove(i)
+                    final_info[i], final_truncated[i] = info, truncated
+                if n == 1:  # one env: update after its step, as in DQN
+                    self._learn(losses)
+                if config.target_sync_steps and self.env_steps % config.target_sync_steps == 0:
+                    agent.sync_target()
+            if n > 1:  # several envs: updates per vector step (as SB3)
+                self._learn(losses)
+            if stop.signal is not None:
+                raise Interrupted("sigterm" if stop.signal == signal.SIGTERM else "interrupt")
+            if config.render == "human" and shapesort_env(envs[0]).window_closed:
+                raise Interrupted("window")
+        records = [
+            EpisodeRecord(self.episode + i + 1, ep_return[i], ep_steps[i], final_truncated[i], final_info[i])
+            for i in range(n)
+        ]
+        return records, losses, time.perf_counter() - round_start
+
+    def _learn(self, losses: list[float]) -> None:
+        config = self.config
+        if self.env_steps >= config.learning_starts and len(self.buffer) >= config.batch_size:
+            for _ in range(config.updates_per_step):
+                losses.append(self.agent.update(self.buffer.sample(config.batch_size, self.device)))
+
+    def finish_round(self, played: tuple[list[EpisodeRecord], list[float], float]) -> None:
+        """The schedules, the greedy evaluation, the metrics rows and the checkpoint."""
+        records, losses, seconds = played
+        config, first = self.config, self.episode
+        for _ in records:
+            self.episode += 1
+            self.agent.decay_epsilon()
+            if config.target_sync_episodes and self.episode % config.target_sync_episodes == 0:
+                self.agent.sync_target()
+        if self.episode // config.eval_every > first // config.eval_every or self.episode == config.episodes:
+            self._evaluate_greedy()
+        summary = RoundSummary(
+            records, self.env_steps, self.agent.epsilon, losses, self.greedy_return, self.elapsed(), seconds
+        )
+        assert self.log is not None
+        self.log.write_round(summary)  # log, then checkpoint: a resume drops rows it did not see
+        self.checkpoint()
+        self.log.show_round(summary)
+
+    def _evaluate_greedy(self) -> None:
+        # the 16 possible trials decide every greedy episode (trial_table.py)
+        self.greedy_return = greedy_trial_table(self.agent.greedy_actions).expected_return(self.config.trials)
+        if self.greedy_return > self.best_return:
+            self.best_return = self.greedy_return
+            write_model(self.folder / BEST_NAME, self.model_file())
+        if self.target is not None and self.solved_episode is None and self.greedy_return >= self.target:
+            self.solved_episode, self.solved_env_steps = self.episode, self.env_steps
+
+
+# --------------------------------------------------------------------------- set-up
+def _prepare_folder(folder: Path, log: Callable[[str], None]) -> Path:
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise TrainingError(f"{folder}: cannot create the checkpoint folder ({err.strerror})") from None
+    if not folder.is_dir():
+        raise TrainingError(f"{folder}: is not a folder")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise TrainingError(f"{folder}: the checkpoint folder is not writable")
+    for stale in remove_stale_temp_files(folder):
+        log(f"removed a temp file left by an interrupted run: {stale}")
+    return folder
+
+
+def _resumed_config(saved: TrainingState, config: TrainConfig, explicit: set[str]) -> TrainConfig:
+    """Keep the checkpoint's learner; allow run-length and I/O fields to change."""
+    saved_cfg = saved.config
+    clashes = [
+        f"--{name.replace('_', '-')} {getattr(config, name)} (checkpoint: {saved_cfg.get(name)})"
+        for name in FIXED_ON_RESUME
+        if name in explicit and saved_cfg.get(name) != getattr(config, name)
+    ]
+    if clashes:
+        raise TrainingError(
+            "the checkpoint was trained with other settings: "
+            + ", ".join(clashes)
+            + "; drop these flags to resume, or pass --fresh to start over"
+        )
+    merged = {**config.to_dict(), **{k: saved_cfg[k] for k in FIXED_ON_RESUME if k in saved_cfg}}
+    try:
+        return TrainConfig(**merged)
+    except (TypeError, ConfigError) as err:
+        raise CheckpointError(
+            f"{config.checkpoint_dir}/{CHECKPOINT_NAME}: holds an unusable config ({one_line(err)})"
+        ) from None

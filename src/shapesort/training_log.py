@@ -1,0 +1,197 @@
+"""What a training run reports as it goes: ``metrics.csv``, TensorBoard, and the progress bar.
+
+The trainer hands each finished round here; nothing here feeds back into training.
+"""
+
+from __future__ import annotations
+
+import csv
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+
+METRICS_NAME = "metrics.csv"
+#: One row per episode. ``env_steps``, ``epsilon``, ``loss`` and ``greedy_return`` are taken at
+#: the end of the episode's round (with one env, a round is one episode); ``loss`` is the mean
+#: over the round's updates and ``time`` the training seconds so far.
+METRICS_COLUMNS = (
+    "episode",
+    "env_steps",
+    "return",
+    "shape_accuracy",
+    "color_accuracy",
+    "both_correct_rate",
+    "steps",
+    "truncated",
+    "epsilon",
+    "loss",
+    "greedy_return",
+    "time",
+)
+
+
+class EpisodeRecord(NamedTuple):
+    """One finished training episode."""
+
+    number: int  # 1-based, over the whole run
+    episode_return: float
+    steps: int
+    truncated: bool
+    info: dict[str, Any]  # the env's info after the episode's last step
+
+
+class RoundSummary(NamedTuple):
+    """A round's episodes and the learner's state after them."""
+
+    episodes: list[EpisodeRecord]
+    env_steps: int
+    epsilon: float
+    losses: list[float]
+    greedy_return: float  # NaN when no greedy evaluation has run yet
+    elapsed: float  # training seconds so far, over every call
+    seconds: float  # this round's wall time
+
+
+class RunLog:
+    """Appends a round to ``metrics.csv``, TensorBoard and the progress bar.
+
+    ``metrics_rows`` is the row count that the checkpoint saw, or None for a fresh run: rows
+    written after it (an episode logged but not checkpointed) are dropped, so that a resumed
+    log continues the one an uninterrupted run would have written.
+    """
+
+    def __init__(
+        self,
+        folder: Path,
+        *,
+        trials: int,
+        metrics_rows: int | None,
+        total_episodes: int,
+        tensorboard: bool,
+        progress: bool,
+        global_step: int,
+        initial_episode: int,
+    ):
+        self.trials = trials
+        path = Path(folder) / METRICS_NAME
+        if metrics_rows is None:
+            path.unlink(missing_ok=True)
+        else:
+            _truncate(path, metrics_rows)
+        new = not path.exists()
+        self._file = open(path, "a", newline="")
+        self._writer = csv.writer(self._file)
+        if new:
+            self._writer.writerow(METRICS_COLUMNS)
+        self._tb = _tensorboard_writer(Path(folder), global_step) if tensorboard else None
+        self._bar = _progress_bar(total_episodes, initial_episode) if progress else None
+
+    def write_round(self, summary: RoundSummary) -> None:
+        """The round's rows in metrics.csv, flushed before the checkpoint is written."""
+        loss = round(float(np.mean(summary.losses)), 6) if summary.losses else ""
+        greedy = "" if np.isnan(summary.greedy_return) else summary.greedy_return
+        t = self.trials
+        for ep in summary.episodes:
+            info = ep.info
+            self._writer.writerow(
+                [
+                    ep.number,
+                    summary.env_steps,
+                    ep.episode_return,
+                    info["shape_correct"] / t,
+                    info["color_correct"] / t,
+                    info["both_correct"] / t,
+                    ep.steps,
+                    int(ep.truncated),
+                    round(summary.epsilon, 6),
+                    loss,
+                    greedy,
+                    round(summary.elapsed, 3),
+                ]
+            )
+        self._file.flush()
+
+    def show_round(self, summary: RoundSummary) -> None:
+        """TensorBoard and the progress bar, once the round is checkpointed."""
+        returns = [ep.episode_return for ep in summary.episodes]
+        infos = [ep.info for ep in summary.episodes]
+        if self._tb is not None:
+            _log_tensorboard(self._tb, summary, float(np.mean(returns)), infos, self.trials)
+        if self._bar is not None:
+            right = sum(i["shape_correct"] + i["color_correct"] for i in infos)
+            self._bar.update(len(infos))
+            self._bar.set_postfix(
+                ret=f"{np.mean(returns):.0f}",
+                acc=f"{right / (2 * self.trials * len(infos)):.0%}",
+                greedy=f"{summary.greedy_return:.0f}",
+                eps=f"{summary.epsilon:.2f}",
+                refresh=False,
+            )
+
+    def close(self) -> None:
+        self._file.close()
+        if self._tb is not None:
+            self._tb.close()
+        if self._bar is not None:
+            self._bar.close()
+
+
+def _truncate(path: Path, rows: int) -> None:
+    if not path.exists():
+        return
+    with open(path, newline="") as fh:
+        lines = fh.read().splitlines(keepends=True)
+    keep = lines[: rows + 1]
+    if len(keep) != len(lines):
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text("".join(keep))
+        tmp.replace(path)
+
+
+def require_tensorboard() -> None:
+    """Fail before anything is written, not after the first checkpoint."""
+    try:
+        import tensorboard  # noqa: F401
+    except ImportError:
+        from shapesort.errors import TrainingError
+
+        raise TrainingError(
+            "--tensorboard needs the tensorboard package: pip install tensorboard "
+            "(from a clone: pip install -e '.[tensorboard]')"
+        ) from None
+
+
+def _tensorboard_writer(folder: Path, global_step: int) -> Any:
+    from torch.utils.tensorboard import SummaryWriter
+
+    # purge_step drops the events that a killed run logged after its last checkpoint (those at
+    # the checkpoint's own step were logged after it was saved, and stay), so that a resumed
+    # run continues the same curves (TensorBoard's SummaryWriter documentation: purge_step).
+    return SummaryWriter(log_dir=str(folder / "tensorboard"), purge_step=global_step + 1 if global_step else None)
+
+
+def _log_tensorboard(tb: Any, summary: RoundSummary, mean_return: float, infos: Sequence[dict], trials: int) -> None:
+    """One point per round (per episode with one env), against the global env step."""
+    step = summary.env_steps
+    tb.add_scalar("train/return", mean_return, step)
+    tb.add_scalar("train/shape_accuracy", np.mean([i["shape_correct"] for i in infos]) / trials, step)
+    tb.add_scalar("train/color_accuracy", np.mean([i["color_correct"] for i in infos]) / trials, step)
+    tb.add_scalar("train/epsilon", summary.epsilon, step)
+    if summary.losses:
+        tb.add_scalar("train/loss", float(np.mean(summary.losses)), step)
+    if not np.isnan(summary.greedy_return):
+        tb.add_scalar("eval/greedy_return", summary.greedy_return, step)
+    if summary.seconds > 0:
+        tb.add_scalar("perf/steps_per_second", sum(ep.steps for ep in summary.episodes) / summary.seconds, step)
+
+
+def _progress_bar(total: int, initial: int) -> Any:
+    from tqdm import tqdm
+
+    # disable=None: a bar on a terminal, none when stderr is a file or a pipe (CI logs)
+    return tqdm(
+        total=total, initial=initial, unit="ep", desc="train", dynamic_ncols=True, file=sys.stderr, disable=None
+    )
