@@ -14,7 +14,8 @@ from pathlib import Path
 _CHILD = r"""
 import json, resource, sys, time
 t0 = time.perf_counter()
-from shapesort.train import TrainConfig, train
+from shapesort.config import TrainConfig
+from shapesort.trainer import train
 cfg = TrainConfig.from_preset(**json.loads(sys.argv[1]))
 r = train(cfg)
 print(json.dumps({
@@ -29,10 +30,15 @@ print(json.dumps({
 
 def run_training(folder: Path, preset: str = "default", **overrides) -> dict:
     """Train with ``preset`` and ``overrides`` into ``folder`` (fresh); returns the result dict."""
-    args = {"preset": preset, "checkpoint_dir": str(folder), "fresh": True, "progress": False,
-            "device": "cpu", **overrides}
-    out = subprocess.run([sys.executable, "-c", _CHILD, json.dumps(args)], capture_output=True,
-                         text=True, check=False)
+    args = {
+        "preset": preset,
+        "checkpoint_dir": str(folder),
+        "fresh": True,
+        "progress": False,
+        "device": "cpu",
+        **overrides,
+    }
+    out = subprocess.run([sys.executable, "-c", _CHILD, json.dumps(args)], capture_output=True, text=True, check=False)
     if out.returncode != 0:
         raise RuntimeError(f"training failed ({args}):\n{out.stderr[-2000:]}")
     return {**json.loads(out.stdout.strip().splitlines()[-1]), "folder": str(folder), **overrides}

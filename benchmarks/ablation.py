@@ -45,14 +45,21 @@ def main() -> None:
     p.add_argument("--seeds", type=int, default=3)
     p.add_argument("--cap", type=int, default=30_000)
     p.add_argument("--jobs", type=int, default=2, help="runs at a time (steps, not seconds, are compared)")
-    p.add_argument("--json", type=Path, default=None)
+    p.add_argument("--save", type=Path, default=None, metavar="FILE", help="also save the rows as JSON to FILE")
     args = p.parse_args()
     jobs = [(arm, seed) for arm in ARMS for seed in range(args.seeds)]
 
     def one(job):
         arm, seed = job
-        row = run_training(RUNS / slug(arm) / f"seed{seed}", "paper", seed=seed,
-                           episodes=100_000, stop_at_return=150.0, max_env_steps=args.cap, **ARMS[arm])
+        row = run_training(
+            RUNS / slug(arm) / f"seed{seed}",
+            "paper",
+            seed=seed,
+            episodes=100_000,
+            stop_at_return=150.0,
+            max_env_steps=args.cap,
+            **ARMS[arm],
+        )
         print(f"{arm:26} seed {seed}: greedy {row['greedy_return']:6.1f} after {row['env_steps']} steps", flush=True)
         return {**row, "arm": arm, "seed": seed}
 
@@ -61,12 +68,19 @@ def main() -> None:
     table = []
     for arm in ARMS:
         rs = [r for r in rows if r["arm"] == arm]
-        table.append([arm, sum(r["solved_env_steps"] is not None for r in rs),
-                      f"{statistics.median(r['env_steps'] for r in rs):.0f}",
-                      f"{statistics.median(r['greedy_return'] for r in rs):.1f}"])
-    print_table(["arm (from the paper preset)", f"solved (of {args.seeds})", "median env steps",
-                 "median final greedy return"], table)
-    save_rows(args.json, rows)
+        table.append(
+            [
+                arm,
+                sum(r["solved_env_steps"] is not None for r in rs),
+                f"{statistics.median(r['env_steps'] for r in rs):.0f}",
+                f"{statistics.median(r['greedy_return'] for r in rs):.1f}",
+            ]
+        )
+    print_table(
+        ["arm (from the paper preset)", f"solved (of {args.seeds})", "median env steps", "median final greedy return"],
+        table,
+    )
+    save_rows(args.save, rows)
 
 
 if __name__ == "__main__":

@@ -68,8 +68,10 @@ def main() -> None:
     print("|---|---|---|")
     print(f"| ShapeSortEnv (unwrapped) | {med['shapesort']:,.0f} | {ratio('shapesort', 'cartpole'):.2f}x |")
     print(f"| CartPoleEnv (unwrapped) | {med['cartpole']:,.0f} | 1.00x |")
-    print(f"| ShapeSort-v0 (gym.make) | {med['shapesort (gym.make)']:,.0f} | "
-          f"{ratio('shapesort (gym.make)', 'cartpole (gym.make)'):.2f}x |")
+    print(
+        f"| ShapeSort-v0 (gym.make) | {med['shapesort (gym.make)']:,.0f} | "
+        f"{ratio('shapesort (gym.make)', 'cartpole (gym.make)'):.2f}x |"
+    )
     print(f"| CartPole-v1 (gym.make) | {med['cartpole (gym.make)']:,.0f} | 1.00x |")
     print(f"rgb_array: {med['fps']:,.0f} frames/s (step + render, {args.frames} frames per run)")
 

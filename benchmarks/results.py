@@ -14,9 +14,9 @@ from __future__ import annotations
 import argparse
 import datetime
 import json
+import platform
 import re
 import statistics
-import platform
 import subprocess
 import sys
 from pathlib import Path
@@ -26,11 +26,17 @@ ROOT = HERE.parent
 DATA = ROOT / "docs" / "data"
 
 BENCHMARKS = {
-    "time_to_solve": ["time_to_solve.py", "--seeds", "10", "--paper-cap", "50000",
-                      "--json", str(DATA / "time_to_solve.json")],
-    "ablation": ["ablation.py", "--seeds", "3", "--cap", "30000", "--jobs", "1",
-                 "--json", str(DATA / "ablation.json")],
-    "vector_envs": ["vector_envs.py", "--seeds", "3", "--json", str(DATA / "vector_envs.json")],
+    "time_to_solve": [
+        "time_to_solve.py",
+        "--seeds",
+        "10",
+        "--paper-cap",
+        "50000",
+        "--save",
+        str(DATA / "time_to_solve.json"),
+    ],
+    "ablation": ["ablation.py", "--seeds", "3", "--cap", "30000", "--jobs", "1", "--save", str(DATA / "ablation.json")],
+    "vector_envs": ["vector_envs.py", "--seeds", "3", "--save", str(DATA / "vector_envs.json")],
     "throughput": ["throughput.py", "--steps", "6000", "--repeats", "5"],
     "env_speed": ["env_speed.py"],
     "soak": ["soak.py"],
@@ -72,7 +78,11 @@ def targets(outputs: dict[str, str]) -> str:
     measured = [
         ("time to solve (default, median of 10 seeds)", "<= 60 s", f"{med('train_seconds'):.1f} s"),
         ("env steps to solve (default, median)", "<= 30k", f"{med('env_steps'):,.0f}"),
-        ("seeds solved (default)", "10 of 10", f"{sum(r['solved_env_steps'] is not None for r in default)} of {len(default)}"),
+        (
+            "seeds solved (default)",
+            "10 of 10",
+            f"{sum(r['solved_env_steps'] is not None for r in default)} of {len(default)}",
+        ),
         ("throughput vs the update-alone ceiling", ">= 90%", f"{grab('throughput', r'ceiling: ([0-9.]+)%'):.1f}%"),
         ("throughput vs SB3's DQN", ">= 1.5x", f"{grab('throughput', r'SB3: ([0-9.]+)x'):.2f}x"),
         ("raw env step vs CartPole-v1 (unwrapped)", ">= 3x", f"{env_ratio:.2f}x"),
@@ -87,13 +97,20 @@ def targets(outputs: dict[str, str]) -> str:
 def heldout() -> str:
     """shapesort-eval --episodes 100 --json on every default-preset model, held-out seed."""
     lines = ["| training seed | mean return (100 episodes) | std | truncated episodes |", "|---|---|---|---|"]
-    for model in sorted((ROOT / "runs" / "time_to_solve" / "default").glob("seed*/model.pt"),
-                        key=lambda p: int(p.parent.name[4:])):
-        out = subprocess.run([sys.executable, "-m", "shapesort", "eval", "--model", str(model),
-                              "--episodes", "100", "--json"], cwd=ROOT, capture_output=True, text=True, check=True)
+    for model in sorted(
+        (ROOT / "runs" / "time_to_solve" / "default").glob("seed*/model.pt"), key=lambda p: int(p.parent.name[4:])
+    ):
+        out = subprocess.run(
+            [sys.executable, "-m", "shapesort", "eval", "--model", str(model), "--episodes", "100", "--json"],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            check=True,
+        )
         m = json.loads(out.stdout)
-        lines.append(f"| {model.parent.name[4:]} | {m['mean_return']:.1f} | {m['std_return']:.1f} | "
-                     f"{m['truncated_episodes']} |")
+        lines.append(
+            f"| {model.parent.name[4:]} | {m['mean_return']:.1f} | {m['std_return']:.1f} | {m['truncated_episodes']} |"
+        )
     text = "\n".join(lines) + "\n"
     (DATA / "heldout.txt").write_text(text)
     return text
@@ -116,8 +133,12 @@ def gif() -> Path | None:
     if not model.exists():
         return None
     out = ROOT / "docs" / "agent.gif"
-    subprocess.run([sys.executable, "-m", "shapesort", "eval", "--model", str(model), "--episodes", "1",
-                    "--record", str(out)], cwd=ROOT, check=True, capture_output=True)
+    subprocess.run(
+        [sys.executable, "-m", "shapesort", "eval", "--model", str(model), "--episodes", "1", "--record", str(out)],
+        cwd=ROOT,
+        check=True,
+        capture_output=True,
+    )
     return out
 
 
@@ -140,7 +161,10 @@ def main() -> None:
     machine = f"{platform.machine()}, Python {platform.python_version()}, torch {torch.__version__}"
     template = (HERE / "results_template.md").read_text()
     doc = template.format(
-        date=datetime.date.today().isoformat(), machine=machine, png=png.name, targets=targets(outputs),
+        date=datetime.date.today().isoformat(),
+        machine=machine,
+        png=png.name,
+        targets=targets(outputs),
         **{name: tables(text) for name, text in outputs.items()},
     )
     (ROOT / "docs" / "results.md").write_text(doc)

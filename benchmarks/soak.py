@@ -51,7 +51,10 @@ def main() -> None:
     elapsed = time.perf_counter() - start
     checkpoints.append((args.steps, rss_mb(), tracemalloc.get_traced_memory()[0] / 2**20))
     env.close()
-    print(f"{args.steps} steps, {episodes} episodes, {elapsed:.1f} s ({args.steps / elapsed:,.0f} steps/s with tracemalloc on)")
+    print(
+        f"{args.steps} steps, {episodes} episodes, {elapsed:.1f} s "
+        f"({args.steps / elapsed:,.0f} steps/s with tracemalloc on)"
+    )
     print("step        RSS MB   Python heap MB")
     for step, rss, heap in checkpoints:
         print(f"{step:>9}  {rss:8.1f}  {heap:14.2f}")

@@ -25,7 +25,8 @@ import torch
 
 import shapesort
 from shapesort.agent import DoubleDQNAgent, ReplayBuffer
-from shapesort.train import TrainConfig, train
+from shapesort.config import TrainConfig
+from shapesort.trainer import train
 
 
 def ceiling(n: int) -> float:
@@ -44,8 +45,17 @@ def ceiling(n: int) -> float:
 
 def shapesort_loop(n: int) -> float:
     with tempfile.TemporaryDirectory() as folder:
-        cfg = TrainConfig(episodes=10**9, max_env_steps=n, stop_at_return=None, eps_start=0.05,
-                          eps_min=0.05, checkpoint_dir=folder, progress=False, device="cpu", seed=0)
+        cfg = TrainConfig(
+            episodes=10**9,
+            max_env_steps=n,
+            stop_at_return=None,
+            eps_start=0.05,
+            eps_min=0.05,
+            checkpoint_dir=folder,
+            progress=False,
+            device="cpu",
+            seed=0,
+        )
         result = train(cfg)
         return result.env_steps / result.wall_seconds
 
@@ -54,10 +64,24 @@ def sb3_loop(n: int) -> float:
     from stable_baselines3 import DQN
 
     env = shapesort.make_env()
-    model = DQN("MlpPolicy", env, learning_rate=1e-3, buffer_size=50_000, learning_starts=64,
-                batch_size=64, gamma=0.9, train_freq=1, gradient_steps=1, target_update_interval=100,
-                exploration_initial_eps=0.05, exploration_final_eps=0.05,
-                policy_kwargs={"net_arch": [256, 256]}, device="cpu", seed=0, verbose=0)
+    model = DQN(
+        "MlpPolicy",
+        env,
+        learning_rate=1e-3,
+        buffer_size=50_000,
+        learning_starts=64,
+        batch_size=64,
+        gamma=0.9,
+        train_freq=1,
+        gradient_steps=1,
+        target_update_interval=100,
+        exploration_initial_eps=0.05,
+        exploration_final_eps=0.05,
+        policy_kwargs={"net_arch": [256, 256]},
+        device="cpu",
+        seed=0,
+        verbose=0,
+    )
     start = time.perf_counter()
     model.learn(total_timesteps=n)
     return n / (time.perf_counter() - start)
@@ -71,6 +95,7 @@ def main() -> None:
     torch.set_num_threads(1)
     try:
         import stable_baselines3  # noqa: F401
+
         have_sb3 = True
     except ImportError:
         have_sb3 = False

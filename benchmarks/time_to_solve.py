@@ -7,7 +7,7 @@ Each (preset, seed) trains in a fresh process, one after another, into
 (``--paper-cap`` env steps for the paper preset, ``--default-cap`` for the default). Prints
 one row per run and the medians; unsolved runs count as the cap (so a median is a lower
 bound when half or more are unsolved). The metrics.csv files are the learning curves that
-``benchmarks/results.py`` plots. ``--json FILE`` saves the rows.
+``benchmarks/results.py`` plots. ``--save FILE`` saves the rows.
 """
 
 from __future__ import annotations
@@ -25,21 +25,26 @@ RUNS = Path(__file__).resolve().parents[1] / "runs" / "time_to_solve"
 def measure(preset: str, seeds: list[int], cap: int) -> list[dict]:
     rows = []
     for seed in seeds:
-        row = run_training(RUNS / preset / f"seed{seed}", preset, seed=seed, episodes=100_000,
-                           stop_at_return=150.0, max_env_steps=cap)
+        row = run_training(
+            RUNS / preset / f"seed{seed}", preset, seed=seed, episodes=100_000, stop_at_return=150.0, max_env_steps=cap
+        )
         row.update(preset=preset, seed=seed, cap=cap)
         rows.append(row)
         solved = row["solved_env_steps"] is not None
-        print(f"{preset:8} seed {seed}: {'solved' if solved else 'NOT solved'} at "
-              f"{row['env_steps']} env steps, {row['train_seconds']:.1f} s, greedy {row['greedy_return']:.1f}, "
-              f"peak RSS {row['peak_rss_mb']:.0f} MB", flush=True)
+        print(
+            f"{preset:8} seed {seed}: {'solved' if solved else 'NOT solved'} at "
+            f"{row['env_steps']} env steps, {row['train_seconds']:.1f} s, greedy {row['greedy_return']:.1f}, "
+            f"peak RSS {row['peak_rss_mb']:.0f} MB",
+            flush=True,
+        )
     return rows
 
 
 def summarize(rows: list[dict]) -> dict:
     solved = [r for r in rows if r["solved_env_steps"] is not None]
     return {
-        "runs": len(rows), "solved": len(solved),
+        "runs": len(rows),
+        "solved": len(solved),
         "median_seconds": statistics.median(r["train_seconds"] for r in rows),
         "median_env_steps": statistics.median(r["env_steps"] for r in rows),
         "median_final_greedy": statistics.median(r["greedy_return"] for r in rows),
@@ -53,9 +58,14 @@ def main() -> None:
     p.add_argument("--presets", nargs="+", default=["default", "paper"])
     p.add_argument("--default-cap", type=int, default=100_000)
     p.add_argument("--paper-cap", type=int, default=50_000)
-    p.add_argument("--json", type=Path, default=None)
-    p.add_argument("--from-json", type=Path, nargs="+", default=None,
-                   help="print the table of rows saved by earlier --json runs instead of training")
+    p.add_argument("--save", type=Path, default=None, metavar="FILE", help="also save the rows as JSON to FILE")
+    p.add_argument(
+        "--from-json",
+        type=Path,
+        nargs="+",
+        default=None,
+        help="print the table of rows saved by earlier --save runs instead of training",
+    )
     args = p.parse_args()
     all_rows = []
     if args.from_json:
@@ -63,8 +73,10 @@ def main() -> None:
             all_rows += json.loads(path.read_text())
         args.presets = list(dict.fromkeys(r["preset"] for r in all_rows))
         for r in all_rows:
-            print(f"{r['preset']:8} seed {r['seed']}: {'solved' if r['solved_env_steps'] else 'NOT solved'} at "
-                  f"{r['env_steps']} env steps, {r['train_seconds']:.1f} s, greedy {r['greedy_return']:.1f}")
+            print(
+                f"{r['preset']:8} seed {r['seed']}: {'solved' if r['solved_env_steps'] else 'NOT solved'} at "
+                f"{r['env_steps']} env steps, {r['train_seconds']:.1f} s, greedy {r['greedy_return']:.1f}"
+            )
     for preset in [] if args.from_json else args.presets:
         cap = args.paper_cap if preset == "paper" else args.default_cap
         all_rows += measure(preset, list(range(args.seeds)), cap)
@@ -73,12 +85,18 @@ def main() -> None:
         s = summarize([r for r in all_rows if r["preset"] == preset])
         # with half or more unsolved, the median is a run stopped at its cap: a lower bound
         bound = "> " if 2 * s["solved"] <= s["runs"] else ""
-        table.append([preset, f"{s['solved']}/{s['runs']}", f"{bound}{s['median_seconds']:.1f}",
-                      f"{bound}{s['median_env_steps']:.0f}", f"{s['median_final_greedy']:.1f}",
-                      f"{s['max_peak_rss_mb']:.0f} MB"])
-    print_table(["preset", "solved", "median s to 150", "median env steps", "median final greedy",
-                 "peak RSS"], table)
-    save_rows(args.json, all_rows)
+        table.append(
+            [
+                preset,
+                f"{s['solved']}/{s['runs']}",
+                f"{bound}{s['median_seconds']:.1f}",
+                f"{bound}{s['median_env_steps']:.0f}",
+                f"{s['median_final_greedy']:.1f}",
+                f"{s['max_peak_rss_mb']:.0f} MB",
+            ]
+        )
+    print_table(["preset", "solved", "median s to 150", "median env steps", "median final greedy", "peak RSS"], table)
+    save_rows(args.save, all_rows)
 
 
 if __name__ == "__main__":

@@ -23,27 +23,44 @@ def main() -> None:
     p.add_argument("--ks", type=int, nargs="+", default=[1, 2, 4, 8])
     p.add_argument("--seeds", type=int, default=3)
     p.add_argument("--cap", type=int, default=60_000)
-    p.add_argument("--json", type=Path, default=None)
+    p.add_argument("--save", type=Path, default=None, metavar="FILE", help="also save the rows as JSON to FILE")
     args = p.parse_args()
     rows = []
     for k in args.ks:
         for seed in range(args.seeds):
-            row = run_training(RUNS / f"k{k}" / f"seed{seed}", "default", seed=seed,
-                               num_envs=k, episodes=100_000, stop_at_return=150.0, max_env_steps=args.cap)
+            row = run_training(
+                RUNS / f"k{k}" / f"seed{seed}",
+                "default",
+                seed=seed,
+                num_envs=k,
+                episodes=100_000,
+                stop_at_return=150.0,
+                max_env_steps=args.cap,
+            )
             row.update(k=k, seed=seed)
             rows.append(row)
-            print(f"K={k} seed {seed}: {'solved' if row['solved_env_steps'] else 'NOT solved'} after "
-                  f"{row['env_steps']} env steps, {row['train_seconds']:.1f} s", flush=True)
+            print(
+                f"K={k} seed {seed}: {'solved' if row['solved_env_steps'] else 'NOT solved'} after "
+                f"{row['env_steps']} env steps, {row['train_seconds']:.1f} s",
+                flush=True,
+            )
     table = []
     for k in args.ks:
         rs = [r for r in rows if r["k"] == k]
         steps = statistics.median(r["env_steps"] for r in rs)
-        table.append([k, sum(r["solved_env_steps"] is not None for r in rs),
-                      f"{statistics.median(r['train_seconds'] for r in rs):.1f}", f"{steps:.0f}",
-                      f"~{steps / k:.0f}"])
-    print_table(["--num-envs", f"solved (of {args.seeds})", "median s to 150", "median env steps",
-                 "median updates"], table)
-    save_rows(args.json, rows)
+        table.append(
+            [
+                k,
+                sum(r["solved_env_steps"] is not None for r in rs),
+                f"{statistics.median(r['train_seconds'] for r in rs):.1f}",
+                f"{steps:.0f}",
+                f"~{steps / k:.0f}",
+            ]
+        )
+    print_table(
+        ["--num-envs", f"solved (of {args.seeds})", "median s to 150", "median env steps", "median updates"], table
+    )
+    save_rows(args.save, rows)
 
 
 if __name__ == "__main__":
