@@ -1,7 +1,8 @@
 """The training config: :class:`TrainConfig`, its presets, and loading it from flags and files.
 
-Each field's help text is the ``--help``; its metadata also carries its type, range and
-choices, and whether a resumed run may change it (see :mod:`shapesort.settings`). A value from
+The docstring under each field is its ``--help`` (CleanRL's style); its metadata carries the
+help too, with the field's type, range and choices, and whether a resumed run may change it
+(see :mod:`shapesort.settings`). A value from
 a flag or from a JSON or TOML file gets the same checks and the same one-line error.
 """
 
@@ -10,12 +11,12 @@ from __future__ import annotations
 import dataclasses
 import json
 import sys
-from dataclasses import dataclass, fields
+from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
 from shapesort.errors import ConfigError
-from shapesort.settings import above, at_least, between, check_fields, check_value, setting
+from shapesort.settings import above, at_least, between, check_fields, check_value, options, setting
 from shapesort.spec import DEFAULT_TRIALS, best_return
 
 RENDER_CHOICES = ("none", "human")
@@ -40,9 +41,9 @@ PRESETS: dict[str, dict[str, Any]] = {
 PRESET_CHOICES = tuple(PRESETS)
 
 
-@dataclass
+@options
 class TrainConfig:
-    """Everything that defines a training run.
+    """Everything that defines a training run; the docstring under each field is its ``--help``.
 
     The defaults are the ``default`` preset, which solves ShapeSort; ``PRESETS["paper"]`` holds
     the seed paper's exact values (section VI). Fields marked ``fixed`` define the learner: a
@@ -50,137 +51,75 @@ class TrainConfig:
     """
 
     # ---- the run
-    episodes: int = setting(
-        500, "total episodes to reach; a resumed run continues up to this", type=int, bounds=at_least(1)
-    )
-    seed: int = setting(0, "seed of every random stream (env, buffer, exploration, torch)", type=int, fixed=True)
-    checkpoint_dir: str = setting(
-        "checkpoints", "folder for checkpoint.pt, model.pt, best.pt, metrics.csv", type=str, metavar="DIR"
-    )
-    fresh: bool = setting(False, "ignore an existing checkpoint and start over", type=bool)
-    trials: int = setting(
-        DEFAULT_TRIALS, "trials per episode (the env's max_trials)", type=int, bounds=at_least(1), fixed=True
-    )
-    render: str = setting(
-        "none", "none, or human to watch training in a window (slow)", type=str, choices=RENDER_CHOICES
-    )
-    device: str = setting("auto", "auto (CUDA when present), cpu or cuda", type=str, choices=DEVICE_CHOICES)
-    preset: str = setting(
-        "default",
-        "default (solves the task) or paper (the seed paper's exact values)",
-        type=str,
-        choices=PRESET_CHOICES,
-        fixed=True,
-    )
-    eval_every: int = setting(1, "greedy evaluation every this many episodes", type=int, bounds=at_least(1))
-    stop_at_return: float | None = setting(
-        150.0,
-        "stop once the greedy return reaches this, capped at the best possible (30 a trial; "
-        "'none' trains all episodes)",
-        type=float,
-        optional=True,
-        metavar="R",
-    )
-    max_env_steps: int | None = setting(
-        None,
-        "also stop after the episode in which this many env steps is reached ('none': no cap)",
-        type=int,
-        bounds=at_least(1),
-        optional=True,
-        metavar="N",
-    )
-    checkpoint_buffer: bool = setting(
-        True,
-        "keep the replay buffer in checkpoint.pt (needed for an exact resume; without it "
-        "checkpoints are ~6 MB smaller and a resume starts with an empty buffer)",
-        type=bool,
-    )
-    tensorboard: bool = setting(
-        False,
-        "log return, accuracy, loss, epsilon, greedy return and steps/s to DIR/tensorboard "
-        "(needs pip install tensorboard)",
-        type=bool,
-    )
-    num_envs: int = setting(
-        1,
-        "envs stepped in lockstep with one batched forward pass; with more than one, "
-        "updates_per_step counts vector steps (as SB3 does)",
-        type=int,
-        bounds=at_least(1),
-        fixed=True,
-    )
-    threads: int = setting(
-        1, "torch CPU threads; 1 is fastest for this small net and keeps runs repeatable", type=int, bounds=at_least(1)
-    )
-    progress: bool = setting(True, "show a progress bar (on stderr, when it is a terminal)", type=bool)
+    episodes: int = setting(500, int, at_least(1))
+    """total episodes to reach; a resumed run continues up to this"""
+    seed: int = setting(0, int, fixed=True)
+    """seed of every random stream (env, buffer, exploration, torch)"""
+    checkpoint_dir: str = setting("checkpoints", str, metavar="DIR")
+    """folder for checkpoint.pt, model.pt, best.pt, metrics.csv"""
+    fresh: bool = setting(False, bool)
+    """ignore an existing checkpoint and start over"""
+    trials: int = setting(DEFAULT_TRIALS, int, at_least(1), fixed=True)
+    """trials per episode (the env's max_trials)"""
+    render: str = setting("none", str, choices=RENDER_CHOICES)
+    """none, or human to watch training in a window (slow)"""
+    device: str = setting("auto", str, choices=DEVICE_CHOICES)
+    """auto (CUDA when present), cpu or cuda"""
+    preset: str = setting("default", str, choices=PRESET_CHOICES, fixed=True)
+    """default (solves the task) or paper (the seed paper's exact values)"""
+    eval_every: int = setting(1, int, at_least(1))
+    """greedy evaluation every this many episodes"""
+    stop_at_return: float | None = setting(150.0, float, optional=True, metavar="R")
+    """stop once the greedy return reaches this, capped at the best possible (30 a trial;
+    'none' trains all episodes)"""
+    max_env_steps: int | None = setting(None, int, at_least(1), optional=True)
+    """also stop after the episode in which this many env steps is reached ('none': no cap)"""
+    checkpoint_buffer: bool = setting(True, bool)
+    """keep the replay buffer in checkpoint.pt (needed for an exact resume; without it
+    checkpoints are ~6 MB smaller and a resume starts with an empty buffer)"""
+    tensorboard: bool = setting(False, bool)
+    """log return, accuracy, loss, epsilon, greedy return and steps/s to DIR/tensorboard
+    (needs pip install tensorboard)"""
+    num_envs: int = setting(1, int, at_least(1), fixed=True)
+    """envs stepped in lockstep with one batched forward pass; with more than one,
+    updates_per_step counts vector steps (as SB3 does)"""
+    threads: int = setting(1, int, at_least(1))
+    """torch CPU threads; 1 is fastest for this small net and keeps runs repeatable"""
+    progress: bool = setting(True, bool)
+    """show a progress bar (on stderr, when it is a terminal)"""
+
     # ---- the learner (fixed for the life of a run: a resume keeps the checkpoint's)
-    lr: float = setting(
-        1e-3, "Adam learning rate; higher learns faster, lower is steadier", type=float, bounds=above(0), fixed=True
-    )
-    gamma: float = setting(
-        0.9,
-        "discount factor; higher looks further ahead but shrinks the value gap between "
-        "neighbouring moves (at 0.99 the agent settles into move loops)",
-        type=float,
-        bounds=between(0, 1, open_low=True),
-        fixed=True,
-    )
-    batch_size: int = setting(
-        64, "minibatch size; larger gives smoother updates that cost more", type=int, bounds=at_least(1), fixed=True
-    )
-    buffer_size: int = setting(
-        50_000,
-        "replay buffer capacity (transitions); larger keeps older, more varied experience",
-        type=int,
-        bounds=at_least(1),
-        fixed=True,
-    )
-    eps_start: float = setting(
-        1.0, "initial epsilon (the share of random actions)", type=float, bounds=between(0, 1), fixed=True
-    )
-    eps_decay: float = setting(
-        0.98,
-        "epsilon multiplier after each episode; smaller exploits sooner and risks a poor policy",
-        type=float,
-        bounds=between(0, 1, open_low=True),
-        fixed=True,
-    )
-    eps_min: float = setting(0.05, "epsilon floor", type=float, bounds=between(0, 1), fixed=True)
-    target_sync_episodes: int = setting(
-        0, "copy the policy net to the target net every N episodes (0: off)", type=int, bounds=at_least(0), fixed=True
-    )
-    target_sync_steps: int = setting(
-        100,
-        "copy the policy net to the target net every N env steps (0: off); more often spreads "
-        "values along the move chain faster, less often is steadier",
-        type=int,
-        bounds=at_least(0),
-        fixed=True,
-    )
-    n_step: int = setting(
-        1,
-        "steps per bootstrapped return; more spreads rewards back faster but adds bias from exploratory moves",
-        type=int,
-        bounds=at_least(1),
-        fixed=True,
-    )
-    updates_per_step: int = setting(
-        1,
-        "gradient updates per env step; more learns more per step, costs more time",
-        type=int,
-        bounds=at_least(1),
-        fixed=True,
-    )
-    learning_starts: int = setting(64, "env steps before the first update", type=int, bounds=at_least(0), fixed=True)
-    loss: str = setting(
-        "mse", "mse (the paper) or huber (less swayed by large TD errors)", type=str, choices=LOSS_CHOICES, fixed=True
-    )
-    trial_end_terminal: bool = setting(
-        True,
-        "do not bootstrap across the end of a trial (the next object is independent of the past)",
-        type=bool,
-        fixed=True,
-    )
+    lr: float = setting(1e-3, float, above(0), fixed=True)
+    """Adam learning rate; higher learns faster, lower is steadier"""
+    gamma: float = setting(0.9, float, between(0, 1, open_low=True), fixed=True)
+    """discount factor; higher looks further ahead but shrinks the value gap between
+    neighbouring moves (at 0.99 the agent settles into move loops)"""
+    batch_size: int = setting(64, int, at_least(1), fixed=True)
+    """minibatch size; larger gives smoother updates that cost more"""
+    buffer_size: int = setting(50_000, int, at_least(1), fixed=True)
+    """replay buffer capacity (transitions); larger keeps older, more varied experience"""
+    eps_start: float = setting(1.0, float, between(0, 1), fixed=True)
+    """initial epsilon (the share of random actions)"""
+    eps_decay: float = setting(0.98, float, between(0, 1, open_low=True), fixed=True)
+    """epsilon multiplier after each episode; smaller exploits sooner and risks a poor policy"""
+    eps_min: float = setting(0.05, float, between(0, 1), fixed=True)
+    """epsilon floor"""
+    target_sync_episodes: int = setting(0, int, at_least(0), fixed=True)
+    """copy the policy net to the target net every N episodes (0: off)"""
+    target_sync_steps: int = setting(100, int, at_least(0), fixed=True)
+    """copy the policy net to the target net every N env steps (0: off); more often spreads
+    values along the move chain faster, less often is steadier"""
+    n_step: int = setting(1, int, at_least(1), fixed=True)
+    """steps per bootstrapped return; more spreads rewards back faster but adds bias from
+    exploratory moves"""
+    updates_per_step: int = setting(1, int, at_least(1), fixed=True)
+    """gradient updates per env step; more learns more per step, costs more time"""
+    learning_starts: int = setting(64, int, at_least(0), fixed=True)
+    """env steps before the first update"""
+    loss: str = setting("mse", str, choices=LOSS_CHOICES, fixed=True)
+    """mse (the paper) or huber (less swayed by large TD errors)"""
+    trial_end_terminal: bool = setting(True, bool, fixed=True)
+    """do not bootstrap across the end of a trial (the next object is independent of the past)"""
 
     def __post_init__(self) -> None:
         check_fields(self)

@@ -19,12 +19,7 @@ import pygame  # noqa: E402
 from shapesort.errors import DisplayUnavailable  # noqa: E402
 from shapesort.spec import BIN_WIDTH, COLORS, HEIGHT, SHAPES, WIDTH, bin_index  # noqa: E402
 
-RGB = {
-    "red": (220, 50, 47),
-    "green": (60, 170, 60),
-    "blue": (38, 110, 210),
-    "yellow": (235, 190, 20),
-}
+RGB = {"red": (220, 50, 47), "green": (60, 170, 60), "blue": (38, 110, 210), "yellow": (235, 190, 20)}
 BACKGROUND = (245, 245, 240)
 HUD_BG = (40, 44, 52)
 HUD_FG = (235, 235, 235)

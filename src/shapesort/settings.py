@@ -1,22 +1,34 @@
 """Typed settings: one dataclass field per option, with its help, type, range and choices.
 
 Every command's options (``TrainConfig`` for training; the eval, play and plot options) are
-dataclasses whose fields come from :func:`setting`. From that one place come the ``--help``
-text, the argparse parser (one loop over the fields, as CleanRL turns its typed config into a
-CLI), and the checks that a value from a flag or a config file passes, each failing with one
-line that names the field, the value and what was expected.
+:func:`options` dataclasses whose fields come from :func:`setting`, each with a docstring under
+it, as in CleanRL's configs. From that one place come the ``--help`` text, the argparse
+parser (one loop over the fields), and the checks that a value from a flag or a config file
+passes, each failing with one line that names the field, the value and what was expected.
 """
 
 from __future__ import annotations
 
 import argparse
+import ast
+import inspect
 import math
+import sys
+import textwrap
 from collections.abc import Callable, Sequence
-from dataclasses import Field, field, fields
+from dataclasses import Field, dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from types import MappingProxyType
+from typing import Any, TypeVar
+
+if sys.version_info >= (3, 11):
+    from typing import dataclass_transform
+else:  # a dependency of gymnasium and torch
+    from typing_extensions import dataclass_transform
 
 from shapesort.errors import ConfigError
+
+T = TypeVar("T")
 
 #: A range check and the words that describe it, e.g. ``(lambda v: v >= 1, ">= 1")``.
 Bounds = tuple[Callable[[Any], bool], str]
@@ -38,21 +50,19 @@ def between(low: float, high: float, *, open_low: bool = False) -> Bounds:
 
 def setting(
     default: Any,
-    help: str,
-    *,
     type: type,
     bounds: Bounds | None = None,
+    *,
     choices: Sequence[str] | None = None,
     optional: bool = False,
     fixed: bool = False,
     positional: bool = False,
     metavar: str | None = None,
 ) -> Any:
-    """A dataclass field that is also an option.
+    """A dataclass field that is also an option; its docstring, just below it, is its help.
 
     Args:
         default: the default value (a list default is copied per instance).
-        help: the ``--help`` text; say what a larger or smaller value trades.
         type: ``int``, ``float``, ``str``, ``bool`` or ``Path``.
         bounds: a range check, from :func:`at_least`, :func:`above` or :func:`between`.
         choices: the allowed strings.
@@ -61,7 +71,7 @@ def setting(
         positional: a positional argument taking one or more values (a list).
     """
     metadata = {
-        "help": help,
+        "help": "",
         "type": type,
         "bounds": bounds,
         "choices": choices,
@@ -73,6 +83,38 @@ def setting(
     if isinstance(default, list):
         return field(default_factory=lambda: list(default), metadata=metadata)
     return field(default=default, metadata=metadata)
+
+
+@dataclass_transform(field_specifiers=(field, Field, setting))
+def options(cls: type[T]) -> type[T]:
+    """``@dataclass``, with the docstring under each field as its help, as in CleanRL's configs.
+
+    Every field made with :func:`setting` must have one: it is the field's ``--help``.
+    """
+    docs = field_docs(cls)
+    for name, value in vars(cls).items():
+        if isinstance(value, Field):
+            if name not in docs:
+                raise TypeError(f"{cls.__name__}.{name}: a setting needs a docstring, its --help")
+            value.metadata = MappingProxyType({**value.metadata, "help": docs[name]})
+    return dataclass(cls)
+
+
+def field_docs(cls: type) -> dict[str, str]:
+    """The string literal under each annotated field of a class body, whitespace collapsed."""
+    body = ast.parse(textwrap.dedent(inspect.getsource(cls))).body[0]
+    assert isinstance(body, ast.ClassDef)
+    docs = {}
+    for node, after in zip(body.body, body.body[1:]):
+        if (
+            isinstance(node, ast.AnnAssign)
+            and isinstance(node.target, ast.Name)
+            and isinstance(after, ast.Expr)
+            and isinstance(after.value, ast.Constant)
+            and isinstance(after.value.value, str)
+        ):
+            docs[node.target.id] = " ".join(after.value.value.split())
+    return docs
 
 
 def expected(f: Field) -> str:

@@ -216,14 +216,7 @@ class TrainingRun:
             json.dumps({**config.to_dict(), "shapesort_version": shapesort.__version__}, indent=2) + "\n"
         )
         self.log = RunLog(
-            self.folder,
-            trials=config.trials,
-            metrics_rows=self._metrics_rows,
-            total_episodes=config.episodes,
-            tensorboard=config.tensorboard,
-            progress=config.progress,
-            global_step=self.env_steps,
-            initial_episode=self.episode,
+            self.folder, config, metrics_rows=self._metrics_rows, env_steps=self.env_steps, episode=self.episode
         )
         if not resumed:
             self.checkpoint()  # a resumable state exists from the start

@@ -9,9 +9,12 @@ import csv
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from shapesort.config import TrainConfig
 
 METRICS_NAME = "metrics.csv"
 #: One row per episode. ``env_steps``, ``epsilon``, ``loss`` and ``greedy_return`` are taken at
@@ -60,22 +63,12 @@ class RunLog:
 
     ``metrics_rows`` is the row count that the checkpoint saw, or None for a fresh run: rows
     written after it (an episode logged but not checkpointed) are dropped, so that a resumed
-    log continues the one an uninterrupted run would have written.
+    log continues the one an uninterrupted run would have written. ``env_steps`` and
+    ``episode`` are where the run stands: TensorBoard and the progress bar go on from there.
     """
 
-    def __init__(
-        self,
-        folder: Path,
-        *,
-        trials: int,
-        metrics_rows: int | None,
-        total_episodes: int,
-        tensorboard: bool,
-        progress: bool,
-        global_step: int,
-        initial_episode: int,
-    ):
-        self.trials = trials
+    def __init__(self, folder: Path, config: TrainConfig, *, metrics_rows: int | None, env_steps: int, episode: int):
+        self.trials = config.trials
         path = Path(folder) / METRICS_NAME
         if metrics_rows is None:
             path.unlink(missing_ok=True)
@@ -86,8 +79,8 @@ class RunLog:
         self._writer = csv.writer(self._file)
         if new:
             self._writer.writerow(METRICS_COLUMNS)
-        self._tb = _tensorboard_writer(Path(folder), global_step) if tensorboard else None
-        self._bar = _progress_bar(total_episodes, initial_episode) if progress else None
+        self._tb = _tensorboard_writer(Path(folder), env_steps) if config.tensorboard else None
+        self._bar = _progress_bar(config.episodes, episode) if config.progress else None
 
     def write_round(self, summary: RoundSummary) -> None:
         """The round's rows in metrics.csv, flushed before the checkpoint is written."""

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -13,7 +12,7 @@ import numpy as np
 
 from shapesort.cli import parser, print_json, run
 from shapesort.errors import RecordingError
-from shapesort.settings import add_options, at_least, check_fields, parse_options, setting
+from shapesort.settings import add_options, at_least, check_fields, options, parse_options, setting
 
 if TYPE_CHECKING:
     from shapesort.evaluate import EvalMetrics
@@ -23,34 +22,27 @@ from shapesort.spec import COLORS, DEFAULT_EVAL_SEED, DEFAULT_TRIALS, SHAPES, be
 PROG = "shapesort-eval"
 
 
-@dataclass
+@options
 class EvalOptions:
-    model: Path | None = setting(
-        None,
-        "model or checkpoint file (default: checkpoints/model.pt, else best.pt, else checkpoint.pt)",
-        type=Path,
-        optional=True,
-        metavar="PATH",
-    )
-    episodes: int = setting(100, "episodes to run", type=int, bounds=at_least(1))
-    render: str = setting(
-        "none",
-        "none (fastest), human (a window), rgb_array (off-screen frames)",
-        type=str,
-        choices=("none", "human", "rgb_array"),
-    )
-    seed: int = setting(DEFAULT_EVAL_SEED, "seed of the held-out evaluation stream", type=int)
-    trials: int = setting(DEFAULT_TRIALS, "trials per episode", type=int, bounds=at_least(1))
-    json: bool = setting(False, "print exactly one JSON object on stdout and nothing else", type=bool)
-    record: Path | None = setting(
-        None,
-        "record the first --record-episodes greedy episodes to OUT.gif (or .mp4 with "
-        "imageio-ffmpeg); needs pip install imageio",
-        type=Path,
-        optional=True,
-        metavar="OUT",
-    )
-    record_episodes: int = setting(1, "episodes to record with --record", type=int, bounds=at_least(1))
+    """The options of shapesort-eval; the docstring under each is its --help."""
+
+    model: Path | None = setting(None, Path, optional=True, metavar="PATH")
+    """model or checkpoint file (default: checkpoints/model.pt, else best.pt, else checkpoint.pt)"""
+    episodes: int = setting(100, int, at_least(1))
+    """episodes to run"""
+    render: str = setting("none", str, choices=("none", "human", "rgb_array"))
+    """none (fastest), human (a window), rgb_array (off-screen frames)"""
+    seed: int = setting(DEFAULT_EVAL_SEED, int)
+    """seed of the held-out evaluation stream"""
+    trials: int = setting(DEFAULT_TRIALS, int, at_least(1))
+    """trials per episode"""
+    json: bool = setting(False, bool)
+    """print exactly one JSON object on stdout and nothing else"""
+    record: Path | None = setting(None, Path, optional=True, metavar="OUT")
+    """record the first --record-episodes greedy episodes to OUT.gif (or .mp4 with imageio-ffmpeg);
+    needs pip install imageio"""
+    record_episodes: int = setting(1, int, at_least(1))
+    """episodes to record with --record"""
 
     def __post_init__(self) -> None:
         check_fields(self)

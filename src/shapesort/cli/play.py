@@ -4,20 +4,24 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 from shapesort.cli import parser, print_json, run
-from shapesort.settings import add_options, at_least, check_fields, parse_options, setting
+from shapesort.settings import add_options, at_least, check_fields, options, parse_options, setting
 from shapesort.spec import DEFAULT_TRIALS, best_return
 
 PROG = "shapesort-play"
 
 
-@dataclass
+@options
 class PlayOptions:
-    trials: int = setting(DEFAULT_TRIALS, "trials per episode", type=int, bounds=at_least(1))
-    seed: int | None = setting(None, "seed of the object stream (none: random)", type=int, optional=True)
-    json: bool = setting(False, "print exactly one JSON object (the scores) on stdout when the game ends", type=bool)
+    """The options of shapesort-play; the docstring under each is its --help."""
+
+    trials: int = setting(DEFAULT_TRIALS, int, at_least(1))
+    """trials per episode"""
+    seed: int | None = setting(None, int, optional=True)
+    """seed of the object stream (none: random)"""
+    json: bool = setting(False, bool)
+    """print exactly one JSON object (the scores) on stdout when the game ends"""
 
     def __post_init__(self) -> None:
         check_fields(self)

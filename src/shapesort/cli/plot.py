@@ -4,30 +4,28 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 from shapesort.cli import parser, print_json, run
-from shapesort.settings import add_options, at_least, check_fields, parse_options, setting
+from shapesort.settings import add_options, at_least, check_fields, options, parse_options, setting
 
 PROG = "shapesort-plot"
 
 
-@dataclass
+@options
 class PlotOptions:
-    folders: list[Path] = setting(
-        [], "training folders (each with a metrics.csv)", type=Path, positional=True, metavar="FOLDER"
-    )
-    out: Path | None = setting(
-        None,
-        "PNG to write (none: FOLDER/learning_curve.png for one folder, curves.png for several)",
-        type=Path,
-        optional=True,
-        metavar="PNG",
-    )
-    smooth: int = setting(10, "moving-mean window in episodes (1: none)", type=int, bounds=at_least(1))
-    title: str | None = setting(None, "a title over both panels", type=str, optional=True)
-    json: bool = setting(False, "print exactly one JSON object (the PNG written) on stdout", type=bool)
+    """The options of shapesort-plot; the docstring under each is its --help."""
+
+    folders: list[Path] = setting([], Path, positional=True, metavar="FOLDER")
+    """training folders (each with a metrics.csv)"""
+    out: Path | None = setting(None, Path, optional=True, metavar="PNG")
+    """PNG to write (none: FOLDER/learning_curve.png for one folder, curves.png for several)"""
+    smooth: int = setting(10, int, at_least(1))
+    """moving-mean window in episodes (1: none)"""
+    title: str | None = setting(None, str, optional=True)
+    """a title over both panels"""
+    json: bool = setting(False, bool)
+    """print exactly one JSON object (the PNG written) on stdout"""
 
     def __post_init__(self) -> None:
         check_fields(self)
