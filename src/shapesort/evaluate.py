@@ -12,6 +12,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import gymnasium as gym
 import numpy as np
 
 from shapesort.checkpoint import BEST_NAME, CHECKPOINT_NAME, MODEL_NAME, ModelFile, read_model
@@ -73,67 +74,83 @@ def evaluate(
     if episodes < 1:
         raise ValueError(f"episodes must be positive, got {episodes}")
     env = make_env(max_trials=max_trials, render_mode=render_mode)
-
-    def draw() -> None:
-        frame = shapesort_env(env).render()
-        if on_frame is not None and frame is not None:
-            on_frame(frame)
-
-    returns, steps_total, truncated = [], 0, 0
-    shape_conf = np.zeros((len(SHAPES), len(SHAPES)), dtype=np.int64)
-    color_conf = np.zeros((len(COLORS), len(COLORS)), dtype=np.int64)
-    shape_ok = color_ok = both_ok = 0
+    played: list[_Episode] = []
     closed = False
     try:
         for ep in range(episodes):
-            obs, info = env.reset(seed=seed if ep == 0 else None)
-            frames_wanted = (
-                on_frame is not None and render_mode == "rgb_array" and (frame_episodes is None or ep < frame_episodes)
+            obs, _ = env.reset(seed=seed if ep == 0 else None)
+            wanted = on_frame is not None and render_mode == "rgb_array"
+            episode = _play(
+                env, policy, obs, on_frame if wanted and (frame_episodes is None or ep < frame_episodes) else None
             )
-            if frames_wanted:
-                draw()
-            ep_return = 0.0
-            while True:
-                action = int(policy(obs[None])[0])
-                obs, reward, terminated, trunc, info = env.step(action)
-                ep_return += float(reward)
-                steps_total += 1
-                if info["dropped"]:
-                    true = info["sorted_shape"] if info["drop_stage"] == 0 else info["sorted_color"]
-                    conf = shape_conf if info["drop_stage"] == 0 else color_conf
-                    conf[true, info["drop_bin"]] += 1
-                if frames_wanted:
-                    draw()
-                if render_mode == "human" and shapesort_env(env).window_closed:
-                    closed = True
-                    break
-                if terminated or trunc:
-                    truncated += int(trunc and not terminated)
-                    break
-            if closed:
+            if episode is None:  # the window was closed: the episode in flight does not count
+                closed = True
                 break
-            returns.append(ep_return)
-            shape_ok += info["shape_correct"]
-            color_ok += info["color_correct"]
-            both_ok += info["both_correct"]
+            played.append(episode)
     finally:
         env.close()
-    n = len(returns)
+    n = len(played)
     trials = max(1, n * max_trials)
+    returns = [e.episode_return for e in played]
     return EvalMetrics(
         episodes=n,
         mean_return=float(np.mean(returns)) if n else 0.0,
         std_return=float(np.std(returns)) if n else 0.0,
-        shape_accuracy=shape_ok / trials,
-        color_accuracy=color_ok / trials,
-        both_correct_rate=both_ok / trials,
-        mean_steps_per_trial=steps_total / trials,
-        truncated_episodes=truncated,
+        shape_accuracy=sum(e.info["shape_correct"] for e in played) / trials,
+        color_accuracy=sum(e.info["color_correct"] for e in played) / trials,
+        both_correct_rate=sum(e.info["both_correct"] for e in played) / trials,
+        mean_steps_per_trial=sum(e.steps for e in played) / trials,
+        truncated_episodes=sum(e.truncated for e in played),
         returns=returns,
-        shape_confusion=shape_conf.tolist(),
-        color_confusion=color_conf.tolist(),
+        shape_confusion=sum((e.shape_confusion for e in played), _confusion(SHAPES)).tolist(),
+        color_confusion=sum((e.color_confusion for e in played), _confusion(COLORS)).tolist(),
         window_closed=closed,
     )
+
+
+@dataclass
+class _Episode:
+    episode_return: float
+    steps: int
+    truncated: bool  # cut by the time limit, not ended by the last drop
+    info: dict[str, Any]  # after the last step
+    shape_confusion: np.ndarray  # [true shape][bin]
+    color_confusion: np.ndarray
+
+
+def _confusion(names: tuple[str, ...]) -> np.ndarray:
+    return np.zeros((len(names), len(names)), dtype=np.int64)
+
+
+def _play(
+    env: gym.Env, policy: Policy, obs: np.ndarray, on_frame: Callable[[np.ndarray], None] | None
+) -> _Episode | None:
+    """One greedy episode from ``obs``; None if the human window was closed during it."""
+    inner = shapesort_env(env)
+
+    def draw() -> None:
+        frame = inner.render()
+        if on_frame is not None and frame is not None:
+            on_frame(frame)
+
+    if on_frame is not None:
+        draw()
+    episode = _Episode(0.0, 0, False, {}, _confusion(SHAPES), _confusion(COLORS))
+    while True:
+        obs, reward, terminated, truncated, info = env.step(int(policy(obs[None])[0]))
+        episode.episode_return += float(reward)
+        episode.steps += 1
+        if info["dropped"]:
+            shape_stage = info["drop_stage"] == 0
+            true = info["sorted_shape"] if shape_stage else info["sorted_color"]
+            (episode.shape_confusion if shape_stage else episode.color_confusion)[true, info["drop_bin"]] += 1
+        if on_frame is not None:
+            draw()
+        if inner.render_mode == "human" and inner.window_closed:
+            return None
+        if terminated or truncated:
+            episode.truncated, episode.info = bool(truncated and not terminated), info
+            return episode
 
 
 # --------------------------------------------------------------------------- model files

@@ -143,16 +143,8 @@ class TrainingRun:
         # ---- seeding: one block, every stream derived from config.seed
         torch.manual_seed(config.seed)
         buffer_seed, explore_seed = np.random.SeedSequence(config.seed).generate_state(2)
-        self.agent = DoubleDQNAgent(
-            lr=config.lr,
-            gamma=config.gamma,
-            loss=config.loss,
-            eps_start=config.eps_start,
-            eps_decay=config.eps_decay,
-            eps_min=config.eps_min,
-            device=self.device,
-            seed=int(explore_seed),
-        )
+        learner = {name: getattr(config, name) for name in ("lr", "gamma", "loss", "eps_start", "eps_decay", "eps_min")}
+        self.agent = DoubleDQNAgent(**learner, device=self.device, seed=int(explore_seed))
         self.buffer = ReplayBuffer(capacity=config.buffer_size, obs_dim=OBS_DIM, seed=int(buffer_seed))
         self.collectors = [NStepCollector(n=config.n_step, gamma=config.gamma) for _ in range(config.num_envs)]
         # Only the first env draws when watching: one window, whatever --num-envs is.
