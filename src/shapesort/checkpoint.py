@@ -27,7 +27,7 @@ from typing import Any
 
 import torch
 
-from shapesort.errors import CheckpointError, one_line
+from shapesort.errors import CheckpointError
 
 CHECKPOINT_FORMAT = "shapesort-checkpoint"
 MODEL_FORMAT = "shapesort-model"
@@ -119,7 +119,7 @@ def safe_load(path: Path, *, expected_format: str | tuple[str, ...]) -> dict[str
     if not path.exists():
         raise CheckpointError(f"{path}: no such file")
     if path.is_dir():
-        raise CheckpointError(f"{path}: is a directory, not a checkpoint file")
+        raise CheckpointError(f"{path}: is a folder, not a model or checkpoint file")
     if path.stat().st_size == 0:
         raise CheckpointError(f"{path}: is empty")
     try:
@@ -127,10 +127,10 @@ def safe_load(path: Path, *, expected_format: str | tuple[str, ...]) -> dict[str
             warnings.simplefilter("ignore")
             data = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:  # noqa: BLE001 - every failure mode becomes one clear line
-        reason = one_line(err)
-        if "weights_only" in str(err) or "Unsupported global" in str(err):
+        if "Unsupported global" in str(err):  # a pickle that names a callable: code would run
             reason = "it holds objects that could run code, which shapesort refuses to load"
-        raise CheckpointError(f"{path}: not a readable shapesort file ({reason})") from None
+            raise CheckpointError(f"{path}: not a readable shapesort file ({reason})") from None
+        raise CheckpointError(f"{path}: not a shapesort model or checkpoint ({_looks_like(path)})") from None
     if not isinstance(data, dict) or data.get("format") not in formats:
         raise CheckpointError(f"{path}: not a shapesort {' or '.join(f.split('-')[1] for f in formats)} file")
     if data.get("version") != FORMAT_VERSION:
@@ -139,6 +139,27 @@ def safe_load(path: Path, *, expected_format: str | tuple[str, ...]) -> dict[str
             f"(this shapesort reads version {FORMAT_VERSION})"
         )
     return data
+
+
+def _looks_like(path: Path) -> str:
+    """What a file that torch cannot load seems to be, from its first bytes."""
+    with open(path, "rb") as fh:
+        head = fh.read(4096)
+    if head.startswith(b"PK\x03\x04"):
+        return "a PyTorch file that is truncated or damaged"
+    for magic, kind in ((b"\x89PNG", "a PNG image"), (b"%PDF", "a PDF document"), (b"\x80", "a pickle")):
+        if head.startswith(magic):
+            return f"it looks like {kind}"
+    try:
+        text = head.decode("utf-8")
+    except UnicodeDecodeError:
+        return "it holds binary data that is no PyTorch file"
+    first = text.lstrip()[:1]
+    if first in ("{", "["):
+        return "it looks like a JSON file"
+    if "," in text.split("\n", 1)[0]:
+        return "it looks like a CSV file"
+    return "it looks like a text file"
 
 
 def _typed(path: Path, data: dict[str, Any], cls: type) -> Any:

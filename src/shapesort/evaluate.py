@@ -175,9 +175,22 @@ def load_policy(path: Path, device: str = "cpu") -> tuple[GreedyPolicy, ModelFil
     return GreedyPolicy(net, device), model
 
 
-def default_model_path(folder: Path = Path("checkpoints")) -> Path:
-    """``model.pt`` if training finished, else ``best.pt``, else the latest checkpoint."""
-    for name in (MODEL_NAME, BEST_NAME, CHECKPOINT_NAME):
-        if (folder / name).exists():
-            return folder / name
-    return folder / MODEL_NAME
+def find_model(path: Path) -> tuple[Path, str | None]:
+    """The file to evaluate for ``path``, and a note on the choice when ``path`` is a run folder.
+
+    A folder gives its ``model.pt`` (training finished), else ``best.pt`` (the best greedy
+    policy so far), else ``checkpoint.pt`` (the latest policy).
+    """
+    path = Path(path)
+    if not path.is_dir():
+        return path, None
+    for name, why in (
+        (MODEL_NAME, "the finished run's model"),
+        (BEST_NAME, "no model.pt yet: the best policy so far"),
+        (CHECKPOINT_NAME, "no model.pt or best.pt yet: the latest checkpoint"),
+    ):
+        if (path / name).is_file():
+            return path / name, f"evaluating {path / name} ({why})"
+    raise CheckpointError(
+        f"{path}: a folder with no {MODEL_NAME}, {BEST_NAME} or {CHECKPOINT_NAME} (train into it first)"
+    )

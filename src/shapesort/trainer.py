@@ -40,6 +40,7 @@ from shapesort.config import FIXED_ON_RESUME, TrainConfig
 from shapesort.errors import CheckpointError, ConfigError, TrainingError, one_line
 from shapesort.interrupts import Interrupted, StopFlag
 from shapesort.registration import make_env, shapesort_env
+from shapesort.run_lock import RunLock
 from shapesort.spec import OBS_DIM
 from shapesort.training_log import EpisodeRecord, RoundSummary, RunLog, require_tensorboard
 from shapesort.trial_table import greedy_trial_table
@@ -85,30 +86,25 @@ def train(
     """
     log = log or _print_to_stderr
     start_time = time.perf_counter()
-    folder = _prepare_folder(Path(config.checkpoint_dir), log)
-    if config.tensorboard:
-        require_tensorboard()
-    saved, from_previous = (None, False) if config.fresh else read_latest_checkpoint(folder, log)
-    if saved is not None:
-        config = _resumed_config(saved, config, set(FIXED_ON_RESUME) if explicit is None else explicit)
-    run = TrainingRun(config, folder, start_time=start_time, log=log)
-    with run:
+    folder = _make_folder(Path(config.checkpoint_dir))
+    with RunLock(folder):  # held until model.pt is written
+        for stale in remove_stale_temp_files(folder):
+            log(f"removed a temp file left by an interrupted run: {stale}")
+        if config.tensorboard:
+            require_tensorboard()
+        saved, from_previous = (None, False) if config.fresh else read_latest_checkpoint(folder, log)
         if saved is not None:
-            run.restore(saved, from_previous)
-            log(f"resuming from {folder / CHECKPOINT_NAME} at episode {run.episode} ({run.env_steps} env steps)")
-        run.open_log(resumed=saved is not None)
-        stopped_by = run.stop_reason()
-        try:
-            with StopFlag() as stop:
-                while stopped_by is None:
-                    run.finish_round(run.play_round(stop))
-                    stopped_by = run.stop_reason()
-        except Interrupted as why:
-            stopped_by = why.reason
-    model_path = None
-    if stopped_by in FINISHED_REASONS:
-        model_path = folder / MODEL_NAME
-        write_model(model_path, run.model_file())
+            config = _resumed_config(saved, config, set(FIXED_ON_RESUME) if explicit is None else explicit)
+        with TrainingRun(config, folder, start_time=start_time, log=log) as run:
+            if saved is not None:
+                run.restore(saved, from_previous)
+                log(f"resuming from {folder / CHECKPOINT_NAME} at episode {run.episode} ({run.env_steps} env steps)")
+            run.open_log(resumed=saved is not None)
+            stopped_by = _run_rounds(run)
+        model_path = None
+        if stopped_by in FINISHED_REASONS:
+            model_path = folder / MODEL_NAME
+            write_model(model_path, run.model_file())
     return TrainResult(
         episodes=run.episode,
         env_steps=run.env_steps,
@@ -121,6 +117,19 @@ def train(
         checkpoint_dir=folder,
         model_path=model_path,
     )
+
+
+def _run_rounds(run: TrainingRun) -> str:
+    """Play rounds until the run says why it stops; Ctrl-C and SIGTERM stop it between steps."""
+    stopped_by = run.stop_reason()
+    try:
+        with StopFlag() as stop:
+            while stopped_by is None:
+                run.finish_round(run.play_round(stop))
+                stopped_by = run.stop_reason()
+    except Interrupted as why:
+        stopped_by = why.reason
+    return stopped_by
 
 
 class TrainingRun:
@@ -339,7 +348,7 @@ class TrainingRun:
 
 
 # --------------------------------------------------------------------------- set-up
-def _prepare_folder(folder: Path, log: Callable[[str], None]) -> Path:
+def _make_folder(folder: Path) -> Path:
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as err:
@@ -348,8 +357,6 @@ def _prepare_folder(folder: Path, log: Callable[[str], None]) -> Path:
         raise TrainingError(f"{folder}: is not a folder")
     if not os.access(folder, os.W_OK | os.X_OK):
         raise TrainingError(f"{folder}: the checkpoint folder is not writable")
-    for stale in remove_stale_temp_files(folder):
-        log(f"removed a temp file left by an interrupted run: {stale}")
     return folder
 
 

@@ -27,7 +27,8 @@ class EvalOptions:
     """The options of shapesort-eval; the docstring under each is its --help."""
 
     model: Path | None = setting(None, Path, optional=True, metavar="PATH")
-    """model or checkpoint file (default: checkpoints/model.pt, else best.pt, else checkpoint.pt)"""
+    """a model or checkpoint file, or a run folder: its model.pt, else best.pt, else checkpoint.pt
+    (none: the folder checkpoints)"""
     episodes: int = setting(100, int, at_least(1))
     """episodes to run"""
     render: str = setting("none", str, choices=("none", "human", "rgb_array"))
@@ -74,10 +75,12 @@ def format_report(metrics: EvalMetrics, model: Path, max_trials: int = DEFAULT_T
 
 
 def _evaluate(opts: EvalOptions) -> int:
-    from shapesort.evaluate import default_model_path, evaluate, load_policy
+    from shapesort.evaluate import evaluate, find_model, load_policy
     from shapesort.recording import check_recording, write_video
 
-    model = opts.model if opts.model is not None else default_model_path()
+    model, note = find_model(opts.model if opts.model is not None else Path("checkpoints"))
+    if note is not None:
+        print(note, file=sys.stderr)
     render = None if opts.render == "none" else opts.render
     frames: list[np.ndarray] = []
     on_frame = None
