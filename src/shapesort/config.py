@@ -15,7 +15,7 @@ from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
-from shapesort.errors import ConfigError
+from shapesort.errors import CheckpointError, ConfigError, TrainingError, one_line
 from shapesort.settings import above, at_least, between, check_fields, check_value, options, setting
 from shapesort.spec import DEFAULT_TRIALS, best_return
 
@@ -182,3 +182,32 @@ def _read_toml(text: str) -> Any:
 
         return tomllib.loads(text)
     raise ImportError("reading TOML needs Python 3.11 or later; use a JSON file")
+
+
+def resumed_config(saved_cfg: dict[str, Any], config: TrainConfig, explicit: set[str]) -> TrainConfig:
+    """The checkpoint's config, with the fields that the user set now on top.
+
+    The learner's fields (``fixed``) always come from the checkpoint, and a flag that changes
+    one is refused. Every other field comes from the checkpoint too unless the user set it, so
+    that a resumed paper-preset run keeps its ``stop_at_return=None`` and ``episodes``.
+    """
+    clashes = [
+        f"--{name.replace('_', '-')} {getattr(config, name)} (checkpoint: {saved_cfg.get(name)})"
+        for name in FIXED_ON_RESUME
+        if name in explicit and saved_cfg.get(name) != getattr(config, name)
+    ]
+    if clashes:
+        raise TrainingError(
+            "the checkpoint was trained with other settings: "
+            + ", ".join(clashes)
+            + "; drop these flags to resume, or pass --fresh to start over"
+        )
+    here = {"checkpoint_dir", "fresh"}  # where the run is now, and how it was started
+    kept = {k: v for k, v in saved_cfg.items() if k in FIXED_ON_RESUME or (k not in explicit and k not in here)}
+    merged = {**config.to_dict(), **kept}
+    try:
+        return TrainConfig(**merged)
+    except (TypeError, ConfigError) as err:
+        raise CheckpointError(
+            f"{config.checkpoint_dir}/checkpoint.pt: holds an unusable config ({one_line(err)})"
+        ) from None

@@ -102,21 +102,27 @@ class ShapeSortEnv(gym.Env):
     ## Episode end
 
     - **Termination**: after the color drop of trial ``max_trials``.
-    - **Truncation**: the env registered as ``shapesort/ShapeSort-v0`` is wrapped in a
-      ``TimeLimit`` of ``100 * max_trials`` steps (500 by default). The seed's game had
-      none, so a policy that never drops never ended. A truncation is not a terminal state:
-      learners should bootstrap through it.
+    - **Truncation**: ``shapesort.make_env(max_trials=T)`` wraps the env in a ``TimeLimit`` of
+      ``100 * T`` steps. ``gym.make("shapesort/ShapeSort-v0")`` applies the registered limit,
+      500 steps, whatever ``max_trials`` it is given: a Gymnasium spec's ``max_episode_steps``
+      is one number fixed at registration, so pass ``max_episode_steps=100 * T`` along with
+      ``max_trials=T``. The seed's game had no limit, so a policy that never dropped never
+      ended. A truncation is not a terminal state: learners should bootstrap through it.
 
     ## Info
 
-    Every step returns ``stage``, ``trial`` (0-based), ``shape`` and ``color`` (names of the
-    object now on the conveyor), ``x``, ``score`` (the episode return so far),
-    ``trials_done``, ``shape_correct`` and ``color_correct`` (counts of right drops so far),
+    Every step returns ``stage``, ``trial``, ``shape`` and ``color`` (names of the object now
+    on the conveyor), ``x``, ``score`` (the episode return so far), ``trials_done``,
+    ``shape_correct`` and ``color_correct`` (counts of right drops so far),
     ``both_correct`` (trials with both right), ``steps_in_trial``; and for the transition
     itself ``dropped`` (bool), ``drop_stage``, ``drop_bin`` (-1 without a drop), ``correct``,
     ``sorted_shape`` and ``sorted_color`` (indices of the object dropped, -1 without a drop),
     and ``trial_end`` (True when this step finished a trial; the next observation is then a
     new, independent object).
+
+    ``trial`` is the 0-based index of the trial in progress, in ``0 .. max_trials - 1``. After
+    the last drop no trial is in progress: ``trial`` then equals ``trials_done``, that is
+    ``max_trials``, and ``shape`` and ``color`` still name the object just sorted.
 
     ## Arguments
 

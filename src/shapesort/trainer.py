@@ -36,13 +36,13 @@ from shapesort.checkpoint import (
     write_checkpoint,
     write_model,
 )
-from shapesort.config import FIXED_ON_RESUME, TrainConfig
-from shapesort.errors import CheckpointError, ConfigError, TrainingError, one_line
+from shapesort.config import TrainConfig, resumed_config
+from shapesort.errors import TrainingError, one_line
 from shapesort.interrupts import Interrupted, StopFlag
 from shapesort.registration import make_env, shapesort_env
 from shapesort.run_lock import RunLock
 from shapesort.spec import OBS_DIM
-from shapesort.training_log import EpisodeRecord, RoundSummary, RunLog, require_tensorboard
+from shapesort.training_log import EpisodeRecord, RoundSummary, RunLog, first_reaching, require_tensorboard
 from shapesort.trial_table import greedy_trial_table
 
 CONFIG_NAME = "config.json"
@@ -61,7 +61,7 @@ class TrainResult:
 
     episodes: int  # episodes completed in total (this run and before)
     env_steps: int
-    greedy_return: float  # the last greedy evaluation's expected return
+    greedy_return: float  # the greedy return of the final policy (model.pt's when finished)
     best_return: float
     solved_episode: int | None  # first episode whose greedy return reached the target
     solved_env_steps: int | None
@@ -80,8 +80,9 @@ def train(
 ) -> TrainResult:
     """Train (or resume) a Double DQN as ``config`` says; the CLI is a thin layer over this.
 
-    ``explicit`` names the fields that the user set on purpose, so that a resume can refuse a
-    clash with the checkpoint's learner; by default every learner field counts as explicit.
+    ``explicit`` names the fields that the user set on purpose: on resume, a learner field among
+    them that differs from the checkpoint's is refused, and the fields not among them come from
+    the checkpoint's config. By default every field counts as set.
     ``log`` prints one line (default: stderr).
     """
     log = log or _print_to_stderr
@@ -94,21 +95,21 @@ def train(
             require_tensorboard()
         saved, from_previous = (None, False) if config.fresh else read_latest_checkpoint(folder, log)
         if saved is not None:
-            config = _resumed_config(saved, config, set(FIXED_ON_RESUME) if explicit is None else explicit)
+            config = resumed_config(saved.config, config, set(config.to_dict()) if explicit is None else explicit)
         with TrainingRun(config, folder, start_time=start_time, log=log) as run:
             if saved is not None:
                 run.restore(saved, from_previous)
                 log(f"resuming from {folder / CHECKPOINT_NAME} at episode {run.episode} ({run.env_steps} env steps)")
             run.open_log(resumed=saved is not None)
             stopped_by = _run_rounds(run)
-        model_path = None
+        model_path, greedy_return = None, run.greedy_return
         if stopped_by in FINISHED_REASONS:
-            model_path = folder / MODEL_NAME
-            write_model(model_path, run.model_file())
+            model_path, greedy_return = folder / MODEL_NAME, run.final_greedy_return()
+            write_model(model_path, run.model_file(greedy_return))
     return TrainResult(
         episodes=run.episode,
         env_steps=run.env_steps,
-        greedy_return=run.greedy_return,
+        greedy_return=greedy_return,
         best_return=run.best_return,
         solved_episode=run.solved_episode,
         solved_env_steps=run.solved_env_steps,
@@ -162,6 +163,11 @@ class TrainingRun:
             make_env(max_trials=config.trials, render_mode=render_mode if i == 0 else None, disable_env_checker=True)
             for i in range(config.num_envs)
         ]
+        # env 0 resets with the run's seed; the others with seeds spawned from it, so that no
+        # env of one run plays the object stream of an env of another seed (NumPy's
+        # SeedSequence documentation: "spawn" gives independent child streams)
+        children = np.random.SeedSequence(config.seed).spawn(config.num_envs)[1:]
+        self.env_seeds = [config.seed, *(int(child.generate_state(1)[0]) for child in children)]
         self.target = config.stop_target
         self.episode = self.env_steps = 0
         self.best_return = -float("inf")
@@ -206,6 +212,9 @@ class TrainingRun:
         self.episode, self.env_steps = saved.episode, saved.env_steps
         self.best_return, self.greedy_return = float(saved.best_return), float(saved.greedy_return)
         self.solved_episode, self.solved_env_steps = saved.solved_episode, saved.solved_env_steps
+        if TrainConfig(**saved.config).stop_target != self.target:  # --stop-at-return changed
+            reached = None if self.target is None else first_reaching(self.folder, saved.metrics_rows, self.target)
+            self.solved_episode, self.solved_env_steps = reached if reached is not None else (None, None)
         self.elapsed_before = float(saved.elapsed)
         self._metrics_rows = saved.metrics_rows
         self._rotate = not from_previous
@@ -245,13 +254,18 @@ class TrainingRun:
         write_checkpoint(self.folder, self.state(), rotate=self._rotate)
         self._rotate = True
 
-    def model_file(self) -> ModelFile:
+    def final_greedy_return(self) -> float:
+        """The greedy return of the policy as it is now, for model.pt (the run's state is kept)."""
+        return greedy_trial_table(self.agent.greedy_actions).expected_return(self.config.trials)
+
+    def model_file(self, greedy_return: float | None = None) -> ModelFile:
+        """The policy as a model file, with its greedy return (default: the last evaluation's)."""
         return ModelFile(
             architecture=self.agent.policy_net.architecture(),
             policy_net={k: v.detach().cpu() for k, v in self.agent.policy_net.state_dict().items()},
             config=self.config.to_dict(),
             episode=self.episode,
-            greedy_return=self.greedy_return,
+            greedy_return=self.greedy_return if greedy_return is None else greedy_return,
             shapesort_version=shapesort.__version__,
         )
 
@@ -274,9 +288,12 @@ class TrainingRun:
         """Each of n envs plays one episode; returns the episodes, the losses and the seconds."""
         config, agent, envs = self.config, self.agent, self.envs
         round_start = time.perf_counter()
-        n = min(config.num_envs, config.episodes - self.episode)
+        # Always a whole round, even past config.episodes: a resumed run then groups its
+        # episodes into the same rounds as an uninterrupted one, and so matches it exactly.
+        n = config.num_envs
+        epsilon = agent.epsilon  # what every episode of the round is played with
         # Plain lists: per-element numpy indexing costs more than the env step here.
-        obs = [envs[i].reset(seed=config.seed + i if self.episode == 0 else None)[0] for i in range(n)]
+        obs = [env.reset(seed=seed if self.episode == 0 else None)[0] for env, seed in zip(envs, self.env_seeds)]
         active = list(range(n))  # the envs still in their episode, in order
         ep_return, ep_steps = [0.0] * n, [0] * n
         final_info: list[dict[str, Any]] = [{}] * n
@@ -295,7 +312,8 @@ class TrainingRun:
                 obs[i] = next_obs
                 if terminated or truncated:  # the collector has flushed this episode
                     active.remove(i)
-                    final_info[i], final_truncated[i] = info, truncated
+                    # the last drop on the last allowed step is a termination, not a truncation
+                    final_info[i], final_truncated[i] = info, truncated and not terminated
                 if n == 1:  # one env: update after its step, as in DQN
                     self._learn(losses)
                 if config.target_sync_steps and self.env_steps % config.target_sync_steps == 0:
@@ -307,7 +325,7 @@ class TrainingRun:
             if config.render == "human" and shapesort_env(envs[0]).window_closed:
                 raise Interrupted("window")
         records = [
-            EpisodeRecord(self.episode + i + 1, ep_return[i], ep_steps[i], final_truncated[i], final_info[i])
+            EpisodeRecord(self.episode + i + 1, ep_return[i], ep_steps[i], final_truncated[i], epsilon, final_info[i])
             for i in range(n)
         ]
         return records, losses, time.perf_counter() - round_start
@@ -327,7 +345,7 @@ class TrainingRun:
             self.agent.decay_epsilon()
             if config.target_sync_episodes and self.episode % config.target_sync_episodes == 0:
                 self.agent.sync_target()
-        if self.episode // config.eval_every > first // config.eval_every or self.episode == config.episodes:
+        if self.episode // config.eval_every > first // config.eval_every:
             self._evaluate_greedy()
         summary = RoundSummary(
             records, self.env_steps, self.agent.epsilon, losses, self.greedy_return, self.elapsed(), seconds
@@ -358,26 +376,3 @@ def _make_folder(folder: Path) -> Path:
     if not os.access(folder, os.W_OK | os.X_OK):
         raise TrainingError(f"{folder}: the checkpoint folder is not writable")
     return folder
-
-
-def _resumed_config(saved: TrainingState, config: TrainConfig, explicit: set[str]) -> TrainConfig:
-    """Keep the checkpoint's learner; allow run-length and I/O fields to change."""
-    saved_cfg = saved.config
-    clashes = [
-        f"--{name.replace('_', '-')} {getattr(config, name)} (checkpoint: {saved_cfg.get(name)})"
-        for name in FIXED_ON_RESUME
-        if name in explicit and saved_cfg.get(name) != getattr(config, name)
-    ]
-    if clashes:
-        raise TrainingError(
-            "the checkpoint was trained with other settings: "
-            + ", ".join(clashes)
-            + "; drop these flags to resume, or pass --fresh to start over"
-        )
-    merged = {**config.to_dict(), **{k: saved_cfg[k] for k in FIXED_ON_RESUME if k in saved_cfg}}
-    try:
-        return TrainConfig(**merged)
-    except (TypeError, ConfigError) as err:
-        raise CheckpointError(
-            f"{config.checkpoint_dir}/{CHECKPOINT_NAME}: holds an unusable config ({one_line(err)})"
-        ) from None

@@ -6,6 +6,7 @@ The trainer hands each finished round here; nothing here feeds back into trainin
 from __future__ import annotations
 
 import csv
+import itertools
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -17,9 +18,11 @@ if TYPE_CHECKING:
     from shapesort.config import TrainConfig
 
 METRICS_NAME = "metrics.csv"
-#: One row per episode. ``env_steps``, ``epsilon``, ``loss`` and ``greedy_return`` are taken at
-#: the end of the episode's round (with one env, a round is one episode); ``loss`` is the mean
-#: over the round's updates and ``time`` the training seconds so far.
+#: One row per episode. ``return``, the accuracies, ``steps`` and ``truncated`` (1 when the time
+#: limit cut the episode) are the episode's own; ``epsilon`` is the exploration rate it was
+#: played with. ``env_steps``, ``loss`` (the mean over the round's updates), ``greedy_return``
+#: (the latest greedy evaluation, blank before the first) and ``time`` (training seconds so
+#: far) are taken at the end of the episode's round; with one env, a round is one episode.
 METRICS_COLUMNS = (
     "episode",
     "env_steps",
@@ -42,7 +45,8 @@ class EpisodeRecord(NamedTuple):
     number: int  # 1-based, over the whole run
     episode_return: float
     steps: int
-    truncated: bool
+    truncated: bool  # cut by the time limit (an episode that ended with its last drop is not)
+    epsilon: float  # the exploration rate the episode was played with
     info: dict[str, Any]  # the env's info after the episode's last step
 
 
@@ -79,6 +83,7 @@ class RunLog:
         self._writer = csv.writer(self._file)
         if new:
             self._writer.writerow(METRICS_COLUMNS)
+            self._file.flush()  # a run killed in its first round must leave the header behind
         self._tb = _tensorboard_writer(Path(folder), env_steps) if config.tensorboard else None
         self._bar = _progress_bar(config.episodes, episode) if config.progress else None
 
@@ -99,7 +104,7 @@ class RunLog:
                     info["both_correct"] / t,
                     ep.steps,
                     int(ep.truncated),
-                    round(summary.epsilon, 6),
+                    round(ep.epsilon, 6),
                     loss,
                     greedy,
                     round(summary.elapsed, 3),
@@ -133,15 +138,28 @@ class RunLog:
 
 
 def _truncate(path: Path, rows: int) -> None:
+    """Keep the header and the first ``rows`` rows (and write the header if it is missing)."""
     if not path.exists():
         return
     with open(path, newline="") as fh:
         lines = fh.read().splitlines(keepends=True)
-    keep = lines[: rows + 1]
-    if len(keep) != len(lines):
+    header = ",".join(METRICS_COLUMNS) + "\r\n"  # csv.writer's line ending
+    body = lines[1:] if lines and lines[0].startswith(METRICS_COLUMNS[0] + ",") else lines
+    keep = [header, *body[:rows]]
+    if keep != lines:
         tmp = path.with_name(path.name + ".tmp")
         tmp.write_text("".join(keep))
         tmp.replace(path)
+
+
+def first_reaching(folder: Path, rows: int, target: float) -> tuple[int, int] | None:
+    """``(episode, env_steps)`` of the first of ``rows`` metrics rows whose greedy return reached
+    ``target``, or None."""
+    with open(Path(folder) / METRICS_NAME, newline="") as fh:
+        for row in itertools.islice(csv.DictReader(fh), rows):
+            if row["greedy_return"] and float(row["greedy_return"]) >= target:
+                return int(row["episode"]), int(row["env_steps"])
+    return None
 
 
 def require_tensorboard() -> None:
