@@ -16,7 +16,8 @@ import argparse
 import numpy as np
 
 import shapesort
-from shapesort.evaluate import evaluate, format_report
+from shapesort.cli.eval import format_report
+from shapesort.evaluate import evaluate
 
 
 def train_sb3(timesteps: int, seed: int = 0):
@@ -24,10 +25,22 @@ def train_sb3(timesteps: int, seed: int = 0):
 
     env = shapesort.make_env()
     model = DQN(
-        "MlpPolicy", env, learning_rate=1e-3, buffer_size=50_000, learning_starts=64,
-        batch_size=64, gamma=0.9, train_freq=1, gradient_steps=1, target_update_interval=100,
-        exploration_fraction=0.3, exploration_final_eps=0.05,
-        policy_kwargs={"net_arch": [256, 256]}, seed=seed, device="cpu", verbose=0,
+        "MlpPolicy",
+        env,
+        learning_rate=1e-3,
+        buffer_size=50_000,
+        learning_starts=64,
+        batch_size=64,
+        gamma=0.9,
+        train_freq=1,
+        gradient_steps=1,
+        target_update_interval=100,
+        exploration_fraction=0.3,
+        exploration_final_eps=0.05,
+        policy_kwargs={"net_arch": [256, 256]},
+        seed=seed,
+        device="cpu",
+        verbose=0,
     )
     model.learn(total_timesteps=timesteps)
     return model
@@ -35,9 +48,11 @@ def train_sb3(timesteps: int, seed: int = 0):
 
 def sb3_policy(model):
     """Adapt an SB3 model to the evaluator's interface: a batch of observations -> actions."""
+
     def policy(obs: np.ndarray) -> np.ndarray:
         actions, _ = model.predict(obs, deterministic=True)
         return np.asarray(actions).reshape(-1)
+
     return policy
 
 

@@ -5,3 +5,190 @@ import os
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
+
+import pickle  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import NamedTuple  # noqa: E402
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+import torch  # noqa: E402
+
+import shapesort  # noqa: E402
+from shapesort.agent import QNetwork  # noqa: E402
+from shapesort.checkpoint import MODEL_FORMAT, ModelFile, write_model  # noqa: E402
+from shapesort.config import TrainConfig  # noqa: E402
+
+#: Fields that make a training run take a fraction of a second.
+TINY = dict(batch_size=16, buffer_size=400, learning_starts=16, stop_at_return=None, progress=False, device="cpu")
+#: The shared run: trained once per session, read by many tests, written to by none.
+SHARED_SEED, SHARED_EPISODES = 1, 3
+
+
+def _tiny_config(folder, **overrides) -> TrainConfig:
+    return TrainConfig.from_preset("default", checkpoint_dir=str(folder), **{**TINY, **overrides})
+
+
+@pytest.fixture(scope="session")
+def tiny():
+    """``tiny(folder, **overrides)``: a TrainConfig that trains in a fraction of a second."""
+    return _tiny_config
+
+
+class TrainedRun(NamedTuple):
+    folder: Path
+    result: object  # shapesort.trainer.TrainResult
+    config: TrainConfig
+
+
+@pytest.fixture(scope="session")
+def tiny_flags() -> list[str]:
+    """TINY as shapesort-train flags, with the shared run's seed: every learner flag among them
+    matches the shared run, so a copy of it resumes with them."""
+    return [
+        "--batch-size",
+        "16",
+        "--learning-starts",
+        "16",
+        "--stop-at-return",
+        "none",
+        "--no-progress",
+        "--device",
+        "cpu",
+        "--seed",
+        str(SHARED_SEED),
+    ]
+
+
+@pytest.fixture(scope="session")
+def trained_run(tmp_path_factory) -> TrainedRun:
+    """One small finished run (checkpoint.pt, checkpoint.prev.pt, model.pt, best.pt, metrics.csv,
+    config.json), shared by every test that only reads such a folder. Copy it to change it."""
+    from shapesort.trainer import train
+
+    folder = tmp_path_factory.mktemp("trained")
+    config = _tiny_config(folder, episodes=SHARED_EPISODES, seed=SHARED_SEED)
+    return TrainedRun(folder, train(config), config)
+
+
+@pytest.fixture(scope="session")
+def save_model():
+    """``save_model(path, net=None, **fields)``: a model file, written by checkpoint.write_model."""
+
+    def save(path, net=None, **fields) -> Path:
+        net = net or QNetwork()
+        model = ModelFile(
+            architecture=net.architecture(),
+            policy_net=net.state_dict(),
+            config={},
+            episode=0,
+            greedy_return=0.0,
+            shapesort_version=shapesort.__version__,
+        )
+        for name, value in fields.items():
+            setattr(model, name, value)
+        write_model(path, model)
+        return Path(path)
+
+    return save
+
+
+# --------------------------------------------------------------------------- hostile files
+#: Every kind of file that a checkpoint or model reader must turn away with one line.
+BAD_KINDS = ("empty", "truncated", "random", "pickle", "directory", "version", "format", "architecture")
+
+
+class _RunsCode:
+    """Unpickling this runs a shell command: a file that holds one must never be loaded."""
+
+    def __init__(self, command):
+        self.command = command
+
+    def __reduce__(self):
+        return (os.system, (self.command,))
+
+
+class _Prints:
+    def __reduce__(self):
+        return (print, ("PWNED",))
+
+
+class BadFiles:
+    """Builds hostile copies of a real shapesort file (a model or a checkpoint).
+
+    ``make(kind, good, path)`` writes a ``kind`` file at ``path`` from the good file ``good``
+    and returns ``path``. The "pickle" kind would create ``marker`` (and print PWNED) if it
+    were ever unpickled unsafely. "missing" writes nothing.
+    """
+
+    kinds = BAD_KINDS
+    #: What a reader says about each kind (the architecture is judged by whoever builds the net).
+    reasons = {
+        "empty": "is empty",
+        "truncated": "a PyTorch file that is truncated or damaged",
+        "random": "not a shapesort model or checkpoint",
+        # refused before any of it runs: its opcodes are read, never executed
+        "pickle": "it holds objects that could run code",
+        "directory": "is a folder",
+        "version": "format version 99 is not supported",
+        "format": "not a shapesort",
+        "missing": "no such file",
+    }
+
+    def __init__(self, marker: Path):
+        self.marker = marker
+
+    def make(self, kind: str, good: Path, path: Path) -> Path:
+        good_bytes = Path(good).read_bytes()
+        if kind == "missing":
+            return path
+        if kind == "directory":
+            path.mkdir()
+            return path
+        raw = {
+            "empty": lambda: b"",
+            "truncated": lambda: good_bytes[: len(good_bytes) // 3],
+            "random": lambda: np.random.default_rng(1).bytes(5000),
+        }.get(kind)
+        if raw is not None:
+            path.write_bytes(raw())
+            return path
+        data = torch.load(good, map_location="cpu", weights_only=True)
+        if kind == "pickle":
+            path.write_bytes(
+                pickle.dumps(
+                    {
+                        "format": data["format"],
+                        "version": data["version"],
+                        "x": _RunsCode(f"touch {self.marker}"),
+                        "y": _Prints(),
+                    }
+                )
+            )
+            return path
+        if kind == "version":
+            data["version"] = 99
+        elif kind == "format":
+            data["format"] = "somebody-else"
+        elif kind == "architecture":
+            # the file claims the architecture it was saved with, and holds a smaller network
+            net = data["policy_net"] if data["format"] == MODEL_FORMAT else data["agent"]["policy_net"]
+            for name, tensor in list(net.items()):
+                net[name] = tensor[..., :3].clone()
+        else:
+            raise ValueError(kind)
+        torch.save(data, path)
+        return path
+
+
+@pytest.fixture
+def bad_files(tmp_path) -> BadFiles:
+    return BadFiles(tmp_path / "PWNED")
+
+
+def pytest_generate_tests(metafunc):
+    # a test that takes ``bad_kind`` runs once per hostile file; ``bad_path_kind`` adds a missing one
+    if "bad_kind" in metafunc.fixturenames:
+        metafunc.parametrize("bad_kind", BAD_KINDS)
+    if "bad_path_kind" in metafunc.fixturenames:
+        metafunc.parametrize("bad_path_kind", (*BAD_KINDS, "missing"))

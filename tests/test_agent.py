@@ -69,10 +69,11 @@ def test_double_dqn_target_by_hand():
     agent.policy_net.load_state_dict(_constant_net([0.0, 1.0, 0.0]).state_dict())
     agent.target_net.load_state_dict(_constant_net([5.0, 2.0, 7.0]).state_dict())
     batch = Batch(
-        obs=torch.zeros(4, 10), actions=torch.tensor([0, 1, 2, 0]),
-        rewards=torch.tensor([1.0, -10.0, 10.0, 0.0]), next_obs=torch.zeros(4, 10),
-        terminated=torch.tensor([0.0, 1.0, 0.0, 0.0]),
-        truncated=torch.tensor([0.0, 0.0, 1.0, 0.0]),
+        obs=torch.zeros(4, 10),
+        actions=torch.tensor([0, 1, 2, 0]),
+        rewards=torch.tensor([1.0, -10.0, 10.0, 0.0]),
+        next_obs=torch.zeros(4, 10),
+        terminated=torch.tensor([0.0, 1.0, 0.0, 0.0]),  # row 2 was truncated: not terminated
         discounts=torch.tensor([0.9, 0.9, 0.9, 0.729]),
     )
     # Double DQN: the target net evaluates the policy net's argmax (action 1, value 2),
@@ -81,11 +82,34 @@ def test_double_dqn_target_by_hand():
     np.testing.assert_allclose(agent.td_targets(batch).numpy(), expected, rtol=1e-6)
 
 
+def test_a_truncated_transition_is_bootstrapped_through_and_a_terminal_one_is_not():
+    # the buffer keeps the truncated flag, but a batch has none: the update never reads it
+    assert "truncated" not in Batch._fields
+    agent = DoubleDQNAgent(gamma=0.9)
+    agent.policy_net.load_state_dict(_constant_net([0.0, 1.0, 0.0]).state_dict())
+    agent.target_net.load_state_dict(_constant_net([5.0, 2.0, 7.0]).state_dict())
+    buf = ReplayBuffer(capacity=2, obs_dim=10, seed=0)
+    buf.add(np.zeros(10), 0, 1.0, np.zeros(10), terminated=False, truncated=True, discount=0.9)
+    buf.add(np.zeros(10), 0, 3.0, np.zeros(10), terminated=True, truncated=False, discount=0.9)
+    assert buf.truncated.tolist() == [1, 0]
+    batch = buf.sample(64)
+    targets = agent.td_targets(batch).numpy()
+    np.testing.assert_allclose(targets[batch.rewards.numpy() == 1.0], 1 + 0.9 * 2, rtol=1e-6)
+    np.testing.assert_allclose(targets[batch.rewards.numpy() == 3.0], 3.0, rtol=1e-6)
+    assert (batch.rewards.numpy() == 1.0).any() and (batch.rewards.numpy() == 3.0).any()
+
+
 def test_update_moves_q_towards_the_target():
     torch.manual_seed(0)
     agent = DoubleDQNAgent(gamma=0.9, lr=1e-2)
-    batch = Batch(torch.eye(10)[:4], torch.tensor([0, 1, 2, 0]), torch.full((4,), 10.0),
-                  torch.eye(10)[:4], torch.ones(4), torch.zeros(4), torch.full((4,), 0.9))
+    batch = Batch(
+        torch.eye(10)[:4],
+        torch.tensor([0, 1, 2, 0]),
+        torch.full((4,), 10.0),
+        torch.eye(10)[:4],
+        torch.ones(4),
+        torch.full((4,), 0.9),
+    )
     first = agent.update(batch)
     for _ in range(50):
         last = agent.update(batch)
@@ -136,8 +160,14 @@ def test_act_explores_with_epsilon_and_is_greedy_without():
 def test_agent_state_round_trip_restores_everything():
     torch.manual_seed(0)
     a = DoubleDQNAgent(seed=1)
-    batch = Batch(torch.rand(8, 10), torch.randint(0, 3, (8,)), torch.rand(8), torch.rand(8, 10),
-                  torch.zeros(8), torch.zeros(8), torch.full((8,), 0.99))
+    batch = Batch(
+        torch.rand(8, 10),
+        torch.randint(0, 3, (8,)),
+        torch.rand(8),
+        torch.rand(8, 10),
+        torch.zeros(8),
+        torch.full((8,), 0.99),
+    )
     a.update(batch)
     a.decay_epsilon()
     b = DoubleDQNAgent(seed=2)
@@ -164,8 +194,14 @@ def test_single_observation_acting_matches_the_network_after_updates_and_loads()
     torch.manual_seed(0)
     agent = DoubleDQNAgent(seed=0)
     obs = np.random.default_rng(0).random((64, 10), dtype=np.float32)
-    batch = Batch(torch.from_numpy(obs), torch.zeros(64, dtype=torch.int64), torch.full((64,), 30.0),
-                  torch.from_numpy(obs), torch.ones(64), torch.zeros(64), torch.full((64,), 0.9))
+    batch = Batch(
+        torch.from_numpy(obs),
+        torch.zeros(64, dtype=torch.int64),
+        torch.full((64,), 30.0),
+        torch.from_numpy(obs),
+        torch.ones(64),
+        torch.full((64,), 0.9),
+    )
 
     def agree():
         q = agent.policy_net(torch.from_numpy(obs)).detach().numpy()

@@ -12,7 +12,9 @@ from gymnasium.utils.env_checker import check_env
 import shapesort
 from shapesort import COLORS, ENV_ID, SHAPES, ShapeSortEnv
 from shapesort.baselines import oracle_policy
-from shapesort.env import DROP, LEFT, RIGHT, InvalidAction, bin_index
+from shapesort.errors import InvalidAction
+from shapesort.registration import make_env
+from shapesort.spec import DROP, LEFT, RIGHT, best_return, bin_index, time_limit
 
 
 def move_to(env, obs, target_bin):
@@ -50,7 +52,7 @@ def test_observation_layout():
     expected = np.zeros(10, dtype=np.float32)
     expected[1 + 2] = 1  # square
     expected[5 + 2] = 1  # blue
-    expected[9] = 0.5    # x = 400
+    expected[9] = 0.5  # x = 400
     np.testing.assert_array_equal(obs, expected)
     assert info["shape"] == "square" and info["color"] == "blue" and info["stage"] == 0
     obs, *_ = env.step(LEFT)
@@ -125,7 +127,8 @@ def test_time_limit_truncates_a_policy_that_never_drops():
             break
     assert step == 500 and truncated
     scaled = shapesort.make_env(max_trials=2)
-    assert scaled.spec.max_episode_steps == 200
+    assert scaled.spec.max_episode_steps == 200 == time_limit(2)
+    assert make_env is shapesort.make_env and shapesort.ENV_ID == ENV_ID
 
 
 def test_same_seed_same_objects_and_reset_without_seed_continues_the_stream():
@@ -146,7 +149,9 @@ def test_same_seed_same_objects_and_reset_without_seed_continues_the_stream():
     assert b[1] == 1
 
 
-@pytest.mark.parametrize("action", [3, -1, 1.5, "x", float("nan"), np.array([0, 1]), np.zeros((2, 2)), None, True, np.float32(1.0)])
+@pytest.mark.parametrize(
+    "action", [3, -1, 1.5, "x", float("nan"), np.array([0, 1]), np.zeros((2, 2)), None, True, np.float32(1.0)]
+)
 def test_invalid_actions_raise(action):
     env = ShapeSortEnv()
     env.reset(seed=0)
@@ -166,13 +171,16 @@ def test_step_before_reset_raises():
         ShapeSortEnv().step(0)
 
 
-@pytest.mark.parametrize("options, message", [
-    ({"shape": "hexagon"}, "shape"),
-    ({"color": 9}, "color"),
-    ({"colour": "red"}, "unknown"),
-    ({"shape": 1.5}, "shape"),
-    ("circle", "dict"),
-])
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        ({"shape": "hexagon"}, "shape"),
+        ({"color": 9}, "color"),
+        ({"colour": "red"}, "unknown"),
+        ({"shape": 1.5}, "shape"),
+        ("circle", "dict"),
+    ],
+)
 def test_bad_options_raise(options, message):
     with pytest.raises(ValueError, match=message):
         ShapeSortEnv().reset(seed=0, options=options)
@@ -233,7 +241,7 @@ def test_human_mode_without_a_display_says_what_to_do():
         env.pop(key, None)
     code = (
         "from shapesort import ShapeSortEnv\n"
-        "from shapesort.env import DisplayUnavailable\n"
+        "from shapesort.errors import DisplayUnavailable\n"
         "try:\n    ShapeSortEnv(render_mode='human').reset(seed=0)\n"
         "except DisplayUnavailable as e:\n    print('UNAVAILABLE', e)\n"
     )
@@ -245,3 +253,33 @@ def test_env_module_does_not_import_torch_or_pygame():
     code = "import sys, shapesort.env; print('torch' in sys.modules, 'pygame' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.stdout.split() == ["False", "False"], out.stderr
+
+
+def test_best_return_is_30_a_trial():
+    assert ShapeSortEnv().best_return == 150 == best_return()
+    env = make_env(max_trials=3)
+    assert env.unwrapped.best_return == 90 == best_return(3)
+
+
+def test_rng_state_round_trip_replays_the_same_objects():
+    env = make_env(max_trials=1)
+    env.reset(seed=11)
+    saved = env.unwrapped.get_rng_state()
+    first = [env.reset()[1]["shape"] + env.reset()[1]["color"] for _ in range(30)]
+    other = make_env(max_trials=1)
+    other.reset(seed=99)
+    other.unwrapped.set_rng_state(saved)
+    assert [other.reset()[1]["shape"] + other.reset()[1]["color"] for _ in range(30)] == first
+    # the state is a copy: drawing on after saving it does not change it
+    env.unwrapped.set_rng_state(saved)
+    assert [env.reset()[1]["shape"] + env.reset()[1]["color"] for _ in range(30)] == first
+
+
+def test_invalid_action_is_also_gymnasiums_and_a_value_error():
+    from gymnasium.error import InvalidAction as GymInvalidAction
+
+    env = ShapeSortEnv()
+    env.reset(seed=0)
+    for kind in (GymInvalidAction, ValueError, shapesort.ShapeSortError):
+        with pytest.raises(kind):
+            env.step(7)

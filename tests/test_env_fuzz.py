@@ -5,23 +5,25 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import shapesort
-from shapesort.env import BIN_WIDTH, COLORS, SHAPES
+from shapesort.spec import BIN_WIDTH, COLORS, SHAPES
 
 REWARDS = {-10.0, 0.0, 10.0, 20.0}
 
 
 @settings(max_examples=150, deadline=None)
-@given(seed=st.integers(0, 2**32 - 1), max_trials=st.integers(1, 5),
-       actions=st.lists(st.integers(0, 2), min_size=1, max_size=600),
-       limit=st.integers(1, 120))
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    max_trials=st.integers(1, 5),
+    actions=st.lists(st.integers(0, 2), min_size=1, max_size=600),
+    limit=st.integers(1, 120),
+)
 def test_every_step_keeps_the_invariants(seed, max_trials, actions, limit):
     env = shapesort.make_env(max_trials=max_trials, max_episode_steps=limit)
     obs, info = env.reset(seed=seed)
-    total, shape_right, trials, steps = 0.0, False, 0, 0
-    for action in actions:
+    total, shape_right, trials = 0.0, False, 0
+    for steps, action in enumerate(actions, start=1):
         prev = obs
         obs, reward, terminated, truncated, info = env.step(action)
-        steps += 1
         total += reward
         # the observation lies in the space and is one-hot consistent
         assert env.observation_space.contains(obs)

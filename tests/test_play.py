@@ -1,8 +1,10 @@
+"""Keyboard play (``shapesort.play.play``), on SDL's dummy display."""
+
 import pygame
 import pytest
 
 import shapesort.rendering as rendering
-from shapesort.play import main, play
+from shapesort.play import play
 
 
 @pytest.fixture(autouse=True)
@@ -24,16 +26,21 @@ def test_keyboard_play_scores_an_episode(capsys):
     assert "score" in capsys.readouterr().out
 
 
-def test_escape_quits_and_closing_the_window_exits_0(capsys):
+def test_play_writes_to_the_stream_it_is_given(capsys):
+    import io
+
+    out = io.StringIO()
+    post_keys(pygame.K_LEFT, pygame.K_SPACE, pygame.K_SPACE)
+    assert len(play(trials=1, seed=0, max_episodes=1, out=out)) == 1
+    assert "score" in out.getvalue() and capsys.readouterr().out == ""
+
+
+def test_escape_quits():
     post_keys(pygame.K_ESCAPE)
     assert play(trials=1, seed=0) == []
+
+
+def test_closing_the_window_ends_play():
     pygame.display.init()
     pygame.event.post(pygame.event.Event(pygame.QUIT))
-    assert main(["--trials", "2", "--seed", "1"]) == 0
-    assert "no episode finished" in capsys.readouterr().out
-
-
-def test_bad_arguments_exit_2():
-    with pytest.raises(SystemExit) as exc:
-        main(["--trials", "0"])
-    assert exc.value.code == 2
+    assert play(trials=2, seed=1) == []

@@ -1,6 +1,7 @@
 """One run owns its folder: a second run is refused, a killed one leaves no stale lock."""
 
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -54,11 +55,12 @@ def test_a_second_run_on_a_locked_folder_exits_2_naming_the_folder_and_the_holde
     assert train_main(["--episodes", "2", "--checkpoint-dir", str(tmp_path), *tiny_flags]) == 0  # released
 
 
-def test_eval_and_plot_read_a_folder_that_a_run_holds(trained_run, capsys):
-    with RunLock(trained_run.folder):
-        assert eval_main(["--model", str(trained_run.folder), "--episodes", "1", "--json"]) == 0
-        assert plot_main([str(trained_run.folder), "--out", str(trained_run.folder / "locked.png")]) == 0
-    assert (trained_run.folder / "locked.png").is_file()
+def test_eval_and_plot_read_a_folder_that_a_run_holds(trained_run, tmp_path, capsys):
+    folder = shutil.copytree(trained_run.folder, tmp_path / "run")
+    with RunLock(folder):
+        assert eval_main(["--model", str(folder), "--episodes", "1", "--json"]) == 0
+        assert plot_main([str(folder), "--out", str(tmp_path / "locked.png")]) == 0
+    assert (tmp_path / "locked.png").is_file()
 
 
 def test_a_live_run_refuses_a_second_and_a_run_killed_with_kill_9_leaves_no_stale_lock(tmp_path, tiny_flags):

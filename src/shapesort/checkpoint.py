@@ -18,6 +18,7 @@ unsafe fallback (PyTorch's ``torch.load`` documentation: "weights_only").
 from __future__ import annotations
 
 import os
+import pickletools
 import tempfile
 import warnings
 from collections.abc import Callable
@@ -127,7 +128,7 @@ def safe_load(path: Path, *, expected_format: str | tuple[str, ...]) -> dict[str
             warnings.simplefilter("ignore")
             data = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:  # noqa: BLE001 - every failure mode becomes one clear line
-        if "Unsupported global" in str(err):  # a pickle that names a callable: code would run
+        if "unsupported global" in str(err).lower() or _names_callables(path):
             reason = "it holds objects that could run code, which shapesort refuses to load"
             raise CheckpointError(f"{path}: not a readable shapesort file ({reason})") from None
         raise CheckpointError(f"{path}: not a shapesort model or checkpoint ({_looks_like(path)})") from None
@@ -139,6 +140,20 @@ def safe_load(path: Path, *, expected_format: str | tuple[str, ...]) -> dict[str
             f"(this shapesort reads version {FORMAT_VERSION})"
         )
     return data
+
+
+def _names_callables(path: Path) -> bool:
+    """Whether a plain pickle file imports a callable to call it (GLOBAL and REDUCE opcodes):
+    what makes unpickling run code. Read with pickletools, which only lists the opcodes."""
+    with open(path, "rb") as fh:
+        if fh.read(1) != b"\x80":  # pickle protocols 2 and later start with PROTO
+            return False
+        fh.seek(0)
+        try:
+            names = {op.name for op, _, _ in pickletools.genops(fh)}
+        except Exception:  # noqa: BLE001 - a damaged pickle names nothing we can see
+            return False
+    return bool(names & {"GLOBAL", "STACK_GLOBAL", "INST"}) and bool(names & {"REDUCE", "NEWOBJ", "OBJ", "INST"})
 
 
 def _looks_like(path: Path) -> str:

@@ -1,0 +1,135 @@
+"""The training config: presets, flags, config files, --help, and one-line errors per field."""
+
+import json
+
+import pytest
+
+from shapesort.cli.train import config_from_args, main
+from shapesort.config import FIXED_ON_RESUME, PRESETS, TrainConfig, load_config_file
+from shapesort.errors import ConfigError, ShapeSortError
+
+#: The learner's fields, which a resumed run may not change (the old train.LEARNER_FIELDS).
+LEARNER = {
+    "seed", "trials", "preset", "num_envs", "lr", "gamma", "batch_size", "buffer_size", "eps_start",
+    "eps_decay", "eps_min", "target_sync_episodes", "target_sync_steps", "n_step", "updates_per_step",
+    "learning_starts", "loss", "trial_end_terminal",
+}  # fmt: skip
+
+
+def error_lines(err: str) -> list[str]:
+    return [line for line in err.splitlines() if "error:" in line]
+
+
+def test_paper_preset_is_the_papers_values():
+    cfg = TrainConfig.from_preset("paper")
+    assert (cfg.lr, cfg.gamma, cfg.batch_size, cfg.buffer_size) == (1e-3, 0.99, 64, 50_000)
+    assert (cfg.eps_start, cfg.eps_decay, cfg.eps_min) == (1.0, 0.98, 0.05)
+    assert (cfg.target_sync_episodes, cfg.target_sync_steps, cfg.n_step) == (10, 0, 1)
+    assert cfg.loss == "mse" and not cfg.trial_end_terminal and cfg.stop_at_return is None
+    assert set(PRESETS["paper"]) - {"stop_at_return", "episodes"} <= set(FIXED_ON_RESUME)
+
+
+def test_the_fields_fixed_on_resume_are_the_learners():
+    assert set(FIXED_ON_RESUME) == LEARNER
+
+
+def test_flags_override_the_preset():
+    cfg, explicit = config_from_args(["--preset", "paper", "--gamma", "0.95", "--episodes", "7"])
+    assert (cfg.gamma, cfg.episodes, cfg.target_sync_episodes) == (0.95, 7, 10)
+    assert explicit == {"preset", "gamma", "episodes"}
+    cfg, _ = config_from_args(["--stop-at-return", "none", "--no-trial-end-terminal"])
+    assert cfg.stop_at_return is None and cfg.trial_end_terminal is False
+
+
+def test_bool_options_come_in_on_and_off_pairs():
+    cfg, explicit = config_from_args(["--no-checkpoint-buffer", "--tensorboard", "--no-progress", "--fresh"])
+    assert (cfg.checkpoint_buffer, cfg.tensorboard, cfg.progress, cfg.fresh) == (False, True, False, True)
+    assert explicit == {"checkpoint_buffer", "tensorboard", "progress", "fresh"}
+    cfg, _ = config_from_args(["--checkpoint-buffer", "--no-tensorboard", "--progress", "--no-fresh"])
+    assert (cfg.checkpoint_buffer, cfg.tensorboard, cfg.progress, cfg.fresh) == (True, False, True, False)
+
+
+def test_config_file_reruns_a_run_and_flags_override_it(trained_run, tmp_path):
+    saved = json.loads((trained_run.folder / "config.json").read_text())
+    cfg, explicit = config_from_args(["--config", str(trained_run.folder / "config.json"), "--episodes", "9"])
+    assert cfg.episodes == 9 and cfg.batch_size == saved["batch_size"] == 16
+    assert cfg.to_dict() == {**{k: v for k, v in saved.items() if k != "shapesort_version"}, "episodes": 9}
+    assert "batch_size" in explicit
+    toml = tmp_path / "c.toml"
+    toml.write_text('preset = "paper"\nseed = 4\n')
+    cfg, _ = config_from_args(["--config", str(toml)])
+    assert (cfg.preset, cfg.seed, cfg.gamma) == ("paper", 4, 0.99)
+
+
+@pytest.mark.parametrize("content, message", [('{"gama": 0.9}', "unknown field"), ("{oops", "not valid")])
+def test_bad_config_files_are_argparse_errors(tmp_path, capsys, content, message):
+    path = tmp_path / "c.json"
+    path.write_text(content)
+    with pytest.raises(SystemExit) as exc:
+        config_from_args(["--config", str(path)])
+    assert exc.value.code == 2 and message in capsys.readouterr().err
+
+
+def test_help_shows_field_docs_and_paper_values(capsys):
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    out = capsys.readouterr().out
+    assert "--target-sync-episodes" in out and "paper preset: 10" in out and "discount factor" in out
+
+
+def test_a_bad_value_in_python_names_the_field_the_value_and_what_was_expected():
+    with pytest.raises(ConfigError, match=r"^gamma: expected a number in \(0, 1\], got 'high'$"):
+        TrainConfig(gamma="high")
+    with pytest.raises(ConfigError, match=r"^episodes: expected a positive integer, got -3$"):
+        TrainConfig.from_preset("paper", episodes=-3)
+    assert issubclass(ConfigError, ValueError) and issubclass(ConfigError, ShapeSortError)
+
+
+def test_a_bad_value_in_a_config_file_is_one_line_naming_the_field(tmp_path, capsys):
+    path = tmp_path / "c.json"
+    path.write_text('{"gamma": "high"}')
+    with pytest.raises(ConfigError, match=r"gamma: expected a number in \(0, 1\], got 'high'"):
+        load_config_file(path)
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit) as exc:
+        main(["--config", str(path), "--checkpoint-dir", str(out)])
+    assert exc.value.code == 2
+    captured = capsys.readouterr()
+    (line,) = error_lines(captured.err)
+    assert line == captured.err.strip().splitlines()[-1] and "Traceback" not in captured.err
+    assert line.startswith("shapesort-train: error:") and str(path) in line
+    assert "gamma" in line and "'high'" in line and "expected a number in (0, 1]" in line
+    assert captured.out == "" and not out.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.json"]
+
+
+def test_a_bad_value_in_a_flag_is_one_line_naming_the_field(tmp_path, capsys):
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit) as exc:
+        main(["--gamma", "high", "--checkpoint-dir", str(out)])
+    assert exc.value.code == 2
+    captured = capsys.readouterr()
+    (line,) = error_lines(captured.err)
+    assert line == captured.err.strip().splitlines()[-1] and "Traceback" not in captured.err
+    assert line.startswith("shapesort-train: error:")
+    assert "--gamma" in line and "'high'" in line and "expected a number in (0, 1]" in line
+    assert captured.out == "" and not out.exists()
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        ({"target_sync_episodes": 0, "target_sync_steps": 0}, "target_sync_episodes and target_sync_steps"),
+        ({"eps_min": 0.5, "eps_start": 0.2}, "eps_min: expected at most eps_start"),
+    ],
+)
+def test_fields_that_clash_are_one_error_naming_them(overrides, message, capsys):
+    with pytest.raises(ConfigError, match=message):
+        TrainConfig(**overrides)
+    argv = [f"--{k.replace('_', '-')}={v}" for k, v in overrides.items()]
+    with pytest.raises(SystemExit) as exc:
+        config_from_args(argv)
+    assert exc.value.code == 2
+    (line,) = error_lines(capsys.readouterr().err)
+    assert message in line

@@ -1,0 +1,180 @@
+"""Crashes, interrupts, hostile checkpoints and disk trouble lose nothing."""
+
+import hashlib
+import os
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+
+import shapesort.checkpoint as ckpt_mod
+from shapesort.checkpoint import read_checkpoint, read_latest_checkpoint
+from shapesort.cli.train import main
+from shapesort.errors import CheckpointError
+from shapesort.trainer import train
+
+
+@pytest.fixture
+def spawn(tiny_flags):
+    def start(folder: Path, *extra: str) -> subprocess.Popen:
+        """``python -m shapesort train`` towards 100000 episodes, in the background."""
+        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        return subprocess.Popen(
+            [sys.executable, "-m", "shapesort", "train", "--episodes", "100000", "--checkpoint-dir", str(folder),
+             *tiny_flags, *extra],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+        )  # fmt: skip
+
+    return start
+
+
+def wait_for_episode(folder: Path, episode: int, proc: subprocess.Popen, timeout: float = 60) -> None:
+    deadline = time.monotonic() + timeout
+    metrics = folder / "metrics.csv"
+    while time.monotonic() < deadline:
+        if metrics.exists() and len(metrics.read_text().splitlines()) > episode:
+            return
+        if proc.poll() is not None:
+            raise AssertionError(f"training exited early: {proc.communicate()[1]}")
+        time.sleep(0.05)
+    proc.kill()
+    raise AssertionError("training made no progress")
+
+
+def digest(folder: Path) -> dict:
+    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(folder.iterdir()) if p.is_file()}
+
+
+def test_kill_9_at_random_moments_always_leaves_a_resumable_checkpoint(tmp_path, tiny, spawn):
+    rng = random.Random(1234)
+    for run in range(6):
+        folder = tmp_path / f"run{run}"
+        # a large buffer makes every checkpoint write long, so kills land inside writes too
+        proc = spawn(folder, "--buffer-size", "30000")
+        wait_for_episode(folder, 1, proc)
+        time.sleep(rng.uniform(0.0, 1.5))
+        proc.send_signal(signal.SIGKILL)
+        proc.communicate()
+        state, _ = read_latest_checkpoint(folder, log=lambda m: None)
+        assert state is not None
+        done = state.episode
+        logged = len((folder / "metrics.csv").read_text().splitlines()) - 1
+        assert logged - done in (0, 1)  # at most the episode in flight is lost
+        result = train(tiny(folder, episodes=done + 1, buffer_size=30000, seed=state.config["seed"]))
+        assert result.episodes == done + 1
+        assert not list(folder.glob(".tmp-*"))  # stale temp files are cleaned up
+        assert len((folder / "metrics.csv").read_text().splitlines()) == done + 2
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_interrupt_saves_and_says_how_to_resume(tmp_path, sig, code, spawn):
+    proc = spawn(tmp_path)
+    wait_for_episode(tmp_path, 2, proc)
+    proc.send_signal(sig)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == code, err
+    assert "resume with: shapesort-train" in err and str(tmp_path / "checkpoint.pt") in err
+    assert "Traceback" not in err
+    assert "resume with" not in out  # what went wrong goes to stderr, not stdout
+    assert read_checkpoint(tmp_path / "checkpoint.pt").episode >= 2
+
+
+def test_a_second_ctrl_c_exits_at_once_without_corrupting(tmp_path, spawn):
+    proc = spawn(tmp_path)
+    wait_for_episode(tmp_path, 1, proc)
+    proc.send_signal(signal.SIGINT)
+    proc.send_signal(signal.SIGINT)
+    proc.communicate(timeout=30)
+    assert proc.returncode == 130
+    state, _ = read_latest_checkpoint(tmp_path, log=lambda m: None)
+    assert state.episode >= 1
+
+
+def test_resume_from_a_bad_checkpoint_is_one_line_exit_2_and_changes_nothing(
+    bad_kind, trained_run, bad_files, tiny_flags, tmp_path, capsys, monkeypatch
+):
+    monkeypatch.chdir(tmp_path)
+    folder = tmp_path / "ck"
+    shutil.copytree(trained_run.folder, folder)
+    good = tmp_path / "good.pt"
+    shutil.copy(folder / "checkpoint.pt", good)
+    for name in ("checkpoint.pt", "checkpoint.prev.pt"):
+        (folder / name).unlink()
+    bad_files.make(bad_kind, good, folder / "checkpoint.pt")
+    good.unlink()
+    before = digest(folder)
+    capsys.readouterr()
+    assert main(["--episodes", "5", "--checkpoint-dir", str(folder), *tiny_flags]) == 2
+    captured = capsys.readouterr()
+    err = captured.err.strip()
+    assert err.startswith("shapesort-train: error:") and "\n" not in err
+    assert "checkpoint.pt" in err
+    assert captured.out == ""
+    assert digest(folder) == before
+    assert not bad_files.marker.exists() and "PWNED" not in captured.out + captured.err
+    # each kind is turned away for its own reason; a readable file whose network does not fit, at restore
+    assert bad_files.reasons.get(bad_kind, "cannot resume from it") in err
+
+
+def test_an_unreadable_checkpoint_falls_back_to_the_previous_one(tmp_path, tiny_flags, capsys):
+    args = ["--checkpoint-dir", str(tmp_path), *tiny_flags]
+    assert main(["--episodes", "2", *args]) == 0
+    (tmp_path / "checkpoint.pt").write_bytes(b"garbage")
+    capsys.readouterr()
+    assert main(["--episodes", "3", *args]) == 0
+    err = capsys.readouterr().err
+    assert "previous checkpoint" in err and "checkpoint.prev.pt" in err
+    assert read_checkpoint(tmp_path / "checkpoint.pt").episode == 3
+    # the good previous checkpoint was not overwritten by the garbage one
+    assert read_checkpoint(tmp_path / "checkpoint.prev.pt").episode == 2
+
+
+def test_a_failed_write_keeps_the_last_good_checkpoint(tmp_path, tiny_flags, capsys, monkeypatch):
+    args = ["--checkpoint-dir", str(tmp_path), *tiny_flags]
+    assert main(["--episodes", "2", *args]) == 0
+    before = {n: (tmp_path / n).read_bytes() for n in ("checkpoint.pt", "checkpoint.prev.pt", "best.pt", "model.pt")}
+    real_save = torch.save
+
+    def full_disk(obj, fh, *a, **kw):
+        real_save(obj, fh, *a, **kw)
+        fh.truncate(100)
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(ckpt_mod.torch, "save", full_disk)
+    capsys.readouterr()
+    assert main(["--episodes", "4", *args]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith("shapesort-train: error:") and "No space left on device" in err
+    assert str(tmp_path) in err and ".pt: could not be written" in err
+    monkeypatch.setattr(ckpt_mod.torch, "save", real_save)
+    assert {n: (tmp_path / n).read_bytes() for n in before} == before
+    assert not list(tmp_path.glob(".tmp-*"))
+
+
+def test_an_unwritable_folder_is_a_clear_error(tmp_path, tiny_flags, capsys):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    assert main(["--episodes", "1", "--checkpoint-dir", str(blocker), *tiny_flags]) == 2
+    assert "checkpoint folder" in capsys.readouterr().err
+    with pytest.raises(CheckpointError, match="could not be written"):
+        ckpt_mod.atomic_save({"a": 1}, tmp_path / "missing" / "x.pt")
+
+
+def test_a_read_only_folder_is_a_clear_error_and_nothing_is_written(tmp_path, tiny_flags, capsys, monkeypatch):
+    import shapesort.trainer as trainer_mod
+
+    folder = tmp_path / "ro"
+    folder.mkdir()
+    # the tests may run as root, who can write anywhere: report the folder as read-only instead
+    real_access = os.access
+    monkeypatch.setattr(trainer_mod.os, "access", lambda p, mode: False if Path(p) == folder else real_access(p, mode))
+    assert main(["--episodes", "1", "--checkpoint-dir", str(folder), *tiny_flags]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"shapesort-train: error: {folder}: the checkpoint folder is not writable"
+    assert list(folder.iterdir()) == []
