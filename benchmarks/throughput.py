@@ -17,8 +17,10 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import sys
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -61,27 +63,10 @@ def shapesort_loop(n: int) -> float:
 
 
 def sb3_loop(n: int) -> float:
-    from stable_baselines3 import DQN
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
+    from sb3_dqn import sb3_dqn  # the same settings as the example, at a fixed epsilon
 
-    env = shapesort.make_env()
-    model = DQN(
-        "MlpPolicy",
-        env,
-        learning_rate=1e-3,
-        buffer_size=50_000,
-        learning_starts=64,
-        batch_size=64,
-        gamma=0.9,
-        train_freq=1,
-        gradient_steps=1,
-        target_update_interval=100,
-        exploration_initial_eps=0.05,
-        exploration_final_eps=0.05,
-        policy_kwargs={"net_arch": [256, 256]},
-        device="cpu",
-        seed=0,
-        verbose=0,
-    )
+    model = sb3_dqn(shapesort.make_env(), exploration_initial_eps=0.05, exploration_final_eps=0.05)
     start = time.perf_counter()
     model.learn(total_timesteps=n)
     return n / (time.perf_counter() - start)

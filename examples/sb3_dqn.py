@@ -19,29 +19,31 @@ import shapesort
 from shapesort.cli.eval import format_report
 from shapesort.evaluate import evaluate
 
+#: shapesort's default-preset values that apply to SB3's DQN, with the paper's network.
+SB3_DQN_SETTINGS = dict(
+    learning_rate=1e-3,
+    buffer_size=50_000,
+    learning_starts=64,
+    batch_size=64,
+    gamma=0.9,
+    train_freq=1,
+    gradient_steps=1,
+    target_update_interval=100,
+    exploration_fraction=0.3,
+    exploration_final_eps=0.05,
+    policy_kwargs={"net_arch": [256, 256]},
+)
 
-def train_sb3(timesteps: int, seed: int = 0):
+
+def sb3_dqn(env, seed: int = 0, **overrides):
+    """SB3's DQN on ``env`` with SB3_DQN_SETTINGS (``overrides`` on top), on the CPU."""
     from stable_baselines3 import DQN
 
-    env = shapesort.make_env()
-    model = DQN(
-        "MlpPolicy",
-        env,
-        learning_rate=1e-3,
-        buffer_size=50_000,
-        learning_starts=64,
-        batch_size=64,
-        gamma=0.9,
-        train_freq=1,
-        gradient_steps=1,
-        target_update_interval=100,
-        exploration_fraction=0.3,
-        exploration_final_eps=0.05,
-        policy_kwargs={"net_arch": [256, 256]},
-        seed=seed,
-        device="cpu",
-        verbose=0,
-    )
+    return DQN("MlpPolicy", env, **{**SB3_DQN_SETTINGS, **overrides}, seed=seed, device="cpu", verbose=0)
+
+
+def train_sb3(timesteps: int, seed: int = 0):
+    model = sb3_dqn(shapesort.make_env(), seed=seed)
     model.learn(total_timesteps=timesteps)
     return model
 

@@ -6,7 +6,11 @@ os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
 
+import dataclasses  # noqa: E402
 import pickle  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import NamedTuple  # noqa: E402
 
@@ -192,3 +196,62 @@ def pytest_generate_tests(metafunc):
         metafunc.parametrize("bad_kind", BAD_KINDS)
     if "bad_path_kind" in metafunc.fixturenames:
         metafunc.parametrize("bad_path_kind", (*BAD_KINDS, "missing"))
+
+
+# --------------------------------------------------------------------------- processes and states
+def train_command(*args: str) -> list[str]:
+    """``python -m shapesort train ARGS`` as an argv."""
+    return [sys.executable, "-m", "shapesort", "train", *args]
+
+
+@pytest.fixture
+def spawn_training(tiny_flags):
+    """``spawn_training(folder, *extra, episodes=100000)``: a tiny training process in the background."""
+
+    def start(folder: Path, *extra: str, episodes: int = 100_000) -> subprocess.Popen:
+        argv = train_command("--episodes", str(episodes), "--checkpoint-dir", str(folder), *tiny_flags, *extra)
+        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        return subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+
+    return start
+
+
+def wait_until(done, proc: subprocess.Popen, timeout: float = 60.0, what: str = "training made no progress") -> None:
+    """Poll ``done()`` until it is true; fail if ``proc`` exits first or time runs out."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if done():
+            return
+        if proc.poll() is not None:
+            raise AssertionError(f"training exited early: {proc.communicate()[1]}")
+        time.sleep(0.01)
+    proc.kill()
+    raise AssertionError(what)
+
+
+def wait_for_episode(folder: Path, episode: int, proc: subprocess.Popen, timeout: float = 60.0) -> None:
+    """Wait until ``folder/metrics.csv`` holds ``episode`` rows."""
+    metrics = folder / "metrics.csv"
+    wait_until(lambda: metrics.exists() and len(metrics.read_text().splitlines()) > episode, proc, timeout)
+
+
+def assert_same(a, b, path: str = "state", ignore: tuple[str, ...] = ()) -> None:
+    """Deep equality of files' contents: dataclasses, dicts, lists, tensors (exactly), numbers.
+
+    Keys named in ``ignore`` (wall times, folders) are skipped at every depth."""
+    if dataclasses.is_dataclass(a):
+        assert type(a) is type(b), path
+        a, b = ({f.name: getattr(x, f.name) for f in dataclasses.fields(x)} for x in (a, b))
+    if isinstance(a, dict):
+        assert a.keys() == b.keys(), path
+        for k in a:
+            if k not in ignore:
+                assert_same(a[k], b[k], f"{path}.{k}", ignore)
+    elif isinstance(a, (list, tuple)):
+        assert len(a) == len(b), path
+        for i, (x, y) in enumerate(zip(a, b)):
+            assert_same(x, y, f"{path}[{i}]", ignore)
+    elif isinstance(a, torch.Tensor):
+        assert torch.equal(a, b), path
+    else:
+        assert type(a) is type(b) and (a == b or (a != a and b != b)), path  # NaN equals NaN here

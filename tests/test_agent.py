@@ -119,20 +119,20 @@ def test_update_moves_q_towards_the_target():
 
 def test_nstep_collector_sums_rewards_and_flushes_at_the_end():
     buf = ReplayBuffer(capacity=10, obs_dim=1)
-    col = NStepCollector(n=3, gamma=0.5)
-    col.add(buf, [0], 0, 1.0, [1], False, False)
-    col.add(buf, [1], 1, 2.0, [2], False, False)
+    col = NStepCollector(buf, n=3, gamma=0.5)
+    col.add([0], 0, 1.0, [1], False, False)
+    col.add([1], 1, 2.0, [2], False, False)
     assert len(buf) == 0
-    col.add(buf, [2], 2, 4.0, [3], False, False)
+    col.add([2], 2, 4.0, [3], False, False)
     # obs 0: 1 + 0.5*2 + 0.25*4 = 3, bootstrapped from obs 3 with gamma**3
     assert (buf.rewards[0], buf.next_obs[0, 0], buf.discounts[0]) == (3.0, 3.0, 0.125)
-    col.add(buf, [3], 0, 8.0, [4], True, False)  # terminal: flush the rest
+    col.add([3], 0, 8.0, [4], True, False)  # terminal: flush the rest
     assert len(buf) == 4 and not col.pending
     assert buf.rewards[1:4].tolist() == [2 + 0.5 * 4 + 0.25 * 8, 4 + 0.5 * 8, 8]
     assert buf.terminated[1:4].tolist() == [1, 1, 1]
     assert buf.next_obs[1:4, 0].tolist() == [4, 4, 4]
-    col.add(buf, [5], 0, 1.0, [6], False, False)
-    col.add(buf, [6], 0, 1.0, [7], False, True)  # truncated: flush, still bootstrapping
+    col.add([5], 0, 1.0, [6], False, False)
+    col.add([6], 0, 1.0, [7], False, True)  # truncated: flush, still bootstrapping
     assert buf.terminated[4:6].tolist() == [0, 0] and buf.truncated[4:6].tolist() == [1, 1]
     assert buf.discounts[4:6].tolist() == [0.25, 0.5]
 

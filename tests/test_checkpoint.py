@@ -8,6 +8,7 @@ import pytest
 import torch
 
 import shapesort
+from conftest import assert_same
 from shapesort.agent import QNetwork
 from shapesort.checkpoint import (
     CHECKPOINT_FORMAT,
@@ -30,24 +31,6 @@ from shapesort.errors import CheckpointError, ShapeSortError
 
 MODEL_FIELDS = [f.name for f in dataclasses.fields(ModelFile)]
 STATE_FIELDS = [f.name for f in dataclasses.fields(TrainingState)]
-
-
-def assert_same(a, b, path="file"):
-    if dataclasses.is_dataclass(a):
-        assert type(a) is type(b), path
-        a, b = (dataclasses.asdict(x) for x in (a, b))
-    if isinstance(a, dict):
-        assert a.keys() == b.keys(), path
-        for k in a:
-            assert_same(a[k], b[k], f"{path}.{k}")
-    elif isinstance(a, (list, tuple)):
-        assert len(a) == len(b), path
-        for i, (x, y) in enumerate(zip(a, b)):
-            assert_same(x, y, f"{path}[{i}]")
-    elif isinstance(a, torch.Tensor):
-        assert torch.equal(a, b), path
-    else:
-        assert type(a) is type(b) and a == b, path
 
 
 def test_atomic_save_never_leaves_a_partial_file(tmp_path, monkeypatch):

@@ -170,15 +170,6 @@ def test_eval_rejects_bad_model_files_with_one_line_and_exit_2(bad_path_kind, sa
         assert path.read_bytes() == before
 
 
-@pytest.mark.parametrize("argv", [["--episodes", "0"], ["--render", "window"], ["--seed", "x"]])
-def test_eval_bad_arguments_exit_2(argv, capsys):
-    with pytest.raises(SystemExit) as exc:
-        eval_cli.main(argv)
-    err = capsys.readouterr().err
-    assert exc.value.code == 2 and "Traceback" not in err
-    assert err.strip().splitlines()[-1].startswith("shapesort-eval: error:")
-
-
 def test_closing_the_window_in_the_cli_prints_a_summary_and_exits_0(save_model, tmp_path, capsys, post_quit):
     path = save_model(tmp_path / "model.pt")
     post_quit()
@@ -204,13 +195,6 @@ def test_play_json_is_one_object(capfd, post_quit):
     assert data == {"episodes": 0, "returns": [], "mean_return": None, "best_return": 60}
 
 
-@pytest.mark.parametrize("argv", [["--trials", "0"], ["--seed", "x"], ["--bogus"]])
-def test_play_bad_arguments_exit_2(argv, capsys):
-    with pytest.raises(SystemExit) as exc:
-        play_cli.main(argv)
-    assert exc.value.code == 2 and "Traceback" not in capsys.readouterr().err
-
-
 # --------------------------------------------------------------------------- shapesort-plot
 def test_plot_writes_a_png_for_one_and_several_runs(run_copy, tmp_path, capsys):
     assert plot_cli.main([str(run_copy)]) == 0
@@ -232,13 +216,28 @@ def test_plot_json_is_one_object_and_nothing_else_on_stdout(run_copy, tmp_path, 
     assert out.read_bytes()[:8] == PNG
 
 
-@pytest.mark.parametrize("argv", [[], ["--smooth", "0", "somewhere"], ["--bogus", "somewhere"]])
-def test_plot_bad_arguments_exit_2(argv, capsys):
+# --------------------------------------------------------------------------- every command
+@pytest.mark.parametrize(
+    "command, argv",
+    [
+        ("eval", ["--episodes", "0"]),
+        ("eval", ["--render", "window"]),
+        ("eval", ["--seed", "x"]),
+        ("play", ["--trials", "0"]),
+        ("play", ["--seed", "x"]),
+        ("play", ["--bogus"]),
+        ("plot", []),
+        ("plot", ["--smooth", "0", "somewhere"]),
+        ("plot", ["--bogus", "somewhere"]),
+    ],
+)
+def test_bad_arguments_are_one_usage_error_and_exit_2(command, argv, capsys):
+    module = {"eval": eval_cli, "play": play_cli, "plot": plot_cli}[command]
     with pytest.raises(SystemExit) as exc:
-        plot_cli.main(argv)
+        module.main(argv)
     err = capsys.readouterr().err
     assert exc.value.code == 2 and "Traceback" not in err
-    assert err.strip().splitlines()[-1].startswith("shapesort-plot: error:")
+    assert err.strip().splitlines()[-1].startswith(f"shapesort-{command}: error:")
 
 
 # --------------------------------------------------------------------------- python -m shapesort

@@ -3,12 +3,10 @@
 import csv
 import json
 import signal
-import subprocess
-import sys
-import time
 
 import torch
 
+from conftest import wait_until
 from shapesort.checkpoint import read_checkpoint
 from shapesort.cli.train import main as train_main
 from shapesort.env import ShapeSortEnv
@@ -92,30 +90,11 @@ def test_envs_of_one_run_never_replay_another_seeds_object_stream(tiny, tmp_path
     assert stream(seeds[1]) != stream(seeds[2])
 
 
-def test_a_run_killed_in_its_first_round_leaves_a_header_and_resumes(tmp_path, tiny_flags):
+def test_a_run_killed_in_its_first_round_leaves_a_header_and_resumes(tmp_path, tiny_flags, spawn_training):
     # 40 trials make the first episode long: the kill lands inside it
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "shapesort",
-            "train",
-            "--episodes",
-            "3",
-            "--trials",
-            "40",
-            "--checkpoint-dir",
-            str(tmp_path),
-            *tiny_flags,
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    deadline = time.monotonic() + 60
-    while not (tmp_path / "checkpoint.pt").exists():  # the episode-0 checkpoint: the round has begun
-        assert time.monotonic() < deadline and proc.poll() is None, proc.communicate()[1]
-        time.sleep(0.01)
+    proc = spawn_training(tmp_path, "--trials", "40", episodes=3)
+    # the episode-0 checkpoint is written as the first round begins
+    wait_until(lambda: (tmp_path / "checkpoint.pt").exists(), proc)
     proc.send_signal(signal.SIGKILL)
     proc.communicate()
     assert read_checkpoint(tmp_path / "checkpoint.pt").episode == 0

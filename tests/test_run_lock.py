@@ -4,45 +4,12 @@ import os
 import shutil
 import signal
 import subprocess
-import sys
-import time
 
+from conftest import train_command, wait_for_episode
 from shapesort.cli.eval import main as eval_main
 from shapesort.cli.plot import main as plot_main
 from shapesort.cli.train import main as train_main
 from shapesort.run_lock import LOCK_NAME, RunLock
-
-
-def _spawn(folder, tiny_flags):
-    return subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "shapesort",
-            "train",
-            "--episodes",
-            "100000",
-            "--checkpoint-dir",
-            str(folder),
-            *tiny_flags,
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env={**os.environ, "PYTHONUNBUFFERED": "1"},
-    )
-
-
-def _wait_for_rows(folder, rows, proc, timeout=60.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        metrics = folder / "metrics.csv"
-        if metrics.exists() and len(metrics.read_text().splitlines()) > rows:
-            return
-        assert proc.poll() is None, proc.communicate()[1]
-        time.sleep(0.05)
-    proc.kill()
-    raise AssertionError("training made no progress")
 
 
 def test_a_second_run_on_a_locked_folder_exits_2_naming_the_folder_and_the_holder(tmp_path, tiny_flags, capsys):
@@ -63,26 +30,15 @@ def test_eval_and_plot_read_a_folder_that_a_run_holds(trained_run, tmp_path, cap
     assert (tmp_path / "locked.png").is_file()
 
 
-def test_a_live_run_refuses_a_second_and_a_run_killed_with_kill_9_leaves_no_stale_lock(tmp_path, tiny_flags):
+def test_a_live_run_refuses_a_second_and_a_run_killed_with_kill_9_leaves_no_stale_lock(
+    tmp_path, tiny_flags, spawn_training
+):
     folder = tmp_path / "run"
-    proc = _spawn(folder, tiny_flags)
+    proc = spawn_training(folder)
     try:
-        _wait_for_rows(folder, 2, proc)
-        second = subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "shapesort",
-                "train",
-                "--episodes",
-                "100000",
-                "--checkpoint-dir",
-                str(folder),
-                *tiny_flags,
-            ],
-            capture_output=True,
-            text=True,
-        )
+        wait_for_episode(folder, 2, proc)
+        argv = train_command("--episodes", "100000", "--checkpoint-dir", str(folder), *tiny_flags)
+        second = subprocess.run(argv, capture_output=True, text=True)
         assert second.returncode == 2
         assert f"pid {proc.pid}" in second.stderr and str(folder) in second.stderr
         assert proc.poll() is None  # the holder ran on, untouched
@@ -90,10 +46,7 @@ def test_a_live_run_refuses_a_second_and_a_run_killed_with_kill_9_leaves_no_stal
         proc.send_signal(signal.SIGKILL)
         proc.communicate()
     assert (folder / LOCK_NAME).exists()  # the file stays; the kernel dropped the lock itself
-    resumed = subprocess.run(
-        [sys.executable, "-m", "shapesort", "train", "--episodes", "3", "--checkpoint-dir", str(folder), *tiny_flags],
-        capture_output=True,
-        text=True,
-    )
+    argv = train_command("--episodes", "3", "--checkpoint-dir", str(folder), *tiny_flags)
+    resumed = subprocess.run(argv, capture_output=True, text=True)
     assert resumed.returncode == 0, resumed.stderr
     assert "resuming from" in resumed.stderr

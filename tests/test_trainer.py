@@ -1,7 +1,6 @@
 """Training runs: the files they write, exact resumes, seeds, schedules, and when they stop."""
 
 import csv
-import dataclasses
 import json
 import shutil
 
@@ -10,6 +9,7 @@ import pytest
 import torch
 
 import shapesort.trainer as trainer_mod
+from conftest import assert_same
 from shapesort.checkpoint import default_file_mode, read_checkpoint, read_model
 from shapesort.config import TrainConfig
 from shapesort.errors import TrainingError
@@ -28,25 +28,6 @@ def state(folder):
 
 def state_of_previous(folder):
     return read_checkpoint(folder / "checkpoint.prev.pt")
-
-
-def _assert_same(a, b, path="ckpt"):
-    if dataclasses.is_dataclass(a):
-        assert type(a) is type(b), path
-        a, b = ({f.name: getattr(x, f.name) for f in dataclasses.fields(x)} for x in (a, b))
-    if isinstance(a, dict):
-        assert a.keys() == b.keys(), path
-        for k in a:
-            if k not in ("elapsed", "checkpoint_dir"):
-                _assert_same(a[k], b[k], f"{path}.{k}")
-    elif isinstance(a, (list, tuple)):
-        assert len(a) == len(b), path
-        for i, (x, y) in enumerate(zip(a, b)):
-            _assert_same(x, y, f"{path}[{i}]")
-    elif isinstance(a, torch.Tensor):
-        assert torch.equal(a, b), path
-    else:
-        assert a == b, path
 
 
 @pytest.fixture
@@ -107,7 +88,7 @@ def test_resume_continues_to_the_total_and_appends_metrics(tmp_path, tiny):
 def test_train_n_then_resume_m_equals_one_run_of_n_plus_m(straight_and_split):
     straight, split = straight_and_split(2, 6, seed=3, n_step=3, target_sync_steps=40)
     # weights, optimizer, epsilon, buffer, counters and every RNG stream, bit for bit
-    _assert_same(state(straight), state(split))
+    assert_same(state(straight), state(split), ignore=("elapsed", "checkpoint_dir"))
     drop_time = lambda rs: [{k: v for k, v in r.items() if k != "time"} for r in rs]  # noqa: E731
     assert drop_time(rows(straight)) == drop_time(rows(split))
 
@@ -156,7 +137,7 @@ def test_lockstep_envs_log_every_episode_and_resume_exactly(straight_and_split, 
     # every round plays one episode in each env: 7 episodes asked for, 3 rounds of 3 played
     assert [int(r["episode"]) for r in rows(straight)] == list(range(1, 10)) == [int(r["episode"]) for r in rows(split)]
     assert state(straight).episode == 9
-    _assert_same(state(straight), state(split))
+    assert_same(state(straight), state(split), ignore=("elapsed", "checkpoint_dir"))
     assert len(state(straight).env_rngs) == 3
     # the three envs draw different objects: their first episodes differ
     first = rows(straight)[:3]

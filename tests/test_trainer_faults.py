@@ -5,8 +5,6 @@ import os
 import random
 import shutil
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -14,49 +12,23 @@ import pytest
 import torch
 
 import shapesort.checkpoint as ckpt_mod
+from conftest import wait_for_episode
 from shapesort.checkpoint import read_checkpoint, read_latest_checkpoint
 from shapesort.cli.train import main
 from shapesort.errors import CheckpointError
 from shapesort.trainer import train
 
 
-@pytest.fixture
-def spawn(tiny_flags):
-    def start(folder: Path, *extra: str) -> subprocess.Popen:
-        """``python -m shapesort train`` towards 100000 episodes, in the background."""
-        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-        return subprocess.Popen(
-            [sys.executable, "-m", "shapesort", "train", "--episodes", "100000", "--checkpoint-dir", str(folder),
-             *tiny_flags, *extra],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
-        )  # fmt: skip
-
-    return start
-
-
-def wait_for_episode(folder: Path, episode: int, proc: subprocess.Popen, timeout: float = 60) -> None:
-    deadline = time.monotonic() + timeout
-    metrics = folder / "metrics.csv"
-    while time.monotonic() < deadline:
-        if metrics.exists() and len(metrics.read_text().splitlines()) > episode:
-            return
-        if proc.poll() is not None:
-            raise AssertionError(f"training exited early: {proc.communicate()[1]}")
-        time.sleep(0.05)
-    proc.kill()
-    raise AssertionError("training made no progress")
-
-
 def digest(folder: Path) -> dict:
     return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(folder.iterdir()) if p.is_file()}
 
 
-def test_kill_9_at_random_moments_always_leaves_a_resumable_checkpoint(tmp_path, tiny, spawn):
+def test_kill_9_at_random_moments_always_leaves_a_resumable_checkpoint(tmp_path, tiny, spawn_training):
     rng = random.Random(1234)
     for run in range(6):
         folder = tmp_path / f"run{run}"
         # a large buffer makes every checkpoint write long, so kills land inside writes too
-        proc = spawn(folder, "--buffer-size", "30000")
+        proc = spawn_training(folder, "--buffer-size", "30000")
         wait_for_episode(folder, 1, proc)
         time.sleep(rng.uniform(0.0, 1.5))
         proc.send_signal(signal.SIGKILL)
@@ -73,8 +45,8 @@ def test_kill_9_at_random_moments_always_leaves_a_resumable_checkpoint(tmp_path,
 
 
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-def test_interrupt_saves_and_says_how_to_resume(tmp_path, sig, code, spawn):
-    proc = spawn(tmp_path)
+def test_interrupt_saves_and_says_how_to_resume(tmp_path, sig, code, spawn_training):
+    proc = spawn_training(tmp_path)
     wait_for_episode(tmp_path, 2, proc)
     proc.send_signal(sig)
     out, err = proc.communicate(timeout=60)
@@ -85,8 +57,8 @@ def test_interrupt_saves_and_says_how_to_resume(tmp_path, sig, code, spawn):
     assert read_checkpoint(tmp_path / "checkpoint.pt").episode >= 2
 
 
-def test_a_second_ctrl_c_exits_at_once_without_corrupting(tmp_path, spawn):
-    proc = spawn(tmp_path)
+def test_a_second_ctrl_c_exits_at_once_without_corrupting(tmp_path, spawn_training):
+    proc = spawn_training(tmp_path)
     wait_for_episode(tmp_path, 1, proc)
     proc.send_signal(signal.SIGINT)
     proc.send_signal(signal.SIGINT)

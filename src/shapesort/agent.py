@@ -21,6 +21,9 @@ import numpy as np
 import torch
 from torch import nn
 
+#: An observation vector (float32).
+Obs = np.ndarray
+
 
 class QNetwork(nn.Module):
     """The paper's Q-network: ``obs_dim -> hidden -> hidden -> n_actions`` with ReLU."""
@@ -93,14 +96,7 @@ class ReplayBuffer:
         return self.size
 
     def add(
-        self,
-        obs: np.ndarray,
-        action: int,
-        reward: float,
-        next_obs: np.ndarray,
-        terminated: bool,
-        truncated: bool,
-        discount: float,
+        self, obs: Obs, action: int, reward: float, next_obs: Obs, terminated: bool, truncated: bool, discount: float
     ) -> None:
         i = self.pos
         self.obs[i] = obs
@@ -159,7 +155,7 @@ class ReplayBuffer:
 
 
 class NStepCollector:
-    """Turns the stream of one-step transitions into ``n``-step ones for a ReplayBuffer.
+    """Turns one env's stream of one-step transitions into ``n``-step ones in ``buffer``.
 
     The stored reward is ``sum_k gamma**k r_k`` over up to ``n`` steps and the stored
     discount is ``gamma**k`` for the ``k`` steps it spans. At a terminal step every pending
@@ -167,41 +163,34 @@ class NStepCollector:
     the last real observation, since a time limit is not a terminal state.
 
     Args:
+        buffer: where the n-step transitions go (several collectors may share one).
         n: steps per return. 1 is plain DQN; larger spreads a reward back along the move
             sequence faster, at the price of some bias from exploratory actions.
         gamma: the discount.
     """
 
-    def __init__(self, *, n: int, gamma: float):
+    def __init__(self, buffer: ReplayBuffer, *, n: int, gamma: float):
         if n < 1:
             raise ValueError(f"n must be >= 1, got {n}")
-        self.n, self.gamma = n, gamma
+        self.buffer, self.n, self.gamma = buffer, n, gamma
         self.pending: deque[tuple[np.ndarray, int, float]] = deque()
 
-    def add(
-        self,
-        buffer: ReplayBuffer,
-        obs: np.ndarray,
-        action: int,
-        reward: float,
-        next_obs: np.ndarray,
-        terminated: bool,
-        truncated: bool,
-    ) -> None:
+    def add(self, obs: Obs, action: int, reward: float, next_obs: Obs, cut: bool, truncated: bool) -> None:
+        """One env step; ``cut``: no bootstrapping from ``next_obs`` (the episode, or a trial, ended)."""
         # copy: callers may reuse the array they passed (the trainer's lockstep obs buffer)
         self.pending.append((np.array(obs, dtype=np.float32), action, reward))
-        if terminated or truncated:
+        if cut or truncated:
             while self.pending:
-                self._emit(buffer, next_obs, terminated, truncated)
+                self._emit(next_obs, cut, truncated)
         elif len(self.pending) == self.n:
-            self._emit(buffer, next_obs, False, False)
+            self._emit(next_obs, False, False)
 
-    def _emit(self, buffer: ReplayBuffer, next_obs: np.ndarray, terminated: bool, truncated: bool) -> None:
+    def _emit(self, next_obs: Obs, terminated: bool, truncated: bool) -> None:
         ret = 0.0
         for k, (_, _, r) in enumerate(self.pending):
             ret += self.gamma**k * r
         obs, action, _ = self.pending.popleft()
-        buffer.add(obs, action, ret, next_obs, terminated, truncated, self.gamma ** (len(self.pending) + 1))
+        self.buffer.add(obs, action, ret, next_obs, terminated, truncated, self.gamma ** (len(self.pending) + 1))
 
 
 def _adam(params: Iterable[nn.Parameter], lr: float) -> torch.optim.Optimizer:

@@ -156,7 +156,9 @@ class TrainingRun:
         learner = {name: getattr(config, name) for name in ("lr", "gamma", "loss", "eps_start", "eps_decay", "eps_min")}
         self.agent = DoubleDQNAgent(**learner, device=self.device, seed=int(explore_seed))
         self.buffer = ReplayBuffer(capacity=config.buffer_size, obs_dim=OBS_DIM, seed=int(buffer_seed))
-        self.collectors = [NStepCollector(n=config.n_step, gamma=config.gamma) for _ in range(config.num_envs)]
+        self.collectors = [
+            NStepCollector(self.buffer, n=config.n_step, gamma=config.gamma) for _ in range(config.num_envs)
+        ]
         # Only the first env draws when watching: one window, whatever --num-envs is.
         render_mode = None if config.render == "none" else "human"
         self.envs = [
@@ -308,7 +310,7 @@ class TrainingRun:
                 ep_steps[i] += 1
                 self.env_steps += 1
                 cut = terminated or (config.trial_end_terminal and info["trial_end"])
-                self.collectors[i].add(self.buffer, obs[i], action, float(reward), next_obs, cut, truncated)
+                self.collectors[i].add(obs[i], action, float(reward), next_obs, cut, truncated)
                 obs[i] = next_obs
                 if terminated or truncated:  # the collector has flushed this episode
                     active.remove(i)
