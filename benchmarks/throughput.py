@@ -3,8 +3,10 @@
     python benchmarks/throughput.py [--steps 6000] [--repeats 3]
 
 Measured in one process, alternating, with one torch thread each:
-- ceiling: one update alone (a batch-64 sample from a full 50k buffer, plus the Double DQN
-  gradient step), the most steps per second any loop with that update can reach;
+- ceiling: one update alone (a batch-64 sample from a full 50k buffer of real transitions,
+  plus the Double DQN gradient step with the hand-derived backward pass), the most steps per
+  second any loop with that update can reach; beside it, the same through autograd, the
+  update of shapesort 0.1.0;
 - shapesort: the real training loop (``train()``): acting, env step, replay, the update, the
   target sync, a greedy evaluation and an atomic checkpoint after every episode;
 - SB3: Stable-Baselines3's DQN with the same network (256-256), batch, buffer, update ratio
@@ -31,13 +33,29 @@ from shapesort.config import TrainConfig
 from shapesort.trainer import train
 
 
-def ceiling(n: int) -> float:
-    agent = DoubleDQNAgent(seed=0)
+def filled_buffer() -> ReplayBuffer:
+    """A full 50k buffer of real transitions, from random play: real rewards and trial ends.
+
+    (An earlier version filled it with zero rewards, which drove the network's values and
+    Adam's moments into subnormal floats and timed the CPU's slow path for them.)
+    """
     buf = ReplayBuffer(capacity=50_000, seed=0)
+    env = shapesort.make_env()
     rng = np.random.default_rng(0)
-    for _ in range(50_000):
-        buf.add(rng.random(10), int(rng.integers(3)), 0.0, rng.random(10), False, False, 0.9)
-    for _ in range(100):
+    obs, _ = env.reset(seed=0)
+    while len(buf) < buf.capacity:
+        action = int(rng.integers(3))
+        next_obs, reward, terminated, truncated, info = env.step(action)
+        buf.add(obs, action, float(reward), next_obs, terminated or info["trial_end"], truncated, 0.9)
+        obs = env.reset()[0] if terminated or truncated else next_obs
+    return buf
+
+
+def update_rate(buf: ReplayBuffer, n: int, *, autograd: bool) -> float:
+    """Updates per second, sampling included: the most env steps per second at one update a step."""
+    torch.manual_seed(0)
+    agent = DoubleDQNAgent(seed=0, gamma=0.9, autograd=autograd)
+    for _ in range(200):
         agent.update(buf.sample(64))
     start = time.perf_counter()
     for _ in range(n):
@@ -85,23 +103,30 @@ def main() -> None:
     except ImportError:
         have_sb3 = False
         print("stable-baselines3 is not installed: pip install stable-baselines3 (SB3 column skipped)")
+    torch.set_flush_denormal(True)  # as train() runs
+    buf = filled_buffer()
     shapesort_loop(500)  # warm-up: imports and first-call costs
-    results: dict[str, list[float]] = {"ceiling": [], "shapesort": [], "sb3": []}
+    results: dict[str, list[float]] = {"ceiling": [], "autograd": [], "shapesort": [], "sb3": []}
     for _ in range(args.repeats):
-        results["ceiling"].append(ceiling(args.steps // 2))
+        results["ceiling"].append(update_rate(buf, args.steps // 2, autograd=False))
+        results["autograd"].append(update_rate(buf, args.steps // 2, autograd=True))
         results["shapesort"].append(shapesort_loop(args.steps))
         if have_sb3:
             results["sb3"].append(sb3_loop(args.steps))
     med = {k: statistics.median(v) for k, v in results.items() if v}
     print(f"torch {torch.__version__}, 1 thread, {args.steps} env steps per run, {args.repeats} runs each")
+    rows = [
+        ("update alone, hand-derived backward (the ceiling)", "ceiling"),
+        ("update alone, autograd (0.1.0's update)", "autograd"),
+        ("shapesort train()", "shapesort"),
+    ] + ([("SB3 DQN", "sb3")] if have_sb3 else [])
     print("| loop | steps/s (median) | runs |")
     print("|---|---|---|")
-    print(f"| update alone (ceiling) | {med['ceiling']:.0f} | {', '.join(f'{v:.0f}' for v in results['ceiling'])} |")
-    print(f"| shapesort train() | {med['shapesort']:.0f} | {', '.join(f'{v:.0f}' for v in results['shapesort'])} |")
-    if have_sb3:
-        print(f"| SB3 DQN | {med['sb3']:.0f} | {', '.join(f'{v:.0f}' for v in results['sb3'])} |")
+    for label, key in rows:
+        print(f"| {label} | {med[key]:.0f} | {', '.join(f'{v:.0f}' for v in results[key])} |")
     # ratios of runs made next to each other, so that the machine's drift cancels
     ratio = lambda a, b: statistics.median(x / y for x, y in zip(results[a], results[b]))  # noqa: E731
+    print(f"hand-derived / autograd update: {ratio('ceiling', 'autograd'):.2f}x (median of per-repeat ratios)")
     print(f"shapesort / ceiling: {ratio('shapesort', 'ceiling'):.1%} (median of per-repeat ratios)")
     if have_sb3:
         print(f"shapesort / SB3: {ratio('shapesort', 'sb3'):.2f}x (median of per-repeat ratios)")

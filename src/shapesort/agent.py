@@ -21,6 +21,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from shapesort.manual_update import ManualUpdate, supports
+
 #: An observation vector (float32).
 Obs = np.ndarray
 
@@ -235,6 +237,10 @@ class DoubleDQNAgent:
         device: ``torch.device`` for both networks.
         seed: seeds the exploration Generator (the networks draw from torch's global
             generator, which the trainer seeds once).
+        autograd: ``True`` always updates through autograd. By default the update of this
+            MLP uses :mod:`shapesort.manual_update`, the same math with a hand-derived backward
+            pass, about twice as fast on a CPU; other networks, and gradient clipping, use
+            autograd.
     """
 
     def __init__(
@@ -252,6 +258,7 @@ class DoubleDQNAgent:
         grad_clip: float | None = None,
         device: torch.device | str = "cpu",
         seed: int | None = None,
+        autograd: bool = False,
     ):
         if loss not in ("mse", "huber"):
             raise ValueError(f"loss must be 'mse' or 'huber', got {loss!r}")
@@ -267,6 +274,9 @@ class DoubleDQNAgent:
         self.target_net.load_state_dict(self.policy_net.state_dict())
         self.target_net.requires_grad_(False)
         self.optimizer = _adam(self.policy_net.parameters(), lr)
+        self.manual_update: ManualUpdate | None = None
+        if not autograd and supports(self.policy_net, self.optimizer, grad_clip):
+            self.manual_update = ManualUpdate(self.policy_net, self.target_net, self.optimizer, loss)
         self.rng = np.random.default_rng(seed)
         self.updates = 0
         # Acting on one observation through torch costs ~48 us of call overhead, about as
@@ -331,6 +341,10 @@ class DoubleDQNAgent:
 
     def update(self, batch: Batch) -> float:
         """One gradient step on a minibatch; returns the loss."""
+        self.updates += 1
+        if self.manual_update is not None:
+            b = batch
+            return self.manual_update(b.obs, b.actions, b.rewards, b.next_obs, b.terminated, b.discounts)
         targets = self.td_targets(batch)
         q = self.policy_net(batch.obs).gather(1, batch.actions.unsqueeze(1)).squeeze(1)
         if self.loss_name == "mse":
@@ -342,7 +356,6 @@ class DoubleDQNAgent:
         if self.grad_clip is not None:
             nn.utils.clip_grad_norm_(self.policy_net.parameters(), self.grad_clip)
         self.optimizer.step()
-        self.updates += 1
         return float(loss.detach())
 
     # ------------------------------------------------------------------ state

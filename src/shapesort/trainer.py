@@ -150,6 +150,11 @@ class TrainingRun:
         except ValueError as err:
             raise TrainingError(str(err)) from None
         torch.set_num_threads(config.threads)
+        # Subnormal floats (below 1.2e-38) take a slow path on x86 CPUs. Adam's moment estimates
+        # of weights whose gradient is often zero decay into them, and they made a whole run
+        # about 1.6x slower. Flushing them to zero changes no value that learning can see
+        # (torch.set_flush_denormal; a no-op where the CPU lacks the mode).
+        torch.set_flush_denormal(True)
         # ---- seeding: one block, every stream derived from config.seed
         torch.manual_seed(config.seed)
         buffer_seed, explore_seed = np.random.SeedSequence(config.seed).generate_state(2)

@@ -1,0 +1,190 @@
+"""The Double DQN update of the paper's MLP with a hand-derived backward pass.
+
+The same math as :meth:`DoubleDQNAgent.update` through autograd, in about half the time on a
+CPU: at batch 64 the network's matrix products are cheap, and most of autograd's update is
+per-op overhead (building the graph, dispatching each op, the optimizer object's bookkeeping).
+Here every buffer is allocated once, the policy net runs one forward pass over
+``[obs; next_obs]``, the backward pass is written out for the three layers, and the Adam step is
+torch's fused kernel, called on the optimizer's own state so that its ``state_dict`` stays the
+one ``torch.optim.Adam`` writes.
+
+For ``q = W3 relu(W2 relu(W1 x + b1) + b2) + b3`` and a loss on ``q[a] - y``:
+``dq`` is zero except at the taken action, ``dW3 = dqᵀ h2``, ``dh2 = dq W3 ⊙ [h2 > 0]``,
+``dW2 = dh2ᵀ h1``, ``dh1 = dh2 W2 ⊙ [h1 > 0]``, ``dW1 = dh1ᵀ x``, and each bias gradient is the
+column sum of its layer's output gradient. The gradients match autograd's to float rounding
+(``tests/test_manual_update.py`` checks both losses on random batches).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+from torch import nn
+
+
+def supports(net: nn.Module, optimizer: torch.optim.Optimizer, grad_clip: float | None) -> bool:
+    """Whether :class:`ManualUpdate` covers this network and optimizer (else use autograd):
+    a ``Sequential`` of exactly Linear, ReLU, Linear, ReLU, Linear, fused Adam, no clipping."""
+    group = optimizer.param_groups[0]
+    layers = list(getattr(net, "net", []))
+    kinds = [type(m) for m in layers]
+    return (
+        kinds == [nn.Linear, nn.ReLU, nn.Linear, nn.ReLU, nn.Linear]
+        and grad_clip is None
+        and isinstance(optimizer, torch.optim.Adam)
+        and len(optimizer.param_groups) == 1
+        and bool(group.get("fused"))
+        and not group["amsgrad"]
+        and not group["maximize"]
+        and group["weight_decay"] == 0
+    )
+
+
+class ManualUpdate:
+    """One Double DQN step on a policy net, without autograd; ``__call__`` returns the loss."""
+
+    def __init__(self, policy_net: nn.Module, target_net: nn.Module, optimizer: torch.optim.Optimizer, loss: str):
+        self.loss = loss
+        self.optimizer = optimizer
+        self.policy = [m for m in policy_net.modules() if isinstance(m, nn.Linear)]
+        self.target = [m for m in target_net.modules() if isinstance(m, nn.Linear)]
+        self.params = [p for m in self.policy for p in (m.weight, m.bias)]
+        self.grads = [torch.zeros_like(p) for p in self.params]
+        # Views made once: the optimizer and load_state_dict change the weights in place.
+        self.policy_t = [m.weight.t() for m in self.policy]
+        self.target_t = [m.weight.t() for m in self.target]
+        self._workspaces: dict[int, dict[str, torch.Tensor]] = {}
+        # Adam's six step counters as views of one tensor, so that one add_ counts them all
+        # (torch._foreach_add_ on 0-d CPU tensors goes one tensor at a time).
+        self._steps = torch.zeros(len(self.params), dtype=torch.float32, device=self.params[0].device)
+        self._step_views = list(self._steps.unbind())
+        self.state_tensors()  # creates Adam's state now, as its first step would
+
+    def state_tensors(self) -> tuple[list[torch.Tensor], list[torch.Tensor], list[torch.Tensor]]:
+        """Adam's ``exp_avg``, ``exp_avg_sq`` and ``step`` tensors, created as Adam creates them.
+
+        Read from the optimizer on every call: ``load_state_dict`` replaces them.
+        """
+        state = self.optimizer.state
+        for i, p in enumerate(self.params):
+            if not state[p]:
+                state[p]["step"] = torch.zeros((), dtype=torch.float32, device=p.device)
+                state[p]["exp_avg"] = torch.zeros_like(p, memory_format=torch.preserve_format)
+                state[p]["exp_avg_sq"] = torch.zeros_like(p, memory_format=torch.preserve_format)
+            if state[p]["step"] is not self._step_views[i]:  # new, or replaced by load_state_dict
+                self._step_views[i].copy_(state[p]["step"])
+                state[p]["step"] = self._step_views[i]
+        return (
+            [state[p]["exp_avg"] for p in self.params],
+            [state[p]["exp_avg_sq"] for p in self.params],
+            [state[p]["step"] for p in self.params],
+        )
+
+    def _workspace(self, batch: int, like: torch.Tensor) -> dict[str, torch.Tensor]:
+        ws = self._workspaces.get(batch)
+        if ws is not None:
+            return ws
+        hidden1, hidden2 = self.policy[0].out_features, self.policy[1].out_features
+        n_actions, obs_dim = self.policy[2].out_features, self.policy[0].in_features
+
+        def new(*shape: int) -> torch.Tensor:
+            return torch.empty(shape, dtype=torch.float32, device=like.device)
+
+        ws = {
+            "x": new(2 * batch, obs_dim),
+            "h1": new(2 * batch, hidden1),
+            "h2": new(2 * batch, hidden2),
+            "q": new(2 * batch, n_actions),
+            "t1": new(batch, hidden1),
+            "t2": new(batch, hidden2),
+            "tq": new(batch, n_actions),
+            "dq": new(batch, n_actions),
+            "dh2": new(batch, hidden2),
+            "dh1": new(batch, hidden1),
+        }
+        # the obs half and the next_obs half of each [obs; next_obs] buffer, and the transposes
+        for name in ("x", "h1", "h2", "q"):
+            ws[name + "_obs"], ws[name + "_next"] = ws[name][:batch], ws[name][batch:]
+        for name in ("dq", "dh2", "dh1"):
+            ws[name + "_t"] = ws[name].t()
+        self._workspaces[batch] = ws
+        return ws
+
+    @torch.no_grad()
+    def __call__(
+        self,
+        obs: torch.Tensor,
+        actions: torch.Tensor,
+        rewards: torch.Tensor,
+        next_obs: torch.Tensor,
+        terminated: torch.Tensor,
+        discounts: torch.Tensor,
+    ) -> float:
+        b = obs.shape[0]
+        ws = self._workspace(b, obs)
+        # ---- forward: the policy net over [obs; next_obs] at once, the target net over next_obs
+        w1t, w2t, w3t = self.policy_t
+        b1, b2, b3 = (m.bias for m in self.policy)
+        x, h1, h2, q = ws["x"], ws["h1"], ws["h2"], ws["q"]
+        ws["x_obs"].copy_(obs)
+        ws["x_next"].copy_(next_obs)
+        torch.relu_(torch.addmm(b1, x, w1t, out=h1))
+        torch.relu_(torch.addmm(b2, h1, w2t, out=h2))
+        torch.addmm(b3, h2, w3t, out=q)
+        v1t, v2t, v3t = self.target_t
+        c1, c2, c3 = (m.bias for m in self.target)
+        t1, t2, tq = ws["t1"], ws["t2"], ws["tq"]
+        torch.relu_(torch.addmm(c1, next_obs, v1t, out=t1))
+        torch.relu_(torch.addmm(c2, t1, v2t, out=t2))
+        torch.addmm(c3, t2, v3t, out=tq)
+        # ---- Double DQN target: the policy net picks the next action, the target net values it
+        next_q = tq.gather(1, ws["q_next"].argmax(dim=1, keepdim=True)).squeeze(1)
+        targets = torch.addcmul(rewards, discounts.masked_fill(terminated.bool(), 0.0), next_q)
+        taken = actions.unsqueeze(1)
+        error = ws["q_obs"].gather(1, taken).squeeze(1).sub_(targets)
+        if self.loss == "mse":
+            loss = error.square().mean()
+            d_error = error.mul_(2.0 / b)
+        else:  # smooth_l1 with beta 1 (torch's default): quadratic inside |e| < 1, linear outside
+            loss = torch.nn.functional.smooth_l1_loss(error, torch.zeros_like(error))
+            d_error = error.clamp_(-1.0, 1.0).div_(b)
+        # ---- backward through the three layers, on the obs half only
+        dq, dh2, dh1 = ws["dq"], ws["dh2"], ws["dh1"]
+        h1_obs, h2_obs = ws["h1_obs"], ws["h2_obs"]
+        gw1, gb1, gw2, gb2, gw3, gb3 = self.grads
+        w2, w3 = self.policy[1].weight, self.policy[2].weight
+        dq.zero_().scatter_(1, taken, d_error.unsqueeze(1))
+        torch.mm(ws["dq_t"], h2_obs, out=gw3)
+        torch.sum(dq, dim=0, out=gb3)
+        torch.ops.aten.threshold_backward.grad_input(torch.mm(dq, w3, out=dh2), h2_obs, 0, grad_input=dh2)
+        torch.mm(ws["dh2_t"], h1_obs, out=gw2)
+        torch.sum(dh2, dim=0, out=gb2)
+        torch.ops.aten.threshold_backward.grad_input(torch.mm(dh2, w2, out=dh1), h1_obs, 0, grad_input=dh1)
+        torch.mm(ws["dh1_t"], ws["x_obs"], out=gw1)
+        torch.sum(dh1, dim=0, out=gb1)
+        self._adam_step()
+        return float(loss)
+
+    def _adam_step(self) -> None:
+        group: dict[str, Any] = self.optimizer.param_groups[0]
+        exp_avgs, exp_avg_sqs, steps = self.state_tensors()
+        beta1, beta2 = group["betas"]
+        self._steps.add_(1)
+        torch._fused_adam_(
+            self.params,
+            self.grads,
+            exp_avgs,
+            exp_avg_sqs,
+            [],
+            steps,
+            amsgrad=False,
+            lr=group["lr"],
+            beta1=beta1,
+            beta2=beta2,
+            weight_decay=0.0,
+            eps=group["eps"],
+            maximize=False,
+            grad_scale=None,
+            found_inf=None,
+        )
