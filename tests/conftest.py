@@ -24,7 +24,15 @@ from shapesort.checkpoint import MODEL_FORMAT, ModelFile, write_model  # noqa: E
 from shapesort.config import TrainConfig  # noqa: E402
 
 #: Fields that make a training run take a fraction of a second.
-TINY = dict(batch_size=16, buffer_size=400, learning_starts=16, stop_at_return=None, progress=False, device="cpu")
+TINY = dict(
+    batch_size=16,
+    buffer_size=400,
+    learning_starts=16,
+    stop_at_return=None,
+    progress=False,
+    device="cpu",
+    stop_at_steps_ratio=None,
+)
 #: The shared run: trained once per session, read by many tests, written to by none.
 SHARED_SEED, SHARED_EPISODES = 1, 3
 

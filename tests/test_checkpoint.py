@@ -31,6 +31,8 @@ from shapesort.errors import CheckpointError, ShapeSortError
 
 MODEL_FIELDS = [f.name for f in dataclasses.fields(ModelFile)]
 STATE_FIELDS = [f.name for f in dataclasses.fields(TrainingState)]
+#: the fields that 0.1.0's checkpoints hold; those added since have defaults
+REQUIRED_STATE_FIELDS = [f.name for f in dataclasses.fields(TrainingState) if f.default is dataclasses.MISSING]
 
 
 def test_atomic_save_never_leaves_a_partial_file(tmp_path, monkeypatch):
@@ -141,6 +143,15 @@ def test_a_model_file_without_a_field_names_the_file_and_the_field(field, traine
     assert "holds no" in str(err.value)
 
 
+def test_a_checkpoint_of_0_1_0_without_the_path_fields_reads_with_their_defaults(trained_run, tmp_path):
+    data = _raw(trained_run.folder / CHECKPOINT_NAME)
+    for name in set(STATE_FIELDS) - set(REQUIRED_STATE_FIELDS):
+        del data[name]
+    torch.save(data, tmp_path / CHECKPOINT_NAME)
+    state = read_checkpoint(tmp_path / CHECKPOINT_NAME)
+    assert state.greedy_steps != state.greedy_steps and state.episode == data["episode"]  # NaN: not known
+
+
 @pytest.mark.parametrize("field", MODEL_FIELDS)
 def test_a_model_file_with_a_field_of_the_wrong_type_names_the_file_and_the_field(field, trained_run, tmp_path):
     data = _raw(trained_run.folder / "model.pt")
@@ -152,7 +163,7 @@ def test_a_model_file_with_a_field_of_the_wrong_type_names_the_file_and_the_fiel
     assert ("is a int" if field == "shapesort_version" else "is a str") in str(err.value)
 
 
-@pytest.mark.parametrize("field", STATE_FIELDS)
+@pytest.mark.parametrize("field", REQUIRED_STATE_FIELDS)
 def test_a_checkpoint_without_a_field_names_the_file_and_the_field(field, trained_run, tmp_path):
     data = _raw(trained_run.folder / CHECKPOINT_NAME)
     del data[field]

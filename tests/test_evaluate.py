@@ -44,7 +44,9 @@ def test_one_seed_fixes_the_whole_evaluation():
 
 def test_the_summary_is_the_headline_figures():
     summary = evaluate(oracle_policy, episodes=2, seed=0).summary()
-    assert set(summary) == JSON_KEYS | {"shape_confusion", "color_confusion"}
+    # 0.1.0's keys, the confusion tables, and the path quality added since
+    paths = {"optimal_steps_per_trial", "path_efficiency"}
+    assert set(summary) == JSON_KEYS | {"shape_confusion", "color_confusion"} | paths
 
 
 def test_rgb_array_frames_go_to_on_frame():

@@ -22,7 +22,7 @@ import pickletools
 import tempfile
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass, fields
+from dataclasses import MISSING, dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -181,6 +181,8 @@ def _typed(path: Path, data: dict[str, Any], cls: type) -> Any:
     """An instance of the dataclass ``cls`` from ``data``, each field's type checked."""
     values = {}
     for f in fields(cls):
+        if f.name not in data and f.default is not MISSING:  # a field that older files lack
+            continue
         if f.name not in data:
             raise CheckpointError(f"{path}: holds no {f.name!r}")
         value, kinds = data[f.name], _KINDS[f.name]
@@ -239,6 +241,9 @@ class TrainingState:
     solved_env_steps: int | None
     elapsed: float  # training seconds before this call
     shapesort_version: str
+    # added after 0.1.0, whose checkpoints lack them (and resume with these defaults)
+    greedy_steps: float = float("nan")  # the last greedy evaluation's expected steps per trial
+    best_steps: float = float("nan")  # those of best.pt
 
 
 def write_checkpoint(folder: Path, state: TrainingState, *, rotate: bool = True) -> None:
@@ -301,4 +306,6 @@ _KINDS: dict[str, type | tuple[type, ...]] = {
     "solved_env_steps": _OPTIONAL_INT,
     "elapsed": (int, float),
     "shapesort_version": str,
+    "greedy_steps": (int, float),
+    "best_steps": (int, float),
 }

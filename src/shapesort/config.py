@@ -72,6 +72,9 @@ class TrainConfig:
     stop_at_return: float | None = setting(150.0, float, optional=True, metavar="R")
     """stop once the greedy return reaches this, capped at the best possible (30 a trial;
     'none' trains all episodes)"""
+    stop_at_steps_ratio: float | None = setting(1.05, float, at_least(1), optional=True, metavar="X")
+    """and stop only once the greedy policy's expected steps per trial are at most X times the
+    shortest possible (14.375): a sorting line pays for every extra move ('none': the return alone)"""
     max_env_steps: int | None = setting(None, int, at_least(1), optional=True)
     """also stop after the episode in which this many env steps is reached ('none': no cap)"""
     checkpoint_buffer: bool = setting(True, bool)

@@ -18,7 +18,7 @@ import numpy as np
 from shapesort.checkpoint import BEST_NAME, CHECKPOINT_NAME, MODEL_NAME, ModelFile, read_model
 from shapesort.errors import CheckpointError, one_line
 from shapesort.registration import make_env, shapesort_env
-from shapesort.spec import COLORS, DEFAULT_EVAL_SEED, DEFAULT_TRIALS, N_ACTIONS, OBS_DIM, SHAPES
+from shapesort.spec import COLORS, DEFAULT_EVAL_SEED, DEFAULT_TRIALS, N_ACTIONS, OBS_DIM, SHAPES, shortest_trial
 from shapesort.trial_table import Policy
 
 if TYPE_CHECKING:
@@ -41,6 +41,10 @@ class EvalMetrics:
     both_correct_rate: float
     mean_steps_per_trial: float
     truncated_episodes: int
+    #: the shortest possible steps per trial for the objects these episodes drew (14.375 for
+    #: uniformly random objects), and that over mean_steps_per_trial: 1.0 is a perfect path
+    optimal_steps_per_trial: float = 0.0
+    path_efficiency: float = 0.0
     returns: list[float] = field(default_factory=list)
     shape_confusion: list[list[int]] = field(default_factory=list)  # [true shape][bin]
     color_confusion: list[list[int]] = field(default_factory=list)  # [true color][bin]
@@ -92,6 +96,10 @@ def evaluate(
     n = len(played)
     trials = max(1, n * max_trials)
     returns = [e.episode_return for e in played]
+    steps = sum(e.steps for e in played)
+    # over the trials the objects were drawn for (a truncation leaves the rest undrawn)
+    drawn = sum(min(e.info["trial"] + 1, max_trials) for e in played)
+    optimal = sum(e.shortest_steps for e in played) / drawn if drawn else 0.0
     return EvalMetrics(
         episodes=n,
         mean_return=float(np.mean(returns)) if n else 0.0,
@@ -99,7 +107,9 @@ def evaluate(
         shape_accuracy=sum(e.info["shape_correct"] for e in played) / trials,
         color_accuracy=sum(e.info["color_correct"] for e in played) / trials,
         both_correct_rate=sum(e.info["both_correct"] for e in played) / trials,
-        mean_steps_per_trial=sum(e.steps for e in played) / trials,
+        mean_steps_per_trial=steps / trials,
+        optimal_steps_per_trial=optimal,
+        path_efficiency=optimal / (steps / trials) if steps else 0.0,
         truncated_episodes=sum(e.truncated for e in played),
         returns=returns,
         shape_confusion=sum((e.shape_confusion for e in played), _confusion(SHAPES)).tolist(),
@@ -116,6 +126,7 @@ class _Episode:
     info: dict[str, Any]  # after the last step
     shape_confusion: np.ndarray  # [true shape][bin]
     color_confusion: np.ndarray
+    shortest_steps: int = 0  # the fewest steps that would have sorted each object it drew
 
 
 def _confusion(names: tuple[str, ...]) -> np.ndarray:
@@ -136,6 +147,7 @@ def _play(
     if on_frame is not None:
         draw()
     episode = _Episode(0.0, 0, False, {}, _confusion(SHAPES), _confusion(COLORS))
+    episode.shortest_steps = shortest_trial(inner.shape, inner.color)
     while True:
         obs, reward, terminated, truncated, info = env.step(int(policy(obs[None])[0]))
         episode.episode_return += float(reward)
@@ -148,6 +160,8 @@ def _play(
             draw()
         if inner.render_mode == "human" and inner.window_closed:
             return None
+        if info["trial_end"] and not terminated:  # a new object
+            episode.shortest_steps += shortest_trial(inner.shape, inner.color)
         if terminated or truncated:
             episode.truncated, episode.info = bool(truncated and not terminated), info
             return episode

@@ -67,3 +67,20 @@ def bin_index(x: int) -> int:
 def bin_indices(xs: np.ndarray) -> np.ndarray:
     """:func:`bin_index` for an array of integer positions."""
     return np.minimum(xs // BIN_WIDTH, N_BINS - 1)
+
+
+def shortest_trial(shape: int, color: int) -> int:
+    """The fewest steps that sort one object right: moves from x = 400 into its shape bin, a
+    drop, moves from there into its color bin (the object keeps its x), and a drop."""
+    positions = range(0, WIDTH + 1, MOVE_PX)
+    return 2 + min(
+        abs(START_X - x1) // MOVE_PX + abs(x1 - x2) // MOVE_PX
+        for x1 in positions
+        if bin_index(x1) == shape
+        for x2 in positions
+        if bin_index(x2) == color
+    )
+
+
+#: The mean of :func:`shortest_trial` over the 16 equally likely objects: 14.375 steps.
+OPTIMAL_STEPS_PER_TRIAL = sum(shortest_trial(s, c) for s in range(len(SHAPES)) for c in range(len(COLORS))) / N_OBJECTS

@@ -41,7 +41,7 @@ from shapesort.errors import TrainingError, one_line
 from shapesort.interrupts import Interrupted, StopFlag
 from shapesort.registration import make_env, shapesort_env
 from shapesort.run_lock import RunLock
-from shapesort.spec import OBS_DIM
+from shapesort.spec import OBS_DIM, OPTIMAL_STEPS_PER_TRIAL
 from shapesort.training_log import EpisodeRecord, RoundSummary, RunLog, first_reaching, require_tensorboard
 from shapesort.trial_table import greedy_trial_table
 
@@ -179,6 +179,7 @@ class TrainingRun:
         self.episode = self.env_steps = 0
         self.best_return = -float("inf")
         self.greedy_return = float("nan")
+        self.greedy_steps = self.best_steps = float("nan")
         self.solved_episode: int | None = None
         self.solved_env_steps: int | None = None
         self.elapsed_before = 0.0
@@ -218,6 +219,7 @@ class TrainingRun:
             )
         self.episode, self.env_steps = saved.episode, saved.env_steps
         self.best_return, self.greedy_return = float(saved.best_return), float(saved.greedy_return)
+        self.best_steps, self.greedy_steps = float(saved.best_steps), float(saved.greedy_steps)
         self.solved_episode, self.solved_env_steps = saved.solved_episode, saved.solved_env_steps
         if TrainConfig(**saved.config).stop_target != self.target:  # --stop-at-return changed
             reached = None if self.target is None else first_reaching(self.folder, saved.metrics_rows, self.target)
@@ -251,6 +253,8 @@ class TrainingRun:
             metrics_rows=self.episode,
             best_return=self.best_return,
             greedy_return=self.greedy_return,
+            greedy_steps=self.greedy_steps,
+            best_steps=self.best_steps,
             solved_episode=self.solved_episode,
             solved_env_steps=self.solved_env_steps,
             elapsed=self.elapsed(),
@@ -284,7 +288,9 @@ class TrainingRun:
     def stop_reason(self) -> str | None:
         """Why the run should stop now, or None to play another round."""
         if self.target is not None and self.solved_episode is not None and self.greedy_return >= self.target:
-            return "target"
+            limit = self.config.stop_at_steps_ratio
+            if limit is None or self.greedy_steps <= limit * OPTIMAL_STEPS_PER_TRIAL:
+                return "target"
         if self.episode >= self.config.episodes:
             return "episodes"
         if self.config.max_env_steps is not None and self.env_steps >= self.config.max_env_steps:
@@ -355,7 +361,14 @@ class TrainingRun:
         if self.episode // config.eval_every > first // config.eval_every:
             self._evaluate_greedy()
         summary = RoundSummary(
-            records, self.env_steps, self.agent.epsilon, losses, self.greedy_return, self.elapsed(), seconds
+            records,
+            self.env_steps,
+            self.agent.epsilon,
+            losses,
+            self.greedy_return,
+            self.greedy_steps,
+            self.elapsed(),
+            seconds,
         )
         assert self.log is not None
         self.log.write_round(summary)  # log, then checkpoint: a resume drops rows it did not see
@@ -364,9 +377,11 @@ class TrainingRun:
 
     def _evaluate_greedy(self) -> None:
         # the 16 possible trials decide every greedy episode (trial_table.py)
-        self.greedy_return = greedy_trial_table(self.agent.greedy_actions).expected_return(self.config.trials)
-        if self.greedy_return > self.best_return:
-            self.best_return = self.greedy_return
+        table = greedy_trial_table(self.agent.greedy_actions)
+        self.greedy_return, self.greedy_steps = table.expected_return(self.config.trials), table.steps_per_trial()
+        # best.pt: the highest return, and of equal returns the shortest paths
+        if (self.greedy_return, -self.greedy_steps) > (self.best_return, -self.best_steps):
+            self.best_return, self.best_steps = self.greedy_return, self.greedy_steps
             write_model(self.folder / BEST_NAME, self.model_file())
         if self.target is not None and self.solved_episode is None and self.greedy_return >= self.target:
             self.solved_episode, self.solved_env_steps = self.episode, self.env_steps

@@ -21,8 +21,10 @@ METRICS_NAME = "metrics.csv"
 #: One row per episode. ``return``, the accuracies, ``steps`` and ``truncated`` (1 when the time
 #: limit cut the episode) are the episode's own; ``epsilon`` is the exploration rate it was
 #: played with. ``env_steps``, ``loss`` (the mean over the round's updates), ``greedy_return``
-#: (the latest greedy evaluation, blank before the first) and ``time`` (training seconds so
-#: far) are taken at the end of the episode's round; with one env, a round is one episode.
+#: (the latest greedy evaluation, blank before the first), ``greedy_steps`` (that evaluation's
+#: expected steps per trial, blank while a trial loops; the shortest possible is 14.375) and
+#: ``time`` (training seconds so far) are taken at the end of the episode's round; with one
+#: env, a round is one episode.
 METRICS_COLUMNS = (
     "episode",
     "env_steps",
@@ -35,6 +37,7 @@ METRICS_COLUMNS = (
     "epsilon",
     "loss",
     "greedy_return",
+    "greedy_steps",
     "time",
 )
 
@@ -58,6 +61,7 @@ class RoundSummary(NamedTuple):
     epsilon: float
     losses: list[float]
     greedy_return: float  # NaN when no greedy evaluation has run yet
+    greedy_steps: float  # expected steps per greedy trial: NaN before the first, inf while one loops
     elapsed: float  # training seconds so far, over every call
     seconds: float  # this round's wall time
 
@@ -91,6 +95,7 @@ class RunLog:
         """The round's rows in metrics.csv, flushed before the checkpoint is written."""
         loss = round(float(np.mean(summary.losses)), 6) if summary.losses else ""
         greedy = "" if np.isnan(summary.greedy_return) else summary.greedy_return
+        steps = "" if not np.isfinite(summary.greedy_steps) else round(summary.greedy_steps, 4)
         t = self.trials
         for ep in summary.episodes:
             info = ep.info
@@ -107,6 +112,7 @@ class RunLog:
                     round(ep.epsilon, 6),
                     loss,
                     greedy,
+                    steps,
                     round(summary.elapsed, 3),
                 ]
             )
@@ -125,6 +131,7 @@ class RunLog:
                 ret=f"{np.mean(returns):.0f}",
                 acc=f"{right / (2 * self.trials * len(infos)):.0%}",
                 greedy=f"{summary.greedy_return:.0f}",
+                steps=f"{summary.greedy_steps:.1f}",
                 eps=f"{summary.epsilon:.2f}",
                 refresh=False,
             )
@@ -195,6 +202,8 @@ def _log_tensorboard(tb: Any, summary: RoundSummary, mean_return: float, infos: 
         tb.add_scalar("train/loss", float(np.mean(summary.losses)), step)
     if not np.isnan(summary.greedy_return):
         tb.add_scalar("eval/greedy_return", summary.greedy_return, step)
+    if np.isfinite(summary.greedy_steps):
+        tb.add_scalar("eval/greedy_steps_per_trial", summary.greedy_steps, step)
     if summary.seconds > 0:
         tb.add_scalar("perf/steps_per_second", sum(ep.steps for ep in summary.episodes) / summary.seconds, step)
 

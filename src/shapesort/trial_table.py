@@ -54,6 +54,13 @@ class TrialTable:
         reached = sum((1 - p_loop) ** t for t in range(max_trials))
         return float(reached * per_trial)
 
+    def steps_per_trial(self) -> float:
+        """Expected steps of a greedy trial over uniformly random objects; infinite if one loops.
+
+        :data:`shapesort.spec.OPTIMAL_STEPS_PER_TRIAL` is the shortest possible, 14.375.
+        """
+        return float("inf") if self.unfinished.any() else float(self.steps.mean())
+
     @property
     def solved(self) -> bool:
         return bool((self.returns == TRIAL_BEST_RETURN).all())

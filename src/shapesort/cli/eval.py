@@ -63,7 +63,8 @@ def format_report(metrics: EvalMetrics, model: Path, max_trials: int = DEFAULT_T
         f"shape accuracy: {100 * metrics.shape_accuracy:.1f}%",
         f"color accuracy: {100 * metrics.color_accuracy:.1f}%",
         f"both correct: {100 * metrics.both_correct_rate:.1f}% of trials",
-        f"steps per trial: {metrics.mean_steps_per_trial:.1f}",
+        f"steps per trial: {metrics.mean_steps_per_trial:.2f} (shortest possible "
+        f"{metrics.optimal_steps_per_trial:.2f}; path efficiency {100 * metrics.path_efficiency:.1f}%)",
         f"truncated episodes: {metrics.truncated_episodes}",
     ]
     for title, names, conf in (("shape", SHAPES, metrics.shape_confusion), ("color", COLORS, metrics.color_confusion)):
