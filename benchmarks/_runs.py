@@ -20,7 +20,7 @@ cfg = TrainConfig.from_preset(**json.loads(sys.argv[1]))
 r = train(cfg)
 print(json.dumps({
     "episodes": r.episodes, "env_steps": r.env_steps, "greedy_return": r.greedy_return,
-    "best_return": r.best_return, "solved_episode": r.solved_episode,
+    "best_return": r.best_return, "greedy_steps": r.greedy_steps, "solved_episode": r.solved_episode,
     "solved_env_steps": r.solved_env_steps, "train_seconds": r.wall_seconds,
     "process_seconds": time.perf_counter() - t0, "stopped_by": r.stopped_by,
     "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,

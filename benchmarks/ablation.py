@@ -57,6 +57,7 @@ def main() -> None:
             seed=seed,
             episodes=100_000,
             stop_at_return=150.0,
+            stop_at_steps_ratio=None,  # the question here is whether it sorts at all
             max_env_steps=args.cap,
             **ARMS[arm],
         )

@@ -23,8 +23,10 @@ from shapesort.agent import QNetwork  # noqa: E402
 from shapesort.checkpoint import MODEL_FORMAT, ModelFile, write_model  # noqa: E402
 from shapesort.config import TrainConfig  # noqa: E402
 
-#: Fields that make a training run take a fraction of a second.
+#: Fields that make a training run take a fraction of a second, with a checkpoint after every
+#: round, as the tests of resume and of files expect.
 TINY = dict(
+    checkpoint_seconds=0.0,
     batch_size=16,
     buffer_size=400,
     learning_starts=16,
@@ -67,6 +69,8 @@ def tiny_flags() -> list[str]:
         "--no-progress",
         "--device",
         "cpu",
+        "--checkpoint-seconds",
+        "0",
         "--seed",
         str(SHARED_SEED),
     ]

@@ -26,7 +26,8 @@ def test_paper_preset_is_the_papers_values():
     assert (cfg.eps_start, cfg.eps_decay, cfg.eps_min) == (1.0, 0.98, 0.05)
     assert (cfg.target_sync_episodes, cfg.target_sync_steps, cfg.n_step) == (10, 0, 1)
     assert cfg.loss == "mse" and not cfg.trial_end_terminal and cfg.stop_at_return is None
-    assert set(PRESETS["paper"]) - {"stop_at_return", "episodes"} <= set(FIXED_ON_RESUME)
+    assert cfg.stop_at_steps_ratio is None  # the paper stops on nothing
+    assert set(PRESETS["paper"]) - {"stop_at_return", "stop_at_steps_ratio", "episodes"} <= set(FIXED_ON_RESUME)
 
 
 def test_the_fields_fixed_on_resume_are_the_learners():

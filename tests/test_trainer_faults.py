@@ -12,7 +12,7 @@ import pytest
 import torch
 
 import shapesort.checkpoint as ckpt_mod
-from conftest import wait_for_episode
+from conftest import wait_for_episode, wait_until
 from shapesort.checkpoint import read_checkpoint, read_latest_checkpoint
 from shapesort.cli.train import main
 from shapesort.errors import CheckpointError
@@ -27,8 +27,8 @@ def test_kill_9_at_random_moments_always_leaves_a_resumable_checkpoint(tmp_path,
     rng = random.Random(1234)
     for run in range(6):
         folder = tmp_path / f"run{run}"
-        # a large buffer makes every checkpoint write long, so kills land inside writes too
-        proc = spawn_training(folder, "--buffer-size", "30000")
+        # a checkpoint after every round, of a large buffer: kills land inside writes too
+        proc = spawn_training(folder, "--buffer-size", "30000", "--checkpoint-seconds", "0")
         wait_for_episode(folder, 1, proc)
         time.sleep(rng.uniform(0.0, 1.5))
         proc.send_signal(signal.SIGKILL)
@@ -54,7 +54,29 @@ def test_interrupt_saves_and_says_how_to_resume(tmp_path, sig, code, spawn_train
     assert "resume with: shapesort-train" in err and str(tmp_path / "checkpoint.pt") in err
     assert "Traceback" not in err
     assert "resume with" not in out  # what went wrong goes to stderr, not stdout
-    assert read_checkpoint(tmp_path / "checkpoint.pt").episode >= 2
+    # the round in flight was finished and checkpointed: every logged episode is in it
+    done = read_checkpoint(tmp_path / "checkpoint.pt").episode
+    assert done >= 2 and len((tmp_path / "metrics.csv").read_text().splitlines()) == done + 1
+
+
+def test_checkpoints_every_few_seconds_lose_at_most_that_much_to_a_kill_9(tmp_path, tiny_flags, spawn_training):
+    proc = spawn_training(tmp_path, "--checkpoint-seconds", "1")
+    wait_for_episode(tmp_path, 3, proc)
+    assert read_checkpoint(tmp_path / "checkpoint.pt").episode < 3  # not after every round
+    # a later checkpoint comes once a second of training has passed
+    wait_until(lambda: read_checkpoint(tmp_path / "checkpoint.pt").episode > 0, proc, timeout=30)
+    first = read_checkpoint(tmp_path / "checkpoint.pt")
+    assert first.elapsed >= 1.0
+    wait_for_episode(tmp_path, first.episode + 3, proc)
+    proc.send_signal(signal.SIGKILL)
+    proc.communicate()
+    state = read_checkpoint(tmp_path / "checkpoint.pt")
+    logged = len((tmp_path / "metrics.csv").read_text().splitlines()) - 1
+    assert logged > state.episode  # rows logged after the last checkpoint, lost to the kill
+    # the resume drops the rows logged after the checkpoint, and goes on from it
+    assert main(["--episodes", str(state.episode + 1), "--checkpoint-dir", str(tmp_path), *tiny_flags]) == 0
+    assert read_checkpoint(tmp_path / "checkpoint.pt").episode == state.episode + 1
+    assert len((tmp_path / "metrics.csv").read_text().splitlines()) == state.episode + 2
 
 
 def test_a_second_ctrl_c_exits_at_once_without_corrupting(tmp_path, spawn_training):

@@ -35,6 +35,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "target_sync_steps": 0,
         "trial_end_terminal": False,
         "stop_at_return": None,
+        "stop_at_steps_ratio": None,
         "episodes": 2000,
     },
 }
@@ -77,6 +78,10 @@ class TrainConfig:
     shortest possible (14.375): a sorting line pays for every extra move ('none': the return alone)"""
     max_env_steps: int | None = setting(None, int, at_least(1), optional=True)
     """also stop after the episode in which this many env steps is reached ('none': no cap)"""
+    checkpoint_seconds: float = setting(10.0, float, at_least(0))
+    """seconds of training between checkpoints (0: after every round); the run's end, Ctrl-C and
+    SIGTERM write one too, so only a kill -9 loses training, at most this much. Each checkpoint
+    of a full buffer is ~6 MB: every round would write gigabytes over a long run"""
     checkpoint_buffer: bool = setting(True, bool)
     """keep the replay buffer in checkpoint.pt (needed for an exact resume; without it
     checkpoints are ~6 MB smaller and a resume starts with an empty buffer)"""

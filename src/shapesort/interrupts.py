@@ -1,4 +1,4 @@
-"""Ctrl-C and SIGTERM during training: finish cleanly between two steps, never mid-write."""
+"""Ctrl-C and SIGTERM during training: the run finishes its round and checkpoints, never mid-write."""
 
 from __future__ import annotations
 
@@ -8,16 +8,9 @@ from types import FrameType
 from typing import Any
 
 
-class Interrupted(Exception):
-    """Raised by the loop once it sees a stop request; ``reason`` says which."""
-
-    def __init__(self, reason: str):
-        super().__init__(reason)
-        self.reason = reason
-
-
 class StopFlag:
-    """SIGINT and SIGTERM set a flag that the loop polls, so a checkpoint is never cut mid-write.
+    """SIGINT and SIGTERM set a flag that the loop reads after each round, so that the round in
+    flight is finished and checkpointed and a checkpoint is never cut mid-write.
 
     A second signal exits at once; that is safe because files are only ever replaced atomically.
     """

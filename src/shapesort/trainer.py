@@ -38,7 +38,7 @@ from shapesort.checkpoint import (
 )
 from shapesort.config import TrainConfig, resumed_config
 from shapesort.errors import TrainingError, one_line
-from shapesort.interrupts import Interrupted, StopFlag
+from shapesort.interrupts import StopFlag
 from shapesort.registration import make_env, shapesort_env
 from shapesort.run_lock import RunLock
 from shapesort.spec import OBS_DIM, OPTIMAL_STEPS_PER_TRIAL
@@ -62,6 +62,7 @@ class TrainResult:
     episodes: int  # episodes completed in total (this run and before)
     env_steps: int
     greedy_return: float  # the greedy return of the final policy (model.pt's when finished)
+    greedy_steps: float  # its expected steps per trial (shortest possible: 14.375; inf if it loops)
     best_return: float
     solved_episode: int | None  # first episode whose greedy return reached the target
     solved_env_steps: int | None
@@ -102,14 +103,15 @@ def train(
                 log(f"resuming from {folder / CHECKPOINT_NAME} at episode {run.episode} ({run.env_steps} env steps)")
             run.open_log(resumed=saved is not None)
             stopped_by = _run_rounds(run)
-        model_path, greedy_return = None, run.greedy_return
+        model_path, (greedy_return, greedy_steps) = None, (run.greedy_return, run.greedy_steps)
         if stopped_by in FINISHED_REASONS:
-            model_path, greedy_return = folder / MODEL_NAME, run.final_greedy_return()
+            model_path, (greedy_return, greedy_steps) = folder / MODEL_NAME, run.final_greedy()
             write_model(model_path, run.model_file(greedy_return))
     return TrainResult(
         episodes=run.episode,
         env_steps=run.env_steps,
         greedy_return=greedy_return,
+        greedy_steps=greedy_steps,
         best_return=run.best_return,
         solved_episode=run.solved_episode,
         solved_env_steps=run.solved_env_steps,
@@ -121,15 +123,22 @@ def train(
 
 
 def _run_rounds(run: TrainingRun) -> str:
-    """Play rounds until the run says why it stops; Ctrl-C and SIGTERM stop it between steps."""
+    """Play rounds until the run says why it stops.
+
+    Ctrl-C, SIGTERM and a closed training window end the run after the round in flight, which
+    is finished and checkpointed first: nothing is lost, and no file is cut mid-write.
+    """
     stopped_by = run.stop_reason()
-    try:
-        with StopFlag() as stop:
-            while stopped_by is None:
-                run.finish_round(run.play_round(stop))
-                stopped_by = run.stop_reason()
-    except Interrupted as why:
-        stopped_by = why.reason
+    with StopFlag() as stop:
+        while stopped_by is None:
+            played = run.play_round()
+            early = None
+            if stop.signal is not None:
+                early = "sigterm" if stop.signal == signal.SIGTERM else "interrupt"
+            elif run.config.render == "human" and shapesort_env(run.envs[0]).window_closed:
+                early = "window"
+            run.finish_round(played, checkpoint=early is not None)
+            stopped_by = early or run.stop_reason()
     return stopped_by
 
 
@@ -188,6 +197,7 @@ class TrainingRun:
         # After falling back to checkpoint.prev.pt, the first save must not rotate the unreadable
         # checkpoint.pt over the good previous one.
         self._rotate = True
+        self._checkpointed_at = time.perf_counter()
 
     def __enter__(self) -> TrainingRun:
         return self
@@ -264,10 +274,13 @@ class TrainingRun:
     def checkpoint(self) -> None:
         write_checkpoint(self.folder, self.state(), rotate=self._rotate)
         self._rotate = True
+        self._checkpointed_at = time.perf_counter()
 
-    def final_greedy_return(self) -> float:
-        """The greedy return of the policy as it is now, for model.pt (the run's state is kept)."""
-        return greedy_trial_table(self.agent.greedy_actions).expected_return(self.config.trials)
+    def final_greedy(self) -> tuple[float, float]:
+        """The greedy return and steps per trial of the policy as it is now, for model.pt (the
+        run's own state is left as the schedule made it)."""
+        table = greedy_trial_table(self.agent.greedy_actions)
+        return table.expected_return(self.config.trials), table.steps_per_trial()
 
     def model_file(self, greedy_return: float | None = None) -> ModelFile:
         """The policy as a model file, with its greedy return (default: the last evaluation's)."""
@@ -297,7 +310,7 @@ class TrainingRun:
             return "max_env_steps"
         return None
 
-    def play_round(self, stop: StopFlag) -> tuple[list[EpisodeRecord], list[float], float]:
+    def play_round(self) -> tuple[list[EpisodeRecord], list[float], float]:
         """Each of n envs plays one episode; returns the episodes, the losses and the seconds."""
         config, agent, envs = self.config, self.agent, self.envs
         round_start = time.perf_counter()
@@ -333,10 +346,6 @@ class TrainingRun:
                     agent.sync_target()
             if n > 1:  # several envs: updates per vector step (as SB3)
                 self._learn(losses)
-            if stop.signal is not None:
-                raise Interrupted("sigterm" if stop.signal == signal.SIGTERM else "interrupt")
-            if config.render == "human" and shapesort_env(envs[0]).window_closed:
-                raise Interrupted("window")
         records = [
             EpisodeRecord(self.episode + i + 1, ep_return[i], ep_steps[i], final_truncated[i], epsilon, final_info[i])
             for i in range(n)
@@ -349,8 +358,11 @@ class TrainingRun:
             for _ in range(config.updates_per_step):
                 losses.append(self.agent.update(self.buffer.sample(config.batch_size, self.device)))
 
-    def finish_round(self, played: tuple[list[EpisodeRecord], list[float], float]) -> None:
-        """The schedules, the greedy evaluation, the metrics rows and the checkpoint."""
+    def finish_round(self, played: tuple[list[EpisodeRecord], list[float], float], *, checkpoint: bool = False) -> None:
+        """The schedules, the greedy evaluation, the metrics rows and, when one is due, the checkpoint.
+
+        A checkpoint is due every ``checkpoint_seconds`` of training, at the end of the run, and
+        when ``checkpoint`` says so (the run is being interrupted)."""
         records, losses, seconds = played
         config, first = self.config, self.episode
         for _ in records:
@@ -372,7 +384,9 @@ class TrainingRun:
         )
         assert self.log is not None
         self.log.write_round(summary)  # log, then checkpoint: a resume drops rows it did not see
-        self.checkpoint()
+        due = time.perf_counter() - self._checkpointed_at >= config.checkpoint_seconds
+        if checkpoint or due or self.stop_reason() is not None:
+            self.checkpoint()
         self.log.show_round(summary)
 
     def _evaluate_greedy(self) -> None:
