@@ -30,6 +30,11 @@ from shapesort.checkpoint import (
 from shapesort.errors import CheckpointError, ShapeSortError
 
 MODEL_FIELDS = [f.name for f in dataclasses.fields(ModelFile)]
+REQUIRED_MODEL_FIELDS = [
+    f.name
+    for f in dataclasses.fields(ModelFile)
+    if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+]
 STATE_FIELDS = [f.name for f in dataclasses.fields(TrainingState)]
 #: the fields that 0.1.0's checkpoints hold; those added since have defaults
 REQUIRED_STATE_FIELDS = [f.name for f in dataclasses.fields(TrainingState) if f.default is dataclasses.MISSING]
@@ -132,7 +137,7 @@ def _assert_one_line_naming(err, path, field):
     assert "\n" not in message and message.startswith(f"{path}:") and repr(field) in message
 
 
-@pytest.mark.parametrize("field", MODEL_FIELDS)
+@pytest.mark.parametrize("field", REQUIRED_MODEL_FIELDS)
 def test_a_model_file_without_a_field_names_the_file_and_the_field(field, trained_run, tmp_path):
     data = _raw(trained_run.folder / "model.pt")
     del data[field]
@@ -155,12 +160,12 @@ def test_a_checkpoint_of_0_1_0_without_the_path_fields_reads_with_their_defaults
 @pytest.mark.parametrize("field", MODEL_FIELDS)
 def test_a_model_file_with_a_field_of_the_wrong_type_names_the_file_and_the_field(field, trained_run, tmp_path):
     data = _raw(trained_run.folder / "model.pt")
-    data[field] = 7 if field == "shapesort_version" else "seven"
+    data[field] = 7 if field in ("shapesort_version", "env_id") else "seven"
     torch.save(data, tmp_path / "model.pt")
     with pytest.raises(CheckpointError) as err:
         read_model(tmp_path / "model.pt")
     _assert_one_line_naming(err, tmp_path / "model.pt", field)
-    assert ("is a int" if field == "shapesort_version" else "is a str") in str(err.value)
+    assert ("is a int" if field in ("shapesort_version", "env_id") else "is a str") in str(err.value)
 
 
 @pytest.mark.parametrize("field", REQUIRED_STATE_FIELDS)

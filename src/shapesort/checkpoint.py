@@ -22,7 +22,7 @@ import pickletools
 import tempfile
 import warnings
 from collections.abc import Callable
-from dataclasses import MISSING, dataclass, fields
+from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -181,7 +181,7 @@ def _typed(path: Path, data: dict[str, Any], cls: type) -> Any:
     """An instance of the dataclass ``cls`` from ``data``, each field's type checked."""
     values = {}
     for f in fields(cls):
-        if f.name not in data and f.default is not MISSING:  # a field that older files lack
+        if f.name not in data and (f.default is not MISSING or f.default_factory is not MISSING):  # older files
             continue
         if f.name not in data:
             raise CheckpointError(f"{path}: holds no {f.name!r}")
@@ -203,6 +203,13 @@ class ModelFile:
     episode: int
     greedy_return: float
     shapesort_version: str
+    # the env it was trained on (added after 0.1.0: its files get the v0 id and their trials)
+    env_id: str = "shapesort/ShapeSort-v0"
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not self.env_kwargs and "trials" in self.config:
+            self.env_kwargs = {"max_trials": self.config["trials"]}
 
 
 def write_model(path: Path, model: ModelFile) -> None:
@@ -308,4 +315,6 @@ _KINDS: dict[str, type | tuple[type, ...]] = {
     "shapesort_version": str,
     "greedy_steps": (int, float),
     "best_steps": (int, float),
+    "env_id": str,
+    "env_kwargs": dict,
 }

@@ -39,7 +39,7 @@ from shapesort.checkpoint import (
 from shapesort.config import TrainConfig, resumed_config
 from shapesort.errors import TrainingError, one_line
 from shapesort.interrupts import StopFlag
-from shapesort.registration import make_env, shapesort_env
+from shapesort.registration import ENV_ID, make_env, shapesort_env
 from shapesort.run_lock import RunLock
 from shapesort.spec import OBS_DIM, OPTIMAL_STEPS_PER_TRIAL
 from shapesort.training_log import EpisodeRecord, RoundSummary, RunLog, first_reaching, require_tensorboard
@@ -291,6 +291,8 @@ class TrainingRun:
             episode=self.episode,
             greedy_return=self.greedy_return if greedy_return is None else greedy_return,
             shapesort_version=shapesort.__version__,
+            env_id=ENV_ID,
+            env_kwargs={"max_trials": self.config.trials},
         )
 
     def elapsed(self) -> float:

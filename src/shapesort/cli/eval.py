@@ -35,8 +35,8 @@ class EvalOptions:
     """none (fastest), human (a window), rgb_array (off-screen frames)"""
     seed: int = setting(DEFAULT_EVAL_SEED, int)
     """seed of the held-out evaluation stream"""
-    trials: int = setting(DEFAULT_TRIALS, int, at_least(1))
-    """trials per episode"""
+    trials: int | None = setting(None, int, at_least(1), optional=True)
+    """trials per episode (none: those of the env the model was trained on)"""
     json: bool = setting(False, bool)
     """print exactly one JSON object on stdout and nothing else"""
     record: Path | None = setting(None, Path, optional=True, metavar="OUT")
@@ -92,12 +92,13 @@ def _evaluate(opts: EvalOptions) -> int:
         render, on_frame = "rgb_array", frames.append
     elif render == "rgb_array":
         on_frame = lambda frame: None  # noqa: E731  (draw every frame, as asked; keep none)
-    policy, _ = load_policy(model)
+    policy, model_file = load_policy(model)
+    trials = opts.trials if opts.trials is not None else int(model_file.env_kwargs.get("max_trials", DEFAULT_TRIALS))
     metrics = evaluate(
         policy,
         episodes=opts.episodes,
         seed=opts.seed,
-        max_trials=opts.trials,
+        max_trials=trials,
         render_mode=render,
         on_frame=on_frame,
         frame_episodes=opts.record_episodes if opts.record is not None else None,
@@ -110,9 +111,11 @@ def _evaluate(opts: EvalOptions) -> int:
                 f"{len(frames)} frames: {opts.record}"
             )
     if opts.json:
-        print_json({**metrics.summary(), "model": str(model), "seed": opts.seed})
+        print_json(
+            {**metrics.summary(), "model": str(model), "seed": opts.seed, "env": model_file.env_id, "trials": trials}
+        )
     else:
-        print(format_report(metrics, model, opts.trials))
+        print(format_report(metrics, model, trials))
     return 0
 
 

@@ -1,0 +1,33 @@
+"""A model file records the env it was trained on, and eval plays that env by default."""
+
+import json
+
+import torch
+
+from shapesort.checkpoint import read_model
+from shapesort.cli.eval import main as eval_main
+from shapesort.registration import ENV_ID
+from shapesort.trainer import train
+
+
+def test_a_model_records_its_env_and_eval_defaults_to_its_trials(tmp_path, tiny, capsys):
+    train(tiny(tmp_path, episodes=2, trials=2))
+    model = read_model(tmp_path / "model.pt")
+    assert (model.env_id, model.env_kwargs) == (ENV_ID, {"max_trials": 2})
+    assert eval_main(["--model", str(tmp_path / "model.pt"), "--episodes", "2", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert (data["env"], data["trials"]) == (ENV_ID, 2)
+    # a flag still wins
+    assert eval_main(["--model", str(tmp_path / "model.pt"), "--episodes", "1", "--trials", "3", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["trials"] == 3
+
+
+def test_a_0_1_0_model_without_env_fields_gets_the_v0_env_and_its_trials(tmp_path, tiny):
+    train(tiny(tmp_path, episodes=1, trials=4))
+    data = torch.load(tmp_path / "model.pt", weights_only=True)
+    del data["env_id"], data["env_kwargs"]
+    torch.save(data, tmp_path / "old.pt")
+    model = read_model(tmp_path / "old.pt")
+    assert (model.env_id, model.env_kwargs) == (ENV_ID, {"max_trials": 4})
+    checkpoint_as_model = read_model(tmp_path / "checkpoint.pt")
+    assert checkpoint_as_model.env_kwargs == {"max_trials": 4}
