@@ -28,8 +28,9 @@ import numpy as np
 import torch
 
 import shapesort
-from shapesort.agent import DoubleDQNAgent, ReplayBuffer
+from shapesort.agent import DoubleDQNAgent
 from shapesort.config import TrainConfig
+from shapesort.replay import ReplayBuffer
 from shapesort.trainer import train
 
 

@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 import torch
 
-from shapesort.agent import Batch, DoubleDQNAgent, NStepCollector, QNetwork, ReplayBuffer, resolve_device
+from shapesort.agent import DoubleDQNAgent, QNetwork, resolve_device
+from shapesort.replay import Batch, NStepCollector, ReplayBuffer
 
 
 def test_qnetwork_is_the_papers_mlp():
@@ -214,3 +215,16 @@ def test_single_observation_acting_matches_the_network_after_updates_and_loads()
     other = DoubleDQNAgent(seed=1)
     agent.load_state_dict(other.state_dict())
     assert agree()
+
+
+def test_building_and_checkpointing_an_agent_does_not_import_torch_dynamo():
+    """torch.optim would import torch._dynamo (over a second) only to mark methods uncompiled."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; from shapesort.agent import DoubleDQNAgent; a = DoubleDQNAgent(); "
+        "a.load_state_dict(a.state_dict()); print('torch._dynamo' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"

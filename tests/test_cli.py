@@ -251,3 +251,13 @@ def test_python_dash_m_shapesort_dispatches():
     for argv in (["dance"], []):
         out = subprocess.run([sys.executable, "-m", "shapesort", *argv], capture_output=True, text=True)
         assert out.returncode == 2 and "expected one of" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_the_train_help_loads_no_torch():
+    """--help answers at once: the parser comes from the config, which needs no torch."""
+    code = (
+        "import sys; from shapesort.cli.train import build_parser; build_parser().format_help(); "
+        "print('torch' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"

@@ -6,8 +6,9 @@ import pytest
 import torch
 from torch import nn
 
-from shapesort.agent import Batch, DoubleDQNAgent, QNetwork
+from shapesort.agent import DoubleDQNAgent, QNetwork
 from shapesort.manual_update import ManualUpdate, supports
+from shapesort.replay import Batch
 
 
 def random_batch(generator: torch.Generator, size: int) -> Batch:

@@ -1,9 +1,6 @@
 """A from-scratch Double DQN (seed paper, sections V and VI) in PyTorch.
 
 - :class:`QNetwork`: the paper's MLP, 10 -> 256 -> 256 -> 3 with ReLU.
-- :class:`ReplayBuffer`: preallocated typed numpy arrays with a ring index, sampled with
-  its own seeded ``numpy.random.Generator``; it keeps ``terminated`` apart from
-  ``truncated`` so that a time-limit truncation is bootstrapped through.
 - :class:`DoubleDQNAgent`: epsilon-greedy acting and the Double DQN update, in which the
   policy net picks the next action and the target net evaluates it (paper, eq. in VI).
 
@@ -13,18 +10,16 @@ Nothing here knows about the env beyond the sizes of its spaces.
 from __future__ import annotations
 
 import copy
-from collections import deque
+import sys
 from collections.abc import Iterable
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 import torch
 from torch import nn
 
 from shapesort.manual_update import ManualUpdate, supports
-
-#: An observation vector (float32).
-Obs = np.ndarray
+from shapesort.replay import Batch
 
 
 class QNetwork(nn.Module):
@@ -52,157 +47,33 @@ def argmax_actions(net: nn.Module, obs: np.ndarray, device: torch.device) -> np.
     return net(x.reshape(-1, x.shape[-1])).argmax(dim=1).cpu().numpy()
 
 
-class Batch(NamedTuple):
-    """A sampled minibatch, as tensors on the agent's device.
-
-    It has no ``truncated`` field: a time-limit cut is bootstrapped through, so the update
-    never reads it (the buffer keeps it, for the record of each transition).
-    """
-
-    obs: torch.Tensor  # (B, obs_dim) float32
-    actions: torch.Tensor  # (B,) int64
-    rewards: torch.Tensor  # (B,) float32: the (n-step) discounted reward sum
-    next_obs: torch.Tensor  # (B, obs_dim) float32: the state to bootstrap from
-    terminated: torch.Tensor  # (B,) float32: 1 where no bootstrapping from next_obs
-    discounts: torch.Tensor  # (B,) float32: gamma ** (steps between obs and next_obs)
-
-
-class ReplayBuffer:
-    """A ring buffer of transitions in preallocated numpy arrays.
-
-    Args:
-        capacity: transitions kept; the oldest are overwritten first. The paper uses
-            50,000. Larger keeps early random experience longer (more diverse, staler).
-        obs_dim: length of an observation vector.
-        seed: seed of the buffer's own Generator, so sampling is reproducible and does
-            not disturb any other random stream.
-    """
-
-    def __init__(self, *, capacity: int = 50_000, obs_dim: int = 10, seed: int | None = None):
-        if capacity < 1:
-            raise ValueError(f"capacity must be positive, got {capacity}")
-        self.capacity = int(capacity)
-        self.obs_dim = int(obs_dim)
-        self.obs = np.zeros((capacity, obs_dim), dtype=np.float32)
-        self.next_obs = np.zeros((capacity, obs_dim), dtype=np.float32)
-        self.actions = np.zeros(capacity, dtype=np.int64)
-        self.rewards = np.zeros(capacity, dtype=np.float32)
-        self.terminated = np.zeros(capacity, dtype=np.float32)
-        self.truncated = np.zeros(capacity, dtype=np.float32)
-        self.discounts = np.zeros(capacity, dtype=np.float32)
-        self.pos = 0  # next slot to write
-        self.size = 0  # filled slots
-        self.rng = np.random.default_rng(seed)
-
-    def __len__(self) -> int:
-        return self.size
-
-    def add(
-        self, obs: Obs, action: int, reward: float, next_obs: Obs, terminated: bool, truncated: bool, discount: float
-    ) -> None:
-        i = self.pos
-        self.obs[i] = obs
-        self.actions[i] = action
-        self.rewards[i] = reward
-        self.next_obs[i] = next_obs
-        self.terminated[i] = terminated
-        self.truncated[i] = truncated
-        self.discounts[i] = discount
-        self.pos = (i + 1) % self.capacity
-        self.size = min(self.size + 1, self.capacity)
-
-    def sample_indices(self, batch_size: int) -> np.ndarray:
-        if self.size == 0:
-            raise ValueError("cannot sample from an empty replay buffer")
-        return self.rng.integers(0, self.size, size=batch_size)
-
-    def sample(self, batch_size: int, device: torch.device | str = "cpu") -> Batch:
-        idx = self.sample_indices(batch_size)
-        device = torch.device(device)
-        if device.type == "cpu":  # from_numpy shares the gathered rows; .to() would only add overhead
-            return Batch(*(torch.from_numpy(getattr(self, name)[idx]) for name in Batch._fields))
-        return Batch(
-            *(torch.from_numpy(getattr(self, name)[idx]).to(device, non_blocking=True) for name in Batch._fields)
-        )
-
-    # Tensors, not numpy arrays or pickled objects, so the checkpoint loads with
-    # torch.load(weights_only=True), which unpickles tensors and plain containers only.
-    def state_dict(self) -> dict[str, Any]:
-        n = self.size
-        return {
-            "capacity": self.capacity,
-            "obs_dim": self.obs_dim,
-            "pos": self.pos,
-            "size": n,
-            "rng": self.rng.bit_generator.state,
-            **{name: torch.from_numpy(getattr(self, name)[:n].copy()) for name in self._fields},
-        }
-
-    def load_state_dict(self, state: dict[str, Any]) -> None:
-        if int(state["obs_dim"]) != self.obs_dim:
-            raise ValueError(f"buffer obs_dim {state['obs_dim']} != {self.obs_dim}")
-        n = int(state["size"])
-        if n > self.capacity:
-            raise ValueError(f"saved buffer holds {n} transitions, more than capacity {self.capacity}")
-        for name in self._fields:
-            data = state[name].numpy()
-            if data.shape[0] != n:
-                raise ValueError(f"buffer field {name!r} has {data.shape[0]} rows, expected {n}")
-            getattr(self, name)[:n] = data
-        self.size = n
-        self.pos = int(state["pos"]) % self.capacity
-        self.rng.bit_generator.state = state["rng"]
-
-    _fields = ("obs", "next_obs", "actions", "rewards", "terminated", "truncated", "discounts")
-
-
-class NStepCollector:
-    """Turns one env's stream of one-step transitions into ``n``-step ones in ``buffer``.
-
-    The stored reward is ``sum_k gamma**k r_k`` over up to ``n`` steps and the stored
-    discount is ``gamma**k`` for the ``k`` steps it spans. At a terminal step every pending
-    transition is flushed as terminal; at a truncation they are flushed bootstrapping from
-    the last real observation, since a time limit is not a terminal state.
-
-    Args:
-        buffer: where the n-step transitions go (several collectors may share one).
-        n: steps per return. 1 is plain DQN; larger spreads a reward back along the move
-            sequence faster, at the price of some bias from exploratory actions.
-        gamma: the discount.
-    """
-
-    def __init__(self, buffer: ReplayBuffer, *, n: int, gamma: float):
-        if n < 1:
-            raise ValueError(f"n must be >= 1, got {n}")
-        self.buffer, self.n, self.gamma = buffer, n, gamma
-        self.pending: deque[tuple[np.ndarray, int, float]] = deque()
-
-    def add(self, obs: Obs, action: int, reward: float, next_obs: Obs, cut: bool, truncated: bool) -> None:
-        """One env step; ``cut``: no bootstrapping from ``next_obs`` (the episode, or a trial, ended)."""
-        # copy: callers may reuse the array they passed (the trainer's lockstep obs buffer)
-        self.pending.append((np.array(obs, dtype=np.float32), action, reward))
-        if cut or truncated:
-            while self.pending:
-                self._emit(next_obs, cut, truncated)
-        elif len(self.pending) == self.n:
-            self._emit(next_obs, False, False)
-
-    def _emit(self, next_obs: Obs, terminated: bool, truncated: bool) -> None:
-        ret = 0.0
-        for k, (_, _, r) in enumerate(self.pending):
-            ret += self.gamma**k * r
-        obs, action, _ = self.pending.popleft()
-        self.buffer.add(obs, action, ret, next_obs, terminated, truncated, self.gamma ** (len(self.pending) + 1))
-
-
 def _adam(params: Iterable[nn.Parameter], lr: float) -> torch.optim.Optimizer:
     """Adam, fused where this torch supports it: one kernel for the whole step is about a
     quarter faster on this small net (benchmarks/throughput.py), with the same math."""
+    _skip_dynamo_import()
     params = list(params)
     try:
         return torch.optim.Adam(params, lr=lr, fused=True)
     except (RuntimeError, TypeError, ValueError):
         return torch.optim.Adam(params, lr=lr)
+
+
+def _skip_dynamo_import() -> None:
+    """Keep torch.optim from importing torch._dynamo (about 1.2 s of every launch) to no end.
+
+    torch.optim marks a few Optimizer methods (state_dict, load_state_dict, zero_grad,
+    add_param_group) as not to be compiled with torch._disable_dynamo, whose wrapper imports
+    torch._dynamo on its first call and caches the result on the plain function as
+    ``__dynamo_disable`` (torch/_compile.py). Nothing here is compiled, so while dynamo is not
+    loaded, the plain function is cached as its own disabled form and the import never
+    happens. A process that has imported dynamo before keeps torch's behaviour untouched.
+    """
+    if "torch._dynamo" in sys.modules:
+        return
+    for name in ("state_dict", "load_state_dict", "zero_grad", "add_param_group"):
+        plain = getattr(getattr(torch.optim.Optimizer, name, None), "__wrapped__", None)
+        if plain is not None and getattr(plain, "__dynamo_disable", None) is None:
+            setattr(plain, "__dynamo_disable", plain)
 
 
 def resolve_device(device: str) -> torch.device:

@@ -52,3 +52,16 @@ class RunLock:
             fcntl.flock(self._fd, fcntl.LOCK_UN)
             os.close(self._fd)
             self._fd = None
+
+
+def prepare_folder(folder: Path) -> Path:
+    """Create a run folder, or check an existing one: a folder, and writable."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise TrainingError(f"{folder}: cannot create the checkpoint folder ({err.strerror})") from None
+    if not folder.is_dir():
+        raise TrainingError(f"{folder}: is not a folder")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise TrainingError(f"{folder}: the checkpoint folder is not writable")
+    return folder

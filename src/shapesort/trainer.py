@@ -11,7 +11,6 @@ drives it, and both are checkpointed.
 from __future__ import annotations
 
 import json
-import os
 import signal
 import sys
 import time
@@ -24,7 +23,7 @@ import numpy as np
 import torch
 
 import shapesort
-from shapesort.agent import DoubleDQNAgent, NStepCollector, ReplayBuffer, resolve_device
+from shapesort.agent import DoubleDQNAgent, resolve_device
 from shapesort.checkpoint import (
     BEST_NAME,
     CHECKPOINT_NAME,
@@ -40,7 +39,8 @@ from shapesort.config import TrainConfig, resumed_config
 from shapesort.errors import TrainingError, one_line
 from shapesort.interrupts import StopFlag
 from shapesort.registration import ENV_ID, make_env, shapesort_env
-from shapesort.run_lock import RunLock
+from shapesort.replay import NStepCollector, ReplayBuffer
+from shapesort.run_lock import RunLock, prepare_folder
 from shapesort.spec import OBS_DIM, OPTIMAL_STEPS_PER_TRIAL
 from shapesort.training_log import EpisodeRecord, RoundSummary, RunLog, first_reaching, require_tensorboard
 from shapesort.trial_table import greedy_trial_table
@@ -88,7 +88,7 @@ def train(
     """
     log = log or _print_to_stderr
     start_time = time.perf_counter()
-    folder = _make_folder(Path(config.checkpoint_dir))
+    folder = prepare_folder(Path(config.checkpoint_dir))
     with RunLock(folder):  # held until model.pt is written
         for stale in remove_stale_temp_files(folder):
             log(f"removed a temp file left by an interrupted run: {stale}")
@@ -374,16 +374,8 @@ class TrainingRun:
                 self.agent.sync_target()
         if self.episode // config.eval_every > first // config.eval_every:
             self._evaluate_greedy()
-        summary = RoundSummary(
-            records,
-            self.env_steps,
-            self.agent.epsilon,
-            losses,
-            self.greedy_return,
-            self.greedy_steps,
-            self.elapsed(),
-            seconds,
-        )
+        now = (self.env_steps, self.agent.epsilon, losses, self.greedy_return, self.greedy_steps, self.elapsed())
+        summary = RoundSummary(records, *now, seconds)
         assert self.log is not None
         self.log.write_round(summary)  # log, then checkpoint: a resume drops rows it did not see
         due = time.perf_counter() - self._checkpointed_at >= config.checkpoint_seconds
@@ -401,16 +393,3 @@ class TrainingRun:
             write_model(self.folder / BEST_NAME, self.model_file())
         if self.target is not None and self.solved_episode is None and self.greedy_return >= self.target:
             self.solved_episode, self.solved_env_steps = self.episode, self.env_steps
-
-
-# --------------------------------------------------------------------------- set-up
-def _make_folder(folder: Path) -> Path:
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise TrainingError(f"{folder}: cannot create the checkpoint folder ({err.strerror})") from None
-    if not folder.is_dir():
-        raise TrainingError(f"{folder}: is not a folder")
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise TrainingError(f"{folder}: the checkpoint folder is not writable")
-    return folder
