@@ -1,7 +1,7 @@
-"""Run one training in a fresh Python process and return what it did, with its peak memory.
+"""Run one ``shapesort-train`` in a fresh Python process and return what it did, with its peak memory.
 
-A fresh process per run keeps runs independent (no warm caches, one torch thread) and lets
-the peak resident memory of the whole run be read from the OS.
+A fresh process per run keeps runs independent (no warm caches, one torch thread), times the
+whole command as a user runs it, and lets the peak resident memory be read from the OS.
 """
 
 from __future__ import annotations
@@ -9,39 +9,44 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 _CHILD = r"""
-import json, resource, sys, time
-t0 = time.perf_counter()
-from shapesort.config import TrainConfig
-from shapesort.trainer import train
-cfg = TrainConfig.from_preset(**json.loads(sys.argv[1]))
-r = train(cfg)
-print(json.dumps({
-    "episodes": r.episodes, "env_steps": r.env_steps, "greedy_return": r.greedy_return,
-    "best_return": r.best_return, "greedy_steps": r.greedy_steps, "solved_episode": r.solved_episode,
-    "solved_env_steps": r.solved_env_steps, "train_seconds": r.wall_seconds,
-    "process_seconds": time.perf_counter() - t0, "stopped_by": r.stopped_by,
-    "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-}))
+import json, resource, sys
+from shapesort.cli.train import main
+code = main(sys.argv[1:])
+print(json.dumps({"exit_code": code, "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
 """
 
 
+def to_flags(settings: dict) -> list[str]:
+    """shapesort-train flags for TrainConfig fields: ``{"lr": 0.002, "fresh": True}`` -> flags."""
+    flags = []
+    for name, value in settings.items():
+        flag = "--" + name.replace("_", "-")
+        if isinstance(value, bool):
+            flags.append(flag if value else "--no-" + name.replace("_", "-"))
+        else:
+            flags += [flag, "none" if value is None else str(value)]
+    return flags
+
+
 def run_training(folder: Path, preset: str = "default", **overrides) -> dict:
-    """Train with ``preset`` and ``overrides`` into ``folder`` (fresh); returns the result dict."""
-    args = {
-        "preset": preset,
-        "checkpoint_dir": str(folder),
-        "fresh": True,
-        "progress": False,
-        "device": "cpu",
-        **overrides,
-    }
-    out = subprocess.run([sys.executable, "-c", _CHILD, json.dumps(args)], capture_output=True, text=True, check=False)
-    if out.returncode != 0:
-        raise RuntimeError(f"training failed ({args}):\n{out.stderr[-2000:]}")
-    return {**json.loads(out.stdout.strip().splitlines()[-1]), "folder": str(folder), **overrides}
+    """``shapesort-train --json`` with ``preset`` and ``overrides`` into ``folder`` (fresh), in a fresh
+    process: the whole command, start-up and the final plot included. Returns its JSON summary
+    with ``process_seconds`` (launch to exit) and ``peak_rss_mb``."""
+    settings = {"preset": preset, "checkpoint_dir": str(folder), "fresh": True, "progress": False, "device": "cpu",
+                **overrides}  # fmt: skip
+    start = time.perf_counter()
+    out = subprocess.run([sys.executable, "-c", _CHILD, *to_flags(settings), "--json"], capture_output=True, text=True)
+    seconds = time.perf_counter() - start
+    lines = out.stdout.strip().splitlines()
+    if out.returncode != 0 or len(lines) < 2 or json.loads(lines[-1])["exit_code"] != 0:
+        raise RuntimeError(f"training failed ({settings}):\n{out.stderr[-2000:]}")
+    result = json.loads(lines[-2])
+    result["train_seconds"] = result.pop("wall_seconds")
+    return {**result, **json.loads(lines[-1]), "process_seconds": seconds, "folder": str(folder), **overrides}
 
 
 def print_table(headers: list[str], rows: list[list]) -> None:

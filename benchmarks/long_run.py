@@ -95,7 +95,8 @@ def main() -> None:
         print(f"| {name} | {value} |")
     # memory over the run, in tenths: the buffer fills for the first 50k steps, then nothing grows
     step = max(1, len(samples) // 10)
-    print("\n| seconds | RSS MB |\n|---|---|")
+    print("RSS over the run, from launch:")
+    print("| seconds | RSS MB |\n|---|---|")
     for t, rss in samples[::step]:
         print(f"| {t:.0f} | {rss:.0f} |")
 

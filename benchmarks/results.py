@@ -40,7 +40,12 @@ BENCHMARKS = {
     "throughput": ["throughput.py", "--steps", "6000", "--repeats", "5"],
     "env_speed": ["env_speed.py"],
     "soak": ["soak.py"],
+    "startup": ["startup.py", "--repeats", "5"],
+    "tune_default": ["tune_default.py", "--seeds", "3", "--save", str(DATA / "tune_default.json")],
+    "long_run": ["long_run.py"],
 }
+#: What shapesort 0.1.0's scripts measured, kept for the before-and-after table.
+BEFORE = DATA / "0.1.0"
 
 
 def run(name: str) -> str:
@@ -68,8 +73,49 @@ def tables(text: str) -> str:
     return "\n".join(out)
 
 
+def _grab(text: str, pattern: str) -> float:
+    return float(re.search(pattern, text).group(1).replace(",", ""))
+
+
+def before_after(outputs: dict[str, str]) -> str:
+    """The speed and path-quality targets: 0.1.0's figures, today's, and the target."""
+    old = [r for r in json.loads((BEFORE / "time_to_solve.json").read_text()) if r["preset"] == "default"]
+    new = [r for r in json.loads((DATA / "time_to_solve.json").read_text()) if r["preset"] == "default"]
+    med = lambda rows, key: statistics.median(r[key] for r in rows)  # noqa: E731
+    old_tp, tp = (BEFORE / "throughput.txt").read_text(), outputs["throughput"]
+    steps = [r["greedy_steps"] for r in new if r["greedy_steps"] is not None]
+    long_run = outputs["long_run"]
+    help_s = _grab(outputs["startup"], r"answered \| ([0-9.]+)")
+    first_s = _grab(outputs["startup"], r"episode starts \| ([0-9.]+)")
+    written = _grab(long_run, r"bytes written to disk, whole run \| ([0-9,.]+) MB")
+    rows = [
+        ("a whole `shapesort-train --seed S` command, median of 10 seeds", "<= 14 s",
+         f"{med(old, 'process_seconds'):.1f} s (`train()` in a process)", f"{med(new, 'process_seconds'):.1f} s"),
+        ("what it stops on", "", "greedy return 150", "150, and paths <= 1.05x the shortest"),
+        ("env steps to that stop, median", "", f"{med(old, 'env_steps'):,.0f}", f"{med(new, 'env_steps'):,.0f}"),
+        ("seeds that stop there, of 10", "10", f"{sum(r['solved_env_steps'] is not None for r in old)}",
+         f"{sum(r['stopped_by'] == 'target' for r in new)}"),
+        ("greedy steps per trial / shortest (14.375), median", "<= 1.05", "not measured",
+         f"{statistics.median(steps) / 14.375:.3f}" if steps else "-"),
+        ("the update vs 0.1.0's autograd update, same run", ">= 1.5x", "1.00x",
+         f"{_grab(tp, r'autograd update: ([0-9.]+)x'):.2f}x"),
+        ("training loop vs SB3's DQN, same run", ">= 2.0x", f"{_grab(old_tp, r'SB3: ([0-9.]+)x'):.2f}x",
+         f"{_grab(tp, r'SB3: ([0-9.]+)x'):.2f}x"),
+        ("training loop vs its own update alone", ">= 90%", f"{_grab(old_tp, r'ceiling: ([0-9.]+)%'):.1f}%",
+         f"{_grab(tp, r'ceiling: ([0-9.]+)%'):.1f}%"),
+        ("`shapesort-train --help` answered", "< 1 s", "", f"{help_s} s"),
+        ("launch to the first episode", "<= 2 s", "", f"{first_s} s"),
+        ("peak memory of a default run", "<= 400 MB", f"{max(r['peak_rss_mb'] for r in old):.0f} MB",
+         f"{max(r['peak_rss_mb'] for r in new):.0f} MB"),
+        ("disk written by `--preset paper`'s 2,000 episodes", "<= 1 GB", "11.4 GB (see below)", f"{written:,.0f} MB"),
+    ]  # fmt: skip
+    lines = ["| figure | target | 0.1.0 | now |", "|---|---|---|---|"]
+    lines += [f"| {a} | {b} | {c} | {d} |" for a, b, c, d in rows]
+    return "\n".join(lines)
+
+
 def targets(outputs: dict[str, str]) -> str:
-    """Issue 3's targets next to what was measured."""
+    """0.1.0's targets next to what is measured now."""
     rows = json.loads((DATA / "time_to_solve.json").read_text())
     default = [r for r in rows if r["preset"] == "default"]
     med = lambda key: statistics.median(r[key] for r in default)  # noqa: E731
@@ -96,7 +142,11 @@ def targets(outputs: dict[str, str]) -> str:
 
 def heldout() -> str:
     """shapesort-eval --episodes 100 --json on every default-preset model, held-out seed."""
-    lines = ["| training seed | mean return (100 episodes) | std | truncated episodes |", "|---|---|---|---|"]
+    lines = [
+        "| training seed | mean return (100 episodes) | std | truncated episodes | steps per trial "
+        "| shortest possible | path efficiency |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for model in sorted(
         (ROOT / "runs" / "time_to_solve" / "default").glob("seed*/model.pt"), key=lambda p: int(p.parent.name[4:])
     ):
@@ -109,7 +159,8 @@ def heldout() -> str:
         )
         m = json.loads(out.stdout)
         lines.append(
-            f"| {model.parent.name[4:]} | {m['mean_return']:.1f} | {m['std_return']:.1f} | {m['truncated_episodes']} |"
+            f"| {model.parent.name[4:]} | {m['mean_return']:.1f} | {m['std_return']:.1f} | {m['truncated_episodes']} "
+            f"| {m['mean_steps_per_trial']:.2f} | {m['optimal_steps_per_trial']:.2f} | {m['path_efficiency']:.1%} |"
         )
     text = "\n".join(lines) + "\n"
     (DATA / "heldout.txt").write_text(text)
@@ -165,6 +216,7 @@ def main() -> None:
         machine=machine,
         png=png.name,
         targets=targets(outputs),
+        before_after=before_after(outputs),
         **{name: tables(text) for name, text in outputs.items()},
     )
     (ROOT / "docs" / "results.md").write_text(doc)
