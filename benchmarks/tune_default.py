@@ -32,6 +32,11 @@ ARMS: dict[str, dict] = {
 }
 
 
+def steps_text(steps: float | None) -> str:
+    """Greedy steps per trial; None (JSON's null) or infinite while a trial loops."""
+    return "loops" if steps is None or steps == float("inf") else f"{steps:.2f}"
+
+
 def slug(name: str) -> str:
     return "".join(c if c.isalnum() else "-" for c in name).strip("-")
 
@@ -52,7 +57,7 @@ def main() -> None:
             rows.append(row)
             print(
                 f"{arm:22} seed {seed}: {row['stopped_by']:13} after {row['env_steps']:6} env steps, "
-                f"{row['train_seconds']:5.1f} s, {row['greedy_steps']:.2f} steps a trial",
+                f"{row['train_seconds']:5.1f} s, {steps_text(row['greedy_steps'])} steps a trial",
                 flush=True,
             )
     table = []
@@ -63,7 +68,7 @@ def main() -> None:
             f"{sum(r['stopped_by'] == 'target' for r in rs)}/{len(rs)}",
             f"{statistics.median(r['env_steps'] for r in rs):.0f}",
             f"{statistics.median(r['train_seconds'] for r in rs):.1f}",
-            f"{statistics.median(r['greedy_steps'] for r in rs):.2f}",
+            steps_text(statistics.median(r["greedy_steps"] or float("inf") for r in rs)),
         ])  # fmt: skip
     print_table(["arm", "stopped at target", "median env steps", "median train s", "median steps a trial"], table)
     save_rows(args.save, rows)
