@@ -122,6 +122,9 @@ class TrainConfig:
     exploratory moves"""
     updates_per_step: int = setting(1, int, at_least(1), fixed=True)
     """gradient updates per env step; more learns more per step, costs more time"""
+    update_every: int = setting(1, int, at_least(1), fixed=True)
+    """env steps between updates, as SB3's train_freq: 2 halves the cost of a step and the updates
+    per transition (with --num-envs, an update comes at each vector step that passes a multiple)"""
     learning_starts: int = setting(64, int, at_least(0), fixed=True)
     """env steps before the first update"""
     loss: str = setting("mse", str, choices=LOSS_CHOICES, fixed=True)

@@ -343,19 +343,22 @@ class TrainingRun:
                     # the last drop on the last allowed step is a termination, not a truncation
                     final_info[i], final_truncated[i] = info, truncated and not terminated
                 if n == 1:  # one env: update after its step, as in DQN
-                    self._learn(losses)
+                    self._learn(losses, 1)
                 if config.target_sync_steps and self.env_steps % config.target_sync_steps == 0:
                     agent.sync_target()
             if n > 1:  # several envs: updates per vector step (as SB3)
-                self._learn(losses)
+                self._learn(losses, len(actions))
         records = [
             EpisodeRecord(self.episode + i + 1, ep_return[i], ep_steps[i], final_truncated[i], epsilon, final_info[i])
             for i in range(n)
         ]
         return records, losses, time.perf_counter() - round_start
 
-    def _learn(self, losses: list[float]) -> None:
-        config = self.config
+    def _learn(self, losses: list[float], stepped: int) -> None:
+        """The updates due after ``stepped`` env steps: those of every ``update_every``-th step."""
+        config, every = self.config, self.config.update_every
+        if every > 1 and (self.env_steps - stepped) // every == self.env_steps // every:
+            return
         if self.env_steps >= config.learning_starts and len(self.buffer) >= config.batch_size:
             for _ in range(config.updates_per_step):
                 losses.append(self.agent.update(self.buffer.sample(config.batch_size, self.device)))
