@@ -2,9 +2,9 @@
 
 A run plays rounds. In a round each of ``num_envs`` envs plays one episode, in lockstep,
 with one batched forward pass per step (one env is the plain DQN loop). After a round come
-the epsilon and target-sync schedules, the greedy evaluation, the metrics rows and an atomic
-checkpoint. Rounds end with every env between episodes, so a checkpoint needs no env
-mid-state and a resume is exact. As in Dopamine, the agent is kept apart from the run that
+the epsilon and target-sync schedules, the greedy evaluation, the metrics rows and, when one
+is due, an atomic checkpoint. Rounds end with every env between episodes, so a checkpoint
+needs no env mid-state and a resume is exact. As in Dopamine, the agent is kept apart from the run that
 drives it, and both are checkpointed.
 """
 
