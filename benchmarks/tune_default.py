@@ -32,6 +32,8 @@ ARMS: dict[str, dict] = {
     "update every 2": {"update_every": 2},
     "lr 3e-3, update every 2": {"lr": 3e-3, "update_every": 2},
     "lr 3e-3, sync 50": {"lr": 3e-3, "target_sync_steps": 50},
+    "lr 3e-3, eps x0.95": {"lr": 3e-3, "eps_decay": 0.95},
+    "lr 2e-3, eps x0.95, update every 2": {"lr": 2e-3, "eps_decay": 0.95, "update_every": 2},
 }
 
 
