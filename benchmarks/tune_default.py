@@ -1,7 +1,8 @@
 """Which learner settings reach the default's stop (greedy return 150, paths within 1.05x the
 shortest) in the least wall time: the sweep behind the default preset.
 
-    python benchmarks/tune_default.py [--seeds 5] [--cap 60000] [--arms NAME ...]
+    python benchmarks/tune_default.py [--seeds 5] [--cap 60000] [--arms NAME ...] [--save FILE]
+    python benchmarks/tune_default.py --from-json FILE [FILE ...]   # the table of saved runs
 
 Each arm changes the default preset's learner values (never the network or the env's rules)
 and trains ``--seeds`` seeds, one fresh process each, one after another so that timings do not
@@ -13,6 +14,7 @@ the median final greedy steps per trial.
 from __future__ import annotations
 
 import argparse
+import json
 import statistics
 from pathlib import Path
 
@@ -52,9 +54,13 @@ def main() -> None:
     p.add_argument("--cap", type=int, default=60_000)
     p.add_argument("--arms", nargs="+", default=list(ARMS), choices=list(ARMS), metavar="ARM")
     p.add_argument("--save", type=Path, default=None, metavar="FILE", help="also save the rows as JSON to FILE")
+    p.add_argument("--from-json", type=Path, nargs="+", default=None, metavar="FILE",
+                   help="print the table of rows saved by earlier --save runs instead of training")  # fmt: skip
     args = p.parse_args()
-    rows = []
-    for arm in args.arms:
+    rows = [row for path in args.from_json or [] for row in json.loads(path.read_text())]
+    if args.from_json:
+        args.arms = [arm for arm in ARMS if any(r["arm"] == arm for r in rows)]
+    for arm in [] if args.from_json else args.arms:
         for seed in range(args.seeds):
             folder = RUNS / slug(arm) / f"seed{seed}"
             row = run_training(folder, "default", seed=seed, episodes=100_000, max_env_steps=args.cap, **ARMS[arm])
