@@ -198,22 +198,17 @@ def _flag_parser(f: Field) -> Callable[[str], Any]:
     return parse
 
 
-def add_options(
-    parser: argparse.ArgumentParser, options: type, *, notes: dict[str, str] | None = None, defaults: Any = None
-) -> None:
+def add_options(parser: argparse.ArgumentParser, options: type, *, notes: dict[str, str] | None = None) -> None:
     """Add one argument per field of the dataclass ``options``; the field's help is the --help.
 
-    ``notes`` adds a remark to a field's help (the paper preset's value, say), and ``defaults``
-    (an instance) gives the defaults to show. Arguments not given are left out of the parsed
-    namespace (``argument_default=SUPPRESS``), so a caller knows what the user set.
+    ``notes`` adds a remark to a field's help (the paper preset's value, say). Arguments not
+    given are left out of the parsed namespace (``argument_default=SUPPRESS``), so a caller
+    knows what the user set.
     """
     notes = notes or {}
     for f in fields(options):
         m = f.metadata
-        if defaults is not None:
-            default = getattr(defaults, f.name)
-        else:
-            default = f.default_factory() if callable(f.default_factory) else f.default
+        default = f.default_factory() if callable(f.default_factory) else f.default
         help_text = m["help"] + (f" ({notes[f.name]})" if f.name in notes else "")
         if m["positional"]:
             parser.add_argument(f.name, nargs="+", type=_flag_parser(f), metavar=m["metavar"], help=help_text)
