@@ -1,9 +1,11 @@
-"""Time to solve: wall seconds and env steps until the greedy return reaches 150.
+"""Time to solve: wall seconds and env steps until the preset's stop (the default: a greedy
+return of 150 and paths within 1.05x the shortest).
 
     python benchmarks/time_to_solve.py [--seeds 10] [--presets default paper] [--paper-cap 50000]
 
 Each (preset, seed) trains in a fresh process, one after another, into
-``runs/time_to_solve/<preset>/seed<k>``, and stops at a greedy return of 150 or at the cap
+``runs/time_to_solve/<preset>/seed<k>``, and stops at a greedy return of 150 (and, for the
+default, greedy paths within ``--stop-at-steps-ratio`` of the shortest) or at the cap
 (``--paper-cap`` env steps for the paper preset, ``--default-cap`` for the default). Prints
 one row per run and the medians; unsolved runs count as the cap (so a median is a lower
 bound when half or more are unsolved). The metrics.csv files are the learning curves that
@@ -30,7 +32,7 @@ def measure(preset: str, seeds: list[int], cap: int) -> list[dict]:
         )
         row.update(preset=preset, seed=seed, cap=cap)
         rows.append(row)
-        solved = row["solved_env_steps"] is not None
+        solved = row["stopped_by"] == "target"
         print(
             f"{preset:8} seed {seed}: {'solved' if solved else 'NOT solved'} at "
             f"{row['env_steps']} env steps, {row['train_seconds']:.1f} s, greedy {row['greedy_return']:.1f}, "
@@ -41,11 +43,13 @@ def measure(preset: str, seeds: list[int], cap: int) -> list[dict]:
 
 
 def summarize(rows: list[dict]) -> dict:
-    solved = [r for r in rows if r["solved_env_steps"] is not None]
+    solved = [r for r in rows if r["stopped_by"] == "target"]
     return {
         "runs": len(rows),
         "solved": len(solved),
         "median_seconds": statistics.median(r["train_seconds"] for r in rows),
+        "median_command_seconds": statistics.median(r["process_seconds"] for r in rows),
+        "median_greedy_steps": statistics.median(r.get("greedy_steps") or float("inf") for r in rows),
         "median_env_steps": statistics.median(r["env_steps"] for r in rows),
         "median_final_greedy": statistics.median(r["greedy_return"] for r in rows),
         "max_peak_rss_mb": max(r["peak_rss_mb"] for r in rows),
@@ -90,12 +94,16 @@ def main() -> None:
                 preset,
                 f"{s['solved']}/{s['runs']}",
                 f"{bound}{s['median_seconds']:.1f}",
+                f"{bound}{s['median_command_seconds']:.1f}",
                 f"{bound}{s['median_env_steps']:.0f}",
                 f"{s['median_final_greedy']:.1f}",
+                f"{s['median_greedy_steps']:.2f}" if s["median_greedy_steps"] < float("inf") else "-",
                 f"{s['max_peak_rss_mb']:.0f} MB",
             ]
         )
-    print_table(["preset", "solved", "median s to 150", "median env steps", "median final greedy", "peak RSS"], table)
+    headers = ["preset", "stopped at target", "median train s", "median command s", "median env steps",
+               "median final greedy", "median greedy steps a trial", "peak RSS"]  # fmt: skip
+    print_table(headers, table)
     save_rows(args.save, all_rows)
 
 
