@@ -41,7 +41,9 @@ BENCHMARKS = {
     "env_speed": ["env_speed.py"],
     "soak": ["soak.py"],
     "startup": ["startup.py", "--repeats", "5"],
-    "tune_default": ["tune_default.py", "--seeds", "3", "--save", str(DATA / "tune_default.json")],
+    # the sweep behind the default takes about 40 minutes: its saved rows are re-tabled here, and
+    # `python benchmarks/tune_default.py --seeds 3 --save FILE` runs it again
+    "tune_default": ["tune_default.py", "--from-json", str(DATA / "tune_default.json")],
     "long_run": ["long_run.py"],
 }
 #: What shapesort 0.1.0's scripts measured, kept for the before-and-after table.

@@ -21,7 +21,7 @@ from shapesort.evaluate import evaluate
 
 #: shapesort's default-preset values that apply to SB3's DQN, with the paper's network.
 SB3_DQN_SETTINGS = dict(
-    learning_rate=1e-3,
+    learning_rate=2e-3,
     buffer_size=50_000,
     learning_starts=64,
     batch_size=64,

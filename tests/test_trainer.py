@@ -61,7 +61,7 @@ def test_short_run_writes_checkpoint_model_metrics_and_config(trained_run):
     assert ckpt.episode == 3 and ckpt.env_steps == result.env_steps
     assert set(ckpt.agent) >= {"policy_net", "target_net", "optimizer", "epsilon", "rng"}
     assert ckpt.buffer["size"] == min(400, result.env_steps)
-    assert ckpt.agent["epsilon"] == pytest.approx(0.98**3)
+    assert ckpt.agent["epsilon"] == pytest.approx(0.95**3)  # the default decay, three episodes
     assert state_of_previous(folder).episode == 2
     model = read_model(folder / "model.pt")
     assert model.architecture == {"obs_dim": 10, "n_actions": 3, "hidden": 256}

@@ -161,13 +161,13 @@ def test_an_unwritable_folder_is_a_clear_error(tmp_path, tiny_flags, capsys):
 
 
 def test_a_read_only_folder_is_a_clear_error_and_nothing_is_written(tmp_path, tiny_flags, capsys, monkeypatch):
-    import shapesort.trainer as trainer_mod
+    import shapesort.run_lock as run_lock_mod
 
     folder = tmp_path / "ro"
     folder.mkdir()
     # the tests may run as root, who can write anywhere: report the folder as read-only instead
     real_access = os.access
-    monkeypatch.setattr(trainer_mod.os, "access", lambda p, mode: False if Path(p) == folder else real_access(p, mode))
+    monkeypatch.setattr(run_lock_mod.os, "access", lambda p, mode: False if Path(p) == folder else real_access(p, mode))
     assert main(["--episodes", "1", "--checkpoint-dir", str(folder), *tiny_flags]) == 2
     err = capsys.readouterr().err.strip()
     assert err == f"shapesort-train: error: {folder}: the checkpoint folder is not writable"

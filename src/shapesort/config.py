@@ -29,6 +29,8 @@ LOSS_CHOICES = ("mse", "huber")
 PRESETS: dict[str, dict[str, Any]] = {
     "default": {},
     "paper": {
+        "lr": 1e-3,
+        "eps_decay": 0.98,
         "gamma": 0.99,
         "n_step": 1,
         "target_sync_episodes": 10,
@@ -97,8 +99,8 @@ class TrainConfig:
     """show a progress bar (on stderr, when it is a terminal)"""
 
     # ---- the learner (fixed for the life of a run: a resume keeps the checkpoint's)
-    lr: float = setting(1e-3, float, above(0), fixed=True)
-    """Adam learning rate; higher learns faster, lower is steadier"""
+    lr: float = setting(2e-3, float, above(0), fixed=True)
+    """Adam learning rate; higher learns faster, lower is steadier (the paper: 1e-3)"""
     gamma: float = setting(0.9, float, between(0, 1, open_low=True), fixed=True)
     """discount factor; higher looks further ahead but shrinks the value gap between
     neighbouring moves (at 0.99 the agent settles into move loops)"""
@@ -108,8 +110,9 @@ class TrainConfig:
     """replay buffer capacity (transitions); larger keeps older, more varied experience"""
     eps_start: float = setting(1.0, float, between(0, 1), fixed=True)
     """initial epsilon (the share of random actions)"""
-    eps_decay: float = setting(0.98, float, between(0, 1, open_low=True), fixed=True)
-    """epsilon multiplier after each episode; smaller exploits sooner and risks a poor policy"""
+    eps_decay: float = setting(0.95, float, between(0, 1, open_low=True), fixed=True)
+    """epsilon multiplier after each episode; smaller exploits sooner and risks a poor policy
+    (the paper: 0.98)"""
     eps_min: float = setting(0.05, float, between(0, 1), fixed=True)
     """epsilon floor"""
     target_sync_episodes: int = setting(0, int, at_least(0), fixed=True)
