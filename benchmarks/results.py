@@ -52,7 +52,8 @@ BEFORE = DATA / "0.1.0"
 
 def run(name: str) -> str:
     print(f"== {name}", flush=True)
-    out = subprocess.run([sys.executable, *BENCHMARKS[name]], cwd=ROOT, capture_output=True, text=True)
+    script, *args = BENCHMARKS[name]
+    out = subprocess.run([sys.executable, str(HERE / script), *args], cwd=ROOT, capture_output=True, text=True)
     if out.returncode != 0:
         raise SystemExit(f"{name} failed:\n{out.stderr[-3000:]}")
     text = out.stdout
