@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import statistics
 import subprocess
 import sys
@@ -62,6 +63,7 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--episodes", type=int, default=2000)
     args = p.parse_args()
+    shutil.rmtree(RUNS, ignore_errors=True)  # a fresh folder: its metrics.csv marks the start of training
     config = {"episodes": args.episodes, "checkpoint_dir": str(RUNS), "fresh": True, "progress": False}
     proc = subprocess.Popen([sys.executable, "-c", _CHILD, json.dumps(config)], stdout=subprocess.PIPE, text=True)
     samples: list[tuple[float, float]] = []  # (seconds since launch, RSS MB) once training runs
