@@ -28,22 +28,11 @@ def main() -> None:
     rows = []
     for k in args.ks:
         for seed in range(args.seeds):
-            row = run_training(
-                RUNS / f"k{k}" / f"seed{seed}",
-                "default",
-                seed=seed,
-                num_envs=k,
-                episodes=100_000,
-                stop_at_return=150.0,
-                max_env_steps=args.cap,
-            )
-            row.update(k=k, seed=seed)
+            settings = dict(seed=seed, num_envs=k, episodes=100_000, stop_at_return=150.0, max_env_steps=args.cap)
+            row = {**run_training(RUNS / f"k{k}" / f"seed{seed}", "default", **settings), "k": k}
             rows.append(row)
-            print(
-                f"K={k} seed {seed}: {'solved' if row['solved_env_steps'] else 'NOT solved'} after "
-                f"{row['env_steps']} env steps, {row['train_seconds']:.1f} s",
-                flush=True,
-            )
+            solved = "solved" if row["solved_env_steps"] else "NOT solved"
+            print(f"K={k} seed {seed}: {solved} after {row['env_steps']} env steps, {row['train_seconds']:.1f} s")
     table = []
     for k in args.ks:
         rs = [r for r in rows if r["k"] == k]

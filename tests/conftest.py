@@ -267,3 +267,9 @@ def assert_same(a, b, path: str = "state", ignore: tuple[str, ...] = ()) -> None
         assert torch.equal(a, b), path
     else:
         assert type(a) is type(b) and (a == b or (a != a and b != b)), path  # NaN equals NaN here
+
+
+def modules_loaded_by(code: str, *modules: str) -> list[str]:
+    """Which of ``modules`` a fresh interpreter has imported after running ``code``."""
+    probe = f"{code}\nimport sys\nprint(' '.join(m for m in {list(modules)!r} if m in sys.modules))"
+    return subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout.split()

@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 import torch
 
+from conftest import modules_loaded_by
 from shapesort.agent import DoubleDQNAgent, QNetwork, resolve_device
 from shapesort.replay import Batch, NStepCollector, ReplayBuffer
 
@@ -219,12 +220,5 @@ def test_single_observation_acting_matches_the_network_after_updates_and_loads()
 
 def test_building_and_checkpointing_an_agent_does_not_import_torch_dynamo():
     """torch.optim would import torch._dynamo (over a second) only to mark methods uncompiled."""
-    import subprocess
-    import sys
-
-    code = (
-        "import sys; from shapesort.agent import DoubleDQNAgent; a = DoubleDQNAgent(); "
-        "a.load_state_dict(a.state_dict()); print('torch._dynamo' in sys.modules)"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "False"
+    code = "from shapesort.agent import DoubleDQNAgent\na = DoubleDQNAgent()\na.load_state_dict(a.state_dict())"
+    assert modules_loaded_by(code, "torch", "torch._dynamo") == ["torch"]

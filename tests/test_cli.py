@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from conftest import modules_loaded_by
 from shapesort.cli import eval as eval_cli
 from shapesort.cli import play as play_cli
 from shapesort.cli import plot as plot_cli
@@ -255,9 +256,5 @@ def test_python_dash_m_shapesort_dispatches():
 
 def test_the_train_help_loads_no_torch():
     """--help answers at once: the parser comes from the config, which needs no torch."""
-    code = (
-        "import sys; from shapesort.cli.train import build_parser; build_parser().format_help(); "
-        "print('torch' in sys.modules)"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "False"
+    code = "from shapesort.cli.train import build_parser\nbuild_parser().format_help()"
+    assert modules_loaded_by(code, "torch", "shapesort.config") == ["shapesort.config"]
