@@ -246,6 +246,8 @@ class DoubleDQNAgent:
         # Optimizer.load_state_dict keeps references to same-device tensors; copy them so
         # that the agent never shares moment estimates with the dict it was loaded from.
         self.optimizer.load_state_dict(copy.deepcopy(state["optimizer"]))
+        if self.manual_update is not None:
+            self.manual_update.adopt_optimizer_state()
         self.epsilon = float(state["epsilon"])
         self.updates = int(state["updates"])
         self.rng.bit_generator.state = state["rng"]

@@ -59,13 +59,13 @@ class ManualUpdate:
         # (torch._foreach_add_ on 0-d CPU tensors goes one tensor at a time).
         self._steps = torch.zeros(len(self.params), dtype=torch.float32, device=self.params[0].device)
         self._step_views = list(self._steps.unbind())
-        self.state_tensors()  # creates Adam's state now, as its first step would
+        self._moments: tuple[list[torch.Tensor], list[torch.Tensor], list[torch.Tensor]] = ([], [], [])
+        self.adopt_optimizer_state()  # creates Adam's state now, as its first step would
 
-    def state_tensors(self) -> tuple[list[torch.Tensor], list[torch.Tensor], list[torch.Tensor]]:
-        """Adam's ``exp_avg``, ``exp_avg_sq`` and ``step`` tensors, created as Adam creates them.
-
-        Read from the optimizer on every call: ``load_state_dict`` replaces them.
-        """
+    def adopt_optimizer_state(self) -> None:
+        """Take Adam's ``exp_avg``, ``exp_avg_sq`` and ``step`` tensors from the optimizer, creating
+        them as Adam's first step would. Call it again after ``optimizer.load_state_dict``, which
+        replaces them (the agent's ``load_state_dict`` does)."""
         state = self.optimizer.state
         for i, p in enumerate(self.params):
             if not state[p]:
@@ -75,7 +75,7 @@ class ManualUpdate:
             if state[p]["step"] is not self._step_views[i]:  # new, or replaced by load_state_dict
                 self._step_views[i].copy_(state[p]["step"])
                 state[p]["step"] = self._step_views[i]
-        return (
+        self._moments = (
             [state[p]["exp_avg"] for p in self.params],
             [state[p]["exp_avg_sq"] for p in self.params],
             [state[p]["step"] for p in self.params],
@@ -168,7 +168,7 @@ class ManualUpdate:
 
     def _adam_step(self) -> None:
         group: dict[str, Any] = self.optimizer.param_groups[0]
-        exp_avgs, exp_avg_sqs, steps = self.state_tensors()
+        exp_avgs, exp_avg_sqs, steps = self._moments
         beta1, beta2 = group["betas"]
         self._steps.add_(1)
         torch._fused_adam_(
