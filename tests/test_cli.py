@@ -193,7 +193,13 @@ def test_play_json_is_one_object(capfd, post_quit):
     post_quit()
     assert play_cli.main(["--trials", "2", "--seed", "1", "--json"]) == 0
     data = one_json_object(capfd.readouterr().out)
-    assert data == {"episodes": 0, "returns": [], "mean_return": None, "best_return": 60}
+    assert data == {
+        "episodes": 0,
+        "returns": [],
+        "mean_return": None,
+        "best_return": 60,
+        "env": "shapesort/ShapeSort-v0",
+    }
 
 
 # --------------------------------------------------------------------------- shapesort-plot

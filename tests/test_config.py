@@ -31,7 +31,7 @@ def test_paper_preset_is_the_papers_values():
 
 
 def test_the_fields_fixed_on_resume_are_the_learners():
-    assert set(FIXED_ON_RESUME) == LEARNER
+    assert set(FIXED_ON_RESUME) == LEARNER | {"env", "env_kwargs", "curriculum", "curriculum_threshold"}
 
 
 def test_flags_override_the_preset():

@@ -46,7 +46,11 @@ def test_the_summary_is_the_headline_figures():
     summary = evaluate(oracle_policy, episodes=2, seed=0).summary()
     # 0.1.0's keys, the confusion tables, and the path quality added since
     paths = {"optimal_steps_per_trial", "path_efficiency"}
-    assert set(summary) == JSON_KEYS | {"shape_confusion", "color_confusion"} | paths
+    # and, with the env family, the env's best return and the all-correct rate of any task
+    assert set(summary) == JSON_KEYS | {"shape_confusion", "color_confusion"} | paths | {
+        "best_return",
+        "all_correct_rate",
+    }
 
 
 def test_rgb_array_frames_go_to_on_frame():
@@ -114,7 +118,10 @@ def test_load_policy_turns_away_bad_files_with_one_line(bad_path_kind, source, t
 
 def test_load_policy_refuses_a_network_for_another_task(save_model, tmp_path):
     path = save_model(tmp_path / "m.pt", QNetwork(obs_dim=4, n_actions=2, hidden=8))
-    with pytest.raises(CheckpointError, match="network is 4->2, ShapeSort needs 10->3"):
+    with pytest.raises(
+        CheckpointError,
+        match=r"takes 4 observations and gives 2 actions, but shapesort/ShapeSort-v0 has observations of shape \(10,\)",
+    ):
         load_policy(path)
 
 

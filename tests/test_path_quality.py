@@ -5,7 +5,7 @@ import csv
 import numpy as np
 import pytest
 
-import shapesort.trainer as trainer_mod
+import shapesort.training_run as run_mod
 from shapesort.baselines import oracle_policy
 from shapesort.cli.eval import main as eval_main
 from shapesort.evaluate import evaluate
@@ -80,7 +80,8 @@ def _table(steps: float) -> TrialTable:
 
 @pytest.mark.parametrize("steps, ratio, stops", [(20.0, 1.05, False), (15.0, 1.05, True), (20.0, None, True)])
 def test_the_run_stops_only_once_the_paths_are_short_enough(steps, ratio, stops, tmp_path, tiny, monkeypatch):
-    monkeypatch.setattr(trainer_mod, "greedy_trial_table", lambda policy: _table(steps))
+    score = (_table(steps).expected_return(), _table(steps).steps_per_trial())
+    monkeypatch.setattr(run_mod, "greedy_score", lambda *args, **kwargs: score)
     result = train(tiny(tmp_path, episodes=4, stop_at_return=150.0, stop_at_steps_ratio=ratio))
     assert result.solved_episode == 1  # the return target is met at once either way
     assert (result.stopped_by, result.episodes) == (("target", 1) if stops else ("episodes", 4))

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-import shapesort.trainer as trainer_mod
+import shapesort.training_run as run_mod
 from conftest import assert_same
 from shapesort.checkpoint import default_file_mode, read_checkpoint, read_model
 from shapesort.config import TrainConfig
@@ -47,7 +47,11 @@ def straight_and_split(tmp_path, tiny):
 def solved_table(monkeypatch):
     """Every greedy evaluation finds a perfect policy."""
     solved = TrialTable(np.full((4, 4), 30.0), np.ones((4, 4), int), np.zeros((4, 4), bool))
-    monkeypatch.setattr(trainer_mod, "greedy_trial_table", lambda policy: solved)
+
+    def score(policy, env_id, env_kwargs, trials, level=None):
+        return solved.expected_return(trials), solved.steps_per_trial()
+
+    monkeypatch.setattr(run_mod, "greedy_score", score)
 
 
 def test_short_run_writes_checkpoint_model_metrics_and_config(trained_run):
@@ -163,7 +167,7 @@ def test_a_short_seeded_run_beats_a_random_policy_by_a_clear_margin(tmp_path):
     assert trained.mean_return > random.mean_return + 40
     # it still loops on some objects (those trials count as failures), but the drops it
     # makes are mostly right, where a random drop is right one time in four
-    confusion = np.array(trained.shape_confusion) + np.array(trained.color_confusion)
+    confusion = np.array(trained.confusion["shape"]) + np.array(trained.confusion["color"])
     assert np.trace(confusion) / confusion.sum() > 0.6
 
 

@@ -251,6 +251,7 @@ class TrainingState:
     # added after 0.1.0, whose checkpoints lack them (and resume with these defaults)
     greedy_steps: float = float("nan")  # the last greedy evaluation's expected steps per trial
     best_steps: float = float("nan")  # those of best.pt
+    level: int | None = None  # a curriculum run's level (None: the env's hardest)
 
 
 def write_checkpoint(folder: Path, state: TrainingState, *, rotate: bool = True) -> None:
@@ -315,6 +316,7 @@ _KINDS: dict[str, type | tuple[type, ...]] = {
     "shapesort_version": str,
     "greedy_steps": (int, float),
     "best_steps": (int, float),
+    "level": _OPTIONAL_INT,
     "env_id": str,
     "env_kwargs": dict,
 }

@@ -9,6 +9,7 @@ a flag or from a JSON or TOML file gets the same checks and the same one-line er
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import json
 import sys
 from dataclasses import fields
@@ -17,7 +18,8 @@ from typing import Any
 
 from shapesort.errors import CheckpointError, ConfigError, TrainingError, one_line
 from shapesort.settings import above, at_least, between, check_fields, check_value, options, setting
-from shapesort.spec import DEFAULT_TRIALS, best_return
+from shapesort.spec import DEFAULT_TRIALS, ENV_ID, ENV_IDS, VARIANTS
+from shapesort.task import task_of
 
 RENDER_CHOICES = ("none", "human")
 DEVICE_CHOICES = ("auto", "cpu", "cuda")
@@ -53,6 +55,17 @@ class TrainConfig:
     resumed run keeps the checkpoint's values and refuses a flag that changes them.
     """
 
+    # ---- the task
+    env: str = setting(ENV_ID, str, choices=ENV_IDS, fixed=True)
+    """the env to train on: v0, or a harder variant of the family (README: the ladder)"""
+    env_kwargs: dict = setting({}, dict, fixed=True)
+    """env keyword arguments as a JSON object, over the id's own, e.g. '{"n_bins": 5}'"""
+    curriculum: bool = setting(False, bool, fixed=True)
+    """sort the first attribute alone at first, and add the next stage each time the greedy
+    return at the current level reaches --curriculum-threshold of that level's best"""
+    curriculum_threshold: float = setting(0.9, float, between(0, 1, open_low=True), fixed=True)
+    """the share of a level's best greedy return that moves a curriculum run to the next level"""
+
     # ---- the run
     episodes: int = setting(500, int, at_least(1))
     """total episodes to reach; a resumed run continues up to this"""
@@ -72,12 +85,13 @@ class TrainConfig:
     """default (solves the task) or paper (the seed paper's exact values)"""
     eval_every: int = setting(1, int, at_least(1))
     """greedy evaluation every this many episodes"""
-    stop_at_return: float | None = setting(150.0, float, optional=True, metavar="R")
-    """stop once the greedy return reaches this, capped at the best possible (30 a trial;
-    'none' trains all episodes)"""
+    stop_at_return: float | str | None = setting("best", float, optional=True, metavar="R", words=("best",))
+    """stop once the greedy return reaches this, capped at the env's best ('best': the best, 150
+    in v0; 'none' trains all episodes)"""
     stop_at_steps_ratio: float | None = setting(1.05, float, at_least(1), optional=True, metavar="X")
     """and stop only once the greedy policy's expected steps per trial are at most X times the
-    shortest possible (14.375): a sorting line pays for every extra move ('none': the return alone)"""
+    shortest possible (14.375 in v0): a sorting line pays for every extra move ('none': the
+    return alone; ignored with a queue, where no shortest path is fixed)"""
     max_env_steps: int | None = setting(None, int, at_least(1), optional=True)
     """also stop after the episode in which this many env steps is reached ('none': no cap)"""
     checkpoint_seconds: float = setting(10.0, float, at_least(0))
@@ -141,6 +155,7 @@ class TrainConfig:
             raise ConfigError("target_sync_episodes and target_sync_steps: one of them must be > 0, got 0 and 0")
         if self.eps_min > self.eps_start:
             raise ConfigError(f"eps_min: expected at most eps_start ({self.eps_start:g}), got {self.eps_min:g}")
+        check_env_kwargs(self.env, self.env_kwargs)
 
     @classmethod
     def from_preset(cls, preset: str = "default", **overrides: Any) -> TrainConfig:
@@ -150,9 +165,16 @@ class TrainConfig:
         return cls(**{**PRESETS[preset], **overrides, "preset": preset})
 
     @property
+    def best_return(self) -> float:
+        """The best episode return of the env at its hardest level."""
+        return task_of(self.env, self.env_kwargs).best_return(self.trials)
+
+    @property
     def stop_target(self) -> float | None:
         """The greedy return to stop at: ``stop_at_return``, capped at the best possible."""
-        return None if self.stop_at_return is None else min(self.stop_at_return, best_return(self.trials))
+        if self.stop_at_return is None:
+            return None
+        return self.best_return if self.stop_at_return == "best" else min(float(self.stop_at_return), self.best_return)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -160,6 +182,27 @@ class TrainConfig:
 
 #: The fields a resumed run may not change (those marked ``fixed``).
 FIXED_ON_RESUME: tuple[str, ...] = tuple(f.name for f in fields(TrainConfig) if f.metadata["fixed"])
+
+
+#: Env kwargs that the config sets through its own fields.
+_OWN_ENV_FIELDS = {"max_trials": "trials", "render_mode": "render", "level": "curriculum"}
+
+
+def check_env_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> None:
+    """Refuse kwargs that the env does not take, or values it refuses, with the env's own words."""
+    from shapesort.env import ShapeSortEnv  # here: --help never imports gymnasium
+
+    for key, own in _OWN_ENV_FIELDS.items():
+        if key in env_kwargs:
+            raise ConfigError(f"env_kwargs: {key!r} is set by --{own.replace('_', '-')}, not in env_kwargs")
+    known = set(inspect.signature(ShapeSortEnv).parameters) - set(_OWN_ENV_FIELDS)
+    unknown = sorted(set(env_kwargs) - known)
+    if unknown:
+        raise ConfigError(f"env_kwargs: unknown keyword {unknown[0]!r}; the env takes {', '.join(sorted(known))}")
+    try:
+        ShapeSortEnv(**{**VARIANTS[env_id], **env_kwargs})
+    except ValueError as err:
+        raise ConfigError(f"env_kwargs for {env_id}: {one_line(err)}") from None
 
 
 def load_config_file(path: Path) -> dict[str, Any]:

@@ -1,13 +1,13 @@
-"""The two-stage shape-and-color sorting environment of the seed paper (sections III-B and IV).
+"""The sorting environment of the seed paper (sections III-B and IV), and its family of variants.
 
 This module depends on gymnasium and numpy only. pygame is imported lazily by
 :mod:`shapesort.rendering`, and only when a frame is drawn, so the env trains on a
 machine with no display and no pygame window ever opens outside ``render_mode="human"``.
+Pixel observations are drawn with numpy by :mod:`shapesort.pixels`.
 """
 
 from __future__ import annotations
 
-import numbers
 from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
@@ -15,49 +15,32 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 
-from shapesort.errors import InvalidAction
+from shapesort.env_inputs import check_positive_int, parse_action, parse_continuous_action, parse_options
+from shapesort.errors import EnvOptionError
+from shapesort.pixels import MIN_FRAME, PixelPainter
+from shapesort.scene import describe_scene
 from shapesort.spec import (
     BOTH_CORRECT_BONUS,
-    COLORS,
     CORRECT_REWARD,
     DEFAULT_TRIALS,
     DROP,
     LEFT,
     MOVE_PX,
     N_ACTIONS,
-    OBS_DIM,
-    SHAPES,
-    STAGES,
     START_X,
     WIDTH,
     WRONG_REWARD,
-    best_return,
-    bin_index,
 )
+from shapesort.task import V0_ATTRIBUTES, SortTask
 
 if TYPE_CHECKING:
     from shapesort.rendering import Renderer
 
-
-def _one_hot_rows() -> np.ndarray:
-    """Observation rows with index 9 (x) left at 0, for every (stage, shape, color)."""
-    rows = np.zeros((STAGES, len(SHAPES), len(COLORS), OBS_DIM), dtype=np.float32)
-    for stage in range(STAGES):
-        for shape in range(len(SHAPES)):
-            for color in range(len(COLORS)):
-                rows[stage, shape, color, 0] = stage
-                rows[stage, shape, color, 1 + shape] = 1.0
-                rows[stage, shape, color, 5 + color] = 1.0
-    return rows
-
-
-# Copying a prebuilt row is about twice as fast as filling a fresh array, and the
-# observation is built on every step (benchmarks/env_speed.py).
-_OBS_ROWS = _one_hot_rows()
+OBS_TYPES = ("vector", "pixels")
 
 
 class ShapeSortEnv(gym.Env):
-    """Sort an object first by shape, then by color.
+    """Sort an object first by shape, then by color (v0); the variants add stages, bins and more.
 
     ## Description
 
@@ -124,12 +107,51 @@ class ShapeSortEnv(gym.Env):
     the last drop no trial is in progress: ``trial`` then equals ``trials_done``, that is
     ``max_trials``, and ``shape`` and ``color`` still name the object just sorted.
 
+    ## Variants
+
+    Each id is this class with the keyword arguments shown; ``gym.make`` kwargs override them.
+    The rules above hold in every variant, stage by stage: +10 or -10 a drop, and +10 more on a
+    trial's last drop when every drop of the trial was right. With ``S`` stages a trial's best
+    return is ``10 S + 10`` and the time limit is ``50 S`` steps a trial.
+
+    | id                      | kwargs                     | stages | obs                 | best return |
+    |-------------------------|----------------------------|--------|---------------------|-------------|
+    | ShapeSort-v0            | (none)                     | 2      | Box (10,)           | 150         |
+    | ShapeSortSize-v0        | attributes=shape,color,size | 3     | Box (14,)           | 200         |
+    | ShapeSortTexture-v0     | ... + texture              | 4      | Box (18,)           | 250         |
+    | ShapeSort6-v0           | n_bins=6                   | 2      | Box (14,)           | 150         |
+    | ShapeSortQueue-v0       | queue=2                    | 2      | Box (26,)           | 150         |
+    | ShapeSortContinuous-v0  | continuous=True            | 2      | Box (10,)           | 150         |
+    | ShapeSortPixels-v0      | obs_type="pixels"          | 2      | Box (64, 64, 3) uint8 | 150       |
+
+    - **Observation** (vector): ``[stage / (S - 1), one-hot of each attribute in stage order,
+      x / 800, one-hot of each queued object]``; a queue slot past the episode's last trial
+      is all zeros. Sizes: small, medium, large, huge. Textures: solid, striped, dotted,
+      checkered. With ``n_bins=6`` shapes add diamond and ring, colors purple and orange, and
+      bin ``i`` covers ``x`` in ``[800 i / 6, 800 (i + 1) / 6)``.
+    - **Observation** (pixels): an RGB frame of ``frame_size`` (64 to 256) square: the top bar
+      lights the stage's segment, the object's sprite shows its shape, color, size and texture
+      at a column that follows x, and the bins of the stage run along the bottom.
+    - **Actions** (continuous): ``Box(-1, 1, (2,), float32)``: ``[move, drop]``. ``move`` times
+      20 px is added to x (clipped to the box first); ``drop > 0`` drops instead of moving.
+    - **Starting state** (queue): the observation also shows the next ``queue`` objects, and
+      each object starts where the previous one was dropped, so where inside a bin the agent
+      drops matters for the next object. Elsewhere every object starts at ``x = 400``.
+    - **Curriculum**: ``level`` (1 to S, default S) sorts only the first ``level`` attributes;
+      ``reset(options={"level": k})`` changes it, and it holds until changed. The observation
+      keeps the full layout at every level; ``best_return`` follows the level.
+    - **Info**: per attribute ``a``: ``a`` (the value's name), ``a_correct``, ``sorted_a``. The
+      count of fully right trials is ``both_correct`` with two stages, ``all_correct`` else.
+
     ## Arguments
 
-    ``ShapeSortEnv(render_mode=None, max_trials=5)``; ``render_mode`` is ``None``,
-    ``"human"`` (a pygame window with the drop animation, at ``metadata["render_fps"]``) or
-    ``"rgb_array"`` (a ``(600, 800, 3)`` uint8 frame, drawn off-screen, no window).
-    ``env.best_return`` is the best episode return, ``30 * max_trials``.
+    ``ShapeSortEnv(render_mode=None, max_trials=5, *, attributes=("shape", "color"), n_bins=4,
+    queue=0, continuous=False, obs_type="vector", frame_size=64, level=None)``;
+    ``render_mode`` is ``None``, ``"human"`` (a pygame window with the drop animation, at
+    ``metadata["render_fps"]``) or ``"rgb_array"`` (an ``(H, 800, 3)`` uint8 frame, drawn
+    off-screen, no window; H is 600 for two stages). ``env.best_return`` is the best episode
+    return at the current level, and ``env.task`` the :class:`SortTask`. A bad argument
+    raises :class:`EnvOptionError` (a ``ValueError``) that names it.
 
     ## Example
 
@@ -147,118 +169,171 @@ class ShapeSortEnv(gym.Env):
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
 
-    def __init__(self, render_mode: str | None = None, max_trials: int = DEFAULT_TRIALS) -> None:
+    def __init__(
+        self,
+        render_mode: str | None = None,
+        max_trials: int = DEFAULT_TRIALS,
+        *,
+        attributes: Any = V0_ATTRIBUTES,
+        n_bins: int = 4,
+        queue: int = 0,
+        continuous: bool = False,
+        obs_type: str = "vector",
+        frame_size: int = MIN_FRAME,
+        level: int | None = None,
+    ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None, 'human' or 'rgb_array', got {render_mode!r}")
-        if isinstance(max_trials, bool) or not isinstance(max_trials, numbers.Integral) or max_trials < 1:
-            raise ValueError(f"max_trials must be a positive integer, got {max_trials!r}")
+            raise EnvOptionError(f"render_mode must be None, 'human' or 'rgb_array', got {render_mode!r}")
         self.render_mode = render_mode
-        self.max_trials: int = int(max_trials)
-        self.observation_space = spaces.Box(0.0, 1.0, shape=(OBS_DIM,), dtype=np.float32)
-        self.action_space = spaces.Discrete(N_ACTIONS)
-        self.best_return = best_return(self.max_trials)
+        self.max_trials: int = check_positive_int("max_trials", max_trials)
+        self.task = task = SortTask(tuple(attributes) if isinstance(attributes, list) else attributes, n_bins, queue)
+        self.level: int = task.level(level)
+        if not isinstance(continuous, bool):
+            raise EnvOptionError(f"continuous must be true or false, got {continuous!r}")
+        if obs_type not in OBS_TYPES:
+            raise EnvOptionError(f"obs_type must be one of {', '.join(OBS_TYPES)}, got {obs_type!r}")
+        self.continuous, self.obs_type = continuous, obs_type
+        self._painter: PixelPainter | None = None
+        if obs_type == "pixels":
+            self._painter = PixelPainter(task, frame_size)
+            self.observation_space: spaces.Space = self._painter.space
+        else:
+            self.observation_space = spaces.Box(0.0, 1.0, shape=(task.obs_dim,), dtype=np.float32)
+        if continuous:
+            self.action_space: spaces.Space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        else:
+            self.action_space = spaces.Discrete(N_ACTIONS)
+        self._rows = task.stage_rows
+        self._names = [task.values[a] for a in task.attributes]
+        self._keys = [(a, f"{a}_correct", f"sorted_{a}") for a in task.attributes]
 
-        self._needs_reset: bool = True
+        self.needs_reset: bool = True
         self._renderer: Renderer | None = None  # created on the first frame
         self._last_drop: dict[str, Any] | None = None
         # Set once the user closes the human window; eval and play then stop cleanly.
         self.window_closed: bool = False
         self._new_episode_state()
 
+    @property
+    def best_return(self) -> float:
+        return self.task.best_return(self.max_trials, self.level)
+
     # ----------------------------------------------------------------------- dynamics
     def _new_episode_state(self) -> None:
         self.stage = 0
         self.trial = 0
-        self.shape = 0
-        self.color = 0
-        self.x = START_X
+        self.values = [0] * self.task.stages
+        self.object = 0
+        self.upcoming: list[list[int]] = []  # the queued objects, next first
+        self.x: float = START_X
         self.score = 0.0
-        self.shape_drop_correct = False
-        self.shape_correct = 0
-        self.color_correct = 0
-        self.both_correct = 0
+        self.trial_right = True
+        self.correct = [0] * self.task.stages
+        self.all_correct = 0
         self.steps_in_trial = 0
 
-    def _new_object(self) -> None:
-        self.shape = int(self.np_random.integers(len(SHAPES)))
-        self.color = int(self.np_random.integers(len(COLORS)))
-        self.x = START_X
+    def _draw(self) -> list[int]:
+        # one draw per attribute, in stage order: v0 draws its shape, then its color
+        n = self.task.n_bins
+        return [int(self.np_random.integers(n)) for _ in self.task.attributes]
+
+    def _new_object(self, first: bool = False) -> None:
+        if self.task.queue:
+            if first:
+                ahead = min(self.task.queue, self.max_trials - 1)
+                self.values, self.upcoming = self._draw(), [self._draw() for _ in range(ahead)]
+            else:  # the queue moves up; it draws only objects the episode will reach
+                self.values = self.upcoming.pop(0)
+                if self.trial + self.task.queue < self.max_trials:
+                    self.upcoming.append(self._draw())
+            self._queue_obs = self.task.queue_one_hots(self.upcoming)
+        else:
+            self.values = self._draw()
+        self.object = self.task.object_index(self.values)
+        if first or not self.task.queue:  # a queued object starts where the last was dropped
+            self.x = START_X
         self.stage = 0
-        self.shape_drop_correct = False
+        self.trial_right = True
         self.steps_in_trial = 0
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
-        fixed = _parse_options(options)
+        fixed = parse_options(options, self.task)
+        self.level = fixed.pop("level", self.level)
         self._new_episode_state()
-        self._new_object()
-        # Draw both indices even when fixed, so options never shift the random stream.
-        if "shape" in fixed:
-            self.shape = fixed["shape"]
-        if "color" in fixed:
-            self.color = fixed["color"]
-        self._needs_reset = False
+        self._new_object(first=True)
+        # Draw every value even when fixed, so options never shift the random stream.
+        for stage, name in enumerate(self.task.attributes):
+            if name in fixed:
+                self.values[stage] = fixed[name]
+        self.object = self.task.object_index(self.values)
+        self.needs_reset = False
         self._last_drop = None
         if self.render_mode == "human":
             self.render()
         return self._obs(), self._info(False)
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        if self._needs_reset:
+        if self.needs_reset:
             raise ResetNeeded("step() called before reset() or after the episode ended: call env.reset() first")
-        action = _parse_action(action)
+        if self.continuous:
+            move, drop = parse_continuous_action(action)
+        else:
+            action = parse_action(action)
+            drop, move = action == DROP, -1.0 if action == LEFT else 1.0
         self.steps_in_trial += 1
-        if action != DROP:  # a move: the common step, kept short (benchmarks/env_speed.py)
-            self.x = max(0, self.x - MOVE_PX) if action == LEFT else min(WIDTH, self.x + MOVE_PX)
+        if not drop:  # a move: the common step, kept short (benchmarks/env_speed.py)
+            if self.continuous:
+                self.x = min(float(WIDTH), max(0.0, self.x + move * MOVE_PX))
+            else:
+                self.x = max(0, self.x - MOVE_PX) if move < 0 else min(WIDTH, self.x + MOVE_PX)
             if self.render_mode == "human":
                 self.render()
             return self._obs(), 0.0, False, False, self._info(False)
+        return self._drop()
 
-        # a drop: into the bin under the object
+    def _drop(self) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """A drop into the bin under the object: score it, then the next stage or object."""
         terminated = trial_end = False
-        drop_stage, drop_x, drop_bin = self.stage, self.x, bin_index(self.x)
-        sorted_shape, sorted_color = self.shape, self.color
-        if self.stage == 0:
-            correct = drop_bin == self.shape
-            reward = CORRECT_REWARD if correct else WRONG_REWARD
-            self.shape_drop_correct = correct
-            self.shape_correct += int(correct)
-            self.stage = 1  # same object, same x, now on the color conveyor
+        drop_stage, drop_x, drop_bin = self.stage, self.x, self.task.bin_index(self.x)
+        dropped_values = self.values
+        correct = drop_bin == self.values[self.stage]
+        reward = CORRECT_REWARD if correct else WRONG_REWARD
+        self.correct[self.stage] += int(correct)
+        self.trial_right = self.trial_right and correct
+        if self.stage + 1 < self.level:
+            self.stage += 1  # same object, same x, now on the next conveyor
         else:
-            correct = drop_bin == self.color
-            reward = CORRECT_REWARD if correct else WRONG_REWARD
-            if correct and self.shape_drop_correct:
+            if self.trial_right:
                 reward += BOTH_CORRECT_BONUS
-                self.both_correct += 1
-            self.color_correct += int(correct)
+                self.all_correct += 1
             self.trial += 1
             trial_end = True
             if self.trial >= self.max_trials:
                 terminated = True
-                self._needs_reset = True
+                self.needs_reset = True
             else:
                 self._new_object()
         self.score += reward
         if self.render_mode == "human":
             # what the drop animation shows: the object as it was before it left
-            self._last_drop = {
-                "stage": drop_stage,
-                "x": drop_x,
-                "bin": drop_bin,
-                "shape": sorted_shape,
-                "color": sorted_color,
-                "correct": correct,
-            }
+            self._last_drop = {"stage": drop_stage, "x": drop_x, "bin": drop_bin, "values": dropped_values}
+            self._last_drop["correct"] = correct
             self.render()
             self._last_drop = None
-        info = self._info(True, drop_stage, drop_bin, correct, sorted_shape, sorted_color, trial_end)
+        info = self._info(True, drop_stage, drop_bin, correct, dropped_values, trial_end)
         return self._obs(), reward, terminated, False, info
 
     def _obs(self) -> np.ndarray:
-        obs = _OBS_ROWS[self.stage, self.shape, self.color].copy()
-        obs[9] = self.x / WIDTH
+        if self._painter is not None:
+            return self._painter.paint(self.stage, self.object, self.x)
+        obs = self._rows[self.stage, self.object].copy()
+        x_index = self.task.x_index
+        obs[x_index] = self.x / WIDTH
+        if self.task.queue:
+            obs[x_index + 1 :] = self._queue_obs
         return obs
 
     def _info(
@@ -267,31 +342,24 @@ class ShapeSortEnv(gym.Env):
         drop_stage: int = -1,
         drop_bin: int = -1,
         correct: bool = False,
-        sorted_shape: int = -1,
-        sorted_color: int = -1,
+        dropped_values: list[int] | None = None,
         trial_end: bool = False,
     ) -> dict[str, Any]:
-        # positional: this runs on every step, and keyword passing costs measurably here
-        return {
-            "stage": self.stage,
-            "trial": self.trial,
-            "shape": SHAPES[self.shape],
-            "color": COLORS[self.color],
-            "x": self.x,
-            "score": self.score,
-            "trials_done": self.trial,
-            "shape_correct": self.shape_correct,
-            "color_correct": self.color_correct,
-            "both_correct": self.both_correct,
-            "steps_in_trial": self.steps_in_trial,
-            "dropped": dropped,
-            "drop_stage": drop_stage,
-            "drop_bin": drop_bin,
-            "correct": bool(correct),
-            "sorted_shape": sorted_shape,
-            "sorted_color": sorted_color,
-            "trial_end": trial_end,
-        }
+        # keys in v0's order, whatever the attributes (this runs on every step)
+        info: dict[str, Any] = {"stage": self.stage, "trial": self.trial}
+        keys, values = self._keys, self.values
+        for i, names in enumerate(self._names):
+            info[keys[i][0]] = names[values[i]]
+        info["x"], info["score"], info["trials_done"] = self.x, self.score, self.trial
+        for i, count in enumerate(self.correct):
+            info[keys[i][1]] = count
+        info[self.task.success_key] = self.all_correct
+        info["steps_in_trial"], info["dropped"], info["drop_stage"] = self.steps_in_trial, dropped, drop_stage
+        info["drop_bin"], info["correct"] = drop_bin, bool(correct)
+        for i in range(len(keys)):
+            info[keys[i][2]] = -1 if dropped_values is None else dropped_values[i]
+        info["trial_end"] = trial_end
+        return info
 
     # ----------------------------------------------------------------------- rendering
     def render(self) -> np.ndarray | None:
@@ -305,31 +373,13 @@ class ShapeSortEnv(gym.Env):
         if self._renderer is None:
             from shapesort.rendering import Renderer  # lazy: pygame only when drawing
 
-            self._renderer = Renderer(human=self.render_mode == "human", fps=self.metadata["render_fps"])
-        scene = self._scene()
+            self._renderer = Renderer(self.task, human=self.render_mode == "human", fps=self.metadata["render_fps"])
+        scene = describe_scene(self)
         if self.render_mode == "rgb_array":
             return self._renderer.frame(scene)
         if not self._renderer.show(scene, drop=self._last_drop):
             self.window_closed = True
         return None
-
-    def _scene(self) -> dict[str, Any]:
-        drops = self.shape_correct + self.color_correct
-        # Drops made so far: two per finished trial, plus the shape drop of the trial in
-        # progress (stage 1). After the last trial the stage stays 1 but no trial is open.
-        open_trial = self.trial < self.max_trials
-        attempts = 2 * self.trial + (self.stage if open_trial else 0)
-        return {
-            "stage": self.stage,
-            "trial": min(self.trial, self.max_trials - 1),
-            "max_trials": self.max_trials,
-            "shape": self.shape,
-            "color": self.color,
-            "x": self.x,
-            "score": self.score,
-            "accuracy": (drops / attempts) if attempts else None,
-            "finished": self._needs_reset and self.trial >= self.max_trials,
-        }
 
     # ----------------------------------------------------------------------- RNG state
     def get_rng_state(self) -> dict[str, Any]:
@@ -346,50 +396,3 @@ class ShapeSortEnv(gym.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
-
-
-def _parse_action(action: Any) -> int:
-    """Accept a Python or NumPy integer (or a 0-d integer array) in {0, 1, 2}."""
-    # The common cases first, without the general checks (bool is not type int)
-    if (type(action) is int or type(action) is np.int64) and 0 <= action <= 2:
-        return int(action)
-    value = action
-    if isinstance(value, np.ndarray):
-        if value.ndim != 0 and value.shape != (1,):
-            raise InvalidAction(f"action must be one integer in {{0, 1, 2}}, got an array of shape {value.shape}")
-        value = value.reshape(()).item()
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
-        raise InvalidAction(
-            f"action must be an integer in {{0, 1, 2}} (0 left, 1 right, 2 drop), "
-            f"got {action!r} of type {type(action).__name__}"
-        )
-    value = int(value)
-    if not 0 <= value <= 2:
-        raise InvalidAction(f"action must be 0 (left), 1 (right) or 2 (drop), got {value}")
-    return value
-
-
-def _parse_options(options: Any) -> dict[str, int]:
-    if options is None:
-        return {}
-    if not isinstance(options, dict):
-        raise ValueError(f"options must be a dict or None, got {type(options).__name__}")
-    unknown = set(options) - {"shape", "color"}
-    if unknown:
-        raise ValueError(f"unknown reset option(s) {sorted(unknown)}; valid options are 'shape' and 'color'")
-    fixed = {}
-    for key, names in (("shape", SHAPES), ("color", COLORS)):
-        if key not in options or options[key] is None:
-            continue
-        value = options[key]
-        if isinstance(value, str):
-            if value not in names:
-                raise ValueError(f"options[{key!r}] must be one of {list(names)}, got {value!r}")
-            fixed[key] = names.index(value)
-        elif isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_)):
-            if not 0 <= int(value) < len(names):
-                raise ValueError(f"options[{key!r}] index must be in 0..{len(names) - 1}, got {value}")
-            fixed[key] = int(value)
-        else:
-            raise ValueError(f"options[{key!r}] must be a name from {list(names)} or an index, got {value!r}")
-    return fixed

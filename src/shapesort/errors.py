@@ -21,6 +21,10 @@ class InvalidAction(ShapeSortError, gymnasium.error.InvalidAction, ValueError):
     """
 
 
+class EnvOptionError(ShapeSortError, ValueError):
+    """An env keyword argument, ``--env-kwargs`` value or reset option that the env family lacks."""
+
+
 class DisplayUnavailable(ShapeSortError, RuntimeError):
     """``render_mode="human"`` was asked for on a machine with no display."""
 

@@ -7,6 +7,7 @@ not finish counts as a wrong sort in the accuracies.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -16,9 +17,10 @@ import gymnasium as gym
 import numpy as np
 
 from shapesort.checkpoint import BEST_NAME, CHECKPOINT_NAME, MODEL_NAME, ModelFile, read_model
+from shapesort.env import ShapeSortEnv
 from shapesort.errors import CheckpointError, one_line
 from shapesort.registration import make_env, shapesort_env
-from shapesort.spec import COLORS, DEFAULT_EVAL_SEED, DEFAULT_TRIALS, N_ACTIONS, OBS_DIM, SHAPES, shortest_trial
+from shapesort.spec import DEFAULT_EVAL_SEED, DEFAULT_TRIALS, ENV_ID, VARIANTS
 from shapesort.trial_table import Policy
 
 if TYPE_CHECKING:
@@ -29,32 +31,57 @@ if TYPE_CHECKING:
 class EvalMetrics:
     """What ``evaluate`` measures over its episodes.
 
-    The accuracies and the both-correct rate are over every trial the episodes should have
+    The accuracies and the all-correct rate are over every trial the episodes should have
     had (``episodes * max_trials``): a trial left unfinished by a truncation is a failure.
     """
 
     episodes: int
     mean_return: float
     std_return: float
-    shape_accuracy: float
-    color_accuracy: float
-    both_correct_rate: float
+    best_return: float  # the env's best episode return (150 in v0)
+    #: the share of trials with every stage right (v0 calls it both_correct_rate)
+    all_correct_rate: float
     mean_steps_per_trial: float
     truncated_episodes: int
     #: the shortest possible steps per trial for the objects these episodes drew (14.375 for
-    #: uniformly random objects), and that over mean_steps_per_trial: 1.0 is a perfect path
+    #: uniformly random objects in v0), and that over mean_steps_per_trial: 1.0 is a perfect path
     optimal_steps_per_trial: float = 0.0
     path_efficiency: float = 0.0
+    accuracy: dict[str, float] = field(default_factory=dict)  # per attribute: the share of right drops
+    confusion: dict[str, list[list[int]]] = field(default_factory=dict)  # per attribute: [true value][bin]
     returns: list[float] = field(default_factory=list)
-    shape_confusion: list[list[int]] = field(default_factory=list)  # [true shape][bin]
-    color_confusion: list[list[int]] = field(default_factory=list)  # [true color][bin]
     window_closed: bool = False
 
+    # v0's names, kept for code written against 0.1
+    @property
+    def shape_accuracy(self) -> float:
+        return self.accuracy.get("shape", 0.0)
+
+    @property
+    def color_accuracy(self) -> float:
+        return self.accuracy.get("color", 0.0)
+
+    @property
+    def both_correct_rate(self) -> float:
+        return self.all_correct_rate
+
+    @property
+    def shape_confusion(self) -> list[list[int]]:
+        return self.confusion.get("shape", [])
+
+    @property
+    def color_confusion(self) -> list[list[int]]:
+        return self.confusion.get("color", [])
+
     def summary(self) -> dict[str, Any]:
-        """The headline figures, as ``shapesort-eval --json`` prints them."""
+        """The headline figures, as ``shapesort-eval --json`` prints them: v0's keys, and one
+        ``<attribute>_accuracy`` and ``<attribute>_confusion`` per attribute."""
         data = asdict(self)
-        data.pop("returns")
-        data.pop("window_closed")
+        for key in ("returns", "window_closed", "accuracy", "confusion"):
+            data.pop(key)
+        data["both_correct_rate"] = self.all_correct_rate
+        data.update({f"{a}_accuracy": v for a, v in self.accuracy.items()})
+        data.update({f"{a}_confusion": v for a, v in self.confusion.items()})
         return data
 
 
@@ -64,11 +91,13 @@ def evaluate(
     episodes: int = 100,
     seed: int = DEFAULT_EVAL_SEED,
     max_trials: int = DEFAULT_TRIALS,
+    env_id: str = ENV_ID,
+    env_kwargs: dict[str, Any] | None = None,
     render_mode: str | None = None,
     on_frame: Callable[[np.ndarray], None] | None = None,
     frame_episodes: int | None = None,
 ) -> EvalMetrics:
-    """Run ``episodes`` greedy episodes of ShapeSort-v0 and measure them.
+    """Run ``episodes`` greedy episodes of ``env_id`` (default ShapeSort-v0) and measure them.
 
     The first reset uses ``seed``; later ones continue the env's stream, so one seed fixes
     the whole evaluation. With ``render_mode="rgb_array"`` each frame of the first
@@ -77,7 +106,8 @@ def evaluate(
     """
     if episodes < 1:
         raise ValueError(f"episodes must be positive, got {episodes}")
-    env = make_env(max_trials=max_trials, render_mode=render_mode)
+    env = make_env(env_id, max_trials=max_trials, render_mode=render_mode, **(env_kwargs or {}))
+    task = shapesort_env(env).task
     played: list[_Episode] = []
     closed = False
     try:
@@ -91,6 +121,7 @@ def evaluate(
                 closed = True
                 break
             played.append(episode)
+        best = shapesort_env(env).best_return
     finally:
         env.close()
     n = len(played)
@@ -100,20 +131,22 @@ def evaluate(
     # over the trials the objects were drawn for (a truncation leaves the rest undrawn)
     drawn = sum(min(e.info["trial"] + 1, max_trials) for e in played)
     optimal = sum(e.shortest_steps for e in played) / drawn if drawn else 0.0
+    confusion = {
+        a: sum((e.confusion[s] for e in played), _confusion(task.n_bins)) for s, a in enumerate(task.attributes)
+    }
     return EvalMetrics(
         episodes=n,
         mean_return=float(np.mean(returns)) if n else 0.0,
         std_return=float(np.std(returns)) if n else 0.0,
-        shape_accuracy=sum(e.info["shape_correct"] for e in played) / trials,
-        color_accuracy=sum(e.info["color_correct"] for e in played) / trials,
-        both_correct_rate=sum(e.info["both_correct"] for e in played) / trials,
+        best_return=best,
+        all_correct_rate=sum(e.info[task.success_key] for e in played) / trials,
         mean_steps_per_trial=steps / trials,
         optimal_steps_per_trial=optimal,
         path_efficiency=optimal / (steps / trials) if steps else 0.0,
         truncated_episodes=sum(e.truncated for e in played),
+        accuracy={a: sum(e.info[f"{a}_correct"] for e in played) / trials for a in task.attributes},
+        confusion={a: c.tolist() for a, c in confusion.items()},
         returns=returns,
-        shape_confusion=sum((e.shape_confusion for e in played), _confusion(SHAPES)).tolist(),
-        color_confusion=sum((e.color_confusion for e in played), _confusion(COLORS)).tolist(),
         window_closed=closed,
     )
 
@@ -124,13 +157,12 @@ class _Episode:
     steps: int
     truncated: bool  # cut by the time limit, not ended by the last drop
     info: dict[str, Any]  # after the last step
-    shape_confusion: np.ndarray  # [true shape][bin]
-    color_confusion: np.ndarray
+    confusion: list[np.ndarray]  # per stage: [true value][bin]
     shortest_steps: int = 0  # the fewest steps that would have sorted each object it drew
 
 
-def _confusion(names: tuple[str, ...]) -> np.ndarray:
-    return np.zeros((len(names), len(names)), dtype=np.int64)
+def _confusion(n_bins: int) -> np.ndarray:
+    return np.zeros((n_bins, n_bins), dtype=np.int64)
 
 
 def _play(
@@ -138,40 +170,48 @@ def _play(
 ) -> _Episode | None:
     """One greedy episode from ``obs``; None if the human window was closed during it."""
     inner = shapesort_env(env)
+    task, discrete = inner.task, not inner.continuous
 
     def draw() -> None:
         frame = inner.render()
         if on_frame is not None and frame is not None:
             on_frame(frame)
 
+    def shortest() -> int:  # from where this object starts (the last drop's x with a queue)
+        return task.shortest_trial(inner.values, inner.level, inner.x)
+
     if on_frame is not None:
         draw()
-    episode = _Episode(0.0, 0, False, {}, _confusion(SHAPES), _confusion(COLORS))
-    episode.shortest_steps = shortest_trial(inner.shape, inner.color)
+    episode = _Episode(0.0, 0, False, {}, [_confusion(task.n_bins) for _ in task.attributes], shortest())
+    sorted_keys = [f"sorted_{a}" for a in task.attributes]
     while True:
-        obs, reward, terminated, truncated, info = env.step(int(policy(obs[None])[0]))
+        action = policy(obs[None])[0]
+        obs, reward, terminated, truncated, info = env.step(int(action) if discrete else action)
         episode.episode_return += float(reward)
         episode.steps += 1
         if info["dropped"]:
-            shape_stage = info["drop_stage"] == 0
-            true = info["sorted_shape"] if shape_stage else info["sorted_color"]
-            (episode.shape_confusion if shape_stage else episode.color_confusion)[true, info["drop_bin"]] += 1
+            stage = info["drop_stage"]
+            episode.confusion[stage][info[sorted_keys[stage]], info["drop_bin"]] += 1
         if on_frame is not None:
             draw()
         if inner.render_mode == "human" and inner.window_closed:
             return None
         if info["trial_end"] and not terminated:  # a new object
-            episode.shortest_steps += shortest_trial(inner.shape, inner.color)
+            episode.shortest_steps += shortest()
         if terminated or truncated:
             episode.truncated, episode.info = bool(truncated and not terminated), info
             return episode
 
 
 # --------------------------------------------------------------------------- model files
-def load_policy(path: Path, device: str = "cpu") -> tuple[GreedyPolicy, ModelFile]:
+def load_policy(
+    path: Path, device: str = "cpu", *, env_id: str | None = None, env_kwargs: dict[str, Any] | None = None
+) -> tuple[GreedyPolicy, ModelFile]:
     """Load a model (``model.pt``/``best.pt``) or a training checkpoint as a greedy policy.
 
-    Returns ``(GreedyPolicy, model_file)``; raises ``CheckpointError`` naming the file.
+    The policy is checked against the env it will play: ``env_id`` with ``env_kwargs``, by
+    default the model's own. Returns ``(GreedyPolicy, model_file)``; raises
+    ``CheckpointError`` naming the file, and both envs when the spaces differ.
     """
     from shapesort.agent import GreedyPolicy, QNetwork
 
@@ -182,11 +222,34 @@ def load_policy(path: Path, device: str = "cpu") -> tuple[GreedyPolicy, ModelFil
         net.load_state_dict(model.policy_net)
     except (KeyError, TypeError, ValueError, RuntimeError) as err:
         raise CheckpointError(f"{path}: does not hold a matching Q-network ({one_line(err)})") from None
-    if net.obs_dim != OBS_DIM or net.n_actions != N_ACTIONS:
-        raise CheckpointError(
-            f"{path}: network is {net.obs_dim}->{net.n_actions}, ShapeSort needs {OBS_DIM}->{N_ACTIONS}"
-        )
+    _check_spaces(path, net, model, env_id, env_kwargs)
     return GreedyPolicy(net, device), model
+
+
+def model_env(model: ModelFile) -> tuple[str, dict[str, Any], int]:
+    """The env a model was trained on: its id, its kwargs (without max_trials) and its trials."""
+    kwargs = dict(model.env_kwargs)
+    trials = int(kwargs.pop("max_trials", DEFAULT_TRIALS))
+    return model.env_id, kwargs, trials
+
+
+def _check_spaces(
+    path: Path, net: Any, model: ModelFile, env_id: str | None, env_kwargs: dict[str, Any] | None
+) -> None:
+    own_id, own_kwargs, _ = model_env(model)
+    target = own_id if env_id is None else env_id
+    kwargs = own_kwargs if env_id is None and env_kwargs is None else dict(env_kwargs or {})
+    if target not in VARIANTS:
+        raise CheckpointError(f"{path}: made for env {target!r}, which shapesort does not register")
+    env = ShapeSortEnv(**{**VARIANTS[target], **kwargs})
+    obs_shape, n_actions = env.observation_space.shape, getattr(env.action_space, "n", None)
+    if obs_shape != (net.obs_dim,) or n_actions != net.n_actions:
+        trained = own_id + (f" {json.dumps(own_kwargs)}" if own_kwargs else "")
+        raise CheckpointError(
+            f"{path}: the model (trained on {trained}) takes {net.obs_dim} observations and gives "
+            f"{net.n_actions} actions, but {target} has observations of shape {obs_shape} and "
+            f"{env.action_space} actions"
+        )
 
 
 def find_model(path: Path) -> tuple[Path, str | None]:

@@ -7,10 +7,11 @@ Esc or Q (or closing the window) quits with a summary. The CLI is :mod:`shapesor
 from __future__ import annotations
 
 import sys
-from typing import IO
+from typing import IO, Any
 
+from shapesort.errors import EnvOptionError
 from shapesort.registration import make_env, shapesort_env
-from shapesort.spec import DEFAULT_TRIALS, DROP, LEFT, RIGHT
+from shapesort.spec import DEFAULT_TRIALS, DROP, ENV_ID, LEFT, RIGHT
 
 
 def _key_actions() -> dict[int, int]:
@@ -32,13 +33,18 @@ def play(
     seed: int | None = None,
     max_episodes: int | None = None,
     out: IO[str] | None = None,
+    env_id: str = ENV_ID,
+    env_kwargs: dict[str, Any] | None = None,
 ) -> list[float]:
     """Run the keyboard game until the player quits; returns each finished episode's return.
 
     Raises ``DisplayUnavailable`` when there is no display to open the window on.
     """
     out = out or sys.stdout
-    env = make_env(max_trials=trials, render_mode="human")
+    env = make_env(env_id, max_trials=trials, render_mode="human", **(env_kwargs or {}))
+    if shapesort_env(env).continuous:
+        env.close()
+        raise EnvOptionError(f"{env_id}: continuous actions cannot be played with keys; pick a discrete variant")
     returns: list[float] = []
     try:
         window = shapesort_env(env)
@@ -66,7 +72,7 @@ def play(
                         returns.append(info["score"])
                         print(
                             f"episode {len(returns)}: score {info['score']:+.0f}, "
-                            f"{info['both_correct']}/{trials} trials fully right "
+                            f"{info[window.task.success_key]}/{trials} trials fully right "
                             "(Space or R: play again, Esc: quit)",
                             file=out,
                         )

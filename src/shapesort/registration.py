@@ -1,7 +1,8 @@
 """The registered env ids, and :func:`make_env`, the ``gym.make`` whose time limit follows the trials.
 
-Gymnasium 1.x has no plugin entry points, so the package registers its ids on import (as
-MiniGrid does); registering twice is harmless.
+One env class behind a family of ids, as MiniGrid registers its variants. Gymnasium 1.x has
+no plugin entry points, so the package registers its ids on import; registering twice is
+harmless.
 """
 
 from __future__ import annotations
@@ -12,21 +13,31 @@ import gymnasium as gym
 from gymnasium.envs.registration import register, registry
 
 from shapesort.env import ShapeSortEnv
-from shapesort.spec import DEFAULT_TRIALS, time_limit
+from shapesort.errors import EnvOptionError
+from shapesort.spec import DEFAULT_TRIALS, ENV_ID, ENV_IDS, VARIANTS
+from shapesort.task import task_of
 
-ENV_ID = "shapesort/ShapeSort-v0"
+__all__ = ["ENV_ID", "ENV_IDS", "VARIANTS", "make_env", "register_envs", "shapesort_env", "task_of"]
 
 
 def register_envs() -> None:
-    if ENV_ID not in registry:
-        # 100 steps a trial at the default 5 trials; make_env keeps that ratio for other counts
-        register(id=ENV_ID, entry_point="shapesort.env:ShapeSortEnv", max_episode_steps=time_limit(DEFAULT_TRIALS))
+    for env_id, kwargs in VARIANTS.items():
+        if env_id not in registry:
+            # 50 steps a stage a trial at the default 5 trials; make_env keeps that for other counts
+            limit = task_of(env_id).time_limit(DEFAULT_TRIALS)
+            register(id=env_id, entry_point="shapesort.env:ShapeSortEnv", max_episode_steps=limit, kwargs=kwargs)
 
 
-def make_env(*, max_trials: int = DEFAULT_TRIALS, render_mode: str | None = None, **kwargs: Any) -> gym.Env:
-    """``gym.make`` of ShapeSort-v0 whose time limit scales with ``max_trials`` (100 steps a trial)."""
-    kwargs.setdefault("max_episode_steps", time_limit(max_trials))
-    return gym.make(ENV_ID, max_trials=max_trials, render_mode=render_mode, **kwargs)
+def make_env(
+    env_id: str = ENV_ID, *, max_trials: int = DEFAULT_TRIALS, render_mode: str | None = None, **kwargs: Any
+) -> gym.Env:
+    """``gym.make`` of a shapesort id whose time limit scales with ``max_trials`` (50 steps a
+    stage a trial); other kwargs go to the env."""
+    if env_id not in VARIANTS:
+        raise EnvOptionError(f"unknown env id {env_id!r}; shapesort registers {', '.join(ENV_IDS)}")
+    wrapper_kwargs = {k: kwargs.pop(k) for k in ("max_episode_steps", "disable_env_checker") if k in kwargs}
+    wrapper_kwargs.setdefault("max_episode_steps", task_of(env_id, kwargs).time_limit(max_trials))
+    return gym.make(env_id, max_trials=max_trials, render_mode=render_mode, **kwargs, **wrapper_kwargs)
 
 
 def shapesort_env(env: gym.Env) -> ShapeSortEnv:

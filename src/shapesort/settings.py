@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import ast
 import inspect
+import json
 import math
 import sys
 import textwrap
@@ -58,6 +59,7 @@ def setting(
     fixed: bool = False,
     positional: bool = False,
     metavar: str | None = None,
+    words: Sequence[str] = (),
 ) -> Any:
     """A dataclass field that is also an option; its docstring, just below it, is its help.
 
@@ -69,6 +71,8 @@ def setting(
         optional: ``None`` is allowed too (``none`` on the command line).
         fixed: a resumed training run may not change it (the learner's settings).
         positional: a positional argument taking one or more values (a list).
+        words: strings a numeric field also takes, each meaning what its help says (``best``).
+        ``type=dict`` takes a JSON object (``--env-kwargs '{"n_bins": 6}'``).
     """
     metadata = {
         "help": "",
@@ -79,8 +83,11 @@ def setting(
         "fixed": fixed,
         "positional": positional,
         "metavar": metavar,
+        "words": tuple(words),
     }
-    if isinstance(default, list):
+    if isinstance(default, (list, dict)):
+        if isinstance(default, dict):
+            return field(default_factory=lambda: dict(default), metadata=metadata)
         return field(default_factory=lambda: list(default), metadata=metadata)
     return field(default=default, metadata=metadata)
 
@@ -128,9 +135,11 @@ def expected(f: Field) -> str:
     elif kind is int and bounds is not None and bounds[1] == ">= 1":
         words = "a positive integer"
     else:
-        words = {int: "an integer", float: "a number", str: "a string", Path: "a path"}[kind]
+        words = {int: "an integer", float: "a number", str: "a string", Path: "a path", dict: "a JSON object"}[kind]
         if bounds is not None:
             words += " " + bounds[1]
+        if m.get("words"):
+            words += ", " + ", ".join(m["words"])
     if m["positional"]:
         words = "one or more of " + words.removeprefix("a ").removeprefix("an ") + "s"
     return words + (" or none" if m["optional"] else "")
@@ -150,6 +159,8 @@ def _check_one(f: Field, value: Any) -> Any:
     m = f.metadata
     if value is None and m["optional"]:
         return None
+    if isinstance(value, str) and value in m.get("words", ()):
+        return value
     kind = m["type"]
     number = isinstance(value, (int, float)) and not isinstance(value, bool)
     if kind is bool:
@@ -163,6 +174,8 @@ def _check_one(f: Field, value: Any) -> Any:
     elif kind is Path:
         ok = isinstance(value, (str, Path))
         value = Path(value) if ok else value
+    elif kind is dict:
+        ok = isinstance(value, dict) and all(isinstance(k, str) for k in value)
     else:
         ok = isinstance(value, str)
     ok = ok and (not m["choices"] or value in m["choices"])
@@ -186,13 +199,17 @@ def _flag_parser(f: Field) -> Callable[[str], Any]:
         value: Any = text
         if f.metadata["optional"] and text.lower() in ("none", "off"):
             return None
+        if text in f.metadata.get("words", ()):
+            return text
         try:
-            if kind is int:
+            if kind is dict:
+                value = json.loads(text)
+            elif kind is int:
                 value = int(text)
             elif kind is float:
                 value = float(text)
             return _check_one(f, value)
-        except (ValueError, ConfigError):
+        except (ValueError, ConfigError):  # json.JSONDecodeError is a ValueError
             raise argparse.ArgumentTypeError(f"expected {expected(f)}, got {text!r}") from None
 
     return parse
@@ -229,7 +246,7 @@ def add_options(parser: argparse.ArgumentParser, options: type, *, notes: dict[s
             )
 
 
-_METAVARS = {int: "N", float: "X", str: "TEXT", Path: "PATH"}
+_METAVARS = {int: "N", float: "X", str: "TEXT", Path: "PATH", dict: "JSON"}
 
 
 def parse_options(options: type, parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> tuple[Any, set[str]]:

@@ -6,11 +6,22 @@ with them. This module imports nothing of the package, so every other module can
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 # ---- the objects: bins follow this order in both stages (a one-hot index is a bin index)
 SHAPES: tuple[str, ...] = ("circle", "triangle", "square", "cross")
 COLORS: tuple[str, ...] = ("red", "green", "blue", "yellow")
+#: Every attribute an object can be sorted by, and its values in bin order. v0 sorts by the
+#: first four shapes and colors; ``n_bins=6`` uses all six, and the seed's Future Work asks
+#: for size and texture ("add object attributes (e.g. size, texture)").
+ATTRIBUTE_VALUES: dict[str, tuple[str, ...]] = {
+    "shape": (*SHAPES, "diamond", "ring"),
+    "color": (*COLORS, "purple", "orange"),
+    "size": ("small", "medium", "large", "huge"),
+    "texture": ("solid", "striped", "dotted", "checkered"),
+}
 STAGES = 2  # stage 0 sorts by shape, stage 1 by color
 N_BINS = len(SHAPES)
 N_OBJECTS = len(SHAPES) * len(COLORS)  # 16 distinct (shape, color) objects
@@ -33,30 +44,45 @@ OBS_DIM = 1 + len(SHAPES) + len(COLORS) + 1
 # ---- rewards (paper, section IV)
 CORRECT_REWARD = 10.0
 WRONG_REWARD = -10.0
-BOTH_CORRECT_BONUS = 10.0  # on the color drop, when the shape drop of the trial was right too
+BOTH_CORRECT_BONUS = 10.0  # on a trial's last drop, when every drop of the trial was right
 #: The best return of one trial: two right drops and the bonus.
 TRIAL_BEST_RETURN = 2 * CORRECT_REWARD + BOTH_CORRECT_BONUS
 
 # ---- episodes
 DEFAULT_TRIALS = 5
-#: Steps per trial that the registered time limit allows. The seed's game had no limit, so a
-#: policy that never drops never ended. An optimal trial needs at most 34 steps (11 moves, a
-#: drop, 21 moves, a drop), so 100 leaves room for exploration and still cuts a loop off.
-STEPS_PER_TRIAL_LIMIT = 100
+#: Steps per stage that the registered time limit allows. The seed's game had no limit, so a
+#: policy that never drops never ended. An optimal v0 trial needs at most 34 steps (11 moves, a
+#: drop, 21 moves, a drop), so 100 a trial leaves room for exploration and still cuts a loop off.
+STEPS_PER_STAGE_LIMIT = 50
+STEPS_PER_TRIAL_LIMIT = STEPS_PER_STAGE_LIMIT * STAGES
+
+# ---- the registered family: one env class behind these ids, as MiniGrid registers its variants
+ENV_ID = "shapesort/ShapeSort-v0"
+#: Each id and the env keyword arguments it fixes (``gym.make`` kwargs override them).
+VARIANTS: dict[str, dict[str, Any]] = {
+    ENV_ID: {},
+    "shapesort/ShapeSortSize-v0": {"attributes": ("shape", "color", "size")},
+    "shapesort/ShapeSortTexture-v0": {"attributes": ("shape", "color", "size", "texture")},
+    "shapesort/ShapeSort6-v0": {"n_bins": 6},
+    "shapesort/ShapeSortQueue-v0": {"queue": 2},
+    "shapesort/ShapeSortContinuous-v0": {"continuous": True},
+    "shapesort/ShapeSortPixels-v0": {"obs_type": "pixels"},
+}
+ENV_IDS: tuple[str, ...] = tuple(VARIANTS)
 
 #: The seed of held-out evaluation: far from the training seeds (0, 1, 2, ...), so that the
 #: evaluator scores a stream of objects that no training run saw first.
 DEFAULT_EVAL_SEED = 1_000_003
 
 
-def best_return(trials: int = DEFAULT_TRIALS) -> float:
-    """The best episode return with ``trials`` trials (150 with the default 5)."""
-    return TRIAL_BEST_RETURN * trials
+def best_return(trials: int = DEFAULT_TRIALS, stages: int = STAGES) -> float:
+    """The best episode return: a right drop per stage and the bonus, each trial (150 for v0)."""
+    return (stages * CORRECT_REWARD + BOTH_CORRECT_BONUS) * trials
 
 
-def time_limit(trials: int = DEFAULT_TRIALS) -> int:
-    """The registered env's step limit for an episode of ``trials`` trials."""
-    return STEPS_PER_TRIAL_LIMIT * trials
+def time_limit(trials: int = DEFAULT_TRIALS, stages: int = STAGES) -> int:
+    """The registered env's step limit for an episode: 50 steps a stage, each trial (500 for v0)."""
+    return STEPS_PER_STAGE_LIMIT * stages * trials
 
 
 def bin_index(x: int) -> int:

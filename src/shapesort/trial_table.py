@@ -1,47 +1,46 @@
-"""The greedy trial table: a greedy policy's exact expected return, from 16 trials.
+"""The greedy trial table: a greedy policy's exact expected return, from one trial per object.
 
 A greedy policy is deterministic and every trial starts at x = 400, so the outcome of each
-of the 16 (shape, color) objects decides every greedy episode. The trainer scores its policy
-this way after every round; the evaluator plays sampled episodes instead.
+possible object (16 in v0) decides every greedy episode. The trainer scores its policy this
+way after every round; the evaluator plays sampled episodes instead. In the queue variant an
+object starts where the last one was dropped and the observation shows the queue, so no
+table is exact there: :func:`greedy_score` plays a fixed set of episodes instead.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from shapesort.env import ShapeSortEnv
-from shapesort.spec import (
-    COLORS,
-    DEFAULT_TRIALS,
-    N_OBJECTS,
-    OBS_DIM,
-    SHAPES,
-    START_X,
-    STEPS_PER_TRIAL_LIMIT,
-    TRIAL_BEST_RETURN,
-)
+from shapesort.spec import DEFAULT_TRIALS, STEPS_PER_STAGE_LIMIT, TRIAL_BEST_RETURN, VARIANTS
 
 Policy = Callable[[np.ndarray], np.ndarray]  # a batch of observations -> a batch of actions
+
+#: Episodes, and the seed of the first, that score a greedy policy where no table is exact.
+SAMPLED_EPISODES = 32
+SAMPLED_SEED = 7_000_001
 
 
 @dataclass
 class TrialTable:
-    """The greedy policy's outcome for each of the 16 (shape, color) objects.
+    """The greedy policy's outcome for each possible object, indexed by its attribute values.
 
-    A greedy policy is deterministic and every trial starts at x = 400, so these 16 trials
-    decide every episode. A trial that does not loop visits each (stage, x) at most once, so
-    it ends within 84 steps, inside its 100-step share of the time limit. A trial that loops
-    keeps what it earned before the loop and runs the episode into the time limit, which
-    forfeits the trials after it. ``expected_return`` accounts for both, so it is the exact
-    expected greedy episode return, not an optimistic one.
+    A greedy policy is deterministic and every trial starts at x = 400, so these trials decide
+    every episode. A trial that does not loop visits each (stage, x) at most once, so it ends
+    within its share of the time limit. A trial that loops keeps what it earned before the
+    loop and runs the episode into the time limit, which forfeits the trials after it.
+    ``expected_return`` accounts for both, so it is the exact expected greedy episode return,
+    not an optimistic one.
     """
 
-    returns: np.ndarray  # (4, 4) trial return, [shape, color]
-    steps: np.ndarray  # (4, 4) steps taken (until the loop was found, for a loop)
-    unfinished: np.ndarray  # (4, 4) bool: the trial loops
+    returns: np.ndarray  # trial return, [shape, color] in v0 (one axis per attribute)
+    steps: np.ndarray  # steps taken (until the loop was found, for a loop)
+    unfinished: np.ndarray  # bool: the trial loops
+    trial_best: float = TRIAL_BEST_RETURN  # a perfect trial's return at the table's level
 
     def expected_return(self, max_trials: int = DEFAULT_TRIALS) -> float:
         """Exact expected episode return over uniformly random objects."""
@@ -57,39 +56,46 @@ class TrialTable:
     def steps_per_trial(self) -> float:
         """Expected steps of a greedy trial over uniformly random objects; infinite if one loops.
 
-        :data:`shapesort.spec.OPTIMAL_STEPS_PER_TRIAL` is the shortest possible, 14.375.
+        ``SortTask.optimal_steps_per_trial()`` is the shortest possible (14.375 in v0).
         """
         return float("inf") if self.unfinished.any() else float(self.steps.mean())
 
     @property
     def solved(self) -> bool:
-        return bool((self.returns == TRIAL_BEST_RETURN).all())
+        return bool((self.returns == self.trial_best).all())
 
 
-def greedy_trial_table(policy: Policy, *, max_steps: int = STEPS_PER_TRIAL_LIMIT) -> TrialTable:
-    """Run the 16 possible trials in lockstep, one batched forward pass per step.
+def greedy_trial_table(
+    policy: Policy, env_kwargs: dict[str, Any] | None = None, level: int | None = None
+) -> TrialTable:
+    """Run every possible trial in lockstep, one batched forward pass per step.
 
     The policy is deterministic, and so are the dynamics within a trial, so a trial that
     comes back to a (stage, x) it has visited loops forever without another drop. It is
     stopped there and marked unfinished: the same outcome as running it to the step cap,
-    found in a few steps instead of ``max_steps``.
+    found in a few steps instead.
     """
-    n, colors = N_OBJECTS, len(COLORS)
-    envs = []
-    obs = np.zeros((n, OBS_DIM), dtype=np.float32)
-    for i in range(n):
-        env = ShapeSortEnv(max_trials=1)
-        obs[i], _ = env.reset(seed=0, options={"shape": i // colors, "color": i % colors})
+    probe = ShapeSortEnv(max_trials=1, **(env_kwargs or {}), level=level)
+    task, level = probe.task, probe.level
+    if task.queue:
+        raise ValueError("no trial table is exact with a queue: use greedy_score")
+    objects = task.objects()
+    envs, first = [], []
+    for values in objects:
+        env = ShapeSortEnv(max_trials=1, **(env_kwargs or {}), level=level)
+        first.append(env.reset(seed=0, options=dict(zip(task.attributes, values)))[0])
         envs.append(env)
+    obs = np.stack(first)
+    n = len(objects)
     returns = np.zeros(n)
     steps = np.zeros(n, dtype=np.int64)
     finished = np.zeros(n, dtype=bool)
     active = np.ones(n, dtype=bool)
-    visited: list[set[tuple[int, int]]] = [{(0, START_X)} for _ in range(n)]
-    for _ in range(max_steps):
+    visited: list[set[tuple[int, float]]] = [{(0, env.x)} for env in envs]
+    for _ in range(STEPS_PER_STAGE_LIMIT * level):
         actions = policy(obs)
         for i in np.flatnonzero(active).tolist():
-            obs[i], reward, terminated, _, info = envs[i].step(int(actions[i]))
+            obs[i], reward, terminated, _, info = envs[i].step(actions[i])
             returns[i] += reward
             steps[i] += 1
             state = (info["stage"], info["x"])
@@ -102,5 +108,42 @@ def greedy_trial_table(policy: Policy, *, max_steps: int = STEPS_PER_TRIAL_LIMIT
                 visited[i].add(state)
         if not active.any():
             break
-    shape = (len(SHAPES), colors)
-    return TrialTable(returns.reshape(shape), steps.reshape(shape), ~finished.reshape(shape))
+    shape = (task.n_bins,) * task.stages
+    best = task.trial_best_return(level)
+    return TrialTable(returns.reshape(shape), steps.reshape(shape), ~finished.reshape(shape), best)
+
+
+def greedy_score(
+    policy: Policy,
+    env_id: str,
+    env_kwargs: dict[str, Any] | None = None,
+    max_trials: int = DEFAULT_TRIALS,
+    level: int | None = None,
+) -> tuple[float, float]:
+    """The greedy policy's expected episode return and steps per trial: exact from the trial
+    table, or, with a queue, the means over a fixed set of sampled episodes."""
+    kwargs = {**VARIANTS[env_id], **(env_kwargs or {})}  # the id's own kwargs, under the user's
+    if not kwargs.get("queue"):
+        table = greedy_trial_table(policy, kwargs, level)
+        return table.expected_return(max_trials), table.steps_per_trial()
+    return _sampled_score(policy, kwargs, max_trials, level)
+
+
+def _sampled_score(policy: Policy, kwargs: dict[str, Any], max_trials: int, level: int | None) -> tuple[float, float]:
+    envs = [ShapeSortEnv(max_trials=max_trials, **kwargs, level=level) for _ in range(SAMPLED_EPISODES)]
+    obs = np.stack([env.reset(seed=SAMPLED_SEED + i)[0] for i, env in enumerate(envs)])
+    limit = envs[0].task.time_limit(max_trials)
+    returns = np.zeros(len(envs))
+    steps = np.zeros(len(envs), dtype=np.int64)
+    active = np.ones(len(envs), dtype=bool)
+    for _ in range(limit):
+        actions = policy(obs)
+        for i in np.flatnonzero(active).tolist():
+            obs[i], reward, terminated, _, _ = envs[i].step(actions[i])
+            returns[i] += reward
+            steps[i] += 1
+            active[i] = not terminated
+        if not active.any():
+            break
+    per_trial = float("inf") if active.any() else float(steps.mean() / max_trials)
+    return float(returns.mean()), per_trial

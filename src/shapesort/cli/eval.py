@@ -17,7 +17,7 @@ from shapesort.settings import add_options, at_least, check_fields, options, par
 if TYPE_CHECKING:
     from shapesort.evaluate import EvalMetrics
 
-from shapesort.spec import COLORS, DEFAULT_EVAL_SEED, DEFAULT_TRIALS, SHAPES, best_return
+from shapesort.spec import ATTRIBUTE_VALUES, DEFAULT_EVAL_SEED, ENV_ID, ENV_IDS
 
 PROG = "shapesort-eval"
 
@@ -37,6 +37,10 @@ class EvalOptions:
     """seed of the held-out evaluation stream"""
     trials: int | None = setting(None, int, at_least(1), optional=True)
     """trials per episode (none: those of the env the model was trained on)"""
+    env: str | None = setting(None, str, choices=ENV_IDS, optional=True)
+    """the env to evaluate on (none: the one the model was trained on, with its kwargs)"""
+    env_kwargs: dict | None = setting(None, dict, optional=True)
+    """env keyword arguments as a JSON object (none: the model's own when --env is not given)"""
     json: bool = setting(False, bool)
     """print exactly one JSON object on stdout and nothing else"""
     record: Path | None = setting(None, Path, optional=True, metavar="OUT")
@@ -55,19 +59,20 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def format_report(metrics: EvalMetrics, model: Path, max_trials: int = DEFAULT_TRIALS) -> str:
+def format_report(metrics: EvalMetrics, model: Path | str, env_id: str = ENV_ID) -> str:
     lines = [
         f"model: {model}",
+        f"env: {env_id}",
         f"episodes: {metrics.episodes}" + ("  (window closed early)" if metrics.window_closed else ""),
-        f"return: {metrics.mean_return:.1f} +/- {metrics.std_return:.1f} (best possible {best_return(max_trials):g})",
-        f"shape accuracy: {100 * metrics.shape_accuracy:.1f}%",
-        f"color accuracy: {100 * metrics.color_accuracy:.1f}%",
-        f"both correct: {100 * metrics.both_correct_rate:.1f}% of trials",
+        f"return: {metrics.mean_return:.1f} +/- {metrics.std_return:.1f} (best possible {metrics.best_return:g})",
+        *(f"{name} accuracy: {100 * value:.1f}%" for name, value in metrics.accuracy.items()),
+        f"all correct: {100 * metrics.all_correct_rate:.1f}% of trials",
         f"steps per trial: {metrics.mean_steps_per_trial:.2f} (shortest possible "
         f"{metrics.optimal_steps_per_trial:.2f}; path efficiency {100 * metrics.path_efficiency:.1f}%)",
         f"truncated episodes: {metrics.truncated_episodes}",
     ]
-    for title, names, conf in (("shape", SHAPES, metrics.shape_confusion), ("color", COLORS, metrics.color_confusion)):
+    for title, conf in metrics.confusion.items():
+        names = ATTRIBUTE_VALUES[title][: len(conf)]
         lines.append("")
         lines.append(f"{title} -> bin".ljust(12) + "".join(f"{n:>10}" for n in names))
         for name, row in zip(names, conf):
@@ -76,7 +81,7 @@ def format_report(metrics: EvalMetrics, model: Path, max_trials: int = DEFAULT_T
 
 
 def _evaluate(opts: EvalOptions) -> int:
-    from shapesort.evaluate import evaluate, find_model, load_policy
+    from shapesort.evaluate import evaluate, find_model, load_policy, model_env
     from shapesort.recording import check_recording, write_video
 
     model, note = find_model(opts.model if opts.model is not None else Path("checkpoints"))
@@ -92,10 +97,15 @@ def _evaluate(opts: EvalOptions) -> int:
         render, on_frame = "rgb_array", frames.append
     elif render == "rgb_array":
         on_frame = lambda frame: None  # noqa: E731  (draw every frame, as asked; keep none)
-    policy, model_file = load_policy(model)
-    trials = opts.trials if opts.trials is not None else int(model_file.env_kwargs.get("max_trials", DEFAULT_TRIALS))
+    policy, model_file = load_policy(model, env_id=opts.env, env_kwargs=opts.env_kwargs)
+    own_id, own_kwargs, own_trials = model_env(model_file)
+    env_id = own_id if opts.env is None else opts.env
+    env_kwargs = (own_kwargs if opts.env is None else {}) if opts.env_kwargs is None else opts.env_kwargs
+    trials = opts.trials if opts.trials is not None else own_trials
     metrics = evaluate(
         policy,
+        env_id=env_id,
+        env_kwargs=env_kwargs,
         episodes=opts.episodes,
         seed=opts.seed,
         max_trials=trials,
@@ -112,10 +122,17 @@ def _evaluate(opts: EvalOptions) -> int:
             )
     if opts.json:
         print_json(
-            {**metrics.summary(), "model": str(model), "seed": opts.seed, "env": model_file.env_id, "trials": trials}
+            {
+                **metrics.summary(),
+                "model": str(model),
+                "seed": opts.seed,
+                "env": env_id,
+                "env_kwargs": env_kwargs,
+                "trials": trials,
+            }
         )
     else:
-        print(format_report(metrics, model, trials))
+        print(format_report(metrics, model, env_id))
     return 0
 
 

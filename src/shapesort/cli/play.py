@@ -7,7 +7,11 @@ from collections.abc import Sequence
 
 from shapesort.cli import parser, print_json, run
 from shapesort.settings import add_options, at_least, check_fields, options, parse_options, setting
-from shapesort.spec import DEFAULT_TRIALS, best_return
+from shapesort.spec import DEFAULT_TRIALS, ENV_ID, ENV_IDS, VARIANTS
+from shapesort.task import task_of
+
+#: The ids a keyboard plays: every variant but the continuous one.
+DISCRETE_IDS = tuple(i for i in ENV_IDS if not VARIANTS[i].get("continuous"))
 
 PROG = "shapesort-play"
 
@@ -18,6 +22,10 @@ class PlayOptions:
 
     trials: int = setting(DEFAULT_TRIALS, int, at_least(1))
     """trials per episode"""
+    env: str = setting(ENV_ID, str, choices=DISCRETE_IDS)
+    """the env to play (every variant with Left/Right/Drop actions)"""
+    env_kwargs: dict = setting({}, dict)
+    """env keyword arguments as a JSON object, over the id's own"""
     seed: int | None = setting(None, int, optional=True)
     """seed of the object stream (none: random)"""
     json: bool = setting(False, bool)
@@ -32,17 +40,19 @@ def _play(opts: PlayOptions) -> int:
 
     from shapesort.play import play
 
+    best = task_of(opts.env, opts.env_kwargs).best_return(opts.trials)
     try:
-        returns = play(trials=opts.trials, seed=opts.seed, out=io.StringIO() if opts.json else None)
+        out = io.StringIO() if opts.json else None
+        returns = play(trials=opts.trials, seed=opts.seed, out=out, env_id=opts.env, env_kwargs=opts.env_kwargs)
     except KeyboardInterrupt:
         returns = []
     mean = sum(returns) / len(returns) if returns else None
     if opts.json:
         print_json(
-            {"episodes": len(returns), "returns": returns, "mean_return": mean, "best_return": best_return(opts.trials)}
+            {"episodes": len(returns), "returns": returns, "mean_return": mean, "best_return": best, "env": opts.env}
         )
     elif mean is not None:
-        print(f"played {len(returns)} episode(s), mean score {mean:+.1f} of {best_return(opts.trials):g}")
+        print(f"played {len(returns)} episode(s), mean score {mean:+.1f} of {best:g}")
     else:
         print("no episode finished")
     return 0

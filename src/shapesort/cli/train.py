@@ -13,7 +13,7 @@ from shapesort.cli import parser, print_json, run
 from shapesort.config import PRESETS, TrainConfig, load_config_file
 from shapesort.errors import ConfigError
 from shapesort.settings import add_options
-from shapesort.spec import OPTIMAL_STEPS_PER_TRIAL
+from shapesort.task import task_of
 
 PROG = "shapesort-train"
 
@@ -91,7 +91,7 @@ def _train(config: TrainConfig, explicit: set[str], as_json: bool) -> int:
         f"trained {result.episodes} episodes, {result.env_steps} env steps, "
         f"{result.wall_seconds:.1f} s; greedy return {result.greedy_return:.1f} "
         f"(best {result.best_return:.1f}), {result.greedy_steps:.2f} steps a trial (shortest "
-        f"{OPTIMAL_STEPS_PER_TRIAL:.3f}){solved}\n"
+        f"{task_of(config.env, config.env_kwargs).optimal_steps_per_trial():.3f}){solved}\n"
         f"model: {result.model_path}  best: {folder / BEST_NAME}\n"
         f"metrics: {folder / METRICS_NAME}  curve: {curve}  config: {folder / CONFIG_NAME}\n"
         f"watch it: shapesort-eval --model {result.model_path} --render human"
