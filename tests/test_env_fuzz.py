@@ -77,3 +77,61 @@ def test_the_same_seed_replays_the_same_episode(seed, actions):
         return out
 
     assert run() == run()
+
+
+FAMILY_KWARGS = [
+    {"attributes": ("shape", "color", "size")},
+    {"attributes": ("shape", "color", "size", "texture")},
+    {"n_bins": 6},
+    {"n_bins": 3, "attributes": ("size", "texture")},
+    {"queue": 2},
+    {"queue": 4, "n_bins": 5},
+]
+
+
+@settings(max_examples=120, deadline=None)
+@given(
+    kwargs=st.sampled_from(FAMILY_KWARGS),
+    seed=st.integers(0, 2**32 - 1),
+    max_trials=st.integers(1, 4),
+    level=st.integers(1, 4),
+    actions=st.lists(st.integers(0, 2), min_size=1, max_size=400),
+)
+def test_every_variant_keeps_its_invariants(kwargs, seed, max_trials, level, actions):
+    """Each drop is scored against the attribute of its stage, read from the observation before it."""
+    env = shapesort.ShapeSortEnv(max_trials=max_trials, **kwargs)
+    task = env.task
+    level = min(level, task.stages)
+    obs, info = env.reset(seed=seed, options={"level": level})
+    n, stages, total, trials, trial_right = task.n_bins, task.stages, 0.0, 0, True
+    for action in actions:
+        prev, prev_x = obs, env.x
+        obs, reward, terminated, _, info = env.step(action)
+        total += reward
+        assert env.observation_space.contains(obs)
+        one_hots = obs[1 : 1 + task.block].reshape(stages, n)
+        assert (one_hots.sum(axis=1) == 1).all()
+        stage = round(float(prev[0]) * (stages - 1)) if stages > 1 else 0
+        assert stage < level
+        if action != 2:
+            assert reward == 0 and np.array_equal(obs[: task.x_index], prev[: task.x_index])
+        else:
+            target = int(prev[1 : 1 + task.block].reshape(stages, n)[stage].argmax())
+            right = task.bin_index(prev_x) == target
+            trial_right = trial_right and right
+            last = stage == level - 1
+            assert reward == (10 if right else -10) + (10 if last and trial_right else 0)
+            assert info["trial_end"] == last
+            if last:
+                trials, trial_right = trials + 1, True
+                if not terminated and task.queue:  # the queue moved up, from where the drop was
+                    assert np.array_equal(one_hots.reshape(-1), prev[task.x_index + 1 : task.x_index + 1 + task.block])
+                    assert env.x == prev_x
+        # a queue slot past the episode's last trial is empty; every other slot holds one object
+        for slot in range(task.queue):
+            block = obs[task.x_index + 1 + slot * task.block : task.x_index + 1 + (slot + 1) * task.block]
+            assert block.sum() == (stages if info["trial"] + 1 + slot < max_trials else 0)
+        assert info["score"] == total and info["trials_done"] == trials
+        assert terminated == (trials == max_trials)
+        if terminated:
+            break

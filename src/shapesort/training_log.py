@@ -22,9 +22,10 @@ METRICS_NAME = "metrics.csv"
 #: limit cut the episode) are the episode's own; ``epsilon`` is the exploration rate it was
 #: played with. ``env_steps``, ``loss`` (the mean over the round's updates), ``greedy_return``
 #: (the latest greedy evaluation, blank before the first), ``greedy_steps`` (that evaluation's
-#: expected steps per trial, blank while a trial loops; the shortest possible is 14.375) and
+#: expected steps per trial, blank while a trial loops; the shortest possible is 14.375 in v0) and
 #: ``time`` (training seconds so far) are taken at the end of the episode's round; with one
-#: env, a round is one episode.
+#: env, a round is one episode. ``both_correct_rate`` is the share of trials with every stage
+#: right, in every variant (v0's name); the eval JSON has each attribute's accuracy.
 METRICS_COLUMNS = (
     "episode",
     "env_steps",
@@ -104,9 +105,9 @@ class RunLog:
                     ep.number,
                     summary.env_steps,
                     ep.episode_return,
-                    info["shape_correct"] / t,
-                    info["color_correct"] / t,
-                    info["both_correct"] / t,
+                    info.get("shape_correct", 0) / t,
+                    info.get("color_correct", 0) / t,
+                    _all_correct(info) / t,
                     ep.steps,
                     int(ep.truncated),
                     round(ep.epsilon, 6),
@@ -125,11 +126,11 @@ class RunLog:
         if self._tb is not None:
             _log_tensorboard(self._tb, summary, float(np.mean(returns)), infos, self.trials)
         if self._bar is not None:
-            right = sum(i["shape_correct"] + i["color_correct"] for i in infos)
+            right, drops = (sum(counts) for counts in zip(*(_drops(i) for i in infos)))
             self._bar.update(len(infos))
             self._bar.set_postfix(
                 ret=f"{np.mean(returns):.0f}",
-                acc=f"{right / (2 * self.trials * len(infos)):.0%}",
+                acc=f"{right / (drops * self.trials):.0%}",
                 greedy=f"{summary.greedy_return:.0f}",
                 steps=f"{summary.greedy_steps:.1f}",
                 eps=f"{summary.epsilon:.2f}",
@@ -215,3 +216,14 @@ def _progress_bar(total: int, initial: int) -> Any:
     return tqdm(
         total=total, initial=initial, unit="ep", desc="train", dynamic_ncols=True, file=sys.stderr, disable=None
     )
+
+
+def _all_correct(info: dict[str, Any]) -> int:
+    """Trials with every stage right: ``both_correct`` with two stages, ``all_correct`` else."""
+    return int(info["both_correct"] if "both_correct" in info else info["all_correct"])
+
+
+def _drops(info: dict[str, Any]) -> tuple[int, int]:
+    """Right drops in the episode, and the stages of one trial (one ``<attribute>_correct`` each)."""
+    counts = [v for k, v in info.items() if k.endswith("_correct") and k not in ("both_correct", "all_correct")]
+    return sum(counts), len(counts)

@@ -102,6 +102,8 @@ def _evaluate(opts: EvalOptions) -> int:
     env_id = own_id if opts.env is None else opts.env
     env_kwargs = (own_kwargs if opts.env is None else {}) if opts.env_kwargs is None else opts.env_kwargs
     trials = opts.trials if opts.trials is not None else own_trials
+    if env_id != own_id:
+        print(f"note: evaluating a model trained on {own_id} on {env_id}", file=sys.stderr)
     metrics = evaluate(
         policy,
         env_id=env_id,

@@ -1,0 +1,256 @@
+"""The env family: every registered id, v0's recorded trajectory, and each variant's rules."""
+
+import hashlib
+import json
+import sys
+import warnings
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import shapesort
+from conftest import modules_loaded_by
+from shapesort.baselines import oracle_for
+from shapesort.errors import EnvOptionError, InvalidAction
+from shapesort.evaluate import evaluate
+from shapesort.registration import ENV_IDS, VARIANTS, task_of
+from shapesort.trial_table import greedy_score, greedy_trial_table
+
+DATA = Path(__file__).parent / "data"
+#: id -> (observation shape, stages, best return at 5 trials)
+LADDER = {
+    "shapesort/ShapeSort-v0": ((10,), 2, 150.0),
+    "shapesort/ShapeSortSize-v0": ((14,), 3, 200.0),
+    "shapesort/ShapeSortTexture-v0": ((18,), 4, 250.0),
+    "shapesort/ShapeSort6-v0": ((14,), 2, 150.0),
+    "shapesort/ShapeSortQueue-v0": ((26,), 2, 150.0),
+    "shapesort/ShapeSortContinuous-v0": ((10,), 2, 150.0),
+    "shapesort/ShapeSortPixels-v0": ((64, 64, 3), 2, 150.0),
+}
+DISCRETE_VECTOR = [i for i in ENV_IDS if not VARIANTS[i].get("continuous") and "obs_type" not in VARIANTS[i]]
+
+
+def test_every_family_id_is_registered_and_documented():
+    assert set(LADDER) == set(ENV_IDS) and all(i in gym.registry for i in ENV_IDS)
+    doc = shapesort.ShapeSortEnv.__doc__
+    for env_id in ENV_IDS:
+        assert env_id.split("/")[1] in doc  # each has its row in the spec
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_gymnasiums_checker_passes_with_warnings_as_errors(env_id):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        env = gym.make(env_id)  # the passive checker wraps it
+        env.reset(seed=0)
+        env.step(env.action_space.sample())
+        check_env(env.unwrapped, skip_render_check=True)
+        env.close()
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_each_id_has_its_spaces_best_return_and_time_limit(env_id):
+    shape, stages, best = LADDER[env_id]
+    env = gym.make(env_id)
+    assert env.observation_space.shape == shape and env.unwrapped.task.stages == stages
+    assert env.unwrapped.best_return == best
+    assert env.spec.max_episode_steps == 50 * stages * 5  # 50 steps a stage, each trial
+    assert shapesort.make_env(env_id, max_trials=2).spec.max_episode_steps == 50 * stages * 2
+
+
+def test_v0_replays_its_recorded_trajectory_bit_for_bit():
+    """Observations, infos, rgb frames and rewards of 3 seeds x 600 recorded actions, as
+    digested by tests/data/record_v0_trajectory.py before the family landed."""
+    sys.path.insert(0, str(DATA))
+    try:
+        from record_v0_trajectory import trajectory
+    finally:
+        sys.path.pop(0)
+    recorded = json.loads((DATA / "v0_trajectory.json").read_text())["trajectories"]
+    for want in recorded:
+        assert trajectory(want["seed"]) == want
+
+
+@pytest.mark.parametrize("env_id", DISCRETE_VECTOR)
+def test_the_oracle_earns_the_best_return_everywhere(env_id):
+    metrics = evaluate(oracle_for(task_of(env_id)), env_id=env_id, episodes=10, seed=3)
+    assert metrics.mean_return == metrics.best_return == LADDER[env_id][2]
+    assert metrics.all_correct_rate == 1.0 and set(metrics.accuracy.values()) == {1.0}
+    summary = metrics.summary()
+    for name in task_of(env_id).attributes:
+        assert summary[f"{name}_accuracy"] == 1.0
+        table = np.array(summary[f"{name}_confusion"])
+        assert table.shape == (task_of(env_id).n_bins,) * 2 and np.trace(table) == table.sum() == 10 * 5
+
+
+@pytest.mark.parametrize("env_id", [i for i in DISCRETE_VECTOR if "Queue" not in i])
+def test_the_trial_table_scores_the_oracle_solved(env_id):
+    table = greedy_trial_table(oracle_for(task_of(env_id)), VARIANTS[env_id])
+    assert table.solved and table.returns.size == task_of(env_id).n_objects
+    assert table.steps_per_trial() == pytest.approx(task_of(env_id).optimal_steps_per_trial())
+
+
+def test_a_queue_is_scored_on_sampled_episodes():
+    returned, steps = greedy_score(oracle_for(task_of("shapesort/ShapeSortQueue-v0")), "shapesort/ShapeSortQueue-v0")
+    assert returned == 150.0 and 2 < steps < 40
+    with pytest.raises(ValueError, match="queue"):
+        greedy_trial_table(oracle_for(task_of("shapesort/ShapeSortQueue-v0")), {"queue": 2})
+
+
+# ---------------------------------------------------------------- the variants' rules
+def test_size_and_texture_sort_each_attribute_in_turn():
+    env = shapesort.ShapeSortEnv(attributes=["shape", "color", "size", "texture"])
+    obs, info = env.reset(seed=0, options={"shape": "cross", "color": 0, "size": "huge", "texture": "dotted"})
+    assert (info["shape"], info["color"], info["size"], info["texture"]) == ("cross", "red", "huge", "dotted")
+    assert list(obs[1:17].reshape(4, 4).argmax(axis=1)) == [3, 0, 3, 2]
+    rewards = []
+    for target in (3, 0, 3, 2):  # walk to each stage's bin, then drop
+        while env.task.bin_index(env.x) != target:
+            env.step(1 if env.task.bin_index(env.x) < target else 0)
+        obs, reward, *_, info = env.step(2)
+        rewards.append(reward)
+    assert rewards == [10, 10, 10, 20] and info["all_correct"] == 1 and info["trial_end"]
+    assert [info[f"{a}_correct"] for a in ("shape", "color", "size", "texture")] == [1, 1, 1, 1]
+    assert info["sorted_texture"] == 2 and "both_correct" not in info
+
+
+def test_a_wrong_drop_at_any_stage_forfeits_the_bonus():
+    env = shapesort.ShapeSortEnv(attributes=("shape", "color", "size"))
+    env.reset(seed=0, options={"shape": 0, "color": 0, "size": 1})
+    rewards = [env.step(2)[1], env.step(2)[1], env.step(2)[1]]  # x = 400 is bin 2 at every stage
+    assert rewards == [-10, -10, -10]
+    env.reset(seed=0, options={"shape": 2, "color": 2, "size": 0})
+    assert [env.step(2)[1], env.step(2)[1], env.step(2)[1]] == [10, 10, -10]
+
+
+def test_six_bins_split_the_belt_in_six():
+    env = shapesort.ShapeSortEnv(n_bins=6)
+    obs, info = env.reset(seed=1, options={"shape": "ring", "color": "orange"})
+    assert obs.shape == (14,) and info["shape"] == "ring" and obs[1 + 5] == 1 and obs[7 + 5] == 1
+    assert [env.task.bin_index(x) for x in (0, 133, 134, 400, 666, 667, 800)] == [0, 0, 1, 3, 4, 5, 5]
+
+
+def test_a_queue_shows_the_next_objects_and_starts_each_where_the_last_was_dropped():
+    env = shapesort.ShapeSortEnv(queue=2, max_trials=3)
+    obs, _ = env.reset(seed=4)
+    coming = [list(v) for v in env.upcoming]
+    assert len(coming) == 2 and obs.shape == (26,)
+    for slot, values in enumerate(coming):
+        block = obs[10 + 8 * slot : 18 + 8 * slot]
+        assert list(block.reshape(2, 4).argmax(axis=1)) == values and block.sum() == 2
+    for _ in range(5):
+        env.step(0)  # to x = 300
+    env.step(2)
+    obs, *_ = env.step(2)  # the trial ends at x = 300; the next object starts there
+    assert env.x == 300 and round(obs[9] * 800) == 300 and env.values == coming[0]
+    assert obs[18:26].sum() == 0  # trial 3 of 3 is the last: nothing queued after it
+    assert obs[10:18].sum() == 2 and list(env.values) == coming[0]
+
+
+def test_continuous_actions_move_by_a_fraction_of_20_px_and_drop_on_a_positive_signal():
+    env = shapesort.ShapeSortEnv(continuous=True)
+    env.reset(seed=0)
+    obs, reward, *_ = env.step(np.array([0.5, -1.0], dtype=np.float32))
+    assert env.x == 410.0 and obs[9] == np.float32(410 / 800) and reward == 0
+    env.step([-7.0, -0.5])  # clipped to the box: -20 px
+    assert env.x == 390.0
+    *_, info = env.step([0.0, 0.3])
+    assert info["dropped"] and info["drop_bin"] == 1
+    for bad in ([0.0], [np.nan, 0.0], "left", [[0.0, 1.0]]):
+        with pytest.raises(InvalidAction):
+            env.step(bad)
+
+
+def test_a_curriculum_level_plays_the_first_stages_alone_and_keeps_the_layout():
+    env = shapesort.ShapeSortEnv(attributes=("shape", "color", "size"), max_trials=2)
+    obs, _ = env.reset(seed=0, options={"level": 1, "shape": 2})
+    assert obs.shape == (14,) and env.best_return == 2 * 20
+    obs, reward, terminated, _, info = env.step(2)  # x = 400 is the square bin
+    assert (reward, info["trial_end"], info["stage"]) == (20, True, 0)  # the bonus on the level's last drop
+    env.reset()  # the level holds until changed
+    assert env.level == 1
+    env.reset(options={"level": 3})
+    assert env.level == 3 and env.best_return == 2 * 40
+    with pytest.raises(EnvOptionError, match="level"):
+        env.reset(options={"level": 4})
+
+
+@pytest.mark.parametrize(
+    "kwargs, words",
+    [
+        ({"n_bins": 7}, "n_bins"),
+        ({"n_bins": 6, "attributes": ["shape", "size"]}, "'size' has only 4"),
+        ({"attributes": ["shape", "weight"]}, "unknown attribute 'weight'"),
+        ({"attributes": ["shape", "shape"]}, "once"),
+        ({"attributes": "shape"}, "attributes"),
+        ({"obs_type": "pixels", "frame_size": 2}, "frame_size"),
+        ({"obs_type": "pixels", "queue": 1}, "queue"),
+        ({"obs_type": "rgb"}, "obs_type"),
+        ({"queue": 9}, "queue"),
+        ({"level": 0}, "level"),
+        ({"continuous": "yes"}, "continuous"),
+    ],
+)
+def test_a_bad_kwarg_raises_an_error_that_names_it(kwargs, words):
+    with pytest.raises(EnvOptionError, match=words) as err:
+        shapesort.ShapeSortEnv(**kwargs)
+    assert isinstance(err.value, ValueError) and "\n" not in str(err.value)
+
+
+def test_an_unknown_reset_option_names_the_valid_ones():
+    env = shapesort.ShapeSortEnv(attributes=("shape", "color", "size"))
+    with pytest.raises(EnvOptionError, match="shape, color, size, level"):
+        env.reset(options={"texture": 1})
+    with pytest.raises(EnvOptionError, match="options\\['size'\\]"):
+        env.reset(options={"size": "enormous"})
+
+
+# ---------------------------------------------------------------- pixels
+def _frames(seed, actions):
+    env = gym.make("shapesort/ShapeSortPixels-v0")
+    out = [env.reset(seed=seed)[0]]
+    for a in actions:
+        obs, *_, term, trunc, _ = env.step(a)
+        out.append(obs)
+        if term or trunc:
+            break
+    return out
+
+
+def test_pixel_frames_are_deterministic_uint8_and_drawn_without_pygame():
+    actions = list(np.random.default_rng(0).choice(3, size=200, p=[0.4, 0.4, 0.2]))
+    first, again = _frames(5, actions), _frames(5, actions)
+    assert all(a.dtype == np.uint8 and a.shape == (64, 64, 3) for a in first)
+    assert all(np.array_equal(a, b) for a, b in zip(first, again))
+    code = (
+        "import gymnasium as gym, shapesort; e = gym.make('shapesort/ShapeSortPixels-v0'); e.reset(seed=0); e.step(2)"
+    )
+    assert modules_loaded_by(code, "pygame") == []
+
+
+@pytest.mark.parametrize(
+    "kwargs", [{}, {"n_bins": 6}, {"attributes": ["shape", "color", "size", "texture"], "frame_size": 96}]
+)
+def test_distinct_states_give_distinct_frames(kwargs):
+    """Every (stage, object, x on the grid) has a frame of its own: nothing the vector shows is lost."""
+    env = shapesort.ShapeSortEnv(obs_type="pixels", **kwargs)
+    painter, task = env._painter, env.task
+    seen = set()
+    for stage in range(task.stages):
+        for index in range(task.n_objects):
+            for x in range(0, 801, 20):
+                seen.add(hashlib.sha1(painter.paint(stage, index, x).tobytes()).hexdigest())
+    assert len(seen) == task.stages * task.n_objects * 41
+
+
+def test_pixel_observations_follow_the_vector_ones():
+    vector, pixels = shapesort.ShapeSortEnv(), shapesort.ShapeSortEnv(obs_type="pixels")
+    vector.reset(seed=9)
+    pixels.reset(seed=9)
+    for a in [0, 0, 2, 1, 1, 2, 2, 2, 0, 2]:
+        _, r1, t1, _, i1 = vector.step(a)
+        _, r2, t2, _, i2 = pixels.step(a)
+        assert (r1, t1, i1) == (r2, t2, i2)

@@ -1,0 +1,137 @@
+"""Training, evaluating and playing the env family: --env, --env-kwargs, the curriculum, and
+a model that stays with its own env."""
+
+import json
+
+import pytest
+
+import shapesort.training_run as run_mod
+from shapesort.checkpoint import read_checkpoint, read_model
+from shapesort.cli import eval as eval_cli
+from shapesort.cli import train as train_cli
+from shapesort.config import TrainConfig
+from shapesort.errors import ConfigError, TrainingError
+from shapesort.trainer import train
+
+SIZE = "shapesort/ShapeSortSize-v0"
+
+
+@pytest.fixture(scope="module")
+def size_run(tmp_path_factory):
+    """A small run on ShapeSortSize-v0 with a two-trial episode."""
+    from conftest import TINY
+
+    folder = tmp_path_factory.mktemp("size")
+    config = TrainConfig.from_preset("default", checkpoint_dir=str(folder), env=SIZE, trials=2, episodes=3, **TINY)
+    return folder, train(config)
+
+
+def test_a_run_on_a_variant_records_its_env_everywhere(size_run):
+    folder, result = size_run
+    assert result.finished
+    model = read_model(folder / "model.pt")
+    assert (model.env_id, model.env_kwargs) == (SIZE, {"max_trials": 2})
+    assert model.architecture["obs_dim"] == 14
+    assert json.loads((folder / "config.json").read_text())["env"] == SIZE
+    assert read_checkpoint(folder / "checkpoint.pt").config["env"] == SIZE
+
+
+def test_eval_defaults_to_the_models_own_env(size_run, capsys):
+    folder, _ = size_run
+    assert eval_cli.main(["--model", str(folder), "--episodes", "3", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["env"] == SIZE and data["trials"] == 2 and data["best_return"] == 80
+    assert {"shape_accuracy", "color_accuracy", "size_accuracy", "all_correct_rate"} <= set(data)
+    assert len(data["size_confusion"]) == 4
+
+
+def test_eval_on_an_env_with_other_spaces_refuses_in_one_line_naming_both(size_run, capsys):
+    folder, _ = size_run
+    assert eval_cli.main(["--model", str(folder / "model.pt"), "--env", "shapesort/ShapeSort-v0"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "ShapeSortSize-v0" in err and "ShapeSort-v0 has observations of shape (10,)" in err
+    assert "takes 14 observations" in err
+
+
+def test_eval_on_another_env_with_the_same_spaces_runs_and_says_so(size_run, capsys):
+    folder, _ = size_run  # ShapeSort6-v0's observations are 14 long too
+    assert eval_cli.main(["--model", str(folder), "--env", "shapesort/ShapeSort6-v0", "--episodes", "1"]) == 0
+    assert "trained on shapesort/ShapeSortSize-v0" in capsys.readouterr().err
+
+
+def test_the_stop_target_is_the_variants_best_return():
+    assert TrainConfig(env=SIZE).stop_target == 200
+    assert TrainConfig(env="shapesort/ShapeSortTexture-v0", trials=2).stop_target == 100
+    assert TrainConfig(env=SIZE, stop_at_return=120.0).stop_target == 120
+    assert TrainConfig(stop_at_return=None).stop_target is None
+
+
+@pytest.mark.parametrize(
+    "flags, words",
+    [
+        (["--env-kwargs", "{oops"], "--env-kwargs: expected a JSON object"),
+        (["--env-kwargs", '{"n_bins": 7}'], "n_bins must be an integer in 2..6, got 7"),
+        (["--env-kwargs", '{"weight": 1}'], "unknown keyword 'weight'"),
+        (["--env-kwargs", '{"max_trials": 2}'], "--trials"),
+        (["--env", "shapesort/Nope-v0"], "--env"),
+    ],
+)
+def test_bad_env_flags_get_one_line_and_exit_2(flags, words, tmp_path, capsys):
+    with pytest.raises(SystemExit) as stop:
+        train_cli.main([*flags, "--checkpoint-dir", str(tmp_path / "run")])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert words in err
+    assert not (tmp_path / "run").exists()  # nothing written
+
+
+@pytest.mark.parametrize(
+    "env_id, words", [("shapesort/ShapeSortPixels-v0", "CNN"), ("shapesort/ShapeSortContinuous-v0", "continuous")]
+)
+def test_the_dqn_says_what_it_cannot_train_yet(env_id, words, tmp_path, tiny):
+    with pytest.raises(TrainingError, match=words):
+        train(tiny(tmp_path, env=env_id, episodes=1))
+
+
+def test_env_kwargs_reach_the_env(tmp_path, tiny):
+    result = train(tiny(tmp_path, env_kwargs={"n_bins": 5}, episodes=2))
+    model = read_model(result.model_path)
+    assert model.env_kwargs == {"n_bins": 5, "max_trials": 5} and model.architecture["obs_dim"] == 12
+
+
+def test_a_curriculum_climbs_one_level_at_a_time_and_resumes_at_its_level(tmp_path, tiny, monkeypatch):
+    """A stand-in greedy score reaches each level's best at once: the run climbs 1, 2, 3 and
+    only then counts as solved; a resumed run starts at the checkpoint's level."""
+    levels = []
+
+    def perfect(policy, env_id, env_kwargs, trials, level=None):
+        levels.append(level)
+        return (10 * (3 if level is None else level) + 10) * trials, 5.0
+
+    monkeypatch.setattr(run_mod, "greedy_score", perfect)
+    said = []
+    config = tiny(tmp_path, env=SIZE, curriculum=True, episodes=2, stop_at_return="best")
+    first = train(config, log=said.append)
+    assert levels == [1, 2, None] and first.solved_episode is None  # model.pt is scored at the top
+    assert first.greedy_return == 200
+    assert read_checkpoint(tmp_path / "checkpoint.pt").level == 3
+    assert any("curriculum: level 2 of 3" in line for line in said)
+    again = train(tiny(tmp_path, env=SIZE, curriculum=True, episodes=4, stop_at_return="best"), log=said.append)
+    assert levels[3] == 3 and again.stopped_by == "target" and again.solved_episode == 3
+
+
+def test_a_curriculum_is_a_learner_setting_that_a_resume_keeps(tmp_path, tiny):
+    train(tiny(tmp_path, env=SIZE, curriculum=True, episodes=1))
+    with pytest.raises(TrainingError, match="--curriculum"):
+        train(tiny(tmp_path, env=SIZE, curriculum=False, episodes=2))
+
+
+def test_stop_at_return_takes_best_from_a_file_too(tmp_path):
+    path = tmp_path / "c.json"
+    path.write_text(json.dumps({"stop_at_return": "best", "env": SIZE}))
+    from shapesort.config import load_config_file
+
+    assert load_config_file(path) == {"stop_at_return": "best", "env": SIZE}
+    path.write_text(json.dumps({"stop_at_return": "most"}))
+    with pytest.raises(ConfigError, match="stop_at_return: expected a number, best or none, got 'most'"):
+        load_config_file(path)
