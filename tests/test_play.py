@@ -44,3 +44,21 @@ def test_closing_the_window_ends_play():
     pygame.display.init()
     pygame.event.post(pygame.event.Event(pygame.QUIT))
     assert play(trials=2, seed=1) == []
+
+
+def test_every_discrete_variant_plays_with_the_same_keys(capsys):
+    from shapesort.cli.play import DISCRETE_IDS
+
+    assert "shapesort/ShapeSortContinuous-v0" not in DISCRETE_IDS and len(DISCRETE_IDS) == 6
+    for env_id in DISCRETE_IDS:
+        post_keys(pygame.K_SPACE, pygame.K_SPACE, pygame.K_SPACE, pygame.K_SPACE)  # one drop per stage
+        returns = play(trials=1, seed=0, max_episodes=1, env_id=env_id)
+        assert len(returns) == 1, env_id
+    assert "trials fully right" in capsys.readouterr().out
+
+
+def test_the_continuous_variant_is_refused_in_one_line():
+    from shapesort.errors import EnvOptionError
+
+    with pytest.raises(EnvOptionError, match="continuous actions cannot be played with keys"):
+        play(env_id="shapesort/ShapeSortContinuous-v0")

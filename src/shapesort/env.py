@@ -8,7 +8,7 @@ Pixel observations are drawn with numpy by :mod:`shapesort.pixels`.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -18,7 +18,7 @@ from gymnasium.error import ResetNeeded
 from shapesort.env_inputs import check_positive_int, parse_action, parse_continuous_action, parse_options
 from shapesort.errors import EnvOptionError
 from shapesort.pixels import MIN_FRAME, PixelPainter
-from shapesort.scene import describe_scene
+from shapesort.scene import SceneView
 from shapesort.spec import (
     BOTH_CORRECT_BONUS,
     CORRECT_REWARD,
@@ -32,9 +32,6 @@ from shapesort.spec import (
     WRONG_REWARD,
 )
 from shapesort.task import V0_ATTRIBUTES, SortTask
-
-if TYPE_CHECKING:
-    from shapesort.rendering import Renderer
 
 OBS_TYPES = ("vector", "pixels")
 
@@ -124,9 +121,17 @@ class ShapeSortEnv(gym.Env):
     | ShapeSortContinuous-v0  | continuous=True            | 2      | Box (10,)           | 150         |
     | ShapeSortPixels-v0      | obs_type="pixels"          | 2      | Box (64, 64, 3) uint8 | 150       |
 
-    - **Observation** (vector): ``[stage / (S - 1), one-hot of each attribute in stage order,
-      x / 800, one-hot of each queued object]``; a queue slot past the episode's last trial
-      is all zeros. Sizes: small, medium, large, huge. Textures: solid, striped, dotted,
+    - **Observation** (vector), with ``n`` bins a stage and ``q`` queued objects; a queue slot
+      past the episode's last trial is all zeros:
+
+      | Index                         | Observation                                   |
+      |-------------------------------|-----------------------------------------------|
+      | 0                             | stage / (S - 1): 0, 0.5, 1 with 3 stages       |
+      | 1 .. S n                      | one-hot of each attribute, in stage order      |
+      | S n + 1                       | x / 800                                        |
+      | S n + 2 .. S n (1 + q) + 1    | one-hot of each queued object, next first      |
+
+      Sizes: small, medium, large, huge. Textures: solid, striped, dotted,
       checkered. With ``n_bins=6`` shapes add diamond and ring, colors purple and orange, and
       bin ``i`` covers ``x`` in ``[800 i / 6, 800 (i + 1) / 6)``.
     - **Observation** (pixels): an RGB frame of ``frame_size`` (64 to 256) square: the top bar
@@ -140,6 +145,9 @@ class ShapeSortEnv(gym.Env):
     - **Curriculum**: ``level`` (1 to S, default S) sorts only the first ``level`` attributes;
       ``reset(options={"level": k})`` changes it, and it holds until changed. The observation
       keeps the full layout at every level; ``best_return`` follows the level.
+    - **Episode end**: termination after the last drop of trial ``max_trials`` (the drop of stage
+      ``level``); truncation by ``make_env``'s ``TimeLimit`` of ``50 S`` steps a trial (the
+      registered ids: ``250 S``), at every level.
     - **Info**: per attribute ``a``: ``a`` (the value's name), ``a_correct``, ``sorted_a``. The
       count of fully right trials is ``both_correct`` with two stages, ``all_correct`` else.
 
@@ -208,8 +216,8 @@ class ShapeSortEnv(gym.Env):
         self._keys = [(a, f"{a}_correct", f"sorted_{a}") for a in task.attributes]
 
         self.needs_reset: bool = True
-        self._renderer: Renderer | None = None  # created on the first frame
-        self._last_drop: dict[str, Any] | None = None
+        self._view = SceneView()  # its pygame renderer is made on the first frame
+        self.last_drop: dict[str, Any] | None = None
         # Set once the user closes the human window; eval and play then stop cleanly.
         self.window_closed: bool = False
         self._new_episode_state()
@@ -270,7 +278,7 @@ class ShapeSortEnv(gym.Env):
                 self.values[stage] = fixed[name]
         self.object = self.task.object_index(self.values)
         self.needs_reset = False
-        self._last_drop = None
+        self.last_drop = None
         if self.render_mode == "human":
             self.render()
         return self._obs(), self._info(False)
@@ -319,10 +327,10 @@ class ShapeSortEnv(gym.Env):
         self.score += reward
         if self.render_mode == "human":
             # what the drop animation shows: the object as it was before it left
-            self._last_drop = {"stage": drop_stage, "x": drop_x, "bin": drop_bin, "values": dropped_values}
-            self._last_drop["correct"] = correct
+            self.last_drop = {"stage": drop_stage, "x": drop_x, "bin": drop_bin, "values": dropped_values}
+            self.last_drop["correct"] = correct
             self.render()
-            self._last_drop = None
+            self.last_drop = None
         info = self._info(True, drop_stage, drop_bin, correct, dropped_values, trial_end)
         return self._obs(), reward, terminated, False, info
 
@@ -370,16 +378,7 @@ class ShapeSortEnv(gym.Env):
             return None
         if self.render_mode == "human" and self.window_closed:
             return None
-        if self._renderer is None:
-            from shapesort.rendering import Renderer  # lazy: pygame only when drawing
-
-            self._renderer = Renderer(self.task, human=self.render_mode == "human", fps=self.metadata["render_fps"])
-        scene = describe_scene(self)
-        if self.render_mode == "rgb_array":
-            return self._renderer.frame(scene)
-        if not self._renderer.show(scene, drop=self._last_drop):
-            self.window_closed = True
-        return None
+        return self._view.draw(self)
 
     # ----------------------------------------------------------------------- RNG state
     def get_rng_state(self) -> dict[str, Any]:
@@ -393,6 +392,4 @@ class ShapeSortEnv(gym.Env):
         self.np_random = generator
 
     def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        self._view.close()

@@ -1,11 +1,37 @@
 """What a frame of the scene shows, as plain data: the env describes, the renderer draws.
 
-Kept apart from :mod:`shapesort.rendering` so that the env never imports pygame.
+Kept apart from :mod:`shapesort.rendering` so that the env never imports pygame: the
+:class:`SceneView` imports it on the first frame.
 """
 
 from __future__ import annotations
 
 from typing import Any
+
+
+class SceneView:
+    """An env's pygame renderer, made on the first frame it draws."""
+
+    def __init__(self) -> None:
+        self.renderer: Any = None
+
+    def draw(self, env: Any) -> Any:
+        """The frame of ``env``'s scene (rgb_array), or None after showing it in the window."""
+        if self.renderer is None:
+            from shapesort.rendering import Renderer  # lazy: pygame only when drawing
+
+            self.renderer = Renderer(env.task, human=env.render_mode == "human", fps=env.metadata["render_fps"])
+        scene = describe_scene(env)
+        if env.render_mode == "rgb_array":
+            return self.renderer.frame(scene)
+        if not self.renderer.show(scene, drop=env.last_drop):
+            env.window_closed = True
+        return None
+
+    def close(self) -> None:
+        if self.renderer is not None:
+            self.renderer.close()
+            self.renderer = None
 
 
 def describe_scene(env: Any) -> dict[str, Any]:

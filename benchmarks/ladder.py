@@ -1,0 +1,123 @@
+"""The difficulty ladder: the default learner on each variant of the env family, over seeds.
+
+    python benchmarks/ladder.py [--seeds 5] [--cap 200000] [--save FILE] [--from-json FILE]
+
+Each (variant, learner, seed) trains in a fresh process, one after another, into
+``runs/ladder/<variant>/<learner>/seed<k>``. A run stops at the variant's best greedy return
+(with paths within 1.05x the shortest, except with a queue) or at ``--cap`` env steps. The
+held-out ``shapesort-eval --episodes 100`` of each final model gives the all-correct rate.
+Variants the DQN cannot train yet (continuous actions, pixels) are listed as pending.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+from pathlib import Path
+
+from _runs import print_table, run_training, save_rows  # noqa: E402  (run as a script folder)
+
+ROOT = Path(__file__).resolve().parents[1]
+RUNS = ROOT / "runs" / "ladder"
+#: (variant, learner name, extra training settings)
+ARMS = [
+    ("ShapeSort-v0", "default", {}),
+    ("ShapeSort6-v0", "default", {}),
+    ("ShapeSortSize-v0", "default", {}),
+    ("ShapeSortSize-v0", "curriculum", {"curriculum": True}),
+    ("ShapeSortQueue-v0", "default", {}),
+    ("ShapeSortTexture-v0", "default", {}),
+    ("ShapeSortTexture-v0", "curriculum", {"curriculum": True}),
+]
+PENDING = {
+    "ShapeSortContinuous-v0": "needs an actor-critic learner (continuous actions)",
+    "ShapeSortPixels-v0": "needs the DQN's CNN encoder (pixel observations)",
+}
+
+
+def heldout(model: Path) -> dict:
+    out = subprocess.run(
+        [sys.executable, "-m", "shapesort", "eval", "--model", str(model), "--episodes", "100", "--json"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    return json.loads(out.stdout)
+
+
+def measure(variant: str, learner: str, extra: dict, seeds: list[int], cap: int) -> list[dict]:
+    rows = []
+    for seed in seeds:
+        folder = RUNS / variant / learner / f"seed{seed}"
+        row = run_training(folder, env=f"shapesort/{variant}", seed=seed, episodes=100_000, max_env_steps=cap, **extra)
+        evaluation = heldout(Path(row["model_path"]))
+        row.update(
+            variant=variant,
+            learner=learner,
+            seed=seed,
+            cap=cap,
+            best_possible=evaluation["best_return"],
+            heldout_return=evaluation["mean_return"],
+            heldout_all_correct=evaluation["all_correct_rate"],
+        )
+        rows.append(row)
+        solved = row["stopped_by"] == "target"
+        print(
+            f"{variant:20} {learner:10} seed {seed}: {'solved' if solved else 'NOT solved'} at "
+            f"{row['env_steps']} env steps, {row['train_seconds']:.1f} s, greedy {row['greedy_return']:.1f} "
+            f"of {row['best_possible']:g}, held-out all-correct {row['heldout_all_correct']:.2f}",
+            flush=True,
+        )
+    return rows
+
+
+def table(rows: list[dict]) -> list[list]:
+    out = []
+    for variant, learner, _ in ARMS:
+        arm = [r for r in rows if r["variant"] == variant and r["learner"] == learner]
+        if not arm:
+            continue
+        solved = [r for r in arm if r["stopped_by"] == "target"]
+        steps = statistics.median(r["env_steps"] for r in solved) if solved else None
+        seconds = statistics.median(r["train_seconds"] for r in solved) if solved else None
+        out.append(
+            [
+                variant,
+                learner,
+                f"{len(solved)}/{len(arm)}",
+                f"{steps:,.0f}" if steps is not None else "-",
+                f"{seconds:.0f}" if seconds is not None else "-",
+                f"{statistics.median(r['greedy_return'] for r in arm):.1f} of {arm[0]['best_possible']:g}",
+                f"{statistics.median(r['heldout_all_correct'] for r in arm):.2f}",
+                f"{arm[0]['cap']:,}",
+            ]
+        )
+    for variant, why in PENDING.items():
+        out.append([variant, "pending", "-", "-", "-", why, "-", "-"])
+    return out
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--seeds", type=int, default=5)
+    p.add_argument("--cap", type=int, default=200_000, help="env steps a run may take")
+    p.add_argument("--save", type=Path, default=None, metavar="FILE", help="also save the rows as JSON to FILE")
+    p.add_argument("--from-json", type=Path, default=None, help="table the rows of an earlier --save instead")
+    args = p.parse_args()
+    if args.from_json:
+        rows = json.loads(args.from_json.read_text())
+    else:
+        rows = []
+        for variant, learner, extra in ARMS:
+            rows += measure(variant, learner, extra, list(range(args.seeds)), args.cap)
+    headers = ["variant", "learner", "solved", "median env steps to solve", "median seconds to solve",
+               "median final greedy return", "median held-out all-correct rate", "cap (env steps)"]  # fmt: skip
+    print_table(headers, table(rows))
+    save_rows(args.save, rows)
+
+
+if __name__ == "__main__":
+    main()
