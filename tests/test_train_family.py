@@ -135,3 +135,13 @@ def test_stop_at_return_takes_best_from_a_file_too(tmp_path):
     path.write_text(json.dumps({"stop_at_return": "most"}))
     with pytest.raises(ConfigError, match="stop_at_return: expected a number, best or none, got 'most'"):
         load_config_file(path)
+
+
+def test_plots_draw_the_best_return_of_the_runs_own_env(size_run, tmp_path):
+    from shapesort.plot import plot_greedy_curves, run_best_return
+
+    folder, _ = size_run
+    assert run_best_return(folder) == 80  # 2 trials of 3 stages
+    assert run_best_return(tmp_path) == 150  # no config.json: a 0.1.0 folder is v0's
+    out = plot_greedy_curves({"size": [folder]}, tmp_path / "c.png", normalize=True)
+    assert out.stat().st_size > 0

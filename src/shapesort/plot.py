@@ -13,7 +13,8 @@ from typing import Any
 import numpy as np
 
 from shapesort.errors import PlotError
-from shapesort.spec import best_return
+from shapesort.spec import DEFAULT_TRIALS, ENV_ID, VARIANTS
+from shapesort.task import task_of
 from shapesort.training_log import METRICS_NAME
 
 
@@ -32,6 +33,20 @@ def load_metrics(folder: Path) -> dict[str, np.ndarray]:
         return {key: np.array([float(r[key]) if r[key] not in ("", None) else np.nan for r in rows]) for key in rows[0]}
     except ValueError as err:
         raise PlotError(f"{path}: is not a shapesort metrics file ({err})") from None
+
+
+def run_best_return(folder: Path) -> float:
+    """The best episode return of the env a run trained on, from its config.json (v0's 150
+    for a folder without one, as 0.1.0's runs)."""
+    import json
+
+    try:
+        config = json.loads((Path(folder) / "config.json").read_text())
+        env_id = config.get("env", ENV_ID)
+        env_id = env_id if env_id in VARIANTS else ENV_ID
+        return task_of(env_id, config.get("env_kwargs") or {}).best_return(int(config.get("trials", DEFAULT_TRIALS)))
+    except (OSError, ValueError, TypeError, AttributeError):
+        return task_of(ENV_ID).best_return()
 
 
 def bootstrap_ci(
@@ -92,7 +107,7 @@ def plot_runs(folders: Sequence[Path], out: Path, *, smooth: int = 10, title: st
 
     runs = [load_metrics(f) for f in folders]
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
-    best = best_return()
+    best = max(run_best_return(f) for f in folders)
     panels = [
         ("return", "episode return", (-best, best + 5)),
         ("accuracy", "sorting accuracy (shape and color)", (0, 1.02)),
@@ -138,8 +153,10 @@ def plot_greedy_curves(
     *,
     x: str = "env_steps",
     title: str = "greedy return (mean and 95% bootstrap interval over seeds)",
+    normalize: bool = False,
 ) -> Path:
-    """Greedy return against env steps for groups of runs, each with a 95% bootstrap band."""
+    """Greedy return against env steps for groups of runs, each with a 95% bootstrap band;
+    ``normalize`` divides each run's by its env's best return (for groups of other variants)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -148,14 +165,18 @@ def plot_greedy_curves(
     fig, ax = plt.subplots(figsize=(8, 4.5))
     for i, (label, folders) in enumerate(groups.items()):
         runs = [load_metrics(f) for f in folders]
+        if normalize:
+            for folder, run in zip(folders, runs):
+                run["greedy_return"] = run["greedy_return"] / run_best_return(folder)
         grid, values = on_grid(runs, x, "greedy_return")
         ok = ~np.isnan(values).any(axis=0)
         lo, hi = bootstrap_ci(values[:, ok])
         ax.plot(grid[ok], values[:, ok].mean(axis=0), color=f"C{i}", lw=2, label=f"{label} ({len(runs)} seeds)")
         ax.fill_between(grid[ok], lo, hi, color=f"C{i}", alpha=0.25)
-    ax.axhline(best_return(), color="black", lw=0.8, ls="--")
+    best = 1.0 if normalize else max(run_best_return(f) for folders in groups.values() for f in folders)
+    ax.axhline(best, color="black", lw=0.8, ls="--")
     ax.set_xlabel(x.replace("_", " "))
-    ax.set_ylabel(f"greedy return (best {best_return():g})")
+    ax.set_ylabel("greedy return / the best possible" if normalize else f"greedy return (best {best:g})")
     ax.set_title(title)
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right")
