@@ -23,21 +23,42 @@ from shapesort.replay import Batch
 
 
 class QNetwork(nn.Module):
-    """The paper's Q-network: ``obs_dim -> hidden -> hidden -> n_actions`` with ReLU."""
+    """The paper's Q-network: ``obs_dim -> hidden -> hidden -> n_actions`` with ReLU.
 
-    def __init__(self, obs_dim: int = 10, n_actions: int = 3, hidden: int = 256):
+    With ``dueling`` the last layer becomes two heads on the same trunk, a state value ``V(s)``
+    and advantages ``A(s, a)``, joined as ``Q = V + A - mean_a A`` (Wang et al., 2016, "Dueling
+    Network Architectures for Deep RL", eq. 9: the mean keeps V and A identifiable). The
+    argmax of Q is the argmax of A.
+    """
+
+    def __init__(self, obs_dim: int = 10, n_actions: int = 3, hidden: int = 256, dueling: bool = False):
         super().__init__()
-        self.obs_dim, self.n_actions, self.hidden = obs_dim, n_actions, hidden
-        self.net = nn.Sequential(
-            nn.Linear(obs_dim, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(), nn.Linear(hidden, n_actions)
-        )
+        self.obs_dim, self.n_actions, self.hidden, self.dueling = obs_dim, n_actions, hidden, bool(dueling)
+        trunk: list[nn.Module] = [nn.Linear(obs_dim, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU()]
+        if self.dueling:
+            self.net = nn.Sequential(*trunk)
+            self.value = nn.Linear(hidden, 1)
+            self.advantage = nn.Linear(hidden, n_actions)
+        else:
+            self.net = nn.Sequential(*trunk, nn.Linear(hidden, n_actions))
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.net(obs)
+        if not self.dueling:
+            return self.net(obs)
+        h = self.net(obs)
+        advantage = self.advantage(h)
+        return self.value(h) + advantage - advantage.mean(dim=1, keepdim=True)
 
     def architecture(self) -> dict[str, int]:
         """The sizes that rebuild this network: ``QNetwork(**net.architecture())``."""
-        return {"obs_dim": self.obs_dim, "n_actions": self.n_actions, "hidden": self.hidden}
+        sizes = {"obs_dim": self.obs_dim, "n_actions": self.n_actions, "hidden": self.hidden}
+        return {**sizes, "dueling": 1} if self.dueling else sizes
+
+    def greedy_layers(self) -> list[nn.Linear]:
+        """The linear layers whose chain gives the argmax: the MLP's, or the trunk and the
+        advantage head (V and the mean of A shift every action's Q alike)."""
+        layers = [m for m in self.net if isinstance(m, nn.Linear)]
+        return [*layers, self.advantage] if self.dueling else layers
 
 
 @torch.no_grad()
@@ -120,6 +141,7 @@ class DoubleDQNAgent:
         obs_dim: int = 10,
         n_actions: int = 3,
         hidden: int = 256,
+        dueling: bool = False,
         lr: float = 1e-3,
         gamma: float = 0.99,
         loss: str = "mse",
@@ -140,8 +162,8 @@ class DoubleDQNAgent:
         self.eps_decay, self.eps_min = eps_decay, eps_min
         self.epsilon = eps_start
         self.grad_clip = grad_clip
-        self.policy_net = QNetwork(obs_dim, n_actions, hidden).to(self.device)
-        self.target_net = QNetwork(obs_dim, n_actions, hidden).to(self.device)
+        self.policy_net = QNetwork(obs_dim, n_actions, hidden, dueling).to(self.device)
+        self.target_net = QNetwork(obs_dim, n_actions, hidden, dueling).to(self.device)
         self.target_net.load_state_dict(self.policy_net.state_dict())
         self.target_net.requires_grad_(False)
         self.optimizer = _adam(self.policy_net.parameters(), lr)
@@ -150,6 +172,7 @@ class DoubleDQNAgent:
             self.manual_update = ManualUpdate(self.policy_net, self.target_net, self.optimizer, loss)
         self.rng = np.random.default_rng(seed)
         self.updates = 0
+        self.last_td_errors = np.zeros(0, dtype=np.float32)  # of the last weighted update
         # Acting on one observation through torch costs ~48 us of call overhead, about as
         # much as the rest of the step outside the update; a numpy forward over zero-copy
         # views of the CPU weights costs ~10 us (benchmarks/throughput.py). The optimizer
@@ -157,9 +180,7 @@ class DoubleDQNAgent:
         self._numpy_layers = None
         if self.device.type == "cpu":
             self._numpy_layers = [
-                (m.weight.detach().numpy(), m.bias.detach().numpy())
-                for m in self.policy_net.net
-                if isinstance(m, nn.Linear)
+                (m.weight.detach().numpy(), m.bias.detach().numpy()) for m in self.policy_net.greedy_layers()
             ]
 
     # ------------------------------------------------------------------ acting
@@ -210,18 +231,28 @@ class DoubleDQNAgent:
             next_q = self.target_net(batch.next_obs).gather(1, next_actions).squeeze(1)
             return batch.rewards + batch.discounts * (1.0 - batch.terminated) * next_q
 
-    def update(self, batch: Batch) -> float:
-        """One gradient step on a minibatch; returns the loss."""
+    def update(self, batch: Batch, weights: torch.Tensor | None = None) -> float:
+        """One gradient step on a minibatch; returns the loss.
+
+        ``weights`` (prioritized replay's importance-sampling weights) scale each transition's
+        loss; the batch's TD errors ``Q(s, a) - target`` are then kept in ``last_td_errors``.
+        """
         self.updates += 1
         if self.manual_update is not None:
             b = batch
-            return self.manual_update(b.obs, b.actions, b.rewards, b.next_obs, b.terminated, b.discounts)
+            value = self.manual_update(b.obs, b.actions, b.rewards, b.next_obs, b.terminated, b.discounts, weights)
+            if weights is not None:
+                self.last_td_errors = self.manual_update.td_errors.numpy(force=True).copy()
+            return value
         targets = self.td_targets(batch)
         q = self.policy_net(batch.obs).gather(1, batch.actions.unsqueeze(1)).squeeze(1)
         if self.loss_name == "mse":
-            loss = nn.functional.mse_loss(q, targets)
+            losses = nn.functional.mse_loss(q, targets, reduction="none")
         else:
-            loss = nn.functional.smooth_l1_loss(q, targets)
+            losses = nn.functional.smooth_l1_loss(q, targets, reduction="none")
+        loss = losses.mean() if weights is None else (losses * weights).mean()
+        if weights is not None:
+            self.last_td_errors = (q - targets).detach().cpu().numpy()
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         if self.grad_clip is not None:

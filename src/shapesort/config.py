@@ -148,6 +148,21 @@ class TrainConfig:
     """mse (the paper) or huber (less swayed by large TD errors)"""
     trial_end_terminal: bool = setting(True, bool, fixed=True)
     """do not bootstrap across the end of a trial (the next object is independent of the past)"""
+    dueling: bool = setting(False, bool, fixed=True)
+    """a dueling head (value and mean-subtracted advantage streams on the same trunk): learns the
+    state's value from every action's update, but the update takes autograd's slower path"""
+    per: bool = setting(False, bool, fixed=True)
+    """prioritized replay (proportional, over a sum tree): replays surprising transitions more
+    often, at about 0.3 ms more per update and a checkpoint that also holds the priorities"""
+    per_alpha: float = setting(0.6, float, between(0, 1), fixed=True)
+    """how strongly priorities skew sampling (0: uniform; Schaul et al.: 0.6)"""
+    per_beta_start: float = setting(0.4, float, between(0, 1), fixed=True)
+    """importance-sampling correction at the start, annealed to 1 (full correction): lower learns
+    faster from rare transitions early, with more bias"""
+    per_beta_steps: int = setting(100_000, int, at_least(1), fixed=True)
+    """env steps over which the correction anneals from --per-beta-start to 1"""
+    per_eps: float = setting(1e-3, float, above(0), fixed=True)
+    """added to every |TD error| so that no transition's priority reaches 0"""
 
     def __post_init__(self) -> None:
         check_fields(self)

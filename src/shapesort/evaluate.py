@@ -218,7 +218,7 @@ def load_policy(
     model = read_model(path)
     try:
         arch = model.architecture
-        net = QNetwork(int(arch["obs_dim"]), int(arch["n_actions"]), int(arch["hidden"]))
+        net = QNetwork(int(arch["obs_dim"]), int(arch["n_actions"]), int(arch["hidden"]), bool(arch.get("dueling")))
         net.load_state_dict(model.policy_net)
     except (KeyError, TypeError, ValueError, RuntimeError) as err:
         raise CheckpointError(f"{path}: does not hold a matching Q-network ({one_line(err)})") from None

@@ -60,6 +60,7 @@ class ManualUpdate:
         self._steps = torch.zeros(len(self.params), dtype=torch.float32, device=self.params[0].device)
         self._step_views = list(self._steps.unbind())
         self._moments: tuple[list[torch.Tensor], list[torch.Tensor], list[torch.Tensor]] = ([], [], [])
+        self.td_errors = torch.zeros(0)  # of the last weighted step
         self.adopt_optimizer_state()  # creates Adam's state now, as its first step would
 
     def adopt_optimizer_state(self) -> None:
@@ -120,7 +121,10 @@ class ManualUpdate:
         next_obs: torch.Tensor,
         terminated: torch.Tensor,
         discounts: torch.Tensor,
+        weights: torch.Tensor | None = None,
     ) -> float:
+        """One step; with ``weights``, each transition's loss is scaled by its weight (the mean
+        of ``w_i l_i``, as prioritized replay asks) and ``td_errors`` keeps ``Q(s, a) - target``."""
         b = obs.shape[0]
         ws = self._workspace(b, obs)
         # ---- forward: the policy net over [obs; next_obs] at once, the target net over next_obs
@@ -143,12 +147,18 @@ class ManualUpdate:
         targets = torch.addcmul(rewards, discounts.masked_fill(terminated.bool(), 0.0), next_q)
         taken = actions.unsqueeze(1)
         error = ws["q_obs"].gather(1, taken).squeeze(1).sub_(targets)
+        if weights is not None:
+            self.td_errors = error.clone()
         if self.loss == "mse":
-            loss = error.square().mean()
+            per_sample = error.square()
+            loss = per_sample.mean() if weights is None else per_sample.mul_(weights).mean()
             d_error = error.mul_(2.0 / b)
         else:  # smooth_l1 with beta 1 (torch's default): quadratic inside |e| < 1, linear outside
-            loss = torch.nn.functional.smooth_l1_loss(error, torch.zeros_like(error))
+            per_sample = torch.nn.functional.smooth_l1_loss(error, torch.zeros_like(error), reduction="none")
+            loss = per_sample.mean() if weights is None else per_sample.mul_(weights).mean()
             d_error = error.clamp_(-1.0, 1.0).div_(b)
+        if weights is not None:
+            d_error.mul_(weights)
         # ---- backward through the three layers, on the obs half only
         dq, dh2, dh1 = ws["dq"], ws["dh2"], ws["dh1"]
         h1_obs, h2_obs = ws["h1_obs"], ws["h2_obs"]

@@ -84,8 +84,9 @@ class ReplayBuffer:
         return self.rng.integers(0, self.size, size=batch_size)
 
     def sample(self, batch_size: int, device: torch.device | str = "cpu") -> Batch:
-        idx = self.sample_indices(batch_size)
-        device = torch.device(device)
+        return self._gather(self.sample_indices(batch_size), torch.device(device))
+
+    def _gather(self, idx: np.ndarray, device: torch.device) -> Batch:
         if device.type == "cpu":  # from_numpy shares the gathered rows; .to() would only add overhead
             return Batch(*(torch.from_numpy(getattr(self, name)[idx]) for name in Batch._fields))
         return Batch(

@@ -26,6 +26,7 @@ from shapesort.checkpoint import BEST_NAME, CHECKPOINT_NAME, ModelFile, Training
 from shapesort.config import TrainConfig
 from shapesort.curriculum import Curriculum
 from shapesort.errors import TrainingError, one_line
+from shapesort.prioritized_replay import PrioritizedReplayBuffer
 from shapesort.registration import make_env, shapesort_env
 from shapesort.replay import NStepCollector, ReplayBuffer
 from shapesort.task import task_of
@@ -91,8 +92,15 @@ class TrainingRun:
         if not config.curriculum:
             self.curriculum.level = self.task.stages
         learner = {name: getattr(config, name) for name in ("lr", "gamma", "loss", "eps_start", "eps_decay", "eps_min")}
-        self.agent = DoubleDQNAgent(**learner, obs_dim=obs_dim, device=self.device, seed=int(explore_seed))
-        self.buffer = ReplayBuffer(capacity=config.buffer_size, obs_dim=obs_dim, seed=int(buffer_seed))
+        self.agent = DoubleDQNAgent(
+            **learner, obs_dim=obs_dim, dueling=config.dueling, device=self.device, seed=int(explore_seed)
+        )
+        sizes = {"capacity": config.buffer_size, "obs_dim": obs_dim, "seed": int(buffer_seed)}
+        self.buffer = (
+            PrioritizedReplayBuffer(**sizes, alpha=config.per_alpha, eps=config.per_eps)
+            if config.per
+            else ReplayBuffer(**sizes)
+        )
         self.collectors = [
             NStepCollector(self.buffer, n=config.n_step, gamma=config.gamma) for _ in range(config.num_envs)
         ]
@@ -284,7 +292,21 @@ class TrainingRun:
             return
         if self.env_steps >= config.learning_starts and len(self.buffer) >= config.batch_size:
             for _ in range(config.updates_per_step):
-                losses.append(self.agent.update(self.buffer.sample(config.batch_size, self.device)))
+                if isinstance(self.buffer, PrioritizedReplayBuffer):
+                    losses.append(self._prioritized_update())
+                else:
+                    losses.append(self.agent.update(self.buffer.sample(config.batch_size, self.device)))
+
+    def _prioritized_update(self) -> float:
+        """Sample by priority, weight the loss, and give the sampled slots their new TD errors."""
+        config, buffer = self.config, self.buffer
+        assert isinstance(buffer, PrioritizedReplayBuffer)
+        progress = min(1.0, self.env_steps / config.per_beta_steps)
+        beta = config.per_beta_start + (1.0 - config.per_beta_start) * progress
+        sample = buffer.sample_prioritized(config.batch_size, beta, self.device)
+        loss = self.agent.update(sample.batch, sample.weights)
+        buffer.update_priorities(sample.indices, self.agent.last_td_errors)
+        return loss
 
     def finish_round(self, played: tuple[list[EpisodeRecord], list[float], float], *, checkpoint: bool = False) -> None:
         """The schedules, the greedy evaluation, the metrics rows and, when one is due, the checkpoint.

@@ -1,0 +1,174 @@
+"""The learner family: the sum tree and prioritized replay, the dueling head, and both inside
+training runs (exact resume, fault fallback, n-step with trial cuts)."""
+
+import numpy as np
+import pytest
+import torch
+
+from shapesort.agent import DoubleDQNAgent, QNetwork
+from shapesort.checkpoint import read_checkpoint
+from shapesort.evaluate import load_policy
+from shapesort.prioritized_replay import PrioritizedReplayBuffer, SumTree
+from shapesort.replay import NStepCollector
+from shapesort.trainer import train
+from test_manual_update import random_batch
+from test_resume import assert_same_run, straight_and_split
+
+
+# ---------------------------------------------------------------- the sum tree
+@pytest.mark.parametrize("capacity", [1, 5, 64, 1000])
+def test_the_sum_tree_finds_the_leaf_of_every_prefix_sum(capacity):
+    rng = np.random.default_rng(capacity)
+    tree = SumTree(capacity)
+    values = rng.random(capacity) * (rng.random(capacity) > 0.2)  # some zero leaves
+    values[0] = max(values[0], 0.1)
+    tree.set(np.arange(capacity), values)
+    assert tree.total == pytest.approx(values.sum())
+    prefix = rng.random(500) * values.sum()
+    expected = np.searchsorted(np.cumsum(values), prefix, side="right")
+    np.testing.assert_array_equal(tree.find(prefix), expected)
+
+
+def test_priority_updates_refresh_every_ancestor_and_repeated_slots_take_the_last():
+    tree = SumTree(8)
+    tree.set(np.arange(8), np.ones(8))
+    tree.set(np.array([3, 5, 3]), np.array([4.0, 0.0, 2.0]))
+    assert tree.total == 8 - 1 - 1 + 2 + 0
+    assert list(tree.get(np.array([3, 5]))) == [2.0, 0.0]
+    tree.set_one(0, 5.0)
+    assert tree.total == 12 and tree.nodes[2] == tree.nodes[4] + tree.nodes[5]
+
+
+# ---------------------------------------------------------------- prioritized replay
+def filled(capacity=8, alpha=1.0, **kw):
+    buffer = PrioritizedReplayBuffer(capacity=capacity, obs_dim=2, seed=0, alpha=alpha, **kw)
+    for i in range(capacity):
+        buffer.add(np.full(2, i, np.float32), i % 3, float(i), np.zeros(2, np.float32), False, False, 0.9)
+    return buffer
+
+
+def test_sampling_frequencies_follow_the_priorities():
+    """200k stratified draws over 8 slots with priorities 1..8 (alpha 0.6): each slot's count is
+    within 5 binomial standard deviations of n P(i). A stratified sample varies less than
+    independent draws, so the bound is loose on purpose; a sampler that ignores priorities, or
+    applies alpha twice, misses it by far more (P(8) = 0.173 vs 0.125 uniform)."""
+    buffer = filled(alpha=0.6, eps=1e-9)
+    buffer.update_priorities(np.arange(8), np.arange(1.0, 9.0))
+    counts = np.zeros(8)
+    n = 0
+    for _ in range(3125):
+        idx = buffer.sample_prioritized(64, beta=0.4).indices
+        np.add.at(counts, idx, 1)
+        n += len(idx)
+    p = np.arange(1.0, 9.0) ** 0.6
+    p /= p.sum()
+    assert np.all(np.abs(counts - n * p) < 5 * np.sqrt(n * p * (1 - p)))
+
+
+def test_weights_correct_for_the_sampling_probability():
+    buffer = filled(alpha=1.0, eps=1e-9)
+    buffer.update_priorities(np.arange(8), np.arange(1.0, 9.0))
+    sample = buffer.sample_prioritized(64, beta=1.0)
+    probs = (sample.indices + 1) / 36.0
+    expected = (8 * probs) ** -1.0
+    np.testing.assert_allclose(sample.weights.numpy(), expected / expected.max(), rtol=1e-6)
+    assert sample.weights.max() == 1.0
+    # the batch is the sampled slots' transitions
+    np.testing.assert_array_equal(sample.batch.obs[:, 0].numpy(), sample.indices)
+
+
+def test_new_transitions_enter_at_the_largest_priority_and_overwrite_the_ring():
+    buffer = filled(capacity=4, alpha=1.0, eps=0.0)
+    buffer.update_priorities(np.array([0, 1, 2, 3]), np.array([0.5, 9.0, 0.5, 0.5]))
+    buffer.add(np.zeros(2, np.float32), 0, 0.0, np.zeros(2, np.float32), False, False, 0.9)  # slot 0 again
+    assert buffer.pos == 1 and len(buffer) == 4
+    assert list(buffer.tree.get(np.arange(4))) == [9.0, 9.0, 0.5, 0.5]
+    assert buffer.tree.total == 19.0
+
+
+def test_the_buffer_state_round_trips_exactly():
+    buffer = filled(capacity=16, alpha=0.6)
+    buffer.update_priorities(np.arange(8), np.linspace(0.1, 3, 8))
+    copy = PrioritizedReplayBuffer(capacity=16, obs_dim=2, seed=99, alpha=0.6)
+    copy.load_state_dict(buffer.state_dict())
+    a, b = buffer.sample_prioritized(32, 0.5), copy.sample_prioritized(32, 0.5)
+    np.testing.assert_array_equal(a.indices, b.indices)
+    assert torch.equal(a.weights, b.weights) and copy.max_priority == buffer.max_priority
+    with pytest.raises(ValueError, match="no priorities"):
+        copy.load_state_dict({k: v for k, v in buffer.state_dict().items() if k != "priorities"})
+
+
+def test_n_step_returns_reach_a_prioritized_buffer_and_stop_at_trial_cuts():
+    buffer = PrioritizedReplayBuffer(capacity=10, obs_dim=1, seed=0)
+    collector = NStepCollector(buffer, n=3, gamma=0.5)
+    obs = [np.array([i], np.float32) for i in range(6)]
+    collector.add(obs[0], 0, 0.0, obs[1], False, False)
+    collector.add(obs[1], 0, 0.0, obs[2], False, False)
+    collector.add(obs[2], 2, 10.0, obs[3], True, False)  # a trial ends: no bootstrap past it
+    assert len(buffer) == 3 and list(buffer.rewards[:3]) == [2.5, 5.0, 10.0]
+    assert list(buffer.terminated[:3]) == [1.0, 1.0, 1.0]
+    assert buffer.tree.total == pytest.approx(3 * buffer.max_priority**buffer.alpha)
+
+
+# ---------------------------------------------------------------- weighted updates and the dueling head
+@pytest.mark.parametrize("loss", ["mse", "huber"])
+def test_weighted_updates_match_autograd_and_report_td_errors(loss):
+    torch.manual_seed(0)
+    reference = DoubleDQNAgent(loss=loss, gamma=0.9, seed=0, autograd=True)
+    manual = DoubleDQNAgent(loss=loss, gamma=0.9, seed=0)
+    manual.policy_net.load_state_dict(reference.policy_net.state_dict())
+    manual.target_net.load_state_dict(reference.target_net.state_dict())
+    generator = torch.Generator().manual_seed(3)
+    for _ in range(3):
+        batch = random_batch(generator, 32)
+        weights = torch.rand(32, generator=generator)
+        assert manual.update(batch, weights) == pytest.approx(reference.update(batch, weights), rel=1e-5)
+        np.testing.assert_allclose(manual.last_td_errors, reference.last_td_errors, rtol=1e-4, atol=1e-5)
+        for a, b in zip(reference.policy_net.parameters(), manual.policy_net.parameters()):
+            torch.testing.assert_close(b, a, rtol=1e-4, atol=1e-5)
+    # a weight of 0 leaves a transition out of the step altogether
+    lone = DoubleDQNAgent(loss=loss, seed=1, autograd=True)
+    before = [p.clone() for p in lone.policy_net.parameters()]
+    lone.update(random_batch(generator, 4), torch.zeros(4))
+    assert all(torch.equal(a, b) for a, b in zip(before, lone.policy_net.parameters()))
+
+
+def test_the_dueling_head_joins_value_and_mean_subtracted_advantages():
+    net = QNetwork(obs_dim=10, n_actions=3, hidden=16, dueling=True)
+    obs = torch.rand(5, 10)
+    h = net.net(obs)
+    value, advantage = net.value(h), net.advantage(h)
+    torch.testing.assert_close(net(obs), value + advantage - advantage.mean(dim=1, keepdim=True))
+    torch.testing.assert_close(net(obs).mean(dim=1, keepdim=True), value)  # identifiable: mean Q is V
+    assert net.architecture() == {"obs_dim": 10, "n_actions": 3, "hidden": 16, "dueling": 1}
+
+
+def test_a_dueling_agent_acts_greedily_through_numpy_as_through_torch():
+    agent = DoubleDQNAgent(dueling=True, seed=0)
+    assert agent.manual_update is None  # the hand-derived update covers the plain MLP only
+    obs = np.random.default_rng(0).random((200, 10)).astype(np.float32)
+    np.testing.assert_array_equal([agent.greedy_action(o) for o in obs], agent.greedy_actions(obs))
+
+
+# ---------------------------------------------------------------- inside training runs
+@pytest.mark.parametrize(
+    "learner", [{"per": True}, {"dueling": True}, {"per": True, "dueling": True, "n_step": 3}], ids=str
+)
+def test_a_resumed_run_of_each_learner_matches_an_uninterrupted_one(tmp_path, tiny, learner):
+    straight, split = straight_and_split(tmp_path, tiny, 3, 6, **learner)
+    assert_same_run(straight, split)
+    state = read_checkpoint(split / "checkpoint.pt")
+    assert ("priorities" in state.buffer) == bool(learner.get("per"))
+    policy, model = load_policy(split / "model.pt")
+    assert bool(model.architecture.get("dueling")) == bool(learner.get("dueling"))
+
+
+def test_a_truncated_prioritized_checkpoint_falls_back_to_the_previous_one(tmp_path, tiny):
+    said = []
+    train(tiny(tmp_path, episodes=3, per=True), log=said.append)
+    data = (tmp_path / "checkpoint.pt").read_bytes()
+    (tmp_path / "checkpoint.pt").write_bytes(data[: len(data) // 2])
+    result = train(tiny(tmp_path, episodes=4, per=True), log=said.append)
+    assert result.finished and result.episodes == 4
+    assert any("previous checkpoint" in line for line in said)
+    assert "priorities" in read_checkpoint(tmp_path / "checkpoint.pt").buffer
