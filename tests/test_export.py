@@ -241,3 +241,15 @@ def test_the_export_help_loads_no_torch():
         [sys.executable, "-m", "shapesort", "export", "--help"], capture_output=True, text=True, timeout=120
     )
     assert done.returncode == 0 and "shapesort-export" in done.stdout and "--out FILE" in done.stdout
+
+
+def test_a_pixel_model_exports_its_cnn_and_takes_frames_of_0_to_255(tiny, tmp_path):
+    from shapesort.trainer import train
+
+    pixels = "shapesort/ShapeSortPixels-v0"
+    result = train(tiny(tmp_path / "run", env=pixels, trials=1, episodes=1, batch_size=8, learning_starts=8))
+    out = tmp_path / "pixels.onnx"
+    exported = export_policy(result.model_path, out)
+    assert exported.env_id == pixels and exported.input_shape == ["batch", 64, 64, 3]
+    obs = assert_same_actions(out, result.model_path, count=4096)
+    assert obs.shape == (4096, 64, 64, 3) and obs.max() > 1  # raw pixel values, not scaled ones

@@ -172,3 +172,37 @@ def test_a_truncated_prioritized_checkpoint_falls_back_to_the_previous_one(tmp_p
     assert result.finished and result.episodes == 4
     assert any("previous checkpoint" in line for line in said)
     assert "priorities" in read_checkpoint(tmp_path / "checkpoint.pt").buffer
+
+
+# ---------------------------------------------------------------- the CNN for pixel observations
+PIXELS = "shapesort/ShapeSortPixels-v0"
+
+
+def test_frames_stay_uint8_in_the_buffer_and_the_cnn_scales_them():
+    from shapesort.networks import ConvQNetwork
+    from shapesort.replay import ReplayBuffer
+
+    buffer = ReplayBuffer(capacity=8, obs_shape=(64, 64, 3), seed=0)
+    frame = np.random.default_rng(0).integers(0, 256, (64, 64, 3), dtype=np.uint8)
+    buffer.add(frame, 1, 0.0, frame, False, False, 0.9)
+    batch = buffer.sample(4)
+    assert batch.obs.dtype == torch.uint8 and batch.obs.shape == (4, 64, 64, 3)
+    assert buffer.obs.nbytes + buffer.next_obs.nbytes == 8 * 2 * 64 * 64 * 3  # 24,576 bytes a transition
+    net = ConvQNetwork(64, 64, 3)
+    as_float = torch.from_numpy(frame[None].astype(np.float32))  # 0..255 as floats, as the ONNX graph takes
+    torch.testing.assert_close(net(batch.obs[:1]), net(as_float))
+    assert not torch.equal(net(as_float), net(as_float / 255.0))  # the network does the scaling
+
+
+def test_a_pixel_run_trains_a_cnn_resumes_exactly_and_evaluates(tmp_path, tiny):
+    kw = {"env": PIXELS, "trials": 1, "batch_size": 8, "learning_starts": 8, "buffer_size": 200}
+    straight, split = straight_and_split(tmp_path, tiny, 2, 4, **kw)
+    assert_same_run(straight, split)
+    policy, model = load_policy(split / "model.pt")
+    assert model.architecture["height"] == 64 and model.architecture["channels"] == 3
+    from shapesort.evaluate import evaluate
+
+    metrics = evaluate(policy, env_id=PIXELS, episodes=2, max_trials=1)
+    assert metrics.episodes == 2 and -20 <= metrics.mean_return <= 30
+    state = read_checkpoint(split / "checkpoint.pt")
+    assert state.buffer["obs"].dtype == torch.uint8 and tuple(state.buffer["obs_shape"]) == (64, 64, 3)

@@ -19,53 +19,28 @@ import torch
 from torch import nn
 
 from shapesort.manual_update import ManualUpdate, supports
+from shapesort.networks import ConvQNetwork, QNetwork, build_network
 from shapesort.replay import Batch
 
-
-class QNetwork(nn.Module):
-    """The paper's Q-network: ``obs_dim -> hidden -> hidden -> n_actions`` with ReLU.
-
-    With ``dueling`` the last layer becomes two heads on the same trunk, a state value ``V(s)``
-    and advantages ``A(s, a)``, joined as ``Q = V + A - mean_a A`` (Wang et al., 2016, "Dueling
-    Network Architectures for Deep RL", eq. 9: the mean keeps V and A identifiable). The
-    argmax of Q is the argmax of A.
-    """
-
-    def __init__(self, obs_dim: int = 10, n_actions: int = 3, hidden: int = 256, dueling: bool = False):
-        super().__init__()
-        self.obs_dim, self.n_actions, self.hidden, self.dueling = obs_dim, n_actions, hidden, bool(dueling)
-        trunk: list[nn.Module] = [nn.Linear(obs_dim, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU()]
-        if self.dueling:
-            self.net = nn.Sequential(*trunk)
-            self.value = nn.Linear(hidden, 1)
-            self.advantage = nn.Linear(hidden, n_actions)
-        else:
-            self.net = nn.Sequential(*trunk, nn.Linear(hidden, n_actions))
-
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        if not self.dueling:
-            return self.net(obs)
-        h = self.net(obs)
-        advantage = self.advantage(h)
-        return self.value(h) + advantage - advantage.mean(dim=1, keepdim=True)
-
-    def architecture(self) -> dict[str, int]:
-        """The sizes that rebuild this network: ``QNetwork(**net.architecture())``."""
-        sizes = {"obs_dim": self.obs_dim, "n_actions": self.n_actions, "hidden": self.hidden}
-        return {**sizes, "dueling": 1} if self.dueling else sizes
-
-    def greedy_layers(self) -> list[nn.Linear]:
-        """The linear layers whose chain gives the argmax: the MLP's, or the trunk and the
-        advantage head (V and the mean of A shift every action's Q alike)."""
-        layers = [m for m in self.net if isinstance(m, nn.Linear)]
-        return [*layers, self.advantage] if self.dueling else layers
+__all__ = [
+    "ConvQNetwork",
+    "DoubleDQNAgent",
+    "GreedyPolicy",
+    "QNetwork",
+    "argmax_actions",
+    "build_network",
+    "resolve_device",
+]
 
 
 @torch.no_grad()
 def argmax_actions(net: nn.Module, obs: np.ndarray, device: torch.device) -> np.ndarray:
-    """The argmax action of ``net`` for each row of ``obs`` ((B, obs_dim) or (obs_dim,))."""
-    x = torch.as_tensor(np.asarray(obs, dtype=np.float32), device=device)
-    return net(x.reshape(-1, x.shape[-1])).argmax(dim=1).cpu().numpy()
+    """The argmax action of ``net`` for each observation of ``obs``, a batch or a single one
+    (vectors as float32; frames stay uint8 and the network scales them on the device)."""
+    obs = np.asarray(obs)
+    shape = tuple(getattr(net, "obs_shape", (obs.shape[-1],)))
+    x = torch.as_tensor(obs if obs.dtype == np.uint8 else obs.astype(np.float32, copy=False), device=device)
+    return net(x.reshape(-1, *shape)).argmax(dim=1).cpu().numpy()
 
 
 def _adam(params: Iterable[nn.Parameter], lr: float) -> torch.optim.Optimizer:
@@ -142,6 +117,7 @@ class DoubleDQNAgent:
         n_actions: int = 3,
         hidden: int = 256,
         dueling: bool = False,
+        obs_shape: tuple[int, ...] | None = None,
         lr: float = 1e-3,
         gamma: float = 0.99,
         loss: str = "mse",
@@ -162,8 +138,12 @@ class DoubleDQNAgent:
         self.eps_decay, self.eps_min = eps_decay, eps_min
         self.epsilon = eps_start
         self.grad_clip = grad_clip
-        self.policy_net = QNetwork(obs_dim, n_actions, hidden, dueling).to(self.device)
-        self.target_net = QNetwork(obs_dim, n_actions, hidden, dueling).to(self.device)
+        shape = (obs_dim,) if obs_shape is None else tuple(obs_shape)
+        arch = {"n_actions": n_actions, "hidden": hidden, "dueling": int(dueling)}
+        arch.update({"obs_dim": shape[0]} if len(shape) == 1 else dict(zip(("height", "width", "channels"), shape)))
+        self.policy_net, self.target_net = build_network(arch), build_network(arch)
+        self.policy_net.to(self.device)
+        self.target_net.to(self.device)
         self.target_net.load_state_dict(self.policy_net.state_dict())
         self.target_net.requires_grad_(False)
         self.optimizer = _adam(self.policy_net.parameters(), lr)
@@ -178,7 +158,7 @@ class DoubleDQNAgent:
         # views of the CPU weights costs ~10 us (benchmarks/throughput.py). The optimizer
         # and load_state_dict update parameters in place, so the views never go stale.
         self._numpy_layers = None
-        if self.device.type == "cpu":
+        if self.device.type == "cpu" and isinstance(self.policy_net, QNetwork):
             self._numpy_layers = [
                 (m.weight.detach().numpy(), m.bias.detach().numpy()) for m in self.policy_net.greedy_layers()
             ]
@@ -290,9 +270,10 @@ class GreedyPolicy:
     Evaluation uses this, with no exploration and no learning (paper, section V).
     """
 
-    def __init__(self, net: QNetwork, device: torch.device | str = "cpu"):
+    def __init__(self, net: QNetwork | ConvQNetwork, device: torch.device | str = "cpu"):
         self.device = torch.device(device)
-        self.net = net.to(self.device).eval()
+        self.net = net
+        net.to(self.device).eval()
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         return argmax_actions(self.net, obs, self.device)

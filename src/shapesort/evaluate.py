@@ -213,12 +213,12 @@ def load_policy(
     default the model's own. Returns ``(GreedyPolicy, model_file)``; raises
     ``CheckpointError`` naming the file, and both envs when the spaces differ.
     """
-    from shapesort.agent import GreedyPolicy, QNetwork
+    from shapesort.agent import GreedyPolicy, build_network
 
     model = read_model(path)
     try:
         arch = model.architecture
-        net = QNetwork(int(arch["obs_dim"]), int(arch["n_actions"]), int(arch["hidden"]), bool(arch.get("dueling")))
+        net = build_network(arch)
         net.load_state_dict(model.policy_net)
     except (KeyError, TypeError, ValueError, RuntimeError) as err:
         raise CheckpointError(f"{path}: does not hold a matching Q-network ({one_line(err)})") from None
@@ -243,10 +243,12 @@ def _check_spaces(
         raise CheckpointError(f"{path}: made for env {target!r}, which shapesort does not register")
     env = ShapeSortEnv(**{**VARIANTS[target], **kwargs})
     obs_shape, n_actions = env.observation_space.shape, getattr(env.action_space, "n", None)
-    if obs_shape != (net.obs_dim,) or n_actions != net.n_actions:
+    takes = tuple(getattr(net, "obs_shape", (getattr(net, "obs_dim", 0),)))
+    if obs_shape != takes or n_actions != net.n_actions:
         trained = own_id + (f" {json.dumps(own_kwargs)}" if own_kwargs else "")
+        size = str(takes[0]) if len(takes) == 1 else "x".join(map(str, takes))
         raise CheckpointError(
-            f"{path}: the model (trained on {trained}) takes {net.obs_dim} observations and gives "
+            f"{path}: the model (trained on {trained}) takes {size} observations and gives "
             f"{net.n_actions} actions, but {target} has observations of shape {obs_shape} and "
             f"{env.action_space} actions"
         )

@@ -92,10 +92,11 @@ class PrioritizedReplayBuffer(ReplayBuffer):
         capacity: int = 50_000,
         obs_dim: int = 10,
         seed: int | None = None,
+        obs_shape: tuple[int, ...] | None = None,
         alpha: float = 0.6,
         eps: float = 1e-3,
     ):
-        super().__init__(capacity=capacity, obs_dim=obs_dim, seed=seed)
+        super().__init__(capacity=capacity, obs_dim=obs_dim, seed=seed, obs_shape=obs_shape)
         if not 0 <= alpha <= 1:
             raise ValueError(f"alpha must be in [0, 1], got {alpha}")
         self.alpha, self.eps = float(alpha), float(eps)

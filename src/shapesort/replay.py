@@ -15,7 +15,7 @@ from typing import Any, NamedTuple
 import numpy as np
 import torch
 
-#: An observation vector (float32).
+#: An observation: a float32 vector, or a uint8 frame.
 Obs = np.ndarray
 
 
@@ -26,7 +26,7 @@ class Batch(NamedTuple):
     never reads it (the buffer keeps it, for the record of each transition).
     """
 
-    obs: torch.Tensor  # (B, obs_dim) float32
+    obs: torch.Tensor  # (B, obs_dim) float32, or (B, H, W, 3) uint8 frames
     actions: torch.Tensor  # (B,) int64
     rewards: torch.Tensor  # (B,) float32: the (n-step) discounted reward sum
     next_obs: torch.Tensor  # (B, obs_dim) float32: the state to bootstrap from
@@ -43,15 +43,26 @@ class ReplayBuffer:
         obs_dim: length of an observation vector.
         seed: seed of the buffer's own Generator, so sampling is reproducible and does
             not disturb any other random stream.
+        obs_shape: the shape of an image observation instead (``(H, W, 3)``); frames are
+            kept as uint8, 4 times smaller than float32, and scaled by the network.
     """
 
-    def __init__(self, *, capacity: int = 50_000, obs_dim: int = 10, seed: int | None = None):
+    def __init__(
+        self,
+        *,
+        capacity: int = 50_000,
+        obs_dim: int = 10,
+        seed: int | None = None,
+        obs_shape: tuple[int, ...] | None = None,
+    ):
         if capacity < 1:
             raise ValueError(f"capacity must be positive, got {capacity}")
         self.capacity = int(capacity)
-        self.obs_dim = int(obs_dim)
-        self.obs = np.zeros((capacity, obs_dim), dtype=np.float32)
-        self.next_obs = np.zeros((capacity, obs_dim), dtype=np.float32)
+        self.obs_shape = (int(obs_dim),) if obs_shape is None else tuple(int(n) for n in obs_shape)
+        self.obs_dim = self.obs_shape[0] if len(self.obs_shape) == 1 else int(np.prod(self.obs_shape))
+        dtype = np.float32 if len(self.obs_shape) == 1 else np.uint8
+        self.obs = np.zeros((capacity, *self.obs_shape), dtype=dtype)
+        self.next_obs = np.zeros((capacity, *self.obs_shape), dtype=dtype)
         self.actions = np.zeros(capacity, dtype=np.int64)
         self.rewards = np.zeros(capacity, dtype=np.float32)
         self.terminated = np.zeros(capacity, dtype=np.float32)
@@ -100,6 +111,7 @@ class ReplayBuffer:
         return {
             "capacity": self.capacity,
             "obs_dim": self.obs_dim,
+            "obs_shape": list(self.obs_shape),
             "pos": self.pos,
             "size": n,
             "rng": self.rng.bit_generator.state,
@@ -107,8 +119,10 @@ class ReplayBuffer:
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        if int(state["obs_dim"]) != self.obs_dim:
-            raise ValueError(f"buffer obs_dim {state['obs_dim']} != {self.obs_dim}")
+        if int(state["obs_dim"]) != self.obs_dim or tuple(state.get("obs_shape", self.obs_shape)) != self.obs_shape:
+            raise ValueError(
+                f"buffer observations of shape {state.get('obs_shape', state['obs_dim'])}, not {self.obs_shape}"
+            )
         n = int(state["size"])
         if n > self.capacity:
             raise ValueError(f"saved buffer holds {n} transitions, more than capacity {self.capacity}")
@@ -148,7 +162,7 @@ class NStepCollector:
     def add(self, obs: Obs, action: int, reward: float, next_obs: Obs, cut: bool, truncated: bool) -> None:
         """One env step; ``cut``: no bootstrapping from ``next_obs`` (the episode, or a trial, ended)."""
         # copy: callers may reuse the array they passed (the trainer's lockstep obs buffer)
-        self.pending.append((np.array(obs, dtype=np.float32), action, reward))
+        self.pending.append((np.array(obs), action, reward))
         if cut or truncated:
             while self.pending:
                 self._emit(next_obs, cut, truncated)

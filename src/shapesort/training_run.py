@@ -40,13 +40,12 @@ def _print_to_stderr(message: str) -> None:
     print(message, file=sys.stderr)
 
 
-def _vector_obs_dim(env_id: str, env: Any) -> int:
-    """The length of the env's observation vector; the DQN's MLP needs vectors and 3 actions."""
-    if len(env.observation_space.shape) != 1:
-        raise TrainingError(f"{env_id}: pixel observations need a CNN encoder, which this DQN does not have yet")
+def _observation_shape(env_id: str, env: Any) -> tuple[int, ...]:
+    """The shape of the env's observations (a vector for the MLP, a frame for the CNN); the DQN
+    needs the 3 discrete actions."""
     if getattr(env.action_space, "n", None) != 3:
         raise TrainingError(f"{env_id}: continuous actions need an actor-critic learner; DQN takes Discrete(3)")
-    return int(env.observation_space.shape[0])
+    return tuple(int(n) for n in env.observation_space.shape)
 
 
 class TrainingRun:
@@ -86,21 +85,25 @@ class TrainingRun:
             )
             for i in range(config.num_envs)
         ]
-        obs_dim = _vector_obs_dim(config.env, self.envs[0])
+        obs_shape = _observation_shape(config.env, self.envs[0])
         self.task = task_of(config.env, config.env_kwargs)
         self.curriculum = Curriculum(self.task.stages, config.curriculum_threshold, 1 if config.curriculum else 0)
         if not config.curriculum:
             self.curriculum.level = self.task.stages
         learner = {name: getattr(config, name) for name in ("lr", "gamma", "loss", "eps_start", "eps_decay", "eps_min")}
         self.agent = DoubleDQNAgent(
-            **learner, obs_dim=obs_dim, dueling=config.dueling, device=self.device, seed=int(explore_seed)
+            **learner, obs_shape=obs_shape, dueling=config.dueling, device=self.device, seed=int(explore_seed)
         )
-        sizes = {"capacity": config.buffer_size, "obs_dim": obs_dim, "seed": int(buffer_seed)}
-        self.buffer = (
-            PrioritizedReplayBuffer(**sizes, alpha=config.per_alpha, eps=config.per_eps)
-            if config.per
-            else ReplayBuffer(**sizes)
-        )
+        if config.per:
+            self.buffer: ReplayBuffer = PrioritizedReplayBuffer(
+                capacity=config.buffer_size,
+                obs_shape=obs_shape,
+                seed=int(buffer_seed),
+                alpha=config.per_alpha,
+                eps=config.per_eps,
+            )
+        else:
+            self.buffer = ReplayBuffer(capacity=config.buffer_size, obs_shape=obs_shape, seed=int(buffer_seed))
         self.collectors = [
             NStepCollector(self.buffer, n=config.n_step, gamma=config.gamma) for _ in range(config.num_envs)
         ]
