@@ -45,6 +45,12 @@ BENCHMARKS = {
     # `python benchmarks/tune_default.py --seeds 3 --save FILE` runs it again
     "tune_default": ["tune_default.py", "--from-json", str(DATA / "tune_default.json")],
     "long_run": ["long_run.py"],
+    # the ladder (35 runs, about 1.5 hours) and the actor-critic baselines (about 30 minutes) are
+    # re-tabled from their saved rows; `python benchmarks/ladder.py --seeds 5 --cap 150000 --save FILE`
+    # and `python benchmarks/actor_critic.py --save FILE` run them again
+    "ladder": ["ladder.py", "--from-json", str(DATA / "ladder.json")],
+    "actor_critic": ["actor_critic.py", "--from-json", str(DATA / "actor_critic.json")],
+    "pixel_learner": ["pixel_learner.py", "--save", str(DATA / "pixel_learner.json")],
 }
 #: What shapesort 0.1.0's scripts measured, kept for the before-and-after table.
 BEFORE = DATA / "0.1.0"
@@ -182,6 +188,23 @@ def curves() -> Path:
     return plot_greedy_curves(groups, ROOT / "docs" / "learning_curves.png")
 
 
+def ladder_curves() -> Path | None:
+    """Greedy return over the best possible against env steps, for the variants that need more
+    than v0, with and without the curriculum (the runs of benchmarks/ladder.py)."""
+    sys.path.insert(0, str(ROOT / "src"))
+    from shapesort.plot import plot_greedy_curves
+
+    groups = {}
+    for folder in sorted((ROOT / "runs" / "ladder").glob("*/*")):
+        seeds = sorted(folder.glob("seed*"))
+        if seeds and folder.parent.name != "ShapeSort-v0":
+            groups[f"{folder.parent.name}, {folder.name}"] = seeds
+    if not groups:
+        return None
+    title = "the ladder: greedy return / best (mean and 95% bootstrap interval over seeds)"
+    return plot_greedy_curves(groups, ROOT / "docs" / "ladder_curves.png", title=title, normalize=True)
+
+
 def gif() -> Path | None:
     model = ROOT / "runs" / "time_to_solve" / "default" / "seed0" / "model.pt"
     if not model.exists():
@@ -209,6 +232,7 @@ def main() -> None:
         outputs[name] = run(name) if rerun or not saved.exists() else saved.read_text()
     outputs["heldout"] = heldout()
     png = curves()
+    ladder_curves()
     gif()
     import torch
 
