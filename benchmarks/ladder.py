@@ -6,7 +6,8 @@ Each (variant, learner, seed) trains in a fresh process, one after another, into
 ``runs/ladder/<variant>/<learner>/seed<k>``. A run stops at the variant's best greedy return
 (with paths within 1.05x the shortest, except with a queue) or at ``--cap`` env steps. The
 held-out ``shapesort-eval --episodes 100`` of each final model gives the all-correct rate.
-Variants the DQN cannot train yet (continuous actions, pixels) are listed as pending.
+Variants the DQN cannot train yet (continuous actions, pixels) are listed as pending. With
+``--save FILE`` each run is saved as it ends, and the runs already in FILE are not run again.
 """
 
 from __future__ import annotations
@@ -48,9 +49,11 @@ def heldout(model: Path) -> dict:
     return json.loads(out.stdout)
 
 
-def measure(variant: str, learner: str, extra: dict, seeds: list[int], cap: int) -> list[dict]:
-    rows = []
+def measure(variant: str, learner: str, extra: dict, seeds: list[int], cap: int, rows: list[dict], save) -> None:
+    """Train and score each seed not yet in ``rows``, saving the rows after every run."""
     for seed in seeds:
+        if any((r["variant"], r["learner"], r["seed"]) == (variant, learner, seed) for r in rows):
+            continue
         folder = RUNS / variant / learner / f"seed{seed}"
         row = run_training(folder, env=f"shapesort/{variant}", seed=seed, episodes=100_000, max_env_steps=cap, **extra)
         evaluation = heldout(Path(row["model_path"]))
@@ -64,6 +67,7 @@ def measure(variant: str, learner: str, extra: dict, seeds: list[int], cap: int)
             heldout_all_correct=evaluation["all_correct_rate"],
         )
         rows.append(row)
+        save(rows)
         solved = row["stopped_by"] == "target"
         print(
             f"{variant:20} {learner:10} seed {seed}: {'solved' if solved else 'NOT solved'} at "
@@ -71,7 +75,6 @@ def measure(variant: str, learner: str, extra: dict, seeds: list[int], cap: int)
             f"of {row['best_possible']:g}, held-out all-correct {row['heldout_all_correct']:.2f}",
             flush=True,
         )
-    return rows
 
 
 def table(rows: list[dict]) -> list[list]:
@@ -106,13 +109,18 @@ def main() -> None:
     p.add_argument("--cap", type=int, default=200_000, help="env steps a run may take")
     p.add_argument("--save", type=Path, default=None, metavar="FILE", help="also save the rows as JSON to FILE")
     p.add_argument("--from-json", type=Path, default=None, help="table the rows of an earlier --save instead")
+    p.add_argument("--arms", nargs="*", default=None, metavar="VARIANT:LEARNER", help="run only these arms")
     args = p.parse_args()
     if args.from_json:
         rows = json.loads(args.from_json.read_text())
     else:
-        rows = []
+        # with --save, the runs already in FILE are kept: an interrupted ladder continues
+        rows = json.loads(args.save.read_text()) if args.save is not None and args.save.exists() else []
         for variant, learner, extra in ARMS:
-            rows += measure(variant, learner, extra, list(range(args.seeds)), args.cap)
+            if args.arms is None or f"{variant}:{learner}" in args.arms:
+                measure(
+                    variant, learner, extra, list(range(args.seeds)), args.cap, rows, lambda r: save_rows(args.save, r)
+                )
     headers = ["variant", "learner", "solved", "median env steps to solve", "median seconds to solve",
                "median final greedy return", "median held-out all-correct rate", "cap (env steps)"]  # fmt: skip
     print_table(headers, table(rows))
