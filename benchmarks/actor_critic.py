@@ -24,11 +24,11 @@ from _runs import print_table, run_training, save_rows  # noqa: E402  (run as a 
 
 #: (env id, learner, env steps)
 ARMS = [
-    ("shapesort/ShapeSort-v0", "PPO", 100_000),
-    ("shapesort/ShapeSort-v0", "DQN (shapesort)", 100_000),
-    ("shapesort/ShapeSortSize-v0", "PPO", 150_000),
-    ("shapesort/ShapeSortSize-v0", "DQN (shapesort)", 150_000),
-    ("shapesort/ShapeSortContinuous-v0", "SAC", 50_000),
+    ("shapesort/ShapeSort-v0", "PPO", 60_000),
+    ("shapesort/ShapeSort-v0", "DQN (shapesort)", 60_000),
+    ("shapesort/ShapeSortSize-v0", "PPO", 60_000),
+    ("shapesort/ShapeSortSize-v0", "DQN (shapesort)", 60_000),
+    ("shapesort/ShapeSortContinuous-v0", "SAC", 20_000),
 ]
 NET = {"net_arch": [256, 256]}
 
@@ -85,12 +85,13 @@ def measure(env_id: str, learner: str, steps: int, seed: int) -> dict:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--scale", type=float, default=1.0, help="multiply every arm's env-step budget")
     p.add_argument("--save", type=Path, default=None, metavar="FILE", help="also save the rows as JSON to FILE")
     p.add_argument("--from-json", type=Path, default=None, help="table the rows of an earlier --save instead")
     args = p.parse_args()
     rows = json.loads(args.from_json.read_text()) if args.from_json else []
     for env_id, learner, steps in [] if args.from_json else ARMS:
-        row = measure(env_id, learner, steps, args.seed)
+        row = measure(env_id, learner, int(steps * args.scale), args.seed)
         rows.append(row)
         print(
             f"{env_id.split('/')[1]:24} {learner:16} {row['env_steps']:>7} env steps, {row['train_seconds']:6.0f} s: "

@@ -34,8 +34,8 @@ ARMS = [
     ("ShapeSortTexture-v0", "curriculum", {"curriculum": True}),
 ]
 PENDING = {
-    "ShapeSortContinuous-v0": "needs an actor-critic learner (continuous actions)",
-    "ShapeSortPixels-v0": "needs the DQN's CNN encoder (pixel observations)",
+    "ShapeSortContinuous-v0": "continuous actions: SAC in the actor-critic table",
+    "ShapeSortPixels-v0": "the CNN's update cost puts 5 seeds out of this CPU's reach: see the DQN on pixels",
 }
 
 
@@ -103,6 +103,26 @@ def table(rows: list[dict]) -> list[list]:
     return out
 
 
+def curriculum_effect(rows: list[dict]) -> list[str]:
+    """A line per variant run both ways: the curriculum's solved seeds and median final greedy
+    return against the default's."""
+    lines = []
+    for variant in dict.fromkeys(r["variant"] for r in rows):
+        arms = {
+            a: [r for r in rows if r["variant"] == variant and r["learner"] == a] for a in ("default", "curriculum")
+        }
+        if not all(arms.values()):
+            continue
+        solved = {a: sum(r["stopped_by"] == "target" for r in arm) for a, arm in arms.items()}
+        final = {a: statistics.median(r["greedy_return"] for r in arm) for a, arm in arms.items()}
+        lines.append(
+            f"\n{variant}: with --curriculum {solved['curriculum']}/{len(arms['curriculum'])} solved and a median "
+            f"final greedy return of {final['curriculum']:.1f}, against {solved['default']}/{len(arms['default'])} "
+            f"and {final['default']:.1f} without ({final['curriculum'] - final['default']:+.1f})."
+        )
+    return lines
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=5)
@@ -124,6 +144,8 @@ def main() -> None:
     headers = ["variant", "learner", "solved", "median env steps to solve", "median seconds to solve",
                "median final greedy return", "median held-out all-correct rate", "cap (env steps)"]  # fmt: skip
     print_table(headers, table(rows))
+    for line in curriculum_effect(rows):
+        print(line)
     save_rows(args.save, rows)
 
 

@@ -1,4 +1,4 @@
-"""The five commands and ``python -m shapesort``: exit codes, one-line errors, what goes to
+"""The six commands and ``python -m shapesort``: exit codes, one-line errors, what goes to
 stdout (results, and with --json exactly one JSON object) and what goes to stderr."""
 
 import json
@@ -249,7 +249,7 @@ def test_bad_arguments_are_one_usage_error_and_exit_2(command, argv, capsys):
 
 # --------------------------------------------------------------------------- python -m shapesort
 def test_python_dash_m_shapesort_dispatches():
-    for command in ("train", "eval", "play", "plot", "export"):
+    for command in ("train", "eval", "play", "plot", "export", "sweep"):
         out = subprocess.run(
             [sys.executable, "-m", "shapesort", command, "--help"], capture_output=True, text=True, timeout=120
         )

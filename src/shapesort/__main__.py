@@ -1,11 +1,11 @@
-"""``python -m shapesort {train,eval,play,plot,export}``: the console scripts, without installing them."""
+"""``python -m shapesort {train,eval,play,plot,export,sweep}``: the console scripts, without installing them."""
 
 from __future__ import annotations
 
 import importlib
 import sys
 
-COMMANDS = {name: f"shapesort.cli.{name}" for name in ("train", "eval", "play", "plot", "export")}
+COMMANDS = {name: f"shapesort.cli.{name}" for name in ("train", "eval", "play", "plot", "export", "sweep")}
 
 
 def main(argv: list[str] | None = None) -> int:

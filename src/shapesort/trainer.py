@@ -55,14 +55,19 @@ class TrainResult:
 
 
 def train(
-    config: TrainConfig, *, explicit: set[str] | None = None, log: Callable[[str], None] | None = None
+    config: TrainConfig,
+    *,
+    explicit: set[str] | None = None,
+    log: Callable[[str], None] | None = None,
+    report: Callable[[dict[str, float]], None] | None = None,
 ) -> TrainResult:
     """Train (or resume) a Double DQN as ``config`` says; the CLI is a thin layer over this.
 
     ``explicit`` names the fields that the user set on purpose: on resume, a learner field among
     them that differs from the checkpoint's is refused, and the fields not among them come from
     the checkpoint's config. By default every field counts as set.
-    ``log`` prints one line (default: stderr).
+    ``log`` prints one line (default: stderr). ``report``, when given, receives the episode,
+    env steps and latest greedy return after every round (a sweep's scheduler reads them).
     """
     log = log or _print_to_stderr
     start_time = time.perf_counter()
@@ -80,7 +85,7 @@ def train(
                 run.restore(saved, from_previous)
                 log(f"resuming from {folder / CHECKPOINT_NAME} at episode {run.episode} ({run.env_steps} env steps)")
             run.open_log(resumed=saved is not None)
-            stopped_by = _run_rounds(run)
+            stopped_by = _run_rounds(run, report)
         model_path, (greedy_return, greedy_steps) = None, (run.greedy_return, run.greedy_steps)
         if stopped_by in FINISHED_REASONS:
             model_path, (greedy_return, greedy_steps) = folder / MODEL_NAME, run.final_greedy()
@@ -100,7 +105,7 @@ def train(
     )
 
 
-def _run_rounds(run: TrainingRun) -> str:
+def _run_rounds(run: TrainingRun, report: Callable[[dict[str, float]], None] | None = None) -> str:
     """Play rounds until the run says why it stops.
 
     Ctrl-C, SIGTERM and a closed training window end the run after the round in flight, which
@@ -117,4 +122,6 @@ def _run_rounds(run: TrainingRun) -> str:
                 early = "window"
             run.finish_round(played, checkpoint=early is not None)
             stopped_by = early or run.stop_reason()
+            if report is not None:
+                report({"episode": run.episode, "env_steps": run.env_steps, "greedy_return": run.greedy_return})
     return stopped_by

@@ -1,6 +1,6 @@
-"""The command-line tools: ``shapesort-train``, ``-eval``, ``-play`` and ``-plot``.
+"""The command-line tools: ``shapesort-train``, ``-eval``, ``-play``, ``-plot``, ``-export`` and ``-sweep``.
 
-One convention for all five (train, eval, play, plot, export):
+One convention for all six (train, eval, play, plot, export, sweep):
 - results and summaries go to stdout; progress bars, warnings and errors go to stderr;
 - ``--json`` prints exactly one JSON object on stdout, and nothing else there;
 - a user mistake is one line, ``PROG: error: MESSAGE``, on stderr, and exit code 2;

@@ -1,0 +1,135 @@
+"""shapesort-sweep: the grid, its one-line errors, and real Ray Tune sweeps, local and by address.
+
+Ray binds to the machine's interface address; tests may talk to loopback only. So every test
+that starts Ray runs it in a fresh network namespace that holds only loopback (``unshare -n``),
+where every Ray process uses 127.0.0.1, and stops it before the namespace goes.
+"""
+
+import csv
+import json
+import random
+import shlex
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from shapesort.cli import sweep as sweep_cli
+from shapesort.sweep import parse_param, parse_seeds, setting_name
+
+TINY = ["--param", "batch_size=16", "--param", "learning_starts=16", "--param", "buffer_size=400"]
+BUDGET = ["--max-env-steps", "150"]
+
+
+def in_loopback_namespace(script: str, timeout: int = 600) -> subprocess.CompletedProcess:
+    """``script`` in bash inside a new network namespace with only loopback up."""
+    if shutil.which("unshare") is None:
+        pytest.fail("these tests need util-linux's unshare (and root) to keep Ray on loopback")
+    return subprocess.run(
+        ["unshare", "-n", "bash", "-c", f"ip link set lo up; {script}"], capture_output=True, text=True, timeout=timeout
+    )
+
+
+def sweep_command(out, *args: str) -> str:
+    argv = [sys.executable, "-m", "shapesort", "sweep", "--out", str(out), *args]
+    return " ".join(shlex.quote(a) for a in argv)
+
+
+def read_results(out):
+    with open(out / "results.csv", newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_seeds_and_params_parse_as_a_user_writes_them():
+    assert parse_seeds("0-4") == [0, 1, 2, 3, 4] and parse_seeds("0,3,7") == [0, 3, 7]
+    assert parse_seeds("0-2,9,1") == [0, 1, 2, 9]
+    assert parse_param("lr=0.001,0.002") == ("lr", [0.001, 0.002])
+    assert parse_param("env=shapesort/ShapeSortSize-v0") == ("env", ["shapesort/ShapeSortSize-v0"])
+    assert parse_param('env_kwargs={"n_bins": 5, "queue": 1}') == ("env_kwargs", [{"n_bins": 5, "queue": 1}])
+    assert parse_param("stop_at_return=best,none") == ("stop_at_return", ["best", None])
+    assert setting_name((("env", "shapesort/ShapeSort6-v0"), ("lr", 0.001))) == "env-shapesort~ShapeSort6-v0_lr-0.001"
+
+
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["--param", "learning_rate=0.1"], "--param learning_rate: not a training setting"),
+        (["--param", "lr=fast"], "--param lr=fast: expected a number > 0, got 'fast'"),
+        (["--param", "lr="], "--param lr: no values (an empty grid)"),
+        (["--param", "batch_size=0"], "batch_size=0: expected a positive integer"),
+        (["--param", "seed=1,2"], "use --seeds"),
+        (["--seeds", "a-b"], "--seeds: expected seeds like 0-4"),
+        (["--param", "env=shapesort/Nope-v0"], "env=shapesort/Nope-v0"),
+        (["--address", "127.0.0.1:1"], "--address 127.0.0.1:1: no Ray head answers there"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2_and_writes_nothing(args, words, tmp_path, capsys):
+    out = tmp_path / "sweep"
+    assert sweep_cli.main(["--out", str(out), *args]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("shapesort-sweep: error:") and words in err[0]
+    assert not out.exists()
+
+
+def test_a_local_sweep_runs_reuses_finished_trials_and_runs_only_a_new_settings(tmp_path):
+    """2 settings x 2 seeds on a local Ray; the same command again runs nothing (no Ray);
+    a third lr value runs its own 2 trials, one of which a killed sweep had left half done."""
+    out = tmp_path / "sweep"
+    grid = ["--seeds", "0-1", "--param", "lr=0.001,0.002", *TINY, *BUDGET]
+    first = in_loopback_namespace(sweep_command(out, *grid, "--json"))
+    assert first.returncode == 0, first.stderr[-3000:]
+    report = json.loads(first.stdout.strip().splitlines()[-1])
+    assert report["trials"] == 4 and report["finished"] == 4 and report["ran"] == 4
+    rows = read_results(out)
+    assert [(r["lr"], r["seed"], r["status"]) for r in rows] == [
+        ("0.001", "0", "finished"), ("0.001", "1", "finished"), ("0.002", "0", "finished"), ("0.002", "1", "finished")
+    ]  # fmt: skip
+    assert set(rows[0]) >= {"solved", "env_steps_to_solve", "wall_seconds", "final_greedy_return", "best_greedy_return"}
+    assert all(int(r["env_steps"]) >= 150 for r in rows)
+    summary = (out / "summary.md").read_text()
+    assert "| 0.001 | " in summary and "/2 |" in summary and "IQM" in summary
+    assert (out / "sensitivity.png").stat().st_size > 0
+    assert "sweep: 4 done (0 reused), 0 running, 0 left" in first.stderr
+
+    # the same command again: every trial is reused, Ray is never started
+    metrics = {p: p.read_bytes() for p in out.glob("trials/*/*/metrics.csv")}
+    again = subprocess.run(sweep_command(out, *grid), shell=True, capture_output=True, text=True, timeout=120)
+    assert again.returncode == 0 and "4 finished before, 0 to run" in again.stderr
+    assert {p: p.read_bytes() for p in out.glob("trials/*/*/metrics.csv")} == metrics
+
+    # a killed trial of a new setting: its checkpoint is there, its result.json is not
+    from shapesort.config import TrainConfig
+    from shapesort.trainer import train
+
+    setting = (("lr", 0.003), ("batch_size", 16), ("learning_starts", 16), ("buffer_size", 400))
+    half = out / "trials" / setting_name(setting) / "seed0"
+    killed = dict(batch_size=16, learning_starts=16, buffer_size=400, lr=0.003, max_env_steps=150, episodes=100_000)
+    train(TrainConfig(checkpoint_dir=str(half), progress=False, checkpoint_seconds=0, episodes=2,
+                      **{k: v for k, v in killed.items() if k != "episodes"}))  # fmt: skip
+    head = (half / "metrics.csv").read_text().splitlines()
+    wider = ["--seeds", "0-1", "--param", "lr=0.001,0.002,0.003", *TINY, *BUDGET]
+    third = in_loopback_namespace(sweep_command(out, *wider))
+    assert third.returncode == 0, third.stderr[-3000:]
+    assert "6 trials, 4 finished before, 2 to run" in third.stderr
+    # the half-done trial continued from its checkpoint: its first rows, wall times and all, are
+    # the killed run's own (a fresh start would have rewritten them with other times)
+    assert (half / "metrics.csv").read_text().splitlines()[: len(head)] == head
+    assert json.loads((half / "result.json").read_text())["row"]["env_steps"] >= 150
+    assert {p: p.read_bytes() for p in metrics} == metrics
+    assert [r["status"] for r in read_results(out)] == ["finished"] * 6
+    assert "sweep: 6 done (4 reused), 0 running, 0 left" in third.stderr
+
+
+def test_a_sweep_joins_a_ray_head_started_by_address(tmp_path):
+    port = random.randint(20_000, 40_000)
+    out = tmp_path / "sweep"
+    ray = shlex.quote(str(shutil.which("ray", path=sys.prefix + "/bin") or "ray"))
+    script = (
+        f"{ray} start --head --port={port} --num-cpus=2 --include-dashboard=false --object-store-memory=100000000 "
+        f"> /dev/null && {sweep_command(out, '--address', f'127.0.0.1:{port}', '--seeds', '0', *TINY, *BUDGET)}; "
+        f"rc=$?; {ray} stop --force > /dev/null 2>&1; exit $rc"
+    )
+    done = in_loopback_namespace(script)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert [r["status"] for r in read_results(out)] == ["finished"]
