@@ -1,6 +1,7 @@
 """Property-based fuzzing of the env's invariants (issue 4): arbitrary seeds and actions."""
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -134,4 +135,46 @@ def test_every_variant_keeps_its_invariants(kwargs, seed, max_trials, level, act
         assert info["score"] == total and info["trials_done"] == trials
         assert terminated == (trials == max_trials)
         if terminated:
+            break
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    actions=st.lists(
+        st.tuples(st.floats(-3, 3, allow_nan=False), st.floats(-1, 1, allow_nan=False)), min_size=1, max_size=300
+    ),
+)
+def test_continuous_actions_keep_the_invariants(seed, actions):
+    """x moves by the clipped move times 20 px and stays in [0, 800]; a positive drop signal scores."""
+    env = shapesort.ShapeSortEnv(continuous=True, max_trials=3)
+    obs, _ = env.reset(seed=seed)
+    for action in actions:
+        move, drop = (float(v) for v in np.array(action, dtype=np.float32))  # what the env receives
+        x = env.x
+        obs, reward, terminated, _, info = env.step(np.array([move, drop], dtype=np.float32))
+        assert env.observation_space.contains(obs) and 0.0 <= env.x <= 800.0
+        if drop > 0:
+            assert info["dropped"] and reward in REWARDS - {0.0} and info["drop_bin"] == min(int(x * 4 // 800), 3)
+        else:
+            assert reward == 0 and env.x == pytest.approx(min(800.0, max(0.0, x + 20 * max(-1.0, min(1.0, move)))))
+        if terminated:
+            break
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), actions=st.lists(st.integers(0, 2), min_size=1, max_size=200))
+def test_pixel_frames_follow_the_vector_state(seed, actions):
+    """A pixel env and a vector env given the same seed and actions agree on everything but the
+    observation, and equal states give equal frames."""
+    pixels, vector = shapesort.ShapeSortEnv(obs_type="pixels"), shapesort.ShapeSortEnv()
+    frames: dict[bytes, bytes] = {}
+    frame, _ = pixels.reset(seed=seed)
+    state, _ = vector.reset(seed=seed)
+    for action in actions:
+        assert frames.setdefault(state.tobytes(), frame.tobytes()) == frame.tobytes()
+        frame, r1, t1, _, i1 = pixels.step(action)
+        state, r2, t2, _, i2 = vector.step(action)
+        assert (r1, t1, i1) == (r2, t2, i2) and frame.dtype == np.uint8 and frame.shape == (64, 64, 3)
+        if t1:
             break

@@ -133,3 +133,28 @@ def test_a_sweep_joins_a_ray_head_started_by_address(tmp_path):
     done = in_loopback_namespace(script)
     assert done.returncode == 0, done.stderr[-3000:]
     assert [r["status"] for r in read_results(out)] == ["finished"]
+
+
+def test_a_sweep_killed_with_kill_9_resumes_its_trial_when_rerun(tmp_path):
+    """The sweep and its trial's Ray worker are killed with SIGKILL once the trial has
+    checkpointed a few rounds; the same command then resumes that trial from its checkpoint."""
+    out = tmp_path / "sweep"
+    grid = ["--seeds", "0", "--param", "checkpoint_seconds=0", *TINY, "--max-env-steps", "3000"]
+    ray = shlex.quote(str(shutil.which("ray", path=sys.prefix + "/bin") or "ray"))
+    metrics = f"{out}/trials/*/seed0/metrics.csv"
+    script = (
+        f"{sweep_command(out, *grid)} & pid=$!; "
+        f"for i in $(seq 1200); do [ $(cat {metrics} 2>/dev/null | wc -l) -ge 4 ] && break; sleep 0.25; done; "
+        f"kill -9 $pid; {ray} stop --force > /dev/null 2>&1; "  # ray stop --force SIGKILLs the workers
+        f"cp {metrics} {out}/killed_metrics.csv; "
+        f"{sweep_command(out, *grid)}"
+    )
+    done = in_loopback_namespace(script)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "1 trials, 0 finished before, 1 to run" in done.stderr  # the rerun's plan
+    killed = (out / "killed_metrics.csv").read_text().splitlines()
+    final = next(out.glob("trials/*/seed0/metrics.csv")).read_text().splitlines()
+    assert len(killed) >= 4 and (next(out.glob("trials/*/seed0")) / "result.json").is_file()
+    # rows up to the last checkpoint survive, wall times and all: the rerun continued the trial
+    assert final[:3] == killed[:3] and len(final) > len(killed)
+    assert [r["status"] for r in read_results(out)] == ["finished"]
