@@ -85,12 +85,9 @@ def test_bad_env_flags_get_one_line_and_exit_2(flags, words, tmp_path, capsys):
     assert not (tmp_path / "run").exists()  # nothing written
 
 
-@pytest.mark.parametrize(
-    "env_id, words", [("shapesort/ShapeSortPixels-v0", "CNN"), ("shapesort/ShapeSortContinuous-v0", "continuous")]
-)
-def test_the_dqn_says_what_it_cannot_train_yet(env_id, words, tmp_path, tiny):
-    with pytest.raises(TrainingError, match=words):
-        train(tiny(tmp_path, env=env_id, episodes=1))
+def test_the_dqn_says_that_continuous_actions_need_another_learner(tmp_path, tiny):
+    with pytest.raises(TrainingError, match="continuous actions need an actor-critic learner"):
+        train(tiny(tmp_path, env="shapesort/ShapeSortContinuous-v0", episodes=1))
 
 
 def test_env_kwargs_reach_the_env(tmp_path, tiny):
