@@ -103,6 +103,19 @@ def table(rows: list[dict]) -> list[list]:
     return out
 
 
+def _final_level(variant: str, seed: int) -> str:
+    """The curriculum level in a run's last checkpoint, as "k of S" ("?" without the folder)."""
+    from shapesort.checkpoint import read_checkpoint
+    from shapesort.errors import CheckpointError
+    from shapesort.registration import task_of
+
+    try:
+        level = read_checkpoint(RUNS / variant / "curriculum" / f"seed{seed}" / "checkpoint.pt").level
+    except (OSError, CheckpointError):
+        return "?"
+    return f"{level} of {task_of(f'shapesort/{variant}').stages}"
+
+
 def curriculum_effect(rows: list[dict]) -> list[str]:
     """A line per variant run both ways: the curriculum's solved seeds and median final greedy
     return against the default's."""
@@ -115,10 +128,12 @@ def curriculum_effect(rows: list[dict]) -> list[str]:
             continue
         solved = {a: sum(r["stopped_by"] == "target" for r in arm) for a, arm in arms.items()}
         final = {a: statistics.median(r["greedy_return"] for r in arm) for a, arm in arms.items()}
+        levels = [_final_level(variant, r["seed"]) for r in arms["curriculum"]]
         lines.append(
             f"\n{variant}: with --curriculum {solved['curriculum']}/{len(arms['curriculum'])} solved and a median "
             f"final greedy return of {final['curriculum']:.1f}, against {solved['default']}/{len(arms['default'])} "
-            f"and {final['default']:.1f} without ({final['curriculum'] - final['default']:+.1f})."
+            f"and {final['default']:.1f} without ({final['curriculum'] - final['default']:+.1f}); the level each "
+            f"curriculum run had reached at its end: {', '.join(levels)}."
         )
     return lines
 
