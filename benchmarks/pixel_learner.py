@@ -1,6 +1,6 @@
 """The DQN on pixels: what one update costs, what a frame buffer weighs, and a short run.
 
-    python benchmarks/pixel_learner.py [--steps 30000] [--save FILE]
+    python benchmarks/pixel_learner.py [--steps 20000] [--save FILE]
 
 Measures, on ShapeSortPixels-v0's 64x64 RGB frames: the CNN's Double DQN update at batch 64
 (median of 5 repeats of 30 updates) against the MLP's on vector observations, in the same
@@ -67,7 +67,7 @@ def checkpoint_cost(transitions: int) -> tuple[float, float]:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--steps", type=int, default=30_000, help="env steps of the short pixel run")
+    p.add_argument("--steps", type=int, default=20_000, help="env steps of the short pixel run")
     p.add_argument("--save", type=Path, default=None, metavar="FILE", help="also save the figures as JSON to FILE")
     args = p.parse_args()
     cnn, mlp = update_ms(FRAME), update_ms((10,))

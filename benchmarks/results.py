@@ -50,7 +50,7 @@ BENCHMARKS = {
     # and `python benchmarks/actor_critic.py --save FILE` run them again
     "ladder": ["ladder.py", "--from-json", str(DATA / "ladder.json")],
     "actor_critic": ["actor_critic.py", "--from-json", str(DATA / "actor_critic.json")],
-    "pixel_learner": ["pixel_learner.py", "--save", str(DATA / "pixel_learner.json")],
+    "pixel_learner": ["pixel_learner.py", "--steps", "20000", "--save", str(DATA / "pixel_learner.json")],
 }
 #: What shapesort 0.1.0's scripts measured, kept for the before-and-after table.
 BEFORE = DATA / "0.1.0"
@@ -156,9 +156,12 @@ def heldout() -> str:
         "| shortest possible | path efficiency |",
         "|---|---|---|---|---|---|---|",
     ]
-    for model in sorted(
+    models = sorted(
         (ROOT / "runs" / "time_to_solve" / "default").glob("seed*/model.pt"), key=lambda p: int(p.parent.name[4:])
-    ):
+    )
+    if not models and (DATA / "heldout.txt").exists():  # --reuse in a checkout without the runs
+        return (DATA / "heldout.txt").read_text()
+    for model in models:
         out = subprocess.run(
             [sys.executable, "-m", "shapesort", "eval", "--model", str(model), "--episodes", "100", "--json"],
             cwd=ROOT,
@@ -185,6 +188,8 @@ def curves() -> Path:
         folders = sorted((ROOT / "runs" / "time_to_solve" / preset).glob("seed*"))
         if folders:
             groups[f"--preset {preset}"] = folders
+    if not groups:  # --reuse in a checkout without the runs: keep the figure made with them
+        return ROOT / "docs" / "learning_curves.png"
     return plot_greedy_curves(groups, ROOT / "docs" / "learning_curves.png")
 
 
