@@ -191,7 +191,7 @@ def check_fields(obj: Any) -> None:
         setattr(obj, f.name, check_value(f, getattr(obj, f.name)))
 
 
-def _flag_parser(f: Field) -> Callable[[str], Any]:
+def flag_parser(f: Field) -> Callable[[str], Any]:
     """argparse's ``type=`` for field ``f``: text in, a checked value out."""
     kind = f.metadata["type"]
 
@@ -228,7 +228,7 @@ def add_options(parser: argparse.ArgumentParser, options: type, *, notes: dict[s
         default = f.default_factory() if callable(f.default_factory) else f.default
         help_text = m["help"] + (f" ({notes[f.name]})" if f.name in notes else "")
         if m["positional"]:
-            parser.add_argument(f.name, nargs="+", type=_flag_parser(f), metavar=m["metavar"], help=help_text)
+            parser.add_argument(f.name, nargs="+", type=flag_parser(f), metavar=m["metavar"], help=help_text)
             continue
         help_text += f" [default: {'none' if default is None else default}]"
         flag = "--" + f.name.replace("_", "-")
@@ -239,7 +239,7 @@ def add_options(parser: argparse.ArgumentParser, options: type, *, notes: dict[s
         else:
             parser.add_argument(
                 flag,
-                type=_flag_parser(f),
+                type=flag_parser(f),
                 default=argparse.SUPPRESS,
                 metavar=m["metavar"] or _METAVARS[m["type"]],
                 help=help_text,

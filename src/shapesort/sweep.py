@@ -11,6 +11,7 @@ Tuning") can stop the weakest early on the greedy return that each trial reports
 
 from __future__ import annotations
 
+import argparse
 import csv
 import itertools
 import json
@@ -25,7 +26,7 @@ from typing import Any
 
 from shapesort.config import TrainConfig
 from shapesort.errors import ConfigError, ShapeSortError, one_line
-from shapesort.settings import _flag_parser
+from shapesort.settings import flag_parser
 
 RESULT_NAME = "result.json"
 REPORT_SECONDS = 1.0
@@ -102,12 +103,12 @@ def parse_param(text: str) -> tuple[str, list[Any]]:
     )
     if not items:
         raise ConfigError(f"--param {name}: no values (an empty grid)")
-    parse = _flag_parser(by_name[name])
+    parse = flag_parser(by_name[name])
     out = []
     for item in items:
         try:
             out.append(parse(item))
-        except Exception as err:  # argparse.ArgumentTypeError carries the field's own words
+        except argparse.ArgumentTypeError as err:  # in the field's own words
             raise ConfigError(f"--param {name}={item}: {one_line(err)}") from None
     return name, out
 
