@@ -130,7 +130,7 @@ def curriculum_effect(rows: list[dict]) -> list[str]:
         final = {a: statistics.median(r["greedy_return"] for r in arm) for a, arm in arms.items()}
         levels = [_final_level(variant, r["seed"]) for r in arms["curriculum"]]
         lines.append(
-            f"\n{variant}: with --curriculum {solved['curriculum']}/{len(arms['curriculum'])} solved and a median "
+            f"{variant}: with --curriculum {solved['curriculum']}/{len(arms['curriculum'])} solved and a median "
             f"final greedy return of {final['curriculum']:.1f}, against {solved['default']}/{len(arms['default'])} "
             f"and {final['default']:.1f} without ({final['curriculum'] - final['default']:+.1f}); the level each "
             f"curriculum run had reached at its end: {', '.join(levels)}."
