@@ -86,17 +86,8 @@ class PrioritizedReplayBuffer(ReplayBuffer):
         Other arguments as :class:`ReplayBuffer`.
     """
 
-    def __init__(
-        self,
-        *,
-        capacity: int = 50_000,
-        obs_dim: int = 10,
-        seed: int | None = None,
-        obs_shape: tuple[int, ...] | None = None,
-        alpha: float = 0.6,
-        eps: float = 1e-3,
-    ):
-        super().__init__(capacity=capacity, obs_dim=obs_dim, seed=seed, obs_shape=obs_shape)
+    def __init__(self, *, alpha: float = 0.6, eps: float = 1e-3, **buffer: Any):
+        super().__init__(**buffer)  # capacity, obs_dim or obs_shape, seed
         if not 0 <= alpha <= 1:
             raise ValueError(f"alpha must be in [0, 1], got {alpha}")
         self.alpha, self.eps = float(alpha), float(eps)
