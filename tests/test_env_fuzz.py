@@ -142,7 +142,10 @@ def test_every_variant_keeps_its_invariants(kwargs, seed, max_trials, level, act
 @given(
     seed=st.integers(0, 2**32 - 1),
     actions=st.lists(
-        st.tuples(st.floats(-3, 3, allow_nan=False), st.floats(-1, 1, allow_nan=False)), min_size=1, max_size=300
+        # no subnormals: the trainer's torch.set_flush_denormal(True) holds for the whole test process
+        st.tuples(st.floats(-3, 3, allow_nan=False, allow_subnormal=False), st.floats(-1, 1, allow_subnormal=False)),
+        min_size=1,
+        max_size=300,
     ),
 )
 def test_continuous_actions_keep_the_invariants(seed, actions):
