@@ -124,15 +124,17 @@ def test_a_local_sweep_runs_reuses_finished_trials_and_runs_only_a_new_settings(
 def test_a_sweep_joins_a_ray_head_started_by_address(tmp_path):
     port = random.randint(20_000, 40_000)
     out = tmp_path / "sweep"
+    grid = ["--seeds", "0-1", "--scheduler", "asha", *TINY, *BUDGET]
     ray = shlex.quote(str(shutil.which("ray", path=sys.prefix + "/bin") or "ray"))
     script = (
         f"{ray} start --head --port={port} --num-cpus=2 --include-dashboard=false --object-store-memory=100000000 "
-        f"> /dev/null && {sweep_command(out, '--address', f'127.0.0.1:{port}', '--seeds', '0', *TINY, *BUDGET)}; "
+        f"> /dev/null && {sweep_command(out, '--address', f'127.0.0.1:{port}', *grid)}; "
         f"rc=$?; {ray} stop --force > /dev/null 2>&1; exit $rc"
     )
     done = in_loopback_namespace(script)
     assert done.returncode == 0, done.stderr[-3000:]
-    assert [r["status"] for r in read_results(out)] == ["finished"]
+    # ASHA's first rung is at a tenth of the budget: it may stop a trial early, which then says so
+    assert {r["status"] for r in read_results(out)} <= {"finished", "stopped"} and len(read_results(out)) == 2
 
 
 def test_a_sweep_killed_with_kill_9_resumes_its_trial_when_rerun(tmp_path):
