@@ -2,7 +2,8 @@
 
 Ray binds to the machine's interface address; tests may talk to loopback only. So every test
 that starts Ray runs it in a fresh network namespace that holds only loopback (``unshare -n``),
-where every Ray process uses 127.0.0.1, and stops it before the namespace goes.
+where every Ray process uses 127.0.0.1, and in a PID namespace of its own, so that stopping it
+stops no other Ray on the machine.
 """
 
 import csv
@@ -23,12 +24,16 @@ BUDGET = ["--max-env-steps", "150"]
 
 
 def in_loopback_namespace(script: str, timeout: int = 600) -> subprocess.CompletedProcess:
-    """``script`` in bash inside a new network namespace with only loopback up."""
+    """``script`` in bash inside new network and PID namespaces, with only loopback up.
+
+    The PID namespace keeps ``ray stop`` to this script's own Ray (it would otherwise stop every
+    Ray on the machine, a developer's included), and ends every process left when bash exits.
+    """
     if shutil.which("unshare") is None:
         pytest.fail("these tests need util-linux's unshare (and root) to keep Ray on loopback")
-    return subprocess.run(
-        ["unshare", "-n", "bash", "-c", f"ip link set lo up; {script}"], capture_output=True, text=True, timeout=timeout
-    )
+    namespaces = ["unshare", "--net", "--pid", "--fork", "--mount", "--mount-proc"]
+    command = [*namespaces, "bash", "-c", f"ip link set lo up; {script}"]
+    return subprocess.run(command, capture_output=True, text=True, timeout=timeout)
 
 
 def sweep_command(out, *args: str) -> str:
