@@ -150,8 +150,17 @@ class SortTask:
         return int(reach.min()) + stages
 
     def optimal_steps_per_trial(self, level: int | None = None) -> float:
-        """The mean shortest trial over uniformly random objects from x = 400 (14.375 for v0)."""
-        return float(np.mean([self.shortest_trial(v, level) for v in self.objects()]))
+        """The mean shortest trial over uniformly random objects from x = 400 (14.375 for v0).
+
+        Computed once per level: the trainer's stop rule asks for it after every round."""
+        level = self.level(level)
+        if level not in self._optimal:
+            self._optimal[level] = float(np.mean([self.shortest_trial(v, level) for v in self.objects()]))
+        return self._optimal[level]
+
+    @cached_property
+    def _optimal(self) -> dict[int, float]:
+        return {}
 
     @cached_property
     def _grid(self) -> np.ndarray:
