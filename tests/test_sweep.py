@@ -53,6 +53,8 @@ def test_seeds_and_params_parse_as_a_user_writes_them():
     assert parse_param("env=shapesort/ShapeSortSize-v0") == ("env", ["shapesort/ShapeSortSize-v0"])
     assert parse_param('env_kwargs={"n_bins": 5, "queue": 1}') == ("env_kwargs", [{"n_bins": 5, "queue": 1}])
     assert parse_param("stop_at_return=best,none") == ("stop_at_return", ["best", None])
+    assert parse_param("dueling=true,false") == ("dueling", [True, False])
+    assert parse_param("per=True,0") == ("per", [True, False])
     assert setting_name((("env", "shapesort/ShapeSort6-v0"), ("lr", 0.001))) == "env-shapesort~ShapeSort6-v0_lr-0.001"
 
 
@@ -64,6 +66,7 @@ def test_seeds_and_params_parse_as_a_user_writes_them():
         (["--param", "lr="], "--param lr: no values (an empty grid)"),
         (["--param", "batch_size=0"], "batch_size=0: expected a positive integer"),
         (["--param", "seed=1,2"], "use --seeds"),
+        (["--param", "dueling=maybe"], "--param dueling=maybe: expected true or false, got 'maybe'"),
         (["--seeds", "a-b"], "--seeds: expected seeds like 0-4"),
         (["--param", "env=shapesort/Nope-v0"], "env=shapesort/Nope-v0"),
         (["--address", "127.0.0.1:1"], "--address 127.0.0.1:1: no Ray head answers there"),

@@ -191,6 +191,9 @@ def check_fields(obj: Any) -> None:
         setattr(obj, f.name, check_value(f, getattr(obj, f.name)))
 
 
+_BOOL_WORDS = {"true": True, "false": False, "1": True, "0": False, "yes": True, "no": False}
+
+
 def flag_parser(f: Field) -> Callable[[str], Any]:
     """argparse's ``type=`` for field ``f``: text in, a checked value out."""
     kind = f.metadata["type"]
@@ -208,7 +211,11 @@ def flag_parser(f: Field) -> Callable[[str], Any]:
                 value = int(text)
             elif kind is float:
                 value = float(text)
+            elif kind is bool:  # argparse gives bools --flag/--no-flag; a sweep's --param gives text
+                value = _BOOL_WORDS[text.lower()]
             return _check_one(f, value)
+        except KeyError:
+            raise argparse.ArgumentTypeError(f"expected {expected(f)}, got {text!r}") from None
         except (ValueError, ConfigError):  # json.JSONDecodeError is a ValueError
             raise argparse.ArgumentTypeError(f"expected {expected(f)}, got {text!r}") from None
 
