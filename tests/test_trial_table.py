@@ -48,3 +48,23 @@ def test_trial_table_accounts_for_loops_that_forfeit_the_rest_of_the_episode():
     m = evaluate(loops_on_crosses, episodes=400, seed=2)
     assert abs(m.mean_return - exact) < 6  # 400 episodes: the standard error is about 2.5
     assert m.truncated_episodes > 200
+
+
+def test_tables_reuse_their_envs_and_still_match_a_fresh_build(monkeypatch):
+    import shapesort.trial_table as tt
+    from shapesort.baselines import oracle_for
+    from shapesort.task import SortTask
+
+    size = {"attributes": ("shape", "color", "size")}
+    always_left = lambda obs: np.zeros(len(obs), dtype=int)  # noqa: E731
+    greedy_trial_table(always_left, size)  # leaves every cached env mid-trial, at the wall
+    greedy_trial_table(always_left, {"n_bins": 6})
+    reused = greedy_trial_table(oracle_for(SortTask(("shape", "color", "size"))), size)
+    assert len(tt._ENV_CACHE) >= 2
+    monkeypatch.setattr(tt, "_ENV_CACHE", {})
+    fresh = greedy_trial_table(oracle_for(SortTask(("shape", "color", "size"))), size)
+    assert reused.solved and np.array_equal(reused.returns, fresh.returns)
+    assert np.array_equal(reused.steps, fresh.steps)
+    for n_bins in (3, 5, 6, 2, 4):  # more kinds than the cache keeps: the oldest go
+        greedy_trial_table(always_left, {"n_bins": n_bins})
+    assert len(tt._ENV_CACHE) == tt._ENV_CACHE_SIZE

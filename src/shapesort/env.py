@@ -212,6 +212,7 @@ class ShapeSortEnv(gym.Env):
         else:
             self.action_space = spaces.Discrete(N_ACTIONS)
         self._rows = task.stage_rows
+        self._x_index = task.x_index  # read on every step
         self._names = [task.values[a] for a in task.attributes]
         self._keys = [(a, f"{a}_correct", f"sorted_{a}") for a in task.attributes]
 
@@ -338,10 +339,9 @@ class ShapeSortEnv(gym.Env):
         if self._painter is not None:
             return self._painter.paint(self.stage, self.object, self.x)
         obs = self._rows[self.stage, self.object].copy()
-        x_index = self.task.x_index
-        obs[x_index] = self.x / WIDTH
+        obs[self._x_index] = self.x / WIDTH
         if self.task.queue:
-            obs[x_index + 1 :] = self._queue_obs
+            obs[self._x_index + 1 :] = self._queue_obs
         return obs
 
     def _info(

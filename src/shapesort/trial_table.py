@@ -9,6 +9,7 @@ table is exact there: :func:`greedy_score` plays a fixed set of episodes instead
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -75,17 +76,12 @@ def greedy_trial_table(
     stopped there and marked unfinished: the same outcome as running it to the step cap,
     found in a few steps instead.
     """
-    probe = ShapeSortEnv(max_trials=1, **(env_kwargs or {}), level=level)
-    task, level = probe.task, probe.level
+    envs = _trial_envs(env_kwargs or {}, level)
+    task, level = envs[0].task, envs[0].level
     if task.queue:
         raise ValueError("no trial table is exact with a queue: use greedy_score")
     objects = task.objects()
-    envs, first = [], []
-    for values in objects:
-        env = ShapeSortEnv(max_trials=1, **(env_kwargs or {}), level=level)
-        first.append(env.reset(seed=0, options=dict(zip(task.attributes, values)))[0])
-        envs.append(env)
-    obs = np.stack(first)
+    obs = np.stack([env.reset(seed=0, options=dict(zip(task.attributes, v)))[0] for env, v in zip(envs, objects)])
     n = len(objects)
     returns = np.zeros(n)
     steps = np.zeros(n, dtype=np.int64)
@@ -111,6 +107,26 @@ def greedy_trial_table(
     shape = (task.n_bins,) * task.stages
     best = task.trial_best_return(level)
     return TrialTable(returns.reshape(shape), steps.reshape(shape), ~finished.reshape(shape), best)
+
+
+#: One env per object for each (kwargs, level) scored lately. The trainer scores its policy after
+#: every round, and building the envs (spaces, stage rows, pixel sprites) cost a third of a
+#: v0 table; a reset with the same seed and options returns each to the same start.
+_ENV_CACHE: dict[str, list[ShapeSortEnv]] = {}
+_ENV_CACHE_SIZE = 4
+
+
+def _trial_envs(env_kwargs: dict[str, Any], level: int | None) -> list[ShapeSortEnv]:
+    key = json.dumps([env_kwargs, level], sort_keys=True, default=str)
+    envs = _ENV_CACHE.pop(key, None)
+    if envs is None:
+        probe = ShapeSortEnv(max_trials=1, **env_kwargs, level=level)
+        count = 1 if probe.task.queue else len(probe.task.objects())
+        envs = [probe] + [ShapeSortEnv(max_trials=1, **env_kwargs, level=level) for _ in range(count - 1)]
+    _ENV_CACHE[key] = envs  # the newest last: the oldest goes first
+    while len(_ENV_CACHE) > _ENV_CACHE_SIZE:
+        _ENV_CACHE.pop(next(iter(_ENV_CACHE)))
+    return envs
 
 
 def greedy_score(
