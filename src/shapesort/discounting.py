@@ -1,0 +1,113 @@
+"""What a discount factor makes optimal: the exact discounted values of a task's trials.
+
+A learner maximizes the discounted return, not the episode return. With ``gamma`` too small
+for a task, the two part ways: for an object whose bin lies far from where it is, a wrong drop
+(-10, then the next stage at once) can be worth more than the long walk to the right bin,
+whose +10 and later stages the discount shrinks. With 0.9, every object of v0 is still sorted
+right by the discounted optimum, but 3 of the 64 objects of ``ShapeSortSize-v0`` and 55 of the
+256 of ``ShapeSortTexture-v0`` are not: there, no learner of the discounted return can learn a
+perfect sort at that gamma, however long it trains. This module finds such gammas from the
+rules alone, by value iteration over the 41 grid points of a trial (the bootstrap is cut at a
+trial's end, as the trainer's ``trial_end_terminal`` does, so trials are independent).
+
+Imports numpy and the task only: the env side of the package, like ``task.py``.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+
+from shapesort.spec import (
+    BOTH_CORRECT_BONUS,
+    CORRECT_REWARD,
+    DROP,
+    MOVE_PX,
+    START_X,
+    STEPS_PER_STAGE_LIMIT,
+    WIDTH,
+    WRONG_REWARD,
+)
+from shapesort.task import SortTask
+
+#: The discounts that ``gamma="auto"`` picks from, shortest horizon first.
+GAMMA_CHOICES: tuple[float, ...] = (0.9, 0.95, 0.97, 0.99)
+_GRID = WIDTH // MOVE_PX + 1  # 41 positions, 0 to 800
+
+
+def trial_q_values(task: SortTask, gamma: float, level: int | None = None) -> np.ndarray:
+    """``(stages, objects, 41, 3)``: the optimal discounted action values of a trial at each
+    stage, object and grid position, while every drop so far was right (the bonus still open)."""
+    stages = task.level(level)
+    values = np.array(task.objects())[:, :stages]  # (objects, stages)
+    grid_bins = np.minimum(np.arange(_GRID) * MOVE_PX * task.n_bins // WIDTH, task.n_bins - 1)
+    left = np.maximum(np.arange(_GRID) - 1, 0)
+    right = np.minimum(np.arange(_GRID) + 1, _GRID - 1)
+    # v_open: every drop right so far; v_lost: the bonus is lost. Index `stages` is after the trial.
+    v_open = np.zeros((stages + 1, len(values), _GRID))
+    v_lost = np.zeros_like(v_open)
+    q_open = np.zeros((stages, len(values), _GRID, 3))
+    for _ in range(STEPS_PER_STAGE_LIMIT * stages):  # values settle within a trial's length
+        q_lost = np.zeros_like(q_open)
+        for s in range(stages):
+            last = s + 1 == stages
+            right_bin = grid_bins[None, :] == values[:, s, None]
+            for q, v in ((q_open, v_open), (q_lost, v_lost)):
+                q[s, :, :, 0], q[s, :, :, 1] = gamma * v[s][:, left], gamma * v[s][:, right]
+            after_open = 0.0 if last else gamma * v_open[s + 1]
+            after_lost = 0.0 if last else gamma * v_lost[s + 1]
+            bonus = BOTH_CORRECT_BONUS if last else 0.0
+            q_open[s, :, :, DROP] = np.where(right_bin, CORRECT_REWARD + bonus + after_open, WRONG_REWARD + after_lost)
+            q_lost[s, :, :, DROP] = np.where(right_bin, CORRECT_REWARD, WRONG_REWARD) + after_lost
+        new_open, new_lost = q_open.max(axis=-1), q_lost.max(axis=-1)
+        if np.array_equal(new_open, v_open[:stages]) and np.array_equal(new_lost, v_lost[:stages]):
+            break
+        v_open[:stages], v_lost[:stages] = new_open, new_lost
+    return q_open
+
+
+def sorted_right(task: SortTask, gamma: float, level: int | None = None) -> np.ndarray:
+    """``(objects, 41)`` bool: whether the discounted optimum, started at each grid position,
+    drops the object into its right bin at every stage of the level."""
+    q = trial_q_values(task, gamma, level)
+    stages = q.shape[0]
+    objects = np.arange(q.shape[1])[:, None]
+    x = np.broadcast_to(np.arange(_GRID), (q.shape[1], _GRID)).copy()
+    right = np.ones(x.shape, dtype=bool)
+    values = np.array(task.objects())
+    grid_bins = np.minimum(np.arange(_GRID) * MOVE_PX * task.n_bins // WIDTH, task.n_bins - 1)
+    for s in range(stages):
+        dropped = np.zeros(x.shape, dtype=bool)
+        for _ in range(_GRID + 1):  # the optimum never revisits a point, so it drops within 41 moves
+            action = q[s, objects, x].argmax(axis=-1)  # ties as torch's argmax: the first
+            drop_now = (action == DROP) & ~dropped
+            right &= ~drop_now | (grid_bins[x] == values[:, s, None])
+            dropped |= drop_now
+            x = np.where(dropped, x, np.clip(x + np.where(action == 0, -1, 1), 0, _GRID - 1))
+        right &= dropped
+    return right
+
+
+@lru_cache(maxsize=64)
+def _sorting_share(attributes: tuple[str, ...], n_bins: int, queue: int, gamma: float) -> float:
+    task = SortTask(attributes, n_bins, queue)
+    right = sorted_right(task, gamma)
+    # an object starts at x = 400, except with a queue, where it starts where the last one left
+    return float(right.mean() if queue else right[:, START_X // MOVE_PX].mean())
+
+
+def sorting_share(task: SortTask, gamma: float) -> float:
+    """The share of (object, start) pairs that the discounted optimum sorts right at every stage:
+    1.0 when a perfect sort is what ``gamma`` rewards most."""
+    return _sorting_share(task.attributes, task.n_bins, task.queue, float(gamma))
+
+
+def sorting_gamma(task: SortTask, choices: tuple[float, ...] = GAMMA_CHOICES) -> float:
+    """The smallest of ``choices`` whose discounted optimum sorts every object right: the
+    shortest horizon, which spreads values fastest (0.9 for v0), that still rewards a perfect
+    sort most. The largest choice if none does."""
+    for gamma in choices:
+        if sorting_share(task, gamma) == 1.0:
+            return gamma
+    return choices[-1]
