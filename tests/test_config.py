@@ -80,7 +80,7 @@ def test_help_shows_field_docs_and_paper_values(capsys):
 
 
 def test_a_bad_value_in_python_names_the_field_the_value_and_what_was_expected():
-    with pytest.raises(ConfigError, match=r"^gamma: expected a number in \(0, 1\], got 'high'$"):
+    with pytest.raises(ConfigError, match=r"^gamma: expected a number in \(0, 1\] or auto, got 'high'$"):
         TrainConfig(gamma="high")
     with pytest.raises(ConfigError, match=r"^episodes: expected a positive integer, got -3$"):
         TrainConfig.from_preset("paper", episodes=-3)
@@ -90,7 +90,7 @@ def test_a_bad_value_in_python_names_the_field_the_value_and_what_was_expected()
 def test_a_bad_value_in_a_config_file_is_one_line_naming_the_field(tmp_path, capsys):
     path = tmp_path / "c.json"
     path.write_text('{"gamma": "high"}')
-    with pytest.raises(ConfigError, match=r"gamma: expected a number in \(0, 1\], got 'high'"):
+    with pytest.raises(ConfigError, match=r"gamma: expected a number in \(0, 1\] or auto, got 'high'"):
         load_config_file(path)
     out = tmp_path / "out"
     with pytest.raises(SystemExit) as exc:

@@ -142,3 +142,27 @@ def test_plots_draw_the_best_return_of_the_runs_own_env(size_run, tmp_path):
     assert run_best_return(tmp_path) == 150  # no config.json: a 0.1.0 folder is v0's
     out = plot_greedy_curves({"size": [folder]}, tmp_path / "c.png", normalize=True)
     assert out.stat().st_size > 0
+
+
+def test_gamma_auto_is_worked_out_from_the_envs_rules(tmp_path, tiny, monkeypatch):
+    from shapesort.cli.train import config_from_args
+
+    assert TrainConfig().gamma == "auto" and TrainConfig().discount == 0.9  # v0: as before
+    assert TrainConfig(env=SIZE).discount == 0.95
+    assert TrainConfig(env="shapesort/ShapeSortTexture-v0").discount == 0.97
+    assert TrainConfig(env=SIZE, gamma=0.5).discount == 0.5
+    cfg, explicit = config_from_args(["--gamma", "auto", "--env", SIZE])
+    assert cfg.gamma == "auto" and "gamma" in explicit
+    # the learner and the n-step collector get the worked-out value; the config keeps 'auto'
+    made = {}
+    real = run_mod.DoubleDQNAgent
+
+    def spy(**kwargs):
+        made.update(kwargs)
+        return real(**kwargs)
+
+    monkeypatch.setattr(run_mod, "DoubleDQNAgent", spy)
+    result = train(tiny(tmp_path, env=SIZE, episodes=1, n_step=2))
+    assert made["gamma"] == 0.95
+    assert read_checkpoint(tmp_path / "checkpoint.pt").config["gamma"] == "auto"
+    assert read_model(result.model_path).config["gamma"] == "auto"

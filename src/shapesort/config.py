@@ -16,6 +16,7 @@ from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
+from shapesort.discounting import sorting_gamma
 from shapesort.errors import CheckpointError, ConfigError, TrainingError, one_line
 from shapesort.settings import above, at_least, between, check_fields, check_value, options, setting
 from shapesort.spec import DEFAULT_TRIALS, ENV_ID, ENV_IDS, VARIANTS
@@ -115,9 +116,12 @@ class TrainConfig:
     # ---- the learner (fixed for the life of a run: a resume keeps the checkpoint's)
     lr: float = setting(2e-3, float, above(0), fixed=True)
     """Adam learning rate; higher learns faster, lower is steadier (the paper: 1e-3)"""
-    gamma: float = setting(0.9, float, between(0, 1, open_low=True), fixed=True)
-    """discount factor; higher looks further ahead but shrinks the value gap between
-    neighbouring moves (at 0.99 the agent settles into move loops)"""
+    gamma: float | str = setting("auto", float, between(0, 1, open_low=True), words=("auto",), metavar="G", fixed=True)
+    """discount factor ('auto': the shortest horizon of 0.9, 0.95, 0.97 and 0.99 whose discounted
+    optimum still sorts every object right, from the env's rules: 0.9 in v0, 0.95 with size, 0.97
+    with texture). Higher looks further ahead but shrinks the value gap between neighbouring
+    moves (at 0.99 the paper's agent settles into move loops); lower can make a wrong drop worth
+    more than a long walk to the right bin"""
     batch_size: int = setting(64, int, at_least(1), fixed=True)
     """minibatch size; larger gives smoother updates that cost more"""
     buffer_size: int = setting(50_000, int, at_least(1), fixed=True)
@@ -190,6 +194,13 @@ class TrainConfig:
         if self.stop_at_return is None:
             return None
         return self.best_return if self.stop_at_return == "best" else min(float(self.stop_at_return), self.best_return)
+
+    @property
+    def discount(self) -> float:
+        """The discount the learner uses: ``gamma``, with 'auto' worked out for the env."""
+        if self.gamma == "auto":
+            return sorting_gamma(task_of(self.env, self.env_kwargs))
+        return float(self.gamma)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

@@ -139,7 +139,7 @@ def expected(f: Field) -> str:
         if bounds is not None:
             words += " " + bounds[1]
         if m.get("words"):
-            words += ", " + ", ".join(m["words"])
+            words += (", " if m["optional"] else " or ") + ", ".join(m["words"])
     if m["positional"]:
         words = "one or more of " + words.removeprefix("a ").removeprefix("an ") + "s"
     return words + (" or none" if m["optional"] else "")

@@ -90,9 +90,14 @@ class TrainingRun:
         self.curriculum = Curriculum(self.task.stages, config.curriculum_threshold, 1 if config.curriculum else 0)
         if not config.curriculum:
             self.curriculum.level = self.task.stages
-        learner = {name: getattr(config, name) for name in ("lr", "gamma", "loss", "eps_start", "eps_decay", "eps_min")}
+        learner = {name: getattr(config, name) for name in ("lr", "loss", "eps_start", "eps_decay", "eps_min")}
         self.agent = DoubleDQNAgent(
-            **learner, obs_shape=obs_shape, dueling=config.dueling, device=self.device, seed=int(explore_seed)
+            **learner,
+            gamma=config.discount,
+            obs_shape=obs_shape,
+            dueling=config.dueling,
+            device=self.device,
+            seed=int(explore_seed),
         )
         if config.per:
             self.buffer: ReplayBuffer = PrioritizedReplayBuffer(
@@ -105,7 +110,7 @@ class TrainingRun:
         else:
             self.buffer = ReplayBuffer(capacity=config.buffer_size, obs_shape=obs_shape, seed=int(buffer_seed))
         self.collectors = [
-            NStepCollector(self.buffer, n=config.n_step, gamma=config.gamma) for _ in range(config.num_envs)
+            NStepCollector(self.buffer, n=config.n_step, gamma=config.discount) for _ in range(config.num_envs)
         ]
         # env 0 resets with the run's seed; the others with seeds spawned from it, so that no
         # env of one run plays the object stream of an env of another seed (NumPy's
