@@ -51,6 +51,14 @@ BENCHMARKS = {
     "ladder": ["ladder.py", "--from-json", str(DATA / "ladder.json")],
     "actor_critic": ["actor_critic.py", "--from-json", str(DATA / "actor_critic.json")],
     "pixel_learner": ["pixel_learner.py", "--steps", "20000", "--save", str(DATA / "pixel_learner.json")],
+    # exact, from the rules: seconds
+    "discount": ["discount.py"],
+    # the supervised fits take about 15 minutes and the learner ablation about 2 hours on 2 cores
+    # (in a loopback-only namespace: it runs shapesort-sweep): their saved rows are re-tabled here;
+    # `python benchmarks/fit_bound.py --save FILE` and `python benchmarks/learners.py ... --save FILE`
+    # (the two commands in docs/results.md) run them again
+    "fit_bound": ["fit_bound.py", "--from-json", str(DATA / "fit_bound.json")],
+    "learners": ["learners.py", "--from-json", str(DATA / "learners.json")],
 }
 #: What shapesort 0.1.0's scripts measured, kept for the before-and-after table.
 BEFORE = DATA / "0.1.0"

@@ -1,0 +1,115 @@
+"""How well the Q-network can hold the answer: fit it to the exact optimal Q-values, supervised.
+
+    python benchmarks/fit_bound.py [--steps 40000] [--widths 256,512] [--save FILE] [--from-json FILE]
+
+A DQN learns Q from its own bootstrapped targets, from the transitions its exploration finds. This
+removes both: the targets are the exact discounted optimum (``shapesort.discounting``, at each
+variant's ``--gamma auto``), over every (stage, object, x) state of a trial, sampled uniformly in
+batches of 64 with Adam at the default's lr (2e-3, annealed to 0 on a cosine). What this fit
+cannot reach within a number of updates, the DQN cannot either with as many. The greedy policy of
+the fitted network is scored by the exact trial table: the share of objects it sorts perfectly,
+the share of its trials that loop, and its expected return over the best.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+
+from shapesort.discounting import sorting_gamma, trial_q_values  # noqa: E402
+from shapesort.networks import QNetwork  # noqa: E402
+from shapesort.spec import MOVE_PX, VARIANTS, WIDTH  # noqa: E402
+from shapesort.task import task_of  # noqa: E402
+from shapesort.trial_table import greedy_trial_table  # noqa: E402
+
+NAMES = ["ShapeSort-v0", "ShapeSortSize-v0", "ShapeSortTexture-v0"]
+
+
+def fit(name: str, width: int, steps: int, checks: int = 4) -> dict:
+    torch.manual_seed(0)
+    env_id = f"shapesort/{name}"
+    task = task_of(env_id, {})
+    gamma = sorting_gamma(task)
+    q = trial_q_values(task, gamma)  # (stages, objects, 41, 3)
+    grid = q.shape[2]
+    states = np.repeat(task.stage_rows[:, :, None, :], grid, axis=2).copy()
+    states[..., task.x_index] = np.arange(grid) * MOVE_PX / WIDTH
+    x = torch.tensor(states.reshape(-1, task.obs_dim))
+    y = torch.tensor(q.reshape(-1, 3), dtype=torch.float32)
+    net = QNetwork(task.obs_dim, 3, hidden=width)
+    opt = torch.optim.Adam(net.parameters(), lr=2e-3)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, steps)
+
+    def policy(obs: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            return net(torch.as_tensor(obs)).argmax(1).numpy()
+
+    rows, start = [], time.perf_counter()
+    for step in range(1, steps + 1):
+        batch = torch.randint(len(x), (64,))
+        loss = ((net(x[batch]) - y[batch]) ** 2).mean()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        sched.step()
+        if step % (steps // checks) == 0:
+            table = greedy_trial_table(policy, VARIANTS[env_id])
+            with torch.no_grad():
+                agree = float((net(x).argmax(1) == y.argmax(1)).float().mean())
+            rows.append(
+                {
+                    "variant": name,
+                    "width": width,
+                    "gamma": gamma,
+                    "updates": step,
+                    "argmax_agreement": agree,
+                    "perfect": float((table.returns == table.trial_best).mean()),
+                    "loops": float(table.unfinished.mean()),
+                    "return_share": table.expected_return() / task.best_return(),
+                    "seconds": time.perf_counter() - start,
+                }
+            )
+            print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
+    return {"rows": rows}
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--steps", type=int, default=40_000)
+    p.add_argument("--widths", default="256,512")
+    p.add_argument("--variants", default=",".join(NAMES))
+    p.add_argument("--save", type=Path)
+    p.add_argument("--from-json", type=Path)
+    args = p.parse_args()
+    torch.set_num_threads(1)
+    if args.from_json:
+        rows = json.loads(args.from_json.read_text())
+    else:
+        rows = []
+        for name in args.variants.split(","):
+            for width in (int(w) for w in args.widths.split(",")):
+                if name == "ShapeSort-v0" and width != 256:
+                    continue  # v0 is the control: the default's own network
+                rows += fit(name, width, args.steps)["rows"]
+        if args.save:
+            args.save.write_text(json.dumps(rows, indent=1) + "\n")
+    print("| variant | gamma | hidden width | updates | argmax agrees with Q* | objects sorted perfectly "
+          "| trials that loop | greedy return / best |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        print(
+            f"| {r['variant']} | {r['gamma']} | {r['width']} | {r['updates']:,} | {r['argmax_agreement']:.3f} "
+            f"| {r['perfect']:.3f} | {r['loops']:.3f} | {r['return_share']:.2f} |"
+        )
+
+
+if __name__ == "__main__":
+    main()
