@@ -22,23 +22,23 @@ def random_batch(generator: torch.Generator, size: int) -> Batch:
     )
 
 
-def twin_agents(loss: str) -> tuple[DoubleDQNAgent, DoubleDQNAgent]:
+def twin_agents(loss: str, hidden: int = 256) -> tuple[DoubleDQNAgent, DoubleDQNAgent]:
     """An autograd agent and a manual-update agent with the same nets (the target net apart)."""
     torch.manual_seed(0)
-    reference = DoubleDQNAgent(loss=loss, gamma=0.9, seed=0, autograd=True)
+    reference = DoubleDQNAgent(loss=loss, gamma=0.9, hidden=hidden, seed=0, autograd=True)
     with torch.no_grad():
         for p in reference.target_net.parameters():
             p.add_(torch.randn_like(p) * 0.05)
-    manual = DoubleDQNAgent(loss=loss, gamma=0.9, seed=0)
+    manual = DoubleDQNAgent(loss=loss, gamma=0.9, hidden=hidden, seed=0)
     manual.policy_net.load_state_dict(reference.policy_net.state_dict())
     manual.target_net.load_state_dict(reference.target_net.state_dict())
     return reference, manual
 
 
 @pytest.mark.parametrize("loss", ["mse", "huber"])
-@pytest.mark.parametrize("size", [64, 16, 7])
-def test_gradients_and_losses_match_autograd_on_random_batches(loss, size):
-    reference, manual = twin_agents(loss)
+@pytest.mark.parametrize("size, hidden", [(64, 256), (16, 256), (7, 256), (64, 512), (16, 40)])
+def test_gradients_and_losses_match_autograd_on_random_batches(loss, size, hidden):
+    reference, manual = twin_agents(loss, hidden)
     assert reference.manual_update is None and manual.manual_update is not None
     generator = torch.Generator().manual_seed(size)
     for _ in range(4):

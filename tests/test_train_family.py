@@ -166,3 +166,11 @@ def test_gamma_auto_is_worked_out_from_the_envs_rules(tmp_path, tiny, monkeypatc
     assert made["gamma"] == 0.95
     assert read_checkpoint(tmp_path / "checkpoint.pt").config["gamma"] == "auto"
     assert read_model(result.model_path).config["gamma"] == "auto"
+
+
+def test_hidden_sets_the_width_a_model_and_a_resume_keep(tmp_path, tiny):
+    result = train(tiny(tmp_path, hidden=48, episodes=1))
+    model = read_model(result.model_path)
+    assert model.architecture["hidden"] == 48 and model.policy_net["net.0.weight"].shape == (48, 10)
+    with pytest.raises(TrainingError, match="--hidden 64 [(]checkpoint: 48[)]"):
+        train(tiny(tmp_path, hidden=64, episodes=2), explicit={"hidden"})

@@ -122,6 +122,10 @@ class TrainConfig:
     with texture). Higher looks further ahead but shrinks the value gap between neighbouring
     moves (at 0.99 the paper's agent settles into move loops); lower can make a wrong drop worth
     more than a long walk to the right bin"""
+    hidden: int = setting(256, int, at_least(1), fixed=True)
+    """width of the Q-network's two hidden layers (the paper: 256); wider holds the values of a
+    task with more objects more precisely (benchmarks/fit_bound.py), at an update cost that grows
+    with its square"""
     batch_size: int = setting(64, int, at_least(1), fixed=True)
     """minibatch size; larger gives smoother updates that cost more"""
     buffer_size: int = setting(50_000, int, at_least(1), fixed=True)

@@ -94,6 +94,7 @@ class TrainingRun:
         self.agent = DoubleDQNAgent(
             **learner,
             gamma=config.discount,
+            hidden=config.hidden,
             obs_shape=obs_shape,
             dueling=config.dueling,
             device=self.device,
