@@ -14,7 +14,7 @@ For each (variant, arm) it prints solved k/n, the interquartile mean of the env 
 with a 95% percentile bootstrap over the seeds (an unsolved seed counts at the cap, so an IQM
 over unsolved seeds is a lower bound, marked '>'), the IQM of the final greedy return over the
 variant's best, and the median all-correct rate of ``shapesort-eval --episodes 100`` on each
-final model. ``--save FILE`` adds every trial's row to FILE, as JSON.
+final model of the ``--heldout-arms`` (the default's). ``--save FILE`` adds every trial's row to FILE, as JSON.
 """
 
 from __future__ import annotations
@@ -97,7 +97,9 @@ def cell(rows: list[dict]) -> dict:
         "ci": (low, high),
         "bound": any(r["solved"] != "1" for r in rows),
         "iqm_final_share": iqm(finals),
-        "heldout": float(np.median([float(r["heldout_all_correct"]) for r in rows])),
+        "heldout": float(np.median([float(r["heldout_all_correct"]) for r in rows]))
+        if all("heldout_all_correct" in r for r in rows)
+        else None,
         "cap": int(rows[0]["cap"]),
     }
 
@@ -116,8 +118,27 @@ def table(rows: list[dict]) -> None:
             print(
                 f"| {variant} | {arm} | {c['runs']} | {c['cap']:,} | {c['solved']}/{c['runs']} "
                 f"| {mark}{c['iqm_steps']:,.0f} | [{c['ci'][0]:,.0f}, {c['ci'][1]:,.0f}] "
-                f"| {c['iqm_final_share']:.2f} | {c['heldout']:.2f} |"
+                f"| {c['iqm_final_share']:.2f} | {'-' if c['heldout'] is None else format(c['heldout'], '.2f')} |"
             )
+
+
+def best_arms(rows: list[dict]) -> None:
+    """A line per variant: the arm that solved most seeds, then with the fewest IQM steps, then the
+    highest IQM final greedy share."""
+    for variant in VARIANTS.values():
+        cells = {}
+        for arm in ARMS:
+            group = [r for r in rows if r["arm"] == arm and r["env"] == f"shapesort/{variant}"]
+            if group:
+                cells[arm] = cell(group)
+        if not cells:
+            continue
+        best = max(cells, key=lambda a: (cells[a]["solved"], -cells[a]["iqm_steps"], cells[a]["iqm_final_share"]))
+        c, d = cells[best], cells.get("default")
+        line = f"{variant}: best {best} ({c['solved']}/{c['runs']} solved, IQM final greedy {c['iqm_final_share']:.2f})"
+        if d is not None and best != "default":
+            line += f"; the default {d['solved']}/{d['runs']}, {d['iqm_final_share']:.2f}"
+        print(line + ".")
 
 
 def main() -> None:
@@ -127,11 +148,14 @@ def main() -> None:
     p.add_argument("--variants", default="v0,Size,Texture,6,Queue")
     p.add_argument("--arms", default=",".join(ARMS))
     p.add_argument("--param", action="append", default=[], help="a setting under every arm, as in shapesort-sweep")
+    p.add_argument("--heldout-arms", default="default", help="the arms whose final models get a held-out eval")
     p.add_argument("--save", type=Path, default=None, help="add this run's rows to FILE (JSON)")
     p.add_argument("--from-json", type=Path, nargs="+", default=None, help="table saved rows instead of running")
     args = p.parse_args()
     if args.from_json:
-        table([row for path in args.from_json for row in json.loads(path.read_text())])
+        rows = [row for path in args.from_json for row in json.loads(path.read_text())]
+        table(rows)
+        best_arms(rows)
         return
     sys.path.insert(0, str(ROOT / "src"))
     from shapesort.sweep_summary import read_rows
@@ -145,12 +169,14 @@ def main() -> None:
             if row["env"] not in envs:
                 continue
             row = {"arm": arm, "cap": args.cap, **row}
-            row["heldout_all_correct"] = heldout_all_correct(trial_folder(out, row))
+            if arm in args.heldout_arms.split(","):
+                row["heldout_all_correct"] = heldout_all_correct(trial_folder(out, row))
             saved = [r for r in saved if (r["arm"], r["env"], r["seed"]) != (arm, row["env"], row["seed"])]
             saved.append(row)
         if args.save:
             args.save.write_text(json.dumps(saved, indent=1) + "\n")
     table(saved)
+    best_arms(saved)
 
 
 if __name__ == "__main__":
