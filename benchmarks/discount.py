@@ -34,9 +34,13 @@ def main() -> None:
             share = sorting_share(task, gamma)
             shares.append(f"{share:.3f}" + ("" if share == 1.0 else f" ({round((1 - share) * task.n_objects)} wrong)"))
         print(f"| {name} | {task.n_objects} | {' | '.join(shares)} | {sorting_gamma(task)} |")
-    print()
     print("Share of objects whose discounted-optimal trial sorts every stage right ('wrong': objects it")
     print("drops into a wrong bin on purpose; with a queue, the share over every start position).")
+    for name in VARIANTS:
+        task = task_of(f"shapesort/{name}", {})
+        wrong = round((1 - sorting_share(task, GAMMA_CHOICES[0])) * task.n_objects)
+        if wrong:
+            print(f"At gamma {GAMMA_CHOICES[0]}, {name}: {wrong} of {task.n_objects} objects sorted wrong on purpose.")
 
 
 if __name__ == "__main__":
