@@ -133,7 +133,7 @@ def test_resume_refuses_other_learner_settings(tmp_path, tiny):
     # flags that were not given explicitly take the checkpoint's values
     result = train(tiny(tmp_path, episodes=2, gamma=0.5), explicit={"episodes"})
     assert result.episodes == 2
-    assert state(tmp_path).config["gamma"] == 0.9
+    assert state(tmp_path).config["gamma"] == "auto"
 
 
 def test_lockstep_envs_log_every_episode_and_resume_exactly(straight_and_split, tiny):
