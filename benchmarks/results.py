@@ -218,6 +218,27 @@ def ladder_curves() -> Path | None:
     return plot_greedy_curves(groups, ROOT / "docs" / "ladder_curves.png", title=title, normalize=True)
 
 
+#: The variants whose learner curves docs/results.md shows: the hardest that the DQN trains.
+HARDEST = {"size": "ShapeSortSize-v0", "texture": "ShapeSortTexture-v0"}
+
+
+def learner_curves() -> None:
+    """Greedy return over the best against env steps, one line per learner, for each of the
+    hardest variants (the runs of benchmarks/learners.py); kept as they are without the runs."""
+    sys.path.insert(0, str(ROOT / "src"))
+    from shapesort.plot import plot_greedy_curves
+
+    for short, variant in HARDEST.items():
+        groups = {}
+        for arm in ("default", "dueling", "per", "nstep3", "all"):
+            seeds = sorted((ROOT / "runs" / "learners" / arm / "trials").glob(f"env-shapesort~{variant}*/seed*"))
+            if seeds:
+                groups[arm] = seeds
+        if groups:
+            title = f"{variant}: greedy return / best, per learner (mean and 95% bootstrap interval)"
+            plot_greedy_curves(groups, ROOT / "docs" / f"learners_{short}.png", title=title, normalize=True)
+
+
 def gif() -> Path | None:
     model = ROOT / "runs" / "time_to_solve" / "default" / "seed0" / "model.pt"
     if not model.exists():
@@ -246,6 +267,7 @@ def main() -> None:
     outputs["heldout"] = heldout()
     png = curves()
     ladder_curves()
+    learner_curves()
     gif()
     import torch
 
