@@ -82,3 +82,26 @@ def test_the_discounted_optimum_agrees_with_the_env_on_every_v0_trial():
     assert table.solved
     # and on the shortest paths: the discount rewards the fewest moves
     assert table.steps_per_trial() == pytest.approx(V0.optimal_steps_per_trial())
+
+
+def _value_iteration(task: SortTask, gamma: float) -> np.ndarray:
+    """The same values by plain value iteration over (bonus open or lost, stage, object, x)."""
+    stages, values = task.stages, np.array(task.objects())
+    bins = np.minimum(np.arange(41) * MOVE_PX * task.n_bins // 800, task.n_bins - 1)
+    left, right = np.maximum(np.arange(41) - 1, 0), np.minimum(np.arange(41) + 1, 40)
+    v = np.zeros((2, stages + 1, len(values), 41))  # [open, lost]
+    for _ in range(41 * stages + 1):
+        q = np.zeros((2, stages, len(values), 41, 3))
+        for s in range(stages):
+            last, ok = s + 1 == stages, bins[None, :] == values[:, s, None]
+            for b in (0, 1):
+                q[b, s, :, :, 0], q[b, s, :, :, 1] = gamma * v[b, s][:, left], gamma * v[b, s][:, right]
+            q[0, s, :, :, DROP] = np.where(ok, 10 + 10 * last + gamma * v[0, s + 1], -10 + gamma * v[1, s + 1])
+            q[1, s, :, :, DROP] = np.where(ok, 10, -10) + gamma * v[1, s + 1]
+        v[:, :stages] = q.max(-1)
+    return q[0]
+
+
+@pytest.mark.parametrize("task, gamma", [(V0, 0.9), (SIZE, 0.95), (SortTask(("shape", "color"), 6, 0), 0.97)])
+def test_the_closed_form_matches_plain_value_iteration(task, gamma):
+    np.testing.assert_allclose(trial_q_values(task, gamma), _value_iteration(task, gamma), rtol=1e-12, atol=1e-12)

@@ -19,16 +19,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from shapesort.spec import (
-    BOTH_CORRECT_BONUS,
-    CORRECT_REWARD,
-    DROP,
-    MOVE_PX,
-    START_X,
-    STEPS_PER_STAGE_LIMIT,
-    WIDTH,
-    WRONG_REWARD,
-)
+from shapesort.spec import BOTH_CORRECT_BONUS, CORRECT_REWARD, DROP, MOVE_PX, START_X, WIDTH, WRONG_REWARD
 from shapesort.task import SortTask
 
 #: The discounts that ``gamma="auto"`` picks from, shortest horizon first.
@@ -38,33 +29,31 @@ _GRID = WIDTH // MOVE_PX + 1  # 41 positions, 0 to 800
 
 def trial_q_values(task: SortTask, gamma: float, level: int | None = None) -> np.ndarray:
     """``(stages, objects, 41, 3)``: the optimal discounted action values of a trial at each
-    stage, object and grid position, while every drop so far was right (the bonus still open)."""
+    stage, object and grid position, while every drop so far was right (the bonus still open).
+
+    Moves earn nothing, so within a stage the best value at ``x`` is that of the best drop point
+    ``y`` reached in ``|x - y|`` moves, ``gamma**|x - y| * drop(y)``, or 0 for never dropping
+    (what value iteration from 0 gives a loop). A drop's value needs only the next stage's, so
+    the stages are solved from the last back.
+    """
     stages = task.level(level)
     values = np.array(task.objects())[:, :stages]  # (objects, stages)
-    grid_bins = np.minimum(np.arange(_GRID) * MOVE_PX * task.n_bins // WIDTH, task.n_bins - 1)
-    left = np.maximum(np.arange(_GRID) - 1, 0)
-    right = np.minimum(np.arange(_GRID) + 1, _GRID - 1)
-    # v_open: every drop right so far; v_lost: the bonus is lost. Index `stages` is after the trial.
-    v_open = np.zeros((stages + 1, len(values), _GRID))
-    v_lost = np.zeros_like(v_open)
-    q_open = np.zeros((stages, len(values), _GRID, 3))
-    for _ in range(STEPS_PER_STAGE_LIMIT * stages):  # values settle within a trial's length
-        q_lost = np.zeros_like(q_open)
-        for s in range(stages):
-            last = s + 1 == stages
-            right_bin = grid_bins[None, :] == values[:, s, None]
-            for q, v in ((q_open, v_open), (q_lost, v_lost)):
-                q[s, :, :, 0], q[s, :, :, 1] = gamma * v[s][:, left], gamma * v[s][:, right]
-            after_open = 0.0 if last else gamma * v_open[s + 1]
-            after_lost = 0.0 if last else gamma * v_lost[s + 1]
-            bonus = BOTH_CORRECT_BONUS if last else 0.0
-            q_open[s, :, :, DROP] = np.where(right_bin, CORRECT_REWARD + bonus + after_open, WRONG_REWARD + after_lost)
-            q_lost[s, :, :, DROP] = np.where(right_bin, CORRECT_REWARD, WRONG_REWARD) + after_lost
-        new_open, new_lost = q_open.max(axis=-1), q_lost.max(axis=-1)
-        if np.array_equal(new_open, v_open[:stages]) and np.array_equal(new_lost, v_lost[:stages]):
-            break
-        v_open[:stages], v_lost[:stages] = new_open, new_lost
-    return q_open
+    grid = np.arange(_GRID)
+    grid_bins = np.minimum(grid * MOVE_PX * task.n_bins // WIDTH, task.n_bins - 1)
+    reach = gamma ** np.abs(grid[:, None] - grid[None, :]).astype(np.float64)  # [x, y]
+    left, right = np.maximum(grid - 1, 0), np.minimum(grid + 1, _GRID - 1)
+    q = np.zeros((stages, len(values), _GRID, 3))
+    after_open = after_lost = np.zeros((len(values), _GRID))  # the values after the trial: 0
+    for s in reversed(range(stages)):
+        right_bin = grid_bins[None, :] == values[:, s, None]
+        bonus = BOTH_CORRECT_BONUS if s + 1 == stages else 0.0
+        drop_open = np.where(right_bin, CORRECT_REWARD + bonus + gamma * after_open, WRONG_REWARD + gamma * after_lost)
+        drop_lost = np.where(right_bin, CORRECT_REWARD, WRONG_REWARD) + gamma * after_lost
+        v_open = np.maximum((drop_open[:, None, :] * reach[None]).max(axis=-1), 0.0)
+        v_lost = np.maximum((drop_lost[:, None, :] * reach[None]).max(axis=-1), 0.0)
+        q[s, :, :, 0], q[s, :, :, 1], q[s, :, :, DROP] = gamma * v_open[:, left], gamma * v_open[:, right], drop_open
+        after_open, after_lost = v_open, v_lost
+    return q
 
 
 def sorted_right(task: SortTask, gamma: float, level: int | None = None) -> np.ndarray:
