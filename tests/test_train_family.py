@@ -174,3 +174,14 @@ def test_hidden_sets_the_width_a_model_and_a_resume_keep(tmp_path, tiny):
     assert model.architecture["hidden"] == 48 and model.policy_net["net.0.weight"].shape == (48, 10)
     with pytest.raises(TrainingError, match="--hidden 64 [(]checkpoint: 48[)]"):
         train(tiny(tmp_path, hidden=64, episodes=2), explicit={"hidden"})
+
+
+def test_a_gamma_too_short_for_the_env_gets_a_warning_and_auto_none(tmp_path, tiny):
+    lines = []
+    train(tiny(tmp_path / "short", env=SIZE, gamma=0.9, episodes=1), log=lines.append)
+    warning = [line for line in lines if line.startswith("warning: at gamma 0.9")]
+    assert len(warning) == 1 and "95.3%" in warning[0] and "--gamma auto would use 0.95" in warning[0]
+    lines.clear()
+    train(tiny(tmp_path / "auto", env=SIZE, episodes=1), log=lines.append)
+    train(tiny(tmp_path / "v0", gamma=0.9, episodes=1), log=lines.append)
+    assert not [line for line in lines if "warning: at gamma" in line]

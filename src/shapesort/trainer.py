@@ -20,9 +20,11 @@ from shapesort.checkpoint import (
     write_model,
 )
 from shapesort.config import TrainConfig, resumed_config
+from shapesort.discounting import sorting_gamma, sorting_share
 from shapesort.interrupts import StopFlag
 from shapesort.registration import shapesort_env
 from shapesort.run_lock import RunLock, prepare_folder
+from shapesort.task import task_of
 from shapesort.training_log import require_tensorboard
 from shapesort.training_run import CONFIG_NAME, TrainingRun, _print_to_stderr
 
@@ -54,6 +56,20 @@ class TrainResult:
         return self.stopped_by in FINISHED_REASONS
 
 
+def _warn_of_a_short_horizon(config: TrainConfig, log: Callable[[str], None]) -> None:
+    """Say so when the discount makes a wrong drop worth more than the walk to a far bin."""
+    if config.gamma == "auto":
+        return
+    task = task_of(config.env, config.env_kwargs)
+    share = sorting_share(task, config.discount)
+    if share < 1.0:
+        log(
+            f"warning: at gamma {config.discount:g} the best discounted policy sorts only {share:.1%} of "
+            f"{config.env}'s objects right (a wrong drop is worth more than a long walk to the bin); "
+            f"--gamma auto would use {sorting_gamma(task):g}"
+        )
+
+
 def train(
     config: TrainConfig,
     *,
@@ -80,6 +96,7 @@ def train(
         saved, from_previous = (None, False) if config.fresh else read_latest_checkpoint(folder, log)
         if saved is not None:
             config = resumed_config(saved.config, config, set(config.to_dict()) if explicit is None else explicit)
+        _warn_of_a_short_horizon(config, log)
         with TrainingRun(config, folder, start_time=start_time, log=log) as run:
             if saved is not None:
                 run.restore(saved, from_previous)
