@@ -111,11 +111,13 @@ def test_n_step_returns_reach_a_prioritized_buffer_and_stop_at_trial_cuts():
 
 
 # ---------------------------------------------------------------- weighted updates and the dueling head
+@pytest.mark.parametrize("dueling", [False, True])
 @pytest.mark.parametrize("loss", ["mse", "huber"])
-def test_weighted_updates_match_autograd_and_report_td_errors(loss):
+def test_weighted_updates_match_autograd_and_report_td_errors(loss, dueling):
     torch.manual_seed(0)
-    reference = DoubleDQNAgent(loss=loss, gamma=0.9, seed=0, autograd=True)
-    manual = DoubleDQNAgent(loss=loss, gamma=0.9, seed=0)
+    reference = DoubleDQNAgent(loss=loss, gamma=0.9, dueling=dueling, seed=0, autograd=True)
+    manual = DoubleDQNAgent(loss=loss, gamma=0.9, dueling=dueling, seed=0)
+    assert manual.manual_update is not None
     manual.policy_net.load_state_dict(reference.policy_net.state_dict())
     manual.target_net.load_state_dict(reference.target_net.state_dict())
     generator = torch.Generator().manual_seed(3)
@@ -145,7 +147,7 @@ def test_the_dueling_head_joins_value_and_mean_subtracted_advantages():
 
 def test_a_dueling_agent_acts_greedily_through_numpy_as_through_torch():
     agent = DoubleDQNAgent(dueling=True, seed=0)
-    assert agent.manual_update is None  # the hand-derived update covers the plain MLP only
+    assert agent.manual_update is not None  # the hand-derived update joins the two heads into one layer
     obs = np.random.default_rng(0).random((200, 10)).astype(np.float32)
     np.testing.assert_array_equal([agent.greedy_action(o) for o in obs], agent.greedy_actions(obs))
 

@@ -22,23 +22,24 @@ def random_batch(generator: torch.Generator, size: int) -> Batch:
     )
 
 
-def twin_agents(loss: str, hidden: int = 256) -> tuple[DoubleDQNAgent, DoubleDQNAgent]:
+def twin_agents(loss: str, hidden: int = 256, dueling: bool = False) -> tuple[DoubleDQNAgent, DoubleDQNAgent]:
     """An autograd agent and a manual-update agent with the same nets (the target net apart)."""
     torch.manual_seed(0)
-    reference = DoubleDQNAgent(loss=loss, gamma=0.9, hidden=hidden, seed=0, autograd=True)
+    reference = DoubleDQNAgent(loss=loss, gamma=0.9, hidden=hidden, dueling=dueling, seed=0, autograd=True)
     with torch.no_grad():
         for p in reference.target_net.parameters():
             p.add_(torch.randn_like(p) * 0.05)
-    manual = DoubleDQNAgent(loss=loss, gamma=0.9, hidden=hidden, seed=0)
+    manual = DoubleDQNAgent(loss=loss, gamma=0.9, hidden=hidden, dueling=dueling, seed=0)
     manual.policy_net.load_state_dict(reference.policy_net.state_dict())
     manual.target_net.load_state_dict(reference.target_net.state_dict())
     return reference, manual
 
 
 @pytest.mark.parametrize("loss", ["mse", "huber"])
+@pytest.mark.parametrize("dueling", [False, True])
 @pytest.mark.parametrize("size, hidden", [(64, 256), (16, 256), (7, 256), (64, 512), (16, 40)])
-def test_gradients_and_losses_match_autograd_on_random_batches(loss, size, hidden):
-    reference, manual = twin_agents(loss, hidden)
+def test_gradients_and_losses_match_autograd_on_random_batches(loss, size, hidden, dueling):
+    reference, manual = twin_agents(loss, hidden, dueling)
     assert reference.manual_update is None and manual.manual_update is not None
     generator = torch.Generator().manual_seed(size)
     for _ in range(4):
@@ -105,6 +106,8 @@ def test_the_path_is_chosen_automatically():
     deeper = QNetwork()
     deeper.net = nn.Sequential(*deeper.net, nn.ReLU(), nn.Linear(3, 3))  # another shape: autograd
     assert not supports(deeper, torch.optim.Adam(deeper.parameters(), fused=True), None)
+    assert DoubleDQNAgent(dueling=True).manual_update is not None  # the dueling head too
+    assert DoubleDQNAgent(dueling=True, autograd=True).manual_update is None
 
 
 def test_target_net_syncs_are_seen_by_the_manual_update():
@@ -121,3 +124,18 @@ def test_target_net_syncs_are_seen_by_the_manual_update():
     expected.policy_net.load_state_dict(agent.policy_net.state_dict())
     expected.target_net.load_state_dict(agent.target_net.state_dict())
     assert agent.update(batch) == pytest.approx(expected.update(batch), rel=1e-5)
+
+
+def test_a_dueling_target_head_is_joined_again_after_each_sync():
+    agent = DoubleDQNAgent(gamma=0.9, dueling=True, seed=0)
+    expected = DoubleDQNAgent(gamma=0.9, dueling=True, seed=0, autograd=True)
+    generator = torch.Generator().manual_seed(6)
+    for step in range(3):
+        expected.policy_net.load_state_dict(agent.policy_net.state_dict())
+        expected.target_net.load_state_dict(agent.target_net.state_dict())
+        batch = random_batch(generator, 32)
+        assert agent.update(batch) == pytest.approx(expected.update(batch), rel=1e-5)
+        with torch.no_grad():  # move the policy away from the target, then sync the target to it
+            for p in agent.policy_net.parameters():
+                p.add_(0.05 * (step + 1))
+        agent.sync_target()

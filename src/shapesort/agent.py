@@ -105,9 +105,9 @@ class DoubleDQNAgent:
         seed: seeds the exploration Generator (the networks draw from torch's global
             generator, which the trainer seeds once).
         autograd: ``True`` always updates through autograd. By default the update of this
-            MLP uses :mod:`shapesort.manual_update`, the same math with a hand-derived backward
-            pass, about twice as fast on a CPU; other networks, and gradient clipping, use
-            autograd.
+            MLP (with or without the dueling head) uses :mod:`shapesort.manual_update`, the same
+            math with a hand-derived backward pass, about twice as fast on a CPU; the CNN, and
+            gradient clipping, use autograd.
     """
 
     def __init__(

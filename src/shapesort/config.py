@@ -158,7 +158,7 @@ class TrainConfig:
     """do not bootstrap across the end of a trial (the next object is independent of the past)"""
     dueling: bool = setting(False, bool, fixed=True)
     """a dueling head (value and mean-subtracted advantage streams on the same trunk): learns the
-    state's value from every action's update, but the update takes autograd's slower path"""
+    state's value from every action's update, for a few more weights to update"""
     per: bool = setting(False, bool, fixed=True)
     """prioritized replay (proportional, over a sum tree): replays surprising transitions more
     often, at about 0.3 ms more per update and a checkpoint that also holds the priorities"""

@@ -13,6 +13,11 @@ For ``q = W3 relu(W2 relu(W1 x + b1) + b2) + b3`` and a loss on ``q[a] - y``:
 ``dW2 = dh2ᵀ h1``, ``dh1 = dh2 W2 ⊙ [h1 > 0]``, ``dW1 = dh1ᵀ x``, and each bias gradient is the
 column sum of its layer's output gradient. The gradients match autograd's to float rounding
 (``tests/test_manual_update.py`` checks both losses on random batches).
+
+The dueling head, ``q = v(h2) + a(h2) - mean_a a(h2)``, is linear in ``h2``: one layer whose
+weight is ``Wa - mean_rows(Wa) + Wv`` (and bias likewise). The update builds that layer from
+the two heads, runs the MLP's passes through it, and splits its gradient back: ``dWa`` is the
+layer's gradient minus its mean over actions, ``dWv`` its sum over actions.
 """
 
 from __future__ import annotations
@@ -24,13 +29,20 @@ from torch import nn
 
 
 def supports(net: nn.Module, optimizer: torch.optim.Optimizer, grad_clip: float | None) -> bool:
-    """Whether :class:`ManualUpdate` covers this network and optimizer (else use autograd):
-    a ``Sequential`` of exactly Linear, ReLU, Linear, ReLU, Linear, fused Adam, no clipping."""
+    """Whether :class:`ManualUpdate` covers this network and optimizer (else use autograd): a
+    ``Sequential`` of exactly Linear, ReLU, Linear, ReLU, Linear, or its trunk with linear value
+    and advantage heads; fused Adam; no clipping."""
     group = optimizer.param_groups[0]
-    layers = list(getattr(net, "net", []))
-    kinds = [type(m) for m in layers]
+    kinds = [type(m) for m in getattr(net, "net", [])]
+    mlp = kinds == [nn.Linear, nn.ReLU, nn.Linear, nn.ReLU, nn.Linear] and not getattr(net, "dueling", False)
+    dueling = (
+        kinds == [nn.Linear, nn.ReLU, nn.Linear, nn.ReLU]
+        and getattr(net, "dueling", False)
+        and isinstance(getattr(net, "value", None), nn.Linear)
+        and isinstance(getattr(net, "advantage", None), nn.Linear)
+    )
     return (
-        kinds == [nn.Linear, nn.ReLU, nn.Linear, nn.ReLU, nn.Linear]
+        (mlp or dueling)
         and grad_clip is None
         and isinstance(optimizer, torch.optim.Adam)
         and len(optimizer.param_groups) == 1
@@ -47,8 +59,15 @@ class ManualUpdate:
     def __init__(self, policy_net: nn.Module, target_net: nn.Module, optimizer: torch.optim.Optimizer, loss: str):
         self.loss = loss
         self.optimizer = optimizer
+        # modules() order: the trunk's two layers, then the head (value, advantage when dueling)
         self.policy = [m for m in policy_net.modules() if isinstance(m, nn.Linear)]
         self.target = [m for m in target_net.modules() if isinstance(m, nn.Linear)]
+        self.dueling = len(self.policy) == 4
+        # the target net's joined dueling head, kept between syncs
+        head = self.policy[-1]
+        self._target_w = torch.empty_like(head.weight)
+        self._target_b = torch.empty_like(head.bias)
+        self._target_versions: tuple[int, ...] | None = None
         self.params = [p for m in self.policy for p in (m.weight, m.bias)]
         self.grads = [torch.zeros_like(p) for p in self.params]
         # Views made once: the optimizer and load_state_dict change the weights in place.
@@ -87,7 +106,7 @@ class ManualUpdate:
         if ws is not None:
             return ws
         hidden1, hidden2 = self.policy[0].out_features, self.policy[1].out_features
-        n_actions, obs_dim = self.policy[2].out_features, self.policy[0].in_features
+        n_actions, obs_dim = self.policy[-1].out_features, self.policy[0].in_features
 
         def new(*shape: int) -> torch.Tensor:
             return torch.empty(shape, dtype=torch.float32, device=like.device)
@@ -103,6 +122,13 @@ class ManualUpdate:
             "dq": new(batch, n_actions),
             "dh2": new(batch, hidden2),
             "dh1": new(batch, hidden1),
+            # the dueling head as one layer, for each net, and its gradient
+            "head_w": new(n_actions, hidden2),
+            "head_b": new(n_actions),
+            "head_gw": new(n_actions, hidden2),
+            "head_gb": new(n_actions),
+            "row_mean": new(1, hidden2),
+            "mean": new(1),
         }
         # the obs half and the next_obs half of each [obs; next_obs] buffer, and the transposes
         for name in ("x", "h1", "h2", "q"):
@@ -128,16 +154,20 @@ class ManualUpdate:
         b = obs.shape[0]
         ws = self._workspace(b, obs)
         # ---- forward: the policy net over [obs; next_obs] at once, the target net over next_obs
-        w1t, w2t, w3t = self.policy_t
-        b1, b2, b3 = (m.bias for m in self.policy)
+        w1t, w2t = self.policy_t[:2]
+        b1, b2 = self.policy[0].bias, self.policy[1].bias
+        w3, b3 = self._head(self.policy, ws["head_w"], ws["head_b"], ws)
+        w3t = w3.t()
         x, h1, h2, q = ws["x"], ws["h1"], ws["h2"], ws["q"]
         ws["x_obs"].copy_(obs)
         ws["x_next"].copy_(next_obs)
         torch.relu_(torch.addmm(b1, x, w1t, out=h1))
         torch.relu_(torch.addmm(b2, h1, w2t, out=h2))
         torch.addmm(b3, h2, w3t, out=q)
-        v1t, v2t, v3t = self.target_t
-        c1, c2, c3 = (m.bias for m in self.target)
+        v1t, v2t = self.target_t[:2]
+        c1, c2 = self.target[0].bias, self.target[1].bias
+        v3, c3 = self._target_head(ws)
+        v3t = v3.t()
         t1, t2, tq = ws["t1"], ws["t2"], ws["tq"]
         torch.relu_(torch.addmm(c1, next_obs, v1t, out=t1))
         torch.relu_(torch.addmm(c2, t1, v2t, out=t2))
@@ -162,11 +192,14 @@ class ManualUpdate:
         # ---- backward through the three layers, on the obs half only
         dq, dh2, dh1 = ws["dq"], ws["dh2"], ws["dh1"]
         h1_obs, h2_obs = ws["h1_obs"], ws["h2_obs"]
-        gw1, gb1, gw2, gb2, gw3, gb3 = self.grads
-        w2, w3 = self.policy[1].weight, self.policy[2].weight
+        gw1, gb1, gw2, gb2 = self.grads[:4]
+        gw3, gb3 = (ws["head_gw"], ws["head_gb"]) if self.dueling else self.grads[4:]
+        w2 = self.policy[1].weight
         dq.zero_().scatter_(1, taken, d_error.unsqueeze(1))
         torch.mm(ws["dq_t"], h2_obs, out=gw3)
         torch.sum(dq, dim=0, out=gb3)
+        if self.dueling:
+            self._split_head_gradient(ws)
         torch.ops.aten.threshold_backward.grad_input(torch.mm(dq, w3, out=dh2), h2_obs, 0, grad_input=dh2)
         torch.mm(ws["dh2_t"], h1_obs, out=gw2)
         torch.sum(dh2, dim=0, out=gb2)
@@ -175,6 +208,41 @@ class ManualUpdate:
         torch.sum(dh1, dim=0, out=gb1)
         self._adam_step()
         return float(loss)
+
+    def _head(
+        self, layers: list[nn.Linear], weight: torch.Tensor, bias: torch.Tensor, ws: dict[str, torch.Tensor]
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The output layer: the MLP's last, or the dueling heads joined into one."""
+        if not self.dueling:
+            return layers[2].weight, layers[2].bias
+        value, advantage = layers[2], layers[3]
+        torch.mean(advantage.weight, dim=0, keepdim=True, out=ws["row_mean"])
+        torch.sub(advantage.weight, ws["row_mean"], out=weight).add_(value.weight)
+        torch.mean(advantage.bias, dim=0, keepdim=True, out=ws["mean"])
+        torch.sub(advantage.bias, ws["mean"], out=bias).add_(value.bias)
+        return weight, bias
+
+    def _target_head(self, ws: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
+        """The target net's output layer, joined again only after a sync changed its weights
+        (``load_state_dict`` copies in place, which bumps each tensor's version counter)."""
+        if not self.dueling:
+            return self.target[2].weight, self.target[2].bias
+        versions = tuple(p._version for m in self.target[2:] for p in (m.weight, m.bias))
+        if versions != self._target_versions:
+            self._head(self.target, self._target_w, self._target_b, ws)
+            self._target_versions = versions
+        return self._target_w, self._target_b
+
+    def _split_head_gradient(self, ws: dict[str, torch.Tensor]) -> None:
+        """The joined head's gradient, back to the value and advantage heads."""
+        gwv, gbv, gwa, gba = self.grads[4:]
+        gw, gb = ws["head_gw"], ws["head_gb"]
+        torch.sum(gw, dim=0, keepdim=True, out=gwv)
+        torch.sum(gb, dim=0, keepdim=True, out=gbv)
+        torch.mean(gw, dim=0, keepdim=True, out=ws["row_mean"])
+        torch.sub(gw, ws["row_mean"], out=gwa)
+        torch.mean(gb, dim=0, keepdim=True, out=ws["mean"])
+        torch.sub(gb, ws["mean"], out=gba)
 
     def _adam_step(self) -> None:
         group: dict[str, Any] = self.optimizer.param_groups[0]
