@@ -17,7 +17,7 @@ import sys
 import pytest
 
 from shapesort.cli import sweep as sweep_cli
-from shapesort.sweep import parse_param, parse_seeds, setting_name
+from shapesort.sweep import finished_row, parse_param, parse_seeds, plan_sweep, setting_name, write_result
 
 TINY = ["--param", "batch_size=16", "--param", "learning_starts=16", "--param", "buffer_size=400"]
 BUDGET = ["--max-env-steps", "150"]
@@ -168,3 +168,19 @@ def test_a_sweep_killed_with_kill_9_resumes_its_trial_when_rerun(tmp_path):
     # rows up to the last checkpoint survive, wall times and all: the rerun continued the trial
     assert final[:3] == killed[:3] and len(final) > len(killed)
     assert [r["status"] for r in read_results(out)] == ["finished"]
+
+
+def test_a_finished_trial_is_reused_when_the_config_has_gained_a_field_at_its_default(tmp_path):
+    plan = plan_sweep(tmp_path, {"max_env_steps": 100}, {"lr": [0.001]}, [0])
+    trial = plan.trials[0]
+    trial.folder.mkdir(parents=True)
+    write_result(trial, plan.config(trial), {"solved": 1})
+    assert finished_row(plan, trial) == {"solved": 1}
+    path = trial.folder / "result.json"
+    data = json.loads(path.read_text())
+    del data["config"]["hidden"]  # as a trial wrote it before TrainConfig had --hidden
+    path.write_text(json.dumps(data))
+    assert finished_row(plan, trial) == {"solved": 1}
+    data["config"]["hidden"] = 128  # a learner that differs is another trial
+    path.write_text(json.dumps(data))
+    assert finished_row(plan, trial) is None

@@ -29,6 +29,9 @@ from shapesort.errors import ConfigError, ShapeSortError, one_line
 from shapesort.settings import flag_parser
 
 RESULT_NAME = "result.json"
+_FIELD_DEFAULTS = {
+    f.name: f.default_factory() if callable(f.default_factory) else f.default for f in fields(TrainConfig)
+}
 REPORT_SECONDS = 1.0
 RESULTS_COLUMNS = (
     "solved",
@@ -145,7 +148,9 @@ def finished_row(plan: SweepPlan, trial: Trial) -> dict[str, Any] | None:
     except (OSError, ValueError):
         return None
     wanted = {k: v for k, v in plan.config(trial).to_dict().items() if k != "checkpoint_dir"}
-    if {k: v for k, v in saved.get("config", {}).items() if k != "checkpoint_dir"} != wanted:
+    # a field added to TrainConfig after the trial ran counts at its default, as checkpoints do
+    had = {**_FIELD_DEFAULTS, **saved.get("config", {})}
+    if {k: v for k, v in had.items() if k != "checkpoint_dir"} != wanted:
         return None
     return dict(saved["row"])
 
