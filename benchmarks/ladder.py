@@ -29,6 +29,9 @@ ARMS = [
     ("ShapeSort6-v0", "default", {}),
     ("ShapeSortSize-v0", "default", {}),
     ("ShapeSortSize-v0", "curriculum", {"curriculum": True}),
+    # the lead from benchmarks/fit_bound.py: a wider network holds Size's values, and a lower lr
+    # keeps its greedy policy from swinging between rounds
+    ("ShapeSortSize-v0", "wide", {"hidden": 512, "lr": 1e-3}),
     ("ShapeSortQueue-v0", "default", {}),
     ("ShapeSortTexture-v0", "default", {}),
     ("ShapeSortTexture-v0", "curriculum", {"curriculum": True}),
