@@ -212,10 +212,8 @@ def flag_parser(f: Field) -> Callable[[str], Any]:
             elif kind is float:
                 value = float(text)
             elif kind is bool:  # argparse gives bools --flag/--no-flag; a sweep's --param gives text
-                value = _BOOL_WORDS[text.lower()]
+                value = _BOOL_WORDS.get(text.lower(), text)
             return _check_one(f, value)
-        except KeyError:
-            raise argparse.ArgumentTypeError(f"expected {expected(f)}, got {text!r}") from None
         except (ValueError, ConfigError):  # json.JSONDecodeError is a ValueError
             raise argparse.ArgumentTypeError(f"expected {expected(f)}, got {text!r}") from None
 
