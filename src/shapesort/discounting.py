@@ -7,8 +7,8 @@ whose +10 and later stages the discount shrinks. With 0.9, every object of v0 is
 right by the discounted optimum, but 3 of the 64 objects of ``ShapeSortSize-v0`` and 55 of the
 256 of ``ShapeSortTexture-v0`` are not: there, no learner of the discounted return can learn a
 perfect sort at that gamma, however long it trains. This module finds such gammas from the
-rules alone, by value iteration over the 41 grid points of a trial (the bootstrap is cut at a
-trial's end, as the trainer's ``trial_end_terminal`` does, so trials are independent).
+rules alone, solving each stage of a trial exactly over its 41 grid points (the bootstrap is
+cut at a trial's end, as the trainer's ``trial_end_terminal`` does, so trials are independent).
 
 Imports numpy and the task only: the env side of the package, like ``task.py``.
 """
