@@ -69,6 +69,8 @@ def measure(variant: str, learner: str, extra: dict, seeds: list[int], cap: int,
             heldout_return=evaluation["mean_return"],
             heldout_all_correct=evaluation["all_correct_rate"],
         )
+        if extra.get("curriculum"):  # kept with the row: the run folder may not travel with it
+            row["final_level"] = _final_level(variant, seed)
         rows.append(row)
         save(rows)
         solved = row["stopped_by"] == "target"
@@ -106,8 +108,11 @@ def table(rows: list[dict]) -> list[list]:
     return out
 
 
-def _final_level(variant: str, seed: int) -> str:
-    """The curriculum level in a run's last checkpoint, as "k of S" ("?" without the folder)."""
+def _final_level(variant: str, seed: int, row: dict | None = None) -> str:
+    """The curriculum level a run ended at, as "k of S": saved in its row, else read from its
+    last checkpoint ("?" without either)."""
+    if row is not None and "final_level" in row:
+        return str(row["final_level"])
     from shapesort.checkpoint import read_checkpoint
     from shapesort.errors import CheckpointError
     from shapesort.registration import task_of
@@ -131,7 +136,7 @@ def curriculum_effect(rows: list[dict]) -> list[str]:
             continue
         solved = {a: sum(r["stopped_by"] == "target" for r in arm) for a, arm in arms.items()}
         final = {a: statistics.median(r["greedy_return"] for r in arm) for a, arm in arms.items()}
-        levels = [_final_level(variant, r["seed"]) for r in arms["curriculum"]]
+        levels = [_final_level(variant, r["seed"], r) for r in arms["curriculum"]]
         lines.append(
             f"{variant}: with --curriculum {solved['curriculum']}/{len(arms['curriculum'])} solved and a median "
             f"final greedy return of {final['curriculum']:.1f}, against {solved['default']}/{len(arms['default'])} "
