@@ -123,22 +123,16 @@ def table(rows: list[dict]) -> None:
 
 
 def best_arms(rows: list[dict]) -> None:
-    """A line per variant: the arm that solved most seeds, then with the fewest IQM steps, then the
-    highest IQM final greedy share."""
+    """A line per variant: each arm's solved seeds and IQM final greedy share, side by side."""
     for variant in VARIANTS.values():
-        cells = {}
+        parts = []
         for arm in ARMS:
             group = [r for r in rows if r["arm"] == arm and r["env"] == f"shapesort/{variant}"]
             if group:
-                cells[arm] = cell(group)
-        if not cells:
-            continue
-        best = max(cells, key=lambda a: (cells[a]["solved"], -cells[a]["iqm_steps"], cells[a]["iqm_final_share"]))
-        c, d = cells[best], cells.get("default")
-        line = f"{variant}: best {best} ({c['solved']}/{c['runs']} solved, IQM final greedy {c['iqm_final_share']:.2f})"
-        if d is not None and best != "default":
-            line += f"; the default {d['solved']}/{d['runs']}, {d['iqm_final_share']:.2f}"
-        print(line + ".")
+                c = cell(group)
+                parts.append(f"{arm} {c['solved']}/{c['runs']} and {c['iqm_final_share']:.2f}")
+        if parts:
+            print(f"{variant}, solved and IQM final greedy / best: {'; '.join(parts)}.")
 
 
 def main() -> None:

@@ -207,12 +207,15 @@ def ladder_curves() -> Path | None:
     sys.path.insert(0, str(ROOT / "src"))
     from shapesort.plot import plot_greedy_curves
 
+    sys.path.insert(0, str(HERE))
+    from ladder import ARMS
+
     groups = {}
-    for folder in sorted((ROOT / "runs" / "ladder").glob("*/*")):
-        seeds = sorted(folder.glob("seed*"))
-        if seeds and folder.parent.name != "ShapeSort-v0":
-            groups[f"{folder.parent.name}, {folder.name}"] = seeds
-    if not groups:
+    for variant, learner, _ in ARMS:
+        seeds = sorted((ROOT / "runs" / "ladder" / variant / learner).glob("seed*"))
+        if variant != "ShapeSort-v0":
+            groups[f"{variant}, {learner}"] = seeds
+    if not all(groups.values()):  # some runs are not in this checkout: keep the figure made with them
         return None
     title = "the ladder: greedy return / best (mean and 95% bootstrap interval over seeds)"
     return plot_greedy_curves(groups, ROOT / "docs" / "ladder_curves.png", title=title, normalize=True)
