@@ -39,13 +39,12 @@ def trial_q_values(task: SortTask, gamma: float, level: int | None = None) -> np
     stages = task.level(level)
     values = np.array(task.objects())[:, :stages]  # (objects, stages)
     grid = np.arange(_GRID)
-    grid_bins = np.minimum(grid * MOVE_PX * task.n_bins // WIDTH, task.n_bins - 1)
-    reach = gamma ** np.abs(grid[:, None] - grid[None, :]).astype(np.float64)  # [x, y]
+    reach = gamma ** task.grid_moves.astype(np.float64)  # [x, y]
     left, right = np.maximum(grid - 1, 0), np.minimum(grid + 1, _GRID - 1)
     q = np.zeros((stages, len(values), _GRID, 3))
     after_open = after_lost = np.zeros((len(values), _GRID))  # the values after the trial: 0
     for s in reversed(range(stages)):
-        right_bin = grid_bins[None, :] == values[:, s, None]
+        right_bin = task.grid_bins[None, :] == values[:, s, None]
         bonus = BOTH_CORRECT_BONUS if s + 1 == stages else 0.0
         drop_open = np.where(right_bin, CORRECT_REWARD + bonus + gamma * after_open, WRONG_REWARD + gamma * after_lost)
         drop_lost = np.where(right_bin, CORRECT_REWARD, WRONG_REWARD) + gamma * after_lost
@@ -64,8 +63,7 @@ def sorted_right(task: SortTask, gamma: float, level: int | None = None) -> np.n
     objects = np.arange(q.shape[1])[:, None]
     x = np.broadcast_to(np.arange(_GRID), (q.shape[1], _GRID)).copy()
     right = np.ones(x.shape, dtype=bool)
-    values = np.array(task.objects())
-    grid_bins = np.minimum(np.arange(_GRID) * MOVE_PX * task.n_bins // WIDTH, task.n_bins - 1)
+    values, grid_bins = np.array(task.objects()), task.grid_bins
     for s in range(stages):
         dropped = np.zeros(x.shape, dtype=bool)
         for _ in range(_GRID + 1):  # the optimum never revisits a point, so it drops within 41 moves

@@ -156,8 +156,11 @@ class ManualUpdate:
         # ---- forward: the policy net over [obs; next_obs] at once, the target net over next_obs
         w1t, w2t = self.policy_t[:2]
         b1, b2 = self.policy[0].bias, self.policy[1].bias
-        w3, b3 = self._head(self.policy, ws["head_w"], ws["head_b"], ws)
-        w3t = w3.t()
+        if self.dueling:  # the two heads joined into one layer, from this step's weights
+            w3, b3 = self._join_heads(self.policy, ws["head_w"], ws["head_b"], ws)
+            w3t = w3.t()
+        else:
+            (w3, b3), w3t = (self.policy[2].weight, self.policy[2].bias), self.policy_t[2]
         x, h1, h2, q = ws["x"], ws["h1"], ws["h2"], ws["q"]
         ws["x_obs"].copy_(obs)
         ws["x_next"].copy_(next_obs)
@@ -209,12 +212,10 @@ class ManualUpdate:
         self._adam_step()
         return float(loss)
 
-    def _head(
+    def _join_heads(
         self, layers: list[nn.Linear], weight: torch.Tensor, bias: torch.Tensor, ws: dict[str, torch.Tensor]
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """The output layer: the MLP's last, or the dueling heads joined into one."""
-        if not self.dueling:
-            return layers[2].weight, layers[2].bias
+        """The dueling heads of ``layers`` as one output layer, written into ``weight``, ``bias``."""
         value, advantage = layers[2], layers[3]
         torch.mean(advantage.weight, dim=0, keepdim=True, out=ws["row_mean"])
         torch.sub(advantage.weight, ws["row_mean"], out=weight).add_(value.weight)
@@ -229,7 +230,7 @@ class ManualUpdate:
             return self.target[2].weight, self.target[2].bias
         versions = tuple(p._version for m in self.target[2:] for p in (m.weight, m.bias))
         if versions != self._target_versions:
-            self._head(self.target, self._target_w, self._target_b, ws)
+            self._join_heads(self.target, self._target_w, self._target_b, ws)
             self._target_versions = versions
         return self._target_w, self._target_b
 

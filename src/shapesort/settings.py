@@ -191,6 +191,11 @@ def check_fields(obj: Any) -> None:
         setattr(obj, f.name, check_value(f, getattr(obj, f.name)))
 
 
+def field_default(f: Field) -> Any:
+    """A field's default value (a fresh copy for a dict or list)."""
+    return f.default_factory() if callable(f.default_factory) else f.default
+
+
 _BOOL_WORDS = {"true": True, "false": False, "1": True, "0": False, "yes": True, "no": False}
 
 
@@ -230,7 +235,7 @@ def add_options(parser: argparse.ArgumentParser, options: type, *, notes: dict[s
     notes = notes or {}
     for f in fields(options):
         m = f.metadata
-        default = f.default_factory() if callable(f.default_factory) else f.default
+        default = field_default(f)
         help_text = m["help"] + (f" ({notes[f.name]})" if f.name in notes else "")
         if m["positional"]:
             parser.add_argument(f.name, nargs="+", type=flag_parser(f), metavar=m["metavar"], help=help_text)

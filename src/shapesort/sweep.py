@@ -26,12 +26,10 @@ from typing import Any
 
 from shapesort.config import TrainConfig
 from shapesort.errors import ConfigError, ShapeSortError, one_line
-from shapesort.settings import flag_parser
+from shapesort.settings import field_default, flag_parser
 
 RESULT_NAME = "result.json"
-_FIELD_DEFAULTS = {
-    f.name: f.default_factory() if callable(f.default_factory) else f.default for f in fields(TrainConfig)
-}
+_FIELD_DEFAULTS = {f.name: field_default(f) for f in fields(TrainConfig)}
 REPORT_SECONDS = 1.0
 RESULTS_COLUMNS = (
     "solved",

@@ -144,9 +144,9 @@ class SortTask:
         reach = cost
         for stage in range(stages):
             # at a point inside this stage's bin, ready to drop
-            reach = np.where(self._grid_bins == values[stage], cost, _FAR)
+            reach = np.where(self.grid_bins == values[stage], cost, _FAR)
             if stage + 1 < stages:  # then on from the drop point to each grid point
-                cost = (reach[:, None] + self._moves).min(axis=0)
+                cost = (reach[:, None] + self.grid_moves).min(axis=0)
         return int(reach.min()) + stages
 
     def optimal_steps_per_trial(self, level: int | None = None) -> float:
@@ -167,11 +167,13 @@ class SortTask:
         return np.arange(0, WIDTH + 1, MOVE_PX, dtype=np.int64)
 
     @cached_property
-    def _grid_bins(self) -> np.ndarray:
+    def grid_bins(self) -> np.ndarray:
+        """The bin under each of the 41 grid points x = 0, 20, ..., 800."""
         return np.minimum(self._grid * self.n_bins // WIDTH, self.n_bins - 1)
 
     @cached_property
-    def _moves(self) -> np.ndarray:
+    def grid_moves(self) -> np.ndarray:
+        """``[x, y]``: the moves from grid point x to grid point y."""
         return np.abs(self._grid[:, None] - self._grid[None, :]) // MOVE_PX
 
     # ---------------------------------------------------------------- observations
