@@ -136,6 +136,15 @@ def test_resume_refuses_other_learner_settings(tmp_path, tiny):
     assert state(tmp_path).config["gamma"] == "auto"
 
 
+def test_resume_takes_an_explicit_gamma_that_auto_resolved_to(tmp_path, tiny):
+    """'auto' is 0.9 in v0: --gamma 0.9 keeps the learner, and the checkpoint keeps 'auto'."""
+    train(tiny(tmp_path, episodes=1))
+    result = train(tiny(tmp_path, episodes=2, gamma=0.9), explicit={"gamma", "episodes"})
+    assert result.episodes == 2 and state(tmp_path).config["gamma"] == "auto"
+    with pytest.raises(TrainingError, match=r"--gamma 0.95 \(checkpoint: auto\)"):
+        train(tiny(tmp_path, episodes=3, gamma=0.95), explicit={"gamma", "episodes"})
+
+
 def test_lockstep_envs_log_every_episode_and_resume_exactly(straight_and_split, tiny):
     straight, split = straight_and_split(3, 7, seed=2, num_envs=3, n_step=2)
     # every round plays one episode in each env: 7 episodes asked for, 3 rounds of 3 played

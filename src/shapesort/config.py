@@ -271,6 +271,20 @@ def _read_toml(text: str) -> Any:
     raise ImportError("reading TOML needs Python 3.11 or later; use a JSON file")
 
 
+def _same_learner_value(name: str, saved_cfg: dict[str, Any], config: TrainConfig) -> bool:
+    """Whether ``config`` keeps the checkpoint's value of a learner field. A gamma compares as the
+    discount it resolves to, so that ``--gamma 0.9`` resumes a v0 run saved with ``auto``."""
+    saved: Any = saved_cfg.get(name)
+    if name != "gamma" or saved == config.gamma:
+        return bool(saved == getattr(config, name))
+    env, env_kwargs = saved_cfg.get("env", config.env), saved_cfg.get("env_kwargs", config.env_kwargs)
+    try:
+        resolve = [sorting_gamma(task_of(env, env_kwargs)) if g == "auto" else float(g) for g in (saved, config.gamma)]
+    except (TypeError, ValueError, ConfigError):  # an old or damaged config: a change, as before
+        return False
+    return resolve[0] == resolve[1]
+
+
 def resumed_config(saved_cfg: dict[str, Any], config: TrainConfig, explicit: set[str]) -> TrainConfig:
     """The checkpoint's config, with the fields that the user set now on top.
 
@@ -281,7 +295,7 @@ def resumed_config(saved_cfg: dict[str, Any], config: TrainConfig, explicit: set
     clashes = [
         f"--{name.replace('_', '-')} {getattr(config, name)} (checkpoint: {saved_cfg.get(name)})"
         for name in FIXED_ON_RESUME
-        if name in explicit and saved_cfg.get(name) != getattr(config, name)
+        if name in explicit and not _same_learner_value(name, saved_cfg, config)
     ]
     if clashes:
         raise TrainingError(
