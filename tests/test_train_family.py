@@ -185,3 +185,43 @@ def test_a_gamma_too_short_for_the_env_gets_a_warning_and_auto_none(tmp_path, ti
     train(tiny(tmp_path / "auto", env=SIZE, episodes=1), log=lines.append)
     train(tiny(tmp_path / "v0", gamma=0.9, episodes=1), log=lines.append)
     assert not [line for line in lines if "warning: at gamma" in line]
+
+
+def test_metrics_has_an_accuracy_column_for_each_attribute_beyond_shape_and_color(tmp_path, tiny, monkeypatch):
+    import csv
+
+    from shapesort.training_log import METRICS_COLUMNS, RunLog
+
+    infos: list[dict] = []
+    write_round = RunLog.write_round
+    monkeypatch.setattr(
+        RunLog, "write_round", lambda self, s: (infos.extend(e.info for e in s.episodes), write_round(self, s))
+    )
+    train(tiny(tmp_path, env="shapesort/ShapeSortTexture-v0", trials=4, episodes=6))
+    with open(tmp_path / "metrics.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    header = list(rows[0])
+    at = header.index("color_accuracy")
+    assert header[at + 1 : at + 3] == ["size_accuracy", "texture_accuracy"]
+    assert [c for c in header if c not in ("size_accuracy", "texture_accuracy")] == list(METRICS_COLUMNS)
+    assert len(rows) == len(infos) == 6
+    for row, info in zip(rows, infos):
+        for attribute in ("shape", "color", "size", "texture"):
+            assert float(row[f"{attribute}_accuracy"]) == info[f"{attribute}_correct"] / 4
+    # a run begun before these columns existed resumes in its own layout
+    lines = (tmp_path / "metrics.csv").read_text().splitlines()
+    keep = [i for i, c in enumerate(header) if c in METRICS_COLUMNS]
+    old = [",".join(line.split(",")[i] for i in keep) for line in lines]
+    (tmp_path / "metrics.csv").write_text("\r\n".join(old) + "\r\n")
+    train(tiny(tmp_path, env="shapesort/ShapeSortTexture-v0", trials=4, episodes=8), explicit={"episodes"})
+    with open(tmp_path / "metrics.csv", newline="") as fh:
+        table = list(csv.reader(fh))
+    assert table[0] == list(METRICS_COLUMNS) and len(table) == 9
+    assert all(len(r) == len(METRICS_COLUMNS) for r in table)
+
+
+def test_v0s_metrics_columns_are_unchanged(tmp_path, tiny):
+    from shapesort.training_log import METRICS_COLUMNS
+
+    train(tiny(tmp_path, episodes=1))
+    assert (tmp_path / "metrics.csv").read_text().splitlines()[0] == ",".join(METRICS_COLUMNS)

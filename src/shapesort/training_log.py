@@ -25,7 +25,8 @@ METRICS_NAME = "metrics.csv"
 #: expected steps per trial, blank while a trial loops; the shortest possible is 14.375 in v0) and
 #: ``time`` (training seconds so far) are taken at the end of the episode's round; with one
 #: env, a round is one episode. ``both_correct_rate`` is the share of trials with every stage
-#: right, in every variant (v0's name); the eval JSON has each attribute's accuracy.
+#: right, in every variant (v0's name). A variant that sorts by more attributes than shape and
+#: color adds one ``<attribute>_accuracy`` column for each, after ``color_accuracy``.
 METRICS_COLUMNS = (
     "episode",
     "env_steps",
@@ -41,6 +42,14 @@ METRICS_COLUMNS = (
     "greedy_steps",
     "time",
 )
+
+
+def metrics_columns(attributes: Sequence[str]) -> tuple[str, ...]:
+    """metrics.csv's header for a task sorted by ``attributes``: v0's columns, and an accuracy
+    for each attribute beyond shape and color."""
+    at = METRICS_COLUMNS.index("color_accuracy") + 1
+    extra = tuple(f"{a}_accuracy" for a in attributes if a not in ("shape", "color"))
+    return METRICS_COLUMNS[:at] + extra + METRICS_COLUMNS[at:]
 
 
 class EpisodeRecord(NamedTuple):
@@ -77,17 +86,25 @@ class RunLog:
     """
 
     def __init__(self, folder: Path, config: TrainConfig, *, metrics_rows: int | None, env_steps: int, episode: int):
+        from shapesort.task import task_of
+
         self.trials = config.trials
+        attributes = task_of(config.env, config.env_kwargs).attributes
+        self.extra_attributes = [a for a in attributes if a not in ("shape", "color")]
+        self.columns = metrics_columns(attributes)
         path = Path(folder) / METRICS_NAME
+        if metrics_rows is not None and _header(path) == METRICS_COLUMNS:
+            # a run begun before the per-attribute columns existed goes on in its own layout
+            self.columns, self.extra_attributes = METRICS_COLUMNS, []
         if metrics_rows is None:
             path.unlink(missing_ok=True)
         else:
-            _truncate(path, metrics_rows)
+            _truncate(path, metrics_rows, self.columns)
         new = not path.exists()
         self._file = open(path, "a", newline="")
         self._writer = csv.writer(self._file)
         if new:
-            self._writer.writerow(METRICS_COLUMNS)
+            self._writer.writerow(self.columns)
             self._file.flush()  # a run killed in its first round must leave the header behind
         self._tb = _tensorboard_writer(Path(folder), env_steps) if config.tensorboard else None
         self._bar = _progress_bar(config.episodes, episode) if config.progress else None
@@ -107,6 +124,7 @@ class RunLog:
                     ep.episode_return,
                     info.get("shape_correct", 0) / t,
                     info.get("color_correct", 0) / t,
+                    *(info.get(f"{a}_correct", 0) / t for a in self.extra_attributes),
                     _all_correct(info) / t,
                     ep.steps,
                     int(ep.truncated),
@@ -124,7 +142,7 @@ class RunLog:
         returns = [ep.episode_return for ep in summary.episodes]
         infos = [ep.info for ep in summary.episodes]
         if self._tb is not None:
-            _log_tensorboard(self._tb, summary, float(np.mean(returns)), infos, self.trials)
+            _log_tensorboard(self._tb, summary, float(np.mean(returns)), infos, self.trials, self.extra_attributes)
         if self._bar is not None:
             right, drops = (sum(counts) for counts in zip(*(_drops(i) for i in infos)))
             self._bar.update(len(infos))
@@ -145,14 +163,24 @@ class RunLog:
             self._bar.close()
 
 
-def _truncate(path: Path, rows: int) -> None:
+def _header(path: Path) -> tuple[str, ...] | None:
+    """The column names in the first line of ``path``, or None when it is missing or empty."""
+    try:
+        with open(path, newline="") as fh:
+            row = next(csv.reader(fh), None)
+    except FileNotFoundError:
+        return None
+    return tuple(row) if row else None
+
+
+def _truncate(path: Path, rows: int, columns: Sequence[str]) -> None:
     """Keep the header and the first ``rows`` rows (and write the header if it is missing)."""
     if not path.exists():
         return
     with open(path, newline="") as fh:
         lines = fh.read().splitlines(keepends=True)
-    header = ",".join(METRICS_COLUMNS) + "\r\n"  # csv.writer's line ending
-    body = lines[1:] if lines and lines[0].startswith(METRICS_COLUMNS[0] + ",") else lines
+    header = ",".join(columns) + "\r\n"  # csv.writer's line ending
+    body = lines[1:] if lines and lines[0].startswith(columns[0] + ",") else lines
     keep = [header, *body[:rows]]
     if keep != lines:
         tmp = path.with_name(path.name + ".tmp")
@@ -192,12 +220,15 @@ def _tensorboard_writer(folder: Path, global_step: int) -> Any:
     return SummaryWriter(log_dir=str(folder / "tensorboard"), purge_step=global_step + 1 if global_step else None)
 
 
-def _log_tensorboard(tb: Any, summary: RoundSummary, mean_return: float, infos: Sequence[dict], trials: int) -> None:
+def _log_tensorboard(
+    tb: Any, summary: RoundSummary, mean_return: float, infos: Sequence[dict], trials: int, extra: Sequence[str]
+) -> None:
     """One point per round (per episode with one env), against the global env step."""
     step = summary.env_steps
     tb.add_scalar("train/return", mean_return, step)
-    tb.add_scalar("train/shape_accuracy", np.mean([i["shape_correct"] for i in infos]) / trials, step)
-    tb.add_scalar("train/color_accuracy", np.mean([i["color_correct"] for i in infos]) / trials, step)
+    for attribute in ("shape", "color", *extra):
+        accuracy = np.mean([i.get(f"{attribute}_correct", 0) for i in infos]) / trials
+        tb.add_scalar(f"train/{attribute}_accuracy", accuracy, step)
     tb.add_scalar("train/epsilon", summary.epsilon, step)
     if summary.losses:
         tb.add_scalar("train/loss", float(np.mean(summary.losses)), step)
