@@ -10,7 +10,7 @@ from shapesort.errors import ConfigError, ShapeSortError
 
 #: The learner's fields, which a resumed run may not change (the old train.LEARNER_FIELDS).
 LEARNER = {
-    "seed", "trials", "preset", "num_envs", "lr", "gamma", "hidden", "batch_size", "buffer_size", "eps_start",
+    "seed", "trials", "preset", "num_envs", "lr", "lr_end", "lr_decay_steps", "gamma", "hidden", "batch_size", "buffer_size", "eps_start",
     "eps_decay", "eps_min", "target_sync_episodes", "target_sync_steps", "n_step", "updates_per_step",
     "learning_starts", "loss", "trial_end_terminal", "update_every",
     "dueling", "per", "per_alpha", "per_beta_start", "per_beta_steps", "per_eps",

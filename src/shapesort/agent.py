@@ -193,6 +193,10 @@ class DoubleDQNAgent:
         random_actions = self.rng.integers(self.n_actions, size=len(greedy))
         return np.where(explore, random_actions, greedy)
 
+    def set_learning_rate(self, lr: float) -> None:
+        """The Adam step size from the next update on (both update paths read it at every step)."""
+        self.optimizer.param_groups[0]["lr"] = lr
+
     def decay_epsilon(self) -> None:
         """Once per episode (paper: epsilon <- max(eps_min, epsilon * decay))."""
         self.epsilon = max(self.eps_min, self.epsilon * self.eps_decay)

@@ -116,6 +116,12 @@ class TrainConfig:
     # ---- the learner (fixed for the life of a run: a resume keeps the checkpoint's)
     lr: float = setting(2e-3, float, above(0), fixed=True)
     """Adam learning rate; higher learns faster, lower is steadier (the paper: 1e-3)"""
+    lr_end: float | None = setting(None, float, above(0), optional=True, fixed=True)
+    """anneal the learning rate linearly from --lr to this over --lr-decay-steps env steps, then
+    hold it, set at the start of each round ('none': --lr throughout): the greedy policy of a
+    larger task then settles instead of swinging between rounds, but learns less late on"""
+    lr_decay_steps: int = setting(150_000, int, at_least(1), fixed=True)
+    """env steps over which the learning rate anneals from --lr to --lr-end"""
     gamma: float | str = setting("auto", float, between(0, 1, open_low=True), words=("auto",), metavar="G", fixed=True)
     """discount factor ('auto': the shortest horizon of 0.9, 0.95, 0.97 and 0.99 whose discounted
     optimum still sorts every object right, from the env's rules: 0.9 in v0, 0.95 with size, 0.97
@@ -186,6 +192,13 @@ class TrainConfig:
         if preset not in PRESETS:
             raise ConfigError(f"preset: expected one of {', '.join(PRESETS)}, got {preset!r}")
         return cls(**{**PRESETS[preset], **overrides, "preset": preset})
+
+    def learning_rate(self, env_steps: int) -> float:
+        """The learning rate after ``env_steps`` env steps: ``lr``, annealed towards ``lr_end``."""
+        if self.lr_end is None:
+            return self.lr
+        progress = min(1.0, env_steps / self.lr_decay_steps)
+        return self.lr + (self.lr_end - self.lr) * progress
 
     @property
     def best_return(self) -> float:
