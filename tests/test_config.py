@@ -5,12 +5,13 @@ import json
 import pytest
 
 from shapesort.cli.train import config_from_args, main
-from shapesort.config import FIXED_ON_RESUME, PRESETS, TrainConfig, load_config_file
-from shapesort.errors import ConfigError, ShapeSortError
+from shapesort.config import FIXED_ON_RESUME, PRESETS, TrainConfig, load_config_file, resumed_config
+from shapesort.errors import ConfigError, ShapeSortError, TrainingError
 
 #: The learner's fields, which a resumed run may not change (the old train.LEARNER_FIELDS).
 LEARNER = {
-    "seed", "trials", "preset", "num_envs", "lr", "lr_end", "lr_decay_steps", "gamma", "hidden", "batch_size", "buffer_size", "eps_start",
+    "seed", "trials", "preset", "num_envs", "lr", "lr_end_factor", "lr_decay_steps", "gamma", "hidden",
+    "batch_size", "buffer_size", "eps_start",
     "eps_decay", "eps_min", "target_sync_episodes", "target_sync_steps", "n_step", "updates_per_step",
     "learning_starts", "loss", "trial_end_terminal", "update_every",
     "dueling", "per", "per_alpha", "per_beta_start", "per_beta_steps", "per_eps",
@@ -33,6 +34,21 @@ def test_paper_preset_is_the_papers_values():
 
 def test_the_fields_fixed_on_resume_are_the_learners():
     assert set(FIXED_ON_RESUME) == LEARNER | {"env", "env_kwargs", "curriculum", "curriculum_threshold"}
+
+
+def test_a_run_from_before_the_lr_anneal_keeps_its_constant_rate(tmp_path):
+    saved = TrainConfig(lr_end_factor=1.0).to_dict()
+    del saved["lr_end_factor"]  # as 0.1.0 wrote it
+    assert resumed_config(saved, TrainConfig(), explicit=set()).lr_end_factor == 1.0
+    assert resumed_config(saved, TrainConfig(lr_end_factor=1.0), {"lr_end_factor"}).lr_end_factor == 1.0
+    with pytest.raises(TrainingError, match="--lr-end-factor 0.5 [(]checkpoint: 1.0[)]"):
+        resumed_config(saved, TrainConfig(lr_end_factor=0.5), {"lr_end_factor"})
+    old_run = tmp_path / "config.json"
+    old_run.write_text(json.dumps({**saved, "shapesort_version": "0.1.0"}))
+    assert load_config_file(old_run)["lr_end_factor"] == 1.0  # the run's config.json reruns that run
+    by_hand = tmp_path / "mine.json"
+    by_hand.write_text(json.dumps({"lr": 1e-3}))
+    assert load_config_file(by_hand) == {"lr": 1e-3}  # a hand-written file takes today's defaults
 
 
 def test_flags_override_the_preset():

@@ -212,10 +212,11 @@ def test_a_pixel_run_trains_a_cnn_resumes_exactly_and_evaluates(tmp_path, tiny):
 
 
 # ---------------------------------------------------------------- the learning-rate schedule
-def test_the_learning_rate_anneals_linearly_to_lr_end_and_then_holds():
-    config = TrainConfig(lr=2e-3, lr_end=2e-4, lr_decay_steps=1000)
+def test_the_learning_rate_anneals_linearly_to_its_end_factor_and_then_holds():
+    config = TrainConfig(lr=2e-3, lr_end_factor=0.1, lr_decay_steps=1000)
     assert [config.learning_rate(t) for t in (0, 500, 1000, 5000)] == pytest.approx([2e-3, 1.1e-3, 2e-4, 2e-4])
-    assert TrainConfig(lr=2e-3).learning_rate(10**9) == 2e-3  # lr_end none: constant
+    assert TrainConfig(lr=2e-3, lr_end_factor=1.0).learning_rate(10**9) == 2e-3  # a factor of 1: constant
+    assert TrainConfig.from_preset("paper").learning_rate(10**9) == 1e-3  # the paper's lr is constant
 
 
 @pytest.mark.parametrize("autograd", [False, True], ids=["hand-derived", "autograd"])
@@ -224,16 +225,16 @@ def test_an_annealed_run_steps_with_the_scheduled_rate_and_resumes_exactly(tmp_p
 
     if autograd:  # the autograd path, as for networks the hand-derived update does not cover
         monkeypatch.setattr(run_mod.DoubleDQNAgent, "__init__", _forcing_autograd(run_mod.DoubleDQNAgent.__init__))
-    kw = {"lr_end": 1e-4, "lr_decay_steps": 200}
+    kw = {"lr_end_factor": 0.25, "lr_decay_steps": 200}
     straight, split = straight_and_split(tmp_path, tiny, 3, 6, **kw)
     assert_same_run(straight, split)
     state = read_checkpoint(split / "checkpoint.pt")
     config = TrainConfig(**state.config)
     assert state.agent["optimizer"]["param_groups"][0]["lr"] == config.learning_rate(state.env_steps)
-    assert state.env_steps > 200 and config.learning_rate(state.env_steps) == pytest.approx(1e-4)
+    assert state.env_steps > 200 and config.learning_rate(state.env_steps) == pytest.approx(0.25 * config.lr)
     # the rate reaches the weights: the same run at a constant rate ends elsewhere
     constant = tmp_path / "constant"
-    train(tiny(constant, episodes=6))
+    train(tiny(constant, episodes=6, lr_end_factor=1.0))
     weights = read_checkpoint(constant / "checkpoint.pt").agent["policy_net"]
     assert any(not torch.equal(w, state.agent["policy_net"][k]) for k, w in weights.items())
 

@@ -33,6 +33,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     "default": {},
     "paper": {
         "lr": 1e-3,
+        "lr_end_factor": 1.0,
         "eps_decay": 0.98,
         "gamma": 0.99,
         "n_step": 1,
@@ -116,12 +117,13 @@ class TrainConfig:
     # ---- the learner (fixed for the life of a run: a resume keeps the checkpoint's)
     lr: float = setting(2e-3, float, above(0), fixed=True)
     """Adam learning rate; higher learns faster, lower is steadier (the paper: 1e-3)"""
-    lr_end: float | None = setting(None, float, above(0), optional=True, fixed=True)
-    """anneal the learning rate linearly from --lr to this over --lr-decay-steps env steps, then
-    hold it, set at the start of each round ('none': --lr throughout): the greedy policy of a
-    larger task then settles instead of swinging between rounds, but learns less late on"""
+    lr_end_factor: float = setting(0.1, float, between(0, 1, open_low=True), fixed=True)
+    """anneal the learning rate linearly from --lr to this fraction of it over --lr-decay-steps env
+    steps, then hold it, set at the start of each round (torch's LinearLR end_factor; 1: constant).
+    A larger task's greedy policy then settles instead of swinging between rounds, at the cost of
+    learning more slowly late on"""
     lr_decay_steps: int = setting(150_000, int, at_least(1), fixed=True)
-    """env steps over which the learning rate anneals from --lr to --lr-end"""
+    """env steps over which the learning rate anneals from --lr to --lr-end-factor x --lr"""
     gamma: float | str = setting("auto", float, between(0, 1, open_low=True), words=("auto",), metavar="G", fixed=True)
     """discount factor ('auto': the shortest horizon of 0.9, 0.95, 0.97 and 0.99 whose discounted
     optimum still sorts every object right, from the env's rules: 0.9 in v0, 0.95 with size, 0.97
@@ -194,11 +196,11 @@ class TrainConfig:
         return cls(**{**PRESETS[preset], **overrides, "preset": preset})
 
     def learning_rate(self, env_steps: int) -> float:
-        """The learning rate after ``env_steps`` env steps: ``lr``, annealed towards ``lr_end``."""
-        if self.lr_end is None:
+        """The learning rate after ``env_steps`` env steps: ``lr``, annealed towards ``lr_end_factor * lr``."""
+        if self.lr_end_factor == 1:
             return self.lr
         progress = min(1.0, env_steps / self.lr_decay_steps)
-        return self.lr + (self.lr_end - self.lr) * progress
+        return self.lr + (self.lr * self.lr_end_factor - self.lr) * progress
 
     @property
     def best_return(self) -> float:
@@ -225,6 +227,10 @@ class TrainConfig:
 
 #: The fields a resumed run may not change (those marked ``fixed``).
 FIXED_ON_RESUME: tuple[str, ...] = tuple(f.name for f in fields(TrainConfig) if f.metadata["fixed"])
+
+#: Learner fields added after 0.1.0 whose default is not how a run behaved before them: the
+#: value a checkpoint or config file written without the field was trained with.
+BEFORE_THE_FIELD: dict[str, Any] = {"lr_end_factor": 1.0}
 
 
 #: Env kwargs that the config sets through its own fields.
@@ -265,7 +271,8 @@ def load_config_file(path: Path) -> dict[str, Any]:
         raise ConfigError(f"--config {path}: not valid {path.suffix.lstrip('.') or 'JSON'} ({err})") from None
     if not isinstance(data, dict):
         raise ConfigError(f"--config {path}: expected an object of config fields")
-    data.pop("shapesort_version", None)
+    if data.pop("shapesort_version", None) is not None:  # a run's own config.json holds every field,
+        data = {**BEFORE_THE_FIELD, **data}  # so one it lacks predates that field
     by_name = {f.name: f for f in fields(TrainConfig)}
     unknown = sorted(set(data) - set(by_name))
     if unknown:
@@ -305,6 +312,7 @@ def resumed_config(saved_cfg: dict[str, Any], config: TrainConfig, explicit: set
     one is refused. Every other field comes from the checkpoint too unless the user set it, so
     that a resumed paper-preset run keeps its ``stop_at_return=None`` and ``episodes``.
     """
+    saved_cfg = {**BEFORE_THE_FIELD, **saved_cfg}
     clashes = [
         f"--{name.replace('_', '-')} {getattr(config, name)} (checkpoint: {saved_cfg.get(name)})"
         for name in FIXED_ON_RESUME
