@@ -191,11 +191,15 @@ def test_tensorboard_curves_continue_across_a_resume(tmp_path, tiny):
     tags = set(acc.Tags()["scalars"])
     assert {
         "train/return", "train/shape_accuracy", "train/color_accuracy", "train/epsilon", "train/loss",
-        "eval/greedy_return", "perf/steps_per_second",
+        "train/learning_rate", "eval/greedy_return", "perf/steps_per_second",
     } <= tags  # fmt: skip
     steps = [e.step for e in acc.Scalars("train/return")]
     assert len(steps) == 4 and steps == sorted(steps) and steps[1] == steps_before
     assert steps[-1] == state(tmp_path).env_steps
+    saved = state(tmp_path)
+    assert acc.Scalars("train/learning_rate")[-1].value == pytest.approx(
+        TrainConfig(**saved.config).learning_rate(saved.env_steps)
+    )
 
 
 def test_checkpoints_can_skip_the_buffer_and_resume_says_so(tmp_path, tiny, capsys):

@@ -69,6 +69,7 @@ class RoundSummary(NamedTuple):
     episodes: list[EpisodeRecord]
     env_steps: int
     epsilon: float
+    learning_rate: float  # Adam's step size for the next round (--lr-end-factor anneals it)
     losses: list[float]
     greedy_return: float  # NaN when no greedy evaluation has run yet
     greedy_steps: float  # expected steps per greedy trial: NaN before the first, inf while one loops
@@ -230,6 +231,7 @@ def _log_tensorboard(
         accuracy = np.mean([i.get(f"{attribute}_correct", 0) for i in infos]) / trials
         tb.add_scalar(f"train/{attribute}_accuracy", accuracy, step)
     tb.add_scalar("train/epsilon", summary.epsilon, step)
+    tb.add_scalar("train/learning_rate", summary.learning_rate, step)  # as SB3 logs it
     if summary.losses:
         tb.add_scalar("train/loss", float(np.mean(summary.losses)), step)
     if not np.isnan(summary.greedy_return):

@@ -329,10 +329,14 @@ class TrainingRun:
             self.agent.decay_epsilon()
             if config.target_sync_episodes and self.episode % config.target_sync_episodes == 0:
                 self.agent.sync_target()
-        self.agent.set_learning_rate(config.learning_rate(self.env_steps))  # for the next round
+        learning_rate = config.learning_rate(self.env_steps)
+        self.agent.set_learning_rate(learning_rate)  # for the next round
         if self.episode // config.eval_every > first // config.eval_every:
             self._evaluate_greedy()
-        now = (self.env_steps, self.agent.epsilon, losses, self.greedy_return, self.greedy_steps, self.elapsed())
+        now = (
+            self.env_steps, self.agent.epsilon, learning_rate, losses, self.greedy_return, self.greedy_steps,
+            self.elapsed(),
+        )  # fmt: skip
         summary = RoundSummary(records, *now, seconds)
         assert self.log is not None
         self.log.write_round(summary)  # log, then checkpoint: a resume drops rows it did not see
