@@ -28,12 +28,12 @@ ARMS = [
     ("ShapeSort-v0", "default", {}),
     ("ShapeSort6-v0", "default", {}),
     ("ShapeSortSize-v0", "default", {}),
+    # the default learner before its learning-rate anneal: the greedy policy swings between rounds
+    ("ShapeSortSize-v0", "constant-lr", {"lr_end_factor": 1.0}),
     ("ShapeSortSize-v0", "curriculum", {"curriculum": True}),
-    # the lead from benchmarks/fit_bound.py: a wider network holds Size's values, and a lower lr
-    # keeps its greedy policy from swinging between rounds
-    ("ShapeSortSize-v0", "wide", {"hidden": 512, "lr": 1e-3}),
     ("ShapeSortQueue-v0", "default", {}),
     ("ShapeSortTexture-v0", "default", {}),
+    ("ShapeSortTexture-v0", "constant-lr", {"lr_end_factor": 1.0}),
     ("ShapeSortTexture-v0", "curriculum", {"curriculum": True}),
 ]
 PENDING = {
