@@ -196,9 +196,8 @@ class TrainConfig:
         return cls(**{**PRESETS[preset], **overrides, "preset": preset})
 
     def learning_rate(self, env_steps: int) -> float:
-        """The learning rate after ``env_steps`` env steps: ``lr``, annealed towards ``lr_end_factor * lr``."""
-        if self.lr_end_factor == 1:
-            return self.lr
+        """The learning rate after ``env_steps`` env steps: ``lr``, annealed towards ``lr_end_factor * lr``
+        (exactly ``lr`` throughout at a factor of 1)."""
         progress = min(1.0, env_steps / self.lr_decay_steps)
         return self.lr + (self.lr * self.lr_end_factor - self.lr) * progress
 

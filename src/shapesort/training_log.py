@@ -44,12 +44,11 @@ METRICS_COLUMNS = (
 )
 
 
-def metrics_columns(attributes: Sequence[str]) -> tuple[str, ...]:
-    """metrics.csv's header for a task sorted by ``attributes``: v0's columns, and an accuracy
-    for each attribute beyond shape and color."""
+def metrics_columns(extra_attributes: Sequence[str]) -> tuple[str, ...]:
+    """metrics.csv's header: v0's columns, and an accuracy for each attribute sorted by beyond
+    shape and color."""
     at = METRICS_COLUMNS.index("color_accuracy") + 1
-    extra = tuple(f"{a}_accuracy" for a in attributes if a not in ("shape", "color"))
-    return METRICS_COLUMNS[:at] + extra + METRICS_COLUMNS[at:]
+    return METRICS_COLUMNS[:at] + tuple(f"{a}_accuracy" for a in extra_attributes) + METRICS_COLUMNS[at:]
 
 
 class EpisodeRecord(NamedTuple):
@@ -92,7 +91,7 @@ class RunLog:
         self.trials = config.trials
         attributes = task_of(config.env, config.env_kwargs).attributes
         self.extra_attributes = [a for a in attributes if a not in ("shape", "color")]
-        self.columns = metrics_columns(attributes)
+        self.columns = metrics_columns(self.extra_attributes)
         path = Path(folder) / METRICS_NAME
         if metrics_rows is not None and _header(path) == METRICS_COLUMNS:
             # a run begun before the per-attribute columns existed goes on in its own layout
