@@ -94,6 +94,10 @@ def test_a_size_v0_model_exports_with_its_own_input_shape(tiny, tmp_path):
     meta = {p.key: p.value for p in onnx.load(str(out)).metadata_props}
     assert meta["env_id"] == SIZE_ENV and "size one-hot (small, medium, large, huge)" in meta["observation_layout"]
     obs = assert_same_actions(out, result.model_path, count=4096)
+    fourier = train(tiny(tmp_path / "fourier", env=SIZE_ENV, episodes=2, fourier=4))
+    export_policy(fourier.model_path, tmp_path / "fourier.onnx")  # the features are in the graph
+    assert session(tmp_path / "fourier.onnx").get_inputs()[0].shape[1:] == [14]
+    assert_same_actions(tmp_path / "fourier.onnx", fourier.model_path, count=4096)
     walked = obs[: 4096 - 4096 // 4]  # the episodes' part (the rest is observation_space.sample())
     assert set(np.unique(walked[:, 0])) == {0.0, 0.5, 1.0}  # every stage of the three was compared
 

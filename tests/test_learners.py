@@ -153,9 +153,51 @@ def test_a_dueling_agent_acts_greedily_through_numpy_as_through_torch():
     np.testing.assert_array_equal([agent.greedy_action(o) for o in obs], agent.greedy_actions(obs))
 
 
+# ---------------------------------------------------------------- Fourier features of the inputs
+def test_fourier_features_are_the_inputs_then_sines_then_cosines():
+    from shapesort.networks import FourierFeatures
+
+    features = FourierFeatures(3, 2)
+    obs = torch.tensor([[0.0, 0.25, 1.0]])
+    out = features(obs)
+    angles = torch.tensor([0.0, 0.0, 0.25, 0.5, 1.0, 2.0]) * torch.pi  # input-major: (x_i, k) in order
+    torch.testing.assert_close(out, torch.cat([obs[0], angles.sin(), angles.cos()])[None])
+    assert features.out_dim == 15 and not features.state_dict()  # fixed: nothing to learn or to save
+    written = torch.full((4, 15), float("nan"))
+    batch = torch.rand(4, 3)
+    features.encode_into(batch, written)
+    assert torch.equal(written, features(batch))  # the hand-derived update's copy is the same bits
+    np.testing.assert_allclose(features.encode_numpy(batch[0].numpy()), features(batch[:1])[0].numpy(), atol=1e-6)
+
+
+def test_a_fourier_agent_acts_alike_through_numpy_and_torch_and_rebuilds_from_its_architecture():
+    from shapesort.networks import build_network
+
+    agent = DoubleDQNAgent(obs_dim=18, fourier=4, dueling=True, seed=0)
+    assert agent.manual_update is not None and agent.policy_net.net[0].in_features == 18 * 9
+    obs = np.random.default_rng(0).random((300, 18)).astype(np.float32)
+    np.testing.assert_array_equal([agent.greedy_action(o) for o in obs], agent.greedy_actions(obs))
+    arch = agent.policy_net.architecture()
+    assert arch == {"obs_dim": 18, "n_actions": 3, "hidden": 256, "dueling": 1, "fourier": 4}
+    rebuilt = build_network(arch)
+    rebuilt.load_state_dict(agent.policy_net.state_dict())
+    x = torch.from_numpy(obs)
+    assert torch.equal(rebuilt(x), agent.policy_net(x))
+    assert "fourier" not in QNetwork(10).architecture()  # a model file without it reads as before
+
+
+def test_fourier_features_on_pixels_are_refused_in_one_line(tmp_path, tiny_flags, capsys):
+    from shapesort.cli.train import main
+
+    assert main(["--env", PIXELS, "--fourier", "4", "--checkpoint-dir", str(tmp_path / "run"), *tiny_flags]) == 2
+    (line,) = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert "--fourier encodes vector observations, and frames go to the CNN" in line
+    assert not (tmp_path / "run" / "checkpoint.pt").exists()
+
+
 # ---------------------------------------------------------------- inside training runs
 @pytest.mark.parametrize(
-    "learner", [{"per": True}, {"dueling": True}, {"per": True, "dueling": True, "n_step": 3}], ids=str
+    "learner", [{"per": True}, {"dueling": True}, {"per": True, "dueling": True, "n_step": 3}, {"fourier": 4}], ids=str
 )
 def test_a_resumed_run_of_each_learner_matches_an_uninterrupted_one(tmp_path, tiny, learner):
     straight, split = straight_and_split(tmp_path, tiny, 3, 6, **learner)
@@ -164,6 +206,7 @@ def test_a_resumed_run_of_each_learner_matches_an_uninterrupted_one(tmp_path, ti
     assert ("priorities" in state.buffer) == bool(learner.get("per"))
     policy, model = load_policy(split / "model.pt")
     assert bool(model.architecture.get("dueling")) == bool(learner.get("dueling"))
+    assert model.architecture.get("fourier", 0) == learner.get("fourier", 0)
 
 
 def test_a_truncated_prioritized_checkpoint_falls_back_to_the_previous_one(tmp_path, tiny):

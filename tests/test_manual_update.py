@@ -22,14 +22,17 @@ def random_batch(generator: torch.Generator, size: int) -> Batch:
     )
 
 
-def twin_agents(loss: str, hidden: int = 256, dueling: bool = False) -> tuple[DoubleDQNAgent, DoubleDQNAgent]:
+def twin_agents(
+    loss: str, hidden: int = 256, dueling: bool = False, fourier: int = 0
+) -> tuple[DoubleDQNAgent, DoubleDQNAgent]:
     """An autograd agent and a manual-update agent with the same nets (the target net apart)."""
     torch.manual_seed(0)
-    reference = DoubleDQNAgent(loss=loss, gamma=0.9, hidden=hidden, dueling=dueling, seed=0, autograd=True)
+    nets = {"hidden": hidden, "dueling": dueling, "fourier": fourier}
+    reference = DoubleDQNAgent(loss=loss, gamma=0.9, **nets, seed=0, autograd=True)
     with torch.no_grad():
         for p in reference.target_net.parameters():
             p.add_(torch.randn_like(p) * 0.05)
-    manual = DoubleDQNAgent(loss=loss, gamma=0.9, hidden=hidden, dueling=dueling, seed=0)
+    manual = DoubleDQNAgent(loss=loss, gamma=0.9, **nets, seed=0)
     manual.policy_net.load_state_dict(reference.policy_net.state_dict())
     manual.target_net.load_state_dict(reference.target_net.state_dict())
     return reference, manual
@@ -37,9 +40,12 @@ def twin_agents(loss: str, hidden: int = 256, dueling: bool = False) -> tuple[Do
 
 @pytest.mark.parametrize("loss", ["mse", "huber"])
 @pytest.mark.parametrize("dueling", [False, True])
-@pytest.mark.parametrize("size, hidden", [(64, 256), (16, 256), (7, 256), (64, 512), (16, 40)])
-def test_gradients_and_losses_match_autograd_on_random_batches(loss, size, hidden, dueling):
-    reference, manual = twin_agents(loss, hidden, dueling)
+@pytest.mark.parametrize(
+    "size, hidden, fourier",
+    [(64, 256, 0), (16, 256, 0), (7, 256, 0), (64, 512, 0), (16, 40, 0), (64, 256, 4), (7, 40, 1)],
+)
+def test_gradients_and_losses_match_autograd_on_random_batches(loss, size, hidden, dueling, fourier):
+    reference, manual = twin_agents(loss, hidden, dueling, fourier)
     assert reference.manual_update is None and manual.manual_update is not None
     generator = torch.Generator().manual_seed(size)
     for _ in range(4):

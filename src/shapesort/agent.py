@@ -19,7 +19,7 @@ import torch
 from torch import nn
 
 from shapesort.manual_update import ManualUpdate, supports
-from shapesort.networks import ConvQNetwork, QNetwork, build_network
+from shapesort.networks import ConvQNetwork, FourierFeatures, QNetwork, build_network
 from shapesort.replay import Batch
 
 __all__ = [
@@ -91,6 +91,9 @@ class DoubleDQNAgent:
     Args:
         obs_dim, n_actions: sizes of the env's spaces.
         hidden: width of the two hidden layers (paper: 256).
+        dueling: value and advantage heads on the trunk (:class:`QNetwork`).
+        fourier: frequencies of the :class:`~shapesort.networks.FourierFeatures` input encoding
+            (0, the paper: none).
         lr: Adam learning rate (paper: 1e-3). Lower is steadier but slower.
         gamma: discount (paper: 0.99). Higher looks further ahead, but shrinks the gaps
             between the values of neighbouring moves to about 1 - gamma of the value,
@@ -117,6 +120,7 @@ class DoubleDQNAgent:
         n_actions: int = 3,
         hidden: int = 256,
         dueling: bool = False,
+        fourier: int = 0,
         obs_shape: tuple[int, ...] | None = None,
         lr: float = 1e-3,
         gamma: float = 0.99,
@@ -139,7 +143,7 @@ class DoubleDQNAgent:
         self.epsilon = eps_start
         self.grad_clip = grad_clip
         shape = (obs_dim,) if obs_shape is None else tuple(obs_shape)
-        arch = {"n_actions": n_actions, "hidden": hidden, "dueling": int(dueling)}
+        arch = {"n_actions": n_actions, "hidden": hidden, "dueling": int(dueling), "fourier": int(fourier)}
         arch.update({"obs_dim": shape[0]} if len(shape) == 1 else dict(zip(("height", "width", "channels"), shape)))
         self.policy_net, self.target_net = build_network(arch), build_network(arch)
         self.policy_net.to(self.device)
@@ -158,6 +162,8 @@ class DoubleDQNAgent:
         # views of the CPU weights costs ~10 us (benchmarks/throughput.py). The optimizer
         # and load_state_dict update parameters in place, so the views never go stale.
         self._numpy_layers = None
+        features = getattr(self.policy_net, "features", None)
+        self._numpy_features = features.encode_numpy if isinstance(features, FourierFeatures) else None
         if self.device.type == "cpu" and isinstance(self.policy_net, QNetwork):
             self._numpy_layers = [
                 (m.weight.detach().numpy(), m.bias.detach().numpy()) for m in self.policy_net.greedy_layers()
@@ -173,6 +179,8 @@ class DoubleDQNAgent:
         if self._numpy_layers is None:
             return int(self.greedy_actions(obs)[0])
         h = np.asarray(obs, dtype=np.float32)
+        if self._numpy_features is not None:
+            h = self._numpy_features(h)
         last = len(self._numpy_layers) - 1
         for i, (weight, bias) in enumerate(self._numpy_layers):
             h = weight @ h + bias

@@ -164,6 +164,12 @@ class TrainConfig:
     """mse (the paper) or huber (less swayed by large TD errors)"""
     trial_end_terminal: bool = setting(True, bool, fixed=True)
     """do not bootstrap across the end of a trial (the next object is independent of the past)"""
+    fourier: int = setting(0, int, between(0, 32), fixed=True)
+    """Fourier features of the observation (sin and cos of pi k x for k = 1..N, for every input) before
+    the first layer (0: the paper's raw inputs). The values of a task turn sharply at every bin
+    edge along x, which a ReLU MLP fed x / 800 alone learns slowly; the features make the
+    first layer 1 + 2N times as wide, for a costlier first layer (vector envs
+    only)"""
     dueling: bool = setting(False, bool, fixed=True)
     """a dueling head (value and mean-subtracted advantage streams on the same trunk): learns the
     state's value from every action's update, for a few more weights to update"""

@@ -59,6 +59,8 @@ class ManualUpdate:
     def __init__(self, policy_net: nn.Module, target_net: nn.Module, optimizer: torch.optim.Optimizer, loss: str):
         self.loss = loss
         self.optimizer = optimizer
+        # a fixed input encoding (FourierFeatures) runs before the first layer, outside the backward
+        self.features = getattr(policy_net, "features", None)
         # modules() order: the trunk's two layers, then the head (value, advantage when dueling)
         self.policy = [m for m in policy_net.modules() if isinstance(m, nn.Linear)]
         self.target = [m for m in target_net.modules() if isinstance(m, nn.Linear)]
@@ -162,8 +164,12 @@ class ManualUpdate:
         else:
             (w3, b3), w3t = (self.policy[2].weight, self.policy[2].bias), self.policy_t[2]
         x, h1, h2, q = ws["x"], ws["h1"], ws["h2"], ws["q"]
-        ws["x_obs"].copy_(obs)
-        ws["x_next"].copy_(next_obs)
+        if self.features is None:
+            ws["x_obs"].copy_(obs)
+            ws["x_next"].copy_(next_obs)
+        else:
+            self.features.encode_into(obs, ws["x_obs"])
+            self.features.encode_into(next_obs, ws["x_next"])
         torch.relu_(torch.addmm(b1, x, w1t, out=h1))
         torch.relu_(torch.addmm(b2, h1, w2t, out=h2))
         torch.addmm(b3, h2, w3t, out=q)
@@ -172,7 +178,7 @@ class ManualUpdate:
         v3, c3 = self._target_head(ws)
         v3t = v3.t()
         t1, t2, tq = ws["t1"], ws["t2"], ws["tq"]
-        torch.relu_(torch.addmm(c1, next_obs, v1t, out=t1))
+        torch.relu_(torch.addmm(c1, ws["x_next"], v1t, out=t1))
         torch.relu_(torch.addmm(c2, t1, v2t, out=t2))
         torch.addmm(c3, t2, v3t, out=tq)
         # ---- Double DQN target: the policy net picks the next action, the target net values it

@@ -5,8 +5,48 @@
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 from torch import nn
+
+
+class FourierFeatures(nn.Module):
+    """``x -> [x, sin(pi k x), cos(pi k x)]`` for ``k = 1 .. frequencies``, for every input.
+
+    The Fourier basis of Konidaris, Osentoski and Thomas (2011, "Value Function Approximation in
+    Reinforcement Learning using the Fourier Basis"), per input, as in Tancik et al. (2020,
+    "Fourier Features Let Networks Learn High Frequency Functions in Low Dimensional Domains"):
+    a ReLU MLP fed a scalar such as x / 800 learns a function with sharp turns in it slowly,
+    and a task's optimal values turn at every bin edge. Inputs are expected in [0, 1], as every
+    shapesort observation is; a one-hot input gains only constants. No parameters: the encoding
+    is fixed, so the update's gradients stop at the first layer as before.
+    """
+
+    def __init__(self, in_dim: int, frequencies: int):
+        super().__init__()
+        self.in_dim, self.frequencies = in_dim, frequencies
+        self.out_dim = in_dim * (1 + 2 * frequencies)
+        scales = torch.arange(1, frequencies + 1, dtype=torch.float32) * torch.pi
+        self.scales: torch.Tensor
+        self.register_buffer("scales", scales, persistent=False)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        angles = (obs.unsqueeze(2) * self.scales).flatten(1)
+        return torch.cat([obs, angles.sin(), angles.cos()], dim=1)
+
+    def encode_into(self, obs: torch.Tensor, out: torch.Tensor) -> None:
+        """``forward(obs)`` written into ``out`` (rows of ``out_dim``), with no new tensors."""
+        d, k, rows = self.in_dim, self.frequencies, obs.shape[0]
+        out[:, :d].copy_(obs)
+        sin, cos = out[:, d : d + d * k].view(rows, d, k), out[:, d + d * k :].view(rows, d, k)
+        torch.mul(obs.unsqueeze(2), self.scales, out=sin)
+        cos.copy_(sin).cos_()
+        sin.sin_()
+
+    def encode_numpy(self, obs: np.ndarray) -> np.ndarray:
+        """``forward`` for one observation in numpy (the agent's fast acting path)."""
+        angles = (obs[:, None] * self.scales.numpy()).ravel()
+        return np.concatenate([obs, np.sin(angles), np.cos(angles)])
 
 
 class QNetwork(nn.Module):
@@ -16,12 +56,20 @@ class QNetwork(nn.Module):
     and advantages ``A(s, a)``, joined as ``Q = V + A - mean_a A`` (Wang et al., 2016, "Dueling
     Network Architectures for Deep RL", eq. 9: the mean keeps V and A identifiable). The
     argmax of Q is the argmax of A.
+
+    With ``fourier`` > 0 the observation first passes through :class:`FourierFeatures` of that
+    many frequencies, so the first layer reads ``obs_dim * (1 + 2 fourier)`` inputs.
     """
 
-    def __init__(self, obs_dim: int = 10, n_actions: int = 3, hidden: int = 256, dueling: bool = False):
+    def __init__(
+        self, obs_dim: int = 10, n_actions: int = 3, hidden: int = 256, dueling: bool = False, fourier: int = 0
+    ):
         super().__init__()
         self.obs_dim, self.n_actions, self.hidden, self.dueling = obs_dim, n_actions, hidden, bool(dueling)
-        trunk: list[nn.Module] = [nn.Linear(obs_dim, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU()]
+        self.fourier = int(fourier)
+        self.features: FourierFeatures | None = FourierFeatures(obs_dim, self.fourier) if self.fourier else None
+        inputs = self.features.out_dim if self.features is not None else obs_dim
+        trunk: list[nn.Module] = [nn.Linear(inputs, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU()]
         if self.dueling:
             self.net = nn.Sequential(*trunk)
             self.value = nn.Linear(hidden, 1)
@@ -30,6 +78,8 @@ class QNetwork(nn.Module):
             self.net = nn.Sequential(*trunk, nn.Linear(hidden, n_actions))
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        if self.features is not None:
+            obs = self.features(obs)
         if not self.dueling:
             return self.net(obs)
         h = self.net(obs)
@@ -39,7 +89,12 @@ class QNetwork(nn.Module):
     def architecture(self) -> dict[str, int]:
         """The sizes that rebuild this network: ``QNetwork(**net.architecture())``."""
         sizes = {"obs_dim": self.obs_dim, "n_actions": self.n_actions, "hidden": self.hidden}
-        return {**sizes, "dueling": 1} if self.dueling else sizes
+        # only when set, so that a model file without them reads as it always did
+        if self.dueling:
+            sizes["dueling"] = 1
+        if self.fourier:
+            sizes["fourier"] = self.fourier
+        return sizes
 
     def greedy_layers(self) -> list[nn.Linear]:
         """The linear layers whose chain gives the argmax: the MLP's, or the trunk and the
@@ -93,4 +148,4 @@ def build_network(architecture: dict[str, int]) -> QNetwork | ConvQNetwork:
     if "height" in arch:
         frame = (arch["height"], arch["width"], arch["channels"])
         return ConvQNetwork(*frame, arch["n_actions"], arch["hidden"], dueling)
-    return QNetwork(arch["obs_dim"], arch["n_actions"], arch["hidden"], dueling)
+    return QNetwork(arch["obs_dim"], arch["n_actions"], arch["hidden"], dueling, arch.get("fourier", 0))

@@ -40,12 +40,15 @@ def _print_to_stderr(message: str) -> None:
     print(message, file=sys.stderr)
 
 
-def _observation_shape(env_id: str, env: Any) -> tuple[int, ...]:
+def _observation_shape(env_id: str, env: Any, fourier: int) -> tuple[int, ...]:
     """The shape of the env's observations (a vector for the MLP, a frame for the CNN); the DQN
-    needs the 3 discrete actions."""
+    needs the 3 discrete actions, and Fourier features a vector."""
     if getattr(env.action_space, "n", None) != 3:
         raise TrainingError(f"{env_id}: continuous actions need an actor-critic learner; DQN takes Discrete(3)")
-    return tuple(int(n) for n in env.observation_space.shape)
+    shape = tuple(int(n) for n in env.observation_space.shape)
+    if fourier and len(shape) != 1:
+        raise TrainingError(f"{env_id}: --fourier encodes vector observations, and frames go to the CNN")
+    return shape
 
 
 class TrainingRun:
@@ -85,7 +88,7 @@ class TrainingRun:
             )
             for i in range(config.num_envs)
         ]
-        obs_shape = _observation_shape(config.env, self.envs[0])
+        obs_shape = _observation_shape(config.env, self.envs[0], config.fourier)
         self.task = task_of(config.env, config.env_kwargs)
         self.curriculum = Curriculum(self.task.stages, config.curriculum_threshold, 1 if config.curriculum else 0)
         if not config.curriculum:
@@ -97,6 +100,7 @@ class TrainingRun:
             hidden=config.hidden,
             obs_shape=obs_shape,
             dueling=config.dueling,
+            fourier=config.fourier,
             device=self.device,
             seed=int(explore_seed),
         )
