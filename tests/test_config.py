@@ -29,6 +29,7 @@ def test_paper_preset_is_the_papers_values():
     assert (cfg.target_sync_episodes, cfg.target_sync_steps, cfg.n_step) == (10, 0, 1)
     assert cfg.loss == "mse" and not cfg.trial_end_terminal and cfg.stop_at_return is None
     assert cfg.stop_at_steps_ratio is None  # the paper stops on nothing
+    assert cfg.fourier == 0 and cfg.lr_end_factor == 1.0  # the paper's raw inputs and constant rate
     assert set(PRESETS["paper"]) - {"stop_at_return", "stop_at_steps_ratio", "episodes"} <= set(FIXED_ON_RESUME)
 
 
@@ -49,6 +50,18 @@ def test_a_run_from_before_the_lr_anneal_keeps_its_constant_rate(tmp_path):
     by_hand = tmp_path / "mine.json"
     by_hand.write_text(json.dumps({"lr": 1e-3}))
     assert load_config_file(by_hand) == {"lr": 1e-3}  # a hand-written file takes today's defaults
+
+
+def test_a_run_from_before_the_fourier_features_keeps_its_raw_inputs(tmp_path):
+    saved = TrainConfig(fourier=0).to_dict()
+    del saved["fourier"]  # as a run before the field wrote it
+    assert TrainConfig().fourier == 4
+    assert resumed_config(saved, TrainConfig(), explicit=set()).fourier == 0
+    with pytest.raises(TrainingError, match="--fourier 4 [(]checkpoint: 0[)]"):
+        resumed_config(saved, TrainConfig(fourier=4), {"fourier"})
+    old_run = tmp_path / "config.json"
+    old_run.write_text(json.dumps({**saved, "shapesort_version": "0.1.0"}))
+    assert load_config_file(old_run)["fourier"] == 0
 
 
 def test_flags_override_the_preset():

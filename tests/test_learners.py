@@ -9,6 +9,7 @@ from shapesort.agent import DoubleDQNAgent, QNetwork
 from shapesort.checkpoint import read_checkpoint
 from shapesort.config import TrainConfig
 from shapesort.evaluate import load_policy
+from shapesort.networks import mask_inputs
 from shapesort.prioritized_replay import PrioritizedReplayBuffer, SumTree
 from shapesort.replay import NStepCollector
 from shapesort.trainer import train
@@ -168,31 +169,37 @@ def test_fourier_features_are_the_inputs_then_sines_then_cosines():
     features.encode_into(batch, written)
     assert torch.equal(written, features(batch))  # the hand-derived update's copy is the same bits
     np.testing.assert_allclose(features.encode_numpy(batch[0].numpy()), features(batch[:1])[0].numpy(), atol=1e-6)
+    scalars = FourierFeatures(3, 2, inputs=[2, 0])  # a task's scalars only: the one-hots pass as they are
+    assert scalars.inputs == (0, 2) and scalars.out_dim == 3 + 2 * 2 * 2
+    angles = torch.tensor([0.0, 0.0, 1.0, 2.0]) * torch.pi
+    torch.testing.assert_close(scalars(obs), torch.cat([obs[0], angles.sin(), angles.cos()])[None])
+    scalars.encode_into(batch, written[:, :11])
+    assert torch.equal(written[:, :11], scalars(batch))
+    with pytest.raises(ValueError, match="inputs: expected indices in 0..2"):
+        FourierFeatures(3, 2, inputs=[3])
 
 
 def test_a_fourier_agent_acts_alike_through_numpy_and_torch_and_rebuilds_from_its_architecture():
     from shapesort.networks import build_network
 
-    agent = DoubleDQNAgent(obs_dim=18, fourier=4, dueling=True, seed=0)
-    assert agent.manual_update is not None and agent.policy_net.net[0].in_features == 18 * 9
+    agent = DoubleDQNAgent(obs_dim=18, fourier=4, fourier_inputs=(0, 17), dueling=True, seed=0)
+    assert agent.manual_update is not None and agent.policy_net.net[0].in_features == 18 + 2 * 4 * 2
     obs = np.random.default_rng(0).random((300, 18)).astype(np.float32)
     np.testing.assert_array_equal([agent.greedy_action(o) for o in obs], agent.greedy_actions(obs))
     arch = agent.policy_net.architecture()
-    assert arch == {"obs_dim": 18, "n_actions": 3, "hidden": 256, "dueling": 1, "fourier": 4}
+    assert arch == {
+        "obs_dim": 18,
+        "n_actions": 3,
+        "hidden": 256,
+        "dueling": 1,
+        "fourier": 4,
+        "fourier_inputs": 1 | 1 << 17,
+    }
     rebuilt = build_network(arch)
     rebuilt.load_state_dict(agent.policy_net.state_dict())
     x = torch.from_numpy(obs)
     assert torch.equal(rebuilt(x), agent.policy_net(x))
     assert "fourier" not in QNetwork(10).architecture()  # a model file without it reads as before
-
-
-def test_fourier_features_on_pixels_are_refused_in_one_line(tmp_path, tiny_flags, capsys):
-    from shapesort.cli.train import main
-
-    assert main(["--env", PIXELS, "--fourier", "4", "--checkpoint-dir", str(tmp_path / "run"), *tiny_flags]) == 2
-    (line,) = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
-    assert "--fourier encodes vector observations, and frames go to the CNN" in line
-    assert not (tmp_path / "run" / "checkpoint.pt").exists()
 
 
 # ---------------------------------------------------------------- inside training runs
@@ -206,7 +213,8 @@ def test_a_resumed_run_of_each_learner_matches_an_uninterrupted_one(tmp_path, ti
     assert ("priorities" in state.buffer) == bool(learner.get("per"))
     policy, model = load_policy(split / "model.pt")
     assert bool(model.architecture.get("dueling")) == bool(learner.get("dueling"))
-    assert model.architecture.get("fourier", 0) == learner.get("fourier", 0)
+    assert model.architecture["fourier"] == learner.get("fourier", TrainConfig().fourier) == 4
+    assert mask_inputs(model.architecture["fourier_inputs"]) == (0, 9)  # v0's scalars: the stage and x
 
 
 def test_a_truncated_prioritized_checkpoint_falls_back_to_the_previous_one(tmp_path, tiny):
@@ -246,6 +254,7 @@ def test_a_pixel_run_trains_a_cnn_resumes_exactly_and_evaluates(tmp_path, tiny):
     assert_same_run(straight, split)
     policy, model = load_policy(split / "model.pt")
     assert model.architecture["height"] == 64 and model.architecture["channels"] == 3
+    assert "fourier" not in model.architecture  # the default's Fourier features are for vectors
     from shapesort.evaluate import evaluate
 
     metrics = evaluate(policy, env_id=PIXELS, episodes=2, max_trials=1)

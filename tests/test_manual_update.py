@@ -27,7 +27,8 @@ def twin_agents(
 ) -> tuple[DoubleDQNAgent, DoubleDQNAgent]:
     """An autograd agent and a manual-update agent with the same nets (the target net apart)."""
     torch.manual_seed(0)
-    nets = {"hidden": hidden, "dueling": dueling, "fourier": fourier}
+    # with Fourier features, of two inputs as the trainer encodes a task's scalars
+    nets = {"hidden": hidden, "dueling": dueling, "fourier": fourier, "fourier_inputs": (0, 9) if fourier else None}
     reference = DoubleDQNAgent(loss=loss, gamma=0.9, **nets, seed=0, autograd=True)
     with torch.no_grad():
         for p in reference.target_net.parameters():

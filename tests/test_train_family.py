@@ -171,7 +171,7 @@ def test_gamma_auto_is_worked_out_from_the_envs_rules(tmp_path, tiny, monkeypatc
 def test_hidden_sets_the_width_a_model_and_a_resume_keep(tmp_path, tiny):
     result = train(tiny(tmp_path, hidden=48, episodes=1))
     model = read_model(result.model_path)
-    assert model.architecture["hidden"] == 48 and model.policy_net["net.0.weight"].shape == (48, 10)
+    assert model.architecture["hidden"] == 48 and model.policy_net["net.0.weight"].shape == (48, 10 + 2 * 4 * 2)
     with pytest.raises(TrainingError, match="--hidden 64 [(]checkpoint: 48[)]"):
         train(tiny(tmp_path, hidden=64, episodes=2), explicit={"hidden"})
 

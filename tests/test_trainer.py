@@ -68,7 +68,13 @@ def test_short_run_writes_checkpoint_model_metrics_and_config(trained_run):
     assert ckpt.agent["epsilon"] == pytest.approx(0.95**3)  # the default decay, three episodes
     assert state_of_previous(folder).episode == 2
     model = read_model(folder / "model.pt")
-    assert model.architecture == {"obs_dim": 10, "n_actions": 3, "hidden": 256}
+    assert model.architecture == {
+        "obs_dim": 10,
+        "n_actions": 3,
+        "hidden": 256,
+        "fourier": 4,
+        "fourier_inputs": 1 | 1 << 9,
+    }
     assert model.episode == 3 and model.config["seed"] == 1
     metrics = rows(folder)
     assert [int(r["episode"]) for r in metrics] == [1, 2, 3]

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import copy
 import sys
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from typing import Any
 
 import numpy as np
@@ -93,7 +93,7 @@ class DoubleDQNAgent:
         hidden: width of the two hidden layers (paper: 256).
         dueling: value and advantage heads on the trunk (:class:`QNetwork`).
         fourier: frequencies of the :class:`~shapesort.networks.FourierFeatures` input encoding
-            (0, the paper: none).
+            (0, the paper: none), of the inputs ``fourier_inputs`` (default: all).
         lr: Adam learning rate (paper: 1e-3). Lower is steadier but slower.
         gamma: discount (paper: 0.99). Higher looks further ahead, but shrinks the gaps
             between the values of neighbouring moves to about 1 - gamma of the value,
@@ -121,6 +121,7 @@ class DoubleDQNAgent:
         hidden: int = 256,
         dueling: bool = False,
         fourier: int = 0,
+        fourier_inputs: Sequence[int] | None = None,
         obs_shape: tuple[int, ...] | None = None,
         lr: float = 1e-3,
         gamma: float = 0.99,
@@ -144,6 +145,8 @@ class DoubleDQNAgent:
         self.grad_clip = grad_clip
         shape = (obs_dim,) if obs_shape is None else tuple(obs_shape)
         arch = {"n_actions": n_actions, "hidden": hidden, "dueling": int(dueling), "fourier": int(fourier)}
+        if fourier and fourier_inputs is not None:
+            arch["fourier_inputs"] = sum(1 << int(i) for i in set(fourier_inputs))
         arch.update({"obs_dim": shape[0]} if len(shape) == 1 else dict(zip(("height", "width", "channels"), shape)))
         self.policy_net, self.target_net = build_network(arch), build_network(arch)
         self.policy_net.to(self.device)

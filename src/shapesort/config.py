@@ -34,6 +34,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     "paper": {
         "lr": 1e-3,
         "lr_end_factor": 1.0,
+        "fourier": 0,
         "eps_decay": 0.98,
         "gamma": 0.99,
         "n_step": 1,
@@ -164,12 +165,11 @@ class TrainConfig:
     """mse (the paper) or huber (less swayed by large TD errors)"""
     trial_end_terminal: bool = setting(True, bool, fixed=True)
     """do not bootstrap across the end of a trial (the next object is independent of the past)"""
-    fourier: int = setting(0, int, between(0, 32), fixed=True)
-    """Fourier features of the observation (sin and cos of pi k x for k = 1..N, for every input) before
-    the first layer (0: the paper's raw inputs). The values of a task turn sharply at every bin
-    edge along x, which a ReLU MLP fed x / 800 alone learns slowly; the features make the
-    first layer 1 + 2N times as wide, for a costlier first layer (vector envs
-    only)"""
+    fourier: int = setting(4, int, between(0, 32), fixed=True)
+    """Fourier features of the observation's scalars, the stage and x: sin and cos of pi k x for
+    k = 1..N, before the first layer (0: the paper's raw inputs). A task's values turn sharply at
+    every bin edge along x, which a ReLU MLP fed x / 800 alone learns slowly; N = 4 costs about
+    10 percent more per update. Frames go to the CNN as they are, whatever N"""
     dueling: bool = setting(False, bool, fixed=True)
     """a dueling head (value and mean-subtracted advantage streams on the same trunk): learns the
     state's value from every action's update, for a few more weights to update"""
@@ -235,7 +235,7 @@ FIXED_ON_RESUME: tuple[str, ...] = tuple(f.name for f in fields(TrainConfig) if 
 
 #: Learner fields added after 0.1.0 whose default is not how a run behaved before them: the
 #: value a checkpoint or config file written without the field was trained with.
-BEFORE_THE_FIELD: dict[str, Any] = {"lr_end_factor": 1.0}
+BEFORE_THE_FIELD: dict[str, Any] = {"lr_end_factor": 1.0, "fourier": 0}
 
 
 #: Env kwargs that the config sets through its own fields.

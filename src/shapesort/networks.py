@@ -5,48 +5,70 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 import torch
 from torch import nn
 
 
 class FourierFeatures(nn.Module):
-    """``x -> [x, sin(pi k x), cos(pi k x)]`` for ``k = 1 .. frequencies``, for every input.
+    """``obs -> [obs, sin(pi k x), cos(pi k x)]`` for ``k = 1 .. frequencies`` and each encoded input x.
 
     The Fourier basis of Konidaris, Osentoski and Thomas (2011, "Value Function Approximation in
     Reinforcement Learning using the Fourier Basis"), per input, as in Tancik et al. (2020,
     "Fourier Features Let Networks Learn High Frequency Functions in Low Dimensional Domains"):
     a ReLU MLP fed a scalar such as x / 800 learns a function with sharp turns in it slowly,
     and a task's optimal values turn at every bin edge. Inputs are expected in [0, 1], as every
-    shapesort observation is; a one-hot input gains only constants. No parameters: the encoding
-    is fixed, so the update's gradients stop at the first layer as before.
+    shapesort observation is. ``inputs`` picks the inputs to encode (default: all); a one-hot
+    input gains only constants, so the trainer encodes a task's scalars alone, the stage and x.
+    No parameters: the encoding is fixed, so the update's gradients stop at the first layer.
     """
 
-    def __init__(self, in_dim: int, frequencies: int):
+    def __init__(self, in_dim: int, frequencies: int, inputs: Sequence[int] | None = None):
         super().__init__()
         self.in_dim, self.frequencies = in_dim, frequencies
-        self.out_dim = in_dim * (1 + 2 * frequencies)
+        self.inputs = tuple(range(in_dim)) if inputs is None else tuple(sorted(set(int(i) for i in inputs)))
+        if not self.inputs or not all(0 <= i < in_dim for i in self.inputs):
+            raise ValueError(f"inputs: expected indices in 0..{in_dim - 1}, got {inputs!r}")
+        self.out_dim = in_dim + 2 * frequencies * len(self.inputs)
         scales = torch.arange(1, frequencies + 1, dtype=torch.float32) * torch.pi
         self.scales: torch.Tensor
+        self.index: torch.Tensor
         self.register_buffer("scales", scales, persistent=False)
+        self.register_buffer("index", torch.tensor(self.inputs), persistent=False)
+        self._selected: dict[int, torch.Tensor] = {}  # encode_into's gather buffers, by row count
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        angles = (obs.unsqueeze(2) * self.scales).flatten(1)
+        angles = (obs[:, self.index].unsqueeze(2) * self.scales).flatten(1)
         return torch.cat([obs, angles.sin(), angles.cos()], dim=1)
 
     def encode_into(self, obs: torch.Tensor, out: torch.Tensor) -> None:
         """``forward(obs)`` written into ``out`` (rows of ``out_dim``), with no new tensors."""
-        d, k, rows = self.in_dim, self.frequencies, obs.shape[0]
+        d, k, m, rows = self.in_dim, self.frequencies, len(self.inputs), obs.shape[0]
+        selected = self._selected.get(rows)
+        if selected is None or selected.device != obs.device:
+            selected = self._selected[rows] = torch.empty(rows, m, dtype=obs.dtype, device=obs.device)
+        torch.index_select(obs, 1, self.index, out=selected)
         out[:, :d].copy_(obs)
-        sin, cos = out[:, d : d + d * k].view(rows, d, k), out[:, d + d * k :].view(rows, d, k)
-        torch.mul(obs.unsqueeze(2), self.scales, out=sin)
+        sin, cos = out[:, d : d + m * k].view(rows, m, k), out[:, d + m * k :].view(rows, m, k)
+        torch.mul(selected.unsqueeze(2), self.scales, out=sin)
         cos.copy_(sin).cos_()
         sin.sin_()
 
     def encode_numpy(self, obs: np.ndarray) -> np.ndarray:
         """``forward`` for one observation in numpy (the agent's fast acting path)."""
-        angles = (obs[:, None] * self.scales.numpy()).ravel()
+        angles = (obs[list(self.inputs), None] * self.scales.numpy()).ravel()
         return np.concatenate([obs, np.sin(angles), np.cos(angles)])
+
+    def inputs_mask(self) -> int:
+        """The encoded inputs as a bit mask (bit ``i``: input ``i``), as a model file keeps them."""
+        return sum(1 << i for i in self.inputs)
+
+
+def mask_inputs(mask: int) -> tuple[int, ...]:
+    """The input indices of :meth:`FourierFeatures.inputs_mask`."""
+    return tuple(i for i in range(mask.bit_length()) if mask >> i & 1)
 
 
 class QNetwork(nn.Module):
@@ -58,16 +80,25 @@ class QNetwork(nn.Module):
     argmax of Q is the argmax of A.
 
     With ``fourier`` > 0 the observation first passes through :class:`FourierFeatures` of that
-    many frequencies, so the first layer reads ``obs_dim * (1 + 2 fourier)`` inputs.
+    many frequencies, of the inputs ``fourier_inputs`` (indices, or the bit mask that
+    :meth:`architecture` keeps; default: all).
     """
 
     def __init__(
-        self, obs_dim: int = 10, n_actions: int = 3, hidden: int = 256, dueling: bool = False, fourier: int = 0
+        self,
+        obs_dim: int = 10,
+        n_actions: int = 3,
+        hidden: int = 256,
+        dueling: bool = False,
+        fourier: int = 0,
+        fourier_inputs: Sequence[int] | int | None = None,
     ):
         super().__init__()
         self.obs_dim, self.n_actions, self.hidden, self.dueling = obs_dim, n_actions, hidden, bool(dueling)
         self.fourier = int(fourier)
-        self.features: FourierFeatures | None = FourierFeatures(obs_dim, self.fourier) if self.fourier else None
+        if isinstance(fourier_inputs, int):  # the bit mask that architecture() gives
+            fourier_inputs = mask_inputs(fourier_inputs)
+        self.features = FourierFeatures(obs_dim, self.fourier, fourier_inputs) if self.fourier else None
         inputs = self.features.out_dim if self.features is not None else obs_dim
         trunk: list[nn.Module] = [nn.Linear(inputs, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU()]
         if self.dueling:
@@ -92,8 +123,8 @@ class QNetwork(nn.Module):
         # only when set, so that a model file without them reads as it always did
         if self.dueling:
             sizes["dueling"] = 1
-        if self.fourier:
-            sizes["fourier"] = self.fourier
+        if self.features is not None:
+            sizes.update(fourier=self.fourier, fourier_inputs=self.features.inputs_mask())
         return sizes
 
     def greedy_layers(self) -> list[nn.Linear]:
@@ -148,4 +179,5 @@ def build_network(architecture: dict[str, int]) -> QNetwork | ConvQNetwork:
     if "height" in arch:
         frame = (arch["height"], arch["width"], arch["channels"])
         return ConvQNetwork(*frame, arch["n_actions"], arch["hidden"], dueling)
-    return QNetwork(arch["obs_dim"], arch["n_actions"], arch["hidden"], dueling, arch.get("fourier", 0))
+    inputs = arch.get("fourier_inputs")
+    return QNetwork(arch["obs_dim"], arch["n_actions"], arch["hidden"], dueling, arch.get("fourier", 0), inputs)

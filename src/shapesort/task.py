@@ -94,6 +94,11 @@ class SortTask:
         return 1 + self.block
 
     @property
+    def scalar_inputs(self) -> tuple[int, int]:
+        """The observation's two inputs that are not one-hot: the stage and x."""
+        return (0, self.x_index)
+
+    @property
     def obs_dim(self) -> int:
         return 2 + self.block * (1 + self.queue)
 

@@ -40,15 +40,12 @@ def _print_to_stderr(message: str) -> None:
     print(message, file=sys.stderr)
 
 
-def _observation_shape(env_id: str, env: Any, fourier: int) -> tuple[int, ...]:
+def _observation_shape(env_id: str, env: Any) -> tuple[int, ...]:
     """The shape of the env's observations (a vector for the MLP, a frame for the CNN); the DQN
-    needs the 3 discrete actions, and Fourier features a vector."""
+    needs the 3 discrete actions."""
     if getattr(env.action_space, "n", None) != 3:
         raise TrainingError(f"{env_id}: continuous actions need an actor-critic learner; DQN takes Discrete(3)")
-    shape = tuple(int(n) for n in env.observation_space.shape)
-    if fourier and len(shape) != 1:
-        raise TrainingError(f"{env_id}: --fourier encodes vector observations, and frames go to the CNN")
-    return shape
+    return tuple(int(n) for n in env.observation_space.shape)
 
 
 class TrainingRun:
@@ -88,7 +85,7 @@ class TrainingRun:
             )
             for i in range(config.num_envs)
         ]
-        obs_shape = _observation_shape(config.env, self.envs[0], config.fourier)
+        obs_shape = _observation_shape(config.env, self.envs[0])
         self.task = task_of(config.env, config.env_kwargs)
         self.curriculum = Curriculum(self.task.stages, config.curriculum_threshold, 1 if config.curriculum else 0)
         if not config.curriculum:
@@ -100,7 +97,8 @@ class TrainingRun:
             hidden=config.hidden,
             obs_shape=obs_shape,
             dueling=config.dueling,
-            fourier=config.fourier,
+            fourier=config.fourier if len(obs_shape) == 1 else 0,  # a frame has no scalar to encode
+            fourier_inputs=self.task.scalar_inputs,
             device=self.device,
             seed=int(explore_seed),
         )
