@@ -184,3 +184,6 @@ def test_a_finished_trial_is_reused_when_the_config_has_gained_a_field_at_its_de
     data["config"]["hidden"] = 128  # a learner that differs is another trial
     path.write_text(json.dumps(data))
     assert finished_row(plan, trial) is None
+    del data["config"]["hidden"], data["config"]["fourier"]  # a trial from before --fourier trained
+    path.write_text(json.dumps(data))  # on raw inputs: not today's default, so not reused for it
+    assert finished_row(plan, trial) is None

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from shapesort.config import TrainConfig
+from shapesort.config import BEFORE_THE_FIELD, TrainConfig
 from shapesort.errors import ConfigError, ShapeSortError, one_line
 from shapesort.settings import field_default, flag_parser
 
@@ -146,8 +146,9 @@ def finished_row(plan: SweepPlan, trial: Trial) -> dict[str, Any] | None:
     except (OSError, ValueError):
         return None
     wanted = {k: v for k, v in plan.config(trial).to_dict().items() if k != "checkpoint_dir"}
-    # a field added to TrainConfig after the trial ran counts at its default, as checkpoints do
-    had = {**_FIELD_DEFAULTS, **saved.get("config", {})}
+    # a field added to TrainConfig after the trial ran counts as checkpoints count it: at the
+    # value runs had before it (BEFORE_THE_FIELD), else at its default
+    had = {**_FIELD_DEFAULTS, **BEFORE_THE_FIELD, **saved.get("config", {})}
     if {k: v for k, v in had.items() if k != "checkpoint_dir"} != wanted:
         return None
     return dict(saved["row"])
