@@ -35,6 +35,9 @@ TINY = dict(
     device="cpu",
     stop_at_steps_ratio=None,
 )
+#: What a default v0 model file records of its network: the paper's MLP on Fourier features of
+#: input 0 (the stage) and input 9 (x).
+DEFAULT_V0_ARCHITECTURE = {"obs_dim": 10, "n_actions": 3, "hidden": 256, "fourier": 4, "fourier_inputs": 1 | 1 << 9}
 #: The shared run: trained once per session, read by many tests, written to by none.
 SHARED_SEED, SHARED_EPISODES = 1, 3
 

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import torch
 
+from conftest import DEFAULT_V0_ARCHITECTURE
 from shapesort.agent import GreedyPolicy, QNetwork
 from shapesort.baselines import RandomPolicy, oracle_policy
 from shapesort.checkpoint import ModelFile
@@ -87,13 +88,7 @@ def test_closing_the_window_ends_eval_cleanly(monkeypatch):
 def test_load_policy_reads_models_and_checkpoints(name, trained_run):
     policy, model = load_policy(trained_run.folder / name)
     assert isinstance(policy, GreedyPolicy) and isinstance(model, ModelFile)
-    assert model.architecture == {
-        "obs_dim": 10,
-        "n_actions": 3,
-        "hidden": 256,
-        "fourier": 4,
-        "fourier_inputs": 1 | 1 << 9,
-    }
+    assert model.architecture == DEFAULT_V0_ARCHITECTURE
     assert model.config["seed"] == trained_run.config.seed
     net = QNetwork(**model.architecture)
     net.load_state_dict(model.policy_net)

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 import shapesort.training_run as run_mod
-from conftest import assert_same
+from conftest import DEFAULT_V0_ARCHITECTURE, assert_same
 from shapesort.checkpoint import default_file_mode, read_checkpoint, read_model
 from shapesort.config import TrainConfig
 from shapesort.errors import TrainingError
@@ -68,13 +68,7 @@ def test_short_run_writes_checkpoint_model_metrics_and_config(trained_run):
     assert ckpt.agent["epsilon"] == pytest.approx(0.95**3)  # the default decay, three episodes
     assert state_of_previous(folder).episode == 2
     model = read_model(folder / "model.pt")
-    assert model.architecture == {
-        "obs_dim": 10,
-        "n_actions": 3,
-        "hidden": 256,
-        "fourier": 4,
-        "fourier_inputs": 1 | 1 << 9,
-    }
+    assert model.architecture == DEFAULT_V0_ARCHITECTURE
     assert model.episode == 3 and model.config["seed"] == 1
     metrics = rows(folder)
     assert [int(r["episode"]) for r in metrics] == [1, 2, 3]
