@@ -1,6 +1,6 @@
 """How well the Q-network can hold the answer: fit it to the exact optimal Q-values, supervised.
 
-    python benchmarks/fit_bound.py [--steps 40000] [--widths 256,512] [--save FILE] [--from-json FILE]
+    python benchmarks/fit_bound.py [--steps 40000] [--widths 256,512] [--fourier 0,4] [--save FILE] [--from-json FILE]
 
 A DQN learns Q from its own bootstrapped targets, from the transitions its exploration finds. This
 removes both: the targets are the exact discounted optimum (``shapesort.discounting``, at each
@@ -8,7 +8,8 @@ variant's ``--gamma auto``), over every (stage, object, x) state of a trial, sam
 batches of 64 with Adam at the default's lr (2e-3, annealed to 0 on a cosine). What this fit
 cannot reach within a number of updates, the DQN cannot either with as many. The greedy policy of
 the fitted network is scored by the exact trial table: the share of objects it sorts perfectly,
-the share of its trials that loop, and its expected return over the best.
+the share of its trials that loop, and its expected return over the best. ``--fourier`` fits
+with the raw inputs (0) and with Fourier features of the stage and x (the default's 4).
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ from shapesort.trial_table import greedy_trial_table  # noqa: E402
 NAMES = ["ShapeSort-v0", "ShapeSortSize-v0", "ShapeSortTexture-v0"]
 
 
-def fit(name: str, width: int, steps: int, checks: int = 4) -> dict:
+def fit(name: str, width: int, steps: int, fourier: int = 0, checks: int = 4) -> dict:
     torch.manual_seed(0)
     env_id = f"shapesort/{name}"
     task = task_of(env_id, {})
@@ -44,7 +45,7 @@ def fit(name: str, width: int, steps: int, checks: int = 4) -> dict:
     states[..., task.x_index] = np.arange(grid) * MOVE_PX / WIDTH
     x = torch.tensor(states.reshape(-1, task.obs_dim))
     y = torch.tensor(q.reshape(-1, 3), dtype=torch.float32)
-    net = QNetwork(task.obs_dim, 3, hidden=width)
+    net = QNetwork(task.obs_dim, 3, hidden=width, fourier=fourier, fourier_inputs=task.scalar_inputs)
     opt = torch.optim.Adam(net.parameters(), lr=2e-3)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, steps)
 
@@ -68,6 +69,7 @@ def fit(name: str, width: int, steps: int, checks: int = 4) -> dict:
                 {
                     "variant": name,
                     "width": width,
+                    "fourier": fourier,
                     "gamma": gamma,
                     "updates": step,
                     "argmax_agreement": agree,
@@ -81,11 +83,16 @@ def fit(name: str, width: int, steps: int, checks: int = 4) -> dict:
     return {"rows": rows}
 
 
+def _inputs(fourier: int) -> str:
+    return f"Fourier {fourier}" if fourier else "raw"
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--steps", type=int, default=40_000)
     p.add_argument("--widths", default="256,512")
     p.add_argument("--variants", default=",".join(NAMES))
+    p.add_argument("--fourier", default="0,4", help="Fourier frequencies of the scalars to fit with (0: raw inputs)")
     p.add_argument("--save", type=Path)
     p.add_argument("--from-json", type=Path)
     args = p.parse_args()
@@ -95,18 +102,20 @@ def main() -> None:
     else:
         rows = []
         for name in args.variants.split(","):
-            for width in (int(w) for w in args.widths.split(",")):
-                if name == "ShapeSort-v0" and width != 256:
-                    continue  # v0 is the control: the default's own network
-                rows += fit(name, width, args.steps)["rows"]
+            for fourier in (int(k) for k in args.fourier.split(",")):
+                for width in (int(w) for w in args.widths.split(",")):
+                    if (name == "ShapeSort-v0" or fourier) and width != 256:
+                        continue  # v0 is the control, and the features are tried at the default's width
+                    rows += fit(name, width, args.steps, fourier)["rows"]
         if args.save:
             args.save.write_text(json.dumps(rows, indent=1) + "\n")
-    print("| variant | gamma | hidden width | updates | argmax agrees with Q* | objects sorted perfectly "
+    print("| variant | gamma | inputs | hidden width | updates | argmax agrees with Q* | objects sorted perfectly "
           "| trials that loop | greedy return / best |")  # fmt: skip
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(
-            f"| {r['variant']} | {r['gamma']} | {r['width']} | {r['updates']:,} | {r['argmax_agreement']:.3f} "
+            f"| {r['variant']} | {r['gamma']} | {_inputs(r.get('fourier', 0))} | {r['width']} | {r['updates']:,} "
+            f"| {r['argmax_agreement']:.3f} "
             f"| {r['perfect']:.3f} | {r['loops']:.3f} | {r['return_share']:.2f} |"
         )
 
