@@ -166,14 +166,16 @@ def test_fourier_features_are_the_inputs_then_sines_then_cosines():
     assert features.out_dim == 15 and not features.state_dict()  # fixed: nothing to learn or to save
     written = torch.full((4, 15), float("nan"))
     batch = torch.rand(4, 3)
-    features.encode_into(batch, written)
+    written[:, :3] = batch
+    features.encode_into(written)  # the features of the observations already in the first columns
     assert torch.equal(written, features(batch))  # the hand-derived update's copy is the same bits
     np.testing.assert_allclose(features.encode_numpy(batch[0].numpy()), features(batch[:1])[0].numpy(), atol=1e-6)
     scalars = FourierFeatures(3, 2, inputs=[2, 0])  # a task's scalars only: the one-hots pass as they are
     assert scalars.inputs == (0, 2) and scalars.out_dim == 3 + 2 * 2 * 2
     angles = torch.tensor([0.0, 0.0, 1.0, 2.0]) * torch.pi
     torch.testing.assert_close(scalars(obs), torch.cat([obs[0], angles.sin(), angles.cos()])[None])
-    scalars.encode_into(batch, written[:, :11])
+    written[:, :3] = batch
+    scalars.encode_into(written[:, :11])
     assert torch.equal(written[:, :11], scalars(batch))
     with pytest.raises(ValueError, match="inputs: expected indices in 0..2"):
         FourierFeatures(3, 2, inputs=[3])

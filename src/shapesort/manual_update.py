@@ -132,8 +132,7 @@ class ManualUpdate:
             "row_mean": new(1, hidden2),
             "mean": new(1),
         }
-        if self.features is not None:
-            ws["raw"] = new(2 * batch, self.features.in_dim)
+
         # the obs half and the next_obs half of each [obs; next_obs] buffer, and the transposes
         for name in ("x", "h1", "h2", "q"):
             ws[name + "_obs"], ws[name + "_next"] = ws[name][:batch], ws[name][batch:]
@@ -166,13 +165,11 @@ class ManualUpdate:
         else:
             (w3, b3), w3t = (self.policy[2].weight, self.policy[2].bias), self.policy_t[2]
         x, h1, h2, q = ws["x"], ws["h1"], ws["h2"], ws["q"]
-        if self.features is None:
-            ws["x_obs"].copy_(obs)
-            ws["x_next"].copy_(next_obs)
-        else:  # the raw [obs; next_obs], encoded in one pass
-            ws["raw"][:b].copy_(obs)
-            ws["raw"][b:].copy_(next_obs)
-            self.features.encode_into(ws["raw"], x)
+        d = obs.shape[1]
+        ws["x_obs"][:, :d].copy_(obs)
+        ws["x_next"][:, :d].copy_(next_obs)
+        if self.features is not None:  # the features of [obs; next_obs], in one pass
+            self.features.encode_into(x)
         torch.relu_(torch.addmm(b1, x, w1t, out=h1))
         torch.relu_(torch.addmm(b2, h1, w2t, out=h2))
         torch.addmm(b3, h2, w3t, out=q)

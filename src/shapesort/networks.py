@@ -32,34 +32,36 @@ class FourierFeatures(nn.Module):
         if not self.inputs or not all(0 <= i < in_dim for i in self.inputs):
             raise ValueError(f"inputs: expected indices in 0..{in_dim - 1}, got {inputs!r}")
         self.out_dim = in_dim + 2 * frequencies * len(self.inputs)
+        # the angles pi k x of every encoded input as one product, obs @ projection: each column
+        # has one nonzero, so each angle is x * (pi k) exactly, as a multiply would give it
+        projection = torch.zeros(in_dim, len(self.inputs) * frequencies)
         scales = torch.arange(1, frequencies + 1, dtype=torch.float32) * torch.pi
-        self.scales: torch.Tensor
-        self.index: torch.Tensor
-        self.register_buffer("scales", scales, persistent=False)
-        self.register_buffer("index", torch.tensor(self.inputs), persistent=False)
-        self._selected: dict[int, torch.Tensor] = {}  # encode_into's gather buffers, by row count
+        for j, i in enumerate(self.inputs):
+            projection[i, j * frequencies : (j + 1) * frequencies] = scales
+        self.projection: torch.Tensor
+        self.register_buffer("projection", projection, persistent=False)
+        self._np_projection = projection.numpy().copy()  # for the agent's numpy acting path
+        self._angles: dict[int, torch.Tensor] = {}  # encode_into's buffers, by row count
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        angles = (obs[:, self.index].unsqueeze(2) * self.scales).flatten(1)
+        angles = obs @ self.projection
         return torch.cat([obs, angles.sin(), angles.cos()], dim=1)
 
-    def encode_into(self, obs: torch.Tensor, out: torch.Tensor) -> None:
-        """``forward(obs)`` written into ``out`` (rows of ``out_dim``), with no new tensors."""
-        d, k, m, rows = self.in_dim, self.frequencies, len(self.inputs), obs.shape[0]
-        selected = self._selected.get(rows)
-        if selected is None or selected.device != obs.device:
-            selected = self._selected[rows] = torch.empty(rows, m, dtype=obs.dtype, device=obs.device)
-        torch.index_select(obs, 1, self.index, out=selected)
-        out[:, :d].copy_(obs)
-        sin, cos = out[:, d : d + m * k].view(rows, m, k), out[:, d + m * k :].view(rows, m, k)
-        torch.mul(selected.unsqueeze(2), self.scales, out=sin)
-        cos.copy_(sin).cos_()
-        sin.sin_()
+    def encode_into(self, out: torch.Tensor) -> None:
+        """``forward`` of the observations already in ``out[:, :in_dim]``, written into the rest of
+        ``out`` (rows of ``out_dim``) with no new tensors: three ops."""
+        d, rows, width = self.in_dim, out.shape[0], self.projection.shape[1]
+        angles = self._angles.get(rows)
+        if angles is None or angles.device != out.device:
+            angles = self._angles[rows] = torch.empty(rows, width, dtype=out.dtype, device=out.device)
+        torch.mm(out[:, :d], self.projection, out=angles)
+        torch.sin(angles, out=out[:, d : d + width])
+        torch.cos(angles, out=out[:, d + width :])
 
     def encode_numpy(self, obs: np.ndarray) -> np.ndarray:
         """``forward`` for one observation in numpy (the agent's fast acting path)."""
-        angles = (obs[list(self.inputs), None] * self.scales.numpy()).ravel()
-        return np.concatenate([obs, np.sin(angles), np.cos(angles)])
+        angles = obs @ self._np_projection
+        return np.concatenate((obs, np.sin(angles), np.cos(angles)))
 
     def inputs_mask(self) -> int:
         """The encoded inputs as a bit mask (bit ``i``: input ``i``), as a model file keeps them."""
