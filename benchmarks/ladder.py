@@ -23,18 +23,17 @@ from _runs import print_table, run_training, save_rows  # noqa: E402  (run as a 
 
 ROOT = Path(__file__).resolve().parents[1]
 RUNS = ROOT / "runs" / "ladder"
+VARIANTS = ("ShapeSort-v0", "ShapeSort6-v0", "ShapeSortSize-v0", "ShapeSortQueue-v0", "ShapeSortTexture-v0")
 #: (variant, learner name, extra training settings)
 ARMS = [
-    ("ShapeSort-v0", "default", {}),
-    ("ShapeSort6-v0", "default", {}),
-    ("ShapeSortSize-v0", "default", {}),
-    # the default learner before its learning-rate anneal: the greedy policy swings between rounds
-    ("ShapeSortSize-v0", "constant-lr", {"lr_end_factor": 1.0}),
-    ("ShapeSortSize-v0", "curriculum", {"curriculum": True}),
-    ("ShapeSortQueue-v0", "default", {}),
-    ("ShapeSortTexture-v0", "default", {}),
-    ("ShapeSortTexture-v0", "constant-lr", {"lr_end_factor": 1.0}),
-    ("ShapeSortTexture-v0", "curriculum", {"curriculum": True}),
+    *((variant, "default", {}) for variant in VARIANTS),
+    # the default before its Fourier features (--fourier 4): the network reads x / 800 raw
+    *((variant, "raw-inputs", {"fourier": 0}) for variant in VARIANTS),
+    # and before its learning-rate anneal too: the greedy policy swings between rounds
+    ("ShapeSortSize-v0", "raw-constant-lr", {"fourier": 0, "lr_end_factor": 1.0}),
+    ("ShapeSortTexture-v0", "raw-constant-lr", {"fourier": 0, "lr_end_factor": 1.0}),
+    ("ShapeSortSize-v0", "raw-curriculum", {"fourier": 0, "curriculum": True}),
+    ("ShapeSortTexture-v0", "raw-curriculum", {"fourier": 0, "curriculum": True}),
 ]
 PENDING = {
     "ShapeSortContinuous-v0": "continuous actions: SAC in the actor-critic table",
@@ -118,30 +117,28 @@ def _final_level(variant: str, seed: int, row: dict | None = None) -> str:
     from shapesort.registration import task_of
 
     try:
-        level = read_checkpoint(RUNS / variant / "curriculum" / f"seed{seed}" / "checkpoint.pt").level
+        level = read_checkpoint(RUNS / variant / "raw-curriculum" / f"seed{seed}" / "checkpoint.pt").level
     except (OSError, CheckpointError):
         return "?"
     return f"{level} of {task_of(f'shapesort/{variant}').stages}"
 
 
-def curriculum_effect(rows: list[dict]) -> list[str]:
+def curriculum_effect(rows: list[dict], base: str = "raw-inputs", with_it: str = "raw-curriculum") -> list[str]:
     """A line per variant run both ways: the curriculum's solved seeds and median final greedy
-    return against the default's."""
+    return against the same learner's without it."""
     lines = []
     for variant in dict.fromkeys(r["variant"] for r in rows):
-        arms = {
-            a: [r for r in rows if r["variant"] == variant and r["learner"] == a] for a in ("default", "curriculum")
-        }
+        arms = {a: [r for r in rows if r["variant"] == variant and r["learner"] == a] for a in (base, with_it)}
         if not all(arms.values()):
             continue
         solved = {a: sum(r["stopped_by"] == "target" for r in arm) for a, arm in arms.items()}
         final = {a: statistics.median(r["greedy_return"] for r in arm) for a, arm in arms.items()}
-        levels = [_final_level(variant, r["seed"], r) for r in arms["curriculum"]]
+        levels = [_final_level(variant, r["seed"], r) for r in arms[with_it]]
         lines.append(
-            f"{variant}: with --curriculum {solved['curriculum']}/{len(arms['curriculum'])} solved and a median "
-            f"final greedy return of {final['curriculum']:.1f}, against {solved['default']}/{len(arms['default'])} "
-            f"and {final['default']:.1f} without ({final['curriculum'] - final['default']:+.1f}); the level each "
-            f"curriculum run had reached at its end: {', '.join(levels)}."
+            f"{variant}: {with_it} {solved[with_it]}/{len(arms[with_it])} solved with a median final greedy "
+            f"return of {final[with_it]:.1f}, against {solved[base]}/{len(arms[base])} and {final[base]:.1f} for "
+            f"{base} ({final[with_it] - final[base]:+.1f}); the level each curriculum run had reached at its "
+            f"end: {', '.join(levels)}."
         )
     return lines
 

@@ -203,7 +203,7 @@ def curves() -> Path:
 
 def ladder_curves() -> Path | None:
     """Greedy return over the best possible against env steps, for the variants that need more
-    than v0, with and without the curriculum (the runs of benchmarks/ladder.py)."""
+    than v0, for the default and for the default on raw inputs (the runs of benchmarks/ladder.py)."""
     sys.path.insert(0, str(ROOT / "src"))
     from shapesort.plot import plot_greedy_curves
 
@@ -213,7 +213,7 @@ def ladder_curves() -> Path | None:
     groups = {}
     for variant, learner, _ in ARMS:
         seeds = sorted((ROOT / "runs" / "ladder" / variant / learner).glob("seed*"))
-        if variant != "ShapeSort-v0":
+        if variant != "ShapeSort-v0" and learner in ("default", "raw-inputs"):
             groups[f"{variant}, {learner}"] = seeds
     if not all(groups.values()):  # some runs are not in this checkout: keep the figure made with them
         return None
