@@ -3,14 +3,14 @@
     python benchmarks/throughput.py [--steps 6000] [--repeats 3]
 
 Measured in one process, alternating, with one torch thread each:
-- ceiling: one update alone (a batch-64 sample from a full 50k buffer of real transitions,
-  plus the Double DQN gradient step with the hand-derived backward pass), the most steps per
-  second any loop with that update can reach; beside it, the same through autograd, the
-  update of shapesort 0.1.0;
+- ceiling: one update alone of the default's network (a batch-64 sample from a full 50k buffer
+  of real transitions, plus the Double DQN gradient step with the hand-derived backward pass),
+  the most steps per second any loop with that update can reach; beside it, the same network
+  through autograd, as shapesort 0.1.0 updated (0.1.0's network had no Fourier features);
 - shapesort: the real training loop (``train()``): acting, env step, replay, the update, the
   target sync, a greedy evaluation and an atomic checkpoint after every episode;
-- SB3: Stable-Baselines3's DQN with the same network (256-256), batch, buffer, update ratio
-  and target sync (needs ``pip install stable-baselines3``; skipped with a note otherwise).
+- SB3: Stable-Baselines3's DQN with the same hidden layers (256-256) on the raw observation,
+  batch, buffer, update ratio and target sync (needs ``pip install stable-baselines3``; skipped with a note otherwise).
 Both learners run with a fixed epsilon of 0.05, so both pay for a forward pass on 95% of the
 steps. Prints medians over the repeats, and the medians of the per-repeat ratios.
 """
@@ -31,6 +31,7 @@ import shapesort
 from shapesort.agent import DoubleDQNAgent
 from shapesort.config import TrainConfig
 from shapesort.replay import ReplayBuffer
+from shapesort.task import task_of
 from shapesort.trainer import train
 
 
@@ -55,7 +56,9 @@ def filled_buffer() -> ReplayBuffer:
 def update_rate(buf: ReplayBuffer, n: int, *, autograd: bool) -> float:
     """Updates per second, sampling included: the most env steps per second at one update a step."""
     torch.manual_seed(0)
-    agent = DoubleDQNAgent(seed=0, gamma=0.9, autograd=autograd)
+    default = TrainConfig()  # the default's network: the paper's MLP on Fourier features of the stage and x
+    scalars = task_of(default.env).scalar_inputs
+    agent = DoubleDQNAgent(seed=0, gamma=0.9, autograd=autograd, fourier=default.fourier, fourier_inputs=scalars)
     for _ in range(200):
         agent.update(buf.sample(64))
     start = time.perf_counter()
@@ -118,7 +121,7 @@ def main() -> None:
     print(f"torch {torch.__version__}, 1 thread, {args.steps} env steps per run, {args.repeats} runs each")
     rows = [
         ("update alone, hand-derived backward (the ceiling)", "ceiling"),
-        ("update alone, autograd (0.1.0's update)", "autograd"),
+        ("update alone, autograd (as 0.1.0 updated)", "autograd"),
         ("shapesort train()", "shapesort"),
     ] + ([("SB3 DQN", "sb3")] if have_sb3 else [])
     print("| loop | steps/s (median) | runs |")
