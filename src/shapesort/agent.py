@@ -19,7 +19,7 @@ import torch
 from torch import nn
 
 from shapesort.manual_update import ManualUpdate, supports
-from shapesort.networks import ConvQNetwork, FourierFeatures, QNetwork, build_network
+from shapesort.networks import ConvQNetwork, FourierFeatures, QNetwork, build_network, inputs_mask
 from shapesort.replay import Batch
 
 __all__ = [
@@ -146,7 +146,7 @@ class DoubleDQNAgent:
         shape = (obs_dim,) if obs_shape is None else tuple(obs_shape)
         arch = {"n_actions": n_actions, "hidden": hidden, "dueling": int(dueling), "fourier": int(fourier)}
         if fourier and fourier_inputs is not None:
-            arch["fourier_inputs"] = sum(1 << int(i) for i in set(fourier_inputs))
+            arch["fourier_inputs"] = inputs_mask(fourier_inputs)
         arch.update({"obs_dim": shape[0]} if len(shape) == 1 else dict(zip(("height", "width", "channels"), shape)))
         self.policy_net, self.target_net = build_network(arch), build_network(arch)
         self.policy_net.to(self.device)

@@ -65,11 +65,16 @@ class FourierFeatures(nn.Module):
 
     def inputs_mask(self) -> int:
         """The encoded inputs as a bit mask (bit ``i``: input ``i``), as a model file keeps them."""
-        return sum(1 << i for i in self.inputs)
+        return inputs_mask(self.inputs)
+
+
+def inputs_mask(inputs: Sequence[int]) -> int:
+    """Input indices as the bit mask that a model file's ``fourier_inputs`` keeps."""
+    return sum(1 << int(i) for i in set(inputs))
 
 
 def mask_inputs(mask: int) -> tuple[int, ...]:
-    """The input indices of :meth:`FourierFeatures.inputs_mask`."""
+    """The input indices of :func:`inputs_mask`."""
     return tuple(i for i in range(mask.bit_length()) if mask >> i & 1)
 
 
