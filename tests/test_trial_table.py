@@ -50,21 +50,63 @@ def test_trial_table_accounts_for_loops_that_forfeit_the_rest_of_the_episode():
     assert m.truncated_episodes > 200
 
 
-def test_tables_reuse_their_envs_and_still_match_a_fresh_build(monkeypatch):
+def test_played_tables_reuse_their_envs_and_still_match_a_fresh_build(monkeypatch):
+    # frames take this path; vectors the rules' (the test below holds the two equal)
     import shapesort.trial_table as tt
     from shapesort.baselines import oracle_for
     from shapesort.task import SortTask
 
     size = {"attributes": ("shape", "color", "size")}
     always_left = lambda obs: np.zeros(len(obs), dtype=int)  # noqa: E731
-    greedy_trial_table(always_left, size)  # leaves every cached env mid-trial, at the wall
-    greedy_trial_table(always_left, {"n_bins": 6})
-    reused = greedy_trial_table(oracle_for(SortTask(("shape", "color", "size"))), size)
+    tt._played_table(always_left, size, None)  # leaves every cached env mid-trial, at the wall
+    tt._played_table(always_left, {"n_bins": 6}, None)
+    reused = tt._played_table(oracle_for(SortTask(("shape", "color", "size"))), size, None)
     assert len(tt._ENV_CACHE) >= 2
     monkeypatch.setattr(tt, "_ENV_CACHE", {})
-    fresh = greedy_trial_table(oracle_for(SortTask(("shape", "color", "size"))), size)
+    fresh = tt._played_table(oracle_for(SortTask(("shape", "color", "size"))), size, None)
     assert reused.solved and np.array_equal(reused.returns, fresh.returns)
     assert np.array_equal(reused.steps, fresh.steps)
     for n_bins in (3, 5, 6, 2, 4):  # more kinds than the cache keeps: the oldest go
-        greedy_trial_table(always_left, {"n_bins": n_bins})
+        tt._played_table(always_left, {"n_bins": n_bins}, None)
     assert len(tt._ENV_CACHE) == tt._ENV_CACHE_SIZE
+
+
+def _hashed_policy(salt: int):
+    """Deterministic and arbitrary: the action is a hash of the observation's bytes."""
+
+    def policy(obs):
+        return np.array([hash((salt, row.tobytes())) % 3 for row in obs])
+
+    return policy
+
+
+@pytest.mark.parametrize(
+    "kwargs, level",
+    [({}, None), ({}, 1), ({"n_bins": 6}, None), ({"attributes": ("shape", "color", "size")}, 2),
+     ({"attributes": ("shape", "color", "size", "texture")}, None)],
+)  # fmt: skip
+def test_the_rules_table_shows_the_policy_what_the_envs_would_and_scores_the_same(kwargs, level):
+    import shapesort.trial_table as tt
+    from shapesort.agent import DoubleDQNAgent
+    from shapesort.baselines import oracle_for
+    from shapesort.task import task_of
+
+    task = task_of("shapesort/ShapeSort-v0", kwargs)
+    agents = [DoubleDQNAgent(seed=s, gamma=0.9, obs_dim=task.obs_dim, fourier=4, fourier_inputs=task.scalar_inputs)
+              for s in range(3)]  # fmt: skip
+    policies = [oracle_for(task), _hashed_policy(0), _hashed_policy(1), *(a.greedy_actions for a in agents)]
+    policies += [lambda obs: np.full(len(obs), a) for a in (0, 1, 2)]  # the walls, and drops at once
+    for policy in policies:
+        seen: dict[str, list[np.ndarray]] = {"rules": [], "played": []}
+
+        def recording(name):
+            return lambda obs: (seen[name].append(obs.copy()), policy(obs))[1]
+
+        rules = tt._table_from_rules(recording("rules"), task, level)
+        played = tt._played_table(recording("played"), kwargs, level)
+        assert len(seen["rules"]) == len(seen["played"])
+        assert all(a.dtype == b.dtype and a.tobytes() == b.tobytes() for a, b in zip(seen["rules"], seen["played"]))
+        for name in ("returns", "steps", "unfinished"):
+            assert np.array_equal(getattr(rules, name), getattr(played, name)), name
+        assert rules.trial_best == played.trial_best
+    assert tt.greedy_trial_table is not None and tt.greedy_trial_table(policies[0], kwargs, level).solved

@@ -4,7 +4,9 @@ A greedy policy is deterministic and every trial starts at x = 400, so the outco
 possible object (16 in v0) decides every greedy episode. The trainer scores its policy this
 way after every round; the evaluator plays sampled episodes instead. In the queue variant an
 object starts where the last one was dropped and the observation shows the queue, so no
-table is exact there: :func:`greedy_score` plays a fixed set of episodes instead.
+table is exact there: :func:`greedy_score` plays a fixed set of episodes instead. Vector
+observations are played on the task's rules, which show the policy the same rows as envs
+would; frames are played through envs.
 """
 
 from __future__ import annotations
@@ -17,7 +19,22 @@ from typing import Any
 import numpy as np
 
 from shapesort.env import ShapeSortEnv
-from shapesort.spec import DEFAULT_TRIALS, STEPS_PER_STAGE_LIMIT, TRIAL_BEST_RETURN, VARIANTS
+from shapesort.spec import (
+    BOTH_CORRECT_BONUS,
+    CORRECT_REWARD,
+    DEFAULT_TRIALS,
+    DROP,
+    ENV_ID,
+    LEFT,
+    MOVE_PX,
+    START_X,
+    STEPS_PER_STAGE_LIMIT,
+    TRIAL_BEST_RETURN,
+    VARIANTS,
+    WIDTH,
+    WRONG_REWARD,
+)
+from shapesort.task import SortTask, task_of
 
 Policy = Callable[[np.ndarray], np.ndarray]  # a batch of observations -> a batch of actions
 
@@ -76,10 +93,19 @@ def greedy_trial_table(
     stopped there and marked unfinished: the same outcome as running it to the step cap,
     found in a few steps instead.
     """
-    envs = _trial_envs(env_kwargs or {}, level)
-    task, level = envs[0].task, envs[0].level
+    kwargs = env_kwargs or {}
+    task = task_of(ENV_ID, kwargs)
     if task.queue:
         raise ValueError("no trial table is exact with a queue: use greedy_score")
+    if kwargs.get("obs_type", "vector") == "vector" and not kwargs.get("continuous"):
+        return _table_from_rules(policy, task, level)
+    return _played_table(policy, kwargs, level)
+
+
+def _played_table(policy: Policy, env_kwargs: dict[str, Any], level: int | None) -> TrialTable:
+    """The trials played through one env per object: any observation, frames included."""
+    envs = _trial_envs(env_kwargs, level)
+    task, level = envs[0].task, envs[0].level
     objects = task.objects()
     obs = np.stack([env.reset(seed=0, options=dict(zip(task.attributes, v)))[0] for env, v in zip(envs, objects)])
     n = len(objects)
@@ -107,6 +133,55 @@ def greedy_trial_table(
     shape = (task.n_bins,) * task.stages
     best = task.trial_best_return(level)
     return TrialTable(returns.reshape(shape), steps.reshape(shape), ~finished.reshape(shape), best)
+
+
+def _table_from_rules(policy: Policy, task: SortTask, level: int | None) -> TrialTable:
+    """The trials of vector observations, played on the task's rules instead of through envs.
+
+    Every step the policy sees the same rows, bit for bit, that ``_played_table``'s envs
+    would give it: each (stage, object)'s prebuilt row with x / 800, and a finished trial's
+    last observation. So the table is the same, without an env step's checks and info dict
+    per object: Texture's 256 objects took a quarter of its training time in those.
+    """
+    stages, objects = task.level(level), task.objects()
+    rows, x_index, bins, wall = task.stage_rows, task.x_index, task.grid_bins.tolist(), WIDTH // MOVE_PX
+    n, start = len(objects), START_X // MOVE_PX  # positions as grid indices, x / 20
+    stage, position, right_so_far = [0] * n, [start] * n, [True] * n
+    returns, steps, finished = [0.0] * n, [0] * n, [False] * n
+    visited = [{(0, start)} for _ in range(n)]
+    obs = rows[0].copy()
+    obs[:, x_index] = START_X / WIDTH
+    playing = list(range(n))
+    for _ in range(STEPS_PER_STAGE_LIMIT * stages):
+        actions = np.asarray(policy(obs)).tolist()
+        still_playing = []
+        for i in playing:
+            action, s, p = actions[i], stage[i], position[i]
+            steps[i] += 1
+            if action == DROP:
+                correct = bins[p] == objects[i][s]
+                right_so_far[i] = right_so_far[i] and correct
+                reward = CORRECT_REWARD if correct else WRONG_REWARD
+                if s + 1 == stages:  # the trial's last drop; its observation stays as it was
+                    returns[i] += (reward + BOTH_CORRECT_BONUS) if right_so_far[i] else reward
+                    finished[i] = True
+                    continue
+                returns[i] += reward
+                stage[i] = s = s + 1  # the same x, on the next conveyor
+            else:
+                position[i] = p = max(p - 1, 0) if action == LEFT else min(p + 1, wall)
+            obs[i] = rows[s, i]
+            obs[i, x_index] = p * MOVE_PX / WIDTH
+            if (s, p) not in visited[i]:  # else back at a (stage, x) it has visited: a loop
+                visited[i].add((s, p))
+                still_playing.append(i)
+        playing = still_playing
+        if not playing:
+            break
+    shape = (task.n_bins,) * task.stages
+    best = task.trial_best_return(level)
+    table = np.array(returns).reshape(shape), np.array(steps, dtype=np.int64).reshape(shape)
+    return TrialTable(*table, ~np.array(finished).reshape(shape), best)
 
 
 #: One env per object for each (kwargs, level) scored lately. The trainer scores its policy after
