@@ -33,6 +33,25 @@ def test_paper_preset_is_the_papers_values():
     assert set(PRESETS["paper"]) - {"stop_at_return", "stop_at_steps_ratio", "episodes"} <= set(FIXED_ON_RESUME)
 
 
+def test_the_auto_buffer_keeps_200k_vector_transitions_and_50k_frames(tiny, tmp_path):
+    from shapesort.training_run import TrainingRun
+
+    assert TrainConfig().buffer_size == "auto"
+    assert TrainConfig().replay_capacity((10,)) == 200_000
+    assert TrainConfig().replay_capacity((64, 64, 3)) == 50_000  # 24.6 kB a frame transition
+    assert TrainConfig(buffer_size=1000).replay_capacity((64, 64, 3)) == 1000
+    assert config_from_args(["--buffer-size", "auto"])[0].buffer_size == "auto"
+    assert config_from_args(["--buffer-size", "3000"])[0].buffer_size == 3000
+    for env, capacity in (("shapesort/ShapeSortTexture-v0", 200_000), ("shapesort/ShapeSortPixels-v0", 50_000)):
+        with TrainingRun(tiny(tmp_path / env[10:], env=env, buffer_size="auto"), tmp_path, start_time=0.0) as run:
+            assert run.buffer.capacity == capacity
+    # a run from before 'auto' wrote its 50,000, and resumes with it
+    saved = TrainConfig(buffer_size=50_000).to_dict()
+    assert resumed_config(saved, TrainConfig(), explicit=set()).buffer_size == 50_000
+    with pytest.raises(TrainingError, match="--buffer-size auto [(]checkpoint: 50000[)]"):
+        resumed_config(saved, TrainConfig(), {"buffer_size"})
+
+
 def test_the_fields_fixed_on_resume_are_the_learners():
     assert set(FIXED_ON_RESUME) == LEARNER | {"env", "env_kwargs", "curriculum", "curriculum_threshold"}
 

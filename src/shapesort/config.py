@@ -35,6 +35,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "lr": 1e-3,
         "lr_end_factor": 1.0,
         "fourier": 0,
+        "buffer_size": 50_000,
         "eps_decay": 0.98,
         "gamma": 0.99,
         "n_step": 1,
@@ -47,6 +48,11 @@ PRESETS: dict[str, dict[str, Any]] = {
     },
 }
 PRESET_CHOICES = tuple(PRESETS)
+
+#: ``buffer_size='auto'``. A frame transition takes 24.6 kB at 64x64, so frames keep the paper's
+#: 50,000 (1.2 GB); a vector one takes about 100 bytes, so 200,000 cost about 20 MB.
+AUTO_VECTOR_BUFFER = 200_000
+AUTO_FRAME_BUFFER = 50_000
 
 
 @options
@@ -137,8 +143,11 @@ class TrainConfig:
     with its square"""
     batch_size: int = setting(64, int, at_least(1), fixed=True)
     """minibatch size; larger gives smoother updates that cost more"""
-    buffer_size: int = setting(50_000, int, at_least(1), fixed=True)
-    """replay buffer capacity (transitions); larger keeps older, more varied experience"""
+    buffer_size: int | str = setting("auto", int, at_least(1), words=("auto",), metavar="N", fixed=True)
+    """replay buffer capacity in transitions ('auto': 200,000 for vector observations, 50,000 for
+    frames, which take 24.6 kB each at 64x64). Larger keeps older experience longer: a task with
+    many objects, such as Texture, then keeps the values of the objects it has not met lately,
+    at the cost of learning from staler moves (the paper: 50,000)"""
     eps_start: float = setting(1.0, float, between(0, 1), fixed=True)
     """initial epsilon (the share of random actions)"""
     eps_decay: float = setting(0.95, float, between(0, 1, open_low=True), fixed=True)
@@ -225,6 +234,12 @@ class TrainConfig:
         if self.gamma == "auto":
             return sorting_gamma(task_of(self.env, self.env_kwargs))
         return float(self.gamma)
+
+    def replay_capacity(self, obs_shape: tuple[int, ...]) -> int:
+        """The replay buffer's capacity: ``buffer_size``, with 'auto' worked out for the observation."""
+        if self.buffer_size == "auto":
+            return AUTO_FRAME_BUFFER if len(obs_shape) == 3 else AUTO_VECTOR_BUFFER
+        return int(self.buffer_size)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

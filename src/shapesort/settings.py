@@ -132,12 +132,13 @@ def expected(f: Field) -> str:
         words = "one of " + ", ".join(m["choices"])
     elif kind is bool:
         words = "true or false"
-    elif kind is int and bounds is not None and bounds[1] == ">= 1":
-        words = "a positive integer"
     else:
-        words = {int: "an integer", float: "a number", str: "a string", Path: "a path", dict: "a JSON object"}[kind]
-        if bounds is not None:
-            words += " " + bounds[1]
+        if kind is int and bounds is not None and bounds[1] == ">= 1":
+            words = "a positive integer"
+        else:
+            words = {int: "an integer", float: "a number", str: "a string", Path: "a path", dict: "a JSON object"}[kind]
+            if bounds is not None:
+                words += " " + bounds[1]
         if m.get("words"):
             words += (", " if m["optional"] else " or ") + ", ".join(m["words"])
     if m["positional"]:

@@ -104,14 +104,15 @@ class TrainingRun:
         )
         if config.per:
             self.buffer: ReplayBuffer = PrioritizedReplayBuffer(
-                capacity=config.buffer_size,
+                capacity=config.replay_capacity(obs_shape),
                 obs_shape=obs_shape,
                 seed=int(buffer_seed),
                 alpha=config.per_alpha,
                 eps=config.per_eps,
             )
         else:
-            self.buffer = ReplayBuffer(capacity=config.buffer_size, obs_shape=obs_shape, seed=int(buffer_seed))
+            capacity = config.replay_capacity(obs_shape)
+            self.buffer = ReplayBuffer(capacity=capacity, obs_shape=obs_shape, seed=int(buffer_seed))
         self.collectors = [
             NStepCollector(self.buffer, n=config.n_step, gamma=config.discount) for _ in range(config.num_envs)
         ]
