@@ -24,16 +24,24 @@ from _runs import print_table, run_training, save_rows  # noqa: E402  (run as a 
 ROOT = Path(__file__).resolve().parents[1]
 RUNS = ROOT / "runs" / "ladder"
 VARIANTS = ("ShapeSort-v0", "ShapeSort6-v0", "ShapeSortSize-v0", "ShapeSortQueue-v0", "ShapeSortTexture-v0")
+#: How the raw-input rows ran: 0.1.0's network inputs, and the paper's 50k buffer.
+RAW = {"fourier": 0, "buffer_size": 50_000}
 #: (variant, learner name, extra training settings)
 ARMS = [
     *((variant, "default", {}) for variant in VARIANTS),
-    # the default before its Fourier features (--fourier 4): the network reads x / 800 raw
-    *((variant, "raw-inputs", {"fourier": 0}) for variant in VARIANTS),
+    # the default before its Fourier features (--fourier 4) and its 200k buffer: the network
+    # reads x / 800 raw
+    *((variant, "raw-inputs", RAW) for variant in VARIANTS),
     # and before its learning-rate anneal too: the greedy policy swings between rounds
-    ("ShapeSortSize-v0", "raw-constant-lr", {"fourier": 0, "lr_end_factor": 1.0}),
-    ("ShapeSortTexture-v0", "raw-constant-lr", {"fourier": 0, "lr_end_factor": 1.0}),
-    ("ShapeSortSize-v0", "raw-curriculum", {"fourier": 0, "curriculum": True}),
-    ("ShapeSortTexture-v0", "raw-curriculum", {"fourier": 0, "curriculum": True}),
+    ("ShapeSortSize-v0", "raw-constant-lr", {**RAW, "lr_end_factor": 1.0}),
+    ("ShapeSortTexture-v0", "raw-constant-lr", {**RAW, "lr_end_factor": 1.0}),
+    ("ShapeSortSize-v0", "raw-curriculum", {**RAW, "curriculum": True}),
+    ("ShapeSortTexture-v0", "raw-curriculum", {**RAW, "curriculum": True}),
+    # the default before its 200k buffer (--buffer-size auto): the same runs below 50k env steps
+    *((v, "buffer-50k", {"buffer_size": 50_000}) for v in VARIANTS[2:]),
+    # probes of what might solve Texture: more frequencies, and a learning rate that anneals lower
+    *((v, "fourier-8", {"fourier": 8}) for v in ("ShapeSort-v0", "ShapeSortSize-v0")),
+    *((v, "lr-end-0.03", {"lr_end_factor": 0.03}) for v in ("ShapeSort-v0", "ShapeSort6-v0", "ShapeSortTexture-v0")),
 ]
 PENDING = {
     "ShapeSortContinuous-v0": "continuous actions: SAC in the actor-critic table",

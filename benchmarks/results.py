@@ -45,8 +45,8 @@ BENCHMARKS = {
     # `python benchmarks/tune_default.py --seeds 3 --save FILE` runs it again
     "tune_default": ["tune_default.py", "--from-json", str(DATA / "tune_default.json")],
     "long_run": ["long_run.py"],
-    # the ladder (45 runs, about 1.5 hours two at a time) and the actor-critic baselines (about 30 minutes) are
-    # re-tabled from their saved rows; `python benchmarks/ladder.py --seeds 5 --cap 150000 --save FILE`
+    # the ladder (about 90 runs, several hours two at a time) and the actor-critic baselines (about 30 minutes)
+    # are re-tabled from their saved rows; `python benchmarks/ladder.py --seeds 5 --cap 150000 --save FILE`
     # and `python benchmarks/actor_critic.py --save FILE` run them again
     "ladder": ["ladder.py", "--from-json", str(DATA / "ladder.json")],
     "actor_critic": ["actor_critic.py", "--from-json", str(DATA / "actor_critic.json")],
@@ -213,9 +213,9 @@ def ladder_curves() -> Path | None:
     groups = {}
     for variant, learner, _ in ARMS:
         seeds = sorted((ROOT / "runs" / "ladder" / variant / learner).glob("seed*"))
-        if variant != "ShapeSort-v0" and learner in ("default", "raw-inputs"):
+        if variant != "ShapeSort-v0" and learner in ("default", "raw-inputs") and seeds:
             groups[f"{variant}, {learner}"] = seeds
-    if not all(groups.values()):  # some runs are not in this checkout: keep the figure made with them
+    if not groups:  # the runs are not in this checkout: keep the figure made with them
         return None
     title = "the ladder: greedy return / best (mean and 95% bootstrap interval over seeds)"
     return plot_greedy_curves(groups, ROOT / "docs" / "ladder_curves.png", title=title, normalize=True)

@@ -105,11 +105,13 @@ class TrainConfig:
     """also stop after the episode in which this many env steps is reached ('none': no cap)"""
     checkpoint_seconds: float = setting(10.0, float, at_least(0))
     """seconds of training between checkpoints (0: after every round); the run's end, Ctrl-C and
-    SIGTERM write one too, so only a kill -9 loses training, at most this much. Each checkpoint
-    of a full buffer is ~6 MB: every round would write gigabytes over a long run"""
+    SIGTERM write one too, so only a kill -9 loses training, at most this much. A checkpoint
+    holds the buffer, ~6 MB per 50k v0 transitions: every round would write gigabytes over a
+    long run"""
     checkpoint_buffer: bool = setting(True, bool)
     """keep the replay buffer in checkpoint.pt (needed for an exact resume; without it
-    checkpoints are ~6 MB smaller and a resume starts with an empty buffer)"""
+    checkpoints are ~6 MB per 50k v0 transitions smaller, and a resume starts with an empty
+    buffer)"""
     tensorboard: bool = setting(False, bool)
     """log return, accuracy, loss, epsilon, greedy return and steps/s to DIR/tensorboard
     (needs pip install tensorboard)"""
