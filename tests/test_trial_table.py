@@ -95,11 +95,11 @@ def test_the_rules_table_shows_the_policy_what_the_envs_would_and_scores_the_sam
     agents = [DoubleDQNAgent(seed=s, gamma=0.9, obs_dim=task.obs_dim, fourier=4, fourier_inputs=task.scalar_inputs)
               for s in range(3)]  # fmt: skip
     policies = [oracle_for(task), _hashed_policy(0), _hashed_policy(1), *(a.greedy_actions for a in agents)]
-    policies += [lambda obs: np.full(len(obs), a) for a in (0, 1, 2)]  # the walls, and drops at once
+    policies += [lambda obs, a=a: np.full(len(obs), a) for a in (0, 1, 2)]  # the walls, and drops at once
     for policy in policies:
         seen: dict[str, list[np.ndarray]] = {"rules": [], "played": []}
 
-        def recording(name):
+        def recording(name, seen=seen, policy=policy):
             return lambda obs: (seen[name].append(obs.copy()), policy(obs))[1]
 
         rules = tt._table_from_rules(recording("rules"), task, level)
