@@ -109,4 +109,4 @@ def test_the_rules_table_shows_the_policy_what_the_envs_would_and_scores_the_sam
         for name in ("returns", "steps", "unfinished"):
             assert np.array_equal(getattr(rules, name), getattr(played, name)), name
         assert rules.trial_best == played.trial_best
-    assert tt.greedy_trial_table is not None and tt.greedy_trial_table(policies[0], kwargs, level).solved
+    assert tt.greedy_trial_table(policies[0], kwargs, level).solved  # the oracle, by the path the trainer takes

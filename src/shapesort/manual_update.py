@@ -132,7 +132,6 @@ class ManualUpdate:
             "row_mean": new(1, hidden2),
             "mean": new(1),
         }
-
         # the obs half and the next_obs half of each [obs; next_obs] buffer, and the transposes
         for name in ("x", "h1", "h2", "q"):
             ws[name + "_obs"], ws[name + "_next"] = ws[name][:batch], ws[name][batch:]

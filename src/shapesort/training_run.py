@@ -102,16 +102,16 @@ class TrainingRun:
             device=self.device,
             seed=int(explore_seed),
         )
+        capacity = config.replay_capacity(obs_shape)
         if config.per:
             self.buffer: ReplayBuffer = PrioritizedReplayBuffer(
-                capacity=config.replay_capacity(obs_shape),
+                capacity=capacity,
                 obs_shape=obs_shape,
                 seed=int(buffer_seed),
                 alpha=config.per_alpha,
                 eps=config.per_eps,
             )
         else:
-            capacity = config.replay_capacity(obs_shape)
             self.buffer = ReplayBuffer(capacity=capacity, obs_shape=obs_shape, seed=int(buffer_seed))
         self.collectors = [
             NStepCollector(self.buffer, n=config.n_step, gamma=config.discount) for _ in range(config.num_envs)

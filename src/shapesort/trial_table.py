@@ -144,7 +144,8 @@ def _table_from_rules(policy: Policy, task: SortTask, level: int | None) -> Tria
     per object: Texture's 256 objects took a quarter of its training time in those.
     """
     stages, objects = task.level(level), task.objects()
-    rows, x_index, bins, wall = task.stage_rows, task.x_index, task.grid_bins.tolist(), WIDTH // MOVE_PX
+    rows, x_index, bins = task.stage_rows, task.x_index, task.grid_bins.tolist()
+    wall = len(bins) - 1  # the task's grid: x = 0, 20, ..., 800
     n, start = len(objects), START_X // MOVE_PX  # positions as grid indices, x / 20
     stage, position, right_so_far = [0] * n, [start] * n, [True] * n
     returns, steps, finished = [0.0] * n, [0] * n, [False] * n
