@@ -1,16 +1,19 @@
 """The six commands and ``python -m shapesort``: exit codes, one-line errors, what goes to
 stdout (results, and with --json exactly one JSON object) and what goes to stderr."""
 
+import gc
 import json
 import shutil
 import subprocess
 import sys
+import weakref
 from dataclasses import fields
 from pathlib import Path
 
 import pytest
 
 from conftest import modules_loaded_by
+from shapesort.cli import collector_paused
 from shapesort.cli import eval as eval_cli
 from shapesort.cli import play as play_cli
 from shapesort.cli import plot as plot_cli
@@ -264,3 +267,34 @@ def test_the_train_help_loads_no_torch():
     """--help answers at once: the parser comes from the config, which needs no torch."""
     code = "from shapesort.cli.train import build_parser\nbuild_parser().format_help()"
     assert modules_loaded_by(code, "torch", "shapesort.config") == ["shapesort.config"]
+
+
+class _Node:
+    pass
+
+
+def _a_garbage_cycle() -> weakref.ref:
+    node = _Node()
+    node.itself = node  # only the cyclic collector can free it
+    return weakref.ref(node)
+
+
+def test_collector_paused_freezes_what_the_block_made_and_no_older_garbage():
+    older = _a_garbage_cycle()
+    frozen_before = gc.get_freeze_count()
+    with collector_paused():
+        assert not gc.isenabled()
+        made = [_Node() for _ in range(100)]  # stands for the objects of the imported modules
+    assert gc.isenabled()
+    assert older() is None  # collected first: frozen, it would never be freed
+    assert gc.get_freeze_count() >= frozen_before + len(made)
+
+
+def test_collector_paused_leaves_a_disabled_collector_disabled():
+    gc.disable()
+    try:
+        with collector_paused():
+            pass
+        assert not gc.isenabled()
+    finally:
+        gc.enable()

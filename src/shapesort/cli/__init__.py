@@ -13,11 +13,14 @@ is built from them by one loop (:func:`shapesort.settings.add_options`).
 from __future__ import annotations
 
 import argparse
+import atexit
+import gc
 import json
 import math
 import os
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from typing import Any
 
 from shapesort.errors import ShapeSortError
@@ -27,8 +30,39 @@ def parser(prog: str, description: str) -> argparse.ArgumentParser:
     return argparse.ArgumentParser(prog=prog, description=description)
 
 
+@contextmanager
+def collector_paused() -> Iterator[None]:
+    """Python's cyclic garbage collector off while a block imports torch or matplotlib, and
+    what the block made frozen after it.
+
+    Those imports leave some 200k long-lived objects and next to no garbage. Left on, the
+    collector walks the growing heap again and again while they load (about 0.3 s of torch's
+    import on this project's 2-core CPU: benchmarks/startup.py), and again in training's first
+    full collections. Frozen, they are never walked again: Python's ``gc.freeze`` docs give
+    this disable, freeze, enable order. Training runs with the collector on.
+    """
+    was_enabled = gc.isenabled()
+    gc.collect()  # so that no garbage from before the block is frozen below
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.freeze()  # the imports' objects live as long as the process: never walk them again
+        if was_enabled:
+            gc.enable()
+
+
+def _skip_the_last_collections() -> None:
+    # As the interpreter exits it clears every module and runs the collector over what is
+    # left: with torch loaded, about 0.5 s of a command's wall time. The collector ignores
+    # frozen objects (gc.freeze), and a process that is ending has nothing to reclaim.
+    gc.freeze()
+
+
 def run(prog: str, body: Callable[[], int]) -> int:
     """``body()``, with every shapesort error as one line and exit 2, and Ctrl-C as exit 130."""
+    atexit.unregister(_skip_the_last_collections)  # once, however often a test calls main()
+    atexit.register(_skip_the_last_collections)
     try:
         return body()
     except ShapeSortError as err:

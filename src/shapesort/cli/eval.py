@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from shapesort.cli import parser, print_json, run
+from shapesort.cli import collector_paused, parser, print_json, run
 from shapesort.errors import RecordingError
 from shapesort.settings import add_options, at_least, check_fields, options, parse_options, setting
 
@@ -81,8 +81,9 @@ def format_report(metrics: EvalMetrics, model: Path | str, env_id: str = ENV_ID)
 
 
 def _evaluate(opts: EvalOptions) -> int:
-    from shapesort.evaluate import evaluate, find_model, load_policy, model_env
-    from shapesort.recording import check_recording, write_video
+    with collector_paused():
+        from shapesort.evaluate import evaluate, find_model, load_policy, model_env
+        from shapesort.recording import check_recording, write_video
 
     model, note = find_model(opts.model if opts.model is not None else Path("checkpoints"))
     if note is not None:

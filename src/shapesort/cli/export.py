@@ -8,7 +8,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from shapesort.cli import parser, print_json, run
+from shapesort.cli import collector_paused, parser, print_json, run
 from shapesort.settings import add_options, check_fields, options, parse_options, setting
 
 if TYPE_CHECKING:
@@ -59,7 +59,9 @@ def format_report(result: ExportResult) -> str:
 
 def _export(opts: ExportOptions) -> int:
     from shapesort.errors import ConfigError
-    from shapesort.export import check_out_path, export_policy, require_onnx
+
+    with collector_paused():
+        from shapesort.export import check_out_path, export_policy, require_onnx
 
     if opts.out is None:
         raise ConfigError("--out FILE is required: the .onnx file to write")

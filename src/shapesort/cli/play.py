@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 
-from shapesort.cli import parser, print_json, run
+from shapesort.cli import collector_paused, parser, print_json, run
 from shapesort.settings import add_options, at_least, check_fields, options, parse_options, setting
 from shapesort.spec import DEFAULT_TRIALS, ENV_ID, ENV_IDS, VARIANTS
 from shapesort.task import task_of
@@ -38,7 +38,8 @@ class PlayOptions:
 def _play(opts: PlayOptions) -> int:
     import io
 
-    from shapesort.play import play
+    with collector_paused():
+        from shapesort.play import play
 
     best = task_of(opts.env, opts.env_kwargs).best_return(opts.trials)
     try:

@@ -6,7 +6,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from shapesort.cli import parser, print_json, run
+from shapesort.cli import collector_paused, parser, print_json, run
 from shapesort.settings import add_options, at_least, check_fields, options, parse_options, setting
 
 PROG = "shapesort-plot"
@@ -36,7 +36,8 @@ def _plot(opts: PlotOptions) -> int:
 
     folders = opts.folders
     out = opts.out or (folders[0] / "learning_curve.png" if len(folders) == 1 else Path("curves.png"))
-    written = plot_runs(folders, out, smooth=opts.smooth, title=opts.title)
+    with collector_paused():  # matplotlib's import
+        written = plot_runs(folders, out, smooth=opts.smooth, title=opts.title)
     if opts.json:
         print_json({"png": str(written), "runs": [str(f) for f in folders]})
     else:

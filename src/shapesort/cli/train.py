@@ -9,7 +9,7 @@ from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
-from shapesort.cli import parser, print_json, run
+from shapesort.cli import collector_paused, parser, print_json, run
 from shapesort.config import PRESETS, TrainConfig, load_config_file
 from shapesort.errors import ConfigError
 from shapesort.settings import add_options
@@ -63,10 +63,11 @@ def _parse(argv: Sequence[str] | None) -> tuple[TrainConfig, set[str], bool]:
 
 
 def _train(config: TrainConfig, explicit: set[str], as_json: bool) -> int:
-    from shapesort.checkpoint import BEST_NAME, CHECKPOINT_NAME
-    from shapesort.plot import plot_runs
-    from shapesort.trainer import CONFIG_NAME, train
-    from shapesort.training_log import METRICS_NAME
+    with collector_paused():
+        from shapesort.checkpoint import BEST_NAME, CHECKPOINT_NAME
+        from shapesort.plot import plot_runs
+        from shapesort.trainer import CONFIG_NAME, train
+        from shapesort.training_log import METRICS_NAME
 
     result = train(config, explicit=explicit)
     folder = result.checkpoint_dir
@@ -78,7 +79,8 @@ def _train(config: TrainConfig, explicit: set[str], as_json: bool) -> int:
             file=sys.stderr,
         )
         return {"interrupt": 130, "sigterm": 143, "window": 0}[result.stopped_by]
-    curve = plot_runs([folder], folder / "learning_curve.png", title=f"{PROG}, seed {config.seed}")
+    with collector_paused():  # matplotlib's import, and a figure that the process outlives by moments
+        curve = plot_runs([folder], folder / "learning_curve.png", title=f"{PROG}, seed {config.seed}")
     if as_json:
         print_json(_summary(result, curve))
         return 0
