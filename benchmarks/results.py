@@ -41,6 +41,7 @@ BENCHMARKS = {
     "env_speed": ["env_speed.py"],
     "soak": ["soak.py"],
     "startup": ["startup.py", "--repeats", "5"],
+    "where_time_goes": ["where_time_goes.py", "--steps", "6000", "--repeats", "3"],
     # the sweep behind the default takes about 40 minutes: its saved rows are re-tabled here, and
     # `python benchmarks/tune_default.py --seeds 3 --save FILE` runs it again
     "tune_default": ["tune_default.py", "--from-json", str(DATA / "tune_default.json")],

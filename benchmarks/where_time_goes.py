@@ -1,0 +1,173 @@
+"""Where the time goes: a training step's parts, acting with cold caches, and a whole command.
+
+    python benchmarks/where_time_goes.py [--steps 6000] [--repeats 3]
+
+- A step: ``train()`` as throughput.py runs it (a fixed epsilon of 0.05, one torch thread),
+  with a timer around each part of the loop. Each timer adds about a microsecond to the call it
+  wraps, and "the rest" is the loop's own code.
+- Acting: one greedy action with the weights in this core's caches, and after 8 MB has been
+  streamed through them, as the update's working set does between two steps.
+- A command: ``shapesort-train --seed 0`` in a fresh process, split at the call to ``train()``,
+  its return, the end of the closing plot, and the process's exit.
+
+Prints medians over the repeats.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections import defaultdict
+
+import numpy as np
+import torch
+
+from shapesort import replay, training_run
+from shapesort.agent import DoubleDQNAgent
+from shapesort.config import TrainConfig
+from shapesort.env import ShapeSortEnv
+from shapesort.task import task_of
+from shapesort.trainer import train
+
+#: (owner, method, label) of the loop's parts; the update and the sampling are inside _learn
+PARTS = [
+    (DoubleDQNAgent, "update", "the update (hand-derived backward)"),
+    (replay.ReplayBuffer, "sample", "sampling a batch of 64"),
+    (DoubleDQNAgent, "act", "acting (epsilon-greedy)"),
+    (training_run.TrainingRun, "_evaluate_greedy", "the greedy trial table, once a round"),
+    (ShapeSortEnv, "step", "the env step"),
+    (replay.NStepCollector, "add", "a transition into the buffer"),
+    (DoubleDQNAgent, "sync_target", "the target sync"),
+    (training_run.TrainingRun, "checkpoint", "checkpoints"),
+]
+
+
+def _timed(seconds: defaultdict, label: str, method):
+    @functools.wraps(method)
+    def wrapper(*args, **kwargs):
+        start = time.perf_counter()
+        try:
+            return method(*args, **kwargs)
+        finally:
+            seconds[label] += time.perf_counter() - start
+
+    return wrapper
+
+
+def step_parts(steps: int) -> dict[str, float]:
+    """Microseconds per env step of each part of one train() run, and of the whole run."""
+    seconds: defaultdict = defaultdict(float)
+    originals = [(owner, name, getattr(owner, name)) for owner, name, _ in PARTS]
+    for (owner, name, label), (_, _, method) in zip(PARTS, originals):
+        setattr(owner, name, _timed(seconds, label, method))
+    try:
+        with tempfile.TemporaryDirectory() as folder:
+            cfg = TrainConfig(episodes=10**9, max_env_steps=steps, stop_at_return=None, eps_start=0.05, eps_min=0.05,
+                              checkpoint_dir=folder, progress=False, device="cpu", seed=0)  # fmt: skip
+            result = train(cfg)
+    finally:
+        for owner, name, method in originals:
+            setattr(owner, name, method)
+    per_step = {label: seconds[label] / result.env_steps * 1e6 for _, _, label in PARTS}
+    per_step["the rest"] = result.wall_seconds / result.env_steps * 1e6 - sum(per_step.values())
+    per_step["a whole step"] = result.wall_seconds / result.env_steps * 1e6
+    return per_step
+
+
+def acting(calls: int = 3000) -> tuple[float, float]:
+    """Microseconds per greedy action with warm caches, and after streaming 8 MB through them."""
+    default = TrainConfig()
+    agent = DoubleDQNAgent(
+        seed=0, gamma=0.9, fourier=default.fourier, fourier_inputs=task_of(default.env).scalar_inputs
+    )
+    obs = np.zeros(10, dtype=np.float32)
+    obs[[0, 3, 7]] = 1.0
+    obs[9] = 0.5
+    stream = np.ones(2_000_000, dtype=np.float32)
+    result = []
+    for cold in (False, True):
+        total = 0.0
+        for _ in range(calls):
+            if cold:
+                stream.sum()
+            start = time.perf_counter()
+            agent.greedy_action(obs)
+            total += time.perf_counter() - start
+        result.append(total / calls * 1e6)
+    return result[0], result[1]
+
+
+_CHILD = r"""
+import json, sys, time
+stamps = {}
+import shapesort.cli.train as cli
+def stamped(name, function):
+    def wrapper(*args, **kwargs):
+        stamps.setdefault(name + " called", time.time())
+        try:
+            return function(*args, **kwargs)
+        finally:
+            stamps[name + " returned"] = time.time()
+    return wrapper
+import shapesort.trainer, shapesort.plot
+shapesort.trainer.train = stamped("train", shapesort.trainer.train)
+shapesort.plot.plot_runs = stamped("plot", shapesort.plot.plot_runs)
+import atexit
+atexit.register(lambda: print(json.dumps(stamps), flush=True))  # registered before main's: runs after it
+code = cli.main(sys.argv[1:])
+"""
+
+
+def command_phases() -> dict[str, float]:
+    """Seconds of each phase of one ``shapesort-train --seed 0`` (a fresh process)."""
+    with tempfile.TemporaryDirectory() as folder:
+        start = time.time()
+        out = subprocess.run([sys.executable, "-c", _CHILD, "--seed", "0", "--checkpoint-dir", folder, "--no-progress"],
+                             capture_output=True, text=True, check=True)  # fmt: skip
+        end = time.time()
+    stamps = json.loads(out.stdout.strip().splitlines()[-1])
+    return {
+        "launch to train() (the imports)": stamps["train called"] - start,
+        "train()": stamps["train returned"] - stamps["train called"],
+        "the closing plot (matplotlib's import included)": stamps["plot returned"] - stamps["plot called"],
+        "the rest, and the interpreter's exit": end - stamps["plot returned"],
+        "the whole command": end - start,
+    }
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--steps", type=int, default=6000, help="env steps of each timed train() run")
+    p.add_argument("--repeats", type=int, default=3)
+    args = p.parse_args()
+    torch.set_num_threads(1)
+    torch.set_flush_denormal(True)  # as train() runs
+    step_parts(500)  # warm-up: imports and first-call costs
+    runs = [step_parts(args.steps) for _ in range(args.repeats)]
+    print(f"torch {torch.__version__}, 1 thread, {args.steps} env steps per run, median of {args.repeats} runs")
+    print("| part of a training step | us per env step |")
+    print("|---|---|")
+    for label in runs[0]:
+        print(f"| {label} | {statistics.median(r[label] for r in runs):.1f} |")
+    warm, cold = zip(*(acting() for _ in range(args.repeats)))
+    print("Acting, alone:")
+    print("| one greedy action | us |")
+    print("|---|---|")
+    print(f"| weights in the caches | {statistics.median(warm):.1f} |")
+    print(f"| after 8 MB through the caches | {statistics.median(cold):.1f} |")
+    phases = [command_phases() for _ in range(args.repeats)]
+    print("A whole command, from the parent's clock and stamps taken in the child:")
+    print("| phase of `shapesort-train --seed 0` | seconds |")
+    print("|---|---|")
+    for label in phases[0]:
+        print(f"| {label} | {statistics.median(r[label] for r in phases):.2f} |")
+
+
+if __name__ == "__main__":
+    main()
