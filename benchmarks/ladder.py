@@ -42,6 +42,9 @@ ARMS = [
     # probes of what might solve Texture: more frequencies, and a learning rate that anneals lower
     *((v, "fourier-8", {"fourier": 8}) for v in ("ShapeSort-v0", "ShapeSortSize-v0")),
     *((v, "lr-end-0.03", {"lr_end_factor": 0.03}) for v in ("ShapeSort-v0", "ShapeSort6-v0", "ShapeSortTexture-v0")),
+    # the default's Texture runs plateau from about 200k env steps, at its floor of 2e-4: here
+    # the anneal runs on to 2e-5 at 300k, and the last 100k steps hold that
+    ("ShapeSortTexture-v0", "lr-2e-5-at-300k", {"lr_end_factor": 0.01, "lr_decay_steps": 300_000}),
 ]
 PENDING = {
     "ShapeSortContinuous-v0": "continuous actions: SAC in the actor-critic table",
