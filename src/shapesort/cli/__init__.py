@@ -37,8 +37,8 @@ def collector_paused() -> Iterator[None]:
 
     Those imports leave some 200k long-lived objects and next to no garbage. Left on, the
     collector walks the growing heap again and again while they load (about 0.3 s of torch's
-    import on this project's 2-core CPU: benchmarks/startup.py), and again in training's first
-    full collections. Frozen, they are never walked again: Python's ``gc.freeze`` docs give
+    import on this project's 2-core CPU, timed with the collector on and off), and again in
+    training's first full collections. Frozen, they are never walked again: Python's ``gc.freeze`` docs give
     this disable, freeze, enable order. Training runs with the collector on.
     """
     was_enabled = gc.isenabled()
