@@ -8,7 +8,7 @@ Measured in one process, alternating, with one torch thread each:
   the most steps per second any loop with that update can reach; beside it, the same network
   through autograd, as shapesort 0.1.0 updated (0.1.0's network had no Fourier features);
 - shapesort: the real training loop (``train()``): acting, env step, replay, the update, the
-  target sync, a greedy evaluation and an atomic checkpoint after every episode;
+  target sync, a greedy evaluation after every round and an atomic checkpoint every 10 s;
 - SB3: Stable-Baselines3's DQN with the same hidden layers (256-256) on the raw observation,
   batch, buffer, update ratio and target sync (needs ``pip install stable-baselines3``; skipped with a note otherwise).
 Both learners run with a fixed epsilon of 0.05, so both pay for a forward pass on 95% of the

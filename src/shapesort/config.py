@@ -164,7 +164,8 @@ class TrainConfig:
     values along the move chain faster, less often is steadier"""
     n_step: int = setting(1, int, at_least(1), fixed=True)
     """steps per bootstrapped return; more spreads rewards back faster but adds bias from
-    exploratory moves"""
+    exploratory moves (no off-policy correction), which lasts as long as the buffer keeps them:
+    pair it with a smaller --buffer-size"""
     updates_per_step: int = setting(1, int, at_least(1), fixed=True)
     """gradient updates per env step; more learns more per step, costs more time"""
     update_every: int = setting(1, int, at_least(1), fixed=True)
