@@ -67,20 +67,24 @@ def update_rate(buf: ReplayBuffer, n: int, *, autograd: bool) -> float:
     return n / (time.perf_counter() - start)
 
 
+def loop_config(n: int, folder: str) -> TrainConfig:
+    """The default preset for ``n`` env steps at a fixed epsilon of 0.05, with no stop target."""
+    return TrainConfig(
+        episodes=10**9,
+        max_env_steps=n,
+        stop_at_return=None,
+        eps_start=0.05,
+        eps_min=0.05,
+        checkpoint_dir=folder,
+        progress=False,
+        device="cpu",
+        seed=0,
+    )
+
+
 def shapesort_loop(n: int) -> float:
     with tempfile.TemporaryDirectory() as folder:
-        cfg = TrainConfig(
-            episodes=10**9,
-            max_env_steps=n,
-            stop_at_return=None,
-            eps_start=0.05,
-            eps_min=0.05,
-            checkpoint_dir=folder,
-            progress=False,
-            device="cpu",
-            seed=0,
-        )
-        result = train(cfg)
+        result = train(loop_config(n, folder))
         return result.env_steps / result.wall_seconds
 
 

@@ -27,6 +27,7 @@ from collections import defaultdict
 
 import numpy as np
 import torch
+from throughput import loop_config  # noqa: E402  (run as a script folder)
 
 from shapesort import replay, training_run
 from shapesort.agent import DoubleDQNAgent
@@ -68,9 +69,7 @@ def step_parts(steps: int) -> dict[str, float]:
         setattr(owner, name, _timed(seconds, label, method))
     try:
         with tempfile.TemporaryDirectory() as folder:
-            cfg = TrainConfig(episodes=10**9, max_env_steps=steps, stop_at_return=None, eps_start=0.05, eps_min=0.05,
-                              checkpoint_dir=folder, progress=False, device="cpu", seed=0)  # fmt: skip
-            result = train(cfg)
+            result = train(loop_config(steps, folder))
     finally:
         for owner, name, method in originals:
             setattr(owner, name, method)

@@ -38,8 +38,9 @@ def collector_paused() -> Iterator[None]:
     Those imports leave some 200k long-lived objects and next to no garbage. Left on, the
     collector walks the growing heap again and again while they load (about 0.3 s of torch's
     import on this project's 2-core CPU, timed with the collector on and off), and again in
-    training's first full collections. Frozen, they are never walked again: Python's ``gc.freeze`` docs give
-    this disable, freeze, enable order. Training runs with the collector on.
+    training's first full collections. Frozen, they are never walked again: Python's
+    ``gc.freeze`` docs give this disable, freeze, enable order. Training runs with the
+    collector on.
     """
     was_enabled = gc.isenabled()
     gc.collect()  # so that no garbage from before the block is frozen below
