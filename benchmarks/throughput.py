@@ -58,7 +58,9 @@ def update_rate(buf: ReplayBuffer, n: int, *, autograd: bool) -> float:
     torch.manual_seed(0)
     default = TrainConfig()  # the default's network: the paper's MLP on Fourier features of the stage and x
     scalars = task_of(default.env).scalar_inputs
-    agent = DoubleDQNAgent(seed=0, gamma=0.9, autograd=autograd, fourier=default.fourier, fourier_inputs=scalars)
+    agent = DoubleDQNAgent(
+        seed=0, gamma=0.9, autograd=autograd, fourier=default.fourier_frequencies, fourier_inputs=scalars
+    )
     for _ in range(200):
         agent.update(buf.sample(64))
     start = time.perf_counter()

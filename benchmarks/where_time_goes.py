@@ -83,7 +83,7 @@ def acting(calls: int = 3000) -> tuple[float, float]:
     """Microseconds per greedy action with warm caches, and after streaming 8 MB through them."""
     default = TrainConfig()
     agent = DoubleDQNAgent(
-        seed=0, gamma=0.9, fourier=default.fourier, fourier_inputs=task_of(default.env).scalar_inputs
+        seed=0, gamma=0.9, fourier=default.fourier_frequencies, fourier_inputs=task_of(default.env).scalar_inputs
     )
     obs = np.zeros(10, dtype=np.float32)
     obs[[0, 3, 7]] = 1.0

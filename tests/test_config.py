@@ -10,7 +10,8 @@ from shapesort.errors import ConfigError, ShapeSortError, TrainingError
 
 #: The learner's fields, which a resumed run may not change (the old train.LEARNER_FIELDS).
 LEARNER = {
-    "seed", "trials", "preset", "num_envs", "lr", "lr_end_factor", "lr_decay_steps", "gamma", "hidden",
+    "seed", "trials", "preset", "num_envs", "lr", "lr_end_factor", "lr_decay_steps", "lr_tail_factor",
+    "lr_tail_steps", "gamma", "hidden",
     "batch_size", "buffer_size", "eps_start",
     "eps_decay", "eps_min", "target_sync_episodes", "target_sync_steps", "n_step", "updates_per_step",
     "learning_starts", "loss", "trial_end_terminal", "update_every",
@@ -29,7 +30,7 @@ def test_paper_preset_is_the_papers_values():
     assert (cfg.target_sync_episodes, cfg.target_sync_steps, cfg.n_step) == (10, 0, 1)
     assert cfg.loss == "mse" and not cfg.trial_end_terminal and cfg.stop_at_return is None
     assert cfg.stop_at_steps_ratio is None  # the paper stops on nothing
-    assert cfg.fourier == 0 and cfg.lr_end_factor == 1.0  # the paper's raw inputs and constant rate
+    assert cfg.fourier == 0 and cfg.lr_end_factor == cfg.lr_tail_factor == 1.0  # raw inputs, a constant rate
     assert set(PRESETS["paper"]) - {"stop_at_return", "stop_at_steps_ratio", "episodes"} <= set(FIXED_ON_RESUME)
 
 
@@ -56,6 +57,15 @@ def test_the_fields_fixed_on_resume_are_the_learners():
     assert set(FIXED_ON_RESUME) == LEARNER | {"env", "env_kwargs", "curriculum", "curriculum_threshold"}
 
 
+def test_a_run_from_before_the_lr_tail_holds_its_rate_after_the_first_anneal(tmp_path):
+    saved = TrainConfig(env="shapesort/ShapeSortTexture-v0").to_dict()
+    del saved["lr_tail_factor"]  # as a run before the field wrote it
+    resumed = resumed_config(saved, TrainConfig(), explicit=set())
+    assert resumed.lr_tail_factor == 1.0 and resumed.learning_rate(400_000) == resumed.learning_rate(150_000)
+    with pytest.raises(TrainingError, match="--lr-tail-factor 0.1 [(]checkpoint: 1.0[)]"):
+        resumed_config(saved, TrainConfig(), {"lr_tail_factor"})
+
+
 def test_a_run_from_before_the_lr_anneal_keeps_its_constant_rate(tmp_path):
     saved = TrainConfig(lr_end_factor=1.0).to_dict()
     del saved["lr_end_factor"]  # as 0.1.0 wrote it
@@ -71,10 +81,34 @@ def test_a_run_from_before_the_lr_anneal_keeps_its_constant_rate(tmp_path):
     assert load_config_file(by_hand) == {"lr": 1e-3}  # a hand-written file takes today's defaults
 
 
+@pytest.mark.parametrize(
+    "env, frequencies",
+    [("ShapeSort-v0", 4), ("ShapeSort6-v0", 4), ("ShapeSortSize-v0", 4), ("ShapeSortQueue-v0", 4)]
+    + [("ShapeSortTexture-v0", 8), ("ShapeSortPixels-v0", 4)],
+)
+def test_fourier_auto_gives_a_four_stage_task_eight_frequencies(env, frequencies):
+    assert TrainConfig(env=f"shapesort/{env}").fourier_frequencies == frequencies
+    assert TrainConfig(env=f"shapesort/{env}", fourier=6).fourier_frequencies == 6
+    assert config_from_args(["--fourier", "auto"])[0].fourier == "auto"
+    assert config_from_args(["--fourier", "2"])[0].fourier == 2
+
+
+def test_a_saved_fourier_resumes_under_auto_where_auto_gives_the_same():
+    texture = "shapesort/ShapeSortTexture-v0"
+    v0_run, texture_run = TrainConfig(fourier=4).to_dict(), TrainConfig(env=texture, fourier=4).to_dict()
+    # auto is 4 in v0: the same learner, even when every field counts as given (the API)
+    everything = set(TrainConfig().to_dict())
+    assert resumed_config(v0_run, TrainConfig(), explicit=everything).fourier == 4
+    # Texture's run from before auto gave it 8 keeps its 4, and refuses an auto that asks for 8
+    assert resumed_config(texture_run, TrainConfig(env=texture), explicit=set()).fourier_frequencies == 4
+    with pytest.raises(TrainingError, match="--fourier auto [(]checkpoint: 4[)]"):
+        resumed_config(texture_run, TrainConfig(env=texture), explicit={"fourier"})
+
+
 def test_a_run_from_before_the_fourier_features_keeps_its_raw_inputs(tmp_path):
     saved = TrainConfig(fourier=0).to_dict()
     del saved["fourier"]  # as a run before the field wrote it
-    assert TrainConfig().fourier == 4
+    assert TrainConfig().fourier == "auto" and TrainConfig().fourier_frequencies == 4
     assert resumed_config(saved, TrainConfig(), explicit=set()).fourier == 0
     with pytest.raises(TrainingError, match="--fourier 4 [(]checkpoint: 0[)]"):
         resumed_config(saved, TrainConfig(fourier=4), {"fourier"})

@@ -215,7 +215,7 @@ def test_a_resumed_run_of_each_learner_matches_an_uninterrupted_one(tmp_path, ti
     assert ("priorities" in state.buffer) == bool(learner.get("per"))
     policy, model = load_policy(split / "model.pt")
     assert bool(model.architecture.get("dueling")) == bool(learner.get("dueling"))
-    assert model.architecture["fourier"] == learner.get("fourier", TrainConfig().fourier) == 4
+    assert model.architecture["fourier"] == learner.get("fourier", TrainConfig().fourier_frequencies) == 4
     assert mask_inputs(model.architecture["fourier_inputs"]) == (0, 9)  # v0's scalars: the stage and x
 
 
@@ -267,8 +267,18 @@ def test_a_pixel_run_trains_a_cnn_resumes_exactly_and_evaluates(tmp_path, tiny):
 
 # ---------------------------------------------------------------- the learning-rate schedule
 def test_the_learning_rate_anneals_linearly_to_its_end_factor_and_then_holds():
-    config = TrainConfig(lr=2e-3, lr_end_factor=0.1, lr_decay_steps=1000)
+    config = TrainConfig(lr=2e-3, lr_end_factor=0.1, lr_decay_steps=1000, lr_tail_factor=1.0)
     assert [config.learning_rate(t) for t in (0, 500, 1000, 5000)] == pytest.approx([2e-3, 1.1e-3, 2e-4, 2e-4])
+    # the tail anneals on from the first anneal's end, by its own factor and steps, then holds
+    tail = TrainConfig(lr=2e-3, lr_end_factor=0.1, lr_decay_steps=1000, lr_tail_factor=0.1, lr_tail_steps=2000)
+    times = (0, 500, 1000, 2000, 3000, 9000)
+    assert [tail.learning_rate(t) for t in times] == pytest.approx([2e-3, 1.1e-3, 2e-4, 1.1e-4, 2e-5, 2e-5])
+    # up to the end of the first anneal the tail changes nothing, bit for bit
+    default = TrainConfig()
+    assert default.lr_tail_factor == 0.1 and default.lr_decay_steps == 150_000
+    no_tail = TrainConfig(lr_tail_factor=1.0)
+    assert all(default.learning_rate(t) == no_tail.learning_rate(t) for t in range(0, 150_001, 997))
+    assert default.learning_rate(300_000) == pytest.approx(no_tail.learning_rate(300_000) / 10)
     assert TrainConfig(lr=2e-3, lr_end_factor=1.0).learning_rate(10**9) == 2e-3  # a factor of 1: constant
     assert TrainConfig.from_preset("paper").learning_rate(10**9) == 1e-3  # the paper's lr is constant
 
@@ -279,13 +289,14 @@ def test_an_annealed_run_steps_with_the_scheduled_rate_and_resumes_exactly(tmp_p
 
     if autograd:  # the autograd path, as for networks the hand-derived update does not cover
         monkeypatch.setattr(run_mod.DoubleDQNAgent, "__init__", _forcing_autograd(run_mod.DoubleDQNAgent.__init__))
-    kw = {"lr_end_factor": 0.25, "lr_decay_steps": 200}
+    # the first anneal over 200 env steps, and its tail at once after them
+    kw = {"lr_end_factor": 0.25, "lr_decay_steps": 200, "lr_tail_factor": 0.5, "lr_tail_steps": 1}
     straight, split = straight_and_split(tmp_path, tiny, 3, 6, **kw)
     assert_same_run(straight, split)
     state = read_checkpoint(split / "checkpoint.pt")
     config = TrainConfig(**state.config)
     assert state.agent["optimizer"]["param_groups"][0]["lr"] == config.learning_rate(state.env_steps)
-    assert state.env_steps > 200 and config.learning_rate(state.env_steps) == pytest.approx(0.25 * config.lr)
+    assert state.env_steps > 201 and config.learning_rate(state.env_steps) == pytest.approx(0.125 * config.lr)
     # the rate reaches the weights: the same run at a constant rate ends elsewhere
     constant = tmp_path / "constant"
     train(tiny(constant, episodes=6, lr_end_factor=1.0))

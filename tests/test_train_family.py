@@ -168,6 +168,14 @@ def test_gamma_auto_is_worked_out_from_the_envs_rules(tmp_path, tiny, monkeypatc
     assert read_model(result.model_path).config["gamma"] == "auto"
 
 
+def test_fourier_auto_builds_texture_a_network_of_eight_frequencies(tmp_path, tiny):
+    result = train(tiny(tmp_path, env="shapesort/ShapeSortTexture-v0", episodes=1))
+    model = read_model(result.model_path)
+    # 18 inputs, and sin and cos of 8 frequencies of its two scalars
+    assert model.architecture["fourier"] == 8 and model.policy_net["net.0.weight"].shape[1] == 18 + 2 * 8 * 2
+    assert model.config["fourier"] == "auto"
+
+
 def test_hidden_sets_the_width_a_model_and_a_resume_keep(tmp_path, tiny):
     result = train(tiny(tmp_path, hidden=48, episodes=1))
     model = read_model(result.model_path)

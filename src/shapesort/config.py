@@ -12,6 +12,7 @@ import dataclasses
 import inspect
 import json
 import sys
+from collections.abc import Callable
 from dataclasses import fields
 from pathlib import Path
 from typing import Any
@@ -20,7 +21,7 @@ from shapesort.discounting import sorting_gamma
 from shapesort.errors import CheckpointError, ConfigError, TrainingError, one_line
 from shapesort.settings import above, at_least, between, check_fields, check_value, options, setting
 from shapesort.spec import DEFAULT_TRIALS, ENV_ID, ENV_IDS, VARIANTS
-from shapesort.task import task_of
+from shapesort.task import SortTask, task_of
 
 RENDER_CHOICES = ("none", "human")
 DEVICE_CHOICES = ("auto", "cpu", "cuda")
@@ -34,6 +35,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     "paper": {
         "lr": 1e-3,
         "lr_end_factor": 1.0,
+        "lr_tail_factor": 1.0,
         "fourier": 0,
         "buffer_size": 50_000,
         "eps_decay": 0.98,
@@ -53,6 +55,16 @@ PRESET_CHOICES = tuple(PRESETS)
 #: 50,000 (1.2 GB); a vector one takes about 100 bytes, so 200,000 cost about 20 MB.
 AUTO_VECTOR_BUFFER = 200_000
 AUTO_FRAME_BUFFER = 50_000
+#: ``fourier='auto'``: the frequencies for a task of up to three stages, and for one of four or
+#: more. Fitted supervised to the exact optimal values (benchmarks/fit_bound.py), 4 frequencies
+#: hold v0's and Size's (three stages) within 30k updates, but only 0.996 of Texture's objects
+#: after 40k; 8 hold all of Texture's after 30k.
+AUTO_FOURIER: tuple[int, int] = (4, 8)
+
+
+def auto_fourier(task: SortTask) -> int:
+    """The Fourier frequencies that ``fourier='auto'`` gives ``task``."""
+    return AUTO_FOURIER[1] if task.stages >= 4 else AUTO_FOURIER[0]
 
 
 @options
@@ -133,6 +145,14 @@ class TrainConfig:
     learning more slowly late on"""
     lr_decay_steps: int = setting(150_000, int, at_least(1), fixed=True)
     """env steps over which the learning rate anneals from --lr to --lr-end-factor x --lr"""
+    lr_tail_factor: float = setting(0.1, float, between(0, 1, open_low=True), fixed=True)
+    """after --lr-decay-steps, anneal the learning rate on, linearly, to this fraction of where the
+    first anneal ended, over --lr-tail-steps more env steps, then hold it (1: hold from the end of
+    the first anneal; a constant rate, --lr-end-factor 1, stays constant). Only a run longer than
+    --lr-decay-steps meets it, such as Texture's, whose greedy policy keeps swinging at the first
+    anneal's floor"""
+    lr_tail_steps: int = setting(150_000, int, at_least(1), fixed=True)
+    """env steps over which the learning rate's tail anneals, after --lr-decay-steps"""
     gamma: float | str = setting("auto", float, between(0, 1, open_low=True), words=("auto",), metavar="G", fixed=True)
     """discount factor ('auto': the shortest horizon of 0.9, 0.95, 0.97 and 0.99 whose discounted
     optimum still sorts every object right, from the env's rules: 0.9 in v0, 0.95 with size, 0.97
@@ -177,11 +197,13 @@ class TrainConfig:
     """mse (the paper) or huber (less swayed by large TD errors)"""
     trial_end_terminal: bool = setting(True, bool, fixed=True)
     """do not bootstrap across the end of a trial (the next object is independent of the past)"""
-    fourier: int = setting(4, int, between(0, 32), fixed=True)
+    fourier: int | str = setting("auto", int, between(0, 32), words=("auto",), metavar="N", fixed=True)
     """Fourier features of the observation's scalars, the stage and x: sin and cos of pi k x for
-    k = 1..N, before the first layer (0: the paper's raw inputs). A task's values turn sharply at
-    every bin edge along x, which a ReLU MLP fed x / 800 alone learns slowly; N = 4 costs about
-    10 percent more per update. Frames go to the CNN as they are, whatever N"""
+    k = 1..N, before the first layer (0: the paper's raw inputs; 'auto': 4, and 8 for a task of
+    four stages, such as texture). A task's values turn sharply at every bin edge along x, which a
+    ReLU MLP fed x / 800 alone learns slowly; N = 4 costs about 10 percent more per update, and
+    more frequencies hold the values of more objects, at a little more cost again. Frames go to
+    the CNN as they are, whatever N"""
     dueling: bool = setting(False, bool, fixed=True)
     """a dueling head (value and mean-subtracted advantage streams on the same trunk): learns the
     state's value from every action's update, for a few more weights to update"""
@@ -215,9 +237,13 @@ class TrainConfig:
 
     def learning_rate(self, env_steps: int) -> float:
         """The learning rate after ``env_steps`` env steps: ``lr``, annealed towards ``lr_end_factor * lr``
-        (exactly ``lr`` throughout at a factor of 1)."""
-        progress = min(1.0, env_steps / self.lr_decay_steps)
-        return self.lr + (self.lr * self.lr_end_factor - self.lr) * progress
+        (exactly ``lr`` throughout at a factor of 1), then on by ``lr_tail_factor`` (exactly the
+        first anneal's end throughout at a factor of 1, and for a constant rate)."""
+        if env_steps <= self.lr_decay_steps or self.lr_end_factor == 1.0:  # a constant rate stays so
+            return self.lr + (self.lr * self.lr_end_factor - self.lr) * (env_steps / self.lr_decay_steps)
+        floor = self.lr + (self.lr * self.lr_end_factor - self.lr)  # the first anneal's end, as it held it
+        progress = min(1.0, (env_steps - self.lr_decay_steps) / self.lr_tail_steps)
+        return floor + (floor * self.lr_tail_factor - floor) * progress
 
     @property
     def best_return(self) -> float:
@@ -238,6 +264,13 @@ class TrainConfig:
             return sorting_gamma(task_of(self.env, self.env_kwargs))
         return float(self.gamma)
 
+    @property
+    def fourier_frequencies(self) -> int:
+        """The Fourier frequencies of the network's inputs: ``fourier``, with 'auto' worked out for the env."""
+        if self.fourier == "auto":
+            return auto_fourier(task_of(self.env, self.env_kwargs))
+        return int(self.fourier)
+
     def replay_capacity(self, obs_shape: tuple[int, ...]) -> int:
         """The replay buffer's capacity: ``buffer_size``, with 'auto' worked out for the observation."""
         if self.buffer_size == "auto":
@@ -253,7 +286,7 @@ FIXED_ON_RESUME: tuple[str, ...] = tuple(f.name for f in fields(TrainConfig) if 
 
 #: Learner fields added after 0.1.0 whose default is not how a run behaved before them: the
 #: value a checkpoint or config file written without the field was trained with.
-BEFORE_THE_FIELD: dict[str, Any] = {"lr_end_factor": 1.0, "fourier": 0}
+BEFORE_THE_FIELD: dict[str, Any] = {"lr_end_factor": 1.0, "fourier": 0, "lr_tail_factor": 1.0}
 
 
 #: Env kwargs that the config sets through its own fields.
@@ -315,17 +348,26 @@ def _read_toml(text: str) -> Any:
 
 
 def _same_learner_value(name: str, saved_cfg: dict[str, Any], config: TrainConfig) -> bool:
-    """Whether ``config`` keeps the checkpoint's value of a learner field. A gamma compares as the
-    discount it resolves to, so that ``--gamma 0.9`` resumes a v0 run saved with ``auto``."""
+    """Whether ``config`` keeps the checkpoint's value of a learner field. A gamma or a fourier
+    compares as the value it resolves to, so that ``--gamma 0.9`` resumes a v0 run saved with
+    ``auto``, and the default's ``auto`` a v0 run saved with 4 frequencies."""
     saved: Any = saved_cfg.get(name)
-    if name != "gamma" or saved == config.gamma:
+    if name not in _RESOLVED or saved == getattr(config, name):
         return bool(saved == getattr(config, name))
     env, env_kwargs = saved_cfg.get("env", config.env), saved_cfg.get("env_kwargs", config.env_kwargs)
+    auto, kind = _RESOLVED[name]
     try:
-        resolve = [sorting_gamma(task_of(env, env_kwargs)) if g == "auto" else float(g) for g in (saved, config.gamma)]
+        resolve = [auto(task_of(env, env_kwargs)) if v == "auto" else kind(v) for v in (saved, getattr(config, name))]
     except (TypeError, ValueError, ConfigError):  # an old or damaged config: a change, as before
         return False
     return resolve[0] == resolve[1]
+
+
+#: The learner fields whose 'auto' is worked out from the env: how, and the type of a value.
+_RESOLVED: dict[str, tuple[Callable[[SortTask], float], type]] = {
+    "gamma": (sorting_gamma, float),
+    "fourier": (auto_fourier, int),
+}
 
 
 def resumed_config(saved_cfg: dict[str, Any], config: TrainConfig, explicit: set[str]) -> TrainConfig:

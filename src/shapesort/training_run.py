@@ -97,7 +97,7 @@ class TrainingRun:
             hidden=config.hidden,
             obs_shape=obs_shape,
             dueling=config.dueling,
-            fourier=config.fourier if len(obs_shape) == 1 else 0,  # a frame has no scalar to encode
+            fourier=config.fourier_frequencies if len(obs_shape) == 1 else 0,  # a frame has no scalar to encode
             fourier_inputs=self.task.scalar_inputs,
             device=self.device,
             seed=int(explore_seed),
