@@ -26,6 +26,17 @@ RUNS = ROOT / "runs" / "ladder"
 VARIANTS = ("ShapeSort-v0", "ShapeSort6-v0", "ShapeSortSize-v0", "ShapeSortQueue-v0", "ShapeSortTexture-v0")
 #: How the raw-input rows ran: 0.1.0's network inputs, and the paper's 50k buffer.
 RAW = {"fourier": 0, "buffer_size": 50_000}
+VARIANTS_FOR_LR_END = ("ShapeSort-v0", "ShapeSort6-v0", "ShapeSortTexture-v0")
+
+
+def _texture_before(variant: str) -> dict:
+    return TEXTURE_BEFORE if variant == "ShapeSortTexture-v0" else {}
+
+
+#: How Texture's older rows ran: before ``--fourier auto`` gave a four-stage task 8 frequencies,
+#: and before the learning rate's tail (``--lr-tail-factor``) annealed on after 150k env steps.
+#: Only Texture changed: every other variant keeps 4 frequencies, and its runs end by 150k.
+TEXTURE_BEFORE = {"fourier": 4, "lr_tail_factor": 1.0}
 #: (variant, learner name, extra training settings)
 ARMS = [
     *((variant, "default", {}) for variant in VARIANTS),
@@ -38,13 +49,16 @@ ARMS = [
     ("ShapeSortSize-v0", "raw-curriculum", {**RAW, "curriculum": True}),
     ("ShapeSortTexture-v0", "raw-curriculum", {**RAW, "curriculum": True}),
     # the default before its 200k buffer (--buffer-size auto): the same runs below 50k env steps
-    *((v, "buffer-50k", {"buffer_size": 50_000}) for v in VARIANTS[2:]),
+    *((v, "buffer-50k", {"buffer_size": 50_000, **_texture_before(v)}) for v in VARIANTS[2:]),
     # probes of what might solve Texture: more frequencies, and a learning rate that anneals lower
     *((v, "fourier-8", {"fourier": 8}) for v in ("ShapeSort-v0", "ShapeSortSize-v0")),
-    *((v, "lr-end-0.03", {"lr_end_factor": 0.03}) for v in ("ShapeSort-v0", "ShapeSort6-v0", "ShapeSortTexture-v0")),
-    # the default's Texture runs plateau from about 200k env steps, at its floor of 2e-4: here
-    # the anneal runs on to 2e-5 at 300k, and the last 100k steps hold that
-    ("ShapeSortTexture-v0", "lr-2e-5-at-300k", {"lr_end_factor": 0.01, "lr_decay_steps": 300_000}),
+    ("ShapeSortTexture-v0", "fourier-8", {**TEXTURE_BEFORE, "fourier": 8}),
+    *((v, "lr-end-0.03", {"lr_end_factor": 0.03, **_texture_before(v)}) for v in VARIANTS_FOR_LR_END),
+    # the Texture runs with 4 frequencies plateau from about 200k env steps, at the floor of 2e-4:
+    # here the anneal runs on to 2e-5 at 300k, and the last 100k steps hold that
+    ("ShapeSortTexture-v0", "lr-2e-5-at-300k", {**TEXTURE_BEFORE, "lr_end_factor": 0.01, "lr_decay_steps": 300_000}),
+    # Texture's default before --fourier auto and the learning rate's tail
+    ("ShapeSortTexture-v0", "fourier-4-no-tail", TEXTURE_BEFORE),
 ]
 PENDING = {
     "ShapeSortContinuous-v0": "continuous actions: SAC in the actor-critic table",
@@ -154,6 +168,38 @@ def curriculum_effect(rows: list[dict], base: str = "raw-inputs", with_it: str =
     return lines
 
 
+#: (variant, arm, the arm it is compared with): the lines under the table
+COMPARISONS = [
+    ("ShapeSortTexture-v0", "default", "fourier-4-no-tail"),
+    ("ShapeSortTexture-v0", "fourier-8", "fourier-4-no-tail"),
+    ("ShapeSortTexture-v0", "lr-2e-5-at-300k", "fourier-4-no-tail"),
+]
+
+
+def arm_effects(rows: list[dict]) -> list[str]:
+    """A line per comparison: each arm's solved seeds, median final greedy return and median
+    held-out all-correct rate, and how many of the seeds both ran ended higher than the other's."""
+    lines = []
+    for variant, arm, base in COMPARISONS:
+        runs = {a: {r["seed"]: r for r in rows if r["variant"] == variant and r["learner"] == a} for a in (arm, base)}
+        if not all(runs.values()):
+            continue
+        both = sorted(set(runs[arm]) & set(runs[base]))
+        higher = sum(runs[arm][s]["greedy_return"] > runs[base][s]["greedy_return"] for s in both)
+        lines.append(
+            f"{variant}: {arm} {_summary(list(runs[arm].values()))}; {base} {_summary(list(runs[base].values()))}; "
+            f"{arm} ended higher on {higher} of the {len(both)} seeds both ran."
+        )
+    return lines
+
+
+def _summary(arm_rows: list[dict]) -> str:
+    solved = sum(r["stopped_by"] == "target" for r in arm_rows)
+    final = statistics.median(r["greedy_return"] for r in arm_rows)
+    heldout = statistics.median(r["heldout_all_correct"] for r in arm_rows)
+    return f"{solved}/{len(arm_rows)} solved, median final greedy return {final:.1f}, held-out {heldout:.2f}"
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=5)
@@ -175,7 +221,7 @@ def main() -> None:
     headers = ["variant", "learner", "solved", "median env steps to solve", "median seconds to solve",
                "median final greedy return", "median held-out all-correct rate", "cap (env steps)"]  # fmt: skip
     print_table(headers, table(rows))
-    for line in curriculum_effect(rows):
+    for line in [*curriculum_effect(rows), *arm_effects(rows)]:
         print(line)
     save_rows(args.save, rows)
 
