@@ -55,10 +55,9 @@ PRESET_CHOICES = tuple(PRESETS)
 #: 50,000 (1.2 GB); a vector one takes about 100 bytes, so 200,000 cost about 20 MB.
 AUTO_VECTOR_BUFFER = 200_000
 AUTO_FRAME_BUFFER = 50_000
-#: ``fourier='auto'``: the frequencies for a task of up to three stages, and for one of four or
-#: more. Fitted supervised to the exact optimal values (benchmarks/fit_bound.py), 4 frequencies
-#: hold v0's and Size's (three stages) within 30k updates, but only 0.996 of Texture's objects
-#: after 40k; 8 hold all of Texture's after 30k.
+#: ``fourier='auto'``: the frequencies for up to three stages, and for four or more. Fitted to the
+#: exact optimal values (benchmarks/fit_bound.py), 4 hold v0's and Size's (three stages) within
+#: 30k updates, but 255 of Texture's 256 objects after 40k; 8 hold all of Texture's after 30k.
 AUTO_FOURIER: tuple[int, int] = (4, 8)
 
 
