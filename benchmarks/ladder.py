@@ -26,6 +26,10 @@ RUNS = ROOT / "runs" / "ladder"
 VARIANTS = ("ShapeSort-v0", "ShapeSort6-v0", "ShapeSortSize-v0", "ShapeSortQueue-v0", "ShapeSortTexture-v0")
 #: How the raw-input rows ran: 0.1.0's network inputs, and the paper's 50k buffer.
 RAW = {"fourier": 0, "buffer_size": 50_000}
+#: How Texture's older rows ran: before ``--fourier auto`` gave a four-stage task 8 frequencies,
+#: and before the learning rate's tail (``--lr-tail-factor``) annealed on after 150k env steps.
+#: Only Texture changed: every other variant keeps 4 frequencies, and its runs end by 150k.
+TEXTURE_BEFORE = {"fourier": 4, "lr_tail_factor": 1.0}
 VARIANTS_FOR_LR_END = ("ShapeSort-v0", "ShapeSort6-v0", "ShapeSortTexture-v0")
 
 
@@ -33,10 +37,6 @@ def _texture_before(variant: str) -> dict:
     return TEXTURE_BEFORE if variant == "ShapeSortTexture-v0" else {}
 
 
-#: How Texture's older rows ran: before ``--fourier auto`` gave a four-stage task 8 frequencies,
-#: and before the learning rate's tail (``--lr-tail-factor``) annealed on after 150k env steps.
-#: Only Texture changed: every other variant keeps 4 frequencies, and its runs end by 150k.
-TEXTURE_BEFORE = {"fourier": 4, "lr_tail_factor": 1.0}
 #: (variant, learner name, extra training settings)
 ARMS = [
     *((variant, "default", {}) for variant in VARIANTS),

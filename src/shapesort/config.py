@@ -238,11 +238,11 @@ class TrainConfig:
         """The learning rate after ``env_steps`` env steps: ``lr``, annealed towards ``lr_end_factor * lr``
         (exactly ``lr`` throughout at a factor of 1), then on by ``lr_tail_factor`` (exactly the
         first anneal's end throughout at a factor of 1, and for a constant rate)."""
+        first = self.lr + (self.lr * self.lr_end_factor - self.lr) * min(1.0, env_steps / self.lr_decay_steps)
         if env_steps <= self.lr_decay_steps or self.lr_end_factor == 1.0:  # a constant rate stays so
-            return self.lr + (self.lr * self.lr_end_factor - self.lr) * (env_steps / self.lr_decay_steps)
-        floor = self.lr + (self.lr * self.lr_end_factor - self.lr)  # the first anneal's end, as it held it
+            return first
         progress = min(1.0, (env_steps - self.lr_decay_steps) / self.lr_tail_steps)
-        return floor + (floor * self.lr_tail_factor - floor) * progress
+        return first + (first * self.lr_tail_factor - first) * progress
 
     @property
     def best_return(self) -> float:
