@@ -1,14 +1,17 @@
 """Actor-critic baselines (the seed paper's third Future Work item), scored by shapesort's evaluator.
 
-    python benchmarks/actor_critic.py [--seed 0] [--save FILE]
+    python benchmarks/actor_critic.py [--seed 0] [--learners NAME ...] [--save FILE]
 
 Stable-Baselines3's PPO trains on ShapeSort-v0 and ShapeSortSize-v0, and its SAC on
 ShapeSortContinuous-v0, each for a fixed budget of env steps; shapesort's Double DQN gets the
 same budget on the discrete variants (it stops earlier once solved). Every final policy then
 plays 100 held-out greedy (deterministic) episodes through ``shapesort.evaluate``. Not
 hand-written: these are SB3's own algorithms, with the paper's 256x256 network and gamma 0.9
-(the default preset's; SB3's 0.99 lets move loops outvalue drops, as in the paper's runs).
-Needs ``pip install -e ".[sb3]"``.
+(v0's under the default's ``--gamma auto``; SB3's 0.99 lets move loops outvalue drops, as in the
+paper's runs). The DQN takes ``--gamma auto``, which is 0.95 on Size.
+Needs ``pip install -e ".[sb3]"``. With ``--learners``, only those learners' arms run, and
+``--save FILE`` keeps FILE's rows of the others (the DQN's rows again take a minute or two,
+SB3's about half an hour).
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ ARMS = [
     ("shapesort/ShapeSortContinuous-v0", "SAC", 20_000),
 ]
 NET = {"net_arch": [256, 256]}
+LEARNERS = tuple(dict.fromkeys(learner for _, learner, _ in ARMS))
 
 
 def sb3_model(learner: str, env, seed: int):
@@ -86,18 +90,28 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--scale", type=float, default=1.0, help="multiply every arm's env-step budget")
+    p.add_argument("--learners", nargs="+", default=list(LEARNERS), choices=LEARNERS, metavar="NAME",
+                   help="run only these learners' arms (names as in the table)")  # fmt: skip
     p.add_argument("--save", type=Path, default=None, metavar="FILE", help="also save the rows as JSON to FILE")
     p.add_argument("--from-json", type=Path, default=None, help="table the rows of an earlier --save instead")
     args = p.parse_args()
     rows = json.loads(args.from_json.read_text()) if args.from_json else []
+    if args.save is not None and args.save.exists() and not args.from_json:
+        # the saved rows of the learners not run now stay, in the arms' order
+        rows = [r for r in json.loads(args.save.read_text()) if r["learner"] not in args.learners]
+    measured: dict[tuple[str, str], dict] = {}
     for env_id, learner, steps in [] if args.from_json else ARMS:
-        row = measure(env_id, learner, int(steps * args.scale), args.seed)
-        rows.append(row)
+        if learner not in args.learners:
+            continue
+        row = measured[env_id, learner] = measure(env_id, learner, int(steps * args.scale), args.seed)
         print(
             f"{env_id.split('/')[1]:24} {learner:16} {row['env_steps']:>7} env steps, {row['train_seconds']:6.0f} s: "
             f"held-out return {row['mean_return']:.1f} of {row['best_return']:g}",
             flush=True,
         )
+    if measured:
+        order = {(env_id, learner): i for i, (env_id, learner, _) in enumerate(ARMS)}
+        rows = sorted([*rows, *measured.values()], key=lambda r: order.get((r["env"], r["learner"]), len(order)))
     table = [
         [
             r["env"].split("/")[1],
