@@ -4,11 +4,11 @@ shortest) in the least wall time: the sweep behind the default preset.
     python benchmarks/tune_default.py [--seeds 5] [--cap 60000] [--arms NAME ...] [--save FILE]
     python benchmarks/tune_default.py --from-json FILE [FILE ...]   # the table of saved runs
 
-Each arm changes the default preset's learner values (never the network or the env's rules)
+Each arm changes BASE's learner values (never the network or the env's rules)
 and trains ``--seeds`` seeds, one fresh process each, one after another so that timings do not
 compete, into runs/tune_default/<arm>/seed<k>. An unsolved run counts as its cap. Prints, per
-arm, the seeds that stopped at the target, the median env steps and train seconds to stop, and
-the median final greedy steps per trial.
+arm, the seeds that stopped at the target, the median env steps and train seconds to stop, the
+slowest seed's seconds, and the median final greedy steps per trial.
 """
 
 from __future__ import annotations
@@ -22,21 +22,26 @@ from _runs import print_table, run_training, save_rows
 
 RUNS = Path(__file__).resolve().parents[1] / "runs" / "tune_default"
 
+#: The values the arms change: the default preset as it was when this sweep ran (lr 2e-3 annealed
+#: tenfold over 150k env steps, epsilon x0.95 per episode, batch 64, a target sync every 100 env
+#: steps) with an update every env step. The sweep chose ``update every 2``, the default now.
+BASE = {"update_every": 1}
 ARMS: dict[str, dict] = {
-    "0.1.0 default": {"lr": 1e-3, "eps_decay": 0.98, "batch_size": 64, "target_sync_steps": 100},
-    "lr 2e-3": {"lr": 2e-3},
+    "update every step": {},
+    "0.1.0's lr and eps": {"lr": 1e-3, "eps_decay": 0.98},
+    "lr 1e-3": {"lr": 1e-3},
     "lr 3e-3": {"lr": 3e-3},
-    "eps x0.95": {"eps_decay": 0.95},
+    "eps x0.98": {"eps_decay": 0.98},
+    "eps x0.9": {"eps_decay": 0.9},
     "batch 32": {"batch_size": 32},
+    "batch 128": {"batch_size": 128},
     "sync 50": {"target_sync_steps": 50},
-    "lr 2e-3, eps x0.95": {"lr": 2e-3, "eps_decay": 0.95},
-    "lr 2e-3, batch 32": {"lr": 2e-3, "batch_size": 32},
+    "sync 200": {"target_sync_steps": 200},
     "update every 2": {"update_every": 2},
     "lr 3e-3, update every 2": {"lr": 3e-3, "update_every": 2},
-    "lr 3e-3, sync 50": {"lr": 3e-3, "target_sync_steps": 50},
-    "lr 3e-3, eps x0.95": {"lr": 3e-3, "eps_decay": 0.95},
-    "lr 2e-3, eps x0.95, update every 2": {"lr": 2e-3, "eps_decay": 0.95, "update_every": 2},
+    "eps x0.9, update every 2": {"eps_decay": 0.9, "update_every": 2},
 }
+BASE_ARM = "update every step"
 
 
 def steps_text(steps: float | None) -> str:
@@ -63,7 +68,8 @@ def main() -> None:
     for arm in [] if args.from_json else args.arms:
         for seed in range(args.seeds):
             folder = RUNS / slug(arm) / f"seed{seed}"
-            row = run_training(folder, "default", seed=seed, episodes=100_000, max_env_steps=args.cap, **ARMS[arm])
+            settings = {**BASE, **ARMS[arm]}
+            row = run_training(folder, "default", seed=seed, episodes=100_000, max_env_steps=args.cap, **settings)
             row.update(arm=arm, seed=seed)
             rows.append(row)
             print(
@@ -79,10 +85,32 @@ def main() -> None:
             f"{sum(r['stopped_by'] == 'target' for r in rs)}/{len(rs)}",
             f"{statistics.median(r['env_steps'] for r in rs):.0f}",
             f"{statistics.median(r['train_seconds'] for r in rs):.1f}",
+            f"{max(r['train_seconds'] for r in rs):.1f}",
             steps_text(statistics.median(r["greedy_steps"] or float("inf") for r in rs)),
         ])  # fmt: skip
-    print_table(["arm", "stopped at target", "median env steps", "median train s", "median steps a trial"], table)
+    headers = ["arm", "stopped at target", "median env steps", "median train s", "slowest seed's train s",
+               "median steps a trial"]  # fmt: skip
+    print_table(headers, table)
+    print(f"\n{fastest(rows)}")
     save_rows(args.save, rows)
+
+
+def fastest(rows: list[dict]) -> str:
+    """A line naming the arm, of those whose every seed stopped at the target, that took the
+    least median train seconds, beside the default's."""
+    seconds = {}
+    for arm in dict.fromkeys(r["arm"] for r in rows):
+        rs = [r for r in rows if r["arm"] == arm]
+        if all(r["stopped_by"] == "target" for r in rs):
+            seconds[arm] = statistics.median(r["train_seconds"] for r in rs)
+    if not seconds:
+        return "No arm stopped at the target on every seed."
+    best = min(seconds, key=seconds.__getitem__)
+    base = f"{seconds[BASE_ARM]:.1f} s" if BASE_ARM in seconds else "not at the target on every seed"
+    return (
+        f"Of the arms that stopped at the target on every seed, {best!r} took the least median train time, "
+        f"{seconds[best]:.1f} s; {BASE_ARM!r} took {base}."
+    )
 
 
 if __name__ == "__main__":
