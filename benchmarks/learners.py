@@ -38,7 +38,9 @@ VARIANTS = {
     "Pixels": "ShapeSortPixels-v0",
 }
 #: Each arm's settings over the default preset (Hessel et al., 2018, "Rainbow", add the same three
-#: to DQN one at a time, and all together).
+#: to DQN one at a time, and all together), and under every arm an update every env step: the
+#: default's update ratio when these cells ran, before --update-every 2.
+BASE = ["update_every=1"]
 ARMS = {
     "default": [],
     "dueling": ["dueling=true"],
@@ -53,7 +55,7 @@ def sweep(arm: str, variants: list[str], seeds: str, cap: int, extra: list[str])
     envs = ",".join(f"shapesort/{VARIANTS[v]}" for v in variants)
     command = [sys.executable, "-m", "shapesort", "sweep", "--out", str(out), "--seeds", seeds,
                "--param", f"env={envs}", "--max-env-steps", str(cap)]  # fmt: skip
-    for item in [*ARMS[arm], *extra]:
+    for item in [*BASE, *ARMS[arm], *extra]:
         command += ["--param", item]
     done = subprocess.run(command, capture_output=True, text=True)
     if done.returncode != 0:

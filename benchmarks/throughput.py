@@ -70,8 +70,10 @@ def update_rate(buf: ReplayBuffer, n: int, *, autograd: bool) -> float:
 
 
 def loop_config(n: int, folder: str) -> TrainConfig:
-    """The default preset for ``n`` env steps at a fixed epsilon of 0.05, with no stop target."""
+    """The default preset for ``n`` env steps at a fixed epsilon of 0.05, with no stop target,
+    and an update every env step: the settings of SB3's DQN beside it, and of the update alone."""
     return TrainConfig(
+        update_every=1,
         episodes=10**9,
         max_env_steps=n,
         stop_at_return=None,

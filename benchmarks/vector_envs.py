@@ -3,8 +3,9 @@
     python benchmarks/vector_envs.py [--ks 1 2 4 8] [--seeds 3] [--cap 60000]
 
 With K envs, each batched step feeds K transitions and makes one update (updates_per_step
-counts vector steps, as in SB3), so K trades updates per transition for wall time. Each
-(K, seed) trains in a fresh process into runs/vector_envs/k<K>/seed<s>.
+counts vector steps, as in SB3, and every run here updates at every step it can,
+``--update-every 1``), so K trades updates per transition for wall time. Each (K, seed) trains
+in a fresh process into runs/vector_envs/k<K>/seed<s>.
 """
 
 from __future__ import annotations
@@ -28,7 +29,9 @@ def main() -> None:
     rows = []
     for k in args.ks:
         for seed in range(args.seeds):
-            settings = dict(seed=seed, num_envs=k, episodes=100_000, stop_at_return=150.0, max_env_steps=args.cap)
+            settings = dict(
+                seed=seed, num_envs=k, update_every=1, episodes=100_000, stop_at_return=150.0, max_env_steps=args.cap
+            )
             row = {**run_training(RUNS / f"k{k}" / f"seed{seed}", "default", **settings), "k": k}
             rows.append(row)
             solved = "solved" if row["solved_env_steps"] else "NOT solved"

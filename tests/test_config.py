@@ -31,6 +31,7 @@ def test_paper_preset_is_the_papers_values():
     assert cfg.loss == "mse" and not cfg.trial_end_terminal and cfg.stop_at_return is None
     assert cfg.stop_at_steps_ratio is None  # the paper stops on nothing
     assert cfg.fourier == 0 and cfg.lr_end_factor == cfg.lr_tail_factor == 1.0  # raw inputs, a constant rate
+    assert cfg.update_every == 1 and TrainConfig().update_every == 2  # the paper updates every env step
     assert set(PRESETS["paper"]) - {"stop_at_return", "stop_at_steps_ratio", "episodes"} <= set(FIXED_ON_RESUME)
 
 
@@ -64,6 +65,15 @@ def test_a_run_from_before_the_lr_tail_holds_its_rate_after_the_first_anneal(tmp
     assert resumed.lr_tail_factor == 1.0 and resumed.learning_rate(400_000) == resumed.learning_rate(150_000)
     with pytest.raises(TrainingError, match="--lr-tail-factor 0.1 [(]checkpoint: 1.0[)]"):
         resumed_config(saved, TrainConfig(), {"lr_tail_factor"})
+
+
+def test_a_run_from_before_update_every_2_keeps_an_update_every_step():
+    written = TrainConfig(update_every=1).to_dict()  # as the runs of the default before wrote it
+    assert resumed_config(written, TrainConfig(), explicit=set()).update_every == 1
+    before_the_field = {k: v for k, v in written.items() if k != "update_every"}  # as 0.1.0 wrote it
+    assert resumed_config(before_the_field, TrainConfig(), explicit=set()).update_every == 1
+    with pytest.raises(TrainingError, match="--update-every 2 [(]checkpoint: 1[)]"):
+        resumed_config(written, TrainConfig(), {"update_every"})
 
 
 def test_a_run_from_before_the_lr_anneal_keeps_its_constant_rate(tmp_path):

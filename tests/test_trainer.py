@@ -228,7 +228,7 @@ def test_a_resume_of_a_copied_run_continues_it(trained_run, tmp_path, tiny):
 
 
 def test_update_every_spaces_the_updates_out(tmp_path, tiny):
-    every_step = train(tiny(tmp_path / "one", episodes=3, seed=5))
+    every_step = train(tiny(tmp_path / "one", episodes=3, seed=5, update_every=1))
     every_third = train(tiny(tmp_path / "three", episodes=3, seed=5, update_every=3))
     updates = [read_checkpoint(f / "checkpoint.pt").agent["updates"] for f in (tmp_path / "one", tmp_path / "three")]
     assert every_step.env_steps > 16 and updates[0] > 2 * updates[1] > 0

@@ -29,7 +29,7 @@ LOSS_CHOICES = ("mse", "huber")
 
 #: ``paper``: the seed paper's values exactly (section VI): MSE, Adam 1e-3, gamma 0.99,
 #: batch 64, a 50k buffer, epsilon x0.98 per episode, a target sync every 10 episodes,
-#: 1-step targets bootstrapped across trials, and no early stop.
+#: 1-step targets bootstrapped across trials, an update every env step, and no early stop.
 PRESETS: dict[str, dict[str, Any]] = {
     "default": {},
     "paper": {
@@ -41,6 +41,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "eps_decay": 0.98,
         "gamma": 0.99,
         "n_step": 1,
+        "update_every": 1,
         "target_sync_episodes": 10,
         "target_sync_steps": 0,
         "trial_end_terminal": False,
@@ -187,9 +188,9 @@ class TrainConfig:
     pair it with a smaller --buffer-size"""
     updates_per_step: int = setting(1, int, at_least(1), fixed=True)
     """gradient updates per env step; more learns more per step, costs more time"""
-    update_every: int = setting(1, int, at_least(1), fixed=True)
-    """env steps between updates, as SB3's train_freq: 2 halves the cost of a step and the updates
-    per transition (with --num-envs, an update comes at each vector step that passes a multiple)"""
+    update_every: int = setting(2, int, at_least(1), fixed=True)
+    """env steps between updates, as SB3's train_freq (the paper: 1): 2 halves the updates' share of the
+    time, so a run solves in fewer seconds but more env steps (--num-envs: each vector step past a multiple)"""
     learning_starts: int = setting(64, int, at_least(0), fixed=True)
     """env steps before the first update"""
     loss: str = setting("mse", str, choices=LOSS_CHOICES, fixed=True)
@@ -235,9 +236,8 @@ class TrainConfig:
         return cls(**{**PRESETS[preset], **overrides, "preset": preset})
 
     def learning_rate(self, env_steps: int) -> float:
-        """The learning rate after ``env_steps`` env steps: ``lr``, annealed towards ``lr_end_factor * lr``
-        (exactly ``lr`` throughout at a factor of 1), then on by ``lr_tail_factor`` (exactly the
-        first anneal's end throughout at a factor of 1, and for a constant rate)."""
+        """The learning rate after ``env_steps`` env steps: ``lr``, annealed towards ``lr_end_factor * lr``, then on
+        by ``lr_tail_factor`` (a factor of 1 holds each anneal's start exactly; a constant rate stays constant)."""
         first = self.lr + (self.lr * self.lr_end_factor - self.lr) * min(1.0, env_steps / self.lr_decay_steps)
         if env_steps <= self.lr_decay_steps or self.lr_end_factor == 1.0:  # a constant rate stays so
             return first
@@ -285,7 +285,7 @@ FIXED_ON_RESUME: tuple[str, ...] = tuple(f.name for f in fields(TrainConfig) if 
 
 #: Learner fields added after 0.1.0 whose default is not how a run behaved before them: the
 #: value a checkpoint or config file written without the field was trained with.
-BEFORE_THE_FIELD: dict[str, Any] = {"lr_end_factor": 1.0, "fourier": 0, "lr_tail_factor": 1.0}
+BEFORE_THE_FIELD: dict[str, Any] = {"lr_end_factor": 1.0, "fourier": 0, "lr_tail_factor": 1.0, "update_every": 1}
 
 
 #: Env kwargs that the config sets through its own fields.
