@@ -37,9 +37,13 @@ def _texture_before(variant: str) -> dict:
     return TEXTURE_BEFORE if variant == "ShapeSortTexture-v0" else {}
 
 
-#: (variant, learner name, extra training settings)
-ARMS = [
-    *((variant, "default", {}) for variant in VARIANTS),
+#: How every row but the default's ran: with an update every env step, before the default took
+#: ``--update-every 2`` (benchmarks/tune_default.py). ``every-step`` is that default.
+EVERY_STEP = {"update_every": 1}
+
+#: (variant, learner name, extra training settings over EVERY_STEP)
+_AT_EVERY_STEP = [
+    *((variant, "every-step", {}) for variant in VARIANTS),
     # the default before its Fourier features (--fourier 4) and its 200k buffer: the network
     # reads x / 800 raw
     *((variant, "raw-inputs", RAW) for variant in VARIANTS),
@@ -59,7 +63,13 @@ ARMS = [
     ("ShapeSortTexture-v0", "lr-2e-5-at-300k", {**TEXTURE_BEFORE, "lr_end_factor": 0.01, "lr_decay_steps": 300_000}),
     # Texture's default before --fourier auto and the learning rate's tail
     ("ShapeSortTexture-v0", "fourier-4-no-tail", TEXTURE_BEFORE),
+    # Texture's few misses are objects whose right sort leads a wrong drop by the least: the
+    # dueling head learns the state's value apart from the actions' small differences
+    # (Wang et al., 2016, section 3)
+    ("ShapeSortTexture-v0", "dueling", {"dueling": True}),
 ]
+#: (variant, learner name, extra training settings): today's default, then the rows at EVERY_STEP
+ARMS = [*((v, "default", {}) for v in VARIANTS), *((v, name, {**EVERY_STEP, **x}) for v, name, x in _AT_EVERY_STEP)]
 PENDING = {
     "ShapeSortContinuous-v0": "continuous actions: SAC in the actor-critic table",
     "ShapeSortPixels-v0": "the CNN's update cost puts 5 seeds out of this CPU's reach: see the DQN on pixels",
@@ -170,9 +180,12 @@ def curriculum_effect(rows: list[dict], base: str = "raw-inputs", with_it: str =
 
 #: (variant, arm, the arm it is compared with): the lines under the table
 COMPARISONS = [
-    ("ShapeSortTexture-v0", "default", "fourier-4-no-tail"),
+    # v0, 6 and Size solve 5/5 either way: the table shows their env steps and seconds
+    *((variant, "default", "every-step") for variant in ("ShapeSortQueue-v0", "ShapeSortTexture-v0")),
+    ("ShapeSortTexture-v0", "every-step", "fourier-4-no-tail"),
     ("ShapeSortTexture-v0", "fourier-8", "fourier-4-no-tail"),
     ("ShapeSortTexture-v0", "lr-2e-5-at-300k", "fourier-4-no-tail"),
+    ("ShapeSortTexture-v0", "dueling", "every-step"),
 ]
 
 
