@@ -7,8 +7,9 @@ shortest) in the least wall time: the sweep behind the default preset.
 Each arm changes BASE's learner values (never the network or the env's rules)
 and trains ``--seeds`` seeds, one fresh process each, one after another so that timings do not
 compete, into runs/tune_default/<arm>/seed<k>. An unsolved run counts as its cap. Prints, per
-arm, the seeds that stopped at the target, the median env steps and train seconds to stop, the
-slowest seed's seconds, and the median final greedy steps per trial.
+arm, the seeds that stopped at the target, the median env steps and train seconds to stop (and
+the seconds over seeds 0-2 alone, which every arm ran), the slowest seed's seconds, and the
+median final greedy steps per trial.
 """
 
 from __future__ import annotations
@@ -85,13 +86,14 @@ def main() -> None:
             f"{sum(r['stopped_by'] == 'target' for r in rs)}/{len(rs)}",
             f"{statistics.median(r['env_steps'] for r in rs):.0f}",
             f"{statistics.median(r['train_seconds'] for r in rs):.1f}",
+            f"{statistics.median(r['train_seconds'] for r in rs if r['seed'] < 3):.1f}",
             f"{max(r['train_seconds'] for r in rs):.1f}",
             steps_text(statistics.median(r["greedy_steps"] or float("inf") for r in rs)),
         ])  # fmt: skip
-    headers = ["arm", "stopped at target", "median env steps", "median train s", "slowest seed's train s",
-               "median steps a trial"]  # fmt: skip
+    headers = ["arm", "stopped at target", "median env steps", "median train s", "median train s, seeds 0-2",
+               "slowest seed's train s", "median steps a trial"]  # fmt: skip
     print_table(headers, table)
-    print(f"\n{fastest(rows)}")
+    print(fastest(rows))
     save_rows(args.save, rows)
 
 
