@@ -8,7 +8,7 @@ Each arm changes BASE's learner values (never the network or the env's rules)
 and trains ``--seeds`` seeds, one fresh process each, one after another so that timings do not
 compete, into runs/tune_default/<arm>/seed<k>. An unsolved run counts as its cap. Prints, per
 arm, the seeds that stopped at the target, the median env steps and train seconds to stop (and
-the seconds over seeds 0-2 alone, which every arm ran), the slowest seed's seconds, and the
+the seconds over the seeds that every arm ran), the slowest seed's seconds, and the
 median final greedy steps per trial.
 """
 
@@ -78,6 +78,8 @@ def main() -> None:
                 f"{row['train_seconds']:5.1f} s, {steps_text(row['greedy_steps'])} steps a trial",
                 flush=True,
             )
+    # the seeds every arm ran, whose medians compare arms of different seed counts fairly
+    common = set.intersection(*({r["seed"] for r in rows if r["arm"] == arm} for arm in args.arms))
     table = []
     for arm in args.arms:
         rs = [r for r in rows if r["arm"] == arm]
@@ -86,11 +88,12 @@ def main() -> None:
             f"{sum(r['stopped_by'] == 'target' for r in rs)}/{len(rs)}",
             f"{statistics.median(r['env_steps'] for r in rs):.0f}",
             f"{statistics.median(r['train_seconds'] for r in rs):.1f}",
-            f"{statistics.median(r['train_seconds'] for r in rs if r['seed'] < 3):.1f}",
+            f"{statistics.median(r['train_seconds'] for r in rs if r['seed'] in common):.1f}",
             f"{max(r['train_seconds'] for r in rs):.1f}",
             steps_text(statistics.median(r["greedy_steps"] or float("inf") for r in rs)),
         ])  # fmt: skip
-    headers = ["arm", "stopped at target", "median env steps", "median train s", "median train s, seeds 0-2",
+    seeds = f"seeds {min(common)}-{max(common)}" if len(common) > 1 else f"seed {min(common)}"
+    headers = ["arm", "stopped at target", "median env steps", "median train s", f"median train s, {seeds}",
                "slowest seed's train s", "median steps a trial"]  # fmt: skip
     print_table(headers, table)
     print(fastest(rows))
@@ -99,7 +102,7 @@ def main() -> None:
 
 def fastest(rows: list[dict]) -> str:
     """A line naming the arm, of those whose every seed stopped at the target, that took the
-    least median train seconds, beside the default's."""
+    least median train seconds, beside BASE_ARM's."""
     seconds = {}
     for arm in dict.fromkeys(r["arm"] for r in rows):
         rs = [r for r in rows if r["arm"] == arm]
