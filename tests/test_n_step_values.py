@@ -1,7 +1,7 @@
 """The n-step targets the trainer stores are exact: played by the discounted optimum, every
 stored ``reward + discount * V*(next_obs)`` equals ``Q*(obs, action)`` from the env's rules.
 
-n-step returns carry no off-policy correction (Hessel et al., 2018, "Rainbow", section 2), so
+n-step returns carry no off-policy correction (Sutton and Barto, 2018, section 7.3), so
 an exploring run's targets are biased by the moves it made; on the optimum's own moves they
 must be exact. This checks the whole path the trainer takes (its collectors, trial cuts, the
 buffer and the checkpoint), not the collector alone.
