@@ -111,11 +111,11 @@ def fastest(rows: list[dict]) -> str:
     if not seconds:
         return "No arm stopped at the target on every seed."
     best = min(seconds, key=seconds.__getitem__)
-    base = f"{seconds[BASE_ARM]:.1f} s" if BASE_ARM in seconds else "not at the target on every seed"
-    return (
-        f"Of the arms that stopped at the target on every seed, {best!r} took the least median train time, "
-        f"{seconds[best]:.1f} s; {BASE_ARM!r} took {base}."
-    )
+    line = f"Of the arms that stopped at the target on every seed, {best!r} took the least median train time, "
+    if BASE_ARM in seconds:
+        return line + f"{seconds[best]:.1f} s; {BASE_ARM!r} took {seconds[BASE_ARM]:.1f} s."
+    ran = any(r["arm"] == BASE_ARM for r in rows)
+    return line + f"{seconds[best]:.1f} s; {BASE_ARM!r} {'missed the target on a seed' if ran else 'did not run'}."
 
 
 if __name__ == "__main__":
