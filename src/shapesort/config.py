@@ -259,16 +259,12 @@ class TrainConfig:
     @property
     def discount(self) -> float:
         """The discount the learner uses: ``gamma``, with 'auto' worked out for the env."""
-        if self.gamma == "auto":
-            return sorting_gamma(task_of(self.env, self.env_kwargs))
-        return float(self.gamma)
+        return float(resolve_auto("gamma", self.gamma, self.env, self.env_kwargs))
 
     @property
     def fourier_frequencies(self) -> int:
         """The Fourier frequencies of the network's inputs: ``fourier``, with 'auto' worked out for the env."""
-        if self.fourier == "auto":
-            return auto_fourier(task_of(self.env, self.env_kwargs))
-        return int(self.fourier)
+        return int(resolve_auto("fourier", self.fourier, self.env, self.env_kwargs))
 
     def replay_capacity(self, obs_shape: tuple[int, ...]) -> int:
         """The replay buffer's capacity: ``buffer_size``, with 'auto' worked out for the observation."""
@@ -350,16 +346,14 @@ def _same_learner_value(name: str, saved_cfg: dict[str, Any], config: TrainConfi
     """Whether ``config`` keeps the checkpoint's value of a learner field. A gamma or a fourier
     compares as the value it resolves to, so that ``--gamma 0.9`` resumes a v0 run saved with
     ``auto``, and the default's ``auto`` a v0 run saved with 4 frequencies."""
-    saved: Any = saved_cfg.get(name)
-    if name not in _RESOLVED or saved == getattr(config, name):
-        return bool(saved == getattr(config, name))
+    saved, now = saved_cfg.get(name), getattr(config, name)
+    if name not in _RESOLVED or saved == now:
+        return bool(saved == now)
     env, env_kwargs = saved_cfg.get("env", config.env), saved_cfg.get("env_kwargs", config.env_kwargs)
-    auto, kind = _RESOLVED[name]
     try:
-        resolve = [auto(task_of(env, env_kwargs)) if v == "auto" else kind(v) for v in (saved, getattr(config, name))]
+        return bool(resolve_auto(name, saved, env, env_kwargs) == resolve_auto(name, now, env, env_kwargs))
     except (TypeError, ValueError, ConfigError):  # an old or damaged config: a change, as before
         return False
-    return resolve[0] == resolve[1]
 
 
 #: The learner fields whose 'auto' is worked out from the env: how, and the type of a value.
@@ -367,6 +361,12 @@ _RESOLVED: dict[str, tuple[Callable[[SortTask], float], type]] = {
     "gamma": (sorting_gamma, float),
     "fourier": (auto_fourier, int),
 }
+
+
+def resolve_auto(name: str, value: Any, env: str, env_kwargs: dict[str, Any]) -> Any:
+    """A learner field's value for ``env``: 'auto' worked out from its rules, else the value as its type."""
+    auto, kind = _RESOLVED[name]
+    return auto(task_of(env, env_kwargs)) if value == "auto" else kind(value)
 
 
 def resumed_config(saved_cfg: dict[str, Any], config: TrainConfig, explicit: set[str]) -> TrainConfig:
