@@ -246,7 +246,9 @@ def test_frames_stay_uint8_in_the_buffer_and_the_cnn_scales_them():
     assert buffer.obs.nbytes + buffer.next_obs.nbytes == 8 * 2 * 64 * 64 * 3  # 24,576 bytes a transition
     net = ConvQNetwork(64, 64, 3)
     as_float = torch.from_numpy(frame[None].astype(np.float32))  # 0..255 as floats, as the ONNX graph takes
-    torch.testing.assert_close(net(batch.obs[:1]), net(as_float))
+    kept = as_float.clone()
+    assert torch.equal(net(batch.obs[:1]), net(as_float))  # the same values, whatever the dtype
+    assert torch.equal(as_float, kept)  # the in-place scaling works on a copy, never the input
     assert not torch.equal(net(as_float), net(as_float / 255.0))  # the network does the scaling
 
 
