@@ -6,13 +6,14 @@ Each (variant, learner, seed) trains in a fresh process, one after another, into
 ``runs/ladder/<variant>/<learner>/seed<k>``. A run stops at the variant's best greedy return
 (with paths within 1.05x the shortest, except with a queue) or at ``--cap`` env steps. The
 held-out ``shapesort-eval --episodes 100`` of each final model gives the all-correct rate.
-Variants the DQN cannot train yet (continuous actions, pixels) are listed as pending. With
+Continuous actions, which the DQN cannot take, are listed as pending. With
 ``--save FILE`` each run is saved as it ends, and the runs already in FILE are not run again.
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import statistics
 import subprocess
@@ -68,12 +69,17 @@ _AT_EVERY_STEP = [
     # (Wang et al., 2016, section 3)
     ("ShapeSortTexture-v0", "dueling", {"dueling": True}),
 ]
+#: Frames: the default's CNN alone, since an update costs about ten times the MLP's here (the
+#: DQN on pixels, in benchmarks/pixel_learner.py, tables these rows against the learner issue's target).
+PIXELS = "ShapeSortPixels-v0"
 #: (variant, learner name, extra training settings): today's default, then the rows at EVERY_STEP
-ARMS = [*((v, "default", {}) for v in VARIANTS), *((v, name, {**EVERY_STEP, **x}) for v, name, x in _AT_EVERY_STEP)]
-PENDING = {
-    "ShapeSortContinuous-v0": "continuous actions: SAC in the actor-critic table",
-    "ShapeSortPixels-v0": "the CNN's update cost puts 5 seeds out of this CPU's reach: see the DQN on pixels",
-}
+ARMS = [
+    *((v, "default", {}) for v in (*VARIANTS, PIXELS)),
+    *((v, name, {**EVERY_STEP, **x}) for v, name, x in _AT_EVERY_STEP),
+]
+PENDING = {"ShapeSortContinuous-v0": "continuous actions: SAC in the actor-critic table"}
+#: The share of the best return that the learner issue's pixel target asks a seed to reach.
+NEAR_BEST = 0.9
 
 
 def heldout(model: Path) -> dict:
@@ -84,6 +90,16 @@ def heldout(model: Path) -> dict:
         check=True,
     )
     return json.loads(out.stdout)
+
+
+def first_reaching(folder: Path, greedy_return: float) -> int | None:
+    """The env steps at the first greedy evaluation of the run in ``folder`` that scored at least
+    ``greedy_return`` (from its metrics.csv), or None if none did."""
+    with open(folder / "metrics.csv", newline="") as f:
+        for record in csv.DictReader(f):
+            if record["greedy_return"] and float(record["greedy_return"]) >= greedy_return:
+                return int(record["env_steps"])
+    return None
 
 
 def measure(variant: str, learner: str, extra: dict, seeds: list[int], cap: int, rows: list[dict], save) -> None:
@@ -100,6 +116,7 @@ def measure(variant: str, learner: str, extra: dict, seeds: list[int], cap: int,
             seed=seed,
             cap=cap,
             best_possible=evaluation["best_return"],
+            env_steps_to_near_best=first_reaching(folder, NEAR_BEST * evaluation["best_return"]),
             heldout_return=evaluation["mean_return"],
             heldout_all_correct=evaluation["all_correct_rate"],
         )

@@ -172,3 +172,14 @@ def test_a_read_only_folder_is_a_clear_error_and_nothing_is_written(tmp_path, ti
     err = capsys.readouterr().err.strip()
     assert err == f"shapesort-train: error: {folder}: the checkpoint folder is not writable"
     assert list(folder.iterdir()) == []
+
+
+def test_a_checkpoint_waits_nine_times_its_last_write_so_writes_take_at_most_a_tenth():
+    from shapesort.training_run import TRAINING_PER_WRITE, checkpoint_due
+
+    assert TRAINING_PER_WRITE == 9.0
+    assert checkpoint_due(10.0, 0.05, 10.0)  # a vector buffer's write: the interval decides
+    assert not checkpoint_due(9.9, 0.05, 10.0)
+    assert not checkpoint_due(10.0, 3.0, 10.0)  # a gigabyte of frames took 3 s: wait 27 s
+    assert not checkpoint_due(26.9, 3.0, 10.0) and checkpoint_due(27.0, 3.0, 10.0)
+    assert checkpoint_due(0.0, 3.0, 0.0)  # 0 asks for one after every round, whatever it costs

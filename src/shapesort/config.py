@@ -116,10 +116,10 @@ class TrainConfig:
     max_env_steps: int | None = setting(None, int, at_least(1), optional=True)
     """also stop after the episode in which this many env steps is reached ('none': no cap)"""
     checkpoint_seconds: float = setting(10.0, float, at_least(0))
-    """seconds of training between checkpoints (0: after every round); the run's end, Ctrl-C and
-    SIGTERM write one too, so only a kill -9 loses training, at most this much. A checkpoint
-    holds the buffer, ~6 MB per 50k v0 transitions: every round would write gigabytes over a
-    long run"""
+    """seconds of training between checkpoints (0: after every round), and at least 9 times the
+    last one's write, so writes take at most a tenth of a run (a frame buffer's takes seconds);
+    the run's end, Ctrl-C and SIGTERM write one too, so only a kill -9 loses training. A
+    checkpoint holds the buffer, ~6 MB per 50k v0 transitions (every round: gigabytes)"""
     checkpoint_buffer: bool = setting(True, bool)
     """keep the replay buffer in checkpoint.pt (needed for an exact resume; without it
     checkpoints are ~6 MB per 50k v0 transitions smaller, and a resume starts with an empty

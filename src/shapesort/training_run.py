@@ -34,6 +34,17 @@ from shapesort.training_log import EpisodeRecord, RoundSummary, RunLog, first_re
 from shapesort.trial_table import greedy_score
 
 CONFIG_NAME = "config.json"
+#: Training seconds between checkpoints, at least, per second the last checkpoint took to write:
+#: writes then take at most a tenth of a run, however large the buffer (a frame buffer's
+#: checkpoint is about a gigabyte, and takes seconds).
+TRAINING_PER_WRITE = 9.0
+
+
+def checkpoint_due(since_last: float, last_write: float, interval: float) -> bool:
+    """Whether a checkpoint is due, ``since_last`` seconds of training after the last one ended,
+    which took ``last_write`` seconds: every ``interval`` seconds (0: every round), and no
+    sooner than ``TRAINING_PER_WRITE`` times the last write."""
+    return since_last >= interval and (interval == 0 or since_last >= TRAINING_PER_WRITE * last_write)
 
 
 def _print_to_stderr(message: str) -> None:
@@ -55,6 +66,8 @@ class TrainingRun:
     ``restore`` or a fresh start, then ``play_round`` and ``finish_round`` until
     ``stop_reason`` names one.
     """
+
+    _write_seconds = 0.0  # how long the last checkpoint took to write
 
     def __init__(
         self, config: TrainConfig, folder: Path, *, start_time: float, log: Callable[[str], None] = _print_to_stderr
@@ -211,9 +224,11 @@ class TrainingRun:
         )
 
     def checkpoint(self) -> None:
+        start = time.perf_counter()
         write_checkpoint(self.folder, self.state(), rotate=self._rotate)
         self._rotate = True
         self._checkpointed_at = time.perf_counter()
+        self._write_seconds = self._checkpointed_at - start
 
     def final_greedy(self) -> tuple[float, float]:
         """The greedy return and steps per trial of the policy as it is now, for model.pt (the
@@ -343,7 +358,8 @@ class TrainingRun:
         summary = RoundSummary(records, *now, seconds)
         assert self.log is not None
         self.log.write_round(summary)  # log, then checkpoint: a resume drops rows it did not see
-        due = time.perf_counter() - self._checkpointed_at >= config.checkpoint_seconds
+        since = time.perf_counter() - self._checkpointed_at
+        due = checkpoint_due(since, self._write_seconds, config.checkpoint_seconds)
         if checkpoint or due or self.stop_reason() is not None:
             self.checkpoint()
         self.log.show_round(summary)
