@@ -39,7 +39,8 @@ VARIANTS = {
 }
 #: Each arm's settings over the default preset (Hessel et al., 2018, "Rainbow", add the same three
 #: to DQN one at a time, and all together), and under every arm an update every env step: the
-#: default's update ratio when these cells ran, before --update-every 2.
+#: default's update ratio when the vector cells ran, before --update-every 2. A ``--param`` of
+#: the same name replaces it (the pixel cells give ``update_every=2``, the default's today).
 BASE = ["update_every=1"]
 ARMS = {
     "default": [],
@@ -50,12 +51,24 @@ ARMS = {
 }
 
 
+def base_settings(extra: list[str]) -> list[str]:
+    """``BASE``, less the settings that ``extra`` (``--param``) gives again."""
+    given = {item.split("=", 1)[0] for item in extra}
+    return [item for item in BASE if item.split("=", 1)[0] not in given]
+
+
+def update_every(extra: list[str]) -> int:
+    """The update ratio that a sweep with ``--param`` items ``extra`` ran at (the default's: 2)."""
+    settings = dict(item.split("=", 1) for item in [*base_settings(extra), *extra])
+    return int(settings.get("update_every", 2))
+
+
 def sweep(arm: str, variants: list[str], seeds: str, cap: int, extra: list[str]) -> Path:
     out = RUNS / arm
     envs = ",".join(f"shapesort/{VARIANTS[v]}" for v in variants)
     command = [sys.executable, "-m", "shapesort", "sweep", "--out", str(out), "--seeds", seeds,
                "--param", f"env={envs}", "--max-env-steps", str(cap)]  # fmt: skip
-    for item in [*BASE, *ARMS[arm], *extra]:
+    for item in [*base_settings(extra), *ARMS[arm], *extra]:
         command += ["--param", item]
     done = subprocess.run(command, capture_output=True, text=True)
     if done.returncode != 0:
@@ -103,13 +116,15 @@ def cell(rows: list[dict]) -> dict:
         if all("heldout_all_correct" in r for r in rows)
         else None,
         "cap": int(rows[0]["cap"]),
+        # rows saved before the field ran at BASE's update every env step
+        "update_every": int(rows[0].get("update_every", 1)),
     }
 
 
 def table(rows: list[dict]) -> None:
-    print("| variant | learner | seeds | env-step cap | solved | IQM env steps to solve | 95% CI "
+    print("| variant | learner | seeds | env-step cap | update every | solved | IQM env steps to solve | 95% CI "
           "| IQM final greedy / best | median held-out all-correct |")  # fmt: skip
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for variant in VARIANTS.values():
         for arm in ARMS:
             group = [r for r in rows if r["arm"] == arm and r["env"] == f"shapesort/{variant}"]
@@ -118,7 +133,7 @@ def table(rows: list[dict]) -> None:
             c = cell(group)
             mark = "> " if c["bound"] else ""
             print(
-                f"| {variant} | {arm} | {c['runs']} | {c['cap']:,} | {c['solved']}/{c['runs']} "
+                f"| {variant} | {arm} | {c['runs']} | {c['cap']:,} | {c['update_every']} | {c['solved']}/{c['runs']} "
                 f"| {mark}{c['iqm_steps']:,.0f} | [{c['ci'][0]:,.0f}, {c['ci'][1]:,.0f}] "
                 f"| {c['iqm_final_share']:.2f} | {'-' if c['heldout'] is None else format(c['heldout'], '.2f')} |"
             )
@@ -143,7 +158,8 @@ def main() -> None:
     p.add_argument("--cap", type=int, default=150_000)
     p.add_argument("--variants", default="v0,Size,Texture,6,Queue")
     p.add_argument("--arms", default=",".join(ARMS))
-    p.add_argument("--param", action="append", default=[], help="a setting under every arm, as in shapesort-sweep")
+    p.add_argument("--param", action="append", default=[],
+                   help="a setting under every arm, as in shapesort-sweep (it replaces BASE's)")  # fmt: skip
     p.add_argument("--heldout-arms", default="default", help="the arms whose final models get a held-out eval")
     p.add_argument("--save", type=Path, default=None, help="add this run's rows to FILE (JSON)")
     p.add_argument("--from-json", type=Path, nargs="+", default=None, help="table saved rows instead of running")
@@ -164,7 +180,7 @@ def main() -> None:
         for row in read_rows(out / "results.csv"):
             if row["env"] not in envs:
                 continue
-            row = {"arm": arm, "cap": args.cap, **row}
+            row = {"arm": arm, "cap": args.cap, "update_every": update_every(args.param), **row}
             if arm in args.heldout_arms.split(","):
                 row["heldout_all_correct"] = heldout_all_correct(trial_folder(out, row))
             saved = [r for r in saved if (r["arm"], r["env"], r["seed"]) != (arm, row["env"], row["seed"])]

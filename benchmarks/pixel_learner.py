@@ -1,19 +1,21 @@
-"""The DQN on pixels: what one update costs, what a frame buffer weighs, and a short run.
+"""The DQN on pixels: what one update costs, what a frame buffer weighs, and the ladder's pixel seeds.
 
-    python benchmarks/pixel_learner.py [--steps 20000] [--save FILE]
+    python benchmarks/pixel_learner.py [--ladder FILE] [--save FILE]
 
 Measures, on ShapeSortPixels-v0's 64x64 RGB frames: the CNN's Double DQN update at batch 64
 (median of 5 repeats of 30 updates) against the MLP's on vector observations, in the same
-process; the bytes a transition takes in the buffer; the size and write time of a checkpoint
-whose buffer holds 10k and 50k frame transitions; and, from those, the hours that the learner
-issue's target budget (300k env steps, one update a step) would take here. Then one seed
-trains ``--steps`` env steps with an update every 4 steps (SB3's DQN default for Atari), and
-its greedy curve is kept in ``runs/pixel_learner``.
+process; the bytes a transition takes in the buffer; and the size and write time of a
+checkpoint whose buffer holds 10k and 50k frame transitions. Then it tables the difficulty
+ladder's pixel rows against the learner issue's target, at least 3 of 5 seeds at 90% of the best
+return within 300k env steps: the default learner, trained by ``benchmarks/ladder.py`` into
+``runs/ladder/ShapeSortPixels-v0/default`` (``--ladder``: the ladder's saved rows,
+docs/data/ladder.json by default).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import statistics
 import tempfile
 import time
@@ -21,11 +23,13 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from _runs import print_table, run_training, save_rows  # noqa: E402  (run as a script folder)
+from _runs import print_table, save_rows  # noqa: E402  (run as a script folder)
 
 ROOT = Path(__file__).resolve().parents[1]
 FRAME = (64, 64, 3)
 TARGET_STEPS = 300_000
+TARGET_SEEDS = 3  # of 5
+PIXELS = "ShapeSortPixels-v0"
 
 
 def update_ms(obs_shape: tuple[int, ...], repeats: int = 5, updates: int = 30) -> float:
@@ -65,45 +69,54 @@ def checkpoint_cost(transitions: int) -> tuple[float, float]:
         return path.stat().st_size / 1e6, seconds
 
 
+def seed_rows(rows: list[dict]) -> tuple[list[list], int]:
+    """The ladder's pixel runs, a row per seed, and how many reached 90% of the best return
+    within the target's env steps."""
+    out, reached = [], 0
+    for r in sorted(rows, key=lambda r: r["seed"]):
+        near = r.get("env_steps_to_near_best")
+        reached += near is not None and near <= TARGET_STEPS
+        out.append([
+            r["seed"], f"{near:,}" if near is not None else "-",
+            f"{r['solved_env_steps']:,}" if r.get("solved_env_steps") is not None else "-",
+            f"{r['env_steps']:,}", f"{r['train_seconds']:.0f}", f"{r['greedy_return']:.1f} of {r['best_possible']:g}",
+            f"{r['heldout_all_correct']:.2f}", f"{r['peak_rss_mb']:,.0f}",
+        ])  # fmt: skip
+    return out, reached
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--steps", type=int, default=20_000, help="env steps of the short pixel run")
+    p.add_argument("--ladder", type=Path, default=ROOT / "docs" / "data" / "ladder.json", metavar="FILE",
+                   help="the ladder's saved rows, whose pixel runs are tabled")  # fmt: skip
     p.add_argument("--save", type=Path, default=None, metavar="FILE", help="also save the figures as JSON to FILE")
     args = p.parse_args()
     cnn, mlp = update_ms(FRAME), update_ms((10,))
     per_transition = 2 * int(np.prod(FRAME)) + 8 + 4 * 4  # obs and next_obs uint8, then the scalars
     costs = {n: checkpoint_cost(n) for n in (10_000, 50_000)}
     print(f"CNN update: {cnn:.1f} ms; MLP update: {mlp:.2f} ms ({cnn / mlp:.0f}x), same process, batch 64")
-    full = 50_000 * per_transition / 1e9
-    print(f"a frame transition in the buffer: {per_transition:,} bytes; 50k transitions: {full:.2f} GB")
-    hours = TARGET_STEPS * cnn / 1e3 / 3600
-    print(f"300k env steps with an update each: {hours:.1f} h of updates alone, per seed")
-    run = run_training(
-        ROOT / "runs" / "pixel_learner" / "seed0",
-        env="shapesort/ShapeSortPixels-v0",
-        seed=0,
-        episodes=100_000,
-        max_env_steps=args.steps,
-        update_every=4,
-        buffer_size=20_000,
-    )
-    writes = [
-        [f"checkpoint with {n:,} frame transitions", f"{mb:,.0f} MB, written in {s:.1f} s"]
-        for n, (mb, s) in costs.items()
-    ]
-    short = f"{run['train_seconds']:.0f} s, greedy return {run['greedy_return']:.1f} of 150"
     rows = [
         ["CNN update, batch 64 (median of 5)", f"{cnn:.1f} ms"],
         ["MLP update on vectors, same process", f"{mlp:.2f} ms"],
         ["bytes a frame transition takes", f"{per_transition:,}"],
-        *writes,
-        ["300k env steps, one update a step: updates alone", f"{hours:.1f} h a seed"],
-        [f"short run: {run['env_steps']:,} env steps, update every 4", short],
-        ["its peak RSS (buffer of 20k frames)", f"{run['peak_rss_mb']:.0f} MB"],
+        *([f"checkpoint with {n:,} frame transitions", f"{mb:,.0f} MB, written in {s:.1f} s"]
+          for n, (mb, s) in costs.items()),
+        ["300k env steps at the default's update every 2: updates alone",
+         f"{TARGET_STEPS / 2 * cnn / 1e3 / 60:.0f} min a seed"],
     ]  # fmt: skip
     print_table(["figure", "measured"], rows)
-    save_rows(args.save, [{"cnn_update_ms": cnn, "mlp_update_ms": mlp, "bytes_per_transition": per_transition,
-                           "checkpoints": {str(n): c for n, c in costs.items()}, "short_run": run}])  # fmt: skip
+    ladder = [r for r in json.loads(args.ladder.read_text()) if r["variant"] == PIXELS and r["learner"] == "default"]
+    runs, reached = seed_rows(ladder)
+    headers = ["seed", "env steps to 90% of the best", "env steps to solve", "env steps to the stop", "seconds",
+               "final greedy return", "held-out all-correct rate", "peak RSS (MB)"]  # fmt: skip
+    print_table(headers, runs)
+    print(
+        f"{reached} of {len(ladder)} seeds reached 90% of the best greedy return within {TARGET_STEPS:,} env steps "
+        f"(the target: {TARGET_SEEDS} of 5)."
+    )
+    figures = {"cnn_update_ms": cnn, "mlp_update_ms": mlp, "bytes_per_transition": per_transition,
+               "checkpoints": {str(n): c for n, c in costs.items()}, "seeds_near_best": reached}  # fmt: skip
+    save_rows(args.save, [figures])
 
 
 if __name__ == "__main__":

@@ -51,7 +51,7 @@ BENCHMARKS = {
     # and `python benchmarks/actor_critic.py --save FILE` run them again
     "ladder": ["ladder.py", "--from-json", str(DATA / "ladder.json")],
     "actor_critic": ["actor_critic.py", "--from-json", str(DATA / "actor_critic.json")],
-    "pixel_learner": ["pixel_learner.py", "--steps", "20000", "--save", str(DATA / "pixel_learner.json")],
+    "pixel_learner": ["pixel_learner.py", "--save", str(DATA / "pixel_learner.json")],
     # exact, from the rules: seconds
     "discount": ["discount.py"],
     # the supervised fits take about 15 minutes and the learner ablation about 2 hours on 2 cores
