@@ -49,9 +49,10 @@ def run_training(folder: Path, preset: str = "default", **overrides) -> dict:
     return {**result, **json.loads(lines[-1]), "process_seconds": seconds, "folder": str(folder), **overrides}
 
 
-def print_table(headers: list[str], rows: list[list]) -> None:
-    """A markdown table after a blank line (the per-run log above it stays separate)."""
-    print("\n| " + " | ".join(headers) + " |")
+def print_table(headers: list[str], rows: list[list], *, blank: bool = True) -> None:
+    """A markdown table after a blank line (the per-run log above it stays separate); with
+    ``blank=False`` it goes on the block above, whose tables docs/results.md shows."""
+    print(("\n" if blank else "") + "| " + " | ".join(headers) + " |")
     print("|" + "---|" * len(headers))
     for row in rows:
         print("| " + " | ".join(str(cell) for cell in row) + " |")

@@ -69,7 +69,7 @@ _AT_EVERY_STEP = [
     # (Wang et al., 2016, section 3)
     ("ShapeSortTexture-v0", "dueling", {"dueling": True}),
 ]
-#: Frames: the default's CNN alone, since an update costs about ten times the MLP's here (the
+#: Frames: the default's CNN alone, since an update costs over ten times the MLP's here (the
 #: DQN on pixels, in benchmarks/pixel_learner.py, tables these rows against the learner issue's target).
 PIXELS = "ShapeSortPixels-v0"
 #: (variant, learner name, extra training settings): today's default, then the rows at EVERY_STEP

@@ -109,7 +109,8 @@ def main() -> None:
     runs, reached = seed_rows(ladder)
     headers = ["seed", "env steps to 90% of the best", "env steps to solve", "env steps to the stop", "seconds",
                "final greedy return", "held-out all-correct rate", "peak RSS (MB)"]  # fmt: skip
-    print_table(headers, runs)
+    print("The ladder's pixel runs (the default learner), seed by seed:")
+    print_table(headers, runs, blank=False)
     print(
         f"{reached} of {len(ladder)} seeds reached 90% of the best greedy return within {TARGET_STEPS:,} env steps "
         f"(the target: {TARGET_SEEDS} of 5)."
