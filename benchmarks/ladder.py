@@ -13,7 +13,6 @@ Continuous actions, which the DQN cannot take, are listed as pending. With
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import statistics
 import subprocess
@@ -92,14 +91,13 @@ def heldout(model: Path) -> dict:
     return json.loads(out.stdout)
 
 
-def first_reaching(folder: Path, greedy_return: float) -> int | None:
+def env_steps_reaching(folder: Path, episodes: int, greedy_return: float) -> int | None:
     """The env steps at the first greedy evaluation of the run in ``folder`` that scored at least
-    ``greedy_return`` (from its metrics.csv), or None if none did."""
-    with open(folder / "metrics.csv", newline="") as f:
-        for record in csv.DictReader(f):
-            if record["greedy_return"] and float(record["greedy_return"]) >= greedy_return:
-                return int(record["env_steps"])
-    return None
+    ``greedy_return``, or None if none did."""
+    from shapesort.training_log import first_reaching
+
+    reached = first_reaching(folder, episodes, greedy_return)
+    return None if reached is None else reached[1]
 
 
 def measure(variant: str, learner: str, extra: dict, seeds: list[int], cap: int, rows: list[dict], save) -> None:
@@ -116,7 +114,7 @@ def measure(variant: str, learner: str, extra: dict, seeds: list[int], cap: int,
             seed=seed,
             cap=cap,
             best_possible=evaluation["best_return"],
-            env_steps_to_near_best=first_reaching(folder, NEAR_BEST * evaluation["best_return"]),
+            env_steps_to_near_best=env_steps_reaching(folder, row["episodes"], NEAR_BEST * evaluation["best_return"]),
             heldout_return=evaluation["mean_return"],
             heldout_all_correct=evaluation["all_correct_rate"],
         )

@@ -58,9 +58,12 @@ def base_settings(extra: list[str]) -> list[str]:
 
 
 def update_every(extra: list[str]) -> int:
-    """The update ratio that a sweep with ``--param`` items ``extra`` ran at (the default's: 2)."""
+    """The update ratio that a sweep with ``--param`` items ``extra`` ran at."""
+    sys.path.insert(0, str(ROOT / "src"))
+    from shapesort.config import TrainConfig
+
     settings = dict(item.split("=", 1) for item in [*base_settings(extra), *extra])
-    return int(settings.get("update_every", 2))
+    return int(settings.get("update_every", TrainConfig().update_every))
 
 
 def sweep(arm: str, variants: list[str], seeds: str, cap: int, extra: list[str]) -> Path:
