@@ -24,12 +24,12 @@ from pathlib import Path
 import numpy as np
 import torch
 from _runs import print_table, save_rows  # noqa: E402  (run as a script folder)
+from ladder import NEAR_BEST, PIXELS  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 FRAME = (64, 64, 3)
 TARGET_STEPS = 300_000
 TARGET_SEEDS = 3  # of 5
-PIXELS = "ShapeSortPixels-v0"
 
 
 def update_ms(obs_shape: tuple[int, ...], repeats: int = 5, updates: int = 30) -> float:
@@ -107,13 +107,13 @@ def main() -> None:
     print_table(["figure", "measured"], rows)
     ladder = [r for r in json.loads(args.ladder.read_text()) if r["variant"] == PIXELS and r["learner"] == "default"]
     runs, reached = seed_rows(ladder)
-    headers = ["seed", "env steps to 90% of the best", "env steps to solve", "env steps to the stop", "seconds",
-               "final greedy return", "held-out all-correct rate", "peak RSS (MB)"]  # fmt: skip
+    headers = ["seed", f"env steps to {NEAR_BEST:.0%} of the best", "env steps to solve", "env steps to the stop",
+               "seconds", "final greedy return", "held-out all-correct rate", "peak RSS (MB)"]  # fmt: skip
     print("The ladder's pixel runs (the default learner), seed by seed:")
     print_table(headers, runs, blank=False)
     print(
-        f"{reached} of {len(ladder)} seeds reached 90% of the best greedy return within {TARGET_STEPS:,} env steps "
-        f"(the target: {TARGET_SEEDS} of 5)."
+        f"{reached} of {len(ladder)} seeds reached {NEAR_BEST:.0%} of the best greedy return within "
+        f"{TARGET_STEPS:,} env steps (the target: {TARGET_SEEDS} of 5)."
     )
     figures = {"cnn_update_ms": cnn, "mlp_update_ms": mlp, "bytes_per_transition": per_transition,
                "checkpoints": {str(n): c for n, c in costs.items()}, "seeds_near_best": reached}  # fmt: skip

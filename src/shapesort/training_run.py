@@ -67,8 +67,6 @@ class TrainingRun:
     ``stop_reason`` names one.
     """
 
-    _write_seconds = 0.0  # how long the last checkpoint took to write
-
     def __init__(
         self, config: TrainConfig, folder: Path, *, start_time: float, log: Callable[[str], None] = _print_to_stderr
     ):
@@ -147,7 +145,7 @@ class TrainingRun:
         # After falling back to checkpoint.prev.pt, the first save must not rotate the unreadable
         # checkpoint.pt over the good previous one.
         self._rotate = True
-        self._checkpointed_at = time.perf_counter()
+        self._checkpointed_at, self._write_seconds = time.perf_counter(), 0.0  # last checkpoint: end, write time
 
     def __enter__(self) -> TrainingRun:
         return self
