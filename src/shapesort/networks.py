@@ -11,6 +11,9 @@ import numpy as np
 import torch
 from torch import nn
 
+#: The most observations whose encoding FourierFeatures.encode_numpy keeps (about 5 MB).
+NUMPY_ENCODINGS_KEPT = 1 << 14
+
 
 class FourierFeatures(nn.Module):
     """``obs -> [obs, sin(pi k x), cos(pi k x)]`` for ``k = 1 .. frequencies`` and each encoded input x.
@@ -41,6 +44,7 @@ class FourierFeatures(nn.Module):
         self.projection: torch.Tensor
         self.register_buffer("projection", projection, persistent=False)
         self._np_projection = projection.numpy().copy()  # for the agent's numpy acting path
+        self._np_encoded: dict[bytes, np.ndarray] = {}  # encode_numpy's results, by observation
         self._angles: dict[int, torch.Tensor] = {}  # encode_into's buffers, by row count
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
@@ -59,9 +63,23 @@ class FourierFeatures(nn.Module):
         torch.cos(angles, out=out[:, d + width :])
 
     def encode_numpy(self, obs: np.ndarray) -> np.ndarray:
-        """``forward`` for one observation in numpy (the agent's fast acting path)."""
-        angles = obs @ self._np_projection
-        return np.concatenate((obs, np.sin(angles), np.cos(angles)))
+        """``forward`` for one float32 observation, or a batch of them, in numpy (the agent's fast
+        acting path).
+
+        One observation's encoding is remembered, read-only, for the next time it comes (v0 has
+        about 1,300): the agent acts right after an update, whose working set of about 6 MB has
+        flushed the core's 2 MB L2 cache, and there each numpy function's first call costs about
+        10 us of cache misses (benchmarks/where_time_goes.py). A lookup replaces four of them.
+        """
+        key = obs.tobytes() if obs.ndim == 1 else None
+        encoded = self._np_encoded.get(key) if key is not None else None
+        if encoded is None:
+            angles = obs @ self._np_projection
+            encoded = np.concatenate((obs, np.sin(angles), np.cos(angles)), axis=-1)
+            if key is not None and len(self._np_encoded) < NUMPY_ENCODINGS_KEPT:
+                encoded.flags.writeable = False
+                self._np_encoded[key] = encoded
+        return encoded
 
     def inputs_mask(self) -> int:
         """The encoded inputs as a bit mask (bit ``i``: input ``i``), as a model file keeps them."""
