@@ -5,8 +5,11 @@
 - A step: ``train()`` as throughput.py runs it (a fixed epsilon of 0.05, one torch thread),
   with a timer around each part of the loop. Each timer adds about a microsecond to the call it
   wraps, and "the rest" is the loop's own code.
-- Acting: one greedy action with the weights in this core's caches, and after 8 MB has been
-  streamed through them, as the update's working set does between two steps.
+- Cold caches: a few of the calls the loop makes between two updates, each alone, with warm
+  caches, after 8 MB has been streamed through them, and right after one update. The update's
+  working set (two nets' weights, the gradients and Adam's two moments: about 6 MB) passes
+  through the core's 2 MB L2 cache, so the loop's Python and numpy code and data come back
+  from further out after every update, whatever the call.
 - A command: ``shapesort-train --seed 0`` in a fresh process, split at the call to ``train()``,
   its return, the end of the closing plot, and the process's exit.
 
@@ -27,7 +30,7 @@ from collections import defaultdict
 
 import numpy as np
 import torch
-from throughput import loop_config  # noqa: E402  (run as a script folder)
+from throughput import filled_buffer, loop_config  # noqa: E402  (run as a script folder)
 
 from shapesort import replay, training_run
 from shapesort.agent import DoubleDQNAgent
@@ -79,27 +82,37 @@ def step_parts(steps: int) -> dict[str, float]:
     return per_step
 
 
-def acting(calls: int = 3000) -> tuple[float, float]:
-    """Microseconds per greedy action with warm caches, and after streaming 8 MB through them."""
+def cold_calls(calls: int = 1000) -> dict[str, tuple[float, float, float]]:
+    """Microseconds of a call with warm caches, after 8 MB was streamed through them, and right
+    after one update, for calls the loop makes between two updates."""
     default = TrainConfig()
-    agent = DoubleDQNAgent(
-        seed=0, gamma=0.9, fourier=default.fourier_frequencies, fourier_inputs=task_of(default.env).scalar_inputs
-    )
-    obs = np.zeros(10, dtype=np.float32)
-    obs[[0, 3, 7]] = 1.0
-    obs[9] = 0.5
+    scalars = task_of(default.env).scalar_inputs
+    agent = DoubleDQNAgent(seed=0, gamma=0.9, fourier=default.fourier_frequencies, fourier_inputs=scalars)
+    buffer = filled_buffer()
+    batch = buffer.sample(64)  # one batch again and again: the update's arithmetic, not its sampling
+    env = ShapeSortEnv()
+    obs = env.reset(seed=0)[0]
+    four = np.ones(4, dtype=np.float32)
     stream = np.ones(2_000_000, dtype=np.float32)
-    result = []
-    for cold in (False, True):
-        total = 0.0
-        for _ in range(calls):
-            if cold:
-                stream.sum()
-            start = time.perf_counter()
-            agent.greedy_action(obs)
-            total += time.perf_counter() - start
-        result.append(total / calls * 1e6)
-    return result[0], result[1]
+    tried = {
+        "one greedy action": lambda: agent.greedy_action(obs),
+        "a numpy add of 4 numbers": lambda: np.add(four, 1.0),
+        "two env steps (right, then left)": lambda: (env.step(1), env.step(0)),
+    }
+    before = {"warm": lambda: None, "streamed": stream.sum, "updated": lambda: agent.update(batch)}
+    result = {}
+    for label, call in tried.items():
+        times = []
+        for prepare in before.values():
+            total = 0.0
+            for _ in range(calls):
+                prepare()
+                start = time.perf_counter()
+                call()
+                total += time.perf_counter() - start
+            times.append(total / calls * 1e6)
+        result[label] = (times[0], times[1], times[2])
+    return result
 
 
 _CHILD = r"""
@@ -154,12 +167,13 @@ def main() -> None:
     print("|---|---|")
     for label in runs[0]:
         print(f"| {label} | {statistics.median(r[label] for r in runs):.1f} |")
-    warm, cold = zip(*(acting() for _ in range(args.repeats)))
-    print("Acting, alone:")
-    print("| one greedy action | us |")
-    print("|---|---|")
-    print(f"| weights in the caches | {statistics.median(warm):.1f} |")
-    print(f"| after 8 MB through the caches | {statistics.median(cold):.1f} |")
+    cold = [cold_calls() for _ in range(args.repeats)]
+    print("One call between two updates, alone:")
+    print("| call | warm caches (us) | after 8 MB through the caches (us) | right after an update (us) |")
+    print("|---|---|---|---|")
+    for label in cold[0]:
+        cells = " | ".join(f"{statistics.median(r[label][k] for r in cold):.1f}" for k in range(3))
+        print(f"| {label} | {cells} |")
     phases = [command_phases() for _ in range(args.repeats)]
     print("A whole command, from the parent's clock and stamps taken in the child:")
     print("| phase of `shapesort-train --seed 0` | seconds |")
