@@ -5,11 +5,11 @@
 - A step: ``train()`` as throughput.py runs it (a fixed epsilon of 0.05, one torch thread),
   with a timer around each part of the loop. Each timer adds about a microsecond to the call it
   wraps, and "the rest" is the loop's own code.
-- Cold caches: a few of the calls the loop makes between two updates, each alone, with warm
-  caches, after 8 MB has been streamed through them, and right after one update. The update's
-  working set (two nets' weights, the gradients and Adam's two moments: about 6 MB) passes
-  through the core's 2 MB L2 cache, so the loop's Python and numpy code and data come back
-  from further out after every update, whatever the call.
+- Cold caches: a few calls alone, with warm caches, after 8 MB has been streamed through them,
+  and right after one update: a greedy action and an env step, which the loop makes between
+  two updates, and the smallest numpy call. The update's data (two nets' weights, the
+  gradients and Adam's two moments, about 1.5 MB in v0, and the batch's activations) and
+  torch's code leave little of the loop's own code and data in the core's 2 MB L2 cache.
 - A command: ``shapesort-train --seed 0`` in a fresh process, split at the call to ``train()``,
   its return, the end of the closing plot, and the process's exit.
 
@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import functools
+import itertools
 import json
 import statistics
 import subprocess
@@ -36,6 +37,7 @@ from shapesort import replay, training_run
 from shapesort.agent import DoubleDQNAgent
 from shapesort.config import TrainConfig
 from shapesort.env import ShapeSortEnv
+from shapesort.spec import LEFT, RIGHT
 from shapesort.task import task_of
 from shapesort.trainer import train
 
@@ -83,8 +85,8 @@ def step_parts(steps: int) -> dict[str, float]:
 
 
 def cold_calls(calls: int = 1000) -> dict[str, tuple[float, float, float]]:
-    """Microseconds of a call with warm caches, after 8 MB was streamed through them, and right
-    after one update, for calls the loop makes between two updates."""
+    """Microseconds of each call with warm caches, after 8 MB was streamed through them, and
+    right after one update."""
     default = TrainConfig()
     scalars = task_of(default.env).scalar_inputs
     agent = DoubleDQNAgent(seed=0, gamma=0.9, fourier=default.fourier_frequencies, fourier_inputs=scalars)
@@ -92,12 +94,13 @@ def cold_calls(calls: int = 1000) -> dict[str, tuple[float, float, float]]:
     batch = buffer.sample(64)  # one batch again and again: the update's arithmetic, not its sampling
     env = ShapeSortEnv()
     obs = env.reset(seed=0)[0]
+    moves = itertools.cycle((RIGHT, LEFT))  # x stays within a bin's width of the start
     four = np.ones(4, dtype=np.float32)
     stream = np.ones(2_000_000, dtype=np.float32)
     tried = {
         "one greedy action": lambda: agent.greedy_action(obs),
-        "a numpy add of 4 numbers": lambda: np.add(four, 1.0),
-        "two env steps (right, then left)": lambda: (env.step(1), env.step(0)),
+        "a numpy add of 4 numbers (the smallest numpy call)": lambda: np.add(four, 1.0),
+        "one env step (a move, right and left in turn)": lambda: env.step(next(moves)),
     }
     before = {"warm": lambda: None, "streamed": stream.sum, "updated": lambda: agent.update(batch)}
     result = {}

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import torch
 
-from shapesort.agent import DoubleDQNAgent, QNetwork, argmax_actions
+from shapesort.agent import DoubleDQNAgent, QNetwork
 from shapesort.checkpoint import read_checkpoint
 from shapesort.config import TrainConfig
 from shapesort.evaluate import load_policy
@@ -151,9 +151,7 @@ def test_a_dueling_agent_acts_greedily_through_numpy_as_through_torch():
     agent = DoubleDQNAgent(dueling=True, seed=0)
     assert agent.manual_update is not None  # the hand-derived update joins the two heads into one layer
     obs = np.random.default_rng(0).random((200, 10)).astype(np.float32)
-    through_torch = argmax_actions(agent.policy_net, obs, agent.device)
-    np.testing.assert_array_equal([agent.greedy_action(o) for o in obs], through_torch)
-    np.testing.assert_array_equal(agent.greedy_actions(obs), through_torch)  # numpy, batched
+    np.testing.assert_array_equal([agent.greedy_action(o) for o in obs], agent.greedy_actions(obs))
 
 
 # ---------------------------------------------------------------- Fourier features of the inputs
@@ -188,16 +186,15 @@ def test_numpy_encodings_of_one_observation_are_kept_read_only_and_bounded(monke
 
     features = networks.FourierFeatures(3, 2, inputs=[2])
     rows = np.random.default_rng(0).random((5, 3)).astype(np.float32)
-    batch = features.encode_numpy(rows)  # a batch is computed, not kept
-    assert batch.shape == (5, 3 + 2 * 2) and not features._np_encoded
     first = features.encode_numpy(rows[0])
-    np.testing.assert_array_equal(first, batch[0])
     assert features.encode_numpy(rows[0].copy()) is first and not first.flags.writeable
     monkeypatch.setattr(networks, "NUMPY_ENCODINGS_KEPT", 2)
-    for row in rows:
-        features.encode_numpy(row)
-    assert len(features._np_encoded) == 2
-    np.testing.assert_array_equal(features.encode_numpy(rows[4]), batch[4])  # past the bound: computed
+    kept = [features.encode_numpy(row) for row in rows]
+    assert len(features._np_encoded) == 2  # the rest are computed, not kept
+    fresh = networks.FourierFeatures(3, 2, inputs=[2])
+    for row, encoded in zip(rows, kept):
+        np.testing.assert_array_equal(encoded, fresh.encode_numpy(row))
+        np.testing.assert_allclose(encoded, fresh(torch.from_numpy(row)[None])[0].numpy(), atol=1e-6)
 
 
 def test_a_fourier_agent_acts_alike_through_numpy_and_torch_and_rebuilds_from_its_architecture():
@@ -206,10 +203,9 @@ def test_a_fourier_agent_acts_alike_through_numpy_and_torch_and_rebuilds_from_it
     agent = DoubleDQNAgent(obs_dim=18, fourier=4, fourier_inputs=(0, 17), dueling=True, seed=0)
     assert agent.manual_update is not None and agent.policy_net.net[0].in_features == 18 + 2 * 4 * 2
     obs = np.random.default_rng(0).random((300, 18)).astype(np.float32)
-    through_torch = argmax_actions(agent.policy_net, obs, agent.device)
+    through_torch = agent.greedy_actions(obs)
     np.testing.assert_array_equal([agent.greedy_action(o) for o in obs], through_torch)
     np.testing.assert_array_equal([agent.greedy_action(o) for o in obs], through_torch)  # the encodings kept
-    np.testing.assert_array_equal(agent.greedy_actions(obs), through_torch)  # numpy, batched
     arch = agent.policy_net.architecture()
     assert arch == {
         "obs_dim": 18,

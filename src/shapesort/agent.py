@@ -162,9 +162,8 @@ class DoubleDQNAgent:
         self.last_td_errors = np.zeros(0, dtype=np.float32)  # of the last weighted update
         # Acting on one observation through torch costs ~48 us of call overhead, about as
         # much as the rest of the step outside the update; a numpy forward over zero-copy
-        # views of the CPU weights costs ~10 us (benchmarks/throughput.py), and the greedy
-        # trial table's batches take a third less time this way too. The optimizer and
-        # load_state_dict update parameters in place, so the views never go stale.
+        # views of the CPU weights costs ~10 us (benchmarks/throughput.py). The optimizer
+        # and load_state_dict update parameters in place, so the views never go stale.
         self._numpy_layers = None
         features = getattr(self.policy_net, "features", None)
         self._numpy_features = features.encode_numpy if isinstance(features, FourierFeatures) else None
@@ -176,28 +175,21 @@ class DoubleDQNAgent:
     # ------------------------------------------------------------------ acting
     def greedy_actions(self, obs: np.ndarray) -> np.ndarray:
         """The argmax action for each row of ``obs`` (a (B, obs_dim) or (obs_dim,) array)."""
-        if self._numpy_layers is None:
-            return argmax_actions(self.policy_net, obs, self.device)
-        return self._numpy_q(np.atleast_2d(np.asarray(obs, dtype=np.float32))).argmax(axis=1)
+        return argmax_actions(self.policy_net, obs, self.device)
 
     def greedy_action(self, obs: np.ndarray) -> int:
         """The argmax action for one observation."""
         if self._numpy_layers is None:
             return int(self.greedy_actions(obs)[0])
-        return int(self._numpy_q(np.asarray(obs, dtype=np.float32)).argmax())
-
-    def _numpy_q(self, h: np.ndarray) -> np.ndarray:
-        """The greedy layers' output, whose argmax is the greedy action, for one observation (a
-        matrix-vector product per layer, as acting has always summed) or for a batch of rows."""
-        assert self._numpy_layers is not None
+        h = np.asarray(obs, dtype=np.float32)
         if self._numpy_features is not None:
             h = self._numpy_features(h)
         last = len(self._numpy_layers) - 1
         for i, (weight, bias) in enumerate(self._numpy_layers):
-            h = (weight @ h if h.ndim == 1 else h @ weight.T) + bias
+            h = weight @ h + bias
             if i < last:
                 h = np.maximum(h, 0.0)
-        return h
+        return int(h.argmax())
 
     def act(self, obs: np.ndarray) -> int:
         """Epsilon-greedy action for one observation."""

@@ -63,20 +63,20 @@ class FourierFeatures(nn.Module):
         torch.cos(angles, out=out[:, d + width :])
 
     def encode_numpy(self, obs: np.ndarray) -> np.ndarray:
-        """``forward`` for one float32 observation, or a batch of them, in numpy (the agent's fast
-        acting path).
+        """``forward`` for one float32 observation in numpy (the agent's fast acting path).
 
-        One observation's encoding is remembered, read-only, for the next time it comes (v0 has
-        about 1,300): the agent acts right after an update, whose working set of about 6 MB has
-        flushed the core's 2 MB L2 cache, and there each numpy function's first call costs about
-        10 us of cache misses (benchmarks/where_time_goes.py). A lookup replaces four of them.
+        Each encoding is kept, read-only, for the observation's next visit (v0 has about 1,300
+        observations). The agent acts right after an update, which leaves little of the loop's
+        code and data in the core's 2 MB L2 cache, and there each numpy function's first call
+        costs several microseconds of cache misses (benchmarks/where_time_goes.py): one lookup
+        replaces four of them.
         """
-        key = obs.tobytes() if obs.ndim == 1 else None
-        encoded = self._np_encoded.get(key) if key is not None else None
+        key = obs.tobytes()
+        encoded = self._np_encoded.get(key)
         if encoded is None:
             angles = obs @ self._np_projection
-            encoded = np.concatenate((obs, np.sin(angles), np.cos(angles)), axis=-1)
-            if key is not None and len(self._np_encoded) < NUMPY_ENCODINGS_KEPT:
+            encoded = np.concatenate((obs, np.sin(angles), np.cos(angles)))
+            if len(self._np_encoded) < NUMPY_ENCODINGS_KEPT:
                 encoded.flags.writeable = False
                 self._np_encoded[key] = encoded
         return encoded
