@@ -37,7 +37,7 @@ BENCHMARKS = {
     ],
     "ablation": ["ablation.py", "--seeds", "3", "--cap", "30000", "--jobs", "1", "--save", str(DATA / "ablation.json")],
     "vector_envs": ["vector_envs.py", "--seeds", "3", "--save", str(DATA / "vector_envs.json")],
-    "throughput": ["throughput.py", "--steps", "6000", "--repeats", "5"],
+    "throughput": ["throughput.py", "--steps", "6000", "--repeats", "9"],
     "env_speed": ["env_speed.py"],
     "soak": ["soak.py"],
     "startup": ["startup.py", "--repeats", "5"],

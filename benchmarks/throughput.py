@@ -12,7 +12,8 @@ Measured in one process, alternating, with one torch thread each:
 - SB3: Stable-Baselines3's DQN with the same hidden layers (256-256) on the raw observation,
   batch, buffer, update ratio and target sync (needs ``pip install stable-baselines3``; skipped with a note otherwise).
 Both learners run with a fixed epsilon of 0.05, so both pay for a forward pass on 95% of the
-steps. Prints medians over the repeats, and the medians of the per-repeat ratios.
+steps. Each repeat times the ceiling just before and just after the loop and keeps their mean.
+Prints medians over the repeats, and the medians of the per-repeat ratios.
 """
 
 from __future__ import annotations
@@ -120,9 +121,12 @@ def main() -> None:
     shapesort_loop(500)  # warm-up: imports and first-call costs
     results: dict[str, list[float]] = {"ceiling": [], "autograd": [], "shapesort": [], "sb3": []}
     for _ in range(args.repeats):
-        results["ceiling"].append(update_rate(buf, args.steps // 2, autograd=False))
-        results["autograd"].append(update_rate(buf, args.steps // 2, autograd=True))
+        # the ceiling on both sides of the loop, averaged: this machine's speed drifts by several
+        # percent within a repeat, and a drift that is linear in time cancels
+        before = update_rate(buf, args.steps // 2, autograd=False)
         results["shapesort"].append(shapesort_loop(args.steps))
+        results["ceiling"].append((before + update_rate(buf, args.steps // 2, autograd=False)) / 2)
+        results["autograd"].append(update_rate(buf, args.steps // 2, autograd=True))
         if have_sb3:
             results["sb3"].append(sb3_loop(args.steps))
     med = {k: statistics.median(v) for k, v in results.items() if v}
