@@ -178,12 +178,13 @@ def main() -> None:
     variants = args.variants.split(",")
     envs = {f"shapesort/{VARIANTS[v]}" for v in variants}
     saved = json.loads(args.save.read_text()) if args.save and args.save.exists() else []
+    ratio = update_every(args.param)
     for arm in args.arms.split(","):
         out = sweep(arm, variants, args.seeds, args.cap, args.param)
         for row in read_rows(out / "results.csv"):
             if row["env"] not in envs:
                 continue
-            row = {"arm": arm, "cap": args.cap, "update_every": update_every(args.param), **row}
+            row = {"arm": arm, "cap": args.cap, "update_every": ratio, **row}
             if arm in args.heldout_arms.split(","):
                 row["heldout_all_correct"] = heldout_all_correct(trial_folder(out, row))
             saved = [r for r in saved if (r["arm"], r["env"], r["seed"]) != (arm, row["env"], row["seed"])]
