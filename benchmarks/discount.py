@@ -4,7 +4,7 @@
 
 For each vector variant and each gamma, the share of objects (from x = 400; from every start
 with a queue, where an object starts where the last one was dropped) that the optimal policy
-of the discounted return sorts right at every stage, from ``shapesort.discounting``. Below 1.0,
+of the discounted return sorts right at every stage, from ``shapesort.rules.discounting``. Below 1.0,
 no learner of that discounted return can learn a perfect sort, however long it trains: the
 optimum drops some objects into a wrong bin on purpose. ``--gamma auto`` takes the smallest
 gamma with 1.0. Exact, from the rules: no training, a few seconds.
@@ -17,8 +17,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
-from shapesort.discounting import GAMMA_CHOICES, sorting_gamma, sorting_share  # noqa: E402
-from shapesort.task import task_of  # noqa: E402
+from shapesort.rules.discounting import GAMMA_CHOICES, sorting_gamma, sorting_share  # noqa: E402
+from shapesort.rules.task import task_of  # noqa: E402
 
 VARIANTS = ["ShapeSort-v0", "ShapeSort6-v0", "ShapeSortQueue-v0", "ShapeSortSize-v0", "ShapeSortTexture-v0"]
 

@@ -3,7 +3,7 @@
     python benchmarks/fit_bound.py [--steps 40000] [--widths 256,512] [--fourier 0,4] [--save FILE] [--from-json FILE]
 
 A DQN learns Q from its own bootstrapped targets, from the transitions its exploration finds. This
-removes both: the targets are the exact discounted optimum (``shapesort.discounting``, at each
+removes both: the targets are the exact discounted optimum (``shapesort.rules.discounting``, at each
 variant's ``--gamma auto``), over every (stage, object, x) state of a trial, sampled uniformly in
 batches of 64 with Adam at the default's lr (2e-3, annealed to 0 on a cosine). What this fit
 cannot reach within a number of updates, the DQN cannot either with as many. The greedy policy of
@@ -25,11 +25,11 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
-from shapesort.discounting import sorting_gamma, trial_q_values  # noqa: E402
-from shapesort.networks import QNetwork  # noqa: E402
-from shapesort.spec import MOVE_PX, VARIANTS, WIDTH  # noqa: E402
-from shapesort.task import task_of  # noqa: E402
-from shapesort.trial_table import greedy_trial_table  # noqa: E402
+from shapesort.dqn.networks import QNetwork  # noqa: E402
+from shapesort.rules.discounting import sorting_gamma, trial_q_values  # noqa: E402
+from shapesort.rules.spec import MOVE_PX, VARIANTS, WIDTH  # noqa: E402
+from shapesort.rules.task import task_of  # noqa: E402
+from shapesort.training.trial_table import greedy_trial_table  # noqa: E402
 
 NAMES = ["ShapeSort-v0", "ShapeSortSize-v0", "ShapeSortTexture-v0"]
 

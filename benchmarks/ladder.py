@@ -94,7 +94,7 @@ def heldout(model: Path) -> dict:
 def env_steps_reaching(folder: Path, episodes: int, greedy_return: float) -> int | None:
     """The env steps at the first greedy evaluation of the run in ``folder`` that scored at least
     ``greedy_return``, or None if none did."""
-    from shapesort.training_log import first_reaching
+    from shapesort.training.log import first_reaching
 
     reached = first_reaching(folder, episodes, greedy_return)
     return None if reached is None else reached[1]
@@ -162,8 +162,8 @@ def _final_level(variant: str, seed: int, row: dict | None = None) -> str:
     last checkpoint ("?" without either)."""
     if row is not None and "final_level" in row:
         return str(row["final_level"])
-    from shapesort.checkpoint import read_checkpoint
     from shapesort.errors import CheckpointError
+    from shapesort.files.checkpoint import read_checkpoint
     from shapesort.registration import task_of
 
     try:

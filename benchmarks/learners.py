@@ -8,7 +8,7 @@ Each learner arm is one ``shapesort-sweep`` whose grid is the variants (``--para
 into ``runs/learners/<arm>``, so a rerun reuses every finished trial and resumes a killed one.
 A run solves when it stops at its variant's target: the best greedy return, with paths within
 1.05x the shortest (the return alone with a queue). Sweeps start Ray, so on a machine whose
-tests may only talk to loopback run this inside ``unshare -n`` (README: sweeps).
+tests may only talk to loopback run this inside ``unshare -n`` (docs: sweeps).
 
 For each (variant, arm) it prints solved k/n, the interquartile mean of the env steps to solve
 with a 95% percentile bootstrap over the seeds (an unsolved seed counts at the cap, so an IQM
@@ -60,7 +60,7 @@ def base_settings(extra: list[str]) -> list[str]:
 def update_every(extra: list[str]) -> int:
     """The update ratio that a sweep with ``--param`` items ``extra`` ran at."""
     sys.path.insert(0, str(ROOT / "src"))
-    from shapesort.config import TrainConfig
+    from shapesort.training.config import TrainConfig
 
     settings = dict(item.split("=", 1) for item in [*base_settings(extra), *extra])
     return int(settings.get("update_every", TrainConfig().update_every))
@@ -100,9 +100,9 @@ def trial_folder(out: Path, row: dict) -> Path:
 
 def cell(rows: list[dict]) -> dict:
     sys.path.insert(0, str(ROOT / "src"))
-    from shapesort.spec import DEFAULT_TRIALS
-    from shapesort.sweep_summary import iqm, iqm_interval
-    from shapesort.task import task_of
+    from shapesort.rules.spec import DEFAULT_TRIALS
+    from shapesort.rules.task import task_of
+    from shapesort.sweep.summary import iqm, iqm_interval
 
     best = task_of(rows[0]["env"], {}).best_return(DEFAULT_TRIALS)
     steps = np.array([float(r["env_steps_to_solve"]) if r["solved"] == "1" else float(r["cap"]) for r in rows])
@@ -173,7 +173,7 @@ def main() -> None:
         best_arms(rows)
         return
     sys.path.insert(0, str(ROOT / "src"))
-    from shapesort.sweep_summary import read_rows
+    from shapesort.sweep.summary import read_rows
 
     variants = args.variants.split(",")
     envs = {f"shapesort/{VARIANTS[v]}" for v in variants}

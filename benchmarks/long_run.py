@@ -27,8 +27,8 @@ RUNS = ROOT / "runs" / "long_run"
 
 _CHILD = r"""
 import json, sys
-from shapesort.config import TrainConfig
-from shapesort.trainer import train
+from shapesort.training.config import TrainConfig
+from shapesort.train import train
 r = train(TrainConfig.from_preset("paper", **json.loads(sys.argv[1])))
 io = dict(line.split(": ") for line in open("/proc/self/io").read().splitlines())
 print(json.dumps({"episodes": r.episodes, "env_steps": r.env_steps, "seconds": r.wall_seconds,
@@ -47,7 +47,7 @@ def rss_mb(pid: int) -> float | None:
 
 
 def checkpoint_write_seconds(folder: Path) -> float:
-    from shapesort.checkpoint import read_checkpoint, write_checkpoint
+    from shapesort.files.checkpoint import read_checkpoint, write_checkpoint
 
     state = read_checkpoint(folder / "checkpoint.pt")
     times = []

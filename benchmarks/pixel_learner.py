@@ -34,7 +34,7 @@ TARGET_SEEDS = 3  # of 5
 
 def update_ms(obs_shape: tuple[int, ...], repeats: int = 5, updates: int = 30) -> float:
     from shapesort.agent import DoubleDQNAgent
-    from shapesort.replay import ReplayBuffer
+    from shapesort.dqn.replay import ReplayBuffer
 
     torch.set_num_threads(1)
     agent = DoubleDQNAgent(obs_shape=obs_shape, seed=0)
@@ -54,8 +54,8 @@ def update_ms(obs_shape: tuple[int, ...], repeats: int = 5, updates: int = 30) -
 
 def checkpoint_cost(transitions: int) -> tuple[float, float]:
     """(MB, seconds) of an atomic, fsynced checkpoint-style write of a full frame buffer."""
-    from shapesort.checkpoint import atomic_save
-    from shapesort.replay import ReplayBuffer
+    from shapesort.dqn.replay import ReplayBuffer
+    from shapesort.files.checkpoint import atomic_save
 
     buffer = ReplayBuffer(capacity=transitions, obs_shape=FRAME, seed=0)
     buffer.obs[:] = 7

@@ -35,7 +35,7 @@ def sweep(preset: str, name: str, values: str, seeds: str, cap: int) -> Path:
 
 def section(preset: str, name: str, out: Path, cap: int) -> list[str]:
     sys.path.insert(0, str(ROOT / "src"))
-    from shapesort.sweep_summary import iqm, iqm_interval, read_rows, settings_table
+    from shapesort.sweep.summary import iqm, iqm_interval, read_rows, settings_table
 
     rows = read_rows(out / "results.csv")
     table = settings_table(rows, [name], float(cap))

@@ -30,10 +30,10 @@ import torch
 
 import shapesort
 from shapesort.agent import DoubleDQNAgent
-from shapesort.config import TrainConfig
-from shapesort.replay import ReplayBuffer
-from shapesort.task import task_of
-from shapesort.trainer import train
+from shapesort.dqn.replay import ReplayBuffer
+from shapesort.rules.task import task_of
+from shapesort.train import train
+from shapesort.training.config import TrainConfig
 
 
 def filled_buffer() -> ReplayBuffer:
@@ -103,12 +103,18 @@ def sb3_loop(n: int) -> float:
     return n / (time.perf_counter() - start)
 
 
-def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--steps", type=int, default=6000, help="env steps per measured run")
+def timing_args(doc: str, steps_help: str) -> argparse.Namespace:
+    """``--steps`` and ``--repeats`` of a timing script, parsed, with torch on one thread."""
+    p = argparse.ArgumentParser(description=doc.splitlines()[0])
+    p.add_argument("--steps", type=int, default=6000, help=steps_help)
     p.add_argument("--repeats", type=int, default=3)
     args = p.parse_args()
     torch.set_num_threads(1)
+    return args
+
+
+def main() -> None:
+    args = timing_args(__doc__, "env steps per measured run")
     try:
         import stable_baselines3  # noqa: F401
 

@@ -18,7 +18,6 @@ Prints medians over the repeats.
 
 from __future__ import annotations
 
-import argparse
 import functools
 import itertools
 import json
@@ -31,15 +30,16 @@ from collections import defaultdict
 
 import numpy as np
 import torch
-from throughput import filled_buffer, loop_config  # noqa: E402  (run as a script folder)
+from throughput import filled_buffer, loop_config, timing_args  # noqa: E402  (run as a script folder)
 
-from shapesort import replay, training_run
 from shapesort.agent import DoubleDQNAgent
-from shapesort.config import TrainConfig
+from shapesort.dqn import replay
 from shapesort.env import ShapeSortEnv
-from shapesort.spec import LEFT, RIGHT
-from shapesort.task import task_of
-from shapesort.trainer import train
+from shapesort.rules.spec import LEFT, RIGHT
+from shapesort.rules.task import task_of
+from shapesort.train import train
+from shapesort.training import run as training_run
+from shapesort.training.config import TrainConfig
 
 #: (owner, method, label) of the loop's parts; the update and the sampling are inside _learn
 PARTS = [
@@ -130,9 +130,10 @@ def stamped(name, function):
         finally:
             stamps[name + " returned"] = time.time()
     return wrapper
-import shapesort.trainer, shapesort.plot
-shapesort.trainer.train = stamped("train", shapesort.trainer.train)
-shapesort.plot.plot_runs = stamped("plot", shapesort.plot.plot_runs)
+import sys, shapesort.train, shapesort.tools.plot
+train_module = sys.modules["shapesort.train"]  # shapesort.train is the function
+train_module.train = stamped("train", train_module.train)
+shapesort.tools.plot.plot_runs = stamped("plot", shapesort.tools.plot.plot_runs)
 import atexit
 atexit.register(lambda: print(json.dumps(stamps), flush=True))  # registered before main's: runs after it
 code = cli.main(sys.argv[1:])
@@ -157,32 +158,32 @@ def command_phases() -> dict[str, float]:
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--steps", type=int, default=6000, help="env steps of each timed train() run")
-    p.add_argument("--repeats", type=int, default=3)
-    args = p.parse_args()
-    torch.set_num_threads(1)
+    args = timing_args(__doc__, "env steps of each timed train() run")
     torch.set_flush_denormal(True)  # as train() runs
     step_parts(500)  # warm-up: imports and first-call costs
     runs = [step_parts(args.steps) for _ in range(args.repeats)]
     print(f"torch {torch.__version__}, 1 thread, {args.steps} env steps per run, median of {args.repeats} runs")
-    print("| part of a training step | us per env step |")
-    print("|---|---|")
-    for label in runs[0]:
-        print(f"| {label} | {statistics.median(r[label] for r in runs):.1f} |")
+    print_table(["part of a training step", "us per env step"], runs, lambda median: f"{median():.1f}")
     cold = [cold_calls() for _ in range(args.repeats)]
     print("One call between two updates, alone:")
-    print("| call | warm caches (us) | after 8 MB through the caches (us) | right after an update (us) |")
-    print("|---|---|---|---|")
-    for label in cold[0]:
-        cells = " | ".join(f"{statistics.median(r[label][k] for r in cold):.1f}" for k in range(3))
-        print(f"| {label} | {cells} |")
+    columns = ["call", "warm caches (us)", "after 8 MB through the caches (us)", "right after an update (us)"]
+    print_table(columns, cold, lambda median: " | ".join(f"{median(k):.1f}" for k in range(3)))
     phases = [command_phases() for _ in range(args.repeats)]
     print("A whole command, from the parent's clock and stamps taken in the child:")
-    print("| phase of `shapesort-train --seed 0` | seconds |")
-    print("|---|---|")
-    for label in phases[0]:
-        print(f"| {label} | {statistics.median(r[label] for r in phases):.2f} |")
+    print_table(["phase of `shapesort-train --seed 0`", "seconds"], phases, lambda median: f"{median():.2f}")
+
+
+def print_table(columns: list[str], runs: list[dict], cells) -> None:
+    """A Markdown table with a row for each label of ``runs[0]``; ``cells(median)`` writes a row's
+    cells, where ``median(k)`` is the median over runs of the label's value (its ``k``-th, if a tuple)."""
+    print("| " + " | ".join(columns) + " |")
+    print("|" + "---|" * len(columns))
+    for label in runs[0]:
+
+        def median(k=None, label=label):
+            return statistics.median(r[label] if k is None else r[label][k] for r in runs)
+
+        print(f"| {label} | {cells(median)} |")
 
 
 if __name__ == "__main__":

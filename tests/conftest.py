@@ -20,8 +20,8 @@ import torch  # noqa: E402
 
 import shapesort  # noqa: E402
 from shapesort.agent import QNetwork  # noqa: E402
-from shapesort.checkpoint import MODEL_FORMAT, ModelFile, write_model  # noqa: E402
-from shapesort.config import TrainConfig  # noqa: E402
+from shapesort.files.checkpoint import MODEL_FORMAT, ModelFile, write_model  # noqa: E402
+from shapesort.training.config import TrainConfig  # noqa: E402
 
 #: Fields that make a training run take a fraction of a second, with a checkpoint after every
 #: round, as the tests of resume and of files expect.
@@ -54,7 +54,7 @@ def tiny():
 
 class TrainedRun(NamedTuple):
     folder: Path
-    result: object  # shapesort.trainer.TrainResult
+    result: object  # shapesort.train.TrainResult
     config: TrainConfig
 
 
@@ -83,7 +83,7 @@ def tiny_flags() -> list[str]:
 def trained_run(tmp_path_factory) -> TrainedRun:
     """One small finished run (checkpoint.pt, checkpoint.prev.pt, model.pt, best.pt, metrics.csv,
     config.json), shared by every test that only reads such a folder. Copy it to change it."""
-    from shapesort.trainer import train
+    from shapesort.train import train
 
     folder = tmp_path_factory.mktemp("trained")
     config = _tiny_config(folder, episodes=SHARED_EPISODES, seed=SHARED_SEED)

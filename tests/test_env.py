@@ -11,10 +11,10 @@ from gymnasium.utils.env_checker import check_env
 
 import shapesort
 from shapesort import COLORS, ENV_ID, SHAPES, ShapeSortEnv
-from shapesort.baselines import oracle_policy
 from shapesort.errors import InvalidAction
 from shapesort.registration import make_env
-from shapesort.spec import DROP, LEFT, RIGHT, best_return, bin_index, time_limit
+from shapesort.rules.baselines import oracle_policy
+from shapesort.rules.spec import DROP, LEFT, RIGHT, best_return, bin_index, time_limit
 
 
 def move_to(env, obs, target_bin):

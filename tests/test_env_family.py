@@ -13,11 +13,11 @@ from gymnasium.utils.env_checker import check_env
 
 import shapesort
 from conftest import modules_loaded_by
-from shapesort.baselines import oracle_for
 from shapesort.errors import EnvOptionError, InvalidAction
 from shapesort.evaluate import evaluate
 from shapesort.registration import ENV_IDS, VARIANTS, task_of
-from shapesort.trial_table import greedy_score, greedy_trial_table
+from shapesort.rules.baselines import oracle_for
+from shapesort.training.trial_table import greedy_score, greedy_trial_table
 
 DATA = Path(__file__).parent / "data"
 #: id -> (observation shape, stages, best return at 5 trials)

@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import shapesort
-from shapesort.spec import BIN_WIDTH, COLORS, SHAPES
+from shapesort.rules.spec import BIN_WIDTH, COLORS, SHAPES
 
 REWARDS = {-10.0, 0.0, 10.0, 20.0}
 

@@ -6,10 +6,10 @@ import torch
 
 from conftest import DEFAULT_V0_ARCHITECTURE
 from shapesort.agent import GreedyPolicy, QNetwork
-from shapesort.baselines import RandomPolicy, oracle_policy
-from shapesort.checkpoint import ModelFile
 from shapesort.errors import CheckpointError
 from shapesort.evaluate import EvalMetrics, evaluate, find_model, load_policy
+from shapesort.files.checkpoint import ModelFile
+from shapesort.rules.baselines import RandomPolicy, oracle_policy
 
 JSON_KEYS = {"episodes", "mean_return", "std_return", "shape_accuracy", "color_accuracy",
              "both_correct_rate", "mean_steps_per_trial", "truncated_episodes"}  # fmt: skip
@@ -68,7 +68,7 @@ def test_rgb_array_frames_go_to_on_frame():
 def test_closing_the_window_ends_eval_cleanly(monkeypatch):
     import pygame
 
-    import shapesort.rendering as rendering
+    import shapesort.drawing.rendering as rendering
 
     monkeypatch.setattr(rendering, "DROP_FRAMES", 1)
     calls = {"n": 0}

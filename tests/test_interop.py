@@ -8,9 +8,9 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from shapesort.baselines import oracle_policy
 from shapesort.evaluate import evaluate
 from shapesort.registration import ENV_ID
+from shapesort.rules.baselines import oracle_policy
 
 ROOT = Path(__file__).resolve().parents[1]
 

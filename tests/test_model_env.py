@@ -4,10 +4,10 @@ import json
 
 import torch
 
-from shapesort.checkpoint import read_model
 from shapesort.cli.eval import main as eval_main
+from shapesort.files.checkpoint import read_model
 from shapesort.registration import ENV_ID
-from shapesort.trainer import train
+from shapesort.train import train
 
 
 def test_a_model_records_its_env_and_eval_defaults_to_its_trials(tmp_path, tiny, capsys):

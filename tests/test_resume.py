@@ -7,10 +7,10 @@ import signal
 import torch
 
 from conftest import wait_until
-from shapesort.checkpoint import read_checkpoint
 from shapesort.cli.train import main as train_main
 from shapesort.env import ShapeSortEnv
-from shapesort.trainer import TrainingRun, train
+from shapesort.files.checkpoint import read_checkpoint
+from shapesort.train import TrainingRun, train
 
 
 def rows(folder):
@@ -75,7 +75,8 @@ def test_raising_the_stop_target_on_resume_drops_the_old_solve(tmp_path, tiny):
 
 
 def test_envs_of_one_run_never_replay_another_seeds_object_stream(tiny, tmp_path):
-    with TrainingRun(tiny(tmp_path, num_envs=3, seed=0), tmp_path, start_time=0.0) as run:
+    config = tiny(tmp_path, num_envs=3, seed=0)
+    with TrainingRun(config, config.task, tmp_path, start_time=0.0) as run:
         seeds = run.env_seeds
     assert seeds[0] == 0 and len(set(seeds)) == 3  # env 0 keeps the run's seed: one-env runs are unchanged
 

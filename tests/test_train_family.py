@@ -5,13 +5,12 @@ import json
 
 import pytest
 
-import shapesort.training_run as run_mod
-from shapesort.checkpoint import read_checkpoint, read_model
+import shapesort.training.run as run_mod
 from shapesort.cli import eval as eval_cli
-from shapesort.cli import train as train_cli
-from shapesort.config import TrainConfig
 from shapesort.errors import ConfigError, TrainingError
-from shapesort.trainer import train
+from shapesort.files.checkpoint import read_checkpoint, read_model
+from shapesort.train import train
+from shapesort.training.config import TrainConfig
 
 SIZE = "shapesort/ShapeSortSize-v0"
 
@@ -66,25 +65,6 @@ def test_the_stop_target_is_the_variants_best_return():
     assert TrainConfig(stop_at_return=None).stop_target is None
 
 
-@pytest.mark.parametrize(
-    "flags, words",
-    [
-        (["--env-kwargs", "{oops"], "--env-kwargs: expected a JSON object"),
-        (["--env-kwargs", '{"n_bins": 7}'], "n_bins must be an integer in 2..6, got 7"),
-        (["--env-kwargs", '{"weight": 1}'], "unknown keyword 'weight'"),
-        (["--env-kwargs", '{"max_trials": 2}'], "--trials"),
-        (["--env", "shapesort/Nope-v0"], "--env"),
-    ],
-)
-def test_bad_env_flags_get_one_line_and_exit_2(flags, words, tmp_path, capsys):
-    with pytest.raises(SystemExit) as stop:
-        train_cli.main([*flags, "--checkpoint-dir", str(tmp_path / "run")])
-    assert stop.value.code == 2
-    err = capsys.readouterr().err.strip().splitlines()[-1]
-    assert words in err
-    assert not (tmp_path / "run").exists()  # nothing written
-
-
 def test_the_dqn_says_that_continuous_actions_need_another_learner(tmp_path, tiny):
     with pytest.raises(TrainingError, match="continuous actions need an actor-critic learner"):
         train(tiny(tmp_path, env="shapesort/ShapeSortContinuous-v0", episodes=1))
@@ -126,7 +106,7 @@ def test_a_curriculum_is_a_learner_setting_that_a_resume_keeps(tmp_path, tiny):
 def test_stop_at_return_takes_best_from_a_file_too(tmp_path):
     path = tmp_path / "c.json"
     path.write_text(json.dumps({"stop_at_return": "best", "env": SIZE}))
-    from shapesort.config import load_config_file
+    from shapesort.training.config import load_config_file
 
     assert load_config_file(path) == {"stop_at_return": "best", "env": SIZE}
     path.write_text(json.dumps({"stop_at_return": "most"}))
@@ -135,7 +115,7 @@ def test_stop_at_return_takes_best_from_a_file_too(tmp_path):
 
 
 def test_plots_draw_the_best_return_of_the_runs_own_env(size_run, tmp_path):
-    from shapesort.plot import plot_greedy_curves, run_best_return
+    from shapesort.tools.plot import plot_greedy_curves, run_best_return
 
     folder, _ = size_run
     assert run_best_return(folder) == 80  # 2 trials of 3 stages
@@ -198,7 +178,7 @@ def test_a_gamma_too_short_for_the_env_gets_a_warning_and_auto_none(tmp_path, ti
 def test_metrics_has_an_accuracy_column_for_each_attribute_beyond_shape_and_color(tmp_path, tiny, monkeypatch):
     import csv
 
-    from shapesort.training_log import METRICS_COLUMNS, RunLog
+    from shapesort.training.log import METRICS_COLUMNS, RunLog
 
     infos: list[dict] = []
     write_round = RunLog.write_round
@@ -229,7 +209,7 @@ def test_metrics_has_an_accuracy_column_for_each_attribute_beyond_shape_and_colo
 
 
 def test_v0s_metrics_columns_are_unchanged(tmp_path, tiny):
-    from shapesort.training_log import METRICS_COLUMNS
+    from shapesort.training.log import METRICS_COLUMNS
 
     train(tiny(tmp_path, episodes=1))
     assert (tmp_path / "metrics.csv").read_text().splitlines()[0] == ",".join(METRICS_COLUMNS)

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import importlib
 import os as _os
+import sys as _sys
+import types as _types
 from typing import Any
 
 _os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")  # no pygame banner on import
@@ -22,16 +24,16 @@ _os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")  # no pygame banner on
 from shapesort.env import ShapeSortEnv  # noqa: E402
 from shapesort.errors import ShapeSortError  # noqa: E402
 from shapesort.registration import ENV_ID, make_env, register_envs  # noqa: E402
-from shapesort.spec import COLORS, SHAPES  # noqa: E402
+from shapesort.rules.spec import COLORS, SHAPES  # noqa: E402
 
 __version__ = "0.1.0"
 
 register_envs()
 
 _LAZY = {
-    "TrainConfig": "shapesort.config",
-    "train": "shapesort.trainer",
-    "TrainResult": "shapesort.trainer",
+    "TrainConfig": "shapesort.training.config",
+    "train": "shapesort.train",
+    "TrainResult": "shapesort.train",
     "evaluate": "shapesort.evaluate",
     "load_policy": "shapesort.evaluate",
 }
@@ -42,5 +44,26 @@ __all__ = ["COLORS", "ENV_ID", "SHAPES", "ShapeSortEnv", "ShapeSortError", "__ve
 def __getattr__(name: str) -> Any:
     # PEP 562: the learner's names load torch only when asked for
     if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name]), name)
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
     raise AttributeError(f"module 'shapesort' has no attribute {name!r}")
+
+
+class _Package(_types.ModuleType):
+    """The package, whose ``train`` and ``evaluate`` stay the functions.
+
+    The design card's ``shapesort/train.py`` and ``shapesort/evaluate.py`` share their names with
+    the functions they define, and importing a submodule binds it on its package (the Python
+    Language Reference, "5.4.2. Submodules"). Without this guard, ``from shapesort import train``
+    would give the module once anything had imported ``shapesort.train``. The modules stay in
+    ``sys.modules``: ``from shapesort.train import TrainResult`` works as usual.
+    """
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name in _LAZY and isinstance(value, _types.ModuleType):
+            return
+        super().__setattr__(name, value)
+
+
+_sys.modules[__name__].__class__ = _Package

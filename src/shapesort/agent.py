@@ -11,16 +11,21 @@ from __future__ import annotations
 
 import copy
 import sys
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from typing import Any
+
+if sys.version_info >= (3, 11):
+    from typing import Unpack
+else:  # PEP 692's Unpack for **kwargs came to typing in 3.11
+    from typing_extensions import Unpack
 
 import numpy as np
 import torch
 from torch import nn
 
-from shapesort.manual_update import ManualUpdate, supports
-from shapesort.networks import ConvQNetwork, FourierFeatures, QNetwork, build_network, inputs_mask
-from shapesort.replay import Batch
+from shapesort.dqn.manual_update import ManualUpdate, supports
+from shapesort.dqn.networks import ConvQNetwork, FourierFeatures, NetworkShape, QNetwork, architecture, build_network
+from shapesort.dqn.replay import Batch
 
 __all__ = [
     "ConvQNetwork",
@@ -44,8 +49,8 @@ def argmax_actions(net: nn.Module, obs: np.ndarray, device: torch.device) -> np.
 
 
 def _adam(params: Iterable[nn.Parameter], lr: float) -> torch.optim.Optimizer:
-    """Adam, fused where this torch supports it: one kernel for the whole step is about a
-    quarter faster on this small net (benchmarks/throughput.py), with the same math."""
+    """Adam, fused where this torch supports it: one kernel for the whole step, with the same
+    math (a small net's step is mostly per-op overhead)."""
     _skip_dynamo_import()
     params = list(params)
     try:
@@ -55,7 +60,7 @@ def _adam(params: Iterable[nn.Parameter], lr: float) -> torch.optim.Optimizer:
 
 
 def _skip_dynamo_import() -> None:
-    """Keep torch.optim from importing torch._dynamo (about 1.2 s of every launch) to no end.
+    """Keep torch.optim from importing torch._dynamo, a large import, to no end.
 
     torch.optim marks a few Optimizer methods (state_dict, load_state_dict, zero_grad,
     add_param_group) as not to be compiled with torch._disable_dynamo, whose wrapper imports
@@ -89,16 +94,15 @@ class DoubleDQNAgent:
     All arguments are keyword-only. The defaults are the paper's values (section VI).
 
     Args:
-        obs_dim, n_actions: sizes of the env's spaces.
-        hidden: width of the two hidden layers (paper: 256).
-        dueling: value and advantage heads on the trunk (:class:`QNetwork`).
-        fourier: frequencies of the :class:`~shapesort.networks.FourierFeatures` input encoding
-            (0, the paper: none), of the inputs ``fourier_inputs`` (default: all).
+        network: the networks' shape, :class:`~shapesort.dqn.networks.NetworkShape`'s keywords:
+            ``obs_dim`` or ``obs_shape`` and ``n_actions`` (the sizes of the env's spaces),
+            ``hidden`` (the paper: 256), ``dueling`` (value and advantage heads), and
+            ``fourier`` with ``fourier_inputs`` (the paper: no input encoding).
         lr: Adam learning rate (paper: 1e-3). Lower is steadier but slower.
         gamma: discount (paper: 0.99). Higher looks further ahead, but shrinks the gaps
             between the values of neighbouring moves to about 1 - gamma of the value,
-            which is what lets the paper's values settle into move loops (the README's
-            "How the default learner differs from the paper").
+            which is what lets the paper's values settle into move loops (the docs' training
+            page: how the default learner differs from the paper).
         loss: ``"mse"`` (the paper) or ``"huber"`` (robust to large TD errors).
         eps_start, eps_decay, eps_min: epsilon starts at ``eps_start`` and is multiplied
             by ``eps_decay`` after every episode, down to ``eps_min`` (paper: 1.0, 0.98,
@@ -108,21 +112,14 @@ class DoubleDQNAgent:
         seed: seeds the exploration Generator (the networks draw from torch's global
             generator, which the trainer seeds once).
         autograd: ``True`` always updates through autograd. By default the update of this
-            MLP (with or without the dueling head) uses :mod:`shapesort.manual_update`, the same
-            math with a hand-derived backward pass, about twice as fast on a CPU; the CNN, and
+            MLP (with or without the dueling head) uses :mod:`shapesort.dqn.manual_update`, the same
+            math with a hand-derived backward pass and less per-op overhead; the CNN, and
             gradient clipping, use autograd.
     """
 
     def __init__(
         self,
         *,
-        obs_dim: int = 10,
-        n_actions: int = 3,
-        hidden: int = 256,
-        dueling: bool = False,
-        fourier: int = 0,
-        fourier_inputs: Sequence[int] | None = None,
-        obs_shape: tuple[int, ...] | None = None,
         lr: float = 1e-3,
         gamma: float = 0.99,
         loss: str = "mse",
@@ -133,21 +130,18 @@ class DoubleDQNAgent:
         device: torch.device | str = "cpu",
         seed: int | None = None,
         autograd: bool = False,
+        **network: Unpack[NetworkShape],
     ):
         if loss not in ("mse", "huber"):
             raise ValueError(f"loss must be 'mse' or 'huber', got {loss!r}")
         self.device = torch.device(device)
-        self.n_actions = n_actions
         self.gamma = gamma
         self.loss_name = loss
         self.eps_decay, self.eps_min = eps_decay, eps_min
         self.epsilon = eps_start
         self.grad_clip = grad_clip
-        shape = (obs_dim,) if obs_shape is None else tuple(obs_shape)
-        arch = {"n_actions": n_actions, "hidden": hidden, "dueling": int(dueling), "fourier": int(fourier)}
-        if fourier and fourier_inputs is not None:
-            arch["fourier_inputs"] = inputs_mask(fourier_inputs)
-        arch.update({"obs_dim": shape[0]} if len(shape) == 1 else dict(zip(("height", "width", "channels"), shape)))
+        arch = architecture(**network)
+        self.n_actions = arch["n_actions"]
         self.policy_net, self.target_net = build_network(arch), build_network(arch)
         self.policy_net.to(self.device)
         self.target_net.to(self.device)
@@ -160,9 +154,9 @@ class DoubleDQNAgent:
         self.rng = np.random.default_rng(seed)
         self.updates = 0
         self.last_td_errors = np.zeros(0, dtype=np.float32)  # of the last weighted update
-        # Acting on one observation through torch costs ~48 us of call overhead, about as
-        # much as the rest of the step outside the update; a numpy forward over zero-copy
-        # views of the CPU weights costs ~10 us (benchmarks/throughput.py). The optimizer
+        # Acting on one observation through torch is mostly call overhead, about as much as
+        # the rest of the step outside the update; a numpy forward over zero-copy views of the
+        # CPU weights avoids most of it (benchmarks/throughput.py measures both). The optimizer
         # and load_state_dict update parameters in place, so the views never go stale.
         self._numpy_layers = None
         features = getattr(self.policy_net, "features", None)

@@ -1,9 +1,9 @@
 """The sorting environment of the seed paper (sections III-B and IV), and its family of variants.
 
 This module depends on gymnasium and numpy only. pygame is imported lazily by
-:mod:`shapesort.rendering`, and only when a frame is drawn, so the env trains on a
+:mod:`shapesort.drawing.rendering`, and only when a frame is drawn, so the env trains on a
 machine with no display and no pygame window ever opens outside ``render_mode="human"``.
-Pixel observations are drawn with numpy by :mod:`shapesort.pixels`.
+Pixel observations are drawn with numpy by :mod:`shapesort.drawing.pixels`.
 """
 
 from __future__ import annotations
@@ -15,11 +15,11 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 
-from shapesort.env_inputs import check_positive_int, parse_action, parse_continuous_action, parse_options
+from shapesort.drawing.pixels import MIN_FRAME, PixelPainter
+from shapesort.drawing.scene import SceneView
 from shapesort.errors import EnvOptionError
-from shapesort.pixels import MIN_FRAME, PixelPainter
-from shapesort.scene import SceneView
-from shapesort.spec import (
+from shapesort.rules.inputs import check_positive_int, parse_action, parse_continuous_action, parse_options
+from shapesort.rules.spec import (
     BOTH_CORRECT_BONUS,
     CORRECT_REWARD,
     DEFAULT_TRIALS,
@@ -31,7 +31,7 @@ from shapesort.spec import (
     WIDTH,
     WRONG_REWARD,
 )
-from shapesort.task import V0_ATTRIBUTES, SortTask
+from shapesort.rules.task import V0_ATTRIBUTES, SortTask
 
 OBS_TYPES = ("vector", "pixels")
 

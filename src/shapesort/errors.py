@@ -49,6 +49,15 @@ class PlotError(ShapeSortError):
     """A run folder without usable metrics."""
 
 
+class SweepError(ShapeSortError):
+    """A sweep that cannot run: its grid, its folder, or its Ray cluster."""
+
+
+class ExportError(ShapeSortError):
+    """A policy that cannot be exported: a missing package, a bad output path, or a graph whose
+    actions differ from the torch policy's."""
+
+
 def one_line(err: BaseException, limit: int = 120) -> str:
     """The first line of an exception's message (or its type), short enough for one error line."""
     text = str(err).strip()

@@ -16,12 +16,12 @@ from typing import TYPE_CHECKING, Any
 import gymnasium as gym
 import numpy as np
 
-from shapesort.checkpoint import BEST_NAME, CHECKPOINT_NAME, MODEL_NAME, ModelFile, read_model
 from shapesort.env import ShapeSortEnv
 from shapesort.errors import CheckpointError, one_line
+from shapesort.files.checkpoint import BEST_NAME, CHECKPOINT_NAME, MODEL_NAME, ModelFile, read_model
 from shapesort.registration import make_env, shapesort_env
-from shapesort.spec import DEFAULT_EVAL_SEED, DEFAULT_TRIALS, ENV_ID, VARIANTS
-from shapesort.trial_table import Policy
+from shapesort.rules.spec import DEFAULT_EVAL_SEED, DEFAULT_TRIALS, ENV_ID, VARIANTS
+from shapesort.training.trial_table import Policy
 
 if TYPE_CHECKING:
     from shapesort.agent import GreedyPolicy

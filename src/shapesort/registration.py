@@ -14,8 +14,8 @@ from gymnasium.envs.registration import register, registry
 
 from shapesort.env import ShapeSortEnv
 from shapesort.errors import EnvOptionError
-from shapesort.spec import DEFAULT_TRIALS, ENV_ID, ENV_IDS, VARIANTS
-from shapesort.task import task_of
+from shapesort.rules.spec import DEFAULT_TRIALS, ENV_ID, ENV_IDS, VARIANTS
+from shapesort.rules.task import task_of
 
 __all__ = ["ENV_ID", "ENV_IDS", "VARIANTS", "make_env", "register_envs", "shapesort_env", "task_of"]
 

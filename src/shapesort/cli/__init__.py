@@ -6,8 +6,8 @@ One convention for all six (train, eval, play, plot, export, sweep):
 - a user mistake is one line, ``PROG: error: MESSAGE``, on stderr, and exit code 2;
 - Ctrl-C exits 130.
 
-Each tool's options are a dataclass of :func:`shapesort.settings.setting` fields, and its parser
-is built from them by one loop (:func:`shapesort.settings.add_options`).
+Each tool's options are a dataclass of :func:`shapesort.training.options.setting` fields, and its parser
+is built from them by one loop (:func:`shapesort.training.options.add_options`).
 """
 
 from __future__ import annotations
@@ -36,9 +36,8 @@ def collector_paused() -> Iterator[None]:
     what the block made frozen after it.
 
     Those imports leave some 200k long-lived objects and next to no garbage. Left on, the
-    collector walks the growing heap again and again while they load (about 0.3 s of torch's
-    import on this project's 2-core CPU, timed with the collector on and off), and again in
-    training's first full collections. Frozen, they are never walked again: Python's
+    collector walks the growing heap again and again while they load, and again in training's
+    first full collections. Frozen, they are never walked again: Python's
     ``gc.freeze`` docs give this disable, freeze, enable order. Training runs with the
     collector on.
     """

@@ -12,12 +12,12 @@ import numpy as np
 
 from shapesort.cli import collector_paused, parser, print_json, run
 from shapesort.errors import RecordingError
-from shapesort.settings import add_options, at_least, check_fields, options, parse_options, setting
+from shapesort.training.options import add_options, at_least, options, parse_options, setting
 
 if TYPE_CHECKING:
     from shapesort.evaluate import EvalMetrics
 
-from shapesort.spec import ATTRIBUTE_VALUES, DEFAULT_EVAL_SEED, ENV_ID, ENV_IDS
+from shapesort.rules.spec import ATTRIBUTE_VALUES, DEFAULT_EVAL_SEED, ENV_ID, ENV_IDS
 
 PROG = "shapesort-eval"
 
@@ -48,9 +48,6 @@ class EvalOptions:
     needs pip install imageio"""
     record_episodes: int = setting(1, int, at_least(1))
     """episodes to record with --record"""
-
-    def __post_init__(self) -> None:
-        check_fields(self)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -83,7 +80,7 @@ def format_report(metrics: EvalMetrics, model: Path | str, env_id: str = ENV_ID)
 def _evaluate(opts: EvalOptions) -> int:
     with collector_paused():
         from shapesort.evaluate import evaluate, find_model, load_policy, model_env
-        from shapesort.recording import check_recording, write_video
+        from shapesort.tools.recording import check_recording, write_video
 
     model, note = find_model(opts.model if opts.model is not None else Path("checkpoints"))
     if note is not None:
@@ -142,7 +139,3 @@ def _evaluate(opts: EvalOptions) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     opts, _ = parse_options(EvalOptions, build_parser(), argv)
     return run(PROG, lambda: _evaluate(opts))
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -9,10 +9,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from shapesort.cli import collector_paused, parser, print_json, run
-from shapesort.settings import add_options, check_fields, options, parse_options, setting
+from shapesort.training.options import add_options, options, parse_options, setting
 
 if TYPE_CHECKING:
-    from shapesort.export import ExportResult
+    from shapesort.tools.export import ExportResult
 
 PROG = "shapesort-export"
 
@@ -28,9 +28,6 @@ class ExportOptions:
     policy's on 4096 observations of the model's env"""
     json: bool = setting(False, bool)
     """print exactly one JSON object (the file written and its inputs and outputs) on stdout"""
-
-    def __post_init__(self) -> None:
-        check_fields(self)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -61,7 +58,7 @@ def _export(opts: ExportOptions) -> int:
     from shapesort.errors import ConfigError
 
     with collector_paused():
-        from shapesort.export import check_out_path, export_policy, require_onnx
+        from shapesort.tools.export import check_out_path, export_policy, require_onnx
 
     if opts.out is None:
         raise ConfigError("--out FILE is required: the .onnx file to write")
@@ -83,7 +80,3 @@ def _export(opts: ExportOptions) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     opts, _ = parse_options(ExportOptions, build_parser(), argv)
     return run(PROG, lambda: _export(opts))
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Sequence
 
 from shapesort.cli import collector_paused, parser, print_json, run
-from shapesort.settings import add_options, at_least, check_fields, options, parse_options, setting
-from shapesort.spec import DEFAULT_TRIALS, ENV_ID, ENV_IDS, VARIANTS
-from shapesort.task import task_of
+from shapesort.rules.spec import DEFAULT_TRIALS, ENV_ID, ENV_IDS, VARIANTS
+from shapesort.rules.task import task_of
+from shapesort.training.options import add_options, at_least, options, parse_options, setting
 
 #: The ids a keyboard plays: every variant but the continuous one.
 DISCRETE_IDS = tuple(i for i in ENV_IDS if not VARIANTS[i].get("continuous"))
@@ -31,15 +30,12 @@ class PlayOptions:
     json: bool = setting(False, bool)
     """print exactly one JSON object (the scores) on stdout when the game ends"""
 
-    def __post_init__(self) -> None:
-        check_fields(self)
-
 
 def _play(opts: PlayOptions) -> int:
     import io
 
     with collector_paused():
-        from shapesort.play import play
+        from shapesort.tools.play import play
 
     best = task_of(opts.env, opts.env_kwargs).best_return(opts.trials)
     try:
@@ -68,7 +64,3 @@ def main(argv: Sequence[str] | None = None) -> int:
     add_options(p, PlayOptions)
     opts, _ = parse_options(PlayOptions, p, argv)
     return run(PROG, lambda: _play(opts))
-
-
-if __name__ == "__main__":
-    sys.exit(main())

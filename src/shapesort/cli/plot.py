@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 from shapesort.cli import collector_paused, parser, print_json, run
-from shapesort.settings import add_options, at_least, check_fields, options, parse_options, setting
+from shapesort.training.options import add_options, at_least, options, parse_options, setting
 
 PROG = "shapesort-plot"
 
@@ -27,12 +26,9 @@ class PlotOptions:
     json: bool = setting(False, bool)
     """print exactly one JSON object (the PNG written) on stdout"""
 
-    def __post_init__(self) -> None:
-        check_fields(self)
-
 
 def _plot(opts: PlotOptions) -> int:
-    from shapesort.plot import plot_runs
+    from shapesort.tools.plot import plot_runs
 
     folders = opts.folders
     out = opts.out or (folders[0] / "learning_curve.png" if len(folders) == 1 else Path("curves.png"))
@@ -50,7 +46,3 @@ def main(argv: Sequence[str] | None = None) -> int:
     add_options(p, PlotOptions)
     opts, _ = parse_options(PlotOptions, p, argv)
     return run(PROG, lambda: _plot(opts))
-
-
-if __name__ == "__main__":
-    sys.exit(main())

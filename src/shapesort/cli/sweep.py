@@ -8,12 +8,41 @@ import shlex
 import sys
 import time
 from collections.abc import Sequence
+from dataclasses import fields
 from pathlib import Path
+from typing import Any
 
 from shapesort.cli import parser, print_json, run
-from shapesort.errors import ConfigError
+from shapesort.errors import ConfigError, one_line
+from shapesort.training.options import above, add_options, at_least, options, parse_options, setting
 
 PROG = "shapesort-sweep"
+
+
+@options
+class SweepOptions:
+    """The options of shapesort-sweep; the docstring under each is its --help."""
+
+    out: Path = setting(None, Path, required=True, metavar="DIR")
+    """the sweep's folder"""
+    seeds: str = setting("0-4", str)
+    """seeds: a range and/or a list, e.g. 0-4 or 0,3,7"""
+    param: list[str] = setting([], str, repeatable=True, metavar="NAME=V1,V2")
+    """a training setting and its values (any shapesort-train field, and env=ID)"""
+    max_env_steps: int | None = setting(None, int, at_least(1), optional=True, metavar="N")
+    """each trial's env-step budget (none: 100,000 episodes' worth)"""
+    preset: str = setting("default", str, choices=("default", "paper"))
+    """the preset under the grid"""
+    env: str | None = setting(None, str, optional=True, metavar="ID")
+    """the env of every trial (unless --param env=...; none: the preset's)"""
+    address: str | None = setting(None, str, optional=True, metavar="ADDR")
+    """a Ray head to join (HOST:PORT, e.g. from ray start --head; auto: RAY_ADDRESS; none: a local Ray)"""
+    cpus_per_trial: float = setting(1.0, float, above(0), metavar="N")
+    """CPUs each trial reserves"""
+    scheduler: str = setting("none", str, choices=("none", "asha"))
+    """asha stops weak trials early"""
+    json: bool = setting(False, bool)
+    """print exactly one JSON object on stdout"""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -23,73 +52,91 @@ def build_parser() -> argparse.ArgumentParser:
         "Tune: locally on this machine's cores by default, or on a cluster by --address. A rerun reuses "
         "finished trials and resumes killed ones.",
     )
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="the sweep's folder")
-    p.add_argument("--seeds", default="0-4", help="seeds: a range and/or a list, e.g. 0-4 or 0,3,7 [default: 0-4]")
-    p.add_argument(
-        "--param",
-        action="append",
-        default=[],
-        metavar="NAME=V1,V2",
-        help="a training setting and its values (repeatable; any shapesort-train field, and env=ID)",
-    )
-    p.add_argument("--max-env-steps", type=int, default=None, metavar="N", help="each trial's env-step budget")
-    p.add_argument("--preset", default="default", choices=("default", "paper"), help="the preset under the grid")
-    p.add_argument("--env", default=None, metavar="ID", help="the env of every trial (unless --param env=...)")
-    p.add_argument(
-        "--address",
-        default=None,
-        metavar="ADDR",
-        help="a Ray head to join (HOST:PORT, e.g. from ray start --head; auto: RAY_ADDRESS) [default: a local Ray]",
-    )
-    p.add_argument(
-        "--cpus-per-trial", type=float, default=1.0, metavar="N", help="CPUs each trial reserves [default: 1]"
-    )
-    p.add_argument("--scheduler", choices=("none", "asha"), default="none", help="asha stops weak trials early")
-    p.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
+    add_options(p, SweepOptions)
     return p
 
 
-def _sweep(args: argparse.Namespace, argv: Sequence[str]) -> int:
-    from shapesort.sweep import check_address, finished_row, parse_param, parse_seeds, plan_sweep, write_results_csv
+def parse_seeds(text: str) -> list[int]:
+    """``0-4`` and ``0,3,7`` and ``0-2,9``: the seeds, in order, each once."""
+    seeds: list[int] = []
+    try:
+        for part in text.split(","):
+            low, _, high = part.strip().partition("-")
+            span = range(int(low), int(high) + 1) if high else [int(low)]
+            seeds += [s for s in span if s not in seeds]
+    except ValueError:
+        raise ConfigError(f"--seeds: expected seeds like 0-4 or 0,3,7, got {text!r}") from None
+    if not seeds:
+        raise ConfigError(f"--seeds: no seed in {text!r}")
+    return seeds
+
+
+def parse_param(text: str) -> tuple[str, list[Any]]:
+    """``NAME=V1,V2,...`` with NAME a training-config field (or ``env``), each value checked."""
+    from shapesort.sweep.plan import NOT_SWEPT
+    from shapesort.training.config import TrainConfig
+    from shapesort.training.options import flag_parser
+
+    name, sep, values = text.partition("=")
+    name = name.strip().replace("-", "_")
+    by_name = {f.name: f for f in fields(TrainConfig)}
+    if not sep or not name:
+        raise ConfigError(f"--param: expected NAME=V1,V2,..., got {text!r}")
+    if name not in by_name or name in NOT_SWEPT or name == "seed":
+        why = "use --seeds" if name == "seed" else "not a training setting that a sweep can vary"
+        raise ConfigError(f"--param {name}: {why}")
+    items = (
+        [v.strip() for v in values.split(",") if v.strip()] if by_name[name].metadata["type"] is not dict else [values]
+    )
+    if not items:
+        raise ConfigError(f"--param {name}: no values (an empty grid)")
+    parse = flag_parser(by_name[name])
+    out = []
+    for item in items:
+        try:
+            out.append(parse(item))
+        except argparse.ArgumentTypeError as err:  # in the field's own words
+            raise ConfigError(f"--param {name}={item}: {one_line(err)}") from None
+    return name, out
+
+
+def _sweep(opts: SweepOptions, argv: Sequence[str]) -> int:
+    from shapesort.sweep.plan import check_address, finished_row, plan_sweep, write_results_csv
 
     start = time.perf_counter()
-    seeds = parse_seeds(args.seeds)
-    params = dict(parse_param(text) for text in args.param)
-    if len(params) != len(args.param):
+    seeds = parse_seeds(opts.seeds)
+    params = dict(parse_param(text) for text in opts.param)
+    if len(params) != len(opts.param):
         raise ConfigError("--param: a setting is given twice")
-    if args.max_env_steps is not None and args.max_env_steps < 1:
-        raise ConfigError(f"--max-env-steps: expected a positive integer, got {args.max_env_steps}")
-    if args.cpus_per_trial <= 0:
-        raise ConfigError(f"--cpus-per-trial: expected a positive number, got {args.cpus_per_trial:g}")
-    base = {"preset": args.preset, "episodes": 100_000}
-    if args.env is not None:
-        base["env"] = args.env
-    if args.max_env_steps is not None:
-        base["max_env_steps"] = args.max_env_steps
-    plan = plan_sweep(args.out, base, params, seeds)  # checks every trial's config: nothing written yet
-    address = check_address(args.address)
+    base: dict[str, Any] = {"preset": opts.preset, "episodes": 100_000}
+    if opts.env is not None:
+        base["env"] = opts.env
+    if opts.max_env_steps is not None:
+        base["max_env_steps"] = opts.max_env_steps
+    plan = plan_sweep(opts.out, base, params, seeds)  # checks every trial's config: nothing written yet
+    address = check_address(opts.address)
     rows = {t: row for t in plan.trials if (row := finished_row(plan, t)) is not None}
     left = [t for t in plan.trials if t not in rows]
     print(f"sweep: {len(plan.trials)} trials, {len(rows)} finished before, {len(left)} to run", file=sys.stderr)
     plan.out.mkdir(parents=True, exist_ok=True)
     if left:
-        from shapesort.sweep_runner import run_trials
+        from shapesort.sweep.runner import run_trials
 
-        ran = run_trials(plan, left, address=address, cpus_per_trial=args.cpus_per_trial, scheduler=args.scheduler,
+        ran = run_trials(plan, left, address=address, cpus_per_trial=opts.cpus_per_trial, scheduler=opts.scheduler,
                          done=len(rows))  # fmt: skip
         for trial, row in ran.items():
             rows[trial] = finished_row(plan, trial) or row
     results = write_results_csv(plan, rows)
-    from shapesort.sweep_summary import write_summary
+    from shapesort.sweep.summary import write_summary
 
-    budget = float(args.max_env_steps or 100_000 * 500)
+    budget = float(opts.max_env_steps or 100_000 * 500)
     command = " ".join(["shapesort-sweep", *map(shlex.quote, argv)])
     summary, figure = write_summary(plan.out, list(params), budget, command)
     done = sum(r.get("status") == "finished" for r in rows.values())
     report = {"out": str(plan.out), "trials": len(plan.trials), "finished": done, "ran": len(left),
               "results": str(results), "summary": str(summary), "figure": str(figure),
               "seconds": round(time.perf_counter() - start, 2)}  # fmt: skip
-    if args.json:
+    if opts.json:
         print_json(report)
     else:
         print(f"{done}/{len(plan.trials)} trials finished ({len(left)} run now); {results}, {summary}, {figure}")
@@ -98,9 +145,5 @@ def _sweep(args: argparse.Namespace, argv: Sequence[str]) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    args = build_parser().parse_args(argv)
-    return run(PROG, lambda: _sweep(args, argv))
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+    opts, _ = parse_options(SweepOptions, build_parser(), argv)
+    return run(PROG, lambda: _sweep(opts, argv))

@@ -10,10 +10,10 @@ from pathlib import Path
 from typing import Any
 
 from shapesort.cli import collector_paused, parser, print_json, run
-from shapesort.config import PRESETS, TrainConfig, load_config_file
 from shapesort.errors import ConfigError
-from shapesort.settings import add_options
-from shapesort.task import task_of
+from shapesort.rules.task import task_of
+from shapesort.training.config import PRESETS, TrainConfig, load_config_file
+from shapesort.training.options import add_options
 
 PROG = "shapesort-train"
 
@@ -64,10 +64,10 @@ def _parse(argv: Sequence[str] | None) -> tuple[TrainConfig, set[str], bool]:
 
 def _train(config: TrainConfig, explicit: set[str], as_json: bool) -> int:
     with collector_paused():
-        from shapesort.checkpoint import BEST_NAME, CHECKPOINT_NAME
-        from shapesort.plot import plot_runs
-        from shapesort.trainer import CONFIG_NAME, train
-        from shapesort.training_log import METRICS_NAME
+        from shapesort.files.checkpoint import BEST_NAME, CHECKPOINT_NAME
+        from shapesort.tools.plot import plot_runs
+        from shapesort.train import CONFIG_NAME, train
+        from shapesort.training.log import METRICS_NAME
 
     result = train(config, explicit=explicit)
     folder = result.checkpoint_dir
@@ -110,7 +110,3 @@ def _summary(result: Any, curve: Path) -> dict[str, Any]:
 def main(argv: Sequence[str] | None = None) -> int:
     config, explicit, as_json = _parse(argv)
     return run(PROG, lambda: _train(config, explicit, as_json))
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,0 +1,1 @@
+"""The files a run leaves: atomic writes, the model and checkpoint formats, and the run lock."""

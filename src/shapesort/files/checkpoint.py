@@ -1,0 +1,253 @@
+"""The two file formats, and the only code that writes or reads them.
+
+- A **model** file (``model.pt``, ``best.pt``) holds a greedy policy: the Q-network's weights,
+  its sizes, the config that trained it and when. :func:`write_model`, :func:`read_model`.
+- A **checkpoint** (``checkpoint.pt``, and the one before it, ``checkpoint.prev.pt``) holds a
+  whole training run, so that a resume is exact: :class:`TrainingState`,
+  :func:`write_checkpoint`, :func:`read_checkpoint`, :func:`read_latest_checkpoint`.
+
+Every file is written to a temp file in the same folder, fsynced, and moved into place with
+``os.replace``, so a crash at any moment leaves the old file or the new one, never half of
+one; the seed's original wrote its checkpoint in place, and a crash mid-write lost it.
+
+Files hold plain dicts, lists, numbers, strings and tensors only, and are always read with
+``torch.load(weights_only=True)``: loading a file never runs code from it, and there is no
+unsafe fallback (PyTorch's ``torch.load`` documentation: "weights_only").
+"""
+
+from __future__ import annotations
+
+import pickletools
+import warnings
+from collections.abc import Callable
+from dataclasses import MISSING, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from shapesort.errors import CheckpointError
+from shapesort.files.atomic import atomic_write
+
+CHECKPOINT_FORMAT = "shapesort-checkpoint"
+MODEL_FORMAT = "shapesort-model"
+FORMAT_VERSION = 1
+
+CHECKPOINT_NAME = "checkpoint.pt"
+PREVIOUS_NAME = "checkpoint.prev.pt"
+MODEL_NAME = "model.pt"
+BEST_NAME = "best.pt"
+
+
+def atomic_save(obj: Any, path: Path, *, keep_previous: Path | None = None) -> None:
+    """``torch.save(obj)`` to ``path`` atomically (see :func:`atomic_write`)."""
+    atomic_write(path, lambda fh: torch.save(obj, fh), keep_previous=keep_previous)
+
+
+def safe_load(path: Path, *, expected_format: str | tuple[str, ...]) -> dict[str, Any]:
+    """Load a shapesort file with ``weights_only=True`` and check its format and version."""
+    path = Path(path)
+    formats = (expected_format,) if isinstance(expected_format, str) else expected_format
+    if not path.exists():
+        raise CheckpointError(f"{path}: no such file")
+    if path.is_dir():
+        raise CheckpointError(f"{path}: is a folder, not a model or checkpoint file")
+    if path.stat().st_size == 0:
+        raise CheckpointError(f"{path}: is empty")
+    try:
+        with warnings.catch_warnings():  # torch warns about odd pickles; we report one line
+            warnings.simplefilter("ignore")
+            data = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # noqa: BLE001 - every failure mode becomes one clear line
+        if "unsupported global" in str(err).lower() or _names_callables(path):
+            reason = "it holds objects that could run code, which shapesort refuses to load"
+            raise CheckpointError(f"{path}: not a readable shapesort file ({reason})") from None
+        raise CheckpointError(f"{path}: not a shapesort model or checkpoint ({_looks_like(path)})") from None
+    if not isinstance(data, dict) or data.get("format") not in formats:
+        raise CheckpointError(f"{path}: not a shapesort {' or '.join(f.split('-')[1] for f in formats)} file")
+    if data.get("version") != FORMAT_VERSION:
+        raise CheckpointError(
+            f"{path}: format version {data.get('version')!r} is not supported "
+            f"(this shapesort reads version {FORMAT_VERSION})"
+        )
+    return data
+
+
+def _names_callables(path: Path) -> bool:
+    """Whether a plain pickle file imports a callable to call it (GLOBAL and REDUCE opcodes):
+    what makes unpickling run code. Read with pickletools, which only lists the opcodes."""
+    with open(path, "rb") as fh:
+        if fh.read(1) != b"\x80":  # pickle protocols 2 and later start with PROTO
+            return False
+        fh.seek(0)
+        try:
+            names = {op.name for op, _, _ in pickletools.genops(fh)}
+        except Exception:  # noqa: BLE001 - a damaged pickle names nothing we can see
+            return False
+    return bool(names & {"GLOBAL", "STACK_GLOBAL", "INST"}) and bool(names & {"REDUCE", "NEWOBJ", "OBJ", "INST"})
+
+
+def _looks_like(path: Path) -> str:
+    """What a file that torch cannot load seems to be, from its first bytes."""
+    with open(path, "rb") as fh:
+        head = fh.read(4096)
+    if head.startswith(b"PK\x03\x04"):
+        return "a PyTorch file that is truncated or damaged"
+    for magic, kind in ((b"\x89PNG", "a PNG image"), (b"%PDF", "a PDF document"), (b"\x80", "a pickle")):
+        if head.startswith(magic):
+            return f"it looks like {kind}"
+    try:
+        text = head.decode("utf-8")
+    except UnicodeDecodeError:
+        return "it holds binary data that is no PyTorch file"
+    first = text.lstrip()[:1]
+    if first in ("{", "["):
+        return "it looks like a JSON file"
+    if "," in text.split("\n", 1)[0]:
+        return "it looks like a CSV file"
+    return "it looks like a text file"
+
+
+def _typed(path: Path, data: dict[str, Any], cls: type) -> Any:
+    """An instance of the dataclass ``cls`` from ``data``, each field's type checked."""
+    values = {}
+    for f in fields(cls):
+        if f.name not in data and (f.default is not MISSING or f.default_factory is not MISSING):  # older files
+            continue
+        if f.name not in data:
+            raise CheckpointError(f"{path}: holds no {f.name!r}")
+        value, kinds = data[f.name], _KINDS[f.name]
+        if isinstance(value, bool) or not isinstance(value, kinds):
+            raise CheckpointError(f"{path}: its {f.name!r} is a {type(value).__name__}, not what shapesort writes")
+        values[f.name] = value
+    return cls(**values)
+
+
+# --------------------------------------------------------------------------- model files
+@dataclass
+class ModelFile:
+    """A greedy policy on disk: what ``model.pt`` and ``best.pt`` hold."""
+
+    architecture: dict[str, int]  # the Q-network's sizes: obs_dim, n_actions, hidden
+    policy_net: dict[str, torch.Tensor]
+    config: dict[str, Any]  # the TrainConfig that trained it
+    episode: int
+    greedy_return: float
+    shapesort_version: str
+    # the env it was trained on (added after 0.1.0: its files get the v0 id and their trials)
+    env_id: str = "shapesort/ShapeSort-v0"
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not self.env_kwargs and "trials" in self.config:
+            self.env_kwargs = {"max_trials": self.config["trials"]}
+
+
+def write_model(path: Path, model: ModelFile) -> None:
+    atomic_save({"format": MODEL_FORMAT, "version": FORMAT_VERSION, **_as_dict(model)}, path)
+
+
+def read_model(path: Path) -> ModelFile:
+    """The policy in a model file, or in a checkpoint (its current policy net)."""
+    data = safe_load(path, expected_format=(MODEL_FORMAT, CHECKPOINT_FORMAT))
+    if data["format"] == CHECKPOINT_FORMAT:
+        state = read_checkpoint(path, data=data)
+        agent = state.agent.get("policy_net")
+        return _typed(
+            path, {**_as_dict(state), "policy_net": agent, "greedy_return": float(state.greedy_return)}, ModelFile
+        )
+    return _typed(path, data, ModelFile)
+
+
+# --------------------------------------------------------------------------- checkpoints
+@dataclass
+class TrainingState:
+    """A whole training run between two rounds: what ``checkpoint.pt`` holds."""
+
+    config: dict[str, Any]
+    architecture: dict[str, int]
+    agent: dict[str, Any]  # DoubleDQNAgent.state_dict()
+    buffer: dict[str, Any] | None  # ReplayBuffer.state_dict(), or None (--no-checkpoint-buffer)
+    torch_rng: torch.Tensor
+    env_rngs: list[dict[str, Any]]  # each env's get_rng_state()
+    episode: int
+    env_steps: int
+    metrics_rows: int  # rows of metrics.csv that this state has seen
+    best_return: float
+    greedy_return: float
+    solved_episode: int | None
+    solved_env_steps: int | None
+    elapsed: float  # training seconds before this call
+    shapesort_version: str
+    # added after 0.1.0, whose checkpoints lack them (and resume with these defaults)
+    greedy_steps: float = float("nan")  # the last greedy evaluation's expected steps per trial
+    best_steps: float = float("nan")  # those of best.pt
+    level: int | None = None  # a curriculum run's level (None: the env's hardest)
+
+
+def write_checkpoint(folder: Path, state: TrainingState, *, rotate: bool = True) -> None:
+    """Write ``folder/checkpoint.pt``; with ``rotate`` the one it replaces becomes checkpoint.prev.pt."""
+    folder = Path(folder)
+    atomic_save(
+        {"format": CHECKPOINT_FORMAT, "version": FORMAT_VERSION, **_as_dict(state)},
+        folder / CHECKPOINT_NAME,
+        keep_previous=folder / PREVIOUS_NAME if rotate else None,
+    )
+
+
+def read_checkpoint(path: Path, *, data: dict[str, Any] | None = None) -> TrainingState:
+    data = safe_load(path, expected_format=CHECKPOINT_FORMAT) if data is None else data
+    return _typed(path, data, TrainingState)
+
+
+def read_latest_checkpoint(folder: Path, log: Callable[[str], None]) -> tuple[TrainingState | None, bool]:
+    """The newest readable checkpoint in ``folder``, falling back to the previous one.
+
+    Returns ``(state, from_previous)``, or ``(None, False)`` when the folder holds none; raises
+    ``CheckpointError`` when neither file is usable.
+    """
+    latest, previous = Path(folder) / CHECKPOINT_NAME, Path(folder) / PREVIOUS_NAME
+    if not latest.exists() and not previous.exists():
+        return None, False
+    try:
+        return read_checkpoint(latest), False
+    except CheckpointError as err:
+        if not previous.is_file():
+            raise
+        try:
+            state = read_checkpoint(previous)
+        except CheckpointError:
+            raise err from None
+        log(f"warning: {err}; resuming from the previous checkpoint {previous}")
+        return state, True
+
+
+def _as_dict(obj: Any) -> dict[str, Any]:
+    # not dataclasses.asdict, which deep-copies every tensor (the buffer is megabytes)
+    return {f.name: getattr(obj, f.name) for f in fields(obj)}
+
+
+_OPTIONAL_INT = (int, type(None))
+_KINDS: dict[str, type | tuple[type, ...]] = {
+    "architecture": dict,
+    "policy_net": dict,
+    "config": dict,
+    "agent": dict,
+    "buffer": (dict, type(None)),
+    "torch_rng": torch.Tensor,
+    "env_rngs": list,
+    "episode": int,
+    "env_steps": int,
+    "metrics_rows": int,
+    "best_return": (int, float),
+    "greedy_return": (int, float),
+    "solved_episode": _OPTIONAL_INT,
+    "solved_env_steps": _OPTIONAL_INT,
+    "elapsed": (int, float),
+    "shapesort_version": str,
+    "greedy_steps": (int, float),
+    "best_steps": (int, float),
+    "level": _OPTIONAL_INT,
+    "env_id": str,
+    "env_kwargs": dict,
+}

@@ -1,0 +1,183 @@
+"""Learning curves from ``metrics.csv``: the API behind ``shapesort-plot DIR [DIR ...]``.
+
+matplotlib runs headless (the Agg backend); nothing here opens a window.
+"""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from shapesort.errors import PlotError
+from shapesort.rules.spec import DEFAULT_TRIALS, ENV_ID, VARIANTS
+from shapesort.rules.task import task_of
+from shapesort.training.log import METRICS_NAME
+
+
+def load_metrics(folder: Path) -> dict[str, np.ndarray]:
+    """The columns of ``folder/metrics.csv`` as float arrays (blank cells are NaN)."""
+    path = Path(folder)
+    if path.is_dir():
+        path = path / METRICS_NAME
+    if not path.is_file():
+        raise PlotError(f"{path}: no such file (train into this folder first)")
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    if not rows:
+        raise PlotError(f"{path}: holds no episodes yet")
+    try:
+        return {key: np.array([float(r[key]) if r[key] not in ("", None) else np.nan for r in rows]) for key in rows[0]}
+    except ValueError as err:
+        raise PlotError(f"{path}: is not a shapesort metrics file ({err})") from None
+
+
+def run_best_return(folder: Path) -> float:
+    """The best episode return of the env a run trained on, from its config.json (v0's 150
+    for a folder without one, as 0.1.0's runs)."""
+    import json
+
+    try:
+        config = json.loads((Path(folder) / "config.json").read_text())
+        env_id = config.get("env", ENV_ID)
+        env_id = env_id if env_id in VARIANTS else ENV_ID
+        return task_of(env_id, config.get("env_kwargs") or {}).best_return(int(config.get("trials", DEFAULT_TRIALS)))
+    except (OSError, ValueError, TypeError, AttributeError):
+        return task_of(ENV_ID).best_return()
+
+
+def bootstrap_ci(
+    samples: np.ndarray, *, level: float = 0.95, resamples: int = 2000, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Percentile bootstrap interval of the mean over axis 0 (runs) at each column."""
+    samples = np.asarray(samples, dtype=float)
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, len(samples), size=(resamples, len(samples)))
+    means = samples[idx].mean(axis=1)  # (resamples, columns)
+    alpha = (1 - level) / 2
+    return np.quantile(means, alpha, axis=0), np.quantile(means, 1 - alpha, axis=0)
+
+
+def on_grid(runs: list[dict[str, np.ndarray]], x: str, y: str, points: int = 200) -> tuple[np.ndarray, np.ndarray]:
+    """Resample each run's ``y`` against ``x`` onto one grid, carrying the last value forward.
+
+    Runs that stopped early (at the target) keep their final score, which is what their saved
+    model scores from then on.
+    """
+    end = max(run[x][-1] for run in runs)
+    grid = np.linspace(0, end, points)
+    values = []
+    for run in runs:
+        xs, ys = run[x], run[y]
+        keep = ~np.isnan(ys)
+        xs, ys = xs[keep], ys[keep]
+        pos = np.searchsorted(xs, grid, side="right") - 1
+        values.append(np.where(pos >= 0, ys[np.clip(pos, 0, None)], np.nan))
+    return grid, np.array(values)
+
+
+def _smooth(y: np.ndarray, window: int) -> np.ndarray:
+    if window <= 1 or len(y) < window:
+        return y
+    kernel = np.ones(window) / window
+    padded = np.concatenate([np.full(window - 1, y[0]), y])
+    return np.convolve(padded, kernel, mode="valid")
+
+
+def _save(fig: Any, out: Path) -> Path:
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out
+
+
+def plot_runs(folders: Sequence[Path], out: Path, *, smooth: int = 10, title: str | None = None) -> Path:
+    """Return and accuracy against episodes; several runs overlaid with their mean and a band."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    runs = [load_metrics(f) for f in folders]
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+    best = max(run_best_return(f) for f in folders)
+    panels = [
+        ("return", "episode return", (-best, best + 5)),
+        ("accuracy", "sorting accuracy (shape and color)", (0, 1.02)),
+    ]
+    for ax, (key, label, ylim) in zip(axes, panels):
+        curves = []
+        for folder, run in zip(folders, runs):
+            y = run["return"] if key == "return" else (run["shape_accuracy"] + run["color_accuracy"]) / 2
+            y = _smooth(y, smooth)
+            curves.append((run["episode"], y))
+            ax.plot(
+                run["episode"],
+                y,
+                lw=0.8,
+                alpha=0.35 if len(runs) > 1 else 0.9,
+                label=Path(folder).name if len(runs) <= 6 else None,
+            )
+        if key == "return" and "greedy_return" in runs[0]:
+            for run in runs:
+                ax.plot(run["episode"], run["greedy_return"], lw=0.8, ls=":", color="black", alpha=0.5)
+        if len(runs) > 1:
+            length = min(len(c[1]) for c in curves)
+            stack = np.array([c[1][:length] for c in curves])
+            mean, std = stack.mean(axis=0), stack.std(axis=0)
+            episodes = curves[0][0][:length]
+            ax.plot(episodes, mean, lw=2, color="C3", label=f"mean of {len(runs)}")
+            ax.fill_between(episodes, mean - std, mean + std, color="C3", alpha=0.2, label="±1 std")
+        ax.set_xlabel("episode")
+        ax.set_ylabel(label + (f" (moving mean of {smooth})" if smooth > 1 else ""))
+        ax.set_ylim(*ylim)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="lower right", fontsize=8)
+    axes[0].set_title("training return (ε-greedy); dotted: greedy evaluation")
+    axes[1].set_title("accuracy per episode")
+    if title:
+        fig.suptitle(title)
+    return _save(fig, out)
+
+
+def plot_greedy_curves(
+    groups: dict[str, Sequence[Path]],
+    out: Path,
+    *,
+    x: str = "env_steps",
+    title: str = "greedy return (mean and 95% bootstrap interval over seeds)",
+    normalize: bool = False,
+) -> Path:
+    """Greedy return against env steps for groups of runs, each with a 95% bootstrap band;
+    ``normalize`` divides each run's by its env's best return (for groups of other variants)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for i, (label, folders) in enumerate(groups.items()):
+        runs = [load_metrics(f) for f in folders]
+        if normalize:
+            for folder, run in zip(folders, runs):
+                run["greedy_return"] = run["greedy_return"] / run_best_return(folder)
+        grid, values = on_grid(runs, x, "greedy_return")
+        ok = ~np.isnan(values).any(axis=0)
+        lo, hi = bootstrap_ci(values[:, ok])
+        ax.plot(grid[ok], values[:, ok].mean(axis=0), color=f"C{i}", lw=2, label=f"{label} ({len(runs)} seeds)")
+        ax.fill_between(grid[ok], lo, hi, color=f"C{i}", alpha=0.25)
+    best = 1.0 if normalize else max(run_best_return(f) for folders in groups.values() for f in folders)
+    ax.axhline(best, color="black", lw=0.8, ls="--")
+    ax.set_xlabel(x.replace("_", " "))
+    ax.set_ylabel("greedy return / the best possible" if normalize else f"greedy return (best {best:g})")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right")
+    return _save(fig, out)

@@ -1,0 +1,359 @@
+"""The training config: :class:`TrainConfig`, its presets, and loading it from flags and files.
+
+The docstring under each field is its ``--help`` (CleanRL's style); its metadata carries the
+help too, with the field's type, range and choices, and whether a resumed run may change it
+(see :mod:`shapesort.training.options`). A value from
+a flag or from a JSON or TOML file gets the same checks and the same one-line error.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+import json
+import sys
+from collections.abc import Callable
+from dataclasses import fields
+from pathlib import Path
+from typing import Any
+
+from shapesort.errors import ConfigError, one_line
+from shapesort.rules.discounting import sorting_gamma
+from shapesort.rules.spec import DEFAULT_TRIALS, ENV_ID, ENV_IDS, VARIANTS
+from shapesort.rules.task import SortTask, task_of
+from shapesort.training.options import above, at_least, between, check_value, options, setting
+
+RENDER_CHOICES = ("none", "human")
+DEVICE_CHOICES = ("auto", "cpu", "cuda")
+LOSS_CHOICES = ("mse", "huber")
+
+#: ``paper``: the seed paper's values exactly (section VI): MSE, Adam 1e-3, gamma 0.99,
+#: batch 64, a 50k buffer, epsilon x0.98 per episode, a target sync every 10 episodes,
+#: 1-step targets bootstrapped across trials, an update every env step, and no early stop.
+PRESETS: dict[str, dict[str, Any]] = {
+    "default": {},
+    "paper": {
+        "lr": 1e-3,
+        "lr_end_factor": 1.0,
+        "lr_tail_factor": 1.0,
+        "fourier": 0,
+        "buffer_size": 50_000,
+        "eps_decay": 0.98,
+        "gamma": 0.99,
+        "n_step": 1,
+        "update_every": 1,
+        "target_sync_episodes": 10,
+        "target_sync_steps": 0,
+        "trial_end_terminal": False,
+        "stop_at_return": None,
+        "stop_at_steps_ratio": None,
+        "episodes": 2000,
+    },
+}
+PRESET_CHOICES = tuple(PRESETS)
+
+#: ``buffer_size='auto'``. A frame transition takes 24.6 kB at 64x64, so frames keep the paper's
+#: 50,000 (1.2 GB); a vector one takes about 100 bytes, so 200,000 cost about 20 MB.
+AUTO_VECTOR_BUFFER = 200_000
+AUTO_FRAME_BUFFER = 50_000
+#: ``fourier='auto'``: the frequencies for up to three stages, and for four or more. Fitted to the
+#: exact optimal values (benchmarks/fit_bound.py), 4 hold v0's and Size's (three stages) within
+#: 30k updates, but 255 of Texture's 256 objects after 40k; 8 hold all of Texture's after 30k.
+AUTO_FOURIER: tuple[int, int] = (4, 8)
+
+
+def auto_fourier(task: SortTask) -> int:
+    """The Fourier frequencies that ``fourier='auto'`` gives ``task``."""
+    return AUTO_FOURIER[1] if task.stages >= 4 else AUTO_FOURIER[0]
+
+
+@options
+class TrainConfig:
+    """Everything that defines a training run; the docstring under each field is its ``--help``.
+
+    The defaults are the ``default`` preset, which solves ShapeSort; ``PRESETS["paper"]`` holds
+    the seed paper's exact values (section VI). Fields marked ``fixed`` define the learner: a
+    resumed run keeps the checkpoint's values and refuses a flag that changes them.
+    """
+
+    # ---- the task
+    env: str = setting(ENV_ID, str, choices=ENV_IDS, fixed=True)
+    """the env to train on: v0, or a harder variant of the family (the docs: the env pages)"""
+    env_kwargs: dict = setting({}, dict, fixed=True)
+    """env keyword arguments as a JSON object, over the id's own, e.g. '{"n_bins": 5}'"""
+    curriculum: bool = setting(False, bool, fixed=True)
+    """sort the first attribute alone at first, and add the next stage each time the greedy
+    return at the current level reaches --curriculum-threshold of that level's best"""
+    curriculum_threshold: float = setting(0.9, float, between(0, 1, open_low=True), fixed=True)
+    """the share of a level's best greedy return that moves a curriculum run to the next level"""
+
+    # ---- the run
+    episodes: int = setting(500, int, at_least(1))
+    """total episodes to reach; a resumed run continues up to this"""
+    seed: int = setting(0, int, fixed=True)
+    """seed of every random stream (env, buffer, exploration, torch)"""
+    checkpoint_dir: str = setting("checkpoints", str, metavar="DIR")
+    """folder for checkpoint.pt, model.pt, best.pt, metrics.csv"""
+    fresh: bool = setting(False, bool)
+    """ignore an existing checkpoint and start over"""
+    trials: int = setting(DEFAULT_TRIALS, int, at_least(1), fixed=True)
+    """trials per episode (the env's max_trials)"""
+    render: str = setting("none", str, choices=RENDER_CHOICES)
+    """none, or human to watch training in a window (slow)"""
+    device: str = setting("auto", str, choices=DEVICE_CHOICES)
+    """auto (CUDA when present), cpu or cuda"""
+    preset: str = setting("default", str, choices=PRESET_CHOICES, fixed=True)
+    """default (solves the task) or paper (the seed paper's exact values)"""
+    eval_every: int = setting(1, int, at_least(1))
+    """greedy evaluation every this many episodes"""
+    stop_at_return: float | str | None = setting("best", float, optional=True, metavar="R", words=("best",))
+    """stop once the greedy return reaches this, capped at the env's best ('best': the best, 150
+    in v0; 'none' trains all episodes)"""
+    stop_at_steps_ratio: float | None = setting(1.05, float, at_least(1), optional=True, metavar="X")
+    """and stop only once the greedy policy's expected steps per trial are at most X times the
+    shortest possible (14.375 in v0): a sorting line pays for every extra move ('none': the
+    return alone; ignored with a queue, where no shortest path is fixed)"""
+    max_env_steps: int | None = setting(None, int, at_least(1), optional=True)
+    """also stop after the episode in which this many env steps is reached ('none': no cap)"""
+    checkpoint_seconds: float = setting(10.0, float, at_least(0))
+    """seconds of training between checkpoints (0: after every round), and at least 9 times the
+    last one's write, so writes take at most a tenth of a run (a frame buffer's takes seconds);
+    the run's end, Ctrl-C and SIGTERM write one too, so only a kill -9 loses training. A
+    checkpoint holds the buffer, ~6 MB per 50k v0 transitions (every round: gigabytes)"""
+    checkpoint_buffer: bool = setting(True, bool)
+    """keep the replay buffer in checkpoint.pt (needed for an exact resume; without it
+    checkpoints are ~6 MB per 50k v0 transitions smaller, and a resume starts with an empty
+    buffer)"""
+    tensorboard: bool = setting(False, bool)
+    """log return, accuracy, loss, epsilon, greedy return and steps/s to DIR/tensorboard
+    (needs pip install tensorboard)"""
+    num_envs: int = setting(1, int, at_least(1), fixed=True)
+    """envs stepped in lockstep with one batched forward pass; with more than one,
+    updates_per_step counts vector steps (as SB3 does)"""
+    threads: int = setting(1, int, at_least(1))
+    """torch CPU threads; 1 is fastest for this small net and keeps runs repeatable"""
+    progress: bool = setting(True, bool)
+    """show a progress bar (on stderr, when it is a terminal)"""
+
+    # ---- the learner (fixed for the life of a run: a resume keeps the checkpoint's)
+    lr: float = setting(2e-3, float, above(0), fixed=True)
+    """Adam learning rate; higher learns faster, lower is steadier (the paper: 1e-3)"""
+    lr_end_factor: float = setting(0.1, float, between(0, 1, open_low=True), fixed=True)
+    """anneal the learning rate linearly from --lr to this fraction of it over --lr-decay-steps env
+    steps, then hold it, set at the start of each round (torch's LinearLR end_factor; 1: constant).
+    A larger task's greedy policy then settles instead of swinging between rounds, at the cost of
+    learning more slowly late on"""
+    lr_decay_steps: int = setting(150_000, int, at_least(1), fixed=True)
+    """env steps over which the learning rate anneals from --lr to --lr-end-factor x --lr"""
+    lr_tail_factor: float = setting(0.1, float, between(0, 1, open_low=True), fixed=True)
+    """after --lr-decay-steps, anneal the learning rate on, linearly, to this fraction of where the
+    first anneal ended, over --lr-tail-steps more env steps, then hold it (1: hold from the end of
+    the first anneal; a constant rate, --lr-end-factor 1, stays constant). Only a run longer than
+    --lr-decay-steps meets it, such as Texture's, whose greedy policy keeps swinging at the first
+    anneal's floor"""
+    lr_tail_steps: int = setting(150_000, int, at_least(1), fixed=True)
+    """env steps over which the learning rate's tail anneals, after --lr-decay-steps"""
+    gamma: float | str = setting("auto", float, between(0, 1, open_low=True), words=("auto",), metavar="G", fixed=True)
+    """discount factor ('auto': the shortest horizon of 0.9, 0.95, 0.97 and 0.99 whose discounted
+    optimum still sorts every object right, from the env's rules: 0.9 in v0, 0.95 with size, 0.97
+    with texture). Higher looks further ahead but shrinks the value gap between neighbouring
+    moves (at 0.99 the paper's agent settles into move loops); lower can make a wrong drop worth
+    more than a long walk to the right bin"""
+    hidden: int = setting(256, int, at_least(1), fixed=True)
+    """width of the Q-network's two hidden layers (the paper: 256); wider holds the values of a
+    task with more objects more precisely (benchmarks/fit_bound.py), at an update cost that grows
+    with its square"""
+    batch_size: int = setting(64, int, at_least(1), fixed=True)
+    """minibatch size; larger gives smoother updates that cost more"""
+    buffer_size: int | str = setting("auto", int, at_least(1), words=("auto",), metavar="N", fixed=True)
+    """replay buffer capacity in transitions ('auto': 200,000 for vector observations, 50,000 for
+    frames, which take 24.6 kB each at 64x64). Larger keeps older experience longer: a task with
+    many objects, such as Texture, then keeps the values of the objects it has not met lately,
+    at the cost of learning from staler moves (the paper: 50,000)"""
+    eps_start: float = setting(1.0, float, between(0, 1), fixed=True)
+    """initial epsilon (the share of random actions)"""
+    eps_decay: float = setting(0.95, float, between(0, 1, open_low=True), fixed=True)
+    """epsilon multiplier after each episode; smaller exploits sooner and risks a poor policy
+    (the paper: 0.98)"""
+    eps_min: float = setting(0.05, float, between(0, 1), fixed=True)
+    """epsilon floor"""
+    target_sync_episodes: int = setting(0, int, at_least(0), fixed=True)
+    """copy the policy net to the target net every N episodes (0: off)"""
+    target_sync_steps: int = setting(100, int, at_least(0), fixed=True)
+    """copy the policy net to the target net every N env steps (0: off); more often spreads
+    values along the move chain faster, less often is steadier"""
+    n_step: int = setting(1, int, at_least(1), fixed=True)
+    """steps per bootstrapped return; more spreads rewards back faster but adds bias from
+    exploratory moves (no off-policy correction), which lasts as long as the buffer keeps them:
+    pair it with a smaller --buffer-size"""
+    updates_per_step: int = setting(1, int, at_least(1), fixed=True)
+    """gradient updates per env step; more learns more per step, costs more time"""
+    update_every: int = setting(2, int, at_least(1), fixed=True)
+    """env steps between updates, as SB3's train_freq (the paper: 1): 2 halves the updates' share of the
+    time, so a run solves in fewer seconds but more env steps (--num-envs: each vector step past a multiple)"""
+    learning_starts: int = setting(64, int, at_least(0), fixed=True)
+    """env steps before the first update"""
+    loss: str = setting("mse", str, choices=LOSS_CHOICES, fixed=True)
+    """mse (the paper) or huber (less swayed by large TD errors)"""
+    trial_end_terminal: bool = setting(True, bool, fixed=True)
+    """do not bootstrap across the end of a trial (the next object is independent of the past)"""
+    fourier: int | str = setting("auto", int, between(0, 32), words=("auto",), metavar="N", fixed=True)
+    """Fourier features of the observation's scalars, the stage and x: sin and cos of pi k x for
+    k = 1..N, before the first layer (0: the paper's raw inputs; 'auto': 4, and 8 for a task of
+    four stages, such as texture). A task's values turn sharply at every bin edge along x, which a
+    ReLU MLP fed x / 800 alone learns slowly; N = 4 costs about 10 percent more per update, and
+    more frequencies hold the values of more objects, at a little more cost again. Frames go to
+    the CNN as they are, whatever N"""
+    dueling: bool = setting(False, bool, fixed=True)
+    """a dueling head (value and mean-subtracted advantage streams on the same trunk): learns the
+    state's value from every action's update, for a few more weights to update"""
+    per: bool = setting(False, bool, fixed=True)
+    """prioritized replay (proportional, over a sum tree): replays surprising transitions more
+    often, at some cost per update and a checkpoint that also holds the priorities"""
+    per_alpha: float = setting(0.6, float, between(0, 1), fixed=True)
+    """how strongly priorities skew sampling (0: uniform; Schaul et al.: 0.6)"""
+    per_beta_start: float = setting(0.4, float, between(0, 1), fixed=True)
+    """importance-sampling correction at the start, annealed to 1 (full correction): lower learns
+    faster from rare transitions early, with more bias"""
+    per_beta_steps: int = setting(100_000, int, at_least(1), fixed=True)
+    """env steps over which the correction anneals from --per-beta-start to 1"""
+    per_eps: float = setting(1e-3, float, above(0), fixed=True)
+    """added to every |TD error| so that no transition's priority reaches 0"""
+
+    def __post_init__(self) -> None:  # after every field's own check (options)
+        if not self.target_sync_episodes and not self.target_sync_steps:
+            raise ConfigError("target_sync_episodes and target_sync_steps: one of them must be > 0, got 0 and 0")
+        if self.eps_min > self.eps_start:
+            raise ConfigError(f"eps_min: expected at most eps_start ({self.eps_start:g}), got {self.eps_min:g}")
+        check_env_kwargs(self.env, self.env_kwargs)
+
+    @classmethod
+    def from_preset(cls, preset: str = "default", **overrides: Any) -> TrainConfig:
+        """The preset's values, with ``overrides`` on top."""
+        if preset not in PRESETS:
+            raise ConfigError(f"preset: expected one of {', '.join(PRESETS)}, got {preset!r}")
+        return cls(**{**PRESETS[preset], **overrides, "preset": preset})
+
+    def learning_rate(self, env_steps: int) -> float:
+        """The learning rate after ``env_steps`` env steps: ``lr``, annealed towards ``lr_end_factor * lr``, then on
+        by ``lr_tail_factor`` (a factor of 1 holds each anneal's start exactly; a constant rate stays constant)."""
+        first = self.lr + (self.lr * self.lr_end_factor - self.lr) * min(1.0, env_steps / self.lr_decay_steps)
+        if env_steps <= self.lr_decay_steps or self.lr_end_factor == 1.0:  # a constant rate stays so
+            return first
+        progress = min(1.0, (env_steps - self.lr_decay_steps) / self.lr_tail_steps)
+        return first + (first * self.lr_tail_factor - first) * progress
+
+    @property
+    def task(self) -> SortTask:
+        """The rules that ``env`` with ``env_kwargs`` plays; a run resolves it once and passes it on."""
+        return task_of(self.env, self.env_kwargs)
+
+    @property
+    def best_return(self) -> float:
+        """The best episode return of the env at its hardest level."""
+        return self.task.best_return(self.trials)
+
+    @property
+    def stop_target(self) -> float | None:
+        """The greedy return to stop at: ``stop_at_return``, capped at the best possible."""
+        if self.stop_at_return is None:
+            return None
+        return self.best_return if self.stop_at_return == "best" else min(float(self.stop_at_return), self.best_return)
+
+    @property
+    def discount(self) -> float:
+        """The discount the learner uses: ``gamma``, with 'auto' worked out for the env."""
+        return float(resolve_auto("gamma", self.gamma, self.task))
+
+    @property
+    def fourier_frequencies(self) -> int:
+        """The Fourier frequencies of the network's inputs: ``fourier``, with 'auto' worked out for the env."""
+        return int(resolve_auto("fourier", self.fourier, self.task))
+
+    def replay_capacity(self, obs_shape: tuple[int, ...]) -> int:
+        """The replay buffer's capacity: ``buffer_size``, with 'auto' worked out for the observation."""
+        if self.buffer_size == "auto":
+            return AUTO_FRAME_BUFFER if len(obs_shape) == 3 else AUTO_VECTOR_BUFFER
+        return int(self.buffer_size)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+#: The fields a resumed run may not change (those marked ``fixed``).
+FIXED_ON_RESUME: tuple[str, ...] = tuple(f.name for f in fields(TrainConfig) if f.metadata["fixed"])
+
+#: Learner fields added after 0.1.0 whose default is not how a run behaved before them: the
+#: value a checkpoint or config file written without the field was trained with.
+BEFORE_THE_FIELD: dict[str, Any] = {"lr_end_factor": 1.0, "fourier": 0, "lr_tail_factor": 1.0, "update_every": 1}
+
+
+#: Env kwargs that the config sets through its own fields.
+_OWN_ENV_FIELDS = {"max_trials": "trials", "render_mode": "render", "level": "curriculum"}
+
+
+def check_env_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> None:
+    """Refuse kwargs that the env does not take, or values it refuses, with the env's own words."""
+    from shapesort.env import ShapeSortEnv  # here: --help never imports gymnasium
+
+    for key, own in _OWN_ENV_FIELDS.items():
+        if key in env_kwargs:
+            raise ConfigError(f"env_kwargs: {key!r} is set by --{own.replace('_', '-')}, not in env_kwargs")
+    known = set(inspect.signature(ShapeSortEnv).parameters) - set(_OWN_ENV_FIELDS)
+    unknown = sorted(set(env_kwargs) - known)
+    if unknown:
+        raise ConfigError(f"env_kwargs: unknown keyword {unknown[0]!r}; the env takes {', '.join(sorted(known))}")
+    try:
+        ShapeSortEnv(**{**VARIANTS[env_id], **env_kwargs})
+    except ValueError as err:
+        raise ConfigError(f"env_kwargs for {env_id}: {one_line(err)}") from None
+
+
+def load_config_file(path: Path) -> dict[str, Any]:
+    """Checked fields from a JSON (or TOML) config, such as the ``config.json`` every run writes."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as err:
+        reason = err.strerror if isinstance(err, OSError) else "not a text file"
+        raise ConfigError(f"--config {path}: cannot read it ({reason or err})") from None
+    try:
+        if path.suffix.lower() == ".toml":
+            data = _read_toml(text)
+        else:
+            data = json.loads(text)
+    except (ValueError, ImportError) as err:
+        raise ConfigError(f"--config {path}: not valid {path.suffix.lstrip('.') or 'JSON'} ({err})") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"--config {path}: expected an object of config fields")
+    if data.pop("shapesort_version", None) is not None:  # a run's own config.json holds every field,
+        data = {**BEFORE_THE_FIELD, **data}  # so one it lacks predates that field
+    by_name = {f.name: f for f in fields(TrainConfig)}
+    unknown = sorted(set(data) - set(by_name))
+    if unknown:
+        raise ConfigError(f"--config {path}: unknown field(s) {', '.join(unknown)}")
+    try:
+        return {name: check_value(by_name[name], value) for name, value in data.items()}
+    except ConfigError as err:
+        raise ConfigError(f"--config {path}: {err}") from None
+
+
+def _read_toml(text: str) -> Any:
+    if sys.version_info >= (3, 11):
+        import tomllib
+
+        return tomllib.loads(text)
+    raise ImportError("reading TOML needs Python 3.11 or later; use a JSON file")
+
+
+#: The learner fields whose 'auto' is worked out from the env: how, and the type of a value.
+RESOLVED: dict[str, tuple[Callable[[SortTask], float], type]] = {
+    "gamma": (sorting_gamma, float),
+    "fourier": (auto_fourier, int),
+}
+
+
+def resolve_auto(name: str, value: Any, task: SortTask) -> Any:
+    """A learner field's value for ``task``: 'auto' worked out from its rules, else the value as its type."""
+    auto, kind = RESOLVED[name]
+    return auto(task) if value == "auto" else kind(value)

@@ -1,0 +1,272 @@
+"""What a training run reports as it goes: ``metrics.csv``, TensorBoard, and the progress bar.
+
+The trainer hands each finished round here; nothing here feeds back into training.
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, NamedTuple
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from shapesort.training.config import TrainConfig
+
+METRICS_NAME = "metrics.csv"
+#: One row per episode. ``return``, the accuracies, ``steps`` and ``truncated`` (1 when the time
+#: limit cut the episode) are the episode's own; ``epsilon`` is the exploration rate it was
+#: played with. ``env_steps``, ``loss`` (the mean over the round's updates), ``greedy_return``
+#: (the latest greedy evaluation, blank before the first), ``greedy_steps`` (that evaluation's
+#: expected steps per trial, blank while a trial loops; the shortest possible is 14.375 in v0) and
+#: ``time`` (training seconds so far) are taken at the end of the episode's round; with one
+#: env, a round is one episode. ``both_correct_rate`` is the share of trials with every stage
+#: right, in every variant (v0's name). A variant that sorts by more attributes than shape and
+#: color adds one ``<attribute>_accuracy`` column for each, after ``color_accuracy``.
+METRICS_COLUMNS = (
+    "episode",
+    "env_steps",
+    "return",
+    "shape_accuracy",
+    "color_accuracy",
+    "both_correct_rate",
+    "steps",
+    "truncated",
+    "epsilon",
+    "loss",
+    "greedy_return",
+    "greedy_steps",
+    "time",
+)
+
+
+def print_to_stderr(message: str) -> None:
+    """The default ``log`` of a run: one line on stderr, where the commands keep their progress."""
+    print(message, file=sys.stderr)
+
+
+def metrics_columns(extra_attributes: Sequence[str]) -> tuple[str, ...]:
+    """metrics.csv's header: v0's columns, and an accuracy for each attribute sorted by beyond
+    shape and color."""
+    at = METRICS_COLUMNS.index("color_accuracy") + 1
+    return METRICS_COLUMNS[:at] + tuple(f"{a}_accuracy" for a in extra_attributes) + METRICS_COLUMNS[at:]
+
+
+class EpisodeRecord(NamedTuple):
+    """One finished training episode."""
+
+    number: int  # 1-based, over the whole run
+    episode_return: float
+    steps: int
+    truncated: bool  # cut by the time limit (an episode that ended with its last drop is not)
+    epsilon: float  # the exploration rate the episode was played with
+    info: dict[str, Any]  # the env's info after the episode's last step
+
+
+class RoundSummary(NamedTuple):
+    """A round's episodes and the learner's state after them."""
+
+    episodes: list[EpisodeRecord]
+    env_steps: int
+    epsilon: float
+    learning_rate: float  # Adam's step size for the next round (--lr-end-factor anneals it)
+    losses: list[float]
+    greedy_return: float  # NaN when no greedy evaluation has run yet
+    greedy_steps: float  # expected steps per greedy trial: NaN before the first, inf while one loops
+    elapsed: float  # training seconds so far, over every call
+    seconds: float  # this round's wall time
+
+
+class RunLog:
+    """Appends a round to ``metrics.csv``, TensorBoard and the progress bar.
+
+    ``metrics_rows`` is the row count that the checkpoint saw, or None for a fresh run: rows
+    written after it (an episode logged but not checkpointed) are dropped, so that a resumed
+    log continues the one an uninterrupted run would have written. ``env_steps`` and
+    ``episode`` are where the run stands: TensorBoard and the progress bar go on from there.
+    """
+
+    def __init__(
+        self,
+        folder: Path,
+        config: TrainConfig,
+        attributes: tuple[str, ...],
+        *,
+        metrics_rows: int | None,
+        env_steps: int,
+        episode: int,
+    ):
+        self.trials = config.trials
+        self.extra_attributes = [a for a in attributes if a not in ("shape", "color")]
+        self.columns = metrics_columns(self.extra_attributes)
+        path = Path(folder) / METRICS_NAME
+        if metrics_rows is not None and _header(path) == METRICS_COLUMNS:
+            # a run begun before the per-attribute columns existed goes on in its own layout
+            self.columns, self.extra_attributes = METRICS_COLUMNS, []
+        if metrics_rows is None:
+            path.unlink(missing_ok=True)
+        else:
+            _truncate(path, metrics_rows, self.columns)
+        new = not path.exists()
+        self._file = open(path, "a", newline="")
+        self._writer = csv.writer(self._file)
+        if new:
+            self._writer.writerow(self.columns)
+            self._file.flush()  # a run killed in its first round must leave the header behind
+        self._tb = _tensorboard_writer(Path(folder), env_steps) if config.tensorboard else None
+        self._bar = _progress_bar(config.episodes, episode) if config.progress else None
+
+    def write_round(self, summary: RoundSummary) -> None:
+        """The round's rows in metrics.csv, flushed before the checkpoint is written."""
+        loss = round(float(np.mean(summary.losses)), 6) if summary.losses else ""
+        greedy = "" if np.isnan(summary.greedy_return) else summary.greedy_return
+        steps = "" if not np.isfinite(summary.greedy_steps) else round(summary.greedy_steps, 4)
+        t = self.trials
+        for ep in summary.episodes:
+            info = ep.info
+            self._writer.writerow(
+                [
+                    ep.number,
+                    summary.env_steps,
+                    ep.episode_return,
+                    info.get("shape_correct", 0) / t,
+                    info.get("color_correct", 0) / t,
+                    *(info.get(f"{a}_correct", 0) / t for a in self.extra_attributes),
+                    _all_correct(info) / t,
+                    ep.steps,
+                    int(ep.truncated),
+                    round(ep.epsilon, 6),
+                    loss,
+                    greedy,
+                    steps,
+                    round(summary.elapsed, 3),
+                ]
+            )
+        self._file.flush()
+
+    def show_round(self, summary: RoundSummary) -> None:
+        """TensorBoard and the progress bar, once the round is checkpointed."""
+        returns = [ep.episode_return for ep in summary.episodes]
+        infos = [ep.info for ep in summary.episodes]
+        if self._tb is not None:
+            _log_tensorboard(self._tb, summary, float(np.mean(returns)), infos, self.trials, self.extra_attributes)
+        if self._bar is not None:
+            right, drops = (sum(counts) for counts in zip(*(_drops(i) for i in infos)))
+            self._bar.update(len(infos))
+            self._bar.set_postfix(
+                ret=f"{np.mean(returns):.0f}",
+                acc=f"{right / (drops * self.trials):.0%}",
+                greedy=f"{summary.greedy_return:.0f}",
+                steps=f"{summary.greedy_steps:.1f}",
+                eps=f"{summary.epsilon:.2f}",
+                refresh=False,
+            )
+
+    def close(self) -> None:
+        self._file.close()
+        if self._tb is not None:
+            self._tb.close()
+        if self._bar is not None:
+            self._bar.close()
+
+
+def _header(path: Path) -> tuple[str, ...] | None:
+    """The column names in the first line of ``path``, or None when it is missing or empty."""
+    try:
+        with open(path, newline="") as fh:
+            row = next(csv.reader(fh), None)
+    except FileNotFoundError:
+        return None
+    return tuple(row) if row else None
+
+
+def _truncate(path: Path, rows: int, columns: Sequence[str]) -> None:
+    """Keep the header and the first ``rows`` rows (and write the header if it is missing)."""
+    if not path.exists():
+        return
+    with open(path, newline="") as fh:
+        lines = fh.read().splitlines(keepends=True)
+    header = ",".join(columns) + "\r\n"  # csv.writer's line ending
+    body = lines[1:] if lines and lines[0].startswith(columns[0] + ",") else lines
+    keep = [header, *body[:rows]]
+    if keep != lines:
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text("".join(keep))
+        tmp.replace(path)
+
+
+def first_reaching(folder: Path, rows: int, target: float) -> tuple[int, int] | None:
+    """``(episode, env_steps)`` of the first of ``rows`` metrics rows whose greedy return reached
+    ``target``, or None."""
+    with open(Path(folder) / METRICS_NAME, newline="") as fh:
+        for row in itertools.islice(csv.DictReader(fh), rows):
+            if row["greedy_return"] and float(row["greedy_return"]) >= target:
+                return int(row["episode"]), int(row["env_steps"])
+    return None
+
+
+def require_tensorboard() -> None:
+    """Fail before anything is written, not after the first checkpoint."""
+    try:
+        import tensorboard  # noqa: F401
+    except ImportError:
+        from shapesort.errors import TrainingError
+
+        raise TrainingError(
+            "--tensorboard needs the tensorboard package: pip install tensorboard "
+            "(from a clone: pip install -e '.[tensorboard]')"
+        ) from None
+
+
+def _tensorboard_writer(folder: Path, global_step: int) -> Any:
+    from torch.utils.tensorboard import SummaryWriter
+
+    # purge_step drops the events that a killed run logged after its last checkpoint (those at
+    # the checkpoint's own step were logged after it was saved, and stay), so that a resumed
+    # run continues the same curves (TensorBoard's SummaryWriter documentation: purge_step).
+    return SummaryWriter(log_dir=str(folder / "tensorboard"), purge_step=global_step + 1 if global_step else None)
+
+
+def _log_tensorboard(
+    tb: Any, summary: RoundSummary, mean_return: float, infos: Sequence[dict], trials: int, extra: Sequence[str]
+) -> None:
+    """One point per round (per episode with one env), against the global env step."""
+    step = summary.env_steps
+    tb.add_scalar("train/return", mean_return, step)
+    for attribute in ("shape", "color", *extra):
+        accuracy = np.mean([i.get(f"{attribute}_correct", 0) for i in infos]) / trials
+        tb.add_scalar(f"train/{attribute}_accuracy", accuracy, step)
+    tb.add_scalar("train/epsilon", summary.epsilon, step)
+    tb.add_scalar("train/learning_rate", summary.learning_rate, step)  # as SB3 logs it
+    if summary.losses:
+        tb.add_scalar("train/loss", float(np.mean(summary.losses)), step)
+    if not np.isnan(summary.greedy_return):
+        tb.add_scalar("eval/greedy_return", summary.greedy_return, step)
+    if np.isfinite(summary.greedy_steps):
+        tb.add_scalar("eval/greedy_steps_per_trial", summary.greedy_steps, step)
+    if summary.seconds > 0:
+        tb.add_scalar("perf/steps_per_second", sum(ep.steps for ep in summary.episodes) / summary.seconds, step)
+
+
+def _progress_bar(total: int, initial: int) -> Any:
+    from tqdm import tqdm
+
+    # disable=None: a bar on a terminal, none when stderr is a file or a pipe (CI logs)
+    return tqdm(
+        total=total, initial=initial, unit="ep", desc="train", dynamic_ncols=True, file=sys.stderr, disable=None
+    )
+
+
+def _all_correct(info: dict[str, Any]) -> int:
+    """Trials with every stage right: ``both_correct`` with two stages, ``all_correct`` else."""
+    return int(info["both_correct"] if "both_correct" in info else info["all_correct"])
+
+
+def _drops(info: dict[str, Any]) -> tuple[int, int]:
+    """Right drops in the episode, and the stages of one trial (one ``<attribute>_correct`` each)."""
+    counts = [v for k, v in info.items() if k.endswith("_correct") and k not in ("both_correct", "all_correct")]
+    return sum(counts), len(counts)

@@ -1,0 +1,241 @@
+"""The greedy trial table: a greedy policy's exact expected return, from one trial per object.
+
+A greedy policy is deterministic and every trial starts at x = 400, so the outcome of each
+possible object (16 in v0) decides every greedy episode. The trainer scores its policy this
+way after every round; the evaluator plays sampled episodes instead. In the queue variant an
+object starts where the last one was dropped and the observation shows the queue, so no
+table is exact there: :func:`greedy_score` plays a fixed set of episodes instead. Vector
+observations are played on the task's rules, which show the policy the same rows as envs
+would; frames are played through envs.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from shapesort.env import ShapeSortEnv
+from shapesort.rules.spec import (
+    BOTH_CORRECT_BONUS,
+    CORRECT_REWARD,
+    DEFAULT_TRIALS,
+    DROP,
+    ENV_ID,
+    LEFT,
+    MOVE_PX,
+    START_X,
+    STEPS_PER_STAGE_LIMIT,
+    TRIAL_BEST_RETURN,
+    VARIANTS,
+    WIDTH,
+    WRONG_REWARD,
+)
+from shapesort.rules.task import SortTask, task_of
+
+Policy = Callable[[np.ndarray], np.ndarray]  # a batch of observations -> a batch of actions
+
+#: Episodes, and the seed of the first, that score a greedy policy where no table is exact.
+SAMPLED_EPISODES = 32
+SAMPLED_SEED = 7_000_001
+
+
+@dataclass
+class TrialTable:
+    """The greedy policy's outcome for each possible object, indexed by its attribute values.
+
+    A greedy policy is deterministic and every trial starts at x = 400, so these trials decide
+    every episode. A trial that does not loop visits each (stage, x) at most once, so it ends
+    within its share of the time limit. A trial that loops keeps what it earned before the
+    loop and runs the episode into the time limit, which forfeits the trials after it.
+    ``expected_return`` accounts for both, so it is the exact expected greedy episode return,
+    not an optimistic one.
+    """
+
+    returns: np.ndarray  # trial return, [shape, color] in v0 (one axis per attribute)
+    steps: np.ndarray  # steps taken (until the loop was found, for a loop)
+    unfinished: np.ndarray  # bool: the trial loops
+    trial_best: float = TRIAL_BEST_RETURN  # a perfect trial's return at the table's level
+
+    def expected_return(self, max_trials: int = DEFAULT_TRIALS) -> float:
+        """Exact expected episode return over uniformly random objects."""
+        loops = self.unfinished.reshape(-1)
+        p_loop = loops.mean()
+        finished_mean = self.returns.reshape(-1)[~loops].mean() if (~loops).any() else 0.0
+        looped_mean = self.returns.reshape(-1)[loops].mean() if loops.any() else 0.0
+        per_trial = (1 - p_loop) * finished_mean + p_loop * looped_mean
+        # trial t is played only if the t trials before it all finished
+        reached = sum((1 - p_loop) ** t for t in range(max_trials))
+        return float(reached * per_trial)
+
+    def steps_per_trial(self) -> float:
+        """Expected steps of a greedy trial over uniformly random objects; infinite if one loops.
+
+        ``SortTask.optimal_steps_per_trial()`` is the shortest possible (14.375 in v0).
+        """
+        return float("inf") if self.unfinished.any() else float(self.steps.mean())
+
+    @property
+    def solved(self) -> bool:
+        return bool((self.returns == self.trial_best).all())
+
+
+def greedy_trial_table(
+    policy: Policy, env_kwargs: dict[str, Any] | None = None, level: int | None = None
+) -> TrialTable:
+    """Run every possible trial in lockstep, one batched forward pass per step.
+
+    The policy is deterministic, and so are the dynamics within a trial, so a trial that
+    comes back to a (stage, x) it has visited loops forever without another drop. It is
+    stopped there and marked unfinished: the same outcome as running it to the step cap,
+    found in a few steps instead.
+    """
+    kwargs = env_kwargs or {}
+    task = task_of(ENV_ID, kwargs)
+    if task.queue:
+        raise ValueError("no trial table is exact with a queue: use greedy_score")
+    if kwargs.get("obs_type", "vector") == "vector" and not kwargs.get("continuous"):
+        return _table_from_rules(policy, task, level)
+    return _played_table(policy, kwargs, level)
+
+
+def _played_table(policy: Policy, env_kwargs: dict[str, Any], level: int | None) -> TrialTable:
+    """The trials played through one env per object: any observation, frames included."""
+    envs = _trial_envs(env_kwargs, level)
+    task, level = envs[0].task, envs[0].level
+    objects = task.objects()
+    obs = np.stack([env.reset(seed=0, options=dict(zip(task.attributes, v)))[0] for env, v in zip(envs, objects)])
+    n = len(objects)
+    returns = np.zeros(n)
+    steps = np.zeros(n, dtype=np.int64)
+    finished = np.zeros(n, dtype=bool)
+    active = np.ones(n, dtype=bool)
+    visited: list[set[tuple[int, float]]] = [{(0, env.x)} for env in envs]
+    for _ in range(STEPS_PER_STAGE_LIMIT * level):
+        actions = policy(obs)
+        for i in np.flatnonzero(active).tolist():
+            obs[i], reward, terminated, _, info = envs[i].step(actions[i])
+            returns[i] += reward
+            steps[i] += 1
+            state = (info["stage"], info["x"])
+            if terminated:
+                finished[i] = True
+                active[i] = False
+            elif state in visited[i]:
+                active[i] = False  # a loop
+            else:
+                visited[i].add(state)
+        if not active.any():
+            break
+    shape = (task.n_bins,) * task.stages
+    best = task.trial_best_return(level)
+    return TrialTable(returns.reshape(shape), steps.reshape(shape), ~finished.reshape(shape), best)
+
+
+def _table_from_rules(policy: Policy, task: SortTask, level: int | None) -> TrialTable:
+    """The trials of vector observations, played on the task's rules instead of through envs.
+
+    Every step the policy sees the same rows, bit for bit, that ``_played_table``'s envs
+    would give it: each (stage, object)'s prebuilt row with x / 800, and a finished trial's
+    last observation. So the table is the same, without an env step's checks and info dict
+    per object: Texture's 256 objects took a quarter of its training time in those.
+    """
+    stages, objects = task.level(level), task.objects()
+    rows, x_index, bins = task.stage_rows, task.x_index, task.grid_bins.tolist()
+    wall = len(bins) - 1  # the task's grid: x = 0, 20, ..., 800
+    n, start = len(objects), START_X // MOVE_PX  # positions as grid indices, x / 20
+    stage, position, right_so_far = [0] * n, [start] * n, [True] * n
+    returns, steps, finished = [0.0] * n, [0] * n, [False] * n
+    visited = [{(0, start)} for _ in range(n)]
+    obs = rows[0].copy()
+    obs[:, x_index] = START_X / WIDTH
+    playing = list(range(n))
+    for _ in range(STEPS_PER_STAGE_LIMIT * stages):
+        actions = np.asarray(policy(obs)).tolist()
+        still_playing = []
+        for i in playing:
+            action, s, p = actions[i], stage[i], position[i]
+            steps[i] += 1
+            if action == DROP:
+                correct = bins[p] == objects[i][s]
+                right_so_far[i] = right_so_far[i] and correct
+                reward = CORRECT_REWARD if correct else WRONG_REWARD
+                if s + 1 == stages:  # the trial's last drop; its observation stays as it was
+                    returns[i] += (reward + BOTH_CORRECT_BONUS) if right_so_far[i] else reward
+                    finished[i] = True
+                    continue
+                returns[i] += reward
+                stage[i] = s = s + 1  # the same x, on the next conveyor
+            else:
+                position[i] = p = max(p - 1, 0) if action == LEFT else min(p + 1, wall)
+            obs[i] = rows[s, i]
+            obs[i, x_index] = p * MOVE_PX / WIDTH
+            if (s, p) not in visited[i]:  # else back at a (stage, x) it has visited: a loop
+                visited[i].add((s, p))
+                still_playing.append(i)
+        playing = still_playing
+        if not playing:
+            break
+    shape = (task.n_bins,) * task.stages
+    best = task.trial_best_return(level)
+    table = np.array(returns).reshape(shape), np.array(steps, dtype=np.int64).reshape(shape)
+    return TrialTable(*table, ~np.array(finished).reshape(shape), best)
+
+
+#: One env per object for each (kwargs, level) scored lately. The trainer scores its policy after
+#: every round, and building the envs (spaces, stage rows, pixel sprites) cost a third of a
+#: v0 table; a reset with the same seed and options returns each to the same start.
+_ENV_CACHE: dict[str, list[ShapeSortEnv]] = {}
+_ENV_CACHE_SIZE = 4
+
+
+def _trial_envs(env_kwargs: dict[str, Any], level: int | None) -> list[ShapeSortEnv]:
+    key = json.dumps([env_kwargs, level], sort_keys=True, default=str)
+    envs = _ENV_CACHE.pop(key, None)
+    if envs is None:
+        probe = ShapeSortEnv(max_trials=1, **env_kwargs, level=level)
+        count = 1 if probe.task.queue else len(probe.task.objects())
+        envs = [probe] + [ShapeSortEnv(max_trials=1, **env_kwargs, level=level) for _ in range(count - 1)]
+    _ENV_CACHE[key] = envs  # the newest last: the oldest goes first
+    while len(_ENV_CACHE) > _ENV_CACHE_SIZE:
+        _ENV_CACHE.pop(next(iter(_ENV_CACHE)))
+    return envs
+
+
+def greedy_score(
+    policy: Policy,
+    env_id: str,
+    env_kwargs: dict[str, Any] | None = None,
+    max_trials: int = DEFAULT_TRIALS,
+    level: int | None = None,
+) -> tuple[float, float]:
+    """The greedy policy's expected episode return and steps per trial: exact from the trial
+    table, or, with a queue, the means over a fixed set of sampled episodes."""
+    kwargs = {**VARIANTS[env_id], **(env_kwargs or {})}  # the id's own kwargs, under the user's
+    if not kwargs.get("queue"):
+        table = greedy_trial_table(policy, kwargs, level)
+        return table.expected_return(max_trials), table.steps_per_trial()
+    return _sampled_score(policy, kwargs, max_trials, level)
+
+
+def _sampled_score(policy: Policy, kwargs: dict[str, Any], max_trials: int, level: int | None) -> tuple[float, float]:
+    envs = [ShapeSortEnv(max_trials=max_trials, **kwargs, level=level) for _ in range(SAMPLED_EPISODES)]
+    obs = np.stack([env.reset(seed=SAMPLED_SEED + i)[0] for i, env in enumerate(envs)])
+    limit = envs[0].task.time_limit(max_trials)
+    returns = np.zeros(len(envs))
+    steps = np.zeros(len(envs), dtype=np.int64)
+    active = np.ones(len(envs), dtype=bool)
+    for _ in range(limit):
+        actions = policy(obs)
+        for i in np.flatnonzero(active).tolist():
+            obs[i], reward, terminated, _, _ = envs[i].step(actions[i])
+            returns[i] += reward
+            steps[i] += 1
+            active[i] = not terminated
+        if not active.any():
+            break
+    per_trial = float("inf") if active.any() else float(steps.mean() / max_trials)
+    return float(returns.mean()), per_trial

@@ -1,0 +1,329 @@
+"""The six commands and ``python -m shapesort``: exit codes, one-line errors, what goes to
+stdout (results, and with --json exactly one JSON object) and what goes to stderr."""
+
+import gc
+import json
+import shutil
+import subprocess
+import sys
+import weakref
+from dataclasses import fields
+from pathlib import Path
+
+import pytest
+
+from conftest import modules_loaded_by
+from shapesort.cli import collector_paused
+from shapesort.cli import eval as eval_cli
+from shapesort.cli import play as play_cli
+from shapesort.cli import plot as plot_cli
+from shapesort.cli import sweep as sweep_cli
+from shapesort.cli import train as train_cli
+from shapesort.train import TrainResult
+
+JSON_KEYS = {"episodes", "mean_return", "std_return", "shape_accuracy", "color_accuracy",
+             "both_correct_rate", "mean_steps_per_trial", "truncated_episodes"}  # fmt: skip
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+def one_json_object(out: str) -> dict:
+    """stdout holds one JSON object on one line, and nothing else."""
+    assert out.endswith("\n") and out.count("\n") == 1, out
+    data = json.loads(out)  # extra text, before or after, would fail here
+    assert isinstance(data, dict)
+    return data
+
+
+@pytest.fixture
+def run_copy(trained_run, tmp_path):
+    """A copy of the shared run, for commands that write into a run folder."""
+    folder = tmp_path / "run"
+    shutil.copytree(trained_run.folder, folder)
+    return folder
+
+
+@pytest.fixture
+def post_quit():
+    import pygame
+
+    def post():
+        pygame.display.init()  # the event queue needs the video system
+        pygame.event.post(pygame.event.Event(pygame.QUIT))
+
+    return post
+
+
+# --------------------------------------------------------------------------- bad input, every command
+#: (command, arguments, words its one error line holds). Each runs with a folder to write in
+#: (--checkpoint-dir, --out), which must not exist afterwards: nothing is written.
+BAD_INPUT = [
+    ("train", ["--episodes", "-3"], "expected a positive integer"),
+    ("train", ["--episodes", "many"], "positive integer"),
+    ("train", ["--render", "window"], "invalid choice"),
+    ("train", ["--device", "tpu"], "invalid choice"),
+    ("train", ["--preset", "fast"], "invalid choice"),
+    ("train", ["--gamma", "2"], "gamma"),
+    ("train", ["--bogus"], "unrecognized"),
+    ("train", ["--env-kwargs", "{oops"], "--env-kwargs: expected a JSON object"),
+    ("train", ["--env-kwargs", '{"n_bins": 7}'], "n_bins must be an integer in 2..6, got 7"),
+    ("train", ["--env-kwargs", '{"weight": 1}'], "unknown keyword 'weight'"),
+    ("train", ["--env-kwargs", '{"max_trials": 2}'], "--trials"),
+    ("train", ["--env", "shapesort/Nope-v0"], "--env"),
+    ("sweep", ["--param", "learning_rate=0.1"], "--param learning_rate: not a training setting"),
+    ("sweep", ["--param", "lr=fast"], "--param lr=fast: expected a number > 0, got 'fast'"),
+    ("sweep", ["--param", "lr="], "--param lr: no values (an empty grid)"),
+    ("sweep", ["--param", "batch_size=0"], "batch_size=0: expected a positive integer"),
+    ("sweep", ["--param", "seed=1,2"], "use --seeds"),
+    ("sweep", ["--param", "dueling=maybe"], "--param dueling=maybe: expected true or false, got 'maybe'"),
+    ("sweep", ["--seeds", "a-b"], "--seeds: expected seeds like 0-4"),
+    ("sweep", ["--param", "env=shapesort/Nope-v0"], "env=shapesort/Nope-v0"),
+    ("sweep", ["--address", "127.0.0.1:1"], "--address 127.0.0.1:1: no Ray head answers there"),
+    ("sweep", ["--cpus-per-trial", "0"], "--cpus-per-trial: expected a number > 0"),
+    ("sweep", ["--cpus-per-trial", "nan"], "--cpus-per-trial: expected a number > 0"),
+    ("sweep", ["--max-env-steps", "0"], "--max-env-steps: expected a positive integer"),
+    ("sweep", ["--scheduler", "hyperband"], "invalid choice"),
+]
+FOLDER_FLAG = {"train": "--checkpoint-dir", "sweep": "--out"}
+
+
+def _exit_code(main, argv) -> int:
+    try:
+        return main(argv)
+    except SystemExit as stop:  # argparse's usage errors
+        return stop.code
+
+
+@pytest.mark.parametrize("command, argv, words", BAD_INPUT)
+def test_bad_input_is_one_line_exit_2_and_writes_nothing(command, argv, words, capsys, tmp_path):
+    main = {"train": train_cli.main, "sweep": sweep_cli.main}[command]
+    assert _exit_code(main, [*argv, FOLDER_FLAG[command], str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    (line,) = [line for line in err.splitlines() if "error:" in line]
+    assert line.startswith(f"shapesort-{command}: error:") and words in line
+    assert not (tmp_path / "out").exists()
+
+
+# --------------------------------------------------------------------------- shapesort-train
+def test_train_cli_reports_an_unusable_checkpoint_folder(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    assert train_cli.main(["--episodes", "1", "--checkpoint-dir", str(blocker / "sub")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("shapesort-train: error:") and err.count("\n") == 1
+
+
+def test_training_cli_prints_its_summary_on_stdout_and_names_the_curve(tmp_path, tiny_flags, capsys):
+    assert train_cli.main(["--episodes", "2", "--checkpoint-dir", str(tmp_path), *tiny_flags]) == 0
+    out, err = capsys.readouterr()
+    curve = str(tmp_path / "learning_curve.png")
+    assert curve in out and "trained 2 episodes" in out and str(tmp_path / "model.pt") in out
+    assert curve not in err and "trained 2 episodes" not in err
+    assert (tmp_path / "learning_curve.png").read_bytes()[:8] == PNG
+
+
+def test_train_json_is_one_object_and_nothing_else_on_stdout(tmp_path, tiny_flags, capfd):
+    argv = ["--checkpoint-dir", str(tmp_path), *tiny_flags, "--json"]
+    assert train_cli.main(["--episodes", "2", *argv]) == 0
+    data = one_json_object(capfd.readouterr().out)
+    assert set(data) == {f.name for f in fields(TrainResult)} | {"curve"}
+    assert (data["episodes"], data["stopped_by"]) == (2, "episodes")
+    assert data["checkpoint_dir"] == str(tmp_path) and data["model_path"] == str(tmp_path / "model.pt")
+    assert Path(data["curve"]).read_bytes()[:8] == PNG
+    assert isinstance(data["env_steps"], int) and isinstance(data["wall_seconds"], float)
+    # a resume says so on stderr; stdout still holds the one object
+    assert train_cli.main(["--episodes", "3", *argv]) == 0
+    out, err = capfd.readouterr()
+    assert one_json_object(out)["episodes"] == 3 and "resuming from" in err
+
+
+# --------------------------------------------------------------------------- shapesort-eval
+def test_eval_json_on_a_saved_model(save_model, tmp_path, capfd):
+    path = save_model(tmp_path / "model.pt")
+    assert eval_cli.main(["--model", str(path), "--episodes", "3", "--json"]) == 0
+    data = one_json_object(capfd.readouterr().out)
+    assert set(data) >= JSON_KEYS and data["episodes"] == 3
+    assert data["model"] == str(path) and data["seed"] == 1_000_003
+
+
+def test_eval_json_with_a_recording_is_still_one_object(run_copy, tmp_path, capfd):
+    out = tmp_path / "agent.gif"
+    argv = ["--model", str(run_copy / "model.pt"), "--episodes", "1", "--trials", "1", "--record", str(out), "--json"]
+    assert eval_cli.main(argv) == 0
+    assert one_json_object(capfd.readouterr().out)["episodes"] == 1
+    assert out.is_file()
+
+
+def test_eval_text_report_has_confusion_tables(save_model, tmp_path, capsys):
+    path = save_model(tmp_path / "model.pt")
+    assert eval_cli.main(["--model", str(path), "--episodes", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "shape -> bin" in out and "color -> bin" in out and "truncated episodes" in out
+
+
+def test_eval_finds_the_model_in_the_default_folder_or_a_given_one(trained_run, tmp_path, monkeypatch, capfd):
+    monkeypatch.chdir(tmp_path)
+    shutil.copytree(trained_run.folder, tmp_path / "checkpoints")
+    assert eval_cli.main(["--episodes", "1", "--json"]) == 0
+    out, err = capfd.readouterr()
+    model = str(Path("checkpoints") / "model.pt")
+    assert one_json_object(out)["model"] == model and model in err  # the note on the choice: stderr
+    (tmp_path / "checkpoints" / "model.pt").unlink()
+    assert eval_cli.main(["--model", "checkpoints", "--episodes", "1"]) == 0
+    out, err = capfd.readouterr()
+    best = str(Path("checkpoints") / "best.pt")
+    assert f"model: {best}" in out and best in err
+
+
+def test_eval_renders_rgb_array_frames_from_the_cli(save_model, tmp_path, monkeypatch):
+    import shapesort.drawing.rendering as rendering
+
+    drawn = []
+    real_frame = rendering.Renderer.frame
+    monkeypatch.setattr(rendering.Renderer, "frame", lambda self, scene: drawn.append(1) or real_frame(self, scene))
+    path = save_model(tmp_path / "model.pt")
+    assert eval_cli.main(["--model", str(path), "--episodes", "1", "--render", "rgb_array"]) == 0
+    assert len(drawn) > 10  # --render rgb_array really draws every frame
+
+
+def test_eval_rejects_bad_model_files_with_one_line_and_exit_2(bad_path_kind, save_model, bad_files, tmp_path, capfd):
+    good = save_model(tmp_path / "good.pt")
+    path = bad_files.make(bad_path_kind, good, tmp_path / "bad.pt")
+    before = path.read_bytes() if path.is_file() else None
+    assert eval_cli.main(["--model", str(path), "--episodes", "1"]) == 2
+    captured = capfd.readouterr()
+    assert "PWNED" not in captured.out + captured.err and not bad_files.marker.exists()
+    err = captured.err.strip()
+    assert err.startswith("shapesort-eval: error:") and str(path) in err and "\n" not in err
+    # --model takes a run folder too: a folder without a policy in it is that error
+    reasons = {**bad_files.reasons, "directory": "a folder with no model.pt, best.pt or checkpoint.pt"}
+    assert reasons.get(bad_path_kind, "does not hold a matching Q-network") in err
+    assert captured.out == ""
+    if before is not None:
+        assert path.read_bytes() == before
+
+
+def test_closing_the_window_in_the_cli_prints_a_summary_and_exits_0(save_model, tmp_path, capsys, post_quit):
+    path = save_model(tmp_path / "model.pt")
+    post_quit()
+    assert eval_cli.main(["--model", str(path), "--episodes", "5", "--render", "human"]) == 0
+    out = capsys.readouterr().out
+    assert "window closed" in out and "episodes: 0" in out
+
+
+# --------------------------------------------------------------------------- shapesort-play
+def test_closing_the_play_window_exits_0(capsys, post_quit, monkeypatch):
+    import shapesort.drawing.rendering as rendering
+
+    monkeypatch.setattr(rendering, "DROP_FRAMES", 1)
+    post_quit()
+    assert play_cli.main(["--trials", "2", "--seed", "1"]) == 0
+    assert "no episode finished" in capsys.readouterr().out
+
+
+def test_play_json_is_one_object(capfd, post_quit):
+    post_quit()
+    assert play_cli.main(["--trials", "2", "--seed", "1", "--json"]) == 0
+    data = one_json_object(capfd.readouterr().out)
+    assert data == {
+        "episodes": 0,
+        "returns": [],
+        "mean_return": None,
+        "best_return": 60,
+        "env": "shapesort/ShapeSort-v0",
+    }
+
+
+# --------------------------------------------------------------------------- shapesort-plot
+def test_plot_writes_a_png_for_one_and_several_runs(run_copy, tmp_path, capsys):
+    assert plot_cli.main([str(run_copy)]) == 0
+    png = run_copy / "learning_curve.png"
+    assert png.read_bytes()[:8] == PNG
+    assert str(png) in capsys.readouterr().out
+    assert plot_cli.main([str(run_copy), str(run_copy), "--out", str(tmp_path / "two.png")]) == 0
+    assert (tmp_path / "two.png").stat().st_size > 10_000
+    assert plot_cli.main([str(tmp_path / "nothing")]) == 2
+    err = capsys.readouterr().err
+    assert "nothing" in err and "no such" in err and err.count("\n") == 1
+
+
+def test_plot_json_is_one_object_and_nothing_else_on_stdout(run_copy, tmp_path, capfd):
+    out = tmp_path / "curves.png"
+    assert plot_cli.main([str(run_copy), "--out", str(out), "--json", "--title", "t"]) == 0
+    data = one_json_object(capfd.readouterr().out)
+    assert data == {"png": str(out), "runs": [str(run_copy)]}
+    assert out.read_bytes()[:8] == PNG
+
+
+# --------------------------------------------------------------------------- every command
+@pytest.mark.parametrize(
+    "command, argv",
+    [
+        ("eval", ["--episodes", "0"]),
+        ("eval", ["--render", "window"]),
+        ("eval", ["--seed", "x"]),
+        ("play", ["--trials", "0"]),
+        ("play", ["--seed", "x"]),
+        ("play", ["--bogus"]),
+        ("plot", []),
+        ("plot", ["--smooth", "0", "somewhere"]),
+        ("plot", ["--bogus", "somewhere"]),
+    ],
+)
+def test_bad_arguments_are_one_usage_error_and_exit_2(command, argv, capsys):
+    module = {"eval": eval_cli, "play": play_cli, "plot": plot_cli}[command]
+    with pytest.raises(SystemExit) as exc:
+        module.main(argv)
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and "Traceback" not in err
+    assert err.strip().splitlines()[-1].startswith(f"shapesort-{command}: error:")
+
+
+# --------------------------------------------------------------------------- python -m shapesort
+def test_python_dash_m_shapesort_dispatches():
+    for command in ("train", "eval", "play", "plot", "export", "sweep"):
+        out = subprocess.run(
+            [sys.executable, "-m", "shapesort", command, "--help"], capture_output=True, text=True, timeout=120
+        )
+        assert out.returncode == 0 and "usage:" in out.stdout, out.stderr
+        assert f"shapesort-{command}" in out.stdout
+    for argv in (["dance"], []):
+        out = subprocess.run([sys.executable, "-m", "shapesort", *argv], capture_output=True, text=True)
+        assert out.returncode == 2 and "expected one of" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_the_train_help_loads_no_torch():
+    """--help answers at once: the parser comes from the config, which needs no torch."""
+    code = "from shapesort.cli.train import build_parser\nbuild_parser().format_help()"
+    assert modules_loaded_by(code, "torch", "shapesort.training.config") == ["shapesort.training.config"]
+
+
+class _Node:
+    pass
+
+
+def _a_garbage_cycle() -> weakref.ref:
+    node = _Node()
+    node.itself = node  # only the cyclic collector can free it
+    return weakref.ref(node)
+
+
+def test_collector_paused_freezes_what_the_block_made_and_no_older_garbage():
+    older = _a_garbage_cycle()
+    frozen_before = gc.get_freeze_count()
+    with collector_paused():
+        assert not gc.isenabled()
+        made = [_Node() for _ in range(100)]  # stands for the objects of the imported modules
+    assert gc.isenabled()
+    assert older() is None  # collected first: frozen, it would never be freed
+    assert gc.get_freeze_count() >= frozen_before + len(made)
+
+
+def test_collector_paused_leaves_a_disabled_collector_disabled():
+    gc.disable()
+    try:
+        with collector_paused():
+            pass
+        assert not gc.isenabled()
+    finally:
+        gc.enable()

@@ -1,0 +1,148 @@
+"""The hand-derived Double DQN update: autograd's gradients, Adam's state, exact resume."""
+
+import copy
+
+import pytest
+import torch
+from torch import nn
+
+from shapesort.agent import DoubleDQNAgent, QNetwork
+from shapesort.dqn.manual_update import ManualUpdate, supports
+from shapesort.dqn.replay import Batch
+
+
+def random_batch(generator: torch.Generator, size: int) -> Batch:
+    return Batch(
+        obs=torch.rand(size, 10, generator=generator),
+        actions=torch.randint(0, 3, (size,), generator=generator),
+        rewards=torch.randn(size, generator=generator) * 10,
+        next_obs=torch.rand(size, 10, generator=generator),
+        terminated=(torch.rand(size, generator=generator) < 0.3).float(),
+        discounts=torch.full((size,), 0.9) ** torch.randint(1, 4, (size,), generator=generator),
+    )
+
+
+def twin_agents(
+    loss: str, hidden: int = 256, dueling: bool = False, fourier: int = 0
+) -> tuple[DoubleDQNAgent, DoubleDQNAgent]:
+    """An autograd agent and a manual-update agent with the same nets (the target net apart)."""
+    torch.manual_seed(0)
+    # with Fourier features, of two inputs as the trainer encodes a task's scalars
+    nets = {"hidden": hidden, "dueling": dueling, "fourier": fourier, "fourier_inputs": (0, 9) if fourier else None}
+    reference = DoubleDQNAgent(loss=loss, gamma=0.9, **nets, seed=0, autograd=True)
+    with torch.no_grad():
+        for p in reference.target_net.parameters():
+            p.add_(torch.randn_like(p) * 0.05)
+    manual = DoubleDQNAgent(loss=loss, gamma=0.9, **nets, seed=0)
+    manual.policy_net.load_state_dict(reference.policy_net.state_dict())
+    manual.target_net.load_state_dict(reference.target_net.state_dict())
+    return reference, manual
+
+
+@pytest.mark.parametrize("loss", ["mse", "huber"])
+@pytest.mark.parametrize("dueling", [False, True])
+@pytest.mark.parametrize(
+    "size, hidden, fourier",
+    [(64, 256, 0), (16, 256, 0), (7, 256, 0), (64, 512, 0), (16, 40, 0), (64, 256, 4), (7, 40, 1)],
+)
+def test_gradients_and_losses_match_autograd_on_random_batches(loss, size, hidden, dueling, fourier):
+    reference, manual = twin_agents(loss, hidden, dueling, fourier)
+    assert reference.manual_update is None and manual.manual_update is not None
+    generator = torch.Generator().manual_seed(size)
+    for _ in range(4):
+        batch = random_batch(generator, size)
+        expected = reference.update(batch)
+        got = manual.update(batch)
+        assert got == pytest.approx(expected, rel=1e-5, abs=1e-6)
+        for param, grad in zip(reference.policy_net.parameters(), manual.manual_update.grads):
+            torch.testing.assert_close(grad, param.grad, rtol=1e-4, atol=1e-6)
+        # the same Adam step on the same gradients: the weights stay together
+        for a, b in zip(reference.policy_net.parameters(), manual.policy_net.parameters()):
+            torch.testing.assert_close(b, a, rtol=1e-4, atol=1e-5)
+    assert manual.updates == reference.updates == 4
+
+
+def test_the_optimizer_state_is_adams_own_and_loads_either_way():
+    reference, manual = twin_agents("mse")
+    generator = torch.Generator().manual_seed(1)
+    for _ in range(3):
+        batch = random_batch(generator, 32)
+        reference.update(batch)
+        manual.update(batch)
+    ours, theirs = manual.optimizer.state_dict(), reference.optimizer.state_dict()
+    assert ours["param_groups"] == theirs["param_groups"]
+    for i, state in theirs["state"].items():
+        assert set(ours["state"][i]) == set(state) and float(ours["state"][i]["step"]) == 3.0
+        torch.testing.assert_close(ours["state"][i]["exp_avg"], state["exp_avg"], rtol=1e-4, atol=1e-7)
+    # an autograd agent continues from the manual agent's state, and the other way round
+    other = DoubleDQNAgent(gamma=0.9, seed=0, autograd=True)
+    other.load_state_dict(manual.state_dict())
+    back = DoubleDQNAgent(gamma=0.9, seed=0)
+    back.load_state_dict(reference.state_dict())
+    batch = random_batch(generator, 32)
+    assert other.update(batch) == pytest.approx(back.update(batch), rel=1e-3)
+
+
+def test_a_restored_agent_continues_bit_for_bit():
+    torch.manual_seed(3)
+    agent = DoubleDQNAgent(gamma=0.9, seed=0)
+    generator = torch.Generator().manual_seed(2)
+    batches = [random_batch(generator, 64) for _ in range(6)]
+    for batch in batches[:3]:
+        agent.update(batch)
+    saved = copy.deepcopy(agent.state_dict())
+    restored = DoubleDQNAgent(gamma=0.9, seed=1)
+    restored.load_state_dict(saved)
+    for batch in batches[3:]:
+        assert agent.update(batch) == restored.update(batch)
+    for a, b in zip(agent.policy_net.parameters(), restored.policy_net.parameters()):
+        assert torch.equal(a, b)
+    for state in (agent.optimizer.state_dict(), restored.optimizer.state_dict()):
+        assert all(float(s["step"]) == 6.0 for s in state["state"].values())
+
+
+def test_the_path_is_chosen_automatically():
+    assert DoubleDQNAgent().manual_update is not None
+    assert DoubleDQNAgent(autograd=True).manual_update is None
+    assert DoubleDQNAgent(grad_clip=1.0).manual_update is None  # clipping: autograd
+    net = QNetwork()
+    adam = torch.optim.Adam(net.parameters(), fused=True)
+    assert supports(net, adam, None)
+    assert not supports(net, torch.optim.SGD(net.parameters(), lr=0.1), None)
+    assert not supports(net, torch.optim.Adam(net.parameters(), fused=True, weight_decay=0.1), None)
+    deeper = QNetwork()
+    deeper.net = nn.Sequential(*deeper.net, nn.ReLU(), nn.Linear(3, 3))  # another shape: autograd
+    assert not supports(deeper, torch.optim.Adam(deeper.parameters(), fused=True), None)
+    assert DoubleDQNAgent(dueling=True).manual_update is not None  # the dueling head too
+    assert DoubleDQNAgent(dueling=True, autograd=True).manual_update is None
+
+
+def test_target_net_syncs_are_seen_by_the_manual_update():
+    agent = DoubleDQNAgent(gamma=0.9, seed=0)
+    batch = random_batch(torch.Generator().manual_seed(5), 64)
+    with torch.no_grad():
+        for p in agent.policy_net.parameters():
+            p.add_(0.1)
+    agent.sync_target()  # load_state_dict copies in place: the update's cached views stay valid
+    assert isinstance(agent.manual_update, ManualUpdate)
+    for m, t in zip(agent.manual_update.target, agent.target_net.net[::2]):
+        assert m.weight.data_ptr() == t.weight.data_ptr()
+    expected = DoubleDQNAgent(gamma=0.9, seed=0, autograd=True)
+    expected.policy_net.load_state_dict(agent.policy_net.state_dict())
+    expected.target_net.load_state_dict(agent.target_net.state_dict())
+    assert agent.update(batch) == pytest.approx(expected.update(batch), rel=1e-5)
+
+
+def test_a_dueling_target_head_is_joined_again_after_each_sync():
+    agent = DoubleDQNAgent(gamma=0.9, dueling=True, seed=0)
+    expected = DoubleDQNAgent(gamma=0.9, dueling=True, seed=0, autograd=True)
+    generator = torch.Generator().manual_seed(6)
+    for step in range(3):
+        expected.policy_net.load_state_dict(agent.policy_net.state_dict())
+        expected.target_net.load_state_dict(agent.target_net.state_dict())
+        batch = random_batch(generator, 32)
+        assert agent.update(batch) == pytest.approx(expected.update(batch), rel=1e-5)
+        with torch.no_grad():  # move the policy away from the target, then sync the target to it
+            for p in agent.policy_net.parameters():
+                p.add_(0.05 * (step + 1))
+        agent.sync_target()
