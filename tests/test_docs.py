@@ -1,0 +1,119 @@
+"""The docs site: its generated env pages follow the code, and it builds with warnings as errors.
+
+The build is a real ``sphinx-build -W --keep-going`` in a subprocess, as a user or CI runs it,
+into a temporary folder; nothing is written under docs/.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+from types import ModuleType
+
+import pytest
+
+from shapesort.rules.spec import ENV_IDS
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
+SCRIPTS = DOCS / "_scripts"
+
+
+def _common() -> ModuleType:
+    """docs/_scripts/common.py, which names the pages (it is no package, so it is loaded by path)."""
+    spec = importlib.util.spec_from_file_location("docs_common", SCRIPTS / "common.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _run(*args: str, timeout: float) -> subprocess.CompletedProcess[str]:
+    env = dict(os.environ, SDL_VIDEODRIVER="dummy", SDL_AUDIODRIVER="dummy", PYTHONDONTWRITEBYTECODE="1")
+    return subprocess.run(
+        [sys.executable, *args], capture_output=True, text=True, env=env, cwd=ROOT, timeout=timeout, check=False
+    )
+
+
+def test_the_env_pages_are_in_step_with_the_code() -> None:
+    result = _run(str(SCRIPTS / "gen_env_pages.py"), "--check", timeout=60)
+    assert result.returncode == 0, f"stale env pages:\n{result.stderr}"
+
+
+def test_check_names_a_stale_page(tmp_path: Path) -> None:
+    # a copy of what the generator reads and writes, so that the real pages are never touched
+    copy = tmp_path / "docs"
+    for part in ("_scripts", "envs", "_static/envs"):
+        shutil.copytree(DOCS / part, copy / part)
+    page = copy / "envs" / "shapesort6-v0.md"
+    page.write_text(page.read_text(encoding="utf-8") + "\nEdited by hand.\n", encoding="utf-8")
+    result = _run(str(copy / "_scripts" / "gen_env_pages.py"), "--check", timeout=60)
+    assert result.returncode == 1
+    assert "stale: docs/envs/shapesort6-v0.md" in result.stderr
+    assert "shapesort-v0.md" not in result.stderr.replace("shapesort6-v0.md", "")
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The site, built as CI builds it: every warning fails the build."""
+    out = tmp_path_factory.mktemp("site")
+    result = _run("-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html", str(DOCS), str(out), timeout=300)
+    assert result.returncode == 0, f"sphinx-build failed:\n{result.stderr[-6000:]}"
+    return out
+
+
+def test_every_registered_id_has_a_page_with_its_gif(site: Path) -> None:
+    common = _common()
+    manifest = common.read_manifest()
+    index = (site / "envs" / "index.html").read_text(encoding="utf-8")
+    for env_id in ENV_IDS:
+        page = site / "envs" / f"{common.slug(env_id)}.html"
+        assert page.is_file(), f"no page for {env_id}"
+        html = page.read_text(encoding="utf-8")
+        assert env_id in html
+        assert f'src="../_images/{manifest[env_id]["file"]}"' in html, f"{env_id}: its GIF is not shown"
+        # a GIF of the oracle must say so on its page
+        assert ("The oracle, not a learner" in html) == (manifest[env_id]["policy"] == "oracle")
+        assert f'href="{common.slug(env_id)}.html"' in index
+
+
+def test_the_api_page_renders_the_signatures(site: Path) -> None:
+    html = (site / "api.html").read_text(encoding="utf-8")
+    for target, name in [
+        ("shapesort.ShapeSortEnv", "ShapeSortEnv"),
+        ("shapesort.make_env", "make_env"),
+        ("shapesort.train.train", "train"),
+        ("shapesort.train.TrainResult", "TrainResult"),
+        ("shapesort.training.config.TrainConfig", "TrainConfig"),
+        ("shapesort.evaluate.evaluate", "evaluate"),
+        ("shapesort.evaluate.load_policy", "load_policy"),
+        ("shapesort.agent.DoubleDQNAgent", "DoubleDQNAgent"),
+        ("shapesort.errors.ShapeSortError", "ShapeSortError"),
+        ("shapesort.rules.task.SortTask", "SortTask"),
+    ]:
+        # the signature's own markup: autodoc found the object and rendered it
+        signature = re.search(rf'<dt class="sig sig-object py" id="{re.escape(target)}">(.*?)</dt>', html, re.S)
+        assert signature is not None, f"{target} is not documented"
+        assert f'<span class="sig-name descname"><span class="pre">{name}</span></span>' in signature.group(1)
+    # train's parameters, and its docstring, not the package's function or an empty entry
+    assert '<span class="pre">config</span>' in html
+    assert "Train (or resume) a Double DQN" in html
+    # the env's Markdown docstring became rubrics and tables, not literal '## Rewards'
+    assert '<p class="rubric">Rewards</p>' in html
+    assert "## Rewards" not in html
+
+
+def test_the_results_pages_and_their_data(site: Path) -> None:
+    results = (site / "results.html").read_text(encoding="utf-8")
+    assert 'id="the-difficulty-ladder"' in results
+    assert 'href="data/index.html"' in results
+    listing = (site / "data" / "index.html").read_text(encoding="utf-8")
+    assert 'href="ladder.json"' in listing
+    assert (site / "data" / "ladder.json").is_file()
+    assert (site / "sensitivity.html").is_file()
+    assert (site / "architecture.html").is_file()
