@@ -1,4 +1,4 @@
-"""Regenerate docs/results.md, its learning-curve PNG and the README's GIF: one command.
+"""Regenerate docs/results.md, its learning-curve PNG, the README's GIF and its figures: one command.
 
     python benchmarks/results.py            # runs every benchmark (about an hour on 2 cores)
     python benchmarks/results.py --reuse    # only re-collects saved outputs and re-plots
@@ -20,6 +20,8 @@ import statistics
 import subprocess
 import sys
 from pathlib import Path
+
+import readme_figures  # noqa: E402  (run as a script folder)
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -190,7 +192,7 @@ def heldout() -> str:
 
 def curves() -> Path:
     sys.path.insert(0, str(ROOT / "src"))
-    from shapesort.plot import plot_greedy_curves
+    from shapesort.tools.plot import plot_greedy_curves
 
     groups = {}
     for preset in ("default", "paper"):
@@ -206,7 +208,7 @@ def ladder_curves() -> Path | None:
     """Greedy return over the best possible against env steps, for the variants that need more
     than v0, for the default and for the default on raw inputs (the runs of benchmarks/ladder.py)."""
     sys.path.insert(0, str(ROOT / "src"))
-    from shapesort.plot import plot_greedy_curves
+    from shapesort.tools.plot import plot_greedy_curves
 
     sys.path.insert(0, str(HERE))
     from ladder import ARMS
@@ -230,7 +232,7 @@ def learner_curves() -> None:
     """Greedy return over the best against env steps, one line per learner, for each of the
     hardest variants (the runs of benchmarks/learners.py); kept as they are without the runs."""
     sys.path.insert(0, str(ROOT / "src"))
-    from shapesort.plot import plot_greedy_curves
+    from shapesort.tools.plot import plot_greedy_curves
 
     for short, variant in HARDEST.items():
         groups = {}
@@ -286,7 +288,9 @@ def main() -> None:
         **{name: tables(text) for name, text in outputs.items()},
     )
     (ROOT / "docs" / "results.md").write_text(doc)
-    print(f"wrote docs/results.md and {png.relative_to(ROOT)}")
+    readme = ROOT / "README.md"
+    readme.write_text(readme_figures.with_block(readme.read_text(), DATA))
+    print(f"wrote docs/results.md, {png.relative_to(ROOT)} and the README's figures")
 
 
 if __name__ == "__main__":
