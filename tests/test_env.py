@@ -1,4 +1,6 @@
+import copy
 import os
+import pickle
 import subprocess
 import sys
 import warnings
@@ -12,7 +14,7 @@ from gymnasium.utils.env_checker import check_env
 import shapesort
 from shapesort import COLORS, ENV_ID, SHAPES, ShapeSortEnv
 from shapesort.errors import InvalidAction
-from shapesort.registration import make_env
+from shapesort.registration import VARIANTS, make_env
 from shapesort.rules.baselines import oracle_policy
 from shapesort.rules.spec import DROP, LEFT, RIGHT, best_return, bin_index, time_limit
 
@@ -35,12 +37,13 @@ def test_check_env_passes_with_warnings_as_errors():
 
 
 def test_registered_with_time_limit_and_registering_twice_is_harmless():
-    spec = gym.spec(ENV_ID)
-    assert spec.max_episode_steps == 500
+    # the spec fixes no number: its wrapper applies the limit of the kwargs gym.make is given
+    assert gym.spec(ENV_ID).max_episode_steps is None
+    assert gym.make(ENV_ID).spec.max_episode_steps == 500
     import importlib
 
     importlib.reload(shapesort)  # registers again
-    assert gym.spec(ENV_ID).max_episode_steps == 500
+    assert gym.make(ENV_ID).spec.max_episode_steps == 500
     env = gym.make("shapesort:shapesort/ShapeSort-v0")
     assert isinstance(env.unwrapped, ShapeSortEnv)
 
@@ -283,3 +286,30 @@ def test_invalid_action_is_also_gymnasiums_and_a_value_error():
     for kind in (GymInvalidAction, ValueError, shapesort.ShapeSortError):
         with pytest.raises(kind):
             env.step(7)
+
+
+@pytest.mark.parametrize("how", ["deepcopy", "pickle"])
+@pytest.mark.parametrize("env_id", [ENV_ID, "shapesort/ShapeSortPixels-v0"])
+@pytest.mark.parametrize("wrapped", [False, True], ids=["class", "gym.make"])
+def test_an_env_copies_and_pickles_after_rendering(how, env_id, wrapped):
+    """The pygame renderer (its Surfaces cannot be pickled) stays behind; the copy makes its own on
+    its first frame, and draws and steps as the original does."""
+    env = (
+        gym.make(env_id, render_mode="rgb_array")
+        if wrapped
+        else ShapeSortEnv(render_mode="rgb_array", **VARIANTS[env_id])
+    )
+    env.reset(seed=4)
+    env.step(RIGHT)
+    frame = env.render()
+    twin = copy.deepcopy(env) if how == "deepcopy" else pickle.loads(pickle.dumps(env))
+    assert np.array_equal(twin.render(), frame)
+    for action in [LEFT, DROP, RIGHT, RIGHT, DROP, DROP] * 4:
+        (obs, *rest), (twin_obs, *twin_rest) = env.step(action), twin.step(action)
+        assert np.array_equal(obs, twin_obs) and rest == twin_rest
+        if rest[1] or rest[2]:
+            env.reset()
+            twin.reset()
+    assert np.array_equal(twin.render(), env.render())
+    env.close()
+    twin.close()

@@ -61,6 +61,57 @@ def test_each_id_has_its_spaces_best_return_and_time_limit(env_id):
     assert shapesort.make_env(env_id, max_trials=2).spec.max_episode_steps == 50 * stages * 2
 
 
+def _steps_to_truncation(env):
+    """Play a policy that never drops until the episode is cut off; the steps it took."""
+    env.reset(seed=0)
+    continuous = env.unwrapped.continuous
+    for step in range(1, 10_000):
+        move = step % 2 if not continuous else np.array([1.0 if step % 2 else -1.0, -1.0], dtype=np.float32)
+        _, _, terminated, truncated, _ = env.step(move)
+        assert not terminated
+        if truncated:
+            return step
+    raise AssertionError("never truncated")
+
+
+#: kwargs whose time limit differs from the id's registered 5 trials: trial counts, attribute
+#: subsets, and Texture with two attributes.
+LIMIT_KWARGS = [
+    *({"max_trials": t} for t in range(1, 8)),
+    {"attributes": ["shape", "color", "size", "texture"]},
+    {"attributes": ("size",), "max_trials": 3},
+    {"attributes": ["color", "texture", "shape"], "max_trials": 2},
+]
+
+
+@pytest.mark.parametrize("kwargs", LIMIT_KWARGS, ids=lambda k: ",".join(f"{a}={v}" for a, v in k.items()))
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_gym_make_truncates_at_the_time_limit_that_its_kwargs_imply(env_id, kwargs):
+    if "attributes" in kwargs and VARIANTS[env_id].get("n_bins", 4) > 4:
+        kwargs = {**kwargs, "attributes": [a for a in kwargs["attributes"] if a in ("shape", "color")] or ["shape"]}
+    limit = task_of(env_id, kwargs).time_limit(kwargs.get("max_trials", 5))
+    env = gym.make(env_id, **kwargs)
+    assert env.spec.max_episode_steps == limit == _steps_to_truncation(env)
+    assert shapesort.make_env(env_id, **kwargs).spec.max_episode_steps == limit
+
+
+@pytest.mark.parametrize("env_id", ["shapesort/ShapeSort-v0", "shapesort/ShapeSortTexture-v0"])
+def test_two_attributes_get_500_steps_and_an_explicit_limit_rules(env_id):
+    env = gym.make(env_id, attributes=["shape", "color"])
+    assert env.spec.max_episode_steps == 500 == _steps_to_truncation(env)
+    for steps in (7, 500, 1500):  # an explicit max_episode_steps rules, below or above the family's
+        env = gym.make(env_id, max_trials=1, max_episode_steps=steps)
+        assert env.spec.max_episode_steps == steps == _steps_to_truncation(env)
+    # -1, no TimeLimit from gym.make, leaves the family's: the wrapper cannot tell it from no value
+    limit = task_of(env_id).time_limit(1)
+    assert gym.make(env_id, max_trials=1, max_episode_steps=-1).spec.max_episode_steps == limit
+    # the stack gym.make builds, and a copy made from the spec, are those of any registered limit
+    env = gym.make(env_id, max_trials=2)
+    assert str(env).startswith("<TimeLimit<OrderEnforcing<PassiveEnvChecker<ShapeSortEnv")
+    again = gym.make(env.spec)
+    assert again.spec.max_episode_steps == env.spec.max_episode_steps == _steps_to_truncation(again)
+
+
 def test_v0_replays_its_recorded_trajectory_bit_for_bit():
     """Observations, infos, rgb frames and rewards of 3 seeds x 600 recorded actions, as
     digested by tests/data/record_v0_trajectory.py before the family landed."""
@@ -192,12 +243,76 @@ def test_a_curriculum_level_plays_the_first_stages_alone_and_keeps_the_layout():
         ({"queue": 9}, "queue"),
         ({"level": 0}, "level"),
         ({"continuous": "yes"}, "continuous"),
+        # nested lists are no names (and were unhashable: a bare TypeError)
+        ({"attributes": [["shape"]]}, "attributes must be a list of names"),
+        ({"attributes": [[1]]}, "attributes must be a list of names"),
+        ({"attributes": b"shape"}, "attributes must be a list of names"),
+        # huge ints (max_trials past 1e308 was an OverflowError; 10**5000 has no decimal repr)
+        ({"n_bins": 10**400}, "n_bins must be an integer in 2..6, got an integer near 10\\*\\*400"),
+        ({"queue": 10**400}, "queue"),
+        ({"level": -(10**400)}, "level"),
+        ({"max_trials": 10**400}, "max_trials must be an integer in 1..1000000"),
+        ({"max_trials": 10**5000}, "max_trials"),
+        ({"max_trials": 1_000_001}, "max_trials"),
+        ({"max_trials": np.uint64(2**64 - 1)}, "max_trials"),
+        ({"frame_size": 10**400}, "frame_size must be an integer in 64..256"),
+        ({"obs_type": "pixels", "frame_size": 10**400}, "frame_size must be an integer in 64..256"),
+        # arrays are refused, not compared element-wise (a bare "truth value is ambiguous")
+        ({"render_mode": np.array(["human", "rgb_array"])}, "render_mode"),
+        ({"obs_type": np.array(["vector", "pixels"])}, "obs_type"),
+        # frame_size is checked whatever the obs_type, and only pixels take one
+        ({"frame_size": 9999}, "frame_size must be an integer in 64..256, got 9999"),
+        ({"frame_size": "96"}, "frame_size must be an integer"),
+        ({"frame_size": 96}, "frame_size=96 only applies to pixel observations"),
+        ({"frame_size": 65, "obs_type": "vector", "n_bins": 6}, "only applies to pixel observations"),
     ],
 )
 def test_a_bad_kwarg_raises_an_error_that_names_it(kwargs, words):
     with pytest.raises(EnvOptionError, match=words) as err:
         shapesort.ShapeSortEnv(**kwargs)
-    assert isinstance(err.value, ValueError) and "\n" not in str(err.value)
+    assert isinstance(err.value, ValueError) and "\n" not in str(err.value) and len(str(err.value)) < 160
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_gym_make_refuses_a_frame_size_it_would_ignore(env_id):
+    pixels = VARIANTS[env_id].get("obs_type") == "pixels"
+    with pytest.raises(EnvOptionError, match="frame_size"):
+        gym.make(env_id, frame_size=9999)
+    if pixels:
+        assert gym.make(env_id, frame_size=96).observation_space.shape == (96, 96, 3)
+    else:
+        with pytest.raises(EnvOptionError, match="only applies to pixel observations"):
+            gym.make(env_id, frame_size=96)
+    assert gym.make(env_id, frame_size=64).observation_space == gym.make(env_id).observation_space
+
+
+def test_numpy_scalars_are_accepted_and_kept_as_python_values():
+    env = shapesort.ShapeSortEnv(
+        max_trials=np.int32(3),
+        attributes=(np.str_("shape"), "color"),
+        n_bins=np.int64(6),
+        level=np.int64(1),
+        continuous=np.bool_(False),
+        obs_type=np.str_("pixels"),
+        frame_size=np.int64(96),
+    )
+    assert json.loads(json.dumps(env.task.describe())) == {"attributes": ["shape", "color"], "n_bins": 6, "queue": 0}
+    assert (type(env.max_trials), type(env.level), type(env.continuous), type(env.obs_type)) == (int, int, bool, str)
+    assert env.observation_space.shape == (96, 96, 3) and env.best_return == 60
+
+
+def test_huge_or_odd_actions_and_options_get_one_line_errors():
+    env = shapesort.ShapeSortEnv()
+    env.reset(seed=0)
+    with pytest.raises(InvalidAction, match="got an integer near 10"):
+        env.step(10**5000)
+    for options, words in [({"shape": 10**5000}, "options\\['shape'\\] index"), ({1: 0, "b": 0}, "unknown")]:
+        with pytest.raises(EnvOptionError, match=words):
+            env.reset(options=options)
+    continuous = shapesort.ShapeSortEnv(continuous=True)
+    continuous.reset(seed=0)
+    with pytest.raises(InvalidAction, match="2 numbers"):
+        continuous.step([10**400, 0.0])
 
 
 def test_an_unknown_reset_option_names_the_valid_ones():
@@ -231,11 +346,18 @@ def test_pixel_frames_are_deterministic_uint8_and_drawn_without_pygame():
     assert modules_loaded_by(code, "pygame") == []
 
 
+ALL_FOUR = ["shape", "color", "size", "texture"]
+
+
 @pytest.mark.parametrize(
-    "kwargs", [{}, {"n_bins": 6}, {"attributes": ["shape", "color", "size", "texture"], "frame_size": 96}]
+    "kwargs",
+    [{}, {"n_bins": 6}, *({"attributes": ALL_FOUR, "frame_size": size} for size in (64, 72, 96))],
+    ids=["v0", "six-bins", "four-at-64", "four-at-72", "four-at-96"],
 )
 def test_distinct_states_give_distinct_frames(kwargs):
-    """Every (stage, object, x on the grid) has a frame of its own: nothing the vector shows is lost."""
+    """Every (stage, object, x on the grid) has a frame of its own: nothing the vector shows is lost.
+    At 64 px a small cross once looked the same dotted or checkered, and at 72 px a large square
+    the same as a huge one; tests/drawing checks every frame size more cheaply."""
     env = shapesort.ShapeSortEnv(obs_type="pixels", **kwargs)
     painter, task = env._painter, env.task
     seen = set()

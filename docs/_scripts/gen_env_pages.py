@@ -70,7 +70,7 @@ ACCEPTS: dict[str, str] = {
     "queue": f"an integer in 0..{MAX_QUEUE}: upcoming objects shown",
     "continuous": "`True` for `Box(-1, 1, (2,))` actions, `False` for `Discrete(3)`",
     "obs_type": " or ".join(f"`{t}`" for t in OBS_TYPES),
-    "frame_size": f"an integer in {MIN_FRAME}..{MAX_FRAME}: the side of a pixel observation",
+    "frame_size": f"an integer in {MIN_FRAME}..{MAX_FRAME}: the side of a pixel observation (pixels only)",
     "level": "an integer in 1..{stages}: the stages sorted (curriculum); `None`: all {stages}",
 }
 
@@ -202,10 +202,10 @@ def _episode_end(env_id: str, env: Any) -> list[str]:
         "",
         f"- **Termination**: after the last drop of trial `max_trials`: that of stage {task.stages - 1}, or of "
         "the last stage that `level` sorts.",
-        f"- **Truncation**: a `TimeLimit` of {STEPS_PER_STAGE_LIMIT} steps a stage a trial, {per_trial} a trial. "
-        f'`gym.make("{env_id}")` applies the registered {limit} steps ({DEFAULT_TRIALS} trials), whatever '
-        f"`max_trials` it is given, unless `max_episode_steps` is passed too; "
-        f'`shapesort.make_env("{env_id}", max_trials=T)` scales it to {per_trial} T.',
+        f"- **Truncation**: a `TimeLimit` of {STEPS_PER_STAGE_LIMIT} steps a stage a trial, {per_trial} a trial: "
+        f'`gym.make("{env_id}")` truncates at {limit} steps ({DEFAULT_TRIALS} trials), and at {per_trial} T with '
+        "`max_trials=T` (the kwargs that change the stages change it too). `env.spec.max_episode_steps` says "
+        "the limit applied, and `max_episode_steps=N` overrides it.",
         "- A truncation is not a terminal state: learners should bootstrap through it.",
         "",
     ]
@@ -322,8 +322,8 @@ def index_page(manifest: dict[str, dict[str, Any]]) -> str:
             f"{STEPS_PER_STAGE_LIMIT} steps a stage a trial. `gym.make` kwargs override each id's own.",
             "",
             *_markdown_table(header, rows),
-            "The time limit is the registered one, for the default "
-            f"{DEFAULT_TRIALS} trials. A GIF marked *oracle* shows a scripted perfect sorter, not a learner.",
+            f"The time limit is that of the default {DEFAULT_TRIALS} trials; `gym.make` scales it with `max_trials` "
+            "and the stages. A GIF marked *oracle* shows a scripted perfect sorter, not a learner.",
             "",
             "```{toctree}",
             ":hidden:",

@@ -15,10 +15,10 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 
-from shapesort.drawing.pixels import MIN_FRAME, PixelPainter
+from shapesort.drawing.pixels import MIN_FRAME, PixelPainter, check_frame_size
 from shapesort.drawing.scene import SceneView
-from shapesort.errors import EnvOptionError
-from shapesort.rules.inputs import check_positive_int, parse_action, parse_continuous_action, parse_options
+from shapesort.rules import inputs
+from shapesort.rules.inputs import parse_action, parse_continuous_action, parse_options
 from shapesort.rules.spec import (
     BOTH_CORRECT_BONUS,
     CORRECT_REWARD,
@@ -82,12 +82,12 @@ class ShapeSortEnv(gym.Env):
     ## Episode end
 
     - **Termination**: after the color drop of trial ``max_trials``.
-    - **Truncation**: ``shapesort.make_env(max_trials=T)`` wraps the env in a ``TimeLimit`` of
-      ``100 * T`` steps. ``gym.make("shapesort/ShapeSort-v0")`` applies the registered limit,
-      500 steps, whatever ``max_trials`` it is given: a Gymnasium spec's ``max_episode_steps``
-      is one number fixed at registration, so pass ``max_episode_steps=100 * T`` along with
-      ``max_trials=T``. The seed's game had no limit, so a policy that never dropped never
-      ended. A truncation is not a terminal state: learners should bootstrap through it.
+    - **Truncation**: ``gym.make("shapesort/ShapeSort-v0", max_trials=T)`` (or
+      ``shapesort.make_env``) wraps the env in a ``TimeLimit`` of ``100 * T`` steps, 500 by
+      default, and ``env.spec.max_episode_steps`` says so; ``max_episode_steps=N`` truncates at
+      N instead (and ``-1`` keeps the limit: only ``ShapeSortEnv`` itself has none). The seed's
+      game had no limit, so a policy that never dropped never ended. A truncation is not a
+      terminal state: learners should bootstrap through it.
 
     ## Info
 
@@ -146,19 +146,20 @@ class ShapeSortEnv(gym.Env):
       ``reset(options={"level": k})`` changes it, and it holds until changed. The observation
       keeps the full layout at every level; ``best_return`` follows the level.
     - **Episode end**: termination after the last drop of trial ``max_trials`` (the drop of stage
-      ``level``); truncation by ``make_env``'s ``TimeLimit`` of ``50 S`` steps a trial (the
-      registered ids: ``250 S``), at every level.
+      ``level``); truncation by ``gym.make``'s ``TimeLimit`` of ``50 S`` steps a trial, at every
+      level.
     - **Info**: per attribute ``a``: ``a`` (the value's name), ``a_correct``, ``sorted_a``. The
       count of fully right trials is ``both_correct`` with two stages, ``all_correct`` else.
 
     ## Arguments
 
     ``ShapeSortEnv(render_mode=None, max_trials=5, *, attributes=("shape", "color"), n_bins=4,
-    queue=0, continuous=False, obs_type="vector", frame_size=64, level=None)``;
-    ``render_mode`` is ``None``, ``"human"`` (a pygame window with the drop animation, at
-    ``metadata["render_fps"]``) or ``"rgb_array"`` (an ``(H, 800, 3)`` uint8 frame, drawn
-    off-screen, no window; H is 600 for two stages). ``env.best_return`` is the best episode
-    return at the current level, and ``env.task`` the :class:`SortTask`. A bad argument
+    queue=0, continuous=False, obs_type="vector", frame_size=64, level=None)``; ``max_trials`` is
+    at most 1,000,000, and ``frame_size`` applies to pixels alone (with ``obs_type="vector"``,
+    any but 64 is refused). ``render_mode`` is ``None``, ``"human"`` (a pygame window with the
+    drop animation, at ``metadata["render_fps"]``) or ``"rgb_array"`` (an ``(H, 800, 3)`` uint8
+    frame, drawn off-screen, no window; H is 600 for two stages). ``env.best_return`` is the best
+    episode return at the current level, and ``env.task`` the :class:`SortTask`. A bad argument
     raises :class:`EnvOptionError` (a ``ValueError``) that names it.
 
     ## Example
@@ -173,6 +174,10 @@ class ShapeSortEnv(gym.Env):
     ## Version History
 
     - v0: the seed paper's game, with a time limit of 100 steps a trial added.
+    - v0, same dynamics: ``gym.make`` applies the time limit its kwargs imply (it used to apply
+      the registered limit of 5 trials, whatever ``max_trials`` and ``attributes`` it was given);
+      a ``frame_size`` with vector observations is refused, not ignored; and pixel frames draw
+      sizes and textures so that no two objects look alike at any ``frame_size``.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
@@ -190,17 +195,13 @@ class ShapeSortEnv(gym.Env):
         frame_size: int = MIN_FRAME,
         level: int | None = None,
     ) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise EnvOptionError(f"render_mode must be None, 'human' or 'rgb_array', got {render_mode!r}")
-        self.render_mode = render_mode
-        self.max_trials: int = check_positive_int("max_trials", max_trials)
+        self.render_mode = inputs.check_choice("render_mode", render_mode, (None, *self.metadata["render_modes"]))
+        self.max_trials: int = inputs.check_trials(max_trials)
         self.task = task = SortTask(tuple(attributes) if isinstance(attributes, list) else attributes, n_bins, queue)
         self.level: int = task.level(level)
-        if not isinstance(continuous, bool):
-            raise EnvOptionError(f"continuous must be true or false, got {continuous!r}")
-        if obs_type not in OBS_TYPES:
-            raise EnvOptionError(f"obs_type must be one of {', '.join(OBS_TYPES)}, got {obs_type!r}")
-        self.continuous, self.obs_type = continuous, obs_type
+        self.continuous: bool = inputs.check_flag("continuous", continuous)
+        self.obs_type: str = inputs.check_choice("obs_type", obs_type, OBS_TYPES)
+        frame_size = check_frame_size(frame_size, self.obs_type)  # checked whatever the obs_type
         self._painter: PixelPainter | None = None
         if obs_type == "pixels":
             self._painter = PixelPainter(task, frame_size)

@@ -1,8 +1,18 @@
-"""The registered env ids, and :func:`make_env`, the ``gym.make`` whose time limit follows the trials.
+"""The registered env ids, :func:`make_env`, and the time limit that ``gym.make`` applies to them.
 
 One env class behind a family of ids, as MiniGrid registers its variants. Gymnasium 1.x has
 no plugin entry points, so the package registers its ids on import; registering twice is
 harmless.
+
+The time limit follows the kwargs: 50 steps a stage a trial, ``SortTask.time_limit(max_trials)``.
+A spec's ``max_episode_steps`` is one number fixed at registration, so the ids register none,
+and instead an additional wrapper, :func:`family_time_limit`. Gymnasium's ``make``
+(``gymnasium/envs/registration.py``) builds the env, adds the ``PassiveEnvChecker`` and
+``OrderEnforcing``, then ``TimeLimit(max_episode_steps)`` when the call passes one, and only then
+the spec's ``additional_wrappers``: so ``family_time_limit`` sees the env that the call built,
+and adds the limit its kwargs imply where the call gave none. ``gym.make(id)`` is the same
+``TimeLimit<OrderEnforcing<PassiveEnvChecker<ShapeSortEnv>>>`` stack as with a registered limit,
+and ``env.spec.max_episode_steps`` is the limit applied.
 """
 
 from __future__ import annotations
@@ -10,34 +20,61 @@ from __future__ import annotations
 from typing import Any
 
 import gymnasium as gym
-from gymnasium.envs.registration import register, registry
+from gymnasium.envs.registration import WrapperSpec, register, registry
+from gymnasium.wrappers import TimeLimit
 
 from shapesort.env import ShapeSortEnv
 from shapesort.errors import EnvOptionError
 from shapesort.rules.spec import DEFAULT_TRIALS, ENV_ID, ENV_IDS, VARIANTS
 from shapesort.rules.task import task_of
 
-__all__ = ["ENV_ID", "ENV_IDS", "VARIANTS", "make_env", "register_envs", "shapesort_env", "task_of"]
+__all__ = [
+    "ENV_ID",
+    "ENV_IDS",
+    "VARIANTS",
+    "family_time_limit",
+    "make_env",
+    "register_envs",
+    "shapesort_env",
+    "task_of",
+]
+
+#: The wrapper every id registers: ``gym.make`` calls ``family_time_limit(env=env)`` last.
+TIME_LIMIT_SPEC = WrapperSpec("FamilyTimeLimit", f"{__name__}:family_time_limit", {})
 
 
 def register_envs() -> None:
     for env_id, kwargs in VARIANTS.items():
         if env_id not in registry:
-            # 50 steps a stage a trial at the default 5 trials; make_env keeps that for other counts
-            limit = task_of(env_id).time_limit(DEFAULT_TRIALS)
-            register(id=env_id, entry_point="shapesort.env:ShapeSortEnv", max_episode_steps=limit, kwargs=kwargs)
+            register(
+                id=env_id,
+                entry_point="shapesort.env:ShapeSortEnv",
+                kwargs=kwargs,
+                max_episode_steps=None,  # family_time_limit applies the one the kwargs imply
+                additional_wrappers=(TIME_LIMIT_SPEC,),
+            )
+
+
+def family_time_limit(env: gym.Env) -> gym.Env:
+    """``env`` in a ``TimeLimit`` of ``task.time_limit(max_trials)`` steps (500 for v0), unless
+    it already has one: ``gym.make(id, max_episode_steps=N)`` has applied N, which then rules."""
+    layer: Any = env
+    while isinstance(layer, gym.Wrapper):
+        if isinstance(layer, TimeLimit):
+            return env
+        layer = layer.env
+    inner = shapesort_env(env)
+    return TimeLimit(env, max_episode_steps=inner.task.time_limit(inner.max_trials))
 
 
 def make_env(
     env_id: str = ENV_ID, *, max_trials: int = DEFAULT_TRIALS, render_mode: str | None = None, **kwargs: Any
 ) -> gym.Env:
-    """``gym.make`` of a shapesort id whose time limit scales with ``max_trials`` (50 steps a
-    stage a trial); other kwargs go to the env."""
+    """``gym.make`` of a shapesort id, which refuses other ids in one line. The time limit is
+    ``gym.make``'s: 50 steps a stage a trial, or ``max_episode_steps``; other kwargs go to the env."""
     if env_id not in VARIANTS:
         raise EnvOptionError(f"unknown env id {env_id!r}; shapesort registers {', '.join(ENV_IDS)}")
-    wrapper_kwargs = {k: kwargs.pop(k) for k in ("max_episode_steps", "disable_env_checker") if k in kwargs}
-    wrapper_kwargs.setdefault("max_episode_steps", task_of(env_id, kwargs).time_limit(max_trials))
-    return gym.make(env_id, max_trials=max_trials, render_mode=render_mode, **kwargs, **wrapper_kwargs)
+    return gym.make(env_id, max_trials=max_trials, render_mode=render_mode, **kwargs)
 
 
 def shapesort_env(env: gym.Env) -> ShapeSortEnv:

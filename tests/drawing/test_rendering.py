@@ -1,15 +1,18 @@
-"""The pygame frames of every registered variant: sizes, and that what a scene holds shows."""
+"""The pygame frames of every registered variant: sizes, and that what a scene holds shows; and
+the numpy pixel observations: no two objects draw the same frame, at any frame size."""
 
+import itertools
 import os
 
 import numpy as np
 import pytest
 
 import shapesort.drawing.rendering as rendering
+from shapesort.drawing.pixels import BACKGROUND, MAX_FRAME, MIN_FRAME, PixelPainter
 from shapesort.drawing.rendering import Renderer
 from shapesort.drawing.scene import describe_scene
 from shapesort.registration import ENV_IDS, make_env, shapesort_env
-from shapesort.rules.spec import DROP
+from shapesort.rules.spec import ATTRIBUTE_VALUES, DROP
 from shapesort.rules.task import SortTask
 
 #: The frame height by stage count: v0's 600 px, then 240 px more a stage.
@@ -189,3 +192,38 @@ def test_rgb_frames_do_not_open_a_window():
     assert frame.shape == (1080, 800, 3) and pygame.display.get_surface() is None
     finished = renderer.frame(dict(scene, finished=True))
     assert not np.array_equal(frame, finished)
+
+
+# ---------------------------------------------------------------- the pixel observations
+#: Every combination of the four attributes, each in sort order (the order does not change a
+#: sprite, only which stage comes first), with every n_bins that each accepts.
+ATTRIBUTE_SETS = [s for k in range(1, 5) for s in itertools.combinations(ATTRIBUTE_VALUES, k)]
+
+
+@pytest.mark.parametrize("attributes", ATTRIBUTE_SETS, ids="+".join)
+def test_no_two_objects_draw_the_same_pixel_frame_at_any_frame_size(attributes):
+    """At one (stage, x), two objects' frames differ only where their sprites are pasted: paint()
+    copies the stage's background and pastes the object's sprite in a (2 r + 1)-square at x's
+    column. So, at every frame size from 64 to 256, every n_bins and every stage: the rows the
+    sprites are pasted on are bare background at every column, paint() is that background with
+    the sprite pasted at x's column, and the sprites pasted on bare background are pairwise
+    distinct. Painting all 41 x of every object at every size instead takes minutes (the frames
+    of the 4-attribute set alone are 8 GB at 256 px); test_env_family paints them at 64 and 72."""
+    for n_bins in range(2, min(len(ATTRIBUTE_VALUES[a]) for a in attributes) + 1):
+        task = SortTask(attributes, n_bins)
+        for size in range(MIN_FRAME, MAX_FRAME + 1):
+            painter = PixelPainter(task, size)
+            r, side = painter.radius, 2 * painter.radius + 1
+            top = painter.center_y - r
+            assert (painter.backgrounds[:, top : top + side] == BACKGROUND).all(), (n_bins, size)
+            pasted = np.stack(
+                [np.where(mask[:, :, None], image, np.uint8(BACKGROUND)) for mask, image in painter.sprites]
+            )
+            distinct = {sprite.tobytes() for sprite in pasted}
+            assert len(distinct) == task.n_objects, (n_bins, size, task.n_objects - len(distinct))
+            for stage in range(task.stages):  # one object and x a stage, varied with the size
+                index, x = (size * 7 + stage) % task.n_objects, 20 * ((size + stage) % 41)
+                frame, left = painter.paint(stage, index, x), painter.column(x) - r
+                expected = painter.backgrounds[stage].copy()
+                expected[top : top + side, left : left + side] = pasted[index]
+                assert np.array_equal(frame, expected), (n_bins, size, stage, index, x)

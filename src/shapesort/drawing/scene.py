@@ -15,6 +15,11 @@ class SceneView:
     def __init__(self) -> None:
         self.renderer: Any = None
 
+    def __getstate__(self) -> dict[str, Any]:
+        # A pickle or deep copy leaves the renderer behind (pygame's Surfaces and fonts cannot be
+        # pickled); the copy makes its own on its first frame, from the env it is handed then.
+        return {**self.__dict__, "renderer": None}
+
     def draw(self, env: Any) -> Any:
         """The frame of ``env``'s scene (rgb_array), or None after showing it in the window."""
         if self.renderer is None:

@@ -1,4 +1,5 @@
-"""Checks on what a user hands the env: actions and reset options, each failing with one line.
+"""Checks on what a user hands the env: actions, reset options and keyword arguments, each
+failing with one line.
 
 Kept apart from the dynamics in :mod:`shapesort.env`, which call these on every step.
 """
@@ -6,12 +7,14 @@ Kept apart from the dynamics in :mod:`shapesort.env`, which call these on every 
 from __future__ import annotations
 
 import numbers
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 from shapesort.errors import EnvOptionError, InvalidAction
-from shapesort.rules.task import SortTask
+from shapesort.rules.spec import MAX_TRIALS
+from shapesort.rules.task import SortTask, check_int, shown
 
 
 def parse_action(action: Any) -> int:
@@ -31,7 +34,7 @@ def parse_action(action: Any) -> int:
         )
     value = int(value)
     if not 0 <= value <= 2:
-        raise InvalidAction(f"action must be 0 (left), 1 (right) or 2 (drop), got {value}")
+        raise InvalidAction(f"action must be 0 (left), 1 (right) or 2 (drop), got {shown(value)}")
     return value
 
 
@@ -40,8 +43,8 @@ def parse_continuous_action(action: Any) -> tuple[float, bool]:
     clipped to it, as Gymnasium's continuous control envs do, and NaN is refused."""
     try:
         value = np.asarray(action, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InvalidAction(f"action must be 2 numbers [move, drop] in [-1, 1], got {action!r}") from None
+    except (TypeError, ValueError, OverflowError):  # OverflowError: an int past float64's range
+        raise InvalidAction(f"action must be 2 numbers [move, drop] in [-1, 1], got {shown(action)}") from None
     if value.shape != (2,):
         raise InvalidAction(f"action must be 2 numbers [move, drop] in [-1, 1], got shape {value.shape}")
     if not np.isfinite(value).all():
@@ -60,7 +63,8 @@ def parse_options(options: Any, task: SortTask) -> dict[str, int]:
     valid = [*task.attributes, "level"]
     unknown = set(options) - set(valid)
     if unknown:
-        raise EnvOptionError(f"unknown reset option(s) {sorted(unknown)}; valid options are {', '.join(valid)}")
+        listed = ", ".join(sorted(map(shown, unknown)))  # by repr: keys of mixed types do not sort
+        raise EnvOptionError(f"unknown reset option(s) {listed}; valid options are {', '.join(valid)}")
     fixed = {}
     if options.get("level") is not None:
         fixed["level"] = task.level(options["level"])
@@ -70,18 +74,32 @@ def parse_options(options: Any, task: SortTask) -> dict[str, int]:
         names, value = task.values[key], options[key]
         if isinstance(value, str):
             if value not in names:
-                raise EnvOptionError(f"options[{key!r}] must be one of {list(names)}, got {value!r}")
+                raise EnvOptionError(f"options[{key!r}] must be one of {list(names)}, got {shown(value)}")
             fixed[key] = names.index(value)
         elif isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_)):
             if not 0 <= int(value) < len(names):
-                raise EnvOptionError(f"options[{key!r}] index must be in 0..{len(names) - 1}, got {value}")
+                raise EnvOptionError(f"options[{key!r}] index must be in 0..{len(names) - 1}, got {shown(int(value))}")
             fixed[key] = int(value)
         else:
-            raise EnvOptionError(f"options[{key!r}] must be a name from {list(names)} or an index, got {value!r}")
+            raise EnvOptionError(f"options[{key!r}] must be a name from {list(names)} or an index, got {shown(value)}")
     return fixed
 
 
-def check_positive_int(name: str, value: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
-        raise EnvOptionError(f"{name} must be a positive integer, got {value!r}")
-    return int(value)
+def check_trials(value: Any) -> int:
+    """``max_trials``: an integer in ``1..MAX_TRIALS``."""
+    return check_int("max_trials", value, 1, MAX_TRIALS)
+
+
+def check_choice(name: str, value: Any, choices: Sequence[str | None]) -> Any:
+    """``value`` if it is one of ``choices`` (strings, or None). Anything else is refused before
+    it is compared: ``in`` on an array compares element-wise and raises a bare ValueError."""
+    if (value is not None and not isinstance(value, str)) or value not in choices:
+        raise EnvOptionError(f"{name} must be one of {', '.join(map(repr, choices))}, got {shown(value)}")
+    return None if value is None else str(value)
+
+
+def check_flag(name: str, value: Any) -> bool:
+    """``value`` if it is a bool (Python's or NumPy's)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise EnvOptionError(f"{name} must be true or false, got {shown(value)}")
+    return bool(value)

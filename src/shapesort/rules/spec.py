@@ -50,6 +50,9 @@ TRIAL_BEST_RETURN = 2 * CORRECT_REWARD + BOTH_CORRECT_BONUS
 
 # ---- episodes
 DEFAULT_TRIALS = 5
+#: The most trials an episode may have. Far past any use, it keeps every count of an episode in
+#: an int32 (a 4-stage time limit is 200 steps a trial) and the best return an exact float.
+MAX_TRIALS = 1_000_000
 #: Steps per stage that the registered time limit allows. The seed's game had no limit, so a
 #: policy that never drops never ended. An optimal v0 trial needs at most 34 steps (11 moves, a
 #: drop, 21 moves, a drop), so 100 a trial leaves room for exploration and still cuts a loop off.

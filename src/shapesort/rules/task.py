@@ -9,6 +9,7 @@ the evaluator and the trainer all reason with it.
 from __future__ import annotations
 
 import itertools
+import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -50,24 +51,29 @@ class SortTask:
 
     def __post_init__(self) -> None:
         attributes = self.attributes
-        if isinstance(attributes, str) or not isinstance(attributes, Sequence) or not attributes:
+        # names only: a nested list is not a name, and is unhashable besides
+        names = isinstance(attributes, Sequence) and all(isinstance(a, str) for a in attributes)
+        if isinstance(attributes, (str, bytes)) or not names or not attributes:
             raise EnvOptionError(
-                f"attributes must be a list of names from {list(ATTRIBUTE_VALUES)}, got {attributes!r}"
+                f"attributes must be a list of names from {list(ATTRIBUTE_VALUES)}, got {shown(attributes)}"
             )
         unknown = [a for a in attributes if a not in ATTRIBUTE_VALUES]
         if unknown:
-            raise EnvOptionError(f"attributes: unknown attribute {unknown[0]!r}; known: {', '.join(ATTRIBUTE_VALUES)}")
+            raise EnvOptionError(
+                f"attributes: unknown attribute {shown(unknown[0])}; known: {', '.join(ATTRIBUTE_VALUES)}"
+            )
         if len(set(attributes)) != len(attributes):
             raise EnvOptionError(f"attributes: each attribute may appear once, got {list(attributes)}")
-        object.__setattr__(self, "attributes", tuple(attributes))
-        _check_int("n_bins", self.n_bins, 2, max(len(v) for v in ATTRIBUTE_VALUES.values()))
+        object.__setattr__(self, "attributes", tuple(str(a) for a in attributes))
+        n_bins = check_int("n_bins", self.n_bins, 2, max(len(v) for v in ATTRIBUTE_VALUES.values()))
+        object.__setattr__(self, "n_bins", n_bins)  # a NumPy integer becomes an int, for JSON and repr
         for name in self.attributes:
             if self.n_bins > len(ATTRIBUTE_VALUES[name]):
                 raise EnvOptionError(
                     f"n_bins={self.n_bins}: attribute {name!r} has only {len(ATTRIBUTE_VALUES[name])} values "
                     f"({', '.join(ATTRIBUTE_VALUES[name])})"
                 )
-        _check_int("queue", self.queue, 0, MAX_QUEUE)
+        object.__setattr__(self, "queue", check_int("queue", self.queue, 0, MAX_QUEUE))
         object.__setattr__(self, "values", {a: ATTRIBUTE_VALUES[a][: self.n_bins] for a in self.attributes})
 
     # ---------------------------------------------------------------- sizes
@@ -127,8 +133,7 @@ class SortTask:
         """``level`` checked (None: the hardest, every stage)."""
         if level is None:
             return self.stages
-        _check_int("level", level, 1, self.stages)
-        return int(level)
+        return check_int("level", level, 1, self.stages)
 
     def objects(self) -> list[tuple[int, ...]]:
         """Every object, as attribute value indices, in flat-index order."""
@@ -230,6 +235,22 @@ def _snap(x: float) -> int:
     return int(round(float(x) / MOVE_PX)) * MOVE_PX
 
 
-def _check_int(name: str, value: Any, low: int, high: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not low <= value <= high:
-        raise EnvOptionError(f"{name} must be an integer in {low}..{high}, got {value!r}")
+def check_int(name: str, value: Any, low: int, high: int) -> int:
+    """``value`` as an int, if it is an integer (Python or NumPy, not bool) in ``low..high``."""
+    integer = isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_))
+    if not integer or not low <= value <= high:
+        raise EnvOptionError(f"{name} must be an integer in {low}..{high}, got {shown(value)}")
+    return int(value)
+
+
+def shown(value: Any, limit: int = 60) -> str:
+    """``repr(value)`` for an error message, on one short line. A bad value may be a huge int,
+    whose repr Python refuses past 4300 digits (CPython's ``sys.set_int_max_str_digits``), or
+    an array, whose repr runs over several lines."""
+    if isinstance(value, int) and value.bit_length() > 4 * limit:
+        return f"an integer near {'-' if value < 0 else ''}10**{round((abs(value).bit_length() - 1) * 0.30103)}"
+    try:
+        text = " ".join(repr(value).split())
+    except Exception:  # a list of huge ints, or an object whose repr fails
+        text = f"a {type(value).__name__}"
+    return text if len(text) <= limit else text[: limit - 3] + "..."
