@@ -31,3 +31,20 @@ def test_a_0_1_0_model_without_env_fields_gets_the_v0_env_and_its_trials(tmp_pat
     assert (model.env_id, model.env_kwargs) == (ENV_ID, {"max_trials": 4})
     checkpoint_as_model = read_model(tmp_path / "checkpoint.pt")
     assert checkpoint_as_model.env_kwargs == {"max_trials": 4}
+
+
+def test_a_checkpoint_plays_the_env_and_kwargs_its_run_trains_on(tmp_path, tiny, capsys):
+    # an interrupted run leaves only checkpoint.pt: eval and export must read its env from it
+    size = "shapesort/ShapeSortSize-v0"
+    train(tiny(tmp_path / "size", env=size, episodes=2, trials=3))
+    model = read_model(tmp_path / "size" / "checkpoint.pt")
+    assert (model.env_id, model.env_kwargs) == (size, {"max_trials": 3})
+    for name in ("model.pt", "best.pt"):
+        (tmp_path / "size" / name).unlink(missing_ok=True)
+    assert eval_main(["--model", str(tmp_path / "size"), "--episodes", "1", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert (data["env"], data["trials"]) == (size, 3)
+    kwargs = {"attributes": ["color", "shape"]}
+    train(tiny(tmp_path / "swapped", env_kwargs=kwargs, episodes=1))
+    model = read_model(tmp_path / "swapped" / "checkpoint.pt")
+    assert model.env_kwargs == {**kwargs, "max_trials": tiny(tmp_path).trials}

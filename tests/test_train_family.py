@@ -1,16 +1,19 @@
 """Training, evaluating and playing the env family: --env, --env-kwargs, the curriculum, and
 a model that stays with its own env."""
 
+import csv
 import json
 
 import pytest
 
 import shapesort.training.run as run_mod
 from shapesort.cli import eval as eval_cli
+from shapesort.cli import train as train_cli
 from shapesort.errors import ConfigError, TrainingError
 from shapesort.files.checkpoint import read_checkpoint, read_model
 from shapesort.train import train
 from shapesort.training.config import TrainConfig
+from shapesort.training.log import first_reaching
 
 SIZE = "shapesort/ShapeSortSize-v0"
 
@@ -66,8 +69,12 @@ def test_the_stop_target_is_the_variants_best_return():
 
 
 def test_the_dqn_says_that_continuous_actions_need_another_learner(tmp_path, tiny):
-    with pytest.raises(TrainingError, match="continuous actions need an actor-critic learner"):
-        train(tiny(tmp_path, env="shapesort/ShapeSortContinuous-v0", episodes=1))
+    # refused with the config, before a folder is made: a sweep refuses the grid before Ray starts
+    with pytest.raises(ConfigError, match="continuous actions need an actor-critic learner"):
+        tiny(tmp_path, env="shapesort/ShapeSortContinuous-v0", episodes=1)
+    with pytest.raises(ConfigError, match="continuous actions need an actor-critic learner"):
+        tiny(tmp_path, env_kwargs={"continuous": True})
+    assert not (tmp_path / "checkpoint.pt").exists()
 
 
 def test_env_kwargs_reach_the_env(tmp_path, tiny):
@@ -213,3 +220,26 @@ def test_v0s_metrics_columns_are_unchanged(tmp_path, tiny):
 
     train(tiny(tmp_path, episodes=1))
     assert (tmp_path / "metrics.csv").read_text().splitlines()[0] == ",".join(METRICS_COLUMNS)
+
+
+def test_a_resumed_curriculum_run_stops_only_on_returns_at_its_top_level(tmp_path, tiny):
+    # held at level 1 (a threshold of 1.0 needs a perfect level), its greedy returns there are
+    # easy; a resume with a low target must not stop on them, nor write model.pt at level 1
+    held = dict(curriculum=True, curriculum_threshold=1.0, eval_every=1)
+    train(tiny(tmp_path, episodes=12, **held))
+    with open(tmp_path / "metrics.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert {row["level"] for row in rows if row["greedy_return"]} == {"1"}
+    assert max(float(row["greedy_return"]) for row in rows if row["greedy_return"]) >= -50
+    result = train(tiny(tmp_path, episodes=16, stop_at_return=-50.0, **held))
+    assert result.stopped_by == "episodes" and result.solved_episode is None
+    assert first_reaching(tmp_path, 16, -50.0, level=2) is None
+    assert first_reaching(tmp_path, 16, -50.0) is not None  # what the old reading counted
+
+
+def test_the_summary_names_best_pt_only_when_it_was_written(tmp_path, tiny_flags, capsys):
+    # a curriculum run that never reached its top level has no best policy on the whole task
+    argv = ["--episodes", "3", "--checkpoint-dir", str(tmp_path), *tiny_flags]
+    assert train_cli.main([*argv, "--curriculum", "--curriculum-threshold", "1.0"]) == 0
+    out = capsys.readouterr().out
+    assert not (tmp_path / "best.pt").exists() and "best.pt" not in out and "model.pt" in out

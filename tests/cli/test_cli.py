@@ -56,7 +56,20 @@ def post_quit():
 # --------------------------------------------------------------------------- bad input, every command
 #: (command, arguments, words its one error line holds). Each runs with a folder to write in
 #: (--checkpoint-dir, --out), which must not exist afterwards: nothing is written.
+HUGE = "9" * 400  # an integer past every int64 and float: OverflowError in float(), int64 and torch
 BAD_INPUT = [
+    ("train", ["--seed", "-1"], "--seed: expected an integer in [0, 2**64 - 1]"),
+    ("train", ["--seed", str(2**64)], "--seed: expected an integer in [0, 2**64 - 1]"),
+    ("train", ["--lr", "inf"], "--lr: expected a number > 0, got 'inf'"),
+    ("train", ["--lr", "nan"], "--lr: expected a number > 0, got 'nan'"),
+    ("train", ["--episodes", HUGE], "--episodes: expected a positive integer, got '99999999"),
+    ("train", ["--gamma", HUGE], "--gamma: expected a number"),
+    ("train", ["--env-kwargs", '{"attributes": [[1]]}'], "env_kwargs for shapesort/ShapeSort-v0:"),
+    ("train", ["--env-kwargs", '{"n_bins": 1e999}'], "env_kwargs for shapesort/ShapeSort-v0: n_bins"),
+    ("sweep", ["--param", f"episodes={HUGE}"], "--param episodes="),
+    ("sweep", ["--param", "lr=inf"], "--param lr=inf: expected a number > 0, got 'inf'"),
+    ("sweep", ["--param", "lr=0.001,1e-3"], "--param lr: 1e-3 is 0.001 again; give each value once"),
+    ("sweep", ["--param", "env=shapesort/ShapeSortContinuous-v0"], "continuous actions need an actor-critic learner"),
     ("train", ["--episodes", "-3"], "expected a positive integer"),
     ("train", ["--episodes", "many"], "positive integer"),
     ("train", ["--render", "window"], "invalid choice"),
@@ -93,6 +106,33 @@ def _exit_code(main, argv) -> int:
         return stop.code
 
 
+#: (command, arguments, words) for the commands that write nothing but their report.
+BAD_PLAY_INPUT = [
+    *((command, ["--env-kwargs", kwargs], words) for command in ("eval", "play") for kwargs, words in (
+        ('{"max_trials": 3}', "'max_trials' is set by --trials"),
+        ('{"render_mode": "human"}', "'render_mode' is set by --render"),
+        ('{"bogus": 1}', "unknown keyword 'bogus'"),
+        ('{"attributes": [[1]]}', "env_kwargs for shapesort/ShapeSort-v0:"),
+    )),
+    ("eval", ["--seed", "-1"], "--seed: expected an integer in [0, 2**64 - 1]"),
+    ("eval", ["--seed", str(2**64)], "--seed: expected an integer in [0, 2**64 - 1]"),
+    ("play", ["--seed", "-1"], "--seed: expected an integer in [0, 2**64 - 1] or none"),
+    ("play", ["--seed", str(2**64)], "--seed: expected an integer in [0, 2**64 - 1] or none"),
+    ("eval", ["--episodes", HUGE], "--episodes: expected a positive integer"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("command, argv, words", BAD_PLAY_INPUT)
+def test_bad_eval_and_play_input_is_one_line_and_exit_2(command, argv, words, trained_run, capsys):
+    main = {"eval": eval_cli.main, "play": play_cli.main}[command]
+    model = ["--model", str(trained_run.folder / "model.pt")] if command == "eval" else []
+    assert _exit_code(main, [*argv, *model]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    (line,) = [line for line in err.splitlines() if "error:" in line]
+    assert line.startswith(f"shapesort-{command}: error:") and words in line and len(line) <= 400
+
+
 @pytest.mark.parametrize("command, argv, words", BAD_INPUT)
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(command, argv, words, capsys, tmp_path):
     main = {"train": train_cli.main, "sweep": sweep_cli.main}[command]
@@ -100,7 +140,7 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(command, argv, words, c
     err = capsys.readouterr().err
     assert "Traceback" not in err
     (line,) = [line for line in err.splitlines() if "error:" in line]
-    assert line.startswith(f"shapesort-{command}: error:") and words in line
+    assert line.startswith(f"shapesort-{command}: error:") and words in line and len(line) <= 400
     assert not (tmp_path / "out").exists()
 
 

@@ -49,6 +49,23 @@ def filled(capacity=8, alpha=1.0, **kw):
     return buffer
 
 
+def test_a_sample_never_lands_on_an_empty_slot_while_the_buffer_fills(monkeypatch):
+    # a prefix sum that rounds up to the tree's total descends to the last leaf; while the
+    # buffer is not full that leaf is empty, and its priority 0 gives a weight of inf or nan
+    buffer = PrioritizedReplayBuffer(capacity=8, obs_dim=2, seed=0)
+    for i in range(3):
+        buffer.add(np.full(2, i, np.float32), 0, 1.0, np.zeros(2, np.float32), False, False, 0.9)
+    assert buffer.tree.find(np.array([buffer.tree.total]), buffer.size).tolist() == [2]
+
+    class Top:  # every stratum's top: prefix sums at the total, the rounding's worst case
+        def random(self, n):
+            return np.ones(n)
+
+    monkeypatch.setattr(buffer, "rng", Top())
+    sample = buffer.sample_prioritized(4, beta=0.4)
+    assert sample.indices.max() < 3 and torch.isfinite(sample.weights).all()
+
+
 def test_sampling_frequencies_follow_the_priorities():
     """200k stratified draws over 8 slots with priorities 1..8 (alpha 0.6): each slot's count is
     within 5 binomial standard deviations of n P(i). A stratified sample varies less than

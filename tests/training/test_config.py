@@ -54,6 +54,13 @@ def test_the_auto_buffer_keeps_200k_vector_transitions_and_50k_frames(tiny, tmp_
     assert resumed_config(saved, TrainConfig(), explicit=set()).buffer_size == 50_000
     with pytest.raises(TrainingError, match="--buffer-size auto [(]checkpoint: 50000[)]"):
         resumed_config(saved, TrainConfig(), {"buffer_size"})
+    # the same number, said as 'auto' or as the number it is, resumes: vectors 200,000, frames 50,000
+    auto = TrainConfig(buffer_size="auto").to_dict()
+    assert resumed_config(auto, TrainConfig(buffer_size=200_000), {"buffer_size"}).buffer_size == "auto"
+    pixels = TrainConfig(env="shapesort/ShapeSortPixels-v0", buffer_size="auto").to_dict()
+    assert resumed_config(pixels, TrainConfig(buffer_size=50_000), {"buffer_size"}).buffer_size == "auto"
+    with pytest.raises(TrainingError, match="--buffer-size 200000"):
+        resumed_config(pixels, TrainConfig(buffer_size=200_000), {"buffer_size"})
 
 
 def test_the_fields_fixed_on_resume_are_the_learners():
@@ -229,3 +236,28 @@ def test_fields_that_clash_are_one_error_naming_them(overrides, message, capsys)
     assert exc.value.code == 2
     (line,) = error_lines(capsys.readouterr().err)
     assert message in line
+
+
+def test_a_file_says_none_as_the_string_none_and_refuses_numbers_that_are_not_finite(tmp_path):
+    toml = tmp_path / "c.toml"
+    toml.write_text('stop_at_return = "none"\nmax_env_steps = "None"\n')  # TOML has no null
+    assert load_config_file(toml) == {"stop_at_return": None, "max_env_steps": None}
+    toml.write_text('episodes = "none"\n')  # a field that takes no none still refuses it
+    with pytest.raises(ConfigError, match="episodes: expected a positive integer, got 'none'"):
+        load_config_file(toml)
+    toml.write_text("lr = inf\n")
+    with pytest.raises(ConfigError, match="lr: expected a number > 0, got inf"):
+        load_config_file(toml)
+    bad = tmp_path / "c.json"
+    for text, field in (('{"lr": 1e999}', "lr"), ('{"episodes": 1e999}', "episodes"), ('{"gamma": NaN}', "gamma")):
+        bad.write_text(text)
+        with pytest.raises(ConfigError, match=f"{field}: expected"):
+            load_config_file(bad)
+    bad.write_text('{"episodes": ' + "9" * 400 + "}")
+    with pytest.raises(ConfigError, match=r"episodes: expected a positive integer, got 9+\.\.\.9+ \(400 characters\)"):
+        load_config_file(bad)
+    bad.write_text('{"max_env_steps": "off"}')  # a wrong word for an optional field says how to write none
+    with pytest.raises(ConfigError, match='none is the string "none"'):
+        load_config_file(bad)
+    with pytest.raises(ConfigError, match="lr: expected a number > 0, got inf"):
+        TrainConfig(lr=float("inf"))

@@ -12,7 +12,7 @@ import numpy as np
 
 from shapesort.cli import collector_paused, parser, print_json, run
 from shapesort.errors import RecordingError
-from shapesort.training.options import add_options, at_least, options, parse_options, setting
+from shapesort.training.options import SEED_BOUNDS, add_options, at_least, options, parse_options, setting
 
 if TYPE_CHECKING:
     from shapesort.evaluate import EvalMetrics
@@ -33,7 +33,7 @@ class EvalOptions:
     """episodes to run"""
     render: str = setting("none", str, choices=("none", "human", "rgb_array"))
     """none (fastest), human (a window), rgb_array (off-screen frames)"""
-    seed: int = setting(DEFAULT_EVAL_SEED, int)
+    seed: int = setting(DEFAULT_EVAL_SEED, int, SEED_BOUNDS)
     """seed of the held-out evaluation stream"""
     trials: int | None = setting(None, int, at_least(1), optional=True)
     """trials per episode (none: those of the env the model was trained on)"""
@@ -80,7 +80,9 @@ def format_report(metrics: EvalMetrics, model: Path | str, env_id: str = ENV_ID)
 def _evaluate(opts: EvalOptions) -> int:
     with collector_paused():
         from shapesort.evaluate import evaluate, find_model, load_policy, model_env
+        from shapesort.files.checkpoint import read_model
         from shapesort.tools.recording import check_recording, write_video
+        from shapesort.training.config import PLAY_OWN_ENV_KWARGS, check_env_kwargs
 
     model, note = find_model(opts.model if opts.model is not None else Path("checkpoints"))
     if note is not None:
@@ -95,6 +97,8 @@ def _evaluate(opts: EvalOptions) -> int:
         render, on_frame = "rgb_array", frames.append
     elif render == "rgb_array":
         on_frame = lambda frame: None  # noqa: E731  (draw every frame, as asked; keep none)
+    if opts.env_kwargs is not None:  # checked as shapesort-train checks them, before any env is made
+        check_env_kwargs(opts.env or model_env(read_model(model))[0], opts.env_kwargs, PLAY_OWN_ENV_KWARGS)
     policy, model_file = load_policy(model, env_id=opts.env, env_kwargs=opts.env_kwargs)
     own_id, own_kwargs, own_trials = model_env(model_file)
     env_id = own_id if opts.env is None else opts.env

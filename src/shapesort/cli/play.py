@@ -7,7 +7,8 @@ from collections.abc import Sequence
 from shapesort.cli import collector_paused, parser, print_json, run
 from shapesort.rules.spec import DEFAULT_TRIALS, ENV_ID, ENV_IDS, VARIANTS
 from shapesort.rules.task import task_of
-from shapesort.training.options import add_options, at_least, options, parse_options, setting
+from shapesort.training.config import PLAY_OWN_ENV_KWARGS, check_env_kwargs
+from shapesort.training.options import SEED_BOUNDS, add_options, at_least, options, parse_options, setting
 
 #: The ids a keyboard plays: every variant but the continuous one.
 DISCRETE_IDS = tuple(i for i in ENV_IDS if not VARIANTS[i].get("continuous"))
@@ -25,7 +26,7 @@ class PlayOptions:
     """the env to play (every variant with Left/Right/Drop actions)"""
     env_kwargs: dict = setting({}, dict)
     """env keyword arguments as a JSON object, over the id's own"""
-    seed: int | None = setting(None, int, optional=True)
+    seed: int | None = setting(None, int, SEED_BOUNDS, optional=True)
     """seed of the object stream (none: random)"""
     json: bool = setting(False, bool)
     """print exactly one JSON object (the scores) on stdout when the game ends"""
@@ -37,6 +38,7 @@ def _play(opts: PlayOptions) -> int:
     with collector_paused():
         from shapesort.tools.play import play
 
+    check_env_kwargs(opts.env, opts.env_kwargs, PLAY_OWN_ENV_KWARGS)  # as shapesort-train checks them
     best = task_of(opts.env, opts.env_kwargs).best_return(opts.trials)
     try:
         out = io.StringIO() if opts.json else None

@@ -96,7 +96,11 @@ def parse_param(text: str) -> tuple[str, list[Any]]:
         try:
             out.append(parse(item))
         except argparse.ArgumentTypeError as err:  # in the field's own words
-            raise ConfigError(f"--param {name}={item}: {one_line(err)}") from None
+            shown = item if len(item) <= 40 else item[:20] + "..."
+            raise ConfigError(f"--param {name}={shown}: {one_line(err)}") from None
+    for i, value in enumerate(out):  # two equal values would be two trials in one folder, under one lock
+        if value in out[:i]:
+            raise ConfigError(f"--param {name}: {items[i]} is {items[out.index(value)]} again; give each value once")
     return name, out
 
 

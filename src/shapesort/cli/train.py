@@ -89,12 +89,14 @@ def _train(config: TrainConfig, explicit: set[str], as_json: bool) -> int:
         if result.solved_episode
         else ""
     )
+    # best.pt holds the best policy on the whole task: a curriculum run below its top level has none
+    best = f"  best: {folder / BEST_NAME}" if (folder / BEST_NAME).exists() else ""
     print(
         f"trained {result.episodes} episodes, {result.env_steps} env steps, "
         f"{result.wall_seconds:.1f} s; greedy return {result.greedy_return:.1f} "
         f"(best {result.best_return:.1f}), {result.greedy_steps:.2f} steps a trial (shortest "
         f"{task_of(config.env, config.env_kwargs).optimal_steps_per_trial():.3f}){solved}\n"
-        f"model: {result.model_path}  best: {folder / BEST_NAME}\n"
+        f"model: {result.model_path}{best}\n"
         f"metrics: {folder / METRICS_NAME}  curve: {curve}  config: {folder / CONFIG_NAME}\n"
         f"watch it: shapesort-eval --model {result.model_path} --render human"
     )

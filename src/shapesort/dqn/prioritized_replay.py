@@ -57,9 +57,10 @@ class SumTree:
             node >>= 1
             nodes[node] = nodes[2 * node] + nodes[2 * node + 1]
 
-    def find(self, prefix: np.ndarray) -> np.ndarray:
+    def find(self, prefix: np.ndarray, filled: int | None = None) -> np.ndarray:
         """For each prefix sum ``u`` in ``[0, total)``, the leaf ``i`` with
-        ``sum(leaves[:i]) <= u < sum(leaves[:i + 1])``."""
+        ``sum(leaves[:i]) <= u < sum(leaves[:i + 1])``; never a leaf at or past ``filled`` (the
+        slots holding transitions, from 0: default all), whose priority is 0."""
         u = np.array(prefix, dtype=np.float64)
         node = np.ones(len(u), dtype=np.int64)
         for _ in range(self.depth):
@@ -67,8 +68,8 @@ class SumTree:
             go_right = u >= self.nodes[left]
             u -= np.where(go_right, self.nodes[left], 0.0)
             node = left + go_right
-        # rounding can land on an empty leaf past the filled ones: step back to a filled one
-        return np.minimum(node - self.leaves, self.capacity - 1)
+        # rounding can land on an empty leaf past the filled ones: step back to the last filled one
+        return np.minimum(node - self.leaves, (self.capacity if filled is None else filled) - 1)
 
 
 class PrioritizedSample(NamedTuple):
@@ -107,7 +108,7 @@ class PrioritizedReplayBuffer(ReplayBuffer):
             raise ValueError("cannot sample from an empty replay buffer")
         total = self.tree.total
         prefix = (np.arange(batch_size) + self.rng.random(batch_size)) * (total / batch_size)
-        idx = self.tree.find(np.minimum(prefix, np.nextafter(total, 0)))
+        idx = self.tree.find(np.minimum(prefix, np.nextafter(total, 0)), self.size)
         probs = self.tree.get(idx) / total
         weights = (self.size * probs) ** -beta
         weights = (weights / weights.max()).astype(np.float32)

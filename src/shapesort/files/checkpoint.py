@@ -148,15 +148,29 @@ def write_model(path: Path, model: ModelFile) -> None:
 
 
 def read_model(path: Path) -> ModelFile:
-    """The policy in a model file, or in a checkpoint (its current policy net)."""
+    """The policy in a model file, or in a checkpoint (its current policy net).
+
+    A checkpoint's policy plays the env its run trains on: the id, the kwargs and the trial
+    count come from the checkpoint's config, as a model file written by the run records them.
+    """
     data = safe_load(path, expected_format=(MODEL_FORMAT, CHECKPOINT_FORMAT))
     if data["format"] == CHECKPOINT_FORMAT:
         state = read_checkpoint(path, data=data)
-        agent = state.agent.get("policy_net")
-        return _typed(
-            path, {**_as_dict(state), "policy_net": agent, "greedy_return": float(state.greedy_return)}, ModelFile
-        )
+        values = {**_as_dict(state), "policy_net": state.agent.get("policy_net")}
+        values["greedy_return"] = float(state.greedy_return)
+        values.update(_trained_env(path, state.config))
+        return _typed(path, values, ModelFile)
     return _typed(path, data, ModelFile)
+
+
+def _trained_env(path: Path, config: dict[str, Any]) -> dict[str, Any]:
+    """``env_id`` and ``env_kwargs`` of the run whose config this is (a checkpoint's)."""
+    env_id = config.get("env", ModelFile.env_id)
+    env_kwargs = config.get("env_kwargs") or {}
+    if not isinstance(env_id, str) or not isinstance(env_kwargs, dict):
+        raise CheckpointError(f"{path}: its config names no usable env")
+    trials = config.get("trials")
+    return {"env_id": env_id, "env_kwargs": {**env_kwargs, **({"max_trials": trials} if trials else {})}}
 
 
 # --------------------------------------------------------------------------- checkpoints

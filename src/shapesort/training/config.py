@@ -21,7 +21,7 @@ from shapesort.errors import ConfigError, one_line
 from shapesort.rules.discounting import sorting_gamma
 from shapesort.rules.spec import DEFAULT_TRIALS, ENV_ID, ENV_IDS, VARIANTS
 from shapesort.rules.task import SortTask, task_of
-from shapesort.training.options import above, at_least, between, check_value, options, setting
+from shapesort.training.options import SEED_BOUNDS, above, at_least, between, check_value, options, setting
 
 RENDER_CHOICES = ("none", "human")
 DEVICE_CHOICES = ("auto", "cpu", "cuda")
@@ -90,7 +90,7 @@ class TrainConfig:
     # ---- the run
     episodes: int = setting(500, int, at_least(1))
     """total episodes to reach; a resumed run continues up to this"""
-    seed: int = setting(0, int, fixed=True)
+    seed: int = setting(0, int, SEED_BOUNDS, fixed=True)
     """seed of every random stream (env, buffer, exploration, torch)"""
     checkpoint_dir: str = setting("checkpoints", str, metavar="DIR")
     """folder for checkpoint.pt, model.pt, best.pt, metrics.csv"""
@@ -226,6 +226,10 @@ class TrainConfig:
         if self.eps_min > self.eps_start:
             raise ConfigError(f"eps_min: expected at most eps_start ({self.eps_start:g}), got {self.eps_min:g}")
         check_env_kwargs(self.env, self.env_kwargs)
+        if {**VARIANTS[self.env], **self.env_kwargs}.get("continuous"):  # before a folder or a sweep exists
+            raise ConfigError(
+                f"env {self.env}: continuous actions need an actor-critic learner; the DQN takes Discrete(3)"
+            )
 
     @classmethod
     def from_preset(cls, preset: str = "default", **overrides: Any) -> TrainConfig:
@@ -288,24 +292,27 @@ FIXED_ON_RESUME: tuple[str, ...] = tuple(f.name for f in fields(TrainConfig) if 
 BEFORE_THE_FIELD: dict[str, Any] = {"lr_end_factor": 1.0, "fourier": 0, "lr_tail_factor": 1.0, "update_every": 1}
 
 
-#: Env kwargs that the config sets through its own fields.
-_OWN_ENV_FIELDS = {"max_trials": "trials", "render_mode": "render", "level": "curriculum"}
+#: Env kwargs that a training config sets through its own fields (kwarg: flag).
+TRAIN_OWN_ENV_KWARGS = {"max_trials": "trials", "render_mode": "render", "level": "curriculum"}
+#: Those that eval and play set through their own flags; the level is theirs to choose.
+PLAY_OWN_ENV_KWARGS = {"max_trials": "trials", "render_mode": "render"}
 
 
-def check_env_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> None:
-    """Refuse kwargs that the env does not take, or values it refuses, with the env's own words."""
+def check_env_kwargs(env_id: str, env_kwargs: dict[str, Any], own: dict[str, str] = TRAIN_OWN_ENV_KWARGS) -> None:
+    """Refuse kwargs that the env does not take, that a flag of the command sets (``own``), or
+    values the env refuses, in one line with the env's own words."""
     from shapesort.env import ShapeSortEnv  # here: --help never imports gymnasium
 
-    for key, own in _OWN_ENV_FIELDS.items():
+    for key, flag in own.items():
         if key in env_kwargs:
-            raise ConfigError(f"env_kwargs: {key!r} is set by --{own.replace('_', '-')}, not in env_kwargs")
-    known = set(inspect.signature(ShapeSortEnv).parameters) - set(_OWN_ENV_FIELDS)
+            raise ConfigError(f"env_kwargs: {key!r} is set by --{flag.replace('_', '-')}, not in env_kwargs")
+    known = set(inspect.signature(ShapeSortEnv).parameters) - set(own)
     unknown = sorted(set(env_kwargs) - known)
     if unknown:
         raise ConfigError(f"env_kwargs: unknown keyword {unknown[0]!r}; the env takes {', '.join(sorted(known))}")
     try:
         ShapeSortEnv(**{**VARIANTS[env_id], **env_kwargs})
-    except ValueError as err:
+    except (ValueError, TypeError, OverflowError) as err:  # the env's own words, whatever the value's type
         raise ConfigError(f"env_kwargs for {env_id}: {one_line(err)}") from None
 
 
@@ -332,10 +339,18 @@ def load_config_file(path: Path) -> dict[str, Any]:
     unknown = sorted(set(data) - set(by_name))
     if unknown:
         raise ConfigError(f"--config {path}: unknown field(s) {', '.join(unknown)}")
+    # TOML has no null, and JSON users write what the flag takes: the string "none" is None where
+    # the flag accepts none
+    data = {k: None if _is_none_word(v) and by_name[k].metadata["optional"] else v for k, v in data.items()}
     try:
         return {name: check_value(by_name[name], value) for name, value in data.items()}
     except ConfigError as err:
-        raise ConfigError(f"--config {path}: {err}") from None
+        hint = ' (in a file, none is the string "none")' if "or none" in str(err) else ""
+        raise ConfigError(f"--config {path}: {err}{hint}") from None
+
+
+def _is_none_word(value: Any) -> bool:
+    return isinstance(value, str) and value.strip().lower() == "none"
 
 
 def _read_toml(text: str) -> Any:

@@ -26,7 +26,9 @@ METRICS_NAME = "metrics.csv"
 #: ``time`` (training seconds so far) are taken at the end of the episode's round; with one
 #: env, a round is one episode. ``both_correct_rate`` is the share of trials with every stage
 #: right, in every variant (v0's name). A variant that sorts by more attributes than shape and
-#: color adds one ``<attribute>_accuracy`` column for each, after ``color_accuracy``.
+#: color adds one ``<attribute>_accuracy`` column for each, after ``color_accuracy``. A
+#: curriculum run adds ``level``, after ``greedy_steps``: the level its greedy evaluation was
+#: played at. Only rows at the top level measure the whole task (:func:`first_reaching`).
 METRICS_COLUMNS = (
     "episode",
     "env_steps",
@@ -49,11 +51,15 @@ def print_to_stderr(message: str) -> None:
     print(message, file=sys.stderr)
 
 
-def metrics_columns(extra_attributes: Sequence[str]) -> tuple[str, ...]:
-    """metrics.csv's header: v0's columns, and an accuracy for each attribute sorted by beyond
-    shape and color."""
+def metrics_columns(extra_attributes: Sequence[str], *, level: bool = False) -> tuple[str, ...]:
+    """metrics.csv's header: v0's columns, an accuracy for each attribute sorted by beyond
+    shape and color, and with ``level`` (a curriculum run) the greedy evaluation's level."""
     at = METRICS_COLUMNS.index("color_accuracy") + 1
-    return METRICS_COLUMNS[:at] + tuple(f"{a}_accuracy" for a in extra_attributes) + METRICS_COLUMNS[at:]
+    columns = METRICS_COLUMNS[:at] + tuple(f"{a}_accuracy" for a in extra_attributes) + METRICS_COLUMNS[at:]
+    if level:
+        at = columns.index("greedy_steps") + 1
+        columns = (*columns[:at], "level", *columns[at:])
+    return columns
 
 
 class EpisodeRecord(NamedTuple):
@@ -79,6 +85,7 @@ class RoundSummary(NamedTuple):
     greedy_steps: float  # expected steps per greedy trial: NaN before the first, inf while one loops
     elapsed: float  # training seconds so far, over every call
     seconds: float  # this round's wall time
+    greedy_level: int | None = None  # the curriculum level the greedy evaluation played
 
 
 class RunLog:
@@ -102,15 +109,18 @@ class RunLog:
     ):
         self.trials = config.trials
         self.extra_attributes = [a for a in attributes if a not in ("shape", "color")]
-        self.columns = metrics_columns(self.extra_attributes)
+        self.columns = metrics_columns(self.extra_attributes, level=config.curriculum)
         path = Path(folder) / METRICS_NAME
         if metrics_rows is not None and _header(path) == METRICS_COLUMNS:
             # a run begun before the per-attribute columns existed goes on in its own layout
             self.columns, self.extra_attributes = METRICS_COLUMNS, []
+        elif metrics_rows is not None and _header(path) == metrics_columns(self.extra_attributes):
+            self.columns = _header(path) or self.columns  # a curriculum run begun before the level column
         if metrics_rows is None:
             path.unlink(missing_ok=True)
         else:
             _truncate(path, metrics_rows, self.columns)
+        self._level = "level" in self.columns
         new = not path.exists()
         self._file = open(path, "a", newline="")
         self._writer = csv.writer(self._file)
@@ -143,6 +153,7 @@ class RunLog:
                     loss,
                     greedy,
                     steps,
+                    *([summary.greedy_level if summary.greedy_level is not None else ""] if self._level else []),
                     round(summary.elapsed, 3),
                 ]
             )
@@ -199,11 +210,14 @@ def _truncate(path: Path, rows: int, columns: Sequence[str]) -> None:
         tmp.replace(path)
 
 
-def first_reaching(folder: Path, rows: int, target: float) -> tuple[int, int] | None:
+def first_reaching(folder: Path, rows: int, target: float, level: int | None = None) -> tuple[int, int] | None:
     """``(episode, env_steps)`` of the first of ``rows`` metrics rows whose greedy return reached
-    ``target``, or None."""
+    ``target``, or None. With ``level`` (a curriculum run's top level), only rows whose greedy
+    evaluation played that level count: a return at an easier level says nothing of the task."""
     with open(Path(folder) / METRICS_NAME, newline="") as fh:
         for row in itertools.islice(csv.DictReader(fh), rows):
+            if level is not None and row.get("level") != str(level):
+                continue
             if row["greedy_return"] and float(row["greedy_return"]) >= target:
                 return int(row["episode"]), int(row["env_steps"])
     return None

@@ -43,6 +43,12 @@ def above(low: float) -> Bounds:
     return (lambda value: value > low), f"> {low:g}"
 
 
+#: The largest integer a setting takes: torch, numpy and the files store counts as int64.
+MAX_INT = 2**63 - 1
+#: Seeds: numpy's SeedSequence and torch.manual_seed both take any unsigned 64-bit integer.
+SEED_BOUNDS: Bounds = (lambda value: 0 <= value < 2**64), "in [0, 2**64 - 1]"
+
+
 def between(low: float, high: float, *, open_low: bool = False) -> Bounds:
     if open_low:
         return (lambda value: low < value <= high), f"in ({low:g}, {high:g}]"
@@ -183,10 +189,12 @@ def _check_one(f: Field, value: Any) -> Any:
     if kind is bool:
         ok = isinstance(value, bool)
     elif kind is int:
-        ok = number and float(value).is_integer()
+        # an int of any size is exact; a float must be a finite whole number (1e999 is inf)
+        ok = number and (isinstance(value, int) or (math.isfinite(value) and float(value).is_integer()))
         value = int(value) if ok else value
+        ok = ok and (m["bounds"] is SEED_BOUNDS or abs(value) <= MAX_INT)
     elif kind is float:
-        ok = number and not math.isnan(value)
+        ok = number and _finite(value)  # inf and nan pass every bound, then poison the run
         value = float(value) if ok else value
     elif kind is Path:
         ok = isinstance(value, (str, Path))
@@ -198,8 +206,21 @@ def _check_one(f: Field, value: Any) -> Any:
     ok = ok and (not m["choices"] or value in m["choices"])
     ok = ok and (m["bounds"] is None or m["bounds"][0](value))
     if not ok:
-        raise ConfigError(f"{f.name}: expected {expected(f)}, got {value!r}")
+        raise ConfigError(f"{f.name}: expected {expected(f)}, got {shortened(value)}")
     return value
+
+
+def _finite(value: float) -> bool:
+    try:
+        return math.isfinite(value)
+    except OverflowError:  # an int too large for a float
+        return False
+
+
+def shortened(value: Any) -> str:
+    """``repr(value)``, cut to fit an error line (a 400-digit integer would fill a screen)."""
+    text = repr(value)
+    return text if len(text) <= 40 else f"{text[:20]}...{text[-8:]} ({len(text)} characters)"
 
 
 def check_fields(obj: Any) -> None:
@@ -237,7 +258,7 @@ def flag_parser(f: Field) -> Callable[[str], Any]:
                 value = _BOOL_WORDS.get(text.lower(), text)
             return _check_one(f, value)
         except (ValueError, ConfigError):  # json.JSONDecodeError is a ValueError
-            raise argparse.ArgumentTypeError(f"expected {expected(f)}, got {text!r}") from None
+            raise argparse.ArgumentTypeError(f"expected {expected(f)}, got {shortened(text)}") from None
 
     return parse
 

@@ -1,7 +1,8 @@
 """What a resumed run keeps: the checkpoint's config, with the fields the user set now on top.
 
 A learner field (``fixed``) always comes from the checkpoint, and a flag that changes one is
-refused; a gamma or a fourier compares as the value it resolves to for the checkpoint's env.
+refused; a gamma, a fourier or a buffer size compares as the value it resolves to for the
+checkpoint's env.
 """
 
 from __future__ import annotations
@@ -9,23 +10,42 @@ from __future__ import annotations
 from typing import Any
 
 from shapesort.errors import CheckpointError, ConfigError, TrainingError, one_line
+from shapesort.rules.spec import VARIANTS
 from shapesort.rules.task import task_of
-from shapesort.training.config import BEFORE_THE_FIELD, FIXED_ON_RESUME, RESOLVED, TrainConfig, resolve_auto
+from shapesort.training.config import (
+    AUTO_FRAME_BUFFER,
+    AUTO_VECTOR_BUFFER,
+    BEFORE_THE_FIELD,
+    FIXED_ON_RESUME,
+    RESOLVED,
+    TrainConfig,
+    resolve_auto,
+)
 
 
 def _same_learner_value(name: str, saved_cfg: dict[str, Any], config: TrainConfig) -> bool:
     """Whether ``config`` keeps the checkpoint's value of a learner field. A gamma or a fourier
     compares as the value it resolves to, so that ``--gamma 0.9`` resumes a v0 run saved with
-    ``auto``, and the default's ``auto`` a v0 run saved with 4 frequencies."""
+    ``auto``, and the default's ``auto`` a v0 run saved with 4 frequencies; so does a buffer
+    size (``--buffer-size 200000`` resumes a vector run saved with ``auto``)."""
     saved, now = saved_cfg.get(name), getattr(config, name)
-    if name not in RESOLVED or saved == now:
+    if (name not in RESOLVED and name != "buffer_size") or saved == now:
         return bool(saved == now)
     env, env_kwargs = saved_cfg.get("env", config.env), saved_cfg.get("env_kwargs", config.env_kwargs)
     try:
+        if name == "buffer_size":  # 'auto' is a number for the run's observation: a vector's or a frame's
+            frames = {**VARIANTS.get(env, {}), **env_kwargs}.get("obs_type") == "pixels"
+            return bool(_buffer_size(saved, frames) == _buffer_size(now, frames))
         task = task_of(env, env_kwargs)
         return bool(resolve_auto(name, saved, task) == resolve_auto(name, now, task))
     except (TypeError, ValueError, ConfigError):  # an old or damaged config: a change, as before
         return False
+
+
+def _buffer_size(value: Any, frames: bool) -> int:
+    if value == "auto":
+        return AUTO_FRAME_BUFFER if frames else AUTO_VECTOR_BUFFER
+    return int(value)
 
 
 def resumed_config(saved_cfg: dict[str, Any], config: TrainConfig, explicit: set[str]) -> TrainConfig:

@@ -53,14 +53,6 @@ def checkpoint_due(since_last: float, last_write: float, interval: float) -> boo
     return since_last >= interval and (interval == 0 or since_last >= TRAINING_PER_WRITE * last_write)
 
 
-def _observation_shape(env_id: str, env: Any) -> tuple[int, ...]:
-    """The shape of the env's observations (a vector for the MLP, a frame for the CNN); the DQN
-    needs the 3 discrete actions."""
-    if getattr(env.action_space, "n", None) != 3:
-        raise TrainingError(f"{env_id}: continuous actions need an actor-critic learner; DQN takes Discrete(3)")
-    return tuple(int(n) for n in env.observation_space.shape)
-
-
 def _replay_buffer(config: TrainConfig, obs_shape: tuple[int, ...], seed: int) -> ReplayBuffer:
     """The run's replay buffer: uniform, or proportional prioritized with ``--per``."""
     capacity = config.replay_capacity(obs_shape)
@@ -114,7 +106,8 @@ class TrainingRun:
             )
             for i in range(config.num_envs)
         ]
-        obs_shape = _observation_shape(config.env, self.envs[0])
+        # a vector for the MLP, a frame for the CNN; TrainConfig has refused continuous actions
+        obs_shape = tuple(int(n) for n in self.envs[0].observation_space.shape or ())
         self.task = task
         self.curriculum = Curriculum(self.task.stages, config.curriculum_threshold, 1 if config.curriculum else 0)
         if not config.curriculum:
@@ -145,6 +138,7 @@ class TrainingRun:
         self.best_return = -float("inf")
         self.greedy_return = float("nan")
         self.greedy_steps = self.best_steps = float("nan")
+        self.greedy_level: int | None = None  # the level the last greedy evaluation played
         self.solved_episode: int | None = None
         self.solved_env_steps: int | None = None
         self.elapsed_before = 0.0
@@ -189,7 +183,8 @@ class TrainingRun:
         self.solved_episode, self.solved_env_steps = saved.solved_episode, saved.solved_env_steps
         self.curriculum.level = self.task.stages if saved.level is None else saved.level
         if TrainConfig(**saved.config).stop_target != self.target:  # --stop-at-return changed
-            reached = None if self.target is None else first_reaching(self.folder, saved.metrics_rows, self.target)
+            top = self.task.stages if self.config.curriculum else None
+            reached = None if self.target is None else first_reaching(self.folder, saved.metrics_rows, self.target, top)
             self.solved_episode, self.solved_env_steps = reached if reached is not None else (None, None)
         self.elapsed_before = float(saved.elapsed)
         self._metrics_rows = saved.metrics_rows
@@ -266,7 +261,11 @@ class TrainingRun:
     # ------------------------------------------------------------------ the loop
     def stop_reason(self) -> str | None:
         """Why the run should stop now, or None to play another round."""
-        if self.target is not None and self.solved_episode is not None and self.greedy_return >= self.target:
+        # a curriculum run's greedy return counts only when it was played at the top level
+        solved = self.solved_episode is not None and (
+            not self.config.curriculum or self.greedy_level == self.task.stages
+        )
+        if self.target is not None and solved and self.greedy_return >= self.target:
             limit = None if self.task.queue else self.config.stop_at_steps_ratio
             if limit is None or self.greedy_steps <= limit * self.task.optimal_steps_per_trial():
                 return "target"
@@ -366,7 +365,7 @@ class TrainingRun:
             self.env_steps, self.agent.epsilon, learning_rate, losses, self.greedy_return, self.greedy_steps,
             self.elapsed(),
         )  # fmt: skip
-        summary = RoundSummary(records, *now, seconds)
+        summary = RoundSummary(records, *now, seconds, self.greedy_level)
         assert self.log is not None
         self.log.write_round(summary)  # log, then checkpoint: a resume drops rows it did not see
         since = time.perf_counter() - self._checkpointed_at
@@ -380,6 +379,7 @@ class TrainingRun:
         config, level = self.config, self.curriculum.level
         score = greedy_score(self.agent.greedy_actions, config.env, config.env_kwargs, config.trials, level)
         self.greedy_return, self.greedy_steps = score
+        self.greedy_level = level
         if self.curriculum.advance(self.greedy_return, self.task.best_return(config.trials, level)):
             self._say(
                 f"curriculum: level {self.curriculum.level} of {self.task.stages} from episode {self.episode + 1}"
