@@ -48,6 +48,7 @@ BENCHMARKS = {
     # `python benchmarks/tune_default.py --seeds 3 --save FILE` runs it again
     "tune_default": ["tune_default.py", "--from-json", str(DATA / "tune_default.json")],
     "long_run": ["long_run.py"],
+    "checkpoint_memory": ["checkpoint_memory.py"],
     # the ladder (about 90 runs, several hours two at a time) and the actor-critic baselines (about 30 minutes)
     # are re-tabled from their saved rows; `python benchmarks/ladder.py --seeds 5 --cap 150000 --save FILE`
     # and `python benchmarks/actor_critic.py --save FILE` run them again

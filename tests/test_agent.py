@@ -65,6 +65,21 @@ def _constant_net(bias):
     return net
 
 
+def test_buffer_state_shares_the_buffers_rows_and_saves_only_the_filled_ones(tmp_path):
+    # a copy of a frame buffer's rows doubled a pixel run's peak memory at every checkpoint
+    frames = ReplayBuffer(capacity=400, obs_shape=(64, 64, 3), seed=0)
+    frame = np.random.default_rng(0).integers(0, 256, (64, 64, 3), dtype=np.uint8)
+    for i in range(100):
+        frames.add(frame, i % 3, 1.0, frame, False, False, 0.9)
+    state = frames.state_dict()
+    assert np.shares_memory(state["obs"].numpy(), frames.obs) and state["obs"].shape[0] == 100
+    torch.save(state, tmp_path / "buffer.pt")
+    assert (tmp_path / "buffer.pt").stat().st_size < 2.2 * 100 * frame.nbytes  # 100 rows, not 400
+    restored = ReplayBuffer(capacity=400, obs_shape=(64, 64, 3), seed=1)
+    restored.load_state_dict(torch.load(tmp_path / "buffer.pt", weights_only=True))
+    assert np.array_equal(restored.obs[:100], frames.obs[:100]) and restored.size == 100
+
+
 def test_double_dqn_target_by_hand():
     agent = DoubleDQNAgent(gamma=0.9)
     # the policy net prefers action 1; the target net values actions [5, 2, 7]

@@ -107,6 +107,9 @@ class ReplayBuffer:
     # Tensors, not numpy arrays or pickled objects, so the checkpoint loads with
     # torch.load(weights_only=True), which unpickles tensors and plain containers only.
     def state_dict(self) -> dict[str, Any]:
+        """The buffer as plain values and tensors. The tensors are views of the buffer's filled
+        rows, not copies: a frame buffer is gigabytes, and a copy doubled a run's peak memory
+        at every checkpoint. Save or copy the dict before the buffer takes another transition."""
         n = self.size
         return {
             "capacity": self.capacity,
@@ -115,7 +118,9 @@ class ReplayBuffer:
             "pos": self.pos,
             "size": n,
             "rng": self.rng.bit_generator.state,
-            **{name: torch.from_numpy(getattr(self, name)[:n].copy()) for name in self._fields},
+            # a prefix of a C-contiguous array is contiguous: from_numpy shares it, and torch.save
+            # writes just its n rows
+            **{name: torch.from_numpy(getattr(self, name)[:n]) for name in self._fields},
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
