@@ -46,6 +46,18 @@ def read_results(out):
         return list(csv.DictReader(fh))
 
 
+def run_steps(*steps: str) -> subprocess.CompletedProcess:
+    """The bash ``steps``, one after another, in the loopback namespace; it must exit 0."""
+    done = in_loopback_namespace("; ".join(steps))
+    assert done.returncode == 0, done.stderr[-3000:]
+    return done
+
+
+def until_checkpointed(metrics) -> str:
+    """bash that waits until ``metrics`` holds 3 rounds (checkpointed: checkpoint_seconds=0)."""
+    return f"for i in $(seq 1200); do [ $(cat {metrics} 2>/dev/null | wc -l) -ge 4 ] && break; sleep 0.25; done"
+
+
 def test_seeds_and_params_parse_as_a_user_writes_them():
     assert parse_seeds("0-4") == [0, 1, 2, 3, 4] and parse_seeds("0,3,7") == [0, 3, 7]
     assert parse_seeds("0-2,9,1") == [0, 1, 2, 9]
@@ -112,13 +124,11 @@ def test_a_sweep_joins_a_ray_head_started_by_address(tmp_path):
     out = tmp_path / "sweep"
     grid = ["--seeds", "0-1", "--scheduler", "asha", *TINY, *BUDGET]
     ray = shlex.quote(str(shutil.which("ray", path=sys.prefix + "/bin") or "ray"))
-    script = (
-        f"{ray} start --head --port={port} --num-cpus=2 --include-dashboard=false --object-store-memory=100000000 "
-        f"> /dev/null && {sweep_command(out, '--address', f'127.0.0.1:{port}', *grid)}; "
-        f"rc=$?; {ray} stop --force > /dev/null 2>&1; exit $rc"
+    head = f"{ray} start --head --port={port} --num-cpus=2 --include-dashboard=false --object-store-memory=100000000"
+    run_steps(
+        f"{head} > /dev/null && {sweep_command(out, '--address', f'127.0.0.1:{port}', *grid)}",
+        f"rc=$?; {ray} stop --force > /dev/null 2>&1; exit $rc",
     )
-    done = in_loopback_namespace(script)
-    assert done.returncode == 0, done.stderr[-3000:]
     # ASHA's first rung is at a tenth of the budget: it may stop a trial early, which then says so
     assert {r["status"] for r in read_results(out)} <= {"finished", "stopped"} and len(read_results(out)) == 2
 
@@ -130,15 +140,13 @@ def test_a_sweep_killed_with_kill_9_resumes_its_trial_when_rerun(tmp_path):
     grid = ["--seeds", "0", "--param", "checkpoint_seconds=0", *TINY, "--max-env-steps", "3000"]
     ray = shlex.quote(str(shutil.which("ray", path=sys.prefix + "/bin") or "ray"))
     metrics = f"{out}/trials/*/seed0/metrics.csv"
-    script = (
-        f"{sweep_command(out, *grid)} & pid=$!; "
-        f"for i in $(seq 1200); do [ $(cat {metrics} 2>/dev/null | wc -l) -ge 4 ] && break; sleep 0.25; done; "
-        f"kill -9 $pid; {ray} stop --force > /dev/null 2>&1; "  # ray stop --force SIGKILLs the workers
-        f"cp {metrics} {out}/killed_metrics.csv; "
-        f"{sweep_command(out, *grid)}"
+    done = run_steps(
+        f"{sweep_command(out, *grid)} & pid=$!",
+        until_checkpointed(metrics),
+        f"kill -9 $pid; {ray} stop --force > /dev/null 2>&1",  # ray stop --force SIGKILLs the workers
+        f"cp {metrics} {out}/killed_metrics.csv",
+        sweep_command(out, *grid),
     )
-    done = in_loopback_namespace(script)
-    assert done.returncode == 0, done.stderr[-3000:]
     assert "1 trials, 0 finished before, 1 to run" in done.stderr  # the rerun's plan
     killed = (out / "killed_metrics.csv").read_text().splitlines()
     final = next(out.glob("trials/*/seed0/metrics.csv")).read_text().splitlines()
@@ -146,6 +154,35 @@ def test_a_sweep_killed_with_kill_9_resumes_its_trial_when_rerun(tmp_path):
     # rows up to the last checkpoint survive, wall times and all: the rerun continued the trial
     assert final[:3] == killed[:3] and len(final) > len(killed)
     assert [r["status"] for r in read_results(out)] == ["finished"]
+
+
+def test_a_sweep_survives_a_lost_worker_and_leaves_a_failed_trial_out_of_its_summary(tmp_path):
+    """One trial's Ray worker (not the driver) is killed with SIGKILL once it has checkpointed a
+    few rounds: Tune restarts the trial, which resumes from its checkpoint, and the sweep ends.
+    Another trial fails for good (its folder is a file): it is marked error, and the summary
+    is written without it."""
+    out = tmp_path / "sweep"
+    grid = ["--seeds", "0", "--param", "lr=0.001,0.002", "--param", "checkpoint_seconds=0", *TINY]
+    params = dict(parse_param(grid[i + 1]) for i in range(2, len(grid), 2))
+    plan = plan_sweep(out, {"preset": "default", "episodes": 100_000, "max_env_steps": 3000}, params, [0])
+    kept, blocked = (t.folder for t in plan.trials)
+    blocked.parent.mkdir(parents=True)
+    blocked.write_text("a file where the trial's folder goes")
+    metrics = kept / "metrics.csv"
+    done = run_steps(
+        f"{sweep_command(out, *grid, '--max-env-steps', '3000')} & pid=$!",
+        until_checkpointed(metrics),
+        f"pkill -9 -f 'ray::ImplicitFunc' && cp {metrics} {out}/killed_metrics.csv",  # the trial's worker only
+        "wait $pid",
+    )
+    killed = (out / "killed_metrics.csv").read_text().splitlines()
+    final = metrics.read_text().splitlines()
+    assert len(killed) >= 4 and final[:3] == killed[:3] and len(final) > len(killed)
+    assert "resuming from" in done.stderr  # the restarted trial picked up its checkpoint
+    status = {row["lr"]: row["status"] for row in read_results(out)}
+    assert status == {"0.001": "finished", "0.002": "error"}
+    summary = (out / "summary.md").read_text()
+    assert "1 trial(s) failed for good" in summary and "| 0.001 |" in summary and "| 0.002 |" not in summary
 
 
 def test_a_finished_trial_is_reused_when_the_config_has_gained_a_field_at_its_default(tmp_path):

@@ -17,6 +17,9 @@ from shapesort.sweep.plan import SweepPlan, Trial, run_trial
 
 #: Ray's shared-memory object store, kept small: trials exchange only a few numbers.
 OBJECT_STORE_BYTES = 80 * 1024**2
+#: Times Tune restarts a trial whose worker died or that raised. A restarted trial resumes from
+#: its folder's checkpoint (train() always does), so a lost worker costs only the rounds since.
+TRIAL_RETRIES = 2
 
 
 def _trainable(params: dict[str, Any]) -> None:
@@ -70,6 +73,7 @@ def run_trials(
                 storage_path=str(plan.out / "ray"),
                 verbose=0,
                 callbacks=[_progress(len(trials) + done, done)],
+                failure_config=tune.FailureConfig(max_failures=TRIAL_RETRIES),
             ),
         )
         grid = tuner.fit()

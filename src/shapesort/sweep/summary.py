@@ -66,7 +66,9 @@ def settings_table(rows: list[dict[str, str]], params: list[str], budget: float)
 
 def write_summary(out: Path, params: list[str], budget: float, command: str) -> tuple[Path, Path]:
     """``summary.md`` and ``sensitivity.png`` from ``out/results.csv``."""
-    rows = [r for r in read_rows(out / "results.csv") if r["status"] != "not run"]
+    every = read_rows(out / "results.csv")
+    rows = [r for r in every if r["status"] not in ("not run", "error")]
+    failed = sum(r["status"] == "error" for r in every)
     table = settings_table(rows, params, budget)
     lines = [
         "# Sweep summary",
@@ -76,6 +78,7 @@ def write_summary(out: Path, params: list[str], budget: float, command: str) -> 
         "Per setting: the seeds that solved (greedy return at the target, within the step budget), and the",
         f"interquartile mean of the env steps to solve, an unsolved seed counting as the budget ({budget:,.0f}),",
         "with a 95% percentile-bootstrap interval over the seeds. '>' marks a lower bound (half or more unsolved).",
+        *(["", f"{failed} trial(s) failed for good (status error in results.csv) and are left out."] if failed else []),
         "",
         "| " + " | ".join([*params, "solved", "IQM env steps to solve", "95% CI"]) + " |",
         "|" + "---|" * (len(params) + 3),
