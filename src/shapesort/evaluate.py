@@ -21,6 +21,7 @@ from shapesort.errors import CheckpointError, one_line
 from shapesort.files.checkpoint import BEST_NAME, CHECKPOINT_NAME, MODEL_NAME, ModelFile, read_model
 from shapesort.registration import make_env, shapesort_env
 from shapesort.rules.spec import DEFAULT_EVAL_SEED, DEFAULT_TRIALS, ENV_ID, VARIANTS
+from shapesort.training.config import PLAY_OWN_ENV_KWARGS, check_env_kwargs
 from shapesort.training.trial_table import Policy
 
 if TYPE_CHECKING:
@@ -241,6 +242,8 @@ def _check_spaces(
     kwargs = own_kwargs if env_id is None and env_kwargs is None else dict(env_kwargs or {})
     if target not in VARIANTS:
         raise CheckpointError(f"{path}: made for env {target!r}, which shapesort does not register")
+    if env_kwargs is not None:  # the user's, checked as shapesort-train checks them (one line each)
+        check_env_kwargs(target, env_kwargs, PLAY_OWN_ENV_KWARGS)
     env = ShapeSortEnv(**{**VARIANTS[target], **kwargs})
     obs_shape, n_actions = env.observation_space.shape, getattr(env.action_space, "n", None)
     takes = tuple(getattr(net, "obs_shape", (getattr(net, "obs_dim", 0),)))

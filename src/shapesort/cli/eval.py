@@ -80,9 +80,7 @@ def format_report(metrics: EvalMetrics, model: Path | str, env_id: str = ENV_ID)
 def _evaluate(opts: EvalOptions) -> int:
     with collector_paused():
         from shapesort.evaluate import evaluate, find_model, load_policy, model_env
-        from shapesort.files.checkpoint import read_model
         from shapesort.tools.recording import check_recording, write_video
-        from shapesort.training.config import PLAY_OWN_ENV_KWARGS, check_env_kwargs
 
     model, note = find_model(opts.model if opts.model is not None else Path("checkpoints"))
     if note is not None:
@@ -97,8 +95,6 @@ def _evaluate(opts: EvalOptions) -> int:
         render, on_frame = "rgb_array", frames.append
     elif render == "rgb_array":
         on_frame = lambda frame: None  # noqa: E731  (draw every frame, as asked; keep none)
-    if opts.env_kwargs is not None:  # checked as shapesort-train checks them, before any env is made
-        check_env_kwargs(opts.env or model_env(read_model(model))[0], opts.env_kwargs, PLAY_OWN_ENV_KWARGS)
     policy, model_file = load_policy(model, env_id=opts.env, env_kwargs=opts.env_kwargs)
     own_id, own_kwargs, own_trials = model_env(model_file)
     env_id = own_id if opts.env is None else opts.env

@@ -14,7 +14,7 @@ from typing import Any
 
 from shapesort.cli import parser, print_json, run
 from shapesort.errors import ConfigError, one_line
-from shapesort.training.options import above, add_options, at_least, options, parse_options, setting
+from shapesort.training.options import above, add_options, at_least, flag_parser, options, parse_options, setting
 
 PROG = "shapesort-sweep"
 
@@ -75,7 +75,6 @@ def parse_param(text: str) -> tuple[str, list[Any]]:
     """``NAME=V1,V2,...`` with NAME a training-config field (or ``env``), each value checked."""
     from shapesort.sweep.plan import NOT_SWEPT
     from shapesort.training.config import TrainConfig
-    from shapesort.training.options import flag_parser
 
     name, sep, values = text.partition("=")
     name = name.strip().replace("-", "_")

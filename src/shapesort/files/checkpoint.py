@@ -120,7 +120,10 @@ def _typed(path: Path, data: dict[str, Any], cls: type) -> Any:
         if isinstance(value, bool) or not isinstance(value, kinds):
             raise CheckpointError(f"{path}: its {f.name!r} is a {type(value).__name__}, not what shapesort writes")
         values[f.name] = value
-    return cls(**values)
+    try:
+        return cls(**values)
+    except CheckpointError as err:  # a check of the record's own, which cannot know the file
+        raise CheckpointError(f"{path}: {err}") from None
 
 
 # --------------------------------------------------------------------------- model files
@@ -139,8 +142,14 @@ class ModelFile:
     env_kwargs: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        if not self.env_kwargs and "trials" in self.config:
-            self.env_kwargs = {"max_trials": self.config["trials"]}
+        # A file that does not name its env (0.1.0's models, a checkpoint's policy) plays its
+        # config's: the config's env (0.1.0 trained v0 alone), its kwargs and its trials.
+        if not self.env_kwargs:
+            env_id, env_kwargs = self.config.get("env", self.env_id), self.config.get("env_kwargs") or {}
+            if not isinstance(env_id, str) or not isinstance(env_kwargs, dict):
+                raise CheckpointError("its config names no usable env")
+            trials = self.config.get("trials")
+            self.env_id, self.env_kwargs = env_id, {**env_kwargs, **({"max_trials": trials} if trials else {})}
 
 
 def write_model(path: Path, model: ModelFile) -> None:
@@ -157,20 +166,8 @@ def read_model(path: Path) -> ModelFile:
     if data["format"] == CHECKPOINT_FORMAT:
         state = read_checkpoint(path, data=data)
         values = {**_as_dict(state), "policy_net": state.agent.get("policy_net")}
-        values["greedy_return"] = float(state.greedy_return)
-        values.update(_trained_env(path, state.config))
-        return _typed(path, values, ModelFile)
+        return _typed(path, {**values, "greedy_return": float(state.greedy_return)}, ModelFile)
     return _typed(path, data, ModelFile)
-
-
-def _trained_env(path: Path, config: dict[str, Any]) -> dict[str, Any]:
-    """``env_id`` and ``env_kwargs`` of the run whose config this is (a checkpoint's)."""
-    env_id = config.get("env", ModelFile.env_id)
-    env_kwargs = config.get("env_kwargs") or {}
-    if not isinstance(env_id, str) or not isinstance(env_kwargs, dict):
-        raise CheckpointError(f"{path}: its config names no usable env")
-    trials = config.get("trials")
-    return {"env_id": env_id, "env_kwargs": {**env_kwargs, **({"max_trials": trials} if trials else {})}}
 
 
 # --------------------------------------------------------------------------- checkpoints

@@ -62,6 +62,11 @@ AUTO_FRAME_BUFFER = 50_000
 AUTO_FOURIER: tuple[int, int] = (4, 8)
 
 
+def auto_buffer_size(frames: bool) -> int:
+    """The replay capacity that ``buffer_size='auto'`` gives frames, or vectors."""
+    return AUTO_FRAME_BUFFER if frames else AUTO_VECTOR_BUFFER
+
+
 def auto_fourier(task: SortTask) -> int:
     """The Fourier frequencies that ``fourier='auto'`` gives ``task``."""
     return AUTO_FOURIER[1] if task.stages >= 4 else AUTO_FOURIER[0]
@@ -276,9 +281,7 @@ class TrainConfig:
 
     def replay_capacity(self, obs_shape: tuple[int, ...]) -> int:
         """The replay buffer's capacity: ``buffer_size``, with 'auto' worked out for the observation."""
-        if self.buffer_size == "auto":
-            return AUTO_FRAME_BUFFER if len(obs_shape) == 3 else AUTO_VECTOR_BUFFER
-        return int(self.buffer_size)
+        return auto_buffer_size(len(obs_shape) == 3) if self.buffer_size == "auto" else int(self.buffer_size)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

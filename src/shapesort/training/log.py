@@ -111,11 +111,12 @@ class RunLog:
         self.extra_attributes = [a for a in attributes if a not in ("shape", "color")]
         self.columns = metrics_columns(self.extra_attributes, level=config.curriculum)
         path = Path(folder) / METRICS_NAME
-        if metrics_rows is not None and _header(path) == METRICS_COLUMNS:
+        header = None if metrics_rows is None else _header(path)
+        if header == METRICS_COLUMNS:
             # a run begun before the per-attribute columns existed goes on in its own layout
             self.columns, self.extra_attributes = METRICS_COLUMNS, []
-        elif metrics_rows is not None and _header(path) == metrics_columns(self.extra_attributes):
-            self.columns = _header(path) or self.columns  # a curriculum run begun before the level column
+        elif header == metrics_columns(self.extra_attributes):
+            self.columns = header  # so does a curriculum run begun before the level column
         if metrics_rows is None:
             path.unlink(missing_ok=True)
         else:

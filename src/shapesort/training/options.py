@@ -28,6 +28,7 @@ else:  # a dependency of gymnasium and torch
     from typing_extensions import dataclass_transform
 
 from shapesort.errors import ConfigError
+from shapesort.rules.task import shown
 
 T = TypeVar("T")
 
@@ -43,10 +44,10 @@ def above(low: float) -> Bounds:
     return (lambda value: value > low), f"> {low:g}"
 
 
-#: The largest integer a setting takes: torch, numpy and the files store counts as int64.
-MAX_INT = 2**63 - 1
-#: Seeds: numpy's SeedSequence and torch.manual_seed both take any unsigned 64-bit integer.
-SEED_BOUNDS: Bounds = (lambda value: 0 <= value < 2**64), "in [0, 2**64 - 1]"
+#: The widest integer a setting takes, in bits: a seed is any unsigned 64-bit integer (numpy's
+#: SeedSequence and torch.manual_seed take them), and past that torch, numpy and the files fail.
+INT_BITS = 64
+SEED_BOUNDS: Bounds = (lambda value: 0 <= value < 2**INT_BITS), "in [0, 2**64 - 1]"
 
 
 def between(low: float, high: float, *, open_low: bool = False) -> Bounds:
@@ -192,7 +193,7 @@ def _check_one(f: Field, value: Any) -> Any:
         # an int of any size is exact; a float must be a finite whole number (1e999 is inf)
         ok = number and (isinstance(value, int) or (math.isfinite(value) and float(value).is_integer()))
         value = int(value) if ok else value
-        ok = ok and (m["bounds"] is SEED_BOUNDS or abs(value) <= MAX_INT)
+        ok = ok and value.bit_length() <= INT_BITS
     elif kind is float:
         ok = number and _finite(value)  # inf and nan pass every bound, then poison the run
         value = float(value) if ok else value
@@ -218,8 +219,12 @@ def _finite(value: float) -> bool:
 
 
 def shortened(value: Any) -> str:
-    """``repr(value)``, cut to fit an error line (a 400-digit integer would fill a screen)."""
-    text = repr(value)
+    """``repr(value)``, cut to fit an error line (a 400-digit integer would fill a screen),
+    keeping both ends of it; :func:`~shapesort.rules.task.shown` for what has no decimal repr."""
+    try:
+        text = repr(value)
+    except ValueError:  # an int past Python's 4300-digit limit for str()
+        return shown(value)
     return text if len(text) <= 40 else f"{text[:20]}...{text[-8:]} ({len(text)} characters)"
 
 

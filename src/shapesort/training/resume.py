@@ -13,12 +13,11 @@ from shapesort.errors import CheckpointError, ConfigError, TrainingError, one_li
 from shapesort.rules.spec import VARIANTS
 from shapesort.rules.task import task_of
 from shapesort.training.config import (
-    AUTO_FRAME_BUFFER,
-    AUTO_VECTOR_BUFFER,
     BEFORE_THE_FIELD,
     FIXED_ON_RESUME,
     RESOLVED,
     TrainConfig,
+    auto_buffer_size,
     resolve_auto,
 )
 
@@ -43,9 +42,7 @@ def _same_learner_value(name: str, saved_cfg: dict[str, Any], config: TrainConfi
 
 
 def _buffer_size(value: Any, frames: bool) -> int:
-    if value == "auto":
-        return AUTO_FRAME_BUFFER if frames else AUTO_VECTOR_BUFFER
-    return int(value)
+    return auto_buffer_size(frames) if value == "auto" else int(value)
 
 
 def resumed_config(saved_cfg: dict[str, Any], config: TrainConfig, explicit: set[str]) -> TrainConfig:

@@ -261,10 +261,7 @@ class TrainingRun:
     # ------------------------------------------------------------------ the loop
     def stop_reason(self) -> str | None:
         """Why the run should stop now, or None to play another round."""
-        # a curriculum run's greedy return counts only when it was played at the top level
-        solved = self.solved_episode is not None and (
-            not self.config.curriculum or self.greedy_level == self.task.stages
-        )
+        solved = self.solved_episode is not None and self._greedy_on_the_task()
         if self.target is not None and solved and self.greedy_return >= self.target:
             limit = None if self.task.queue else self.config.stop_at_steps_ratio
             if limit is None or self.greedy_steps <= limit * self.task.optimal_steps_per_trial():
@@ -274,6 +271,11 @@ class TrainingRun:
         if self.config.max_env_steps is not None and self.env_steps >= self.config.max_env_steps:
             return "max_env_steps"
         return None
+
+    def _greedy_on_the_task(self) -> bool:
+        """Whether the last greedy return measures the whole task: a curriculum's, only when
+        it was played at the top level."""
+        return not self.config.curriculum or self.greedy_level == self.task.stages
 
     def play_round(self) -> tuple[list[EpisodeRecord], list[float], float]:
         """Each of n envs plays one episode; returns the episodes, the losses and the seconds."""
@@ -384,7 +386,7 @@ class TrainingRun:
             self._say(
                 f"curriculum: level {self.curriculum.level} of {self.task.stages} from episode {self.episode + 1}"
             )
-        if not self.curriculum.at_top or level < self.task.stages:
+        if not self._greedy_on_the_task():
             return  # best.pt and the stop target are about the whole task
         # best.pt: the highest return, and of equal returns the shortest paths
         if (self.greedy_return, -self.greedy_steps) > (self.best_return, -self.best_steps):
