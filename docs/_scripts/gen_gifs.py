@@ -93,6 +93,10 @@ def record_oracle(env_id: str) -> tuple[Frames, dict[str, Any]]:
     return frames, entry
 
 
+#: The most env steps a GIF's learner trains: the ladder's cap for the variants that need most.
+TRAIN_CAP = 400_000
+
+
 def record_trained(env_id: str, log: Callable[[str], None]) -> tuple[Frames, dict[str, Any]]:
     """Train ``env_id`` with the default preset (seed 0), then record its greedy policy.
 
@@ -103,7 +107,12 @@ def record_trained(env_id: str, log: Callable[[str], None]) -> tuple[Frames, dic
     from shapesort import TrainConfig, evaluate, load_policy, train
 
     with tempfile.TemporaryDirectory(prefix="shapesort-gif-") as folder:
-        config = TrainConfig.from_preset("default", env=env_id, seed=0, checkpoint_dir=folder, progress=False)
+        # until the default's stop (the best return on near-shortest paths), as the ladder runs
+        # it: Texture takes some 300k env steps, past the default's 500 episodes
+        config = TrainConfig.from_preset(
+            "default", env=env_id, seed=0, checkpoint_dir=folder, progress=False, episodes=100_000,
+            max_env_steps=TRAIN_CAP,
+        )  # fmt: skip
         start = time.perf_counter()
         result = train(config, log=lambda line: None)
         seconds = time.perf_counter() - start
