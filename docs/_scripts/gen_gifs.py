@@ -121,10 +121,17 @@ def record_trained(env_id: str, log: Callable[[str], None]) -> tuple[Frames, dic
             raise SystemExit(f"{env_id}: training stopped by {result.stopped_by} without solving; no GIF written")
         policy, _ = load_policy(result.model_path)
         frames: Frames = []
+        actions: list[np.ndarray] = []
+
+        def acting(batch: np.ndarray) -> np.ndarray:
+            chosen = policy(batch)
+            actions.append(chosen[0])
+            return chosen
+
         metrics = evaluate(
-            policy, env_id=env_id, episodes=1, max_trials=TRIALS, render_mode="rgb_array", on_frame=frames.append
+            acting, env_id=env_id, episodes=1, max_trials=TRIALS, render_mode="rgb_array", on_frame=frames.append
         )
-    entry = {
+    entry: dict[str, Any] = {
         "policy": "trained",
         "return": metrics.mean_return,
         "best_return": metrics.best_return,
@@ -132,7 +139,28 @@ def record_trained(env_id: str, log: Callable[[str], None]) -> tuple[Frames, dic
         "train_seed": 0,
         "train_env_steps": result.env_steps,
     }
+    if shapesort.make_env(env_id).unwrapped.obs_type == "pixels":
+        entry["observations"] = replay_observations(env_id, actions)
     return frames, entry
+
+
+def replay_observations(env_id: str, actions: Sequence[np.ndarray]) -> Frames:
+    """The observations of one evaluation episode, from its seed and the actions taken in it.
+
+    The env is deterministic given its seed and the actions, so a fresh env replays the
+    recorded episode exactly: every observation, the first and the last included, as
+    :func:`record_oracle` keeps them.
+    """
+    env = shapesort.make_env(env_id, max_trials=TRIALS)
+    obs, _ = env.reset(seed=DEFAULT_EVAL_SEED)
+    seen = [obs]
+    for step, action in enumerate(actions):
+        obs, _, terminated, truncated, _ = env.step(int(action) if not env.unwrapped.continuous else action)
+        seen.append(obs)
+        if (terminated or truncated) != (step == len(actions) - 1):
+            raise SystemExit(f"{env_id}: replaying the recorded actions did not end where the episode did")
+    env.close()
+    return seen
 
 
 def write_gif(env_id: str, frames: Frames) -> Path:
