@@ -3,10 +3,11 @@
     python benchmarks/checkpoint_memory.py [--frames 50000] [--save FILE]
 
 Fills a ``ReplayBuffer`` of 64x64x3 frames (the pixel default's 50k) with random bytes, so that
-every page is resident, then writes it as a run's checkpoint does (``atomic_save`` of its
-``state_dict``), in a fresh process. It prints the buffer's bytes, the process's peak RSS
-before and after the write, and what the write added, beside the target: peak RSS at most the
-buffer's bytes + 500 MB. A state_dict that copied the filled rows added a second buffer.
+every page is resident and nothing compresses, then writes it as a run's first checkpoint does
+(every row as replay segments, then ``checkpoint.pt`` with the rest of the buffer's state), in
+a fresh process. It prints the buffer's bytes, the process's peak RSS before and after the
+write, and what the write added, beside the target: peak RSS at most the buffer's bytes +
+500 MB. A state_dict that copied the filled rows added a second buffer.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import numpy as np
 
 from shapesort.dqn.replay import ReplayBuffer
 from shapesort.files.checkpoint import atomic_save
+from shapesort.files.segments import ReplaySegments
 
 TARGET_OVER_BUFFER_MB = 500
 
@@ -42,9 +44,9 @@ def measure(frames: int) -> dict[str, float]:
     before = peak_rss_mb()
     with tempfile.TemporaryDirectory() as folder:
         start = time.perf_counter()
-        atomic_save({"buffer": buffer.state_dict()}, Path(folder) / "checkpoint.pt")
+        atomic_save({"buffer": ReplaySegments(Path(folder)).save(buffer)}, Path(folder) / "checkpoint.pt")
         seconds = time.perf_counter() - start
-        file_mb = (Path(folder) / "checkpoint.pt").stat().st_size / 2**20
+        file_mb = sum(f.stat().st_size for f in Path(folder).rglob("*") if f.is_file()) / 2**20
     after = peak_rss_mb()
     return {"frames": frames, "buffer_mb": buffer_mb, "peak_rss_before_mb": before, "peak_rss_after_mb": after,
             "write_added_mb": after - before, "file_mb": file_mb, "write_seconds": seconds}  # fmt: skip
@@ -64,7 +66,7 @@ def main() -> None:
     print(f"| peak RSS after it | {m['peak_rss_after_mb']:,.0f} |")
     print(f"| added by the write | {m['write_added_mb']:,.0f} |")
     print(f"| peak RSS over the buffer | {over:,.0f} (target <= {TARGET_OVER_BUFFER_MB}) |")
-    print(f"| checkpoint file | {m['file_mb']:,.0f} ({m['write_seconds']:.1f} s to write) |")
+    print(f"| checkpoint.pt and its segments | {m['file_mb']:,.0f} ({m['write_seconds']:.1f} s to write) |")
     if args.save is not None:
         args.save.write_text(json.dumps(m, indent=2) + "\n")
 

@@ -6,8 +6,9 @@ Trains ``--preset paper`` into runs/long_run in a child process and records what
 bounded: the child's resident memory at the start and at the end (sampled every half second;
 only the replay buffer may grow, until it is full), the bytes it wrote to disk (from
 /proc/PID/io, so every checkpoint, metrics row and model write counts), and at the end the size
-of checkpoint.pt, the time to write one (the median of five writes of the final state), and
-the size of metrics.csv.
+of checkpoint.pt and of the replay segments beside it, the time to write checkpoint.pt (the
+median of five writes of the final state; the buffer's rows are in the segments, each written
+once), and the size of metrics.csv.
 """
 
 from __future__ import annotations
@@ -78,6 +79,7 @@ def main() -> None:
         raise SystemExit(f"training failed with exit code {proc.returncode}")
     result = json.loads(out.strip().splitlines()[-1])
     ckpt = RUNS / "checkpoint.pt"
+    segments = sum(f.stat().st_size for f in (RUNS / "buffer").glob("*"))
     rows = [
         ("episodes, env steps", f"{result['episodes']:,}, {result['env_steps']:,}"),
         ("training seconds", f"{result['seconds']:.0f}"),
@@ -87,7 +89,8 @@ def main() -> None:
         ("RSS peak", f"{max(s[1] for s in samples):.0f} MB"),
         ("bytes written to disk, whole run", f"{result['write_bytes'] / 2**20:,.0f} MB"),
         ("checkpoint.pt at the end", f"{ckpt.stat().st_size / 2**20:.1f} MB"),
-        ("one checkpoint write at the end (median of 5)", f"{checkpoint_write_seconds(RUNS) * 1000:.0f} ms"),
+        ("replay segments at the end (buffer/)", f"{segments / 2**20:.1f} MB"),
+        ("one checkpoint.pt write at the end (median of 5)", f"{checkpoint_write_seconds(RUNS) * 1000:.0f} ms"),
         ("metrics.csv at the end", f"{(RUNS / 'metrics.csv').stat().st_size / 2**10:.0f} KB"),
     ]
     print(f"python benchmarks/long_run.py --episodes {args.episodes}: --preset paper, one run\n")

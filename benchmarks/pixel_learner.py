@@ -4,12 +4,12 @@
 
 Measures, on ShapeSortPixels-v0's 64x64 RGB frames: the CNN's Double DQN update at batch 64
 (median of 5 repeats of 30 updates) against the MLP's on vector observations, in the same
-process; the bytes a transition takes in the buffer; and the size and write time of a
-checkpoint whose buffer holds 10k and 50k frame transitions. Then it tables the difficulty
-ladder's pixel rows against the learner issue's target, at least 3 of 5 seeds at 90% of the best
-return within 300k env steps: the default learner, trained by ``benchmarks/ladder.py`` into
-``runs/ladder/ShapeSortPixels-v0/default`` (``--ladder``: the ladder's saved rows,
-docs/data/ladder.json by default).
+process; the bytes a transition takes in the buffer; and the size and write time of the first
+checkpoint of a buffer that holds 10k and 50k frame transitions (random bytes: the worst case).
+Then it tables the difficulty ladder's pixel rows against the learner issue's target, at least
+3 of 5 seeds at 90% of the best return within 300k env steps: the default learner, trained by
+``benchmarks/ladder.py`` into ``runs/ladder/ShapeSortPixels-v0/default`` (``--ladder``: the
+ladder's saved rows, docs/data/ladder.json by default).
 """
 
 from __future__ import annotations
@@ -53,20 +53,24 @@ def update_ms(obs_shape: tuple[int, ...], repeats: int = 5, updates: int = 30) -
 
 
 def checkpoint_cost(transitions: int) -> tuple[float, float]:
-    """(MB, seconds) of an atomic, fsynced checkpoint-style write of a full frame buffer."""
+    """(MB, seconds) of the first checkpoint of a full frame buffer, which writes every row as
+    replay segments, fsynced; the frames are random bytes, so nothing compresses (the worst
+    case: a run's later checkpoints write only the rows added since the one before)."""
     from shapesort.dqn.replay import ReplayBuffer
     from shapesort.files.checkpoint import atomic_save
+    from shapesort.files.segments import ReplaySegments
 
     buffer = ReplayBuffer(capacity=transitions, obs_shape=FRAME, seed=0)
-    buffer.obs[:] = 7
-    buffer.next_obs[:] = 9
-    buffer.size = transitions
+    rng = np.random.default_rng(0)
+    for rows in (buffer.obs, buffer.next_obs):
+        for start in range(0, transitions, 1000):
+            rows[start : start + 1000] = rng.integers(0, 256, rows[start : start + 1000].shape, dtype=np.uint8)
+    buffer.size = buffer.added = transitions
     with tempfile.TemporaryDirectory() as folder:
-        path = Path(folder) / "checkpoint.pt"
         start = time.perf_counter()
-        atomic_save({"buffer": buffer.state_dict()}, path)
+        atomic_save({"buffer": ReplaySegments(Path(folder)).save(buffer)}, Path(folder) / "checkpoint.pt")
         seconds = time.perf_counter() - start
-        return path.stat().st_size / 1e6, seconds
+        return sum(f.stat().st_size for f in Path(folder).rglob("*") if f.is_file()) / 1e6, seconds
 
 
 def seed_rows(rows: list[dict]) -> tuple[list[list], int]:
@@ -99,7 +103,7 @@ def main() -> None:
         ["CNN update, batch 64 (median of 5)", f"{cnn:.1f} ms"],
         ["MLP update on vectors, same process", f"{mlp:.2f} ms"],
         ["bytes a frame transition takes", f"{per_transition:,}"],
-        *([f"checkpoint with {n:,} frame transitions", f"{mb:,.0f} MB, written in {s:.1f} s"]
+        *([f"first checkpoint of {n:,} random frame transitions", f"{mb:,.0f} MB, written in {s:.1f} s"]
           for n, (mb, s) in costs.items()),
         ["300k env steps at the default's update every 2: updates alone",
          f"{TARGET_STEPS / 2 * cnn / 1e3 / 60:.0f} min a seed"],

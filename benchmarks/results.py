@@ -49,6 +49,8 @@ BENCHMARKS = {
     "tune_default": ["tune_default.py", "--from-json", str(DATA / "tune_default.json")],
     "long_run": ["long_run.py"],
     "checkpoint_memory": ["checkpoint_memory.py"],
+    # about 30 minutes on 2 cores
+    "pixel_long_run": ["pixel_long_run.py", "--save", str(DATA / "pixel_long_run.json")],
     # the ladder (about 90 runs, several hours two at a time) and the actor-critic baselines (about 30 minutes)
     # are re-tabled from their saved rows; `python benchmarks/ladder.py --seeds 5 --cap 150000 --save FILE`
     # and `python benchmarks/actor_critic.py --save FILE` run them again

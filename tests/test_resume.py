@@ -4,12 +4,14 @@ import csv
 import json
 import signal
 
+import numpy as np
 import torch
 
 from conftest import wait_until
 from shapesort.cli.train import main as train_main
 from shapesort.env import ShapeSortEnv
 from shapesort.files.checkpoint import read_checkpoint
+from shapesort.files.segments import read_replay_buffer
 from shapesort.train import TrainingRun, train
 
 
@@ -27,6 +29,16 @@ def assert_same_run(a, b):
     for field in ("episode", "env_steps", "best_return", "greedy_return", "solved_episode", "solved_env_steps"):
         va, vb = getattr(sa, field), getattr(sb, field)
         assert va == vb or (va != va and vb != vb), field  # NaN == NaN here
+    if sa.buffer is not None or sb.buffer is not None:  # the same transitions, in the same slots
+        ba, bb = read_replay_buffer(a, sa.buffer), read_replay_buffer(b, sb.buffer)
+        assert (ba.pos, ba.size, ba.added, ba.rng.bit_generator.state) == (
+            bb.pos,
+            bb.size,
+            bb.added,
+            bb.rng.bit_generator.state,
+        )
+        for name in ba._fields:
+            assert np.array_equal(getattr(ba, name)[: ba.size], getattr(bb, name)[: bb.size]), name
 
 
 def straight_and_split(tmp_path, tiny, first, total, **kw):

@@ -12,6 +12,7 @@ from shapesort.dqn.prioritized_replay import PrioritizedReplayBuffer, SumTree
 from shapesort.dqn.replay import NStepCollector
 from shapesort.evaluate import load_policy
 from shapesort.files.checkpoint import read_checkpoint
+from shapesort.files.segments import read_segment
 from shapesort.train import train
 from shapesort.training.config import TrainConfig
 from test_resume import assert_same_run, straight_and_split
@@ -299,7 +300,9 @@ def test_a_pixel_run_trains_a_cnn_resumes_exactly_and_evaluates(tmp_path, tiny):
     metrics = evaluate(policy, env_id=PIXELS, episodes=2, max_trials=1)
     assert metrics.episodes == 2 and -20 <= metrics.mean_return <= 30
     state = read_checkpoint(split / "checkpoint.pt")
-    assert state.buffer["obs"].dtype == torch.uint8 and tuple(state.buffer["obs_shape"]) == (64, 64, 3)
+    assert tuple(state.buffer["obs_shape"]) == (64, 64, 3)
+    rows = read_segment(split / "buffer", state.buffer["segments"][-1])  # frames are kept as bytes
+    assert rows["obs"].dtype == np.uint8 and rows["obs"].shape[1:] == (64, 64, 3)
 
 
 # ---------------------------------------------------------------- the learning-rate schedule

@@ -14,6 +14,7 @@ import pytest
 
 from shapesort.agent import DoubleDQNAgent
 from shapesort.files.checkpoint import CHECKPOINT_NAME, read_checkpoint
+from shapesort.files.segments import read_replay_buffer
 from shapesort.rules.discounting import sorted_right, trial_q_values
 from shapesort.rules.spec import MOVE_PX, START_X, WIDTH
 from shapesort.rules.task import task_of
@@ -59,11 +60,13 @@ def test_stored_n_step_targets_equal_the_optimal_values_on_the_optimums_moves(
         eps_min=0.0, learning_starts=10**6, buffer_size=10_000,
     )  # fmt: skip
     train(config)
-    buffer = read_checkpoint(tmp_path / CHECKPOINT_NAME).buffer
-    assert buffer is not None
-    obs, next_obs = buffer["obs"].numpy(), buffer["next_obs"].numpy()
-    actions, rewards = buffer["actions"].numpy(), buffer["rewards"].numpy()
-    terminated, discounts = buffer["terminated"].numpy(), buffer["discounts"].numpy()
+    saved = read_checkpoint(tmp_path / CHECKPOINT_NAME).buffer
+    assert saved is not None
+    buffer = read_replay_buffer(tmp_path, saved)
+    obs, next_obs, actions, rewards, terminated, discounts = (
+        getattr(buffer, name)[: buffer.size]
+        for name in ("obs", "next_obs", "actions", "rewards", "terminated", "discounts")
+    )
     powers = gamma ** np.arange(1, n_step + 1)  # a transition spans 1..n steps
     assert len(obs) > 100 and np.isclose(discounts[:, None], powers[None]).any(axis=1).all()
     assert np.isclose(discounts, powers[-1]).mean() > 0.5  # most span n steps: there is something to check

@@ -11,6 +11,7 @@ import shapesort
 from conftest import assert_same
 from shapesort.agent import QNetwork
 from shapesort.errors import CheckpointError, ShapeSortError
+from shapesort.files.atomic import atomic_write
 from shapesort.files.checkpoint import (
     CHECKPOINT_FORMAT,
     CHECKPOINT_NAME,
@@ -20,7 +21,6 @@ from shapesort.files.checkpoint import (
     ModelFile,
     TrainingState,
     atomic_save,
-    atomic_write,
     read_checkpoint,
     read_latest_checkpoint,
     read_model,
@@ -28,6 +28,7 @@ from shapesort.files.checkpoint import (
     write_checkpoint,
     write_model,
 )  # fmt: skip
+from shapesort.files.torch_files import CHECKPOINT_VERSION
 
 MODEL_FIELDS = [f.name for f in dataclasses.fields(ModelFile)]
 REQUIRED_MODEL_FIELDS = [
@@ -97,7 +98,7 @@ def test_a_training_state_round_trips_and_rotates(trained_run, tmp_path):
     assert read_checkpoint(tmp_path / CHECKPOINT_NAME).episode == 5
     assert read_checkpoint(tmp_path / PREVIOUS_NAME).episode == 3
     raw = safe_load(tmp_path / CHECKPOINT_NAME, expected_format=CHECKPOINT_FORMAT)
-    assert raw["format"] == CHECKPOINT_FORMAT and raw["version"] == FORMAT_VERSION
+    assert raw["format"] == CHECKPOINT_FORMAT and raw["version"] == CHECKPOINT_VERSION
 
 
 def test_read_model_reads_a_checkpoints_policy(trained_run):
@@ -115,6 +116,7 @@ def test_read_latest_checkpoint_falls_back_to_the_previous_one(trained_run, tmp_
     assert read_latest_checkpoint(tmp_path, messages.append) == (None, False)
     for name in (CHECKPOINT_NAME, PREVIOUS_NAME):
         shutil.copy(trained_run.folder / name, tmp_path / name)
+    shutil.copytree(trained_run.folder / "buffer", tmp_path / "buffer")  # the replay segments they name
     state, from_previous = read_latest_checkpoint(tmp_path, messages.append)
     assert (state.episode, from_previous, messages) == (3, False, [])
     (tmp_path / CHECKPOINT_NAME).write_bytes(b"garbage")

@@ -15,6 +15,7 @@ level by level.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -121,17 +122,20 @@ class PrioritizedReplayBuffer(ReplayBuffer):
         self.max_priority = max(self.max_priority, float(priorities.max()))
         self.tree.set(indices, priorities**self.alpha)
 
-    def state_dict(self) -> dict[str, Any]:
-        state = super().state_dict()
+    def state_dict(self, *, rows: bool = True) -> dict[str, Any]:
+        # the priorities stay with the counters, rows or not: a float per slot, not a frame
+        state = super().state_dict(rows=rows)
         state["priorities"] = torch.from_numpy(self.tree.get(np.arange(self.size)).copy())
         state["max_priority"] = self.max_priority
         state["alpha"] = self.alpha
         return state
 
-    def load_state_dict(self, state: dict[str, Any]) -> None:
+    def load_state_dict(
+        self, state: dict[str, Any], rows: Iterable[tuple[int, dict[str, np.ndarray]]] | None = None
+    ) -> None:
         if "priorities" not in state:
             raise ValueError("the checkpoint's buffer holds no priorities (it was not trained with --per)")
-        super().load_state_dict(state)
+        super().load_state_dict(state, rows)
         priorities = state["priorities"].numpy()
         if priorities.shape != (self.size,):
             raise ValueError(f"buffer priorities have shape {tuple(priorities.shape)}, expected ({self.size},)")

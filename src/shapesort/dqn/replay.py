@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Iterable
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -70,6 +71,9 @@ class ReplayBuffer:
         self.discounts = np.zeros(capacity, dtype=np.float32)
         self.pos = 0  # next slot to write
         self.size = 0  # filled slots
+        # transitions ever added: those kept are numbers added - size .. added - 1, and number t
+        # sits in slot t % capacity, so a checkpoint can tell which rows are new since the last
+        self.added = 0
         self.rng = np.random.default_rng(seed)
 
     def __len__(self) -> int:
@@ -88,6 +92,7 @@ class ReplayBuffer:
         self.discounts[i] = discount
         self.pos = (i + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
+        self.added += 1
 
     def sample_indices(self, batch_size: int) -> np.ndarray:
         if self.size == 0:
@@ -106,39 +111,100 @@ class ReplayBuffer:
 
     # Tensors, not numpy arrays or pickled objects, so the checkpoint loads with
     # torch.load(weights_only=True), which unpickles tensors and plain containers only.
-    def state_dict(self) -> dict[str, Any]:
-        """The buffer as plain values and tensors. The tensors are views of the buffer's filled
-        rows, not copies: a frame buffer is gigabytes, and a copy doubled a run's peak memory
-        at every checkpoint. Save or copy the dict before the buffer takes another transition."""
+    def state_dict(self, *, rows: bool = True) -> dict[str, Any]:
+        """The buffer as plain values and tensors; with ``rows=False`` only what is not a row
+        (the sizes, the counters, the sampling stream), for a checkpoint that keeps its rows
+        apart (:meth:`rows`).
+
+        The row tensors are views of the buffer's filled rows, not copies: a frame buffer is
+        gigabytes, and a copy doubled a run's peak memory at every checkpoint. Save or copy the
+        dict before the buffer takes another transition."""
         n = self.size
-        return {
+        state: dict[str, Any] = {
             "capacity": self.capacity,
             "obs_dim": self.obs_dim,
             "obs_shape": list(self.obs_shape),
             "pos": self.pos,
             "size": n,
+            "added": self.added,
             "rng": self.rng.bit_generator.state,
-            # a prefix of a C-contiguous array is contiguous: from_numpy shares it, and torch.save
-            # writes just its n rows
-            **{name: torch.from_numpy(getattr(self, name)[:n]) for name in self._fields},
         }
+        if rows:
+            # a prefix of a C-contiguous array is contiguous: from_numpy shares it, and
+            # torch.save writes just its n rows
+            state.update({name: torch.from_numpy(getattr(self, name)[:n]) for name in self._fields})
+        return state
 
-    def load_state_dict(self, state: dict[str, Any]) -> None:
+    def pieces(self, start: int) -> list[tuple[int, int]]:
+        """The transitions numbered ``start`` to ``added - 1`` that the buffer still holds, as
+        ranges ``[a, b)`` of numbers whose slots are contiguous (at most two: the ring wraps)."""
+        a, end = max(int(start), self.added - self.size), self.added
+        out = []
+        while a < end:
+            b = min(end, a - a % self.capacity + self.capacity)  # to the end of the arrays at most
+            out.append((a, b))
+            a = b
+        return out
+
+    def rows(self, start: int, end: int) -> dict[str, np.ndarray]:
+        """Views of the rows of transitions ``[start, end)``, one range of :meth:`pieces`."""
+        wraps = (end - 1) // self.capacity != start // self.capacity
+        if wraps or not self.added - self.size <= start < end <= self.added:
+            raise ValueError(f"transitions [{start}, {end}) are not one contiguous piece of the buffer")
+        i = start % self.capacity
+        return {name: getattr(self, name)[i : i + end - start] for name in self._fields}
+
+    def load_state_dict(
+        self, state: dict[str, Any], rows: Iterable[tuple[int, dict[str, np.ndarray]]] | None = None
+    ) -> None:
+        """Load :meth:`state_dict`'s dict: its own row tensors, or, when it was saved with
+        ``rows=False``, ``rows``: ``(start, fields)`` pairs, each the rows of transitions
+        ``start, start + 1, ...``, that together hold every transition the buffer kept."""
         if int(state["obs_dim"]) != self.obs_dim or tuple(state.get("obs_shape", self.obs_shape)) != self.obs_shape:
             raise ValueError(
                 f"buffer observations of shape {state.get('obs_shape', state['obs_dim'])}, not {self.obs_shape}"
             )
-        n = int(state["size"])
+        n, pos = int(state["size"]), int(state["pos"]) % self.capacity
         if n > self.capacity:
             raise ValueError(f"saved buffer holds {n} transitions, more than capacity {self.capacity}")
-        for name in self._fields:
-            data = state[name].numpy()
-            if data.shape[0] != n:
-                raise ValueError(f"buffer field {name!r} has {data.shape[0]} rows, expected {n}")
-            getattr(self, name)[:n] = data
-        self.size = n
-        self.pos = int(state["pos"]) % self.capacity
+        # a buffer saved before the count was kept: any count that puts its rows where they are
+        added = int(state.get("added", n if n < self.capacity else self.capacity + pos))
+        if added < n or added % self.capacity != pos:
+            raise ValueError(f"saved buffer counts {added} transitions, which does not fit its {n} rows at {pos}")
+        self.size, self.pos, self.added = n, pos, added
+        if rows is None:  # the dict's own tensors: those of the first n slots
+            for name in self._fields:
+                data = state[name].numpy()
+                if data.shape[0] != n:
+                    raise ValueError(f"buffer field {name!r} has {data.shape[0]} rows, expected {n}")
+                getattr(self, name)[:n] = data
+        else:
+            self._put_rows(rows)
         self.rng.bit_generator.state = state["rng"]
+
+    def _put_rows(self, rows: Iterable[tuple[int, dict[str, np.ndarray]]]) -> None:
+        """Place pieces of consecutive transitions in their slots; together, in order, they must
+        hold every kept transition once (rows the buffer has overwritten since are skipped)."""
+        oldest = expected = self.added - self.size  # the oldest kept transition, the next one due
+        for start, fields in rows:
+            length = {name: len(fields[name]) for name in self._fields}
+            if len(set(length.values())) != 1:
+                raise ValueError(f"the rows from transition {start} have fields of different lengths {length}")
+            a, b = max(start, oldest), min(start + length["obs"], self.added)
+            if a >= b:  # overwritten since, all of it
+                continue
+            if a != expected:
+                raise ValueError(f"the saved rows skip or repeat transitions: expected {expected}, got {a}")
+            for pa, pb in self.pieces(a):
+                pb = min(pb, b)
+                if pa >= pb:
+                    break
+                slot = pa % self.capacity
+                for name in self._fields:
+                    getattr(self, name)[slot : slot + pb - pa] = fields[name][pa - start : pb - start]
+            expected = b
+        if expected != self.added:
+            raise ValueError(f"the saved rows end at transition {expected}, not at {self.added}")
 
     _fields = ("obs", "next_obs", "actions", "rewards", "terminated", "truncated", "discounts")
 

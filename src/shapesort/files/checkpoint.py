@@ -4,21 +4,17 @@
   its sizes, the config that trained it and when. :func:`write_model`, :func:`read_model`.
 - A **checkpoint** (``checkpoint.pt``, and the one before it, ``checkpoint.prev.pt``) holds a
   whole training run, so that a resume is exact: :class:`TrainingState`,
-  :func:`write_checkpoint`, :func:`read_checkpoint`, :func:`read_latest_checkpoint`.
+  :func:`write_checkpoint`, :func:`read_checkpoint`, :func:`read_latest_checkpoint`. The replay
+  buffer's rows are not in it but in append-only segments beside it (:mod:`.segments`), which
+  it names.
 
-Every file is written to a temp file in the same folder, fsynced, and moved into place with
-``os.replace``, so a crash at any moment leaves the old file or the new one, never half of
-one; the seed's original wrote its checkpoint in place, and a crash mid-write lost it.
-
-Files hold plain dicts, lists, numbers, strings and tensors only, and are always read with
-``torch.load(weights_only=True)``: loading a file never runs code from it, and there is no
-unsafe fallback (PyTorch's ``torch.load`` documentation: "weights_only").
+Every file is written atomically and read without running code (:mod:`.torch_files`); the
+seed's original wrote its checkpoint in place, and a crash mid-write lost it. Files hold plain
+dicts, lists, numbers, strings and tensors only.
 """
 
 from __future__ import annotations
 
-import pickletools
-import warnings
 from collections.abc import Callable
 from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
@@ -27,85 +23,20 @@ from typing import Any
 import torch
 
 from shapesort.errors import CheckpointError
-from shapesort.files.atomic import atomic_write
-
-CHECKPOINT_FORMAT = "shapesort-checkpoint"
-MODEL_FORMAT = "shapesort-model"
-FORMAT_VERSION = 1
+from shapesort.files.segments import SEGMENTS_DIR, missing_segment, segment_refs
+from shapesort.files.torch_files import (
+    CHECKPOINT_FORMAT,
+    CHECKPOINT_VERSION,
+    FORMAT_VERSION,
+    MODEL_FORMAT,
+    atomic_save,
+    safe_load,
+)
 
 CHECKPOINT_NAME = "checkpoint.pt"
 PREVIOUS_NAME = "checkpoint.prev.pt"
 MODEL_NAME = "model.pt"
 BEST_NAME = "best.pt"
-
-
-def atomic_save(obj: Any, path: Path, *, keep_previous: Path | None = None) -> None:
-    """``torch.save(obj)`` to ``path`` atomically (see :func:`atomic_write`)."""
-    atomic_write(path, lambda fh: torch.save(obj, fh), keep_previous=keep_previous)
-
-
-def safe_load(path: Path, *, expected_format: str | tuple[str, ...]) -> dict[str, Any]:
-    """Load a shapesort file with ``weights_only=True`` and check its format and version."""
-    path = Path(path)
-    formats = (expected_format,) if isinstance(expected_format, str) else expected_format
-    if not path.exists():
-        raise CheckpointError(f"{path}: no such file")
-    if path.is_dir():
-        raise CheckpointError(f"{path}: is a folder, not a model or checkpoint file")
-    if path.stat().st_size == 0:
-        raise CheckpointError(f"{path}: is empty")
-    try:
-        with warnings.catch_warnings():  # torch warns about odd pickles; we report one line
-            warnings.simplefilter("ignore")
-            data = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:  # noqa: BLE001 - every failure mode becomes one clear line
-        if "unsupported global" in str(err).lower() or _names_callables(path):
-            reason = "it holds objects that could run code, which shapesort refuses to load"
-            raise CheckpointError(f"{path}: not a readable shapesort file ({reason})") from None
-        raise CheckpointError(f"{path}: not a shapesort model or checkpoint ({_looks_like(path)})") from None
-    if not isinstance(data, dict) or data.get("format") not in formats:
-        raise CheckpointError(f"{path}: not a shapesort {' or '.join(f.split('-')[1] for f in formats)} file")
-    if data.get("version") != FORMAT_VERSION:
-        raise CheckpointError(
-            f"{path}: format version {data.get('version')!r} is not supported "
-            f"(this shapesort reads version {FORMAT_VERSION})"
-        )
-    return data
-
-
-def _names_callables(path: Path) -> bool:
-    """Whether a plain pickle file imports a callable to call it (GLOBAL and REDUCE opcodes):
-    what makes unpickling run code. Read with pickletools, which only lists the opcodes."""
-    with open(path, "rb") as fh:
-        if fh.read(1) != b"\x80":  # pickle protocols 2 and later start with PROTO
-            return False
-        fh.seek(0)
-        try:
-            names = {op.name for op, _, _ in pickletools.genops(fh)}
-        except Exception:  # noqa: BLE001 - a damaged pickle names nothing we can see
-            return False
-    return bool(names & {"GLOBAL", "STACK_GLOBAL", "INST"}) and bool(names & {"REDUCE", "NEWOBJ", "OBJ", "INST"})
-
-
-def _looks_like(path: Path) -> str:
-    """What a file that torch cannot load seems to be, from its first bytes."""
-    with open(path, "rb") as fh:
-        head = fh.read(4096)
-    if head.startswith(b"PK\x03\x04"):
-        return "a PyTorch file that is truncated or damaged"
-    for magic, kind in ((b"\x89PNG", "a PNG image"), (b"%PDF", "a PDF document"), (b"\x80", "a pickle")):
-        if head.startswith(magic):
-            return f"it looks like {kind}"
-    try:
-        text = head.decode("utf-8")
-    except UnicodeDecodeError:
-        return "it holds binary data that is no PyTorch file"
-    first = text.lstrip()[:1]
-    if first in ("{", "["):
-        return "it looks like a JSON file"
-    if "," in text.split("\n", 1)[0]:
-        return "it looks like a CSV file"
-    return "it looks like a text file"
 
 
 def _typed(path: Path, data: dict[str, Any], cls: type) -> Any:
@@ -200,7 +131,7 @@ def write_checkpoint(folder: Path, state: TrainingState, *, rotate: bool = True)
     """Write ``folder/checkpoint.pt``; with ``rotate`` the one it replaces becomes checkpoint.prev.pt."""
     folder = Path(folder)
     atomic_save(
-        {"format": CHECKPOINT_FORMAT, "version": FORMAT_VERSION, **_as_dict(state)},
+        {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, **_as_dict(state)},
         folder / CHECKPOINT_NAME,
         keep_previous=folder / PREVIOUS_NAME if rotate else None,
     )
@@ -209,6 +140,23 @@ def write_checkpoint(folder: Path, state: TrainingState, *, rotate: bool = True)
 def read_checkpoint(path: Path, *, data: dict[str, Any] | None = None) -> TrainingState:
     data = safe_load(path, expected_format=CHECKPOINT_FORMAT) if data is None else data
     return _typed(path, data, TrainingState)
+
+
+def read_resumable_checkpoint(path: Path) -> TrainingState:
+    """A checkpoint whose replay segments are all on disk, whole."""
+    state = read_checkpoint(path)
+    why = missing_segment(Path(path).parent / SEGMENTS_DIR, segment_refs_of(path, state))
+    if why is not None:
+        raise CheckpointError(f"{path}: {why}")
+    return state
+
+
+def segment_refs_of(path: Path, state: TrainingState) -> list[Any]:
+    """The replay segments that the checkpoint at ``path`` names."""
+    try:
+        return segment_refs(state.buffer)
+    except CheckpointError as err:
+        raise CheckpointError(f"{path}: {err}") from None
 
 
 def read_latest_checkpoint(folder: Path, log: Callable[[str], None]) -> tuple[TrainingState | None, bool]:
@@ -221,12 +169,12 @@ def read_latest_checkpoint(folder: Path, log: Callable[[str], None]) -> tuple[Tr
     if not latest.exists() and not previous.exists():
         return None, False
     try:
-        return read_checkpoint(latest), False
+        return read_resumable_checkpoint(latest), False
     except CheckpointError as err:
         if not previous.is_file():
             raise
         try:
-            state = read_checkpoint(previous)
+            state = read_resumable_checkpoint(previous)
         except CheckpointError:
             raise err from None
         log(f"warning: {err}; resuming from the previous checkpoint {previous}")

@@ -122,13 +122,12 @@ class TrainConfig:
     """also stop after the episode in which this many env steps is reached ('none': no cap)"""
     checkpoint_seconds: float = setting(10.0, float, at_least(0))
     """seconds of training between checkpoints (0: after every round), and at least 9 times the
-    last one's write, so writes take at most a tenth of a run (a frame buffer's takes seconds);
-    the run's end, Ctrl-C and SIGTERM write one too, so only a kill -9 loses training. A
-    checkpoint holds the buffer, ~6 MB per 50k v0 transitions (every round: gigabytes)"""
+    last one's write, so writes take at most a tenth of a run; the run's end, Ctrl-C and
+    SIGTERM write one too, so only a kill -9 loses training. A checkpoint writes the agent
+    (~2 MB) and the replay transitions added since the last one, in DIR/buffer/"""
     checkpoint_buffer: bool = setting(True, bool)
-    """keep the replay buffer in checkpoint.pt (needed for an exact resume; without it
-    checkpoints are ~6 MB per 50k v0 transitions smaller, and a resume starts with an empty
-    buffer)"""
+    """keep the replay buffer beside checkpoint.pt, in DIR/buffer/ (needed for an exact resume;
+    without it a resume starts with an empty buffer)"""
     tensorboard: bool = setting(False, bool)
     """log return, accuracy, loss, epsilon, greedy return and steps/s to DIR/tensorboard
     (needs pip install tensorboard)"""

@@ -27,11 +27,13 @@ from shapesort.errors import TrainingError, one_line
 from shapesort.files.checkpoint import (
     BEST_NAME,
     CHECKPOINT_NAME,
+    PREVIOUS_NAME,
     ModelFile,
     TrainingState,
     write_checkpoint,
     write_model,
 )
+from shapesort.files.segments import ReplaySegments
 from shapesort.registration import make_env, shapesort_env
 from shapesort.rules.task import SortTask
 from shapesort.training.config import TrainConfig
@@ -40,9 +42,8 @@ from shapesort.training.log import EpisodeRecord, RoundSummary, RunLog, first_re
 from shapesort.training.trial_table import greedy_score
 
 CONFIG_NAME = "config.json"
-#: Training seconds between checkpoints, at least, per second the last checkpoint took to write:
-#: writes then take at most a tenth of a run, however large the buffer (a frame buffer's
-#: checkpoint is about a gigabyte, and takes seconds).
+#: Training seconds between checkpoints, at least, per second the last checkpoint took to
+#: write: writes then take at most a tenth of a run, however slow the disk.
 TRAINING_PER_WRITE = 9.0
 
 
@@ -125,6 +126,7 @@ class TrainingRun:
             seed=int(explore_seed),
         )
         self.buffer = _replay_buffer(config, obs_shape, int(buffer_seed))
+        self.segments = ReplaySegments(folder, previous=folder / PREVIOUS_NAME)
         self.collectors = [
             NStepCollector(self.buffer, n=config.n_step, gamma=config.discount) for _ in range(config.num_envs)
         ]
@@ -164,7 +166,7 @@ class TrainingRun:
         try:
             self.agent.load_state_dict(saved.agent)
             if saved.buffer is not None:
-                self.buffer.load_state_dict(saved.buffer)
+                self.segments.restore(self.buffer, saved.buffer)
             if len(saved.env_rngs) != len(self.envs):
                 raise ValueError(f"it holds {len(saved.env_rngs)} env streams, not {len(self.envs)}")
             torch.set_rng_state(saved.torch_rng)
@@ -207,12 +209,12 @@ class TrainingRun:
         if not resumed:
             self.checkpoint()  # a resumable state exists from the start
 
-    def state(self) -> TrainingState:
+    def state(self, buffer: dict[str, Any] | None = None) -> TrainingState:  # buffer: its entry
         return TrainingState(
             config=self.config.to_dict(),
             architecture=self.agent.policy_net.architecture(),
             agent=self.agent.state_dict(),
-            buffer=self.buffer.state_dict() if self.config.checkpoint_buffer else None,
+            buffer=buffer,
             torch_rng=torch.get_rng_state(),
             env_rngs=[shapesort_env(env).get_rng_state() for env in self.envs],
             episode=self.episode,
@@ -230,10 +232,11 @@ class TrainingRun:
         )
 
     def checkpoint(self) -> None:
-        start = time.perf_counter()
-        write_checkpoint(self.folder, self.state(), rotate=self._rotate)
-        self._rotate = True
-        self._checkpointed_at = time.perf_counter()
+        start = time.perf_counter()  # the new transitions first: a checkpoint names only what is on disk
+        buffer = self.segments.save(self.buffer) if self.config.checkpoint_buffer else None
+        write_checkpoint(self.folder, self.state(buffer), rotate=self._rotate)
+        self.segments.committed(with_buffer=buffer is not None)
+        self._rotate, self._checkpointed_at = True, time.perf_counter()
         self._write_seconds = self._checkpointed_at - start
 
     def final_greedy(self) -> tuple[float, float]:
