@@ -122,4 +122,7 @@ def _progress(total: int, reused: int) -> Any:
         def on_trial_error(self, iteration: int, trials: list, trial: Any, **info: Any) -> None:
             self.on_trial_complete(iteration, trials, trial)
 
+        def on_trial_recover(self, iteration: int, trials: list, trial: Any, **info: Any) -> None:
+            self.running -= 1  # failed, to be started again (and counted again when it starts)
+
     return Progress()
