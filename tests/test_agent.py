@@ -97,6 +97,11 @@ def test_double_dqn_target_by_hand():
     # not its own max (7). Terminated: no bootstrap. Truncated: bootstrap as usual.
     expected = [1 + 0.9 * 2, -10.0, 10 + 0.9 * 2, 0 + 0.729 * 2]
     np.testing.assert_allclose(agent.td_targets(batch).numpy(), expected, rtol=1e-6)
+    # DQN (--no-double): the target net's own max, 7, whatever the policy net prefers
+    agent.double = False
+    np.testing.assert_allclose(
+        agent.td_targets(batch).numpy(), [1 + 0.9 * 7, -10.0, 10 + 0.9 * 7, 0.729 * 7], rtol=1e-6
+    )
 
 
 def test_a_truncated_transition_is_bootstrapped_through_and_a_terminal_one_is_not():

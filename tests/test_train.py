@@ -234,3 +234,25 @@ def test_update_every_spaces_the_updates_out(tmp_path, tiny):
     updates = [read_checkpoint(f / "checkpoint.pt").agent["updates"] for f in (tmp_path / "one", tmp_path / "three")]
     assert every_step.env_steps > 16 and updates[0] > 2 * updates[1] > 0
     assert abs(updates[1] - (every_third.env_steps - 16) / 3) <= 1
+
+
+def test_metrics_rows_measure_the_greedy_network_against_q_star_where_it_is_exact(tmp_path, tiny, monkeypatch):
+    measured = []
+    real = run_mod.value_accuracy
+    monkeypatch.setattr(run_mod, "value_accuracy", lambda *a, **k: measured.append(real(*a, **k)) or measured[-1])
+
+    def rows(folder):
+        with open(folder / "metrics.csv", newline="") as fh:
+            return list(csv.DictReader(fh))
+
+    names = ("q_bias", "q_abs_error", "argmax_agreement")
+    # a round that crosses a multiple of 82 env steps measures (v0's 'auto'); the others leave them blank
+    result = train(tiny(tmp_path / "v0", episodes=6))
+    logged = rows(tmp_path / "v0")
+    got = [tuple(float(r[name]) for name in names) for r in logged if r["q_bias"] != ""]
+    assert got == [tuple(round(x, 6) for x in m) for m in measured] and 0 < len(got) <= result.env_steps // 82
+    steps = [0] + [int(r["env_steps"]) for r in logged]
+    assert [r["q_bias"] != "" for r in logged] == [a // 82 < b // 82 for a, b in zip(steps, steps[1:])]
+    for folder, kw in (("never", {"values_every": 0}), ("uncut", {"trial_end_terminal": False})):
+        train(tiny(tmp_path / folder, episodes=2, **kw))
+        assert all(r["q_bias"] == r["q_abs_error"] == r["argmax_agreement"] == "" for r in rows(tmp_path / folder))

@@ -185,7 +185,7 @@ def test_a_gamma_too_short_for_the_env_gets_a_warning_and_auto_none(tmp_path, ti
 def test_metrics_has_an_accuracy_column_for_each_attribute_beyond_shape_and_color(tmp_path, tiny, monkeypatch):
     import csv
 
-    from shapesort.training.log import METRICS_COLUMNS, RunLog
+    from shapesort.training.log import METRICS_COLUMNS, VALUE_COLUMNS, RunLog
 
     infos: list[dict] = []
     write_round = RunLog.write_round
@@ -198,7 +198,9 @@ def test_metrics_has_an_accuracy_column_for_each_attribute_beyond_shape_and_colo
     header = list(rows[0])
     at = header.index("color_accuracy")
     assert header[at + 1 : at + 3] == ["size_accuracy", "texture_accuracy"]
-    assert [c for c in header if c not in ("size_accuracy", "texture_accuracy")] == list(METRICS_COLUMNS)
+    assert [c for c in header if c not in ("size_accuracy", "texture_accuracy", *VALUE_COLUMNS)] == list(
+        METRICS_COLUMNS
+    )
     assert len(rows) == len(infos) == 6
     for row, info in zip(rows, infos):
         for attribute in ("shape", "color", "size", "texture"):
@@ -215,11 +217,12 @@ def test_metrics_has_an_accuracy_column_for_each_attribute_beyond_shape_and_colo
     assert all(len(r) == len(METRICS_COLUMNS) for r in table)
 
 
-def test_v0s_metrics_columns_are_unchanged(tmp_path, tiny):
-    from shapesort.training.log import METRICS_COLUMNS
+def test_v0s_metrics_columns_keep_their_order_and_add_the_value_error_before_the_time(tmp_path, tiny):
+    from shapesort.training.log import METRICS_COLUMNS, VALUE_COLUMNS
 
     train(tiny(tmp_path, episodes=1))
-    assert (tmp_path / "metrics.csv").read_text().splitlines()[0] == ",".join(METRICS_COLUMNS)
+    header = (tmp_path / "metrics.csv").read_text().splitlines()[0].split(",")
+    assert header == [*METRICS_COLUMNS[:-1], *VALUE_COLUMNS, "time"]
 
 
 def test_a_resumed_curriculum_run_stops_only_on_returns_at_its_top_level(tmp_path, tiny):

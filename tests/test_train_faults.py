@@ -175,7 +175,7 @@ def test_a_read_only_folder_is_a_clear_error_and_nothing_is_written(tmp_path, ti
 
 
 def test_a_checkpoint_waits_nine_times_its_last_write_so_writes_take_at_most_a_tenth():
-    from shapesort.training.run import TRAINING_PER_WRITE, checkpoint_due
+    from shapesort.training.interrupts import TRAINING_PER_WRITE, checkpoint_due
 
     assert TRAINING_PER_WRITE == 9.0
     assert checkpoint_due(10.0, 0.05, 10.0)  # a vector buffer's write: the interval decides

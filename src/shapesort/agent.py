@@ -34,18 +34,29 @@ __all__ = [
     "QNetwork",
     "argmax_actions",
     "build_network",
+    "q_values",
     "resolve_device",
 ]
 
 
 @torch.no_grad()
-def argmax_actions(net: nn.Module, obs: np.ndarray, device: torch.device) -> np.ndarray:
-    """The argmax action of ``net`` for each observation of ``obs``, a batch or a single one
-    (vectors as float32; frames stay uint8 and the network scales them on the device)."""
+def _forward(net: nn.Module, obs: np.ndarray, device: torch.device) -> torch.Tensor:
+    """``net`` on ``obs``, a batch or a single observation (vectors as float32; frames stay
+    uint8 and the network scales them on the device)."""
     obs = np.asarray(obs)
     shape = tuple(getattr(net, "obs_shape", (obs.shape[-1],)))
     x = torch.as_tensor(obs if obs.dtype == np.uint8 else obs.astype(np.float32, copy=False), device=device)
-    return net(x.reshape(-1, *shape)).argmax(dim=1).cpu().numpy()
+    return net(x.reshape(-1, *shape))
+
+
+def argmax_actions(net: nn.Module, obs: np.ndarray, device: torch.device) -> np.ndarray:
+    """The argmax action of ``net`` for each observation of ``obs``."""
+    return _forward(net, obs, device).argmax(dim=1).cpu().numpy()
+
+
+def q_values(net: nn.Module, obs: np.ndarray, device: torch.device) -> np.ndarray:
+    """``(batch, n_actions)``: the action values of ``net`` for each observation of ``obs``."""
+    return _forward(net, obs, device).cpu().numpy().astype(np.float64)
 
 
 def _adam(params: Iterable[nn.Parameter], lr: float) -> torch.optim.Optimizer:
@@ -108,6 +119,9 @@ class DoubleDQNAgent:
             by ``eps_decay`` after every episode, down to ``eps_min`` (paper: 1.0, 0.98,
             0.05). A faster decay exploits sooner and risks settling on a poor policy.
         grad_clip: max gradient norm, or None for no clipping (paper: none).
+        double: Double DQN targets, in which the policy net picks the next action and the
+            target net values it (the paper; van Hasselt, Guez and Silver, 2016). ``False``
+            bootstraps from the target net's own max, as DQN does (Mnih et al., 2015).
         device: ``torch.device`` for both networks.
         seed: seeds the exploration Generator (the networks draw from torch's global
             generator, which the trainer seeds once).
@@ -127,6 +141,7 @@ class DoubleDQNAgent:
         eps_decay: float = 0.98,
         eps_min: float = 0.05,
         grad_clip: float | None = None,
+        double: bool = True,
         device: torch.device | str = "cpu",
         seed: int | None = None,
         autograd: bool = False,
@@ -139,7 +154,7 @@ class DoubleDQNAgent:
         self.loss_name = loss
         self.eps_decay, self.eps_min = eps_decay, eps_min
         self.epsilon = eps_start
-        self.grad_clip = grad_clip
+        self.grad_clip, self.double = grad_clip, double
         arch = architecture(**network)
         self.n_actions = arch["n_actions"]
         self.policy_net, self.target_net = build_network(arch), build_network(arch)
@@ -150,7 +165,7 @@ class DoubleDQNAgent:
         self.optimizer = _adam(self.policy_net.parameters(), lr)
         self.manual_update: ManualUpdate | None = None
         if not autograd and supports(self.policy_net, self.optimizer, grad_clip):
-            self.manual_update = ManualUpdate(self.policy_net, self.target_net, self.optimizer, loss)
+            self.manual_update = ManualUpdate(self.policy_net, self.target_net, self.optimizer, loss, double=double)
         self.rng = np.random.default_rng(seed)
         self.updates = 0
         self.last_td_errors = np.zeros(0, dtype=np.float32)  # of the last weighted update
@@ -170,6 +185,10 @@ class DoubleDQNAgent:
     def greedy_actions(self, obs: np.ndarray) -> np.ndarray:
         """The argmax action for each row of ``obs`` (a (B, obs_dim) or (obs_dim,) array)."""
         return argmax_actions(self.policy_net, obs, self.device)
+
+    def q_values(self, obs: np.ndarray) -> np.ndarray:
+        """``(batch, n_actions)``: the policy net's action values for each row of ``obs``."""
+        return q_values(self.policy_net, obs, self.device)
 
     def greedy_action(self, obs: np.ndarray) -> int:
         """The argmax action for one observation."""
@@ -211,13 +230,18 @@ class DoubleDQNAgent:
 
     # ------------------------------------------------------------------ learning
     def td_targets(self, batch: Batch) -> torch.Tensor:
-        """Double DQN targets ``r + discount * (1 - terminated) * Q_target(s', argmax_a Q_policy(s', a))``.
+        """Double DQN targets ``r + discount * (1 - terminated) * Q_target(s', argmax_a Q_policy(s', a))``;
+        without ``double``, DQN's ``r + discount * (1 - terminated) * max_a Q_target(s', a)``.
 
         ``truncated`` plays no part: a time-limit cut is bootstrapped through.
         """
         with torch.no_grad():
-            next_actions = self.policy_net(batch.next_obs).argmax(dim=1, keepdim=True)
-            next_q = self.target_net(batch.next_obs).gather(1, next_actions).squeeze(1)
+            target_q = self.target_net(batch.next_obs)
+            if self.double:
+                next_actions = self.policy_net(batch.next_obs).argmax(dim=1, keepdim=True)
+                next_q = target_q.gather(1, next_actions).squeeze(1)
+            else:
+                next_q = target_q.max(dim=1).values
             return batch.rewards + batch.discounts * (1.0 - batch.terminated) * next_q
 
     def update(self, batch: Batch, weights: torch.Tensor | None = None) -> float:
@@ -286,3 +310,7 @@ class GreedyPolicy:
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         return argmax_actions(self.net, obs, self.device)
+
+    def q_values(self, obs: np.ndarray) -> np.ndarray:
+        """``(batch, n_actions)``: the network's action values, as float64."""
+        return q_values(self.net, obs, self.device)

@@ -17,12 +17,12 @@ import gymnasium as gym
 import numpy as np
 
 from shapesort.env import ShapeSortEnv
-from shapesort.errors import CheckpointError, one_line
+from shapesort.errors import CheckpointError, ConfigError, one_line
 from shapesort.files.checkpoint import BEST_NAME, CHECKPOINT_NAME, MODEL_NAME, ModelFile, read_model
 from shapesort.registration import make_env, shapesort_env
 from shapesort.rules.spec import DEFAULT_EVAL_SEED, DEFAULT_TRIALS, ENV_ID, VARIANTS
-from shapesort.training.config import PLAY_OWN_ENV_KWARGS, check_env_kwargs
-from shapesort.training.trial_table import Policy
+from shapesort.training.config import BEFORE_THE_FIELD, PLAY_OWN_ENV_KWARGS, TrainConfig, check_env_kwargs
+from shapesort.training.trial_table import Policy, ValueAccuracy, value_accuracy
 
 if TYPE_CHECKING:
     from shapesort.agent import GreedyPolicy
@@ -225,6 +225,22 @@ def load_policy(
         raise CheckpointError(f"{path}: does not hold a matching Q-network ({one_line(err)})") from None
     _check_spaces(path, net, model, env_id, env_kwargs)
     return GreedyPolicy(net, device), model
+
+
+def model_values(
+    q_values: Callable[[np.ndarray], np.ndarray], model: ModelFile, env_id: str, env_kwargs: dict[str, Any]
+) -> ValueAccuracy | None:
+    """The model's action values against the exact optimum Q* of ``env_id`` with ``env_kwargs``,
+    at the gamma it was trained with; None where no Q* is exact: a queue, continuous actions,
+    or a model trained without the trial cut (its values then bootstrap across trials, which
+    an observation cannot tell apart)."""
+    try:
+        config = TrainConfig(**{**BEFORE_THE_FIELD, **model.config, "env": env_id, "env_kwargs": env_kwargs})
+    except (TypeError, ConfigError):  # an old or foreign config: no gamma to measure against
+        return None
+    if not config.trial_end_terminal or config.task.queue or {**VARIANTS[env_id], **env_kwargs}.get("continuous"):
+        return None
+    return value_accuracy(q_values, env_id, env_kwargs, config.discount)
 
 
 def model_env(model: ModelFile) -> tuple[str, dict[str, Any], int]:

@@ -1,6 +1,7 @@
 """The six commands and ``python -m shapesort``: exit codes, one-line errors, what goes to
 stdout (results, and with --json exactly one JSON object) and what goes to stderr."""
 
+import csv
 import gc
 import json
 import shutil
@@ -19,7 +20,7 @@ from shapesort.cli import play as play_cli
 from shapesort.cli import plot as plot_cli
 from shapesort.cli import sweep as sweep_cli
 from shapesort.cli import train as train_cli
-from shapesort.train import TrainResult
+from shapesort.train import TrainResult, train
 
 JSON_KEYS = {"episodes", "mean_return", "std_return", "shape_accuracy", "color_accuracy",
              "both_correct_rate", "mean_steps_per_trial", "truncated_episodes"}  # fmt: skip
@@ -184,6 +185,23 @@ def test_eval_json_on_a_saved_model(save_model, tmp_path, capfd):
     data = one_json_object(capfd.readouterr().out)
     assert set(data) >= JSON_KEYS and data["episodes"] == 3
     assert data["model"] == str(path) and data["seed"] == 1_000_003
+
+
+def test_eval_json_measures_the_model_against_q_star_where_it_is_exact(run_copy, save_model, tmp_path, tiny, capfd):
+    assert eval_cli.main(["--model", str(run_copy / "model.pt"), "--episodes", "1", "--json"]) == 0
+    data = one_json_object(capfd.readouterr().out)
+    with open(run_copy / "metrics.csv", newline="") as fh:
+        last = list(csv.DictReader(fh))[-1]
+    # model.pt holds the weights that the run's last greedy evaluation measured
+    for name in ("q_bias", "q_abs_error", "argmax_agreement"):
+        assert data[name] == pytest.approx(float(last[name]), abs=1e-6)
+    assert 0 <= data["argmax_agreement"] <= 1 and data["q_abs_error"] > 0
+    # no exact Q*: a model trained without the trial cut, and a queue's
+    uncut = save_model(tmp_path / "uncut.pt", config={"trial_end_terminal": False})
+    train(tiny(tmp_path / "queue", env="shapesort/ShapeSortQueue-v0", trials=1, episodes=1))
+    for path in (uncut, tmp_path / "queue" / "model.pt"):
+        assert eval_cli.main(["--model", str(path), "--episodes", "1", "--json"]) == 0
+        assert not {"q_bias", "q_abs_error", "argmax_agreement"} & set(one_json_object(capfd.readouterr().out))
 
 
 def test_eval_json_with_a_recording_is_still_one_object(run_copy, tmp_path, capfd):

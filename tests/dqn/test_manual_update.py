@@ -23,17 +23,17 @@ def random_batch(generator: torch.Generator, size: int) -> Batch:
 
 
 def twin_agents(
-    loss: str, hidden: int = 256, dueling: bool = False, fourier: int = 0
+    loss: str, hidden: int = 256, dueling: bool = False, fourier: int = 0, double: bool = True
 ) -> tuple[DoubleDQNAgent, DoubleDQNAgent]:
     """An autograd agent and a manual-update agent with the same nets (the target net apart)."""
     torch.manual_seed(0)
     # with Fourier features, of two inputs as the trainer encodes a task's scalars
     nets = {"hidden": hidden, "dueling": dueling, "fourier": fourier, "fourier_inputs": (0, 9) if fourier else None}
-    reference = DoubleDQNAgent(loss=loss, gamma=0.9, **nets, seed=0, autograd=True)
+    reference = DoubleDQNAgent(loss=loss, gamma=0.9, **nets, seed=0, autograd=True, double=double)
     with torch.no_grad():
         for p in reference.target_net.parameters():
             p.add_(torch.randn_like(p) * 0.05)
-    manual = DoubleDQNAgent(loss=loss, gamma=0.9, **nets, seed=0)
+    manual = DoubleDQNAgent(loss=loss, gamma=0.9, **nets, seed=0, double=double)
     manual.policy_net.load_state_dict(reference.policy_net.state_dict())
     manual.target_net.load_state_dict(reference.target_net.state_dict())
     return reference, manual
@@ -60,6 +60,20 @@ def test_gradients_and_losses_match_autograd_on_random_batches(loss, size, hidde
         for a, b in zip(reference.policy_net.parameters(), manual.policy_net.parameters()):
             torch.testing.assert_close(b, a, rtol=1e-4, atol=1e-5)
     assert manual.updates == reference.updates == 4
+
+
+@pytest.mark.parametrize("dueling", [False, True])
+def test_dqns_target_matches_autograd_and_differs_from_double_dqns(dueling):
+    (reference, manual), (double, _) = (
+        twin_agents("mse", dueling=dueling, double=False),
+        twin_agents("mse", dueling=dueling),
+    )
+    generator = torch.Generator().manual_seed(3)
+    batch = random_batch(generator, 64)
+    assert not torch.allclose(reference.td_targets(batch), double.td_targets(batch))  # the max differs
+    assert manual.update(batch) == pytest.approx(reference.update(batch), rel=1e-5)
+    for param, grad in zip(reference.policy_net.parameters(), manual.manual_update.grads):
+        torch.testing.assert_close(grad, param.grad, rtol=1e-4, atol=1e-6)
 
 
 def test_the_optimizer_state_is_adams_own_and_loads_either_way():

@@ -14,7 +14,7 @@ LEARNER = {
     "seed", "trials", "preset", "num_envs", "lr", "lr_end_factor", "lr_decay_steps", "lr_tail_factor",
     "lr_tail_steps", "gamma", "hidden",
     "batch_size", "buffer_size", "eps_start",
-    "eps_decay", "eps_min", "target_sync_episodes", "target_sync_steps", "n_step", "updates_per_step",
+    "eps_decay", "eps_min", "target_sync_episodes", "target_sync_steps", "double", "n_step", "updates_per_step",
     "learning_starts", "loss", "trial_end_terminal", "update_every",
     "fourier", "dueling", "per", "per_alpha", "per_beta_start", "per_beta_steps", "per_eps",
 }  # fmt: skip

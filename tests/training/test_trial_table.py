@@ -5,7 +5,16 @@ import pytest
 
 from shapesort.evaluate import evaluate
 from shapesort.rules.baselines import oracle_policy
-from shapesort.training.trial_table import TrialTable, greedy_trial_table
+from shapesort.rules.discounting import trial_q_values
+from shapesort.rules.task import task_of
+from shapesort.training.trial_table import (
+    TrialTable,
+    ValueAccuracy,
+    _walked_observations,
+    greedy_trial_table,
+    trial_observations,
+    value_accuracy,
+)
 
 
 def test_the_oracles_table_is_solved():
@@ -110,3 +119,66 @@ def test_the_rules_table_shows_the_policy_what_the_envs_would_and_scores_the_sam
             assert np.array_equal(getattr(rules, name), getattr(played, name)), name
         assert rules.trial_best == played.trial_best
     assert tt.greedy_trial_table(policies[0], kwargs, level).solved  # the oracle, by the path the trainer takes
+
+
+# ---------------------------------------------------------------- values against Q*
+EXACT_IDS = [
+    "shapesort/ShapeSort-v0",
+    "shapesort/ShapeSortSize-v0",
+    "shapesort/ShapeSort6-v0",
+    "shapesort/ShapeSortPixels-v0",
+]
+
+
+def q_star_function(env_id, gamma, offset=0.0):
+    """A Q-function that answers Q* (plus ``offset``) for the observation of each trial state."""
+    from shapesort.rules.spec import VARIANTS
+
+    kwargs = dict(VARIANTS[env_id])
+    q_star = trial_q_values(task_of(env_id, kwargs), gamma).reshape(-1, 3)
+    index = {obs.tobytes(): i for i, obs in enumerate(trial_observations(kwargs))}
+    assert len(index) == len(q_star)  # every state looks different
+    return lambda batch: np.stack([q_star[index[obs.tobytes()]] for obs in batch]) + offset
+
+
+@pytest.mark.parametrize("env_id", EXACT_IDS)
+def test_q_star_itself_has_no_bias_no_error_and_always_agrees(env_id):
+    assert value_accuracy(q_star_function(env_id, 0.9), env_id, {}, 0.9) == ValueAccuracy(0.0, 0.0, 1.0)
+
+
+def test_q_star_plus_an_offset_is_biased_by_it_and_still_agrees():
+    figures = value_accuracy(
+        q_star_function("shapesort/ShapeSort-v0", 0.95, offset=2.5), "shapesort/ShapeSort-v0", {}, 0.95
+    )
+    assert figures.q_bias == pytest.approx(2.5) and figures.q_abs_error == pytest.approx(2.5)
+    assert figures.argmax_agreement == 1.0
+
+
+def test_a_policy_that_always_drops_agrees_where_dropping_is_optimal():
+    env_id, gamma = "shapesort/ShapeSort-v0", 0.9
+    q_star = trial_q_values(task_of(env_id, {}), gamma)
+    exact = q_star_function(env_id, gamma)
+
+    def drops(batch):  # Q*, but with the drop made the best action everywhere
+        q = exact(batch)
+        q[:, 2] = q.max(axis=1) + 1.0
+        return q
+
+    figures = value_accuracy(drops, env_id, {}, gamma)
+    v_star = q_star.max(axis=-1)
+    dropping_is_optimal = q_star[..., 2] >= v_star - 1e-9
+    assert figures.argmax_agreement == pytest.approx(dropping_is_optimal.mean())
+    assert 0 < figures.argmax_agreement < 1
+    assert figures.q_bias == pytest.approx(1.0)  # the drop is one above the best everywhere
+    assert figures.q_abs_error == pytest.approx((v_star + 1.0 - q_star[..., 2]).mean() / 3)
+
+
+@pytest.mark.parametrize("kwargs", [{}, {"attributes": ["shape", "color", "size"]}, {"n_bins": 5}])
+def test_the_vector_states_built_from_the_rules_are_what_an_env_shows(kwargs):
+    assert np.array_equal(trial_observations(kwargs), _walked_observations(kwargs, None))
+    assert np.array_equal(trial_observations(kwargs, 1), _walked_observations(kwargs, 1))
+
+
+def test_no_exact_values_with_a_queue():
+    with pytest.raises(ValueError, match="queue"):
+        value_accuracy(lambda batch: np.zeros((len(batch), 3)), "shapesort/ShapeSortQueue-v0", {}, 0.9)

@@ -79,7 +79,7 @@ def format_report(metrics: EvalMetrics, model: Path | str, env_id: str = ENV_ID)
 
 def _evaluate(opts: EvalOptions) -> int:
     with collector_paused():
-        from shapesort.evaluate import evaluate, find_model, load_policy, model_env
+        from shapesort.evaluate import evaluate, find_model, load_policy, model_env, model_values
         from shapesort.tools.recording import check_recording, write_video
 
     model, note = find_model(opts.model if opts.model is not None else Path("checkpoints"))
@@ -121,9 +121,11 @@ def _evaluate(opts: EvalOptions) -> int:
                 f"{len(frames)} frames: {opts.record}"
             )
     if opts.json:
+        values = model_values(policy.q_values, model_file, env_id, env_kwargs)
         print_json(
             {
                 **metrics.summary(),
+                **({} if values is None else values._asdict()),
                 "model": str(model),
                 "seed": opts.seed,
                 "env": env_id,

@@ -56,7 +56,16 @@ def supports(net: nn.Module, optimizer: torch.optim.Optimizer, grad_clip: float 
 class ManualUpdate:
     """One Double DQN step on a policy net, without autograd; ``__call__`` returns the loss."""
 
-    def __init__(self, policy_net: nn.Module, target_net: nn.Module, optimizer: torch.optim.Optimizer, loss: str):
+    def __init__(
+        self,
+        policy_net: nn.Module,
+        target_net: nn.Module,
+        optimizer: torch.optim.Optimizer,
+        loss: str,
+        *,
+        double: bool = True,
+    ):
+        self.double = double  # False: DQN's target, the target net's own max
         self.loss = loss
         self.optimizer = optimizer
         # a fixed input encoding (FourierFeatures) runs before the first layer, outside the backward
@@ -181,7 +190,7 @@ class ManualUpdate:
         torch.relu_(torch.addmm(c2, t1, v2t, out=t2))
         torch.addmm(c3, t2, v3t, out=tq)
         # ---- Double DQN target: the policy net picks the next action, the target net values it
-        next_q = tq.gather(1, ws["q_next"].argmax(dim=1, keepdim=True)).squeeze(1)
+        next_q = tq.gather(1, ws["q_next"].argmax(dim=1, keepdim=True)).squeeze(1) if self.double else tq.amax(dim=1)
         targets = torch.addcmul(rewards, discounts.masked_fill(terminated.bool(), 0.0), next_q)
         taken = actions.unsqueeze(1)
         error = ws["q_obs"].gather(1, taken).squeeze(1).sub_(targets)

@@ -62,6 +62,10 @@ AUTO_FRAME_BUFFER = 50_000
 AUTO_FOURIER: tuple[int, int] = (4, 8)
 
 
+#: ``values_every='auto'``: trial states per env step between measurements (16 cost a tenth of an env step's updates).
+VALUE_STATES_PER_ENV_STEP = 16
+
+
 def auto_buffer_size(frames: bool) -> int:
     """The replay capacity that ``buffer_size='auto'`` gives frames, or vectors."""
     return AUTO_FRAME_BUFFER if frames else AUTO_VECTOR_BUFFER
@@ -111,6 +115,11 @@ class TrainConfig:
     """default (solves the task) or paper (the seed paper's exact values)"""
     eval_every: int = setting(1, int, at_least(1))
     """greedy evaluation every this many episodes"""
+    values_every: int | str = setting("auto", int, at_least(0), words=("auto",), metavar="N")
+    """measure the greedy network against the exact optimal values Q* (metrics.csv's q_bias,
+    q_abs_error, argmax_agreement) at the first greedy evaluation after every N env steps (0:
+    never; 'auto': a trial's states / 16, near a tenth of the updates' cost: every round in v0,
+    every 2,624 env steps in Texture); not with a queue, nor without the trial cut (no exact Q*)"""
     stop_at_return: float | str | None = setting("best", float, optional=True, metavar="R", words=("best",))
     """stop once the greedy return reaches this, capped at the env's best ('best': the best, 150
     in v0; 'none' trains all episodes)"""
@@ -185,7 +194,10 @@ class TrainConfig:
     """copy the policy net to the target net every N episodes (0: off)"""
     target_sync_steps: int = setting(100, int, at_least(0), fixed=True)
     """copy the policy net to the target net every N env steps (0: off); more often spreads
-    values along the move chain faster, less often is steadier"""
+    values along the move chain faster, less often is steadier (1: no target network)"""
+    double: bool = setting(True, bool, fixed=True)
+    """Double DQN targets, the policy net's next action valued by the target net (the paper; van
+    Hasselt et al., 2016); --no-double: the target net's own max, as DQN (Mnih et al., 2015)"""
     n_step: int = setting(1, int, at_least(1), fixed=True)
     """steps per bootstrapped return; more spreads rewards back faster but adds bias from
     exploratory moves (no off-policy correction), which lasts as long as the buffer keeps them:
@@ -278,6 +290,17 @@ class TrainConfig:
         """The Fourier frequencies of the network's inputs: ``fourier``, with 'auto' worked out for the env."""
         return int(resolve_auto("fourier", self.fourier, self.task))
 
+    @property
+    def values_interval(self) -> int:
+        """The env steps between value measurements: ``values_every``, 'auto' worked out for the
+        env's trial states; 0: none (also where no Q* is exact)."""
+        task = self.task
+        if not self.trial_end_terminal or task.queue:
+            return 0
+        if self.values_every == "auto":
+            return -(-task.stages * task.n_objects * len(task.grid_bins) // VALUE_STATES_PER_ENV_STEP)
+        return int(self.values_every)
+
     def replay_capacity(self, obs_shape: tuple[int, ...]) -> int:
         """The replay buffer's capacity: ``buffer_size``, with 'auto' worked out for the observation."""
         return auto_buffer_size(len(obs_shape) == 3) if self.buffer_size == "auto" else int(self.buffer_size)
@@ -289,9 +312,9 @@ class TrainConfig:
 #: The fields a resumed run may not change (those marked ``fixed``).
 FIXED_ON_RESUME: tuple[str, ...] = tuple(f.name for f in fields(TrainConfig) if f.metadata["fixed"])
 
-#: Learner fields added after 0.1.0 whose default is not how a run behaved before them: the
-#: value a checkpoint or config file written without the field was trained with.
-BEFORE_THE_FIELD: dict[str, Any] = {"lr_end_factor": 1.0, "fourier": 0, "lr_tail_factor": 1.0, "update_every": 1}
+#: Learner fields added after 0.1.0: the value a checkpoint or config file written without the
+#: field was trained with (for most, not the field's default).
+BEFORE_THE_FIELD: dict[str, Any] = dict(lr_end_factor=1.0, fourier=0, lr_tail_factor=1.0, update_every=1, double=True)
 
 
 #: Env kwargs that a training config sets through its own fields (kwarg: flag).

@@ -1,4 +1,5 @@
-"""Ctrl-C and SIGTERM during training: the run finishes its round and checkpoints, never mid-write."""
+"""When a run checkpoints: every few seconds of training, and on Ctrl-C or SIGTERM, after which
+the run finishes its round and checkpoints, never mid-write."""
 
 from __future__ import annotations
 
@@ -6,6 +7,17 @@ import os
 import signal
 from types import FrameType
 from typing import Any
+
+#: Training seconds between checkpoints, at least, per second the last checkpoint took to
+#: write: writes then take at most a tenth of a run, however slow the disk.
+TRAINING_PER_WRITE = 9.0
+
+
+def checkpoint_due(since_last: float, last_write: float, interval: float) -> bool:
+    """Whether a checkpoint is due, ``since_last`` seconds of training after the last one ended,
+    which took ``last_write`` seconds: every ``interval`` seconds (0: every round), and no
+    sooner than ``TRAINING_PER_WRITE`` times the last write."""
+    return since_last >= interval and (interval == 0 or since_last >= TRAINING_PER_WRITE * last_write)
 
 
 class StopFlag:

@@ -16,6 +16,7 @@ import numpy as np
 
 if TYPE_CHECKING:
     from shapesort.training.config import TrainConfig
+    from shapesort.training.trial_table import ValueAccuracy
 
 METRICS_NAME = "metrics.csv"
 #: One row per episode. ``return``, the accuracies, ``steps`` and ``truncated`` (1 when the time
@@ -29,6 +30,9 @@ METRICS_NAME = "metrics.csv"
 #: color adds one ``<attribute>_accuracy`` column for each, after ``color_accuracy``. A
 #: curriculum run adds ``level``, after ``greedy_steps``: the level its greedy evaluation was
 #: played at. Only rows at the top level measure the whole task (:func:`first_reaching`).
+#: ``q_bias``, ``q_abs_error`` and ``argmax_agreement`` come next: the greedy evaluation's
+#: network against the exact optimal values (:class:`~shapesort.training.trial_table.ValueAccuracy`),
+#: blank where none is exact (a queue, or a run without the trial cut).
 METRICS_COLUMNS = (
     "episode",
     "env_steps",
@@ -51,15 +55,18 @@ def print_to_stderr(message: str) -> None:
     print(message, file=sys.stderr)
 
 
-def metrics_columns(extra_attributes: Sequence[str], *, level: bool = False) -> tuple[str, ...]:
+#: The value error columns, after the greedy evaluation's.
+VALUE_COLUMNS = ("q_bias", "q_abs_error", "argmax_agreement")
+
+
+def metrics_columns(extra_attributes: Sequence[str], *, level: bool = False, values: bool = True) -> tuple[str, ...]:
     """metrics.csv's header: v0's columns, an accuracy for each attribute sorted by beyond
-    shape and color, and with ``level`` (a curriculum run) the greedy evaluation's level."""
+    shape and color, with ``level`` (a curriculum run) the greedy evaluation's level, and with
+    ``values`` its value error (a run begun before those columns goes on without them)."""
     at = METRICS_COLUMNS.index("color_accuracy") + 1
     columns = METRICS_COLUMNS[:at] + tuple(f"{a}_accuracy" for a in extra_attributes) + METRICS_COLUMNS[at:]
-    if level:
-        at = columns.index("greedy_steps") + 1
-        columns = (*columns[:at], "level", *columns[at:])
-    return columns
+    at = columns.index("greedy_steps") + 1
+    return (*columns[:at], *(["level"] if level else []), *(VALUE_COLUMNS if values else ()), *columns[at:])
 
 
 class EpisodeRecord(NamedTuple):
@@ -86,6 +93,7 @@ class RoundSummary(NamedTuple):
     elapsed: float  # training seconds so far, over every call
     seconds: float  # this round's wall time
     greedy_level: int | None = None  # the curriculum level the greedy evaluation played
+    values: ValueAccuracy | None = None  # its network against Q*, where Q* is exact
 
 
 class RunLog:
@@ -115,13 +123,15 @@ class RunLog:
         if header == METRICS_COLUMNS:
             # a run begun before the per-attribute columns existed goes on in its own layout
             self.columns, self.extra_attributes = METRICS_COLUMNS, []
-        elif header == metrics_columns(self.extra_attributes):
-            self.columns = header  # so does a curriculum run begun before the level column
+        elif header is not None and header in [
+            metrics_columns(self.extra_attributes, level=lv, values=False) for lv in (False, True)
+        ]:
+            self.columns = header  # so does one begun before the value columns, or the level column
         if metrics_rows is None:
             path.unlink(missing_ok=True)
         else:
             _truncate(path, metrics_rows, self.columns)
-        self._level = "level" in self.columns
+
         new = not path.exists()
         self._file = open(path, "a", newline="")
         self._writer = csv.writer(self._file)
@@ -133,31 +143,31 @@ class RunLog:
 
     def write_round(self, summary: RoundSummary) -> None:
         """The round's rows in metrics.csv, flushed before the checkpoint is written."""
-        loss = round(float(np.mean(summary.losses)), 6) if summary.losses else ""
-        greedy = "" if np.isnan(summary.greedy_return) else summary.greedy_return
-        steps = "" if not np.isfinite(summary.greedy_steps) else round(summary.greedy_steps, 4)
-        t = self.trials
+        t, values = self.trials, summary.values
+        shared = {
+            "env_steps": summary.env_steps,
+            "loss": round(float(np.mean(summary.losses)), 6) if summary.losses else "",
+            "greedy_return": "" if np.isnan(summary.greedy_return) else summary.greedy_return,
+            "greedy_steps": "" if not np.isfinite(summary.greedy_steps) else round(summary.greedy_steps, 4),
+            "level": summary.greedy_level if summary.greedy_level is not None else "",
+            **{name: "" if values is None else round(getattr(values, name), 6) for name in VALUE_COLUMNS},
+            "time": round(summary.elapsed, 3),
+        }
         for ep in summary.episodes:
             info = ep.info
-            self._writer.writerow(
-                [
-                    ep.number,
-                    summary.env_steps,
-                    ep.episode_return,
-                    info.get("shape_correct", 0) / t,
-                    info.get("color_correct", 0) / t,
-                    *(info.get(f"{a}_correct", 0) / t for a in self.extra_attributes),
-                    _all_correct(info) / t,
-                    ep.steps,
-                    int(ep.truncated),
-                    round(ep.epsilon, 6),
-                    loss,
-                    greedy,
-                    steps,
-                    *([summary.greedy_level if summary.greedy_level is not None else ""] if self._level else []),
-                    round(summary.elapsed, 3),
-                ]
-            )
+            row = {
+                **shared,
+                "episode": ep.number,
+                "return": ep.episode_return,
+                "shape_accuracy": info.get("shape_correct", 0) / t,
+                "color_accuracy": info.get("color_correct", 0) / t,
+                **{f"{a}_accuracy": info.get(f"{a}_correct", 0) / t for a in self.extra_attributes},
+                "both_correct_rate": _all_correct(info) / t,
+                "steps": ep.steps,
+                "truncated": int(ep.truncated),
+                "epsilon": round(ep.epsilon, 6),
+            }
+            self._writer.writerow([row[name] for name in self.columns])
         self._file.flush()
 
     def show_round(self, summary: RoundSummary) -> None:
@@ -263,6 +273,9 @@ def _log_tensorboard(
         tb.add_scalar("eval/greedy_return", summary.greedy_return, step)
     if np.isfinite(summary.greedy_steps):
         tb.add_scalar("eval/greedy_steps_per_trial", summary.greedy_steps, step)
+    if summary.values is not None:  # the greedy network against Q*
+        for name, value in summary.values._asdict().items():
+            tb.add_scalar(f"eval/{name}", value, step)
     if summary.seconds > 0:
         tb.add_scalar("perf/steps_per_second", sum(ep.steps for ep in summary.episodes) / summary.seconds, step)
 

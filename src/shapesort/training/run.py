@@ -38,20 +38,12 @@ from shapesort.registration import make_env, shapesort_env
 from shapesort.rules.task import SortTask
 from shapesort.training.config import TrainConfig
 from shapesort.training.curriculum import Curriculum
+from shapesort.training.interrupts import checkpoint_due
 from shapesort.training.log import EpisodeRecord, RoundSummary, RunLog, first_reaching, print_to_stderr
-from shapesort.training.trial_table import greedy_score
+from shapesort.training.trial_table import ValueAccuracy, greedy_score, value_accuracy
 
 CONFIG_NAME = "config.json"
-#: Training seconds between checkpoints, at least, per second the last checkpoint took to
-#: write: writes then take at most a tenth of a run, however slow the disk.
-TRAINING_PER_WRITE = 9.0
-
-
-def checkpoint_due(since_last: float, last_write: float, interval: float) -> bool:
-    """Whether a checkpoint is due, ``since_last`` seconds of training after the last one ended,
-    which took ``last_write`` seconds: every ``interval`` seconds (0: every round), and no
-    sooner than ``TRAINING_PER_WRITE`` times the last write."""
-    return since_last >= interval and (interval == 0 or since_last >= TRAINING_PER_WRITE * last_write)
+AGENT_SETTINGS = ("lr", "loss", "eps_start", "eps_decay", "eps_min", "double")  # as DoubleDQNAgent names them
 
 
 def _replay_buffer(config: TrainConfig, obs_shape: tuple[int, ...], seed: int) -> ReplayBuffer:
@@ -87,10 +79,9 @@ class TrainingRun:
         except ValueError as err:
             raise TrainingError(str(err)) from None
         torch.set_num_threads(config.threads)
-        # Subnormal floats (below 1.2e-38) take a slow path on x86 CPUs. Adam's moment estimates
-        # of weights whose gradient is often zero decay into them, and they made a whole run
-        # about 1.6x slower. Flushing them to zero changes no value that learning can see
-        # (torch.set_flush_denormal; a no-op where the CPU lacks the mode).
+        # Subnormal floats (below 1.2e-38) take a slow path on x86 CPUs; Adam's moments of weights
+        # whose gradient is often zero decay into them, which made a run 1.6x slower. Flushing them
+        # changes no value that learning sees (torch.set_flush_denormal; a no-op without the mode).
         torch.set_flush_denormal(True)
         # ---- seeding: one block, every stream derived from config.seed
         torch.manual_seed(config.seed)
@@ -113,7 +104,7 @@ class TrainingRun:
         self.curriculum = Curriculum(self.task.stages, config.curriculum_threshold, 1 if config.curriculum else 0)
         if not config.curriculum:
             self.curriculum.level = self.task.stages
-        learner = {name: getattr(config, name) for name in ("lr", "loss", "eps_start", "eps_decay", "eps_min")}
+        learner = {name: getattr(config, name) for name in AGENT_SETTINGS}
         self.agent = DoubleDQNAgent(
             **learner,
             gamma=config.discount,
@@ -130,17 +121,17 @@ class TrainingRun:
         self.collectors = [
             NStepCollector(self.buffer, n=config.n_step, gamma=config.discount) for _ in range(config.num_envs)
         ]
-        # env 0 resets with the run's seed; the others with seeds spawned from it, so that no
-        # env of one run plays the object stream of an env of another seed (NumPy's
-        # SeedSequence documentation: "spawn" gives independent child streams)
+        # env 0 resets with the run's seed, the others with seeds spawned from it: no env plays
+        # another seed's object stream (NumPy's SeedSequence: "spawn" gives independent streams)
         children = np.random.SeedSequence(config.seed).spawn(config.num_envs)[1:]
         self.env_seeds = [config.seed, *(int(child.generate_state(1)[0]) for child in children)]
         self.target = config.stop_target
         self.episode = self.env_steps = 0
-        self.best_return = -float("inf")
-        self.greedy_return = float("nan")
+        self.best_return, self.greedy_return = -float("inf"), float("nan")
         self.greedy_steps = self.best_steps = float("nan")
         self.greedy_level: int | None = None  # the level the last greedy evaluation played
+        self.values: ValueAccuracy | None = None  # its network against Q*, when measured
+        self.values_every = config.values_interval
         self.solved_episode: int | None = None
         self.solved_env_steps: int | None = None
         self.elapsed_before = 0.0
@@ -364,13 +355,13 @@ class TrainingRun:
                 self.agent.sync_target()
         learning_rate = config.learning_rate(self.env_steps)
         self.agent.set_learning_rate(learning_rate)  # for the next round
+        self.values = None  # measured this round, or blank
         if self.episode // config.eval_every > first // config.eval_every:
-            self._evaluate_greedy()
-        now = (
-            self.env_steps, self.agent.epsilon, learning_rate, losses, self.greedy_return, self.greedy_steps,
-            self.elapsed(),
+            self._evaluate_greedy(self.env_steps - sum(record.steps for record in records))
+        summary = RoundSummary(
+            records, self.env_steps, self.agent.epsilon, learning_rate, losses, self.greedy_return, self.greedy_steps,
+            self.elapsed(), seconds, self.greedy_level, self.values,
         )  # fmt: skip
-        summary = RoundSummary(records, *now, seconds, self.greedy_level)
         assert self.log is not None
         self.log.write_round(summary)  # log, then checkpoint: a resume drops rows it did not see
         since = time.perf_counter() - self._checkpointed_at
@@ -379,12 +370,14 @@ class TrainingRun:
             self.checkpoint()
         self.log.show_round(summary)
 
-    def _evaluate_greedy(self) -> None:
+    def _evaluate_greedy(self, round_start: int) -> None:
         # one trial per possible object decides every greedy episode (trial_table.py)
-        config, level = self.config, self.curriculum.level
+        config, level, every = self.config, self.curriculum.level, self.values_every
         score = greedy_score(self.agent.greedy_actions, config.env, config.env_kwargs, config.trials, level)
         self.greedy_return, self.greedy_steps = score
         self.greedy_level = level
+        if every and self.env_steps // every > round_start // every:  # the same weights against Q*
+            self.values = value_accuracy(self.agent.q_values, config.env, config.env_kwargs, config.discount, level)
         if self.curriculum.advance(self.greedy_return, self.task.best_return(config.trials, level)):
             self._say(
                 f"curriculum: level {self.curriculum.level} of {self.task.stages} from episode {self.episode + 1}"

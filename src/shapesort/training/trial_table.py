@@ -14,11 +14,12 @@ from __future__ import annotations
 import json
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from shapesort.env import ShapeSortEnv
+from shapesort.rules.discounting import trial_q_values
 from shapesort.rules.spec import (
     BOTH_CORRECT_BONUS,
     CORRECT_REWARD,
@@ -27,6 +28,7 @@ from shapesort.rules.spec import (
     ENV_ID,
     LEFT,
     MOVE_PX,
+    RIGHT,
     START_X,
     STEPS_PER_STAGE_LIMIT,
     TRIAL_BEST_RETURN,
@@ -239,3 +241,105 @@ def _sampled_score(policy: Policy, kwargs: dict[str, Any], max_trials: int, leve
             break
     per_trial = float("inf") if active.any() else float(steps.mean() / max_trials)
     return float(returns.mean()), per_trial
+
+
+# --------------------------------------------------------------------------- values against Q*
+class ValueAccuracy(NamedTuple):
+    """A Q-function's action values against the exact optimal ones, Q*, of the task's trials.
+
+    Measured over every state of a trial, (stage, object, x) on the 41-point grid, while the
+    trial's bonus is still open: every drop so far was right, as on every state the optimal
+    policy plays. An observation does not show whether the bonus was lost, so those are the
+    states on which its values can be compared with Q*. Q* is
+    :func:`~shapesort.rules.discounting.trial_q_values`: the run's gamma, with the bootstrap
+    cut at each trial's end (``trial_end_terminal``, the default).
+    """
+
+    q_bias: float  # mean over states of max_a Q(s, a) - V*(s): above 0, the values overestimate
+    q_abs_error: float  # mean over states and actions of |Q(s, a) - Q*(s, a)|
+    argmax_agreement: float  # share of states whose greedy action is an optimal one
+
+
+def value_accuracy(
+    q_values: Callable[[np.ndarray], np.ndarray],
+    env_id: str,
+    env_kwargs: dict[str, Any] | None,
+    gamma: float,
+    level: int | None = None,
+) -> ValueAccuracy:
+    """``q_values`` (a batch of observations -> ``(batch, 3)`` action values) against Q* on
+    ``env_id`` with ``env_kwargs``, at ``gamma``.
+
+    Raises ``ValueError`` where no Q* of an observation is exact: with a queue (the next
+    objects and the start depend on the trials before) or continuous actions.
+    """
+    kwargs = {
+        k: v for k, v in {**VARIANTS[env_id], **(env_kwargs or {})}.items() if k not in ("max_trials", "render_mode")
+    }
+    task = task_of(ENV_ID, kwargs)
+    if task.queue or kwargs.get("continuous"):
+        raise ValueError("no exact optimal values with a queue or continuous actions")
+    q_star = trial_q_values(task, gamma, level)
+    q = np.asarray(q_values(trial_observations(kwargs, level)), dtype=np.float64).reshape(q_star.shape)
+    return compare_values(q, q_star)
+
+
+def compare_values(q: np.ndarray, q_star: np.ndarray) -> ValueAccuracy:
+    """The three figures of ``q`` against ``q_star``, both ``(..., actions)``."""
+    v_star = q_star.max(axis=-1)
+    optimal = q_star >= v_star[..., None] - 1e-9 * np.maximum(1.0, np.abs(v_star[..., None]))  # ties count
+    greedy = np.take_along_axis(optimal, q.argmax(axis=-1)[..., None], axis=-1)
+    return ValueAccuracy(
+        float((q.max(axis=-1) - v_star).mean()), float(np.abs(q - q_star).mean()), float(greedy.mean())
+    )
+
+
+_GRID = WIDTH // MOVE_PX + 1  # the 41 grid points x = 0, 20, ..., 800
+#: The observations of every trial state, for the (kwargs, level) measured last.
+_STATE_CACHE: dict[str, np.ndarray] = {}
+
+
+def trial_observations(env_kwargs: dict[str, Any], level: int | None = None) -> np.ndarray:
+    """``(stages * objects * 41, *obs_shape)``: the observation of each trial state, in
+    :func:`~shapesort.rules.discounting.trial_q_values`'s order (stage, object, x).
+
+    Vector observations are built from the task's rows, as :func:`_table_from_rules` plays
+    them; any other (frames) is what an env shows there: each object is reset into an env,
+    walked over the grid at each stage, and dropped into its right bin to reach the next.
+    """
+    key = json.dumps([env_kwargs, level], sort_keys=True, default=str)
+    if key not in _STATE_CACHE:
+        task = task_of(ENV_ID, env_kwargs)
+        if env_kwargs.get("obs_type", "vector") == "vector":
+            stages = task.level(level)
+            rows = np.repeat(task.stage_rows[:stages, :, None, :], _GRID, axis=2)  # (stages, objects, 41, obs)
+            rows[..., task.x_index] = np.arange(_GRID) * MOVE_PX / WIDTH
+            obs = rows.reshape(-1, rows.shape[-1])
+        else:
+            obs = _walked_observations(env_kwargs, level)
+        _STATE_CACHE.clear()  # one task at a time: frames of Texture's states are large
+        _STATE_CACHE[key] = obs
+    return _STATE_CACHE[key]
+
+
+def _walked_observations(env_kwargs: dict[str, Any], level: int | None) -> np.ndarray:
+    env = ShapeSortEnv(max_trials=1, **{k: v for k, v in env_kwargs.items() if k != "max_trials"}, level=level)
+    task, stages, bins = env.task, env.level, env.task.grid_bins
+    seen = []  # (objects, stages, 41, *obs_shape)
+    for values in task.objects():
+        obs, _ = env.reset(seed=0, options=dict(zip(task.attributes, values)))
+        position, walks = START_X // MOVE_PX, []
+        for stage in range(stages):
+            for _ in range(position):  # to x = 0, then along the grid to the far wall
+                obs = env.step(LEFT)[0]
+            walks.append([obs, *(env.step(RIGHT)[0] for _ in range(_GRID - 1))])
+            position = _GRID - 1
+            if stage + 1 < stages:  # back into the right bin and drop: the next stage, the bonus open
+                target = int(np.flatnonzero(bins == values[stage])[-1])
+                for _ in range(position - target):
+                    env.step(LEFT)
+                obs, position = env.step(DROP)[0], target
+        seen.append(walks)
+    env.close()
+    frames = np.array(seen)
+    return frames.swapaxes(0, 1).reshape(-1, *frames.shape[3:])
