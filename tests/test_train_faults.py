@@ -40,7 +40,7 @@ def test_kill_9_at_random_moments_always_leaves_a_resumable_checkpoint(tmp_path,
         assert logged - done in (0, 1)  # at most the episode in flight is lost
         result = train(tiny(folder, episodes=done + 1, buffer_size=30000, seed=state.config["seed"]))
         assert result.episodes == done + 1
-        assert not list(folder.glob(".tmp-*"))  # stale temp files are cleaned up
+        assert not list(folder.glob("**/.tmp-*"))  # stale temp files are cleaned up, the segments' too
         assert len((folder / "metrics.csv").read_text().splitlines()) == done + 2
 
 

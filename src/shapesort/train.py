@@ -15,6 +15,7 @@ from pathlib import Path
 from shapesort.files.atomic import remove_stale_temp_files
 from shapesort.files.checkpoint import CHECKPOINT_NAME, MODEL_NAME, read_latest_checkpoint, write_model
 from shapesort.files.run_lock import RunLock, prepare_folder
+from shapesort.files.segments import SEGMENTS_DIR
 from shapesort.registration import shapesort_env
 from shapesort.rules.discounting import sorting_gamma, sorting_share
 from shapesort.rules.task import SortTask
@@ -84,7 +85,7 @@ def train(
     start_time = time.perf_counter()
     folder = prepare_folder(Path(config.checkpoint_dir))
     with RunLock(folder):  # held until model.pt is written
-        for stale in remove_stale_temp_files(folder):
+        for stale in remove_stale_temp_files(folder, subfolders=(SEGMENTS_DIR,)):
             log(f"removed a temp file left by an interrupted run: {stale}")
         if config.tensorboard:
             require_tensorboard()

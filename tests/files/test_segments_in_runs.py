@@ -67,8 +67,11 @@ def test_a_run_killed_before_its_checkpoint_named_its_segments_resumes_exactly(t
         for name, shape, dtype in (("obs", (10,), np.float32), ("actions", (), np.int64))
     }
     orphan = write_segment(split / SEGMENTS_DIR, 10**6, rows)["name"]
+    (split / SEGMENTS_DIR / ".tmp-000000000010-000000000020.seg.pt.x").write_bytes(
+        b"half a segment"
+    )  # and one cut short
     train(tiny(split, episodes=5, **kw))
-    assert not (split / SEGMENTS_DIR / orphan).exists()
+    assert not (split / SEGMENTS_DIR / orphan).exists() and not list((split / SEGMENTS_DIR).glob(".tmp-*"))
     assert_same_run(straight, split)
 
 

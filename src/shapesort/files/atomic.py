@@ -73,10 +73,11 @@ def atomic_write(
     _fsync_dir(folder)
 
 
-def remove_stale_temp_files(folder: Path) -> list[Path]:
-    """Delete temp files that a killed run left behind; returns what was removed."""
+def remove_stale_temp_files(folder: Path, subfolders: tuple[str, ...] = ()) -> list[Path]:
+    """Delete temp files that a killed run left behind in ``folder`` and in its ``subfolders``;
+    returns what was removed."""
     removed = []
-    for stale in Path(folder).glob(TMP_PREFIX + "*"):
+    for stale in (p for where in (".", *subfolders) for p in (Path(folder) / where).glob(TMP_PREFIX + "*")):
         try:
             stale.unlink()
             removed.append(stale)
