@@ -119,3 +119,11 @@ def test_rows_that_skip_or_repeat_transitions_are_refused(tmp_path):
         ReplayBuffer(capacity=5, obs_dim=2).load_state_dict(header, [(0, rows), (2, rows)])
     with pytest.raises(ValueError, match="end at transition 2"):
         ReplayBuffer(capacity=5, obs_dim=2).load_state_dict(header, [(0, {k: v[:2] for k, v in rows.items()})])
+
+
+def test_a_segment_whose_rows_are_not_the_ones_its_name_was_hashed_from_is_refused(tmp_path):
+    ref = write_segment(tmp_path, 0, {"obs": np.zeros((5, 3), dtype=np.float32)})
+    other = write_segment(tmp_path, 0, {"obs": np.ones((5, 3), dtype=np.float32)})
+    (tmp_path / other["name"]).replace(tmp_path / ref["name"])  # whole, readable, and the wrong rows
+    with pytest.raises(CheckpointError, match="hashed"):
+        read_segment(tmp_path, {**ref, "bytes": (tmp_path / ref["name"]).stat().st_size})

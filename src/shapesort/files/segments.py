@@ -3,7 +3,7 @@
 A frame buffer is gigabytes, and at each checkpoint most of it was on disk already. So a
 checkpoint does not hold the buffer's rows: each one writes the transitions added since the
 one before as a new **segment** in ``buffer/``, and ``checkpoint.pt`` names the segments that
-hold the rows it needs (:class:`SegmentRef`). A segment is never written twice or changed:
+hold the rows it needs (:class:`SegmentRef`). A segment never changes once written:
 
 - its name is its transitions' numbers and a hash of its rows, so a write can only replace a
   file with the same bytes: the same seed writes the same files, and no write changes a file
@@ -88,14 +88,18 @@ def read_segment(folder: Path, ref: SegmentRef) -> dict[str, np.ndarray]:
     data = safe_load(path, expected_format=SEGMENT_FORMAT)
     if (data.get("start"), data.get("end")) != (ref["start"], ref["end"]):
         raise CheckpointError(f"{path}: holds transitions {data.get('start')}..{data.get('end')}, not {ref}")
-    fields = {}
+    fields, digest = {}, hashlib.sha256()
     try:
         for name, packed in data["fields"].items():
-            raw = zlib.decompress(packed["zlib"].numpy().tobytes())
+            compressed = packed["zlib"].numpy().tobytes()
+            digest.update(name.encode() + compressed)
+            raw = zlib.decompress(compressed)
             column = np.frombuffer(raw, dtype=np.dtype(packed["dtype"])).reshape(packed["shape"])  # read-only
             if len(column) != ref["end"] - ref["start"]:
                 raise ValueError(f"field {name!r} has {len(column)} rows")
             fields[name] = column
+        if not ref["name"].endswith(f"-{digest.hexdigest()[:16]}{SUFFIX}"):
+            raise ValueError("its rows are not the ones its name was hashed from")
     except (KeyError, TypeError, ValueError, zlib.error) as err:
         raise CheckpointError(f"{path}: a damaged replay segment ({err})") from None
     return fields
