@@ -93,9 +93,11 @@ def _figure(env_id: str, entry: dict[str, Any]) -> list[str]:
     """The GIF, with a caption that says whose policy it shows."""
     episode = f"one episode of {entry['trials']} trials, on the held-out evaluation seed {entry['seed']}"
     if entry["policy"] == "trained":
+        steps = f", {entry['train_env_steps']:,} env steps" if "train_env_steps" in entry else ""
         caption = (
             f"The greedy policy of a Double DQN trained on this id with the default preset and seed "
-            f"{entry['train_seed']} (`shapesort-train --env {env_id} --seed {entry['train_seed']}`), recorded the way "
+            f"{entry['train_seed']} until the default's stop{steps} (`shapesort-train --env {env_id} --seed "
+            f"{entry['train_seed']} --episodes 100000 --max-env-steps 400000`), recorded the way "
             f"`shapesort-eval --record` records: {episode}."
         )
     else:
@@ -104,10 +106,8 @@ def _figure(env_id: str, entry: dict[str, Any]) -> list[str]:
             "({py:func}`~shapesort.rules.baselines.oracle_for`) that moves toward each stage's bin and drops "
             f"inside it, recorded from `rgb_array` frames: {episode}."
         )
-    lines = [
-        "```{figure} ../_static/envs/" + entry["file"],
-        f":alt: {short_name(env_id)}, played by the {entry['policy']}",
-    ]
+    player = "a trained Double DQN" if entry["policy"] == "trained" else "the oracle"
+    lines = ["```{figure} ../_static/envs/" + entry["file"], f":alt: {short_name(env_id)}, played by {player}"]
     return [*lines, ":width: 400px", "", caption, "```", ""]
 
 

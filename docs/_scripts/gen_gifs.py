@@ -2,13 +2,14 @@
 
 Each GIF is one short greedy episode, drawn from ``rgb_array`` frames as ``shapesort-eval
 --record`` draws them, on the held-out evaluation seed. An id named with ``--train`` is trained
-first (the default preset, seed 0, as ``shapesort-train --env ID`` would) and its GIF shows the
-trained Double DQN; every other id shows the oracle, a scripted perfect sorter, and its page
-says so. The manifest keeps each id's entry until that id is recorded again, so one id can be
+first (the default preset, seed 0, until the default's stop, at most ``TRAIN_CAP`` env steps)
+and its GIF shows the trained Double DQN; every other id shows the oracle, a scripted perfect
+sorter, and its page says so. The manifest keeps each id's entry until that id is recorded again, so one id can be
 redone alone. The committed GIFs were made with::
 
     python docs/_scripts/gen_gifs.py --train shapesort/ShapeSort-v0 --train shapesort/ShapeSort6-v0 \
-        --train shapesort/ShapeSortSize-v0
+        --train shapesort/ShapeSortSize-v0 --train shapesort/ShapeSortTexture-v0 \
+        --train shapesort/ShapeSortPixels-v0
 
 and one id is redone with, say::
 
