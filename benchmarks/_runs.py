@@ -49,6 +49,17 @@ def run_training(folder: Path, preset: str = "default", **overrides) -> dict:
     return {**result, **json.loads(lines[-1]), "process_seconds": seconds, "folder": str(folder), **overrides}
 
 
+def rss_mb(pid: int) -> float | None:
+    """The resident memory of process ``pid`` now, in MiB (None once it has exited)."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024
+    except OSError:
+        return None
+    return None
+
+
 def print_table(headers: list[str], rows: list[list], *, blank: bool = True) -> None:
     """A markdown table after a blank line (the per-run log above it stays separate); with
     ``blank=False`` it goes on the block above, whose tables docs/results.md shows."""

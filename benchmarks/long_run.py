@@ -23,6 +23,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from _runs import rss_mb
+
 ROOT = Path(__file__).resolve().parents[1]
 RUNS = ROOT / "runs" / "long_run"
 
@@ -35,16 +37,6 @@ io = dict(line.split(": ") for line in open("/proc/self/io").read().splitlines()
 print(json.dumps({"episodes": r.episodes, "env_steps": r.env_steps, "seconds": r.wall_seconds,
                   "greedy_return": r.greedy_return, "write_bytes": int(io["write_bytes"])}))
 """
-
-
-def rss_mb(pid: int) -> float | None:
-    try:
-        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024
-    except OSError:
-        return None
-    return None
 
 
 def checkpoint_write_seconds(folder: Path) -> float:

@@ -32,6 +32,8 @@ import threading
 import time
 from pathlib import Path
 
+from _runs import rss_mb
+
 ROOT = Path(__file__).resolve().parents[1]
 RUNS = ROOT / "runs" / "pixel_long_run"
 ENV = "shapesort/ShapeSortPixels-v0"
@@ -76,16 +78,6 @@ print(json.dumps({"env_steps": r.env_steps, "seconds": r.wall_seconds, "checkpoi
                   "buffer_bytes": sum(getattr(buffer, name).nbytes for name in buffer._fields),
                   "capacity": buffer.capacity, "added": buffer.added}))
 """
-
-
-def rss_mb(pid: int) -> float | None:
-    try:
-        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024
-    except OSError:
-        return None
-    return None
 
 
 def child(code: str, *args: str) -> tuple[str, float]:
