@@ -39,7 +39,7 @@ def measure(frames: int) -> dict[str, float]:
     for field in (buffer.obs, buffer.next_obs):
         for start in range(0, frames, 1000):  # in slices: no second buffer-sized array
             field[start : start + 1000] = rng.integers(0, 256, field[start : start + 1000].shape, dtype=np.uint8)
-    buffer.size, buffer.pos = frames, 0
+    buffer.size, buffer.pos, buffer.added = frames, 0, frames
     buffer_mb = sum(getattr(buffer, name).nbytes for name in buffer._fields) / 2**20
     before = peak_rss_mb()
     with tempfile.TemporaryDirectory() as folder:
