@@ -49,6 +49,29 @@ def run_training(folder: Path, preset: str = "default", **overrides) -> dict:
     return {**result, **json.loads(lines[-1]), "process_seconds": seconds, "folder": str(folder), **overrides}
 
 
+def sgemm_gflops() -> float:
+    """This machine's single-thread float32 matrix-multiply speed, in GFLOP/s (the median of 5 runs of
+    20 products of 1024x1024 matrices): timings from machines that differ are compared through it."""
+    import statistics
+
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        a, b = torch.randn(1024, 1024), torch.randn(1024, 1024)
+        a @ b
+        rates = []
+        for _ in range(5):
+            start = time.perf_counter()
+            for _ in range(20):
+                a @ b
+            rates.append(2 * 1024**3 * 20 / (time.perf_counter() - start) / 1e9)
+        return statistics.median(rates)
+    finally:
+        torch.set_num_threads(threads)
+
+
 def rss_mb(pid: int) -> float | None:
     """The resident memory of process ``pid`` now, in MiB (None once it has exited)."""
     try:

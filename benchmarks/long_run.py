@@ -23,7 +23,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from _runs import rss_mb
+from _runs import rss_mb, sgemm_gflops
 
 ROOT = Path(__file__).resolve().parents[1]
 RUNS = ROOT / "runs" / "long_run"
@@ -84,6 +84,7 @@ def main() -> None:
         ("replay segments at the end (buffer/)", f"{segments / 2**20:.1f} MB"),
         ("one checkpoint.pt write at the end (median of 5)", f"{checkpoint_write_seconds(RUNS) * 1000:.0f} ms"),
         ("metrics.csv at the end", f"{(RUNS / 'metrics.csv').stat().st_size / 2**10:.0f} KB"),
+        ("this machine's single-thread sgemm", f"{sgemm_gflops():.0f} GFLOP/s"),
     ]
     print(f"python benchmarks/long_run.py --episodes {args.episodes}: --preset paper, one run\n")
     print("| figure | value |")

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from _runs import print_table, save_rows  # noqa: E402  (run as a script folder)
+from _runs import print_table, save_rows, sgemm_gflops  # noqa: E402  (run as a script folder)
 from ladder import NEAR_BEST, PIXELS  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -105,6 +105,7 @@ def main() -> None:
         ["bytes a frame transition takes", f"{per_transition:,}"],
         *([f"first checkpoint of {n:,} random frame transitions", f"{mb:,.0f} MB, written in {s:.1f} s"]
           for n, (mb, s) in costs.items()),
+        ["this machine's single-thread sgemm", f"{sgemm_gflops():.0f} GFLOP/s"],
         ["300k env steps at the default's update every 2: updates alone",
          f"{TARGET_STEPS / 2 * cnn / 1e3 / 60:.0f} min a seed"],
     ]  # fmt: skip

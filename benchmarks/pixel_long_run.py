@@ -32,7 +32,7 @@ import threading
 import time
 from pathlib import Path
 
-from _runs import rss_mb
+from _runs import rss_mb, sgemm_gflops
 
 ROOT = Path(__file__).resolve().parents[1]
 RUNS = ROOT / "runs" / "pixel_long_run"
@@ -149,6 +149,7 @@ def main() -> None:
     print(f"| checkpoint.pt at the end | {m['checkpoint_bytes'] / mb:.1f} MB |")
     over = peak - buffer_mb
     print(f"| peak RSS | {peak:,.0f} MB: {over:,.0f} MB over the buffer (target <= {TARGET_OVER_BUFFER_MB}) |")
+    print(f"| this machine's single-thread sgemm | {sgemm_gflops():.0f} GFLOP/s |")
     if args.save is not None:
         args.save.write_text(json.dumps(m, indent=2) + "\n")
 
