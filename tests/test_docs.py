@@ -117,3 +117,11 @@ def test_the_results_pages_and_their_data(site: Path) -> None:
     assert (site / "data" / "ladder.json").is_file()
     assert (site / "sensitivity.html").is_file()
     assert (site / "architecture.html").is_file()
+
+
+def test_the_claims_page_is_generated_from_its_saved_runs(site: Path) -> None:
+    saved = DOCS / "data" / "claims.json"
+    done = _run(str(ROOT / "benchmarks" / "claims.py"), "--from-json", str(saved), "--check", timeout=120)
+    assert done.returncode == 0, "docs/claims.md is not what docs/data/claims.json gives: rerun benchmarks/claims.py"
+    page = (site / "claims.html").read_text(encoding="utf-8")
+    assert "Double DQN and overestimation" in page and "claims-overestimation.png" in page
