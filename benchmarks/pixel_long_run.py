@@ -32,7 +32,7 @@ import threading
 import time
 from pathlib import Path
 
-from _runs import rss_mb, sgemm_gflops
+from _runs import print_table, rss_mb, sgemm_gflops
 
 ROOT = Path(__file__).resolve().parents[1]
 RUNS = ROOT / "runs" / "pixel_long_run"
@@ -133,23 +133,23 @@ def main() -> None:
     m.update(rate=rate, every=every, interval=interval, peak_rss_mb=peak, segments_bytes=segments,
              checkpoint_bytes=(folder / "checkpoint.pt").stat().st_size)  # fmt: skip
     mb, buffer_mb = 2**20, m["buffer_bytes"] / 2**20
-    print(f"python benchmarks/pixel_long_run.py --env-steps {args.env_steps}: {ENV}, the default preset")
-    print()
-    print("| figure | value |")
-    print("|---|---|")
-    print(f"| the learner's pace (updating, {args.pace_steps:,}-step run) | {rate:,.0f} env steps/s |")
-    print(f"| env steps between checkpoints (its {interval:g} s) | {every:,} |")
-    print(f"| env steps, checkpoints | {m['env_steps']:,}, {m['checkpoints']:,} |")
-    print(f"| the final buffer ({m['capacity']:,} transitions) | {buffer_mb:,.0f} MB |")
     written, inline = m["write_bytes"] / m["buffer_bytes"], m["inline_bytes"] / m["buffer_bytes"]
-    print(f"| bytes written, whole run | {m['write_bytes'] / mb:,.0f} MB: {written:.2f}x the buffer "
-          f"(target <= {TARGET_WRITES:g}x) |")  # fmt: skip
-    print(f"| had each checkpoint held the filled rows | {m['inline_bytes'] / mb:,.0f} MB: {inline:.1f}x |")
-    print(f"| replay segments on disk at the end | {segments / mb:,.0f} MB |")
-    print(f"| checkpoint.pt at the end | {m['checkpoint_bytes'] / mb:.1f} MB |")
     over = peak - buffer_mb
-    print(f"| peak RSS | {peak:,.0f} MB: {over:,.0f} MB over the buffer (target <= {TARGET_OVER_BUFFER_MB}) |")
-    print(f"| this machine's single-thread sgemm | {sgemm_gflops():.0f} GFLOP/s |")
+    rows = [
+        [f"the learner's pace (updating, {args.pace_steps:,}-step run)", f"{rate:,.0f} env steps/s"],
+        [f"env steps between checkpoints (its {interval:g} s)", f"{every:,}"],
+        ["env steps, checkpoints", f"{m['env_steps']:,}, {m['checkpoints']:,}"],
+        [f"the final buffer ({m['capacity']:,} transitions)", f"{buffer_mb:,.0f} MB"],
+        ["bytes written, whole run",
+         f"{m['write_bytes'] / mb:,.0f} MB: {written:.2f}x the buffer (target <= {TARGET_WRITES:g}x)"],
+        ["had each checkpoint held the filled rows", f"{m['inline_bytes'] / mb:,.0f} MB: {inline:.1f}x"],
+        ["replay segments on disk at the end", f"{segments / mb:,.0f} MB"],
+        ["checkpoint.pt at the end", f"{m['checkpoint_bytes'] / mb:.1f} MB"],
+        ["peak RSS", f"{peak:,.0f} MB: {over:,.0f} MB over the buffer (target <= {TARGET_OVER_BUFFER_MB})"],
+        ["this machine's single-thread sgemm", f"{sgemm_gflops():.0f} GFLOP/s"],
+    ]  # fmt: skip
+    print(f"python benchmarks/pixel_long_run.py --env-steps {args.env_steps}: {ENV}, the default preset")
+    print_table(["figure", "value"], rows)
     if args.save is not None:
         args.save.write_text(json.dumps(m, indent=2) + "\n")
 
