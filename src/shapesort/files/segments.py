@@ -42,7 +42,7 @@ from shapesort.files.torch_files import CHECKPOINT_FORMAT, FORMAT_VERSION, SEGME
 #: The folder beside checkpoint.pt that holds the segments.
 SEGMENTS_DIR = "buffer"
 SUFFIX = ".seg.pt"
-#: zlib's fastest level: frames compress some 40 times at about 50 us each.
+#: zlib's fastest level: flat-coloured frames compress well even so (docs/results.md, the pixel twin).
 LEVEL = 1
 
 

@@ -62,7 +62,7 @@ AUTO_FRAME_BUFFER = 50_000
 AUTO_FOURIER: tuple[int, int] = (4, 8)
 
 
-#: ``values_every='auto'``: trial states per env step between measurements (16 cost a tenth of an env step's updates).
+#: ``values_every='auto'``: states per env step between measurements (batch-64 updates pass ~160 rows an env step).
 VALUE_STATES_PER_ENV_STEP = 16
 
 
