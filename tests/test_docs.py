@@ -125,3 +125,31 @@ def test_the_claims_page_is_generated_from_its_saved_runs(site: Path) -> None:
     assert done.returncode == 0, "docs/claims.md is not what docs/data/claims.json gives: rerun benchmarks/claims.py"
     page = (site / "claims.html").read_text(encoding="utf-8")
     assert "Double DQN and overestimation" in page and "claims-overestimation.png" in page
+
+
+def test_a_trained_pixel_gif_replays_every_observation_of_its_episode(monkeypatch: pytest.MonkeyPatch) -> None:
+    """gen_gifs.py rebuilds a trained pixel id's observations from the seed and the actions taken:
+    for the oracle's episode they are the very observations its own recording kept."""
+    import numpy as np
+
+    from shapesort.registration import make_env
+    from shapesort.rules.baselines import oracle_for
+
+    monkeypatch.syspath_prepend(str(SCRIPTS))  # gen_gifs imports common by name, as a script does
+    spec = importlib.util.spec_from_file_location("docs_gen_gifs", SCRIPTS / "gen_gifs.py")
+    assert spec is not None and spec.loader is not None
+    gen_gifs = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(gen_gifs)
+    env_id = "shapesort/ShapeSortPixels-v0"
+    _, entry = gen_gifs.record_oracle(env_id)
+    twin = make_env(env_id, max_trials=gen_gifs.TRIALS, obs_type="vector")
+    policy, actions = oracle_for(twin.unwrapped.task), []
+    obs, _ = twin.reset(seed=gen_gifs.DEFAULT_EVAL_SEED)
+    done = False
+    while not done:
+        actions.append(np.int64(policy(obs)[0]))
+        obs, _, terminated, truncated, _ = twin.step(int(actions[-1]))
+        done = terminated or truncated
+    replayed = gen_gifs.replay_observations(env_id, actions)
+    assert len(replayed) == len(entry["observations"]) == len(actions) + 1
+    assert all(np.array_equal(a, b) for a, b in zip(replayed, entry["observations"]))
