@@ -33,7 +33,7 @@ from common import GIFS, read_manifest, slug, write_manifest
 
 import shapesort
 from shapesort.rules.baselines import oracle_for
-from shapesort.rules.spec import DEFAULT_EVAL_SEED, DROP, ENV_IDS, LEFT
+from shapesort.rules.spec import DEFAULT_EVAL_SEED, DROP, ENV_IDS, LEFT, VARIANTS
 from shapesort.tools.recording import write_video
 
 #: Trials in a recorded episode: enough to see both kinds of drop a few times, few enough that a
@@ -140,7 +140,7 @@ def record_trained(env_id: str, log: Callable[[str], None]) -> tuple[Frames, dic
         "train_seed": 0,
         "train_env_steps": result.env_steps,
     }
-    if shapesort.make_env(env_id).unwrapped.obs_type == "pixels":
+    if VARIANTS[env_id].get("obs_type") == "pixels":
         entry["observations"] = replay_observations(env_id, actions)
     return frames, entry
 

@@ -161,11 +161,15 @@ class ReplaySegments:
     def __init__(self, folder: Path, previous: Path | None = None):
         self.folder = Path(folder) / SEGMENTS_DIR
         self.previous = previous
-        self.saved_to = 0  # transitions numbered below this are on disk (those still kept)
-        self.refs: list[SegmentRef] = []  # the segments that the latest checkpoint names
+        self.refs: list[SegmentRef] = []  # the segments that the latest checkpoint names, in order
         # those that checkpoint.prev.pt names: read from it before the first pruning, since a
         # run may start beside the checkpoints of an earlier one (--fresh, or a resume)
         self._previous: list[SegmentRef] | None = None
+
+    @property
+    def saved_to(self) -> int:
+        """Transitions numbered below this are on disk (those the buffer still keeps)."""
+        return self.refs[-1]["end"] if self.refs else 0
 
     def save(self, buffer: ReplayBuffer) -> dict[str, Any]:
         """Write the transitions that are not on disk yet; returns the checkpoint's buffer entry."""
@@ -175,7 +179,7 @@ class ReplaySegments:
         for start, end in buffer.pieces(self.saved_to):
             for a in range(start, end, most):
                 refs.append(write_segment(self.folder, a, buffer.rows(a, min(a + most, end))))
-        self.refs, self.saved_to = refs, buffer.added
+        self.refs = refs
         return {**buffer.state_dict(rows=False), "segments": list(refs)}
 
     def committed(self, *, with_buffer: bool = True) -> None:
@@ -183,7 +187,7 @@ class ReplaySegments:
         segments that neither it nor the previous checkpoint names (those of a killed write, and
         those overwritten since)."""
         if not with_buffer:
-            self.refs, self.saved_to = [], 0
+            self.refs = []
         if self._previous is None:
             self._previous = self._read_previous()
         remove_segments_except(self.folder, {ref["name"] for ref in (*self.refs, *self._previous)})
@@ -201,13 +205,8 @@ class ReplaySegments:
     def restore(self, buffer: ReplayBuffer, state: dict[str, Any]) -> None:
         """Load a checkpoint's buffer entry into ``buffer``: from its segments, or inline (0.1.0's
         checkpoints, whose rows the next checkpoint then writes as segments)."""
-        refs = segment_refs(state)
-        if "segments" in state:
-            buffer.load_state_dict(state, self._rows(refs))
-            self.saved_to, self.refs = buffer.added, list(refs)
-        else:
-            buffer.load_state_dict(state)
-            self.saved_to, self.refs = buffer.added - buffer.size, []
+        self.refs = list(segment_refs(state))
+        buffer.load_state_dict(state, self._rows(self.refs) if "segments" in state else None)
 
     def _rows(self, refs: list[SegmentRef]) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
         for ref in refs:  # one segment in memory at a time
@@ -219,5 +218,5 @@ def read_replay_buffer(folder: Path, state: dict[str, Any]) -> ReplayBuffer:
     for a look at what a run stored: ``buffer.obs[: buffer.size]`` and so on."""
     shape = tuple(int(n) for n in state.get("obs_shape", [state["obs_dim"]]))
     buffer = ReplayBuffer(capacity=int(state["capacity"]), obs_shape=shape)
-    ReplaySegments(folder).restore(buffer, {k: v for k, v in state.items() if k != "priorities"})
+    ReplaySegments(folder).restore(buffer, state)
     return buffer

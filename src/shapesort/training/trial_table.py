@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -279,9 +280,17 @@ def value_accuracy(
     task = task_of(ENV_ID, kwargs)
     if task.queue or kwargs.get("continuous"):
         raise ValueError("no exact optimal values with a queue or continuous actions")
-    q_star = trial_q_values(task, gamma, level)
+    q_star = _q_star(task.attributes, task.n_bins, gamma, level)
     q = np.asarray(q_values(trial_observations(kwargs, level)), dtype=np.float64).reshape(q_star.shape)
     return compare_values(q, q_star)
+
+
+@lru_cache(maxsize=8)
+def _q_star(attributes: tuple[str, ...], n_bins: int, gamma: float, level: int | None) -> np.ndarray:
+    """Q* of a task without a queue, kept: a run measures against the same one all along."""
+    q_star = trial_q_values(SortTask(attributes, n_bins, 0), gamma, level)
+    q_star.setflags(write=False)
+    return q_star
 
 
 def compare_values(q: np.ndarray, q_star: np.ndarray) -> ValueAccuracy:
