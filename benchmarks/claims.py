@@ -1,6 +1,6 @@
 """The seed paper's claims, measured against the exact optimum: writes docs/claims.md.
 
-    python benchmarks/claims.py [--seeds 10] [--cap 50000] [--envs v0,Size] [--save FILE]
+    python benchmarks/claims.py [--seeds 10] [--cap v0=50000,Size=150000] [--envs v0,Size] [--save FILE]
     python benchmarks/claims.py --from-json docs/data/claims.json
 
 Each run is one ``shapesort-train`` in a fresh process (``_runs.run_training``), stopped at the
@@ -24,6 +24,7 @@ import argparse
 import csv
 import json
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -109,9 +110,9 @@ def run_all(args: argparse.Namespace) -> list[dict]:
                 preset = settings.pop("preset", "default")
                 for seed in range(args.seeds):
                     folder = RUNS / claim / env / arm.replace(", ", "-").replace(" ", "_") / f"seed{seed}"
-                    want = {"env": ENVS[env], "seed": seed, "max_env_steps": args.cap, **settings}
+                    want = {"env": ENVS[env], "seed": seed, "max_env_steps": args.cap[env], **settings}
                     result = finished(folder, preset, want) or run_training(folder, preset, episodes=10**6, **want)
-                    row = {"claim": claim, "env": env, "arm": arm, "seed": seed, "cap": args.cap,
+                    row = {"claim": claim, "env": env, "arm": arm, "seed": seed, "cap": args.cap[env],
                            "env_steps": result["env_steps"], "solved_env_steps": result["solved_env_steps"],
                            "best_return": result["best_return"], **curve(folder)}  # fmt: skip
                     print(f"{claim} {env} {arm} seed {seed}: {row['env_steps']} env steps, solved at "
@@ -187,8 +188,26 @@ HEADERS = ["env", "arm", "solved", "IQM env steps to solve [95% interval]", "fin
            "final q_abs_error", "final argmax agreement", "greedy drops after the best"]  # fmt: skip
 
 
+def mean_interval(per_seed: np.ndarray, resamples: int = 2_000) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per column of ``per_seed`` (seeds x grid; NaN where a run had stopped): the mean over the runs
+    still going, and a 95% percentile-bootstrap interval of it, resampling seeds."""
+    rng = np.random.default_rng(0)
+    picks = rng.integers(0, len(per_seed), size=(resamples, len(per_seed)))
+    with warnings.catch_warnings():  # a column where every run had stopped is NaN, and says so
+        warnings.simplefilter("ignore", RuntimeWarning)
+        means = np.nanmean(per_seed[picks], axis=1)
+        return np.nanmean(per_seed, axis=0), np.nanpercentile(means, 2.5, axis=0), np.nanpercentile(means, 97.5, axis=0)
+
+
+#: What plot() draws for claim (a), a row each: (row's key, its x key, its label).
+PLOTTED = (("q_bias", "measured_at", "q_bias: mean max Q - V*"), ("q_abs_error", "measured_at", "q_abs_error"),
+           ("greedy_return", "greedy_at", "greedy return"))  # fmt: skip
+
+
 def plot(rows: list[dict], path: Path) -> None:
-    """q_bias against env steps for claim (a): each arm's median over seeds, on a shared grid."""
+    """Claim (a) against env steps, each arm's mean over seeds with a bootstrap interval, on a shared
+    grid: q_bias and q_abs_error (the counterpart of van Hasselt et al.'s Figure 3, with exact values)
+    and the greedy return. A run counts until it stops (at its env's stop or the cap)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -197,32 +216,36 @@ def plot(rows: list[dict], path: Path) -> None:
     envs = list(dict.fromkeys(r["env"] for r in rows if r["claim"] == "a"))
     if not envs:
         return
-    fig, axes = plt.subplots(1, len(envs), figsize=(6 * len(envs), 4), squeeze=False)
-    for ax, env in zip(axes[0], envs):
-        for arm in ARMS["a"]:
-            runs = [r for r in rows if r["claim"] == "a" and r["env"] == env and r["arm"] == arm and r["q_bias"]]
-            if not runs:
-                continue
-            grid = np.linspace(0, max(r["measured_at"][-1] for r in runs), 50)
-            per_seed = np.array([np.interp(grid, r["measured_at"], r["q_bias"], right=np.nan) for r in runs])
-            ax.plot(grid, np.nanmedian(per_seed, axis=0), label=arm)
-            ax.fill_between(grid, np.nanmin(per_seed, axis=0), np.nanmax(per_seed, axis=0), alpha=0.15)
-        ax.axhline(0, color="black", lw=0.8)
-        ax.set(title=env, xlabel="env steps", ylabel="q_bias: mean max Q - V*")
-        ax.legend()
+    fig, axes = plt.subplots(len(PLOTTED), len(envs), figsize=(6 * len(envs), 3.2 * len(PLOTTED)), squeeze=False)
+    for column, env in enumerate(envs):
+        for (key, at, label), ax in zip(PLOTTED, axes[:, column]):
+            for arm in ARMS["a"]:
+                runs = [r for r in rows if r["claim"] == "a" and r["env"] == env and r["arm"] == arm and r[key]]
+                if not runs:
+                    continue
+                grid = np.linspace(0, max(r[at][-1] for r in runs), 60)
+                per_seed = np.array([np.interp(grid, r[at], r[key], left=np.nan, right=np.nan) for r in runs])
+                mean, low, high = mean_interval(per_seed)
+                ax.plot(grid, mean, label=f"{arm} ({len(runs)} seeds)")
+                ax.fill_between(grid, low, high, alpha=0.2)
+            if key == "q_bias":
+                ax.axhline(0, color="black", lw=0.8)
+            ax.set(title=f"{env}: {key}", xlabel="env steps", ylabel=label)
+        axes[0, column].legend(fontsize="small")
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    fig.savefig(path, dpi=90)
 
 
 def claims_doc(rows: list[dict]) -> str:
     seeds = max(r["seed"] for r in rows if r["claim"] in ("a", "b")) + 1
     envs = ",".join(dict.fromkeys(r["env"] for r in rows if r["claim"] == "a"))
-    cap = next(r["cap"] for r in rows if r["claim"] in ("a", "b"))
+    caps = ",".join(f"{env}={cap}" for env, cap in dict.fromkeys((r["env"], r["cap"]) for r in rows
+                                                                    if r["claim"] in ("a", "b")))  # fmt: skip
     lines = [
         "# The seed paper's claims, measured",
         "",
         "Generated by `python benchmarks/claims.py --from-json docs/data/claims.json` from the saved runs; "
-        f"`python benchmarks/claims.py --seeds {seeds} --cap {cap} --envs {envs} --claims a,b "
+        f"`python benchmarks/claims.py --seeds {seeds} --cap {caps} --envs {envs} --claims a,b "
         "--save docs/data/claims.json` runs (a) and (b) again, and `--claims d` and (under `xvfb-run`) "
         "`--claims e` the others. Each run stops at its env's stop or at the cap; "
         "an unsolved seed counts at the cap. The value error is the greedy network's against the exact "
@@ -243,7 +266,8 @@ def claims_doc(rows: list[dict]) -> str:
         *verdict(rows, "a", "default, DQN", "default, Double DQN"),
         *verdict(rows, "a", "paper, DQN", "paper, Double DQN"),
         "",
-        f"![q_bias against env steps, median over seeds, min to max shaded]({PNG.name})",
+        f"![q_bias, q_abs_error and the greedy return against env steps: each arm's mean over seeds, "
+        f"with a 95% bootstrap interval; a run counts until it stops]({PNG.name})",
         "",
         "## (b) Experience replay and the target network",
         "",
@@ -321,10 +345,21 @@ def md_table(headers: list[str], rows: list[list]) -> list[str]:
     ]
 
 
+def caps(text: str) -> dict[str, int]:
+    """``--cap``: one number for every env, or ``ENV=N`` pairs (the ENVS keys), comma-separated."""
+    if "=" not in text:
+        return dict.fromkeys(ENVS, int(text))
+    pairs = dict(pair.split("=", 1) for pair in text.split(","))
+    if set(pairs) - set(ENVS):
+        raise argparse.ArgumentTypeError(f"envs are {', '.join(ENVS)}, not {', '.join(set(pairs) - set(ENVS))}")
+    return {env: int(n) for env, n in pairs.items()}
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=10)
-    p.add_argument("--cap", type=int, default=50_000, help="env steps at most per run")
+    p.add_argument("--cap", type=caps, default=caps("v0=50000,Size=150000"),
+                   help="env steps at most per run: one number, or one per env (v0=50000,Size=150000)")  # fmt: skip
     p.add_argument("--envs", type=lambda s: s.split(","), default=["v0", "Size"], help="claim (a)'s envs: v0,Size")
     p.add_argument("--claims", type=lambda s: s.split(","), default=["a", "b"])
     p.add_argument("--save", type=Path, default=None, metavar="FILE")
@@ -333,6 +368,8 @@ def main() -> int:
         "--check", action="store_true", help="with --from-json: exit 1 if docs/claims.md is not what they give"
     )
     args = p.parse_args()
+    if not args.from_json and "a" in args.claims and set(args.envs) - set(args.cap):
+        p.error(f"--cap names no cap for {', '.join(set(args.envs) - set(args.cap))}")
     rows = json.loads(args.from_json.read_text()) if args.from_json else run_all(args)
     if args.save is not None and args.save.exists() and not args.from_json:  # keep the other claims' saved runs
         rows = [r for r in json.loads(args.save.read_text()) if r["claim"] not in args.claims] + rows
