@@ -4,9 +4,10 @@
     python benchmarks/results.py --reuse    # only re-collects saved outputs and re-plots
 
 Runs, one after another so that timings do not compete: time_to_solve.py (10 seeds of each
-preset), ablation.py, vector_envs.py, throughput.py, env_speed.py and soak.py. Each one's
-printed output is kept in docs/data/<name>.txt; the curves come from the runs' metrics.csv
-files under runs/time_to_solve/. Run it from the repository root.
+preset), ablation.py, vector_envs.py, throughput.py, env_speed.py, native_vector.py, soak.py
+and the others listed below. Each one's printed output is kept in docs/data/<name>.txt; the
+curves come from the runs' metrics.csv files under runs/time_to_solve/. Run it from the
+repository root.
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ BENCHMARKS = {
     "vector_envs": ["vector_envs.py", "--seeds", "3", "--save", str(DATA / "vector_envs.json")],
     "throughput": ["throughput.py", "--steps", "6000", "--repeats", "9"],
     "env_speed": ["env_speed.py"],
+    "native_vector": ["native_vector.py"],
     "soak": ["soak.py"],
     "startup": ["startup.py", "--repeats", "5"],
     "where_time_goes": ["where_time_goes.py", "--steps", "6000", "--repeats", "3"],

@@ -25,6 +25,7 @@ from shapesort.env import ShapeSortEnv  # noqa: E402
 from shapesort.errors import ShapeSortError  # noqa: E402
 from shapesort.registration import ENV_ID, make_env, register_envs  # noqa: E402
 from shapesort.rules.spec import COLORS, SHAPES  # noqa: E402
+from shapesort.vector import ShapeSortVectorEnv, make_vec  # noqa: E402
 
 __version__ = "0.1.0"
 
@@ -38,7 +39,18 @@ _LAZY = {
     "load_policy": "shapesort.evaluate",
 }
 
-__all__ = ["COLORS", "ENV_ID", "SHAPES", "ShapeSortEnv", "ShapeSortError", "__version__", "make_env", *_LAZY]
+__all__ = [
+    "COLORS",
+    "ENV_ID",
+    "SHAPES",
+    "ShapeSortEnv",
+    "ShapeSortError",
+    "ShapeSortVectorEnv",
+    "__version__",
+    "make_env",
+    "make_vec",
+    *_LAZY,
+]
 
 
 def __getattr__(name: str) -> Any:

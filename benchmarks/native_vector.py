@@ -1,0 +1,129 @@
+"""Steps per second of the native vector env, beside Gymnasium's CartPoleVectorEnv and SyncVectorEnv.
+
+    python benchmarks/native_vector.py [--repeats 5] [--seconds 1.0]
+
+Random actions (a fixed stream), autoresets included, in one process, one after another, each
+measurement repeated and the median kept: ``shapesort.vector.make_vec`` against
+``gym.make_vec(..., vectorization_mode="sync")`` of the same id, against as many single envs
+stepped in a Python loop (as ``shapesort-train --num-envs`` steps its envs), and against
+``CartPole-v1``'s native vector env at the same number of envs; and the pixel id's native vector env against one
+pixel env stepped alone (``gym.make``), in frames per second. Ratios are within this run, and
+the machine's single-thread sgemm is printed beside them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import gymnasium as gym
+import numpy as np
+from _runs import print_table, sgemm_gflops
+
+import shapesort  # noqa: F401  (registers the ids)
+from shapesort.vector import make_vec
+
+V0, PIXELS = "shapesort/ShapeSort-v0", "shapesort/ShapeSortPixels-v0"
+
+
+def vector_rate(envs: gym.vector.VectorEnv, seconds: float) -> float:
+    """Sub-env steps per second over about ``seconds`` of stepping (after a reset)."""
+    envs.reset(seed=0)
+    actions = [envs.action_space.sample() for _ in range(64)]
+    steps, start = 0, time.perf_counter()
+    while (elapsed := time.perf_counter() - start) < seconds:
+        for a in actions[:8]:
+            envs.step(a)
+        steps += 8
+        actions.append(actions.pop(0))
+    return steps * envs.num_envs / elapsed
+
+
+def single_rate(env: gym.Env, seconds: float) -> float:
+    env.reset(seed=0)
+    actions = np.random.default_rng(0).integers(0, 3, size=4096).tolist()
+    steps, start = 0, time.perf_counter()
+    while (elapsed := time.perf_counter() - start) < seconds:
+        for a in actions[:256]:
+            _, _, terminated, truncated, _ = env.step(a)
+            if terminated or truncated:
+                env.reset()
+        steps += 256
+        actions.append(actions.pop(0))
+    return steps / elapsed
+
+
+class SingleEnvLoop:
+    """n single envs (``gym.make``, no env checker) stepped one by one in a Python loop, each reset
+    when it ends: what ``shapesort-train --num-envs n`` does with its envs."""
+
+    def __init__(self, env_id: str, n: int) -> None:
+        self.envs = [gym.make(env_id, disable_env_checker=True) for _ in range(n)]
+        self.num_envs = n
+        self.action_space = gym.vector.utils.batch_space(self.envs[0].action_space, n)
+
+    def reset(self, seed: int) -> None:
+        for i, env in enumerate(self.envs):
+            env.reset(seed=seed + i)
+
+    def step(self, actions: np.ndarray) -> None:
+        for env, action in zip(self.envs, actions.tolist()):
+            _, _, terminated, truncated, _ = env.step(action)
+            if terminated or truncated:
+                env.reset()
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()
+
+
+def measured(env, rate, seconds: float) -> float:  # noqa: ANN001  (an env or a vector env)
+    try:
+        return rate(env, seconds)
+    finally:
+        env.close()
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--seconds", type=float, default=1.0, help="stepping time of each measurement")
+    args = p.parse_args()
+    cases = {
+        (n, "CartPoleVectorEnv"): lambda n=n: gym.make_vec("CartPole-v1", n, vectorization_mode="vector_entry_point")
+        for n in (16, 256, 4096)
+    }
+    for n in (16, 256, 4096):
+        cases[(n, "shapesort native")] = lambda n=n: make_vec(V0, n)
+        cases[(n, "shapesort sync")] = lambda n=n: gym.make_vec(V0, n, vectorization_mode="sync")
+        cases[(n, "single envs")] = lambda n=n: SingleEnvLoop(V0, n)
+    rates: dict[tuple, list[float]] = {key: [] for key in cases}
+    pixel: dict[str, list[float]] = {"native, 256 envs": [], "one env": []}
+    for _ in range(args.repeats):  # interleaved: a slow spell of the machine touches every case alike
+        for key, make in cases.items():
+            rates[key].append(measured(make(), vector_rate, args.seconds))
+        pixel["native, 256 envs"].append(measured(make_vec(PIXELS, 256), vector_rate, args.seconds))
+        pixel["one env"].append(measured(gym.make(PIXELS), single_rate, args.seconds))
+    median = {key: statistics.median(r) for key, r in rates.items()}
+    table = []
+    for n in (16, 256, 4096):
+        names = ("CartPoleVectorEnv", "shapesort native", "shapesort sync", "single envs")
+        cart, native, sync, loop = (median[(n, name)] for name in names)
+        table.append([n, f"{native:,.0f}", f"{sync:,.0f}", f"{loop:,.0f}", f"{cart:,.0f}", f"{native / sync:.1f}x",
+                      f"{native / loop:.2f}x", f"{native / cart:.2f}x"])  # fmt: skip
+    print(
+        f"\nsgemm (1 thread): {sgemm_gflops():.0f} GFLOP/s; medians of {args.repeats} runs of {args.seconds:g} s each"
+    )
+    print("v0 (shapesort/ShapeSort-v0), sub-env steps/s, random actions:")
+    headers = ["envs", "native", "sync", "single envs in a loop", "CartPoleVectorEnv", "native / sync",
+               "native / loop", "native / CartPole"]  # fmt: skip
+    print_table(headers, table, blank=False)
+    px = {name: statistics.median(r) for name, r in pixel.items()}
+    print(f"pixels ({PIXELS}), frames/s:")
+    rows = [[name, f"{rate:,.0f}", f"{rate / px['one env']:.1f}x"] for name, rate in px.items()]
+    print_table(["env", "frames/s", "ratio to one env"], rows, blank=False)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,363 @@
+"""The family's native vector env: N sub-envs stepped with numpy, no Python loop over envs.
+
+Modelled on Gymnasium's ``CartPoleVectorEnv`` (``gymnasium/envs/classic_control/cartpole.py``):
+the state of every sub-env lives in arrays, and ``step`` updates them all at once.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium.error import ResetNeeded
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from shapesort.env import ShapeSortEnv
+from shapesort.errors import EnvOptionError, InvalidAction
+from shapesort.rules.inputs import parse_options
+from shapesort.rules.spec import BOTH_CORRECT_BONUS, CORRECT_REWARD, DROP, MOVE_PX, START_X, WIDTH, WRONG_REWARD
+from shapesort.rules.task import check_int
+from shapesort.vector.frames import PixelObservations, VectorObservations
+from shapesort.vector.streams import DrawStreams
+
+#: The most sub-envs: far past any use; it bounds the arrays a typo could ask for.
+MAX_ENVS = 1 << 20
+
+
+class ShapeSortVectorEnv(VectorEnv):
+    """``num_envs`` copies of :class:`~shapesort.env.ShapeSortEnv`, stepped as one.
+
+    ## Contract
+
+    Given the same seeds, sub-env ``i`` yields exactly the observations, rewards, terminations,
+    truncations and infos of ``gym.make(id, **kwargs)`` stepped alone (with its ``TimeLimit``),
+    and so of ``gym.make_vec(id, n, vectorization_mode="sync")``'s sub-env ``i``: it reads the same
+    random stream, ``np_random`` seeded with ``seed + i`` (or the ``i``-th seed of a list).
+
+    - **Spaces**: ``single_observation_space`` and ``single_action_space`` are the single env's;
+      ``action_space`` is their batch (``MultiDiscrete([3] * n)``, or ``Box(-1, 1, (n, 2))``).
+    - **Infos**: every key of the single env's info, as an array over envs, each with its ``_key``
+      mask, as ``VectorEnv._add_info`` builds them: names are object arrays, and ``x`` is int64
+      (float64 with continuous actions).
+    - **Time limit**: the env's own, ``task.time_limit(max_trials)`` steps (500 for v0), or
+      ``max_episode_steps`` (``-1``: none). A truncation is not a termination.
+    - **Autoreset** (``metadata["autoreset_mode"]``): ``NEXT_STEP`` (the default) resets an ended
+      sub-env on the next step, ignoring its action, with reward 0; ``SAME_STEP`` resets it in the
+      step that ended it and puts the last observation and info in ``final_obs`` and
+      ``final_info``; ``DISABLED`` leaves it to ``reset(options={"reset_mask": mask})``.
+    - **Reset options**: those of the single env (``level``, or an attribute of the first object)
+      apply to every sub-env reset, and ``reset_mask`` picks which.
+    - **Rendering**: none (``render_mode=None``): watch a single env instead.
+
+    ``get_rng_state(i)`` and ``set_rng_state(i, state)`` are the single env's, for sub-env ``i``:
+    a checkpoint of a vector run resumes exactly.
+    """
+
+    metadata = {"render_modes": [], "render_fps": ShapeSortEnv.metadata["render_fps"], "autoreset_mode": None}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        *,
+        max_episode_steps: int | None = None,
+        autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
+        render_mode: str | None = None,
+        **env_kwargs: Any,
+    ) -> None:
+        if render_mode is not None:
+            raise EnvOptionError(f"render_mode={render_mode!r}: the vector env does not render; watch a single env")
+        self.num_envs = check_int("num_envs", num_envs, 1, MAX_ENVS)
+        try:
+            self.autoreset_mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            modes = ", ".join(repr(m.value) for m in AutoresetMode)
+            raise EnvOptionError(f"autoreset_mode must be one of {modes}, got {autoreset_mode!r}") from None
+        self.single = single = ShapeSortEnv(**env_kwargs)  # checks the kwargs, and holds the spaces
+        self.task = task = single.task
+        self.max_trials, self.continuous = single.max_trials, single.continuous
+        limit = task.time_limit(self.max_trials) if max_episode_steps is None else max_episode_steps
+        self.max_episode_steps = None if limit == -1 else check_int("max_episode_steps", limit, 1, 1 << 62)
+        self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode}
+        self.render_mode = None
+        self.single_observation_space = single.observation_space
+        self.single_action_space = single.action_space
+        self.observation_space = batch_space(single.observation_space, self.num_envs)
+        self.action_space = batch_space(single.action_space, self.num_envs)
+        if single.obs_type == "pixels":
+            assert single._painter is not None
+            self._frames: VectorObservations | PixelObservations = PixelObservations(single._painter)
+        else:
+            self._frames = VectorObservations(task)
+        self._streams = DrawStreams(self.num_envs, task.n_bins)
+        self._objects = np.array(task.objects(), dtype=np.int64).reshape(task.n_objects, task.stages)
+        self._stage_values = np.ascontiguousarray(self._objects.T)  # [stage, object]: its value there
+        self._flat_values = self._stage_values.ravel()
+        self._names = [np.array(task.values[a], dtype=object) for a in task.attributes]
+        # each env's attribute names, kept as its objects change: gathering strings is slow
+        self._shown = [np.full(self.num_envs, names[0], dtype=object) for names in self._names]
+        n, stages = self.num_envs, task.stages
+        # The integer state, a row each, the info's first: one copy a step gives all their info arrays.
+        self._ints = np.zeros((stages + 7, n), dtype=np.int64)
+        self.stage, self.trial = self._ints[0], self._ints[1]
+        self.correct = self._ints[2 : 2 + stages]  # [stage, env]: the right drops so far
+        self.all_correct, self.steps_in_trial = self._ints[2 + stages], self._ints[3 + stages]
+        self.obj, self.level, self.elapsed = self._ints[4 + stages], self._ints[5 + stages], self._ints[6 + stages]
+        self.level[:] = single.level
+        self.x = np.full(n, START_X, dtype=np.float64 if self.continuous else np.int64)
+        self.score = np.zeros(n, dtype=np.float64)
+        self.trial_right = np.ones(n, dtype=bool)
+        # x -> its bin, on the 20 px grid of discrete moves (a lookup beats a floor division)
+        self._bin_of_x = np.minimum(np.arange(WIDTH + 1) * task.n_bins // WIDTH, task.n_bins - 1)
+        self.queued = np.full((n, task.queue), -1, dtype=np.int64)  # upcoming object indices, -1 past the end
+        self._needs_reset = np.ones(n, dtype=bool)  # never reset, or ended (the autoreset's flag)
+        self._started = False
+
+    # ------------------------------------------------------------------ resets
+    def reset(
+        self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        seeds = self._seeds(seed)
+        options = dict(options or {})
+        mask = self._reset_mask(options.pop("reset_mask", None))
+        if not self._started and not mask.all():
+            raise ResetNeeded("reset every sub-env once, without reset_mask, before resetting some of them")
+        fixed = parse_options(options or None, self.task)
+        envs = np.flatnonzero(mask)
+        for i in envs:
+            self._streams.seed(int(i), seeds[i])
+        self._started = True
+        self._new_episodes(envs, fixed)
+        return self._observe(), self._infos(mask, _no_drops(self.num_envs, self.task.attributes))
+
+    def _seeds(self, seed: Any) -> list[int | None]:
+        if seed is None:
+            return [None] * self.num_envs
+        if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            return [int(seed) + i for i in range(self.num_envs)]
+        seeds = list(seed)
+        if len(seeds) != self.num_envs:
+            raise ValueError(f"seed: a list of seeds must have num_envs={self.num_envs} of them, got {len(seeds)}")
+        return seeds
+
+    def _reset_mask(self, mask: Any) -> np.ndarray:
+        if mask is None:
+            return np.ones(self.num_envs, dtype=bool)
+        if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ or mask.shape != (self.num_envs,):
+            raise ValueError(f"options['reset_mask'] must be a bool array of shape ({self.num_envs},), got {mask!r}")
+        if not mask.any():
+            raise ValueError("options['reset_mask'] must reset at least one sub-env")
+        return mask.copy()
+
+    def _new_episodes(self, envs: np.ndarray, fixed: dict[str, int] | None = None) -> None:
+        """``ShapeSortEnv.reset`` for ``envs``: a new episode and its first object (and queue)."""
+        fixed = dict(fixed or {})
+        if "level" in fixed:
+            self.level[envs] = fixed.pop("level")
+        self._ints[: 4 + self.task.stages, envs] = 0  # stage, trial, the counts, steps_in_trial
+        self.elapsed[envs], self.score[envs] = 0, 0.0
+        self.trial_right[envs] = True
+        self.x[envs] = START_X
+        stages, ahead = self.task.stages, min(self.task.queue, self.max_trials - 1)
+        drawn = self._streams.take(envs, stages * (1 + ahead)).reshape(len(envs), 1 + ahead, stages)
+        values = drawn[:, 0]
+        for stage, name in enumerate(self.task.attributes):  # drawn even when fixed: the stream stays put
+            if name in fixed:
+                values[:, stage] = fixed[name]
+        self.obj[envs] = self._index(values)
+        self._show(envs)
+        if self.task.queue:
+            self.queued[envs] = -1
+            self.queued[envs, :ahead] = self._index(drawn[:, 1:])
+        self._needs_reset[envs] = False
+
+    def _next_objects(self, envs: np.ndarray) -> None:
+        """``ShapeSortEnv._new_object`` after a trial: the next object, drawn or from the queue."""
+        stages, queue = self.task.stages, self.task.queue
+        self.stage[envs], self.steps_in_trial[envs] = 0, 0
+        self.trial_right[envs] = True
+        if not queue:
+            self.obj[envs] = self._index(self._streams.take(envs, stages))
+            self.x[envs] = START_X
+            self._show(envs)
+            return
+        # the queue moves up; it draws only objects the episode will reach; x stays where it was
+        self.obj[envs] = self.queued[envs, 0]
+        self.queued[envs, :-1] = self.queued[envs, 1:]
+        self.queued[envs, -1] = -1
+        more = envs[self.trial[envs] + queue < self.max_trials]
+        self.queued[more, -1] = self._index(self._streams.take(more, stages))
+        self._show(envs)
+
+    def _index(self, values: np.ndarray) -> np.ndarray:
+        """Flat object indices of ``(..., stages)`` attribute values (``SortTask.object_index``)."""
+        index = values[..., 0]
+        for k in range(1, self.task.stages):
+            index = index * self.task.n_bins + values[..., k]
+        return index
+
+    def _show(self, envs: np.ndarray) -> None:
+        obj = self.obj.take(envs)
+        for names, shown, values in zip(self._names, self._shown, self._stage_values):
+            shown[envs] = names.take(values.take(obj))
+
+    # ------------------------------------------------------------------ steps
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        if not self._started:
+            raise ResetNeeded("step() called before reset(): call envs.reset() first")
+        n, mode = self.num_envs, self.autoreset_mode
+        resetting = self._needs_reset.copy()
+        if mode == AutoresetMode.DISABLED and resetting.any():
+            which = ", ".join(map(str, np.flatnonzero(resetting)[:8]))
+            raise ResetNeeded(f"sub-envs {which} ended: reset them with options={{'reset_mask': mask}} first")
+        move, drop = self._parse(actions, ~resetting)
+        if mode == AutoresetMode.NEXT_STEP and resetting.any():
+            self._new_episodes(np.flatnonzero(resetting))
+        stepping = ~resetting
+        self.steps_in_trial += stepping
+        self.elapsed += stepping
+        drop &= stepping
+        moving = stepping & ~drop
+        if self.continuous:
+            moved = np.minimum(float(WIDTH), np.maximum(0.0, self.x + move * MOVE_PX))
+        else:
+            moved = np.clip(self.x + np.where(move < 0, -MOVE_PX, MOVE_PX), 0, WIDTH)
+        np.copyto(self.x, moved, where=moving)
+        rewards, terminated, drops = self._drops(drop)
+        truncated = np.zeros(n, dtype=bool)
+        if self.max_episode_steps is not None:
+            truncated = stepping & (self.elapsed >= self.max_episode_steps)
+        ended = terminated | truncated
+        self._needs_reset = ended.copy()
+        if mode != AutoresetMode.SAME_STEP or not ended.any():
+            return self._observe(), rewards, terminated, truncated, self._infos(np.ones(n, dtype=bool), drops)
+        envs = np.flatnonzero(ended)
+        final_obs = np.full(n, None, dtype=object)  # as VectorEnv._add_info keeps them: one array each
+        for i, last in zip(envs, self._observe()[envs]):
+            final_obs[i] = last
+        final_info = self._infos(ended, drops)
+        self._new_episodes(envs)
+        none = _no_drops(self.num_envs, self.task.attributes)  # the reset envs show their reset's info
+        drops = {key: np.where(ended, none[key], array) for key, array in drops.items()}
+        infos = self._infos(np.ones(n, dtype=bool), drops)
+        infos.update(final_obs=final_obs, _final_obs=ended.copy(), final_info=final_info, _final_info=ended.copy())
+        return self._observe(), rewards, terminated, truncated, infos
+
+    def _parse(self, actions: Any, checked: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(move, drop) for every env from a batch of actions; ``checked`` are the envs that act."""
+        n = self.num_envs
+        if self.continuous:
+            try:
+                value = np.asarray(actions, dtype=np.float64)
+            except (TypeError, ValueError, OverflowError):
+                raise InvalidAction(f"actions must be {n} pairs [move, drop] in [-1, 1]") from None
+            if value.shape != (n, 2):
+                raise InvalidAction(f"actions must have shape ({n}, 2), got {value.shape}")
+            if not np.isfinite(value[checked]).all():
+                raise InvalidAction("actions must be finite")
+            return np.clip(value[:, 0], -1.0, 1.0), value[:, 1] > 0
+        value = np.asarray(actions)
+        if value.shape != (n,) or not (np.issubdtype(value.dtype, np.integer) and value.dtype != np.bool_):
+            raise InvalidAction(
+                f"actions must be {n} integers in {{0, 1, 2}}, got {value.dtype} of shape {value.shape}"
+            )
+        bad = checked & ((value < 0) | (value > 2))
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise InvalidAction(f"actions[{i}] must be 0 (left), 1 (right) or 2 (drop), got {int(value[i])}")
+        return np.where(value == 0, -1.0, 1.0), value == DROP
+
+    def _drops(self, drop: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+        """``ShapeSortEnv._drop`` for the envs in ``drop``: the rewards, terminations and what each
+        env's info says of its drop. Computed over every env and kept where ``drop`` holds: at
+        thousands of envs that is cheaper than gathering the few that drop."""
+        task, stage, obj = self.task, self.stage.copy(), self.obj.copy()
+        if self.continuous:
+            bins = np.minimum((self.x * task.n_bins // WIDTH).astype(np.int64), task.n_bins - 1)
+        else:
+            bins = self._bin_of_x.take(np.asarray(self.x, dtype=np.intp))  # int64 already: no copy
+        hit = bins == self._flat_values.take(stage * task.n_objects + obj)
+        correct = drop & hit
+        rewards = (hit * (CORRECT_REWARD - WRONG_REWARD) + WRONG_REWARD) * drop
+        for s in range(task.stages):
+            self.correct[s] += correct & (stage == s)
+        self.trial_right &= hit | ~drop
+        on = stage + 1 < self.level
+        self.stage += drop & on  # same object, same x, now on the next conveyor
+        last = drop & ~on
+        bonus = last & self.trial_right
+        rewards += bonus * BOTH_CORRECT_BONUS
+        self.all_correct += bonus
+        self.trial += last
+        terminated = last & (self.trial >= self.max_trials)
+        self._next_objects(np.flatnonzero(last & ~terminated))
+        self.score += rewards
+        # what the info says of the drop: -1 where none
+        ints = np.full((2 + task.stages, self.num_envs), -1, dtype=np.int64)
+        np.copyto(ints[0], stage, where=drop)
+        np.copyto(ints[1], bins, where=drop)
+        for row, values in zip(ints[2:], self._stage_values):
+            np.copyto(row, values.take(obj), where=drop)
+        drops = {"dropped": drop, "drop_stage": ints[0], "drop_bin": ints[1], "correct": correct}
+        drops.update((f"sorted_{name}", row) for name, row in zip(task.attributes, ints[2:]))
+        drops["trial_end"] = last
+        return rewards, terminated, drops
+
+    # ------------------------------------------------------------------ what the envs show
+    def _observe(self) -> np.ndarray:
+        queued = self.queued if self.task.queue else None
+        return self._frames.observe(self.stage, self.obj, self.x, queued)
+
+    def _infos(self, mask: np.ndarray, drops: dict[str, np.ndarray]) -> dict[str, Any]:
+        """The single env's info of each env in ``mask``, as arrays with ``_key`` masks (zeros, or
+        None, where the mask is off), keys in its order. Each array is the caller's own: the
+        integer ones are rows of one copy of the state."""
+        stages, every = self.task.stages, mask.all()
+        ints, x, score = self._ints[: 4 + stages].copy(), self.x.copy(), self.score.copy()
+        shown = [names.copy() for names in self._shown]
+        if not every:
+            ints[:, ~mask], x[~mask], score[~mask] = 0, 0, 0.0
+            for names in shown:
+                names[~mask] = None
+        values: dict[str, np.ndarray] = {"stage": ints[0], "trial": ints[1], **dict(zip(self.task.attributes, shown))}
+        values.update(x=x, score=score, trials_done=ints[1].copy())
+        values.update((f"{name}_correct", row) for name, row in zip(self.task.attributes, ints[2 : 2 + stages]))
+        values[self.task.success_key], values["steps_in_trial"] = ints[2 + stages], ints[3 + stages]
+        if every:
+            values.update(drops)
+        else:
+            values.update((key, np.where(mask, array, np.zeros_like(array))) for key, array in drops.items())
+        # one mask for every key, read-only: all keys of an env are there or none are
+        shared = mask.copy()
+        shared.flags.writeable = False
+        infos: dict[str, Any] = {}
+        for key, array in values.items():
+            infos[key], infos[f"_{key}"] = array, shared
+        return infos
+
+    # ------------------------------------------------------------------ RNG state
+    def get_rng_state(self, env: int) -> dict[str, Any]:
+        """Sub-env ``env``'s ``np_random`` state, as :meth:`ShapeSortEnv.get_rng_state` gives it."""
+        return self._streams.get_state(env)
+
+    def set_rng_state(self, env: int, state: dict[str, Any]) -> None:
+        """Restore sub-env ``env``'s stream, so that it draws on as a resumed single env would."""
+        self._streams.set_state(env, state)
+
+
+def _no_drops(n: int, attributes: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """What the info of ``n`` envs that did not drop says of a drop."""
+    none = np.full(n, -1, dtype=np.int64)
+    return {"dropped": np.zeros(n, dtype=bool), "drop_stage": none, "drop_bin": none.copy(),
+            "correct": np.zeros(n, dtype=bool), **{f"sorted_{a}": none.copy() for a in attributes},
+            "trial_end": np.zeros(n, dtype=bool)}  # fmt: skip
+
+
+def make_vec(env_id: str, num_envs: int = 1, **kwargs: Any) -> ShapeSortVectorEnv:
+    """The native vector env of a registered shapesort id: ``num_envs`` sub-envs with the id's
+    kwargs, overridden by ``kwargs`` (``max_episode_steps``, ``autoreset_mode`` and the env's own)."""
+    from shapesort.rules.spec import ENV_IDS, VARIANTS
+
+    if env_id not in VARIANTS:
+        raise EnvOptionError(f"unknown env id {env_id!r}; shapesort registers {', '.join(ENV_IDS)}")
+    return ShapeSortVectorEnv(num_envs, **{**VARIANTS[env_id], **kwargs})

@@ -1,0 +1,66 @@
+"""Observations of N sub-envs at once, equal to what each :class:`~shapesort.env.ShapeSortEnv`
+returns: the vector from the task's prebuilt rows, and the pixel frame from the painter's
+backgrounds and sprites, each gathered for every env with one indexing."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from shapesort.drawing.pixels import PixelPainter
+from shapesort.rules.spec import WIDTH
+from shapesort.rules.task import SortTask
+
+
+class VectorObservations:
+    """``observe(stage, obj, x, queued)`` -> ``(N, obs_dim)`` float32, as ``ShapeSortEnv._obs``."""
+
+    def __init__(self, task: SortTask) -> None:
+        self.task = task
+        self.rows = task.stage_rows.reshape(task.stages * task.n_objects, task.obs_dim)  # [stage * n + object]
+        # a queue slot past the episode's end is zeros: one-hots of "object -1" are a row of zeros
+        self.slots = np.concatenate([task.one_hots, np.zeros((1, task.block), dtype=np.float32)])
+
+    def observe(self, stage: np.ndarray, obj: np.ndarray, x: np.ndarray, queued: np.ndarray | None) -> np.ndarray:
+        obs = self.rows.take(stage * self.task.n_objects + obj, axis=0)  # fresh; take beats fancy indexing
+        obs[:, self.task.x_index] = x / WIDTH
+        if queued is not None:  # (N, queue) object indices, -1 past the end
+            obs[:, self.task.x_index + 1 :] = self.slots[queued].reshape(len(obs), -1)
+        return obs
+
+
+class PixelObservations:
+    """``observe(stage, obj, x)`` -> ``(N, size, size, 3)`` uint8, as ``PixelPainter.paint``: each
+    env's background, with its sprite copied in where the sprite's mask is set."""
+
+    def __init__(self, painter: PixelPainter) -> None:
+        self.painter = painter
+        size, r = painter.size, painter.radius
+        rows = np.arange(painter.center_y - r, painter.center_y + r + 1)[:, None, None]
+        cols, channels = np.arange(-r, r + 1)[None, :, None], np.arange(3)[None, None, :]
+        # where each value of a sprite's square sits in a flat frame, its center at column 0
+        square = ((rows * size + cols) * 3 + channels).reshape(-1)
+        # per object, the flat places its mask covers and their values, padded to one length by
+        # repeating the first (writing a value twice changes nothing): one assignment paints all
+        covered = [np.repeat(mask[:, :, None], 3, axis=2).reshape(-1) for mask, _ in painter.sprites]
+        k = max(int(c.sum()) for c in covered)
+        self.places = np.zeros((len(covered), k), dtype=np.intp)
+        self.values = np.zeros((len(covered), k), dtype=np.uint8)
+        for o, (c, (_, image)) in enumerate(zip(covered, painter.sprites)):
+            on = np.flatnonzero(c)
+            self.places[o] = np.resize(square[on], k)  # np.resize repeats from the start
+            self.values[o] = np.resize(image.reshape(-1)[on], k)
+        self.frame_len = size * size * 3
+        self.scale = size - 1 - 2 * r
+
+    def columns(self, x: np.ndarray) -> np.ndarray:
+        """``PixelPainter.column`` for each x: the same float64 arithmetic, rounding half to even
+        as Python's ``round`` does."""
+        return self.painter.radius + np.round(x.astype(np.float64) / WIDTH * self.scale).astype(np.int64)
+
+    def observe(
+        self, stage: np.ndarray, obj: np.ndarray, x: np.ndarray, queued: np.ndarray | None = None
+    ) -> np.ndarray:
+        frames = self.painter.backgrounds.take(stage, axis=0)  # a fresh (N, size, size, 3) array
+        start = np.arange(len(frames)) * self.frame_len + self.columns(x) * 3
+        frames.reshape(-1)[start[:, None] + self.places.take(obj, axis=0)] = self.values.take(obj, axis=0)
+        return frames

@@ -1,0 +1,152 @@
+"""The native vector env gives, sub-env by sub-env, exactly what Gymnasium's SyncVectorEnv of the
+same id gives: observations, rewards, terminations, truncations and infos, over thousands of
+random steps with autoresets, for every id and every autoreset mode."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode
+
+from shapesort import make_vec
+from shapesort.registration import ENV_IDS
+from shapesort.vector.streams import BLOCK
+
+
+def _actions(envs, rng: np.random.Generator) -> np.ndarray:
+    """Random actions that drop often, so that trials and episodes end (and autoreset) often."""
+    if envs.continuous:
+        return np.stack([rng.uniform(-1.3, 1.3, envs.num_envs), rng.uniform(-1.6, 1.0, envs.num_envs)], axis=1)
+    return rng.choice(3, size=envs.num_envs, p=[0.4, 0.4, 0.2])
+
+
+def assert_same(ref, got, what: str) -> None:
+    ref, got = np.asarray(ref), np.asarray(got)
+    assert ref.shape == got.shape and np.array_equal(ref, got), what
+
+
+def assert_same_infos(ref: dict, got: dict, what: str, sync=None) -> None:
+    """``got`` equals SyncVectorEnv's ``ref`` key by key, dtypes included. With continuous actions,
+    SyncVectorEnv types x as the first env's x, an int just after a reset, and cuts the others'
+    floats to ints: there x is checked against each single env's own (``sync``), or as sync cut it."""
+    assert set(ref) == set(got), (what, set(ref) ^ set(got))
+    continuous = got["x"].dtype == np.float64
+    for key in ref:
+        if key == "final_info":
+            assert_same_infos(ref[key], got[key], f"{what} final_info")
+        elif key == "final_obs":
+            for i, (a, b) in enumerate(zip(ref[key], got[key])):
+                assert (a is None) == (b is None) and (a is None or np.array_equal(a, b)), (what, key, i)
+        elif key == "x" and continuous:
+            if sync is not None:
+                assert_same([e.unwrapped.x for e in sync.envs], got[key], f"{what} x")
+            assert_same(ref[key], got[key].astype(ref[key].dtype), f"{what} x")
+        else:
+            assert ref[key].dtype == got[key].dtype, (what, key, ref[key].dtype, got[key].dtype)
+            assert_same(ref[key], got[key], f"{what} {key}")
+
+
+def play_both(env_id: str, n: int, steps: int, mode: str = "NextStep", seed: int = 3, **kwargs) -> int:
+    """Step the sync and the native env side by side; returns how many episodes ended."""
+    sync = gym.make_vec(env_id, n, vectorization_mode="sync", vector_kwargs={"autoreset_mode": AutoresetMode(mode)},
+                        **kwargs)  # fmt: skip
+    native = make_vec(env_id, n, autoreset_mode=mode, **kwargs)
+    rng, ended = np.random.default_rng(seed), 0
+    ref, got = sync.reset(seed=seed), native.reset(seed=seed)
+    assert_same(ref[0], got[0], "reset obs")
+    assert_same_infos(ref[1], got[1], "reset info", sync)
+    for t in range(steps):
+        actions = _actions(native, rng)
+        ref, got = sync.step(actions), native.step(actions)
+        for k, name in enumerate(("obs", "reward", "terminated", "truncated")):
+            assert_same(ref[k], got[k], f"{name} at step {t}")
+        assert_same_infos(ref[4], got[4], f"info at step {t}", sync)
+        ended += int(np.sum(ref[2] | ref[3]))
+    sync.close()
+    native.close()
+    return ended
+
+
+@pytest.mark.parametrize("mode", ["NextStep", "SameStep"])
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_every_id_steps_as_sync_vector_env_does(env_id: str, mode: str) -> None:
+    ended = play_both(env_id, n=3, steps=1200, mode=mode)
+    assert ended >= 10  # the autoresets were exercised
+
+
+@pytest.mark.parametrize(
+    "env_id, kwargs",
+    [
+        ("shapesort/ShapeSortQueue-v0", {"max_trials": 2}),  # a queue longer than the episode
+        ("shapesort/ShapeSortQueue-v0", {"queue": 4, "max_trials": 3, "attributes": ["shape", "size"]}),
+        ("shapesort/ShapeSortPixels-v0", {"frame_size": 101, "attributes": ["shape", "color", "size", "texture"]}),
+        ("shapesort/ShapeSortPixels-v0", {"n_bins": 6}),
+        ("shapesort/ShapeSort-v0", {"max_episode_steps": 7}),  # truncations, often
+        ("shapesort/ShapeSortSize-v0", {"level": 2}),
+        ("shapesort/ShapeSortContinuous-v0", {"max_trials": 1}),
+    ],
+)
+def test_kwargs_step_as_sync_vector_env_does(env_id: str, kwargs: dict) -> None:
+    play_both(env_id, n=3, steps=800, **kwargs)
+
+
+def test_a_stream_past_its_block_draws_on_as_one_env() -> None:
+    """Each sub-env reads its draws ahead in blocks: past the first block it still matches."""
+    native = make_vec("shapesort/ShapeSort-v0", 2)
+    play_both("shapesort/ShapeSort-v0", n=2, steps=6000)
+    native.reset(seed=0)
+    single = gym.make("shapesort/ShapeSort-v0")
+    single.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(4 * BLOCK):  # a drop every other step: many trials, many draws
+        action = int(rng.choice([1, 2]))
+        _, _, terminated, truncated, _ = single.step(action)
+        native.step(np.array([action, 0]))
+        if terminated or truncated:
+            single.reset()
+            native.step(np.array([0, 0]))  # the native env's autoreset step
+    assert native.get_rng_state(0) == single.unwrapped.get_rng_state()
+
+
+def test_disabled_autoreset_with_reset_masks_and_options() -> None:
+    mode = AutoresetMode.DISABLED
+    sync = gym.make_vec(
+        "shapesort/ShapeSortSize-v0", 4, vectorization_mode="sync", vector_kwargs={"autoreset_mode": mode}
+    )
+    native = make_vec("shapesort/ShapeSortSize-v0", 4, autoreset_mode=mode)
+    seeds, options = [5, 11, 7, 8], {"shape": "cross", "level": 2}
+    ref, got = sync.reset(seed=seeds, options=dict(options)), native.reset(seed=seeds, options=dict(options))
+    assert_same(ref[0], got[0], "reset obs")
+    assert_same_infos(ref[1], got[1], "reset info")
+    rng, resets = np.random.default_rng(1), 0
+    for t in range(2000):
+        actions = _actions(native, rng)
+        ref, got = sync.step(actions), native.step(actions)
+        for k in range(4):
+            assert_same(ref[k], got[k], f"{k} at step {t}")
+        assert_same_infos(ref[4], got[4], f"info at step {t}")
+        done = ref[2] | ref[3]
+        if done.any():  # reset the ended ones, each time at another level
+            options = {"reset_mask": done.copy(), "level": 1 + t % 3}
+            ref, got = sync.reset(options=dict(options)), native.reset(options=dict(options))
+            assert_same(ref[0], got[0], "masked reset obs")
+            assert_same_infos(ref[1], got[1], "masked reset info")
+            resets += 1
+    assert resets >= 20
+    for i in range(4):  # each stream is where the single env's is
+        assert native.get_rng_state(i) == sync.envs[i].unwrapped.get_rng_state()
+
+
+def test_a_stream_restored_from_a_single_envs_state_draws_on_as_it_does() -> None:
+    single = gym.make("shapesort/ShapeSortTexture-v0")
+    single.reset(seed=4)
+    for _ in range(15):  # three trials and some of a fourth: draws made
+        single.step(2)
+    native = make_vec("shapesort/ShapeSortTexture-v0", 3)
+    native.reset(seed=0)
+    native.set_rng_state(1, single.unwrapped.get_rng_state())
+    obs = native.reset(options={"reset_mask": np.array([False, True, False])})[0]
+    assert np.array_equal(obs[1], single.reset()[0])
+    assert np.array_equal(native.step(np.zeros(3, dtype=np.int64))[0][1], single.step(0)[0])
+    assert native.get_rng_state(1) == single.unwrapped.get_rng_state()

@@ -1,0 +1,127 @@
+"""The native vector env's contract: Gymnasium's VectorEnv API, its own time limit, one-line
+errors, Gymnasium's vector wrappers on top, and no torch."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.error import ResetNeeded
+from gymnasium.vector import AutoresetMode
+from gymnasium.wrappers.vector import NormalizeObservation, RecordEpisodeStatistics
+
+import shapesort
+from conftest import modules_loaded_by
+from shapesort import ShapeSortVectorEnv, make_vec
+from shapesort.errors import EnvOptionError, InvalidAction
+from shapesort.registration import ENV_IDS
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_spaces_metadata_and_batches(env_id: str) -> None:
+    envs, single = make_vec(env_id, 5), gym.make(env_id)
+    assert envs.num_envs == 5
+    assert envs.single_observation_space == single.observation_space
+    assert envs.single_action_space == single.action_space
+    assert envs.observation_space == gym.vector.utils.batch_space(single.observation_space, 5)
+    assert envs.action_space == gym.vector.utils.batch_space(single.action_space, 5)
+    assert envs.metadata["autoreset_mode"] is AutoresetMode.NEXT_STEP
+    obs, infos = envs.reset(seed=0)
+    assert obs.shape == (5, *single.observation_space.shape) and obs.dtype == single.observation_space.dtype
+    assert all(envs.single_observation_space.contains(o) for o in obs)
+    obs, rewards, terminated, truncated, infos = envs.step(envs.action_space.sample())
+    assert rewards.dtype == np.float64 and terminated.dtype == truncated.dtype == np.bool_
+    keys = [k for k in infos if not k.startswith("_")]
+    assert keys == list(single.reset(seed=0)[1])  # every key of the single env, in its order
+    assert all(infos[f"_{k}"].all() for k in keys)
+
+
+def test_it_owns_its_time_limit_and_a_truncation_is_not_a_termination() -> None:
+    envs = make_vec("shapesort/ShapeSort-v0", 3)  # never drops: only the limit ends an episode
+    assert envs.max_episode_steps == 500
+    envs.reset(seed=0)
+    for _ in range(499):
+        assert not envs.step(np.zeros(3, dtype=np.int64))[3].any()
+    _, _, terminated, truncated, _ = envs.step(np.zeros(3, dtype=np.int64))
+    assert truncated.all() and not terminated.any()
+    assert make_vec("shapesort/ShapeSortSize-v0", 2, max_trials=2).max_episode_steps == 300
+    assert make_vec("shapesort/ShapeSort-v0", 2, max_episode_steps=9).max_episode_steps == 9
+    assert make_vec("shapesort/ShapeSort-v0", 2, max_episode_steps=-1).max_episode_steps is None
+
+
+def test_same_step_autoreset_gives_the_final_observation_and_info() -> None:
+    envs = make_vec("shapesort/ShapeSort-v0", 2, autoreset_mode="SameStep", max_trials=1)
+    envs.reset(seed=0, options={"shape": "circle", "color": "red"})
+    # env 0: a red circle, bin 0 both times: 11 moves left (x 400 -> 180), drop, drop
+    for _ in range(11):
+        envs.step(np.array([0, 1]))
+    envs.step(np.array([2, 1]))
+    obs, rewards, terminated, _, infos = envs.step(np.array([2, 1]))
+    assert terminated.tolist() == [True, False] and rewards[0] == 20.0  # right, and the bonus
+    assert infos["_final_obs"].tolist() == [True, False] and infos["final_obs"][1] is None
+    assert infos["final_info"]["score"][0] == 30.0 and infos["final_info"]["_score"].tolist() == [True, False]
+    assert infos["score"][0] == 0.0 and infos["x"][0] == 400  # already the next episode's start
+    assert obs[0][9] == 0.5 and infos["final_obs"][0][9] == 180 / 800
+
+
+def test_gymnasiums_vector_wrappers_run_on_it() -> None:
+    envs = RecordEpisodeStatistics(make_vec("shapesort/ShapeSort-v0", 4, max_episode_steps=20))
+    envs.reset(seed=0)
+    totals, seen = np.zeros(4), 0
+    for _ in range(60):
+        _, rewards, terminated, truncated, infos = envs.step(envs.action_space.sample())
+        totals += rewards
+        done = terminated | truncated
+        if "episode" in infos:
+            assert np.allclose(infos["episode"]["r"][done], totals[done])
+            assert (infos["episode"]["l"][done] == 20).all() or terminated.any()
+            seen += int(done.sum())
+        totals[done] = 0.0
+    assert seen >= 8
+    normalized = NormalizeObservation(make_vec("shapesort/ShapeSort-v0", 8))
+    obs, _ = normalized.reset(seed=0)
+    for _ in range(50):
+        obs = normalized.step(normalized.action_space.sample())[0]
+    assert obs.shape == (8, 10) and np.isfinite(obs).all()
+
+
+def test_bad_input_is_one_line_errors() -> None:
+    envs = make_vec("shapesort/ShapeSort-v0", 3)
+    with pytest.raises(ResetNeeded, match="before reset"):
+        envs.step(np.zeros(3, dtype=np.int64))
+    envs.reset(seed=0)
+    for bad in (np.zeros(2, dtype=np.int64), np.zeros(3), np.array([0, 1, 3]), np.array([True, False, True]), "x"):
+        with pytest.raises(InvalidAction) as err:
+            envs.step(bad)
+        assert "\n" not in str(err.value)
+    continuous = make_vec("shapesort/ShapeSortContinuous-v0", 2)
+    continuous.reset(seed=0)
+    for bad in (np.zeros(2), np.array([[0.0, np.nan], [0.0, 0.0]]), [["a", "b"], ["c", "d"]]):
+        with pytest.raises(InvalidAction):
+            continuous.step(bad)
+    for kwargs in ({"num_envs": 0}, {"autoreset_mode": "sometimes"}, {"render_mode": "human"}, {"n_bins": 9},
+                   {"max_episode_steps": 0}):  # fmt: skip
+        with pytest.raises(EnvOptionError):
+            ShapeSortVectorEnv(**{"num_envs": 2, **kwargs})
+    with pytest.raises(EnvOptionError, match="unknown env id"):
+        make_vec("CartPole-v1", 2)
+    with pytest.raises(ValueError, match="reset_mask"):
+        envs.reset(options={"reset_mask": np.zeros(3, dtype=bool)})
+    with pytest.raises(ValueError, match="num_envs=3"):
+        envs.reset(seed=[1, 2])
+
+
+def test_disabled_autoreset_refuses_to_step_an_ended_env() -> None:
+    envs = make_vec("shapesort/ShapeSort-v0", 2, autoreset_mode="Disabled", max_episode_steps=2)
+    envs.reset(seed=0)
+    envs.step(np.zeros(2, dtype=np.int64))
+    assert envs.step(np.zeros(2, dtype=np.int64))[3].all()
+    with pytest.raises(ResetNeeded, match="reset_mask"):
+        envs.step(np.zeros(2, dtype=np.int64))
+    envs.reset(options={"reset_mask": np.array([True, True])})
+    assert not envs.step(np.zeros(2, dtype=np.int64))[3].any()
+
+
+def test_the_vector_env_imports_no_torch() -> None:
+    assert modules_loaded_by("import shapesort.vector", "torch", "pygame") == []
+    assert shapesort.make_vec is make_vec
