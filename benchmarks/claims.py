@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 from _runs import print_table, run_training
+from _verdicts import claim_a, claim_b, claim_d, claim_e
 
 from shapesort.sweep.summary import iqm, iqm_interval
 
@@ -122,22 +123,32 @@ def run_all(args: argparse.Namespace) -> list[dict]:
     return rows
 
 
-def decay_table(rows: list[dict]) -> list[list]:
-    out = []
+def decay_runs(rows: list[dict]) -> tuple[dict[str, np.ndarray], dict[str, float], dict[str, list]]:
+    """Per arm of claim (d): each seed's env steps to the first greedy best (the cap if never), the
+    share of runs below the best at the cap, and each seed's first best (None if never)."""
+    steps, below, firsts = {}, {}, {}
     for arm in ARMS["d"]:
         runs = [r for r in rows if r["claim"] == "d" and r["arm"] == arm]
         if not runs:
             continue
         best = max(r["best_return"] for r in rows if r["claim"] == "d")
         first = [next((at for at, g in zip(r["greedy_at"], r["greedy_return"]) if g >= best), None) for r in runs]
-        steps = np.array([f if f is not None else r["cap"] for f, r in zip(first, runs)], dtype=float)
-        low, high = iqm_interval(steps)
-        below = sum(r["greedy_return"][-1] < best for r in runs)
+        steps[arm] = np.array([f if f is not None else r["cap"] for f, r in zip(first, runs)], dtype=float)
+        below[arm] = float(np.mean([r["greedy_return"][-1] < best for r in runs]))
+        firsts[arm] = first
+    return steps, below, firsts
+
+
+def decay_table(rows: list[dict]) -> list[list]:
+    steps, below, firsts = decay_runs(rows)
+    out = []
+    for arm, seeds in steps.items():
+        runs = [r for r in rows if r["claim"] == "d" and r["arm"] == arm]
+        low, high = iqm_interval(seeds)
         error = np.median([r["q_abs_error"][-1] for r in runs if r["q_abs_error"]])
-        reached = f"{sum(f is not None for f in first)}/{len(runs)}"
-        out.append(
-            [arm, reached, f"{iqm(steps):,.0f} [{low:,.0f}, {high:,.0f}]", f"{below}/{len(runs)}", f"{error:.2f}"]
-        )
+        reached = f"{sum(f is not None for f in firsts[arm])}/{len(runs)}"
+        below_n = f"{round(below[arm] * len(runs))}/{len(runs)}"
+        out.append([arm, reached, f"{iqm(seeds):,.0f} [{low:,.0f}, {high:,.0f}]", below_n, f"{error:.2f}"])
     return out
 
 
@@ -263,8 +274,7 @@ def claims_doc(rows: list[dict]) -> str:
         "",
         *md_table(HEADERS, table(rows, "a")),
         "",
-        *verdict(rows, "a", "default, DQN", "default, Double DQN"),
-        *verdict(rows, "a", "paper, DQN", "paper, Double DQN"),
+        *claim_a(rows),
         "",
         f"![q_bias, q_abs_error and the greedy return against env steps: each arm's mean over seeds, "
         f"with a 95% bootstrap interval; a run counts until it stops]({PNG.name})",
@@ -279,8 +289,7 @@ def claims_doc(rows: list[dict]) -> str:
         "",
         *md_table(HEADERS, table(rows, "b")),
         "",
-        *verdict(rows, "b", "no replay", "default"),
-        *verdict(rows, "b", "no target network", "default"),
+        *claim_b(rows),
         "",
         "## (c) Sensitivity",
         "",
@@ -293,30 +302,14 @@ def claims_doc(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def verdict(rows: list[dict], claim: str, arm: str, against: str) -> list[str]:
-    """One line per env: what ``arm`` did against ``against``, from the medians over seeds."""
-    out = []
-    for env in dict.fromkeys(r["env"] for r in rows if r["claim"] == claim):
-        runs = {
-            a: [r for r in rows if r["claim"] == claim and r["env"] == env and r["arm"] == a] for a in (arm, against)
-        }
-        if not all(runs.values()):
-            continue
-        bias = {a: np.median([np.mean(r["q_bias"]) for r in rs if r["q_bias"]]) for a, rs in runs.items()}
-        solved = {a: sum(r["solved_env_steps"] is not None for r in rs) for a, rs in runs.items()}
-        more = "above" if bias[arm] > bias[against] else "not above"
-        out.append(f"- {env}, {len(runs[arm])} seeds: {arm} solved {solved[arm]}/{len(runs[arm])} against "
-                   f"{solved[against]}/{len(runs[against])}; its mean q_bias, {bias[arm]:+.2f}, is {more} "
-                   f"{against}'s, {bias[against]:+.2f}.")  # fmt: skip
-    return [*out, ""] if out else []
-
-
-def section(claim: str, title: str, quote: str, text: str, headers: list[str], body: list[list]) -> list[str]:
-    """A claim's section: the paper's words, then what was measured, or how to measure it."""
+def section(
+    claim: str, title: str, quote: str, text: str, headers: list[str], body: list[list], verdict: list[str]
+) -> list[str]:
+    """A claim's section: the paper's words, then what was measured and the verdict, or how to measure it."""
     head = [f"## ({claim}) {title}", "", f'> "{quote}" (section VII).', ""]
     if not body:
         return [*head, f"Not run yet: `python benchmarks/claims.py --claims {claim}`.", ""]
-    return [*head, text, "", *md_table(headers, body), ""]
+    return [*head, text, "", *md_table(headers, body), "", *verdict, ""]
 
 
 def decay_section(rows: list[dict]) -> list[str]:
@@ -325,7 +318,8 @@ def decay_section(rows: list[dict]) -> list[str]:
             "steps without stopping at the best: the env steps to the first greedy return at the best, and "
             "how many runs ended below it.")  # fmt: skip
     quote = "Faster epsilon decay improved convergence speed but sometimes led to suboptimal policy learning"
-    return section("d", "Epsilon decay", quote, text, DECAY_HEADERS, decay_table(rows))
+    steps, below, _ = decay_runs(rows)
+    return section("d", "Epsilon decay", quote, text, DECAY_HEADERS, decay_table(rows), claim_d(rows, steps, below))
 
 
 def render_section(rows: list[dict]) -> list[str]:
@@ -334,7 +328,9 @@ def render_section(rows: list[dict]) -> list[str]:
             "the env's `render_fps` (30), with the drop animation, as Gymnasium's human mode paces itself, so "
             "the frame rate, not the drawing, bounds a watched run.")  # fmt: skip
     quote = "running the agent with GUI rendering enabled during training significantly slowed down performance"
-    return section("e", "Rendering", quote, text, RENDER_HEADERS, render_table(rows))
+    body = render_table(rows)
+    ratio = float(body[1][2]) if body else None
+    return section("e", "Rendering", quote, text, RENDER_HEADERS, body, claim_e(ratio))
 
 
 def md_table(headers: list[str], rows: list[list]) -> list[str]:
