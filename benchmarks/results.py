@@ -61,6 +61,8 @@ BENCHMARKS = {
     "pixel_learner": ["pixel_learner.py", "--save", str(DATA / "pixel_learner.json")],
     # exact, from the rules: seconds
     "discount": ["discount.py"],
+    # exact, from the rules: about a minute
+    "queue_paths": ["queue_paths.py"],
     # the supervised fits take about 15 minutes and the learner ablation about 2 hours on 2 cores
     # (in a loopback-only namespace: it runs shapesort-sweep): their saved rows are re-tabled here;
     # `python benchmarks/fit_bound.py --save FILE` and `python benchmarks/learners.py ... --save FILE`
