@@ -49,7 +49,7 @@ ARMS = {
     "d": {f"eps_decay {d}": {"eps_decay": d, "stop_at_return": None} for d in (0.8, 0.9, 0.95, 0.98, 0.995)},
 }  # fmt: skip
 #: Claim (e): env steps of training with and without the window, each run this long.
-RENDER_STEPS = 3_000
+RENDER_STEPS = 1_000
 VALUES = ("q_bias", "q_abs_error", "argmax_agreement")
 
 
@@ -83,19 +83,22 @@ def finished(folder: Path, preset: str, want: dict) -> dict | None:
     return {"env_steps": state.env_steps, "solved_env_steps": state.solved_env_steps, "best_return": state.best_return}
 
 
-def render_rows() -> list[dict]:
+def render_rows(seeds: int) -> list[dict]:
     """Claim (e): training env steps per second with the window (``--render human``) and without,
-    one after the other (under Xvfb when this runs in one, else on SDL's dummy video driver)."""
+    the two one after the other for each seed (under Xvfb when this runs in one, else on SDL's
+    dummy video driver)."""
     import os
 
     rows = []
-    display = os.environ.get("DISPLAY") and os.environ.get("SDL_VIDEODRIVER") != "dummy"
-    for render in ("none", "human"):
-        result = run_training(RUNS / "e" / render, env=ENVS["v0"], seed=0, max_env_steps=RENDER_STEPS, episodes=10**6,
-                              render=render, stop_at_return=None)  # fmt: skip
-        rows.append({"claim": "e", "env": "v0", "arm": render, "seed": 0, "cap": RENDER_STEPS,
-                     "env_steps": result["env_steps"], "seconds": result["train_seconds"],
-                     "display": "Xvfb" if display else "SDL's dummy video driver (drawn, never shown)"})  # fmt: skip
+    shown = os.environ.get("DISPLAY") and os.environ.get("SDL_VIDEODRIVER") != "dummy"
+    display = "Xvfb" if shown else "SDL's dummy video driver (drawn, never shown)"
+    for seed in range(seeds):
+        for render in ("none", "human"):
+            result = run_training(RUNS / "e" / render / f"seed{seed}", env=ENVS["v0"], seed=seed, episodes=10**6,
+                                  max_env_steps=RENDER_STEPS, render=render, stop_at_return=None)  # fmt: skip
+            rows.append({"claim": "e", "env": "v0", "arm": render, "seed": seed, "cap": RENDER_STEPS,
+                         "env_steps": result["env_steps"], "seconds": result["train_seconds"],
+                         "display": display})  # fmt: skip
     return rows
 
 
@@ -103,7 +106,7 @@ def run_all(args: argparse.Namespace) -> list[dict]:
     rows = []
     for claim in args.claims:
         if claim == "e":
-            rows += render_rows()
+            rows += render_rows(args.seeds)
             continue
         for env in args.envs if claim == "a" else ["v0"]:
             for arm, arm_settings in ARMS[claim].items():
@@ -112,7 +115,10 @@ def run_all(args: argparse.Namespace) -> list[dict]:
                 for seed in range(args.seeds):
                     folder = RUNS / claim / env / arm.replace(", ", "-").replace(" ", "_") / f"seed{seed}"
                     want = {"env": ENVS[env], "seed": seed, "max_env_steps": args.cap[env], **settings}
-                    result = finished(folder, preset, want) or run_training(folder, preset, episodes=10**6, **want)
+                    result = finished(folder, preset, want)
+                    if result is None and args.finished_only:
+                        continue
+                    result = result or run_training(folder, preset, episodes=10**6, **want)
                     row = {"claim": claim, "env": env, "arm": arm, "seed": seed, "cap": args.cap[env],
                            "env_steps": result["env_steps"], "solved_env_steps": result["solved_env_steps"],
                            "best_return": result["best_return"], **curve(folder)}  # fmt: skip
@@ -154,17 +160,23 @@ def decay_table(rows: list[dict]) -> list[list]:
 
 DECAY_HEADERS = ["arm", "reached the best", "IQM env steps to the first best [95% interval]",
                  "below the best at the cap", "final q_abs_error"]  # fmt: skip
-RENDER_HEADERS = ["render", "env steps/s", "ratio to none", "display"]
+RENDER_HEADERS = ["render", "seeds", "median env steps/s", "median ratio to none", "range of the ratio", "display"]
 
 
 def render_table(rows: list[dict]) -> list[list]:
-    runs = {r["arm"]: r for r in rows if r["claim"] == "e"}
-    if len(runs) < 2:
+    """Per arm: the median env steps/s over seeds, and the median of the per-seed ratios to none."""
+    runs = [r for r in rows if r["claim"] == "e"]
+    rate = {(r["arm"], r["seed"]): r["env_steps"] / r["seconds"] for r in runs}
+    seeds = sorted({r["seed"] for r in runs if ("none", r["seed"]) in rate and ("human", r["seed"]) in rate})
+    if not seeds:
         return []
-    rate = {arm: r["env_steps"] / r["seconds"] for arm, r in runs.items()}
-    return [
-        [arm, f"{rate[arm]:,.0f}", f"{rate[arm] / rate['none']:.2f}", runs[arm]["display"]] for arm in ("none", "human")
-    ]
+    display = next(r["display"] for r in runs)
+    out = []
+    for arm in ("none", "human"):
+        ratios = np.array([rate[(arm, s)] / rate[("none", s)] for s in seeds])
+        out.append([arm, len(seeds), f"{np.median([rate[(arm, s)] for s in seeds]):,.0f}",
+                    f"{np.median(ratios):.3f}", f"{ratios.min():.3f} to {ratios.max():.3f}", display])  # fmt: skip
+    return out
 
 
 def drops_after_best(returns: list[float]) -> int:
@@ -324,12 +336,12 @@ def decay_section(rows: list[dict]) -> list[str]:
 
 def render_section(rows: list[dict]) -> list[str]:
     text = (f"The default on v0 for {RENDER_STEPS:,} env steps with `--render human` and without, one after "
-            "the other on the same machine: training env steps per second. The window shows every step at "
-            "the env's `render_fps` (30), with the drop animation, as Gymnasium's human mode paces itself, so "
-            "the frame rate, not the drawing, bounds a watched run.")  # fmt: skip
+            "the other on the same machine for each seed: training env steps per second. The window shows every "
+            "step at the env's `render_fps` (30), with the drop animation, as Gymnasium's human mode paces "
+            "itself, so the frame rate, not the drawing, bounds a watched run.")  # fmt: skip
     quote = "running the agent with GUI rendering enabled during training significantly slowed down performance"
     body = render_table(rows)
-    ratio = float(body[1][2]) if body else None
+    ratio = float(body[1][3]) if body else None
     return section("e", "Rendering", quote, text, RENDER_HEADERS, body, claim_e(ratio))
 
 
@@ -359,6 +371,7 @@ def main() -> int:
     p.add_argument("--envs", type=lambda s: s.split(","), default=["v0", "Size"], help="claim (a)'s envs: v0,Size")
     p.add_argument("--claims", type=lambda s: s.split(","), default=["a", "b"])
     p.add_argument("--save", type=Path, default=None, metavar="FILE")
+    p.add_argument("--finished-only", action="store_true", help="table the runs that finished; train none")
     p.add_argument("--from-json", type=Path, default=None, metavar="FILE", help="re-table saved runs")
     p.add_argument(
         "--check", action="store_true", help="with --from-json: exit 1 if docs/claims.md is not what they give"

@@ -63,7 +63,7 @@ BAD_INPUT = [
     ("train", ["--seed", str(2**64)], "--seed: expected an integer in [0, 2**64 - 1]"),
     ("train", ["--lr", "inf"], "--lr: expected a number > 0, got 'inf'"),
     ("train", ["--lr", "nan"], "--lr: expected a number > 0, got 'nan'"),
-    ("train", ["--episodes", HUGE], "--episodes: expected a positive integer, got '99999999"),
+    ("train", ["--episodes", HUGE], "--episodes: expected a positive integer or auto, got '99999999"),
     ("train", ["--gamma", HUGE], "--gamma: expected a number"),
     ("train", ["--env-kwargs", '{"attributes": [[1]]}'], "env_kwargs for shapesort/ShapeSort-v0:"),
     ("train", ["--env-kwargs", '{"n_bins": 1e999}'], "env_kwargs for shapesort/ShapeSort-v0: n_bins"),
@@ -161,6 +161,14 @@ def test_training_cli_prints_its_summary_on_stdout_and_names_the_curve(tmp_path,
     assert curve in out and "trained 2 episodes" in out and str(tmp_path / "model.pt") in out
     assert curve not in err and "trained 2 episodes" not in err
     assert (tmp_path / "learning_curve.png").read_bytes()[:8] == PNG
+    assert out.splitlines()[-1].startswith("watch it: ")  # no stop (--stop-at-return none): nothing unsolved
+
+
+def test_a_run_that_ends_before_its_stop_says_so_last_with_the_flag_that_goes_on(tmp_path, capsys):
+    assert train_cli.main(["--episodes", "2", "--checkpoint-dir", str(tmp_path), "--learning-starts", "10"]) == 0
+    last = capsys.readouterr().out.splitlines()[-1]
+    assert last.startswith("not solved: ") and "episode budget (2)" in last
+    assert last.endswith(f"shapesort-train --episodes 4 --checkpoint-dir {tmp_path}")
 
 
 def test_train_json_is_one_object_and_nothing_else_on_stdout(tmp_path, tiny_flags, capfd):

@@ -1,12 +1,15 @@
 """The training config: presets, flags, config files, --help, and one-line errors per field."""
 
 import json
+import math
+from pathlib import Path
 
 import pytest
 
 from shapesort.cli.train import config_from_args, main
 from shapesort.errors import ConfigError, ShapeSortError, TrainingError
-from shapesort.training.config import FIXED_ON_RESUME, PRESETS, TrainConfig, load_config_file
+from shapesort.rules.task import task_of
+from shapesort.training.config import AUTO_EPISODES, FIXED_ON_RESUME, PRESETS, TrainConfig, load_config_file
 from shapesort.training.resume import resumed_config
 
 #: The learner's fields, which a resumed run may not change (the old train.LEARNER_FIELDS).
@@ -183,7 +186,7 @@ def test_help_shows_field_docs_and_paper_values(capsys):
 def test_a_bad_value_in_python_names_the_field_the_value_and_what_was_expected():
     with pytest.raises(ConfigError, match=r"^gamma: expected a number in \(0, 1\] or auto, got 'high'$"):
         TrainConfig(gamma="high")
-    with pytest.raises(ConfigError, match=r"^episodes: expected a positive integer, got -3$"):
+    with pytest.raises(ConfigError, match=r"^episodes: expected a positive integer or auto, got -3$"):
         TrainConfig.from_preset("paper", episodes=-3)
     assert issubclass(ConfigError, ValueError) and issubclass(ConfigError, ShapeSortError)
 
@@ -243,7 +246,7 @@ def test_a_file_says_none_as_the_string_none_and_refuses_numbers_that_are_not_fi
     toml.write_text('stop_at_return = "none"\nmax_env_steps = "None"\n')  # TOML has no null
     assert load_config_file(toml) == {"stop_at_return": None, "max_env_steps": None}
     toml.write_text('episodes = "none"\n')  # a field that takes no none still refuses it
-    with pytest.raises(ConfigError, match="episodes: expected a positive integer, got 'none'"):
+    with pytest.raises(ConfigError, match="episodes: expected a positive integer or auto, got 'none'"):
         load_config_file(toml)
     toml.write_text("lr = inf\n")
     with pytest.raises(ConfigError, match="lr: expected a number > 0, got inf"):
@@ -254,10 +257,26 @@ def test_a_file_says_none_as_the_string_none_and_refuses_numbers_that_are_not_fi
         with pytest.raises(ConfigError, match=f"{field}: expected"):
             load_config_file(bad)
     bad.write_text('{"episodes": ' + "9" * 400 + "}")
-    with pytest.raises(ConfigError, match=r"episodes: expected a positive integer, got 9+\.\.\.9+ \(400 characters\)"):
+    with pytest.raises(ConfigError, match=r"episodes: expected a positive integer or auto, got 9+\.\.\.9+ \(400 characters\)"):
         load_config_file(bad)
     bad.write_text('{"max_env_steps": "off"}')  # a wrong word for an optional field says how to write none
     with pytest.raises(ConfigError, match='none is the string "none"'):
         load_config_file(bad)
     with pytest.raises(ConfigError, match="lr: expected a number > 0, got inf"):
         TrainConfig(lr=float("inf"))
+
+
+def test_episodes_auto_follows_the_ladders_runs():
+    """Twice the episodes of the slowest default seed to the stop, rounded up to 500s; for an
+    unsolved rung, twice its cap's episodes at the shortest paths."""
+    rows = json.loads((Path(__file__).parents[2] / "docs" / "data" / "ladder.json").read_text())
+    for env, budget in AUTO_EPISODES.items():
+        runs = [r for r in rows if r["env"] == env and r["learner"] == "default"]
+        assert len(runs) == 5, env
+        solved = [r["solved_episode"] for r in runs if r["solved_episode"]]
+        need = 2 * max(solved) if solved else 2 * runs[0]["cap"] / (5 * task_of(env).optimal_steps_per_trial())
+        assert budget == max(500, math.ceil(need / 500) * 500), env
+    assert TrainConfig().episode_budget == 500  # v0's: the README's command is unchanged
+    assert TrainConfig(env="shapesort/ShapeSortTexture-v0").episode_budget == 4_000
+    assert TrainConfig(env="shapesort/ShapeSortTexture-v0", env_kwargs={"n_bins": 3}).episode_budget == 500
+    assert TrainConfig(episodes=7).episode_budget == 7

@@ -75,7 +75,7 @@ def _train(config: TrainConfig, explicit: set[str], as_json: bool) -> int:
         how = {"interrupt": "interrupted", "sigterm": "terminated", "window": "window closed"}[result.stopped_by]
         print(
             f"{how} at episode {result.episodes}: the checkpoint {folder / CHECKPOINT_NAME} holds every "
-            f"finished episode; resume with: {PROG} --episodes {config.episodes} --checkpoint-dir {folder}",
+            f"finished episode; resume with: {PROG} --episodes {config.episode_budget} --checkpoint-dir {folder}",
             file=sys.stderr,
         )
         return {"interrupt": 130, "sigterm": 143, "window": 0}[result.stopped_by]
@@ -100,7 +100,19 @@ def _train(config: TrainConfig, explicit: set[str], as_json: bool) -> int:
         f"metrics: {folder / METRICS_NAME}  curve: {curve}  config: {folder / CONFIG_NAME}\n"
         f"watch it: shapesort-eval --model {result.model_path} --render human"
     )
+    if config.stop_target is not None and result.stopped_by != "target":
+        print(_not_solved(config, result, folder))
     return 0
+
+
+def _not_solved(config: TrainConfig, result: Any, folder: Path) -> str:
+    """The last line of a run that ended before its stop: what it reached, and how to go on."""
+    if result.stopped_by == "max_env_steps":
+        budget, more = f"--max-env-steps {config.max_env_steps}", f"--max-env-steps {2 * result.env_steps}"
+    else:
+        budget, more = f"episode budget ({config.episode_budget})", f"--episodes {2 * config.episode_budget}"
+    return (f"not solved: the stop is a greedy return of {config.stop_target:g} with short paths, and this "
+            f"run ended at its {budget}; go on with {PROG} {more} --checkpoint-dir {folder}")  # fmt: skip
 
 
 def _summary(result: Any, curve: Path) -> dict[str, Any]:

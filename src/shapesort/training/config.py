@@ -2,8 +2,8 @@
 
 The docstring under each field is its ``--help`` (CleanRL's style); its metadata carries the
 help too, with the field's type, range and choices, and whether a resumed run may change it
-(see :mod:`shapesort.training.options`). A value from
-a flag or from a JSON or TOML file gets the same checks and the same one-line error.
+(:mod:`shapesort.training.options`). A value from a flag or from a JSON or TOML file gets the
+same checks and the same one-line error.
 """
 
 from __future__ import annotations
@@ -33,37 +33,31 @@ LOSS_CHOICES = ("mse", "huber")
 PRESETS: dict[str, dict[str, Any]] = {
     "default": {},
     "paper": {
-        "lr": 1e-3,
-        "lr_end_factor": 1.0,
-        "lr_tail_factor": 1.0,
-        "fourier": 0,
-        "buffer_size": 50_000,
-        "eps_decay": 0.98,
-        "gamma": 0.99,
-        "n_step": 1,
-        "update_every": 1,
-        "target_sync_episodes": 10,
-        "target_sync_steps": 0,
-        "trial_end_terminal": False,
-        "stop_at_return": None,
-        "stop_at_steps_ratio": None,
+        "lr": 1e-3, "lr_end_factor": 1.0, "lr_tail_factor": 1.0, "fourier": 0, "buffer_size": 50_000,
+        "eps_decay": 0.98, "gamma": 0.99, "n_step": 1, "update_every": 1, "target_sync_episodes": 10,
+        "target_sync_steps": 0, "trial_end_terminal": False, "stop_at_return": None, "stop_at_steps_ratio": None,
         "episodes": 2000,
     },
-}
+}  # fmt: skip
 PRESET_CHOICES = tuple(PRESETS)
 
 #: ``buffer_size='auto'``. A frame transition takes 24.6 kB at 64x64, so frames keep the paper's
 #: 50,000 (1.2 GB); a vector one takes about 100 bytes, so 200,000 cost about 20 MB.
-AUTO_VECTOR_BUFFER = 200_000
-AUTO_FRAME_BUFFER = 50_000
+AUTO_VECTOR_BUFFER, AUTO_FRAME_BUFFER = 200_000, 50_000
 #: ``fourier='auto'``: the frequencies for up to three stages, and for four or more. Fitted to the
 #: exact optimal values (benchmarks/fit_bound.py), 4 hold v0's and Size's (three stages) within
 #: 30k updates, but 255 of Texture's 256 objects after 40k; 8 hold all of Texture's after 30k.
 AUTO_FOURIER: tuple[int, int] = (4, 8)
 
-
 #: ``values_every='auto'``: states per env step between measurements (batch-64 updates pass ~160 rows an env step).
 VALUE_STATES_PER_ENV_STEP = 16
+#: ``episodes='auto'``: twice the episodes of the ladder's slowest default seed to the stop
+#: (docs/data/ladder.json), rounded up to 500s; for a rung it did not solve, twice its cap's
+#: episodes at the shortest paths. Other ids, and an id with kwargs, take 500.
+AUTO_EPISODES: dict[str, int] = {
+    "shapesort/ShapeSort-v0": 500, "shapesort/ShapeSort6-v0": 1_000, "shapesort/ShapeSortSize-v0": 1_000,
+    "shapesort/ShapeSortTexture-v0": 4_000, "shapesort/ShapeSortQueue-v0": 4_500, "shapesort/ShapeSortPixels-v0": 1_000,
+}  # fmt: skip
 
 
 def auto_buffer_size(frames: bool) -> int:
@@ -97,8 +91,9 @@ class TrainConfig:
     """the share of a level's best greedy return that moves a curriculum run to the next level"""
 
     # ---- the run
-    episodes: int = setting(500, int, at_least(1))
-    """total episodes to reach; a resumed run continues up to this"""
+    episodes: int | str = setting("auto", int, at_least(1), words=("auto",), metavar="N")
+    """total episodes to reach; a resumed run continues up to this ('auto': the env's budget from
+    the ladder's runs, 500 for v0 and 4,000 for Texture; 500 with --env-kwargs)"""
     seed: int = setting(0, int, SEED_BOUNDS, fixed=True)
     """seed of every random stream (env, buffer, exploration, torch)"""
     checkpoint_dir: str = setting("checkpoints", str, metavar="DIR")
@@ -279,6 +274,12 @@ class TrainConfig:
         if self.stop_at_return is None:
             return None
         return self.best_return if self.stop_at_return == "best" else min(float(self.stop_at_return), self.best_return)
+
+    @property
+    def episode_budget(self) -> int:
+        """The episodes to reach: ``episodes``, with 'auto' the env's budget (``AUTO_EPISODES``)."""
+        auto = AUTO_EPISODES.get(self.env, 500) if not self.env_kwargs else 500
+        return auto if self.episodes == "auto" else int(self.episodes)
 
     @property
     def discount(self) -> float:

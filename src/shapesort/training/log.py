@@ -139,7 +139,7 @@ class RunLog:
             self._writer.writerow(self.columns)
             self._file.flush()  # a run killed in its first round must leave the header behind
         self._tb = _tensorboard_writer(Path(folder), env_steps) if config.tensorboard else None
-        self._bar = _progress_bar(config.episodes, episode) if config.progress else None
+        self._bar = _progress_bar(config.episode_budget, episode) if config.progress else None
 
     def write_round(self, summary: RoundSummary) -> None:
         """The round's rows in metrics.csv, flushed before the checkpoint is written."""

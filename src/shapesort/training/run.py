@@ -260,7 +260,7 @@ class TrainingRun:
             limit = None if self.task.queue else self.config.stop_at_steps_ratio
             if limit is None or self.greedy_steps <= limit * self.task.optimal_steps_per_trial():
                 return "target"
-        if self.episode >= self.config.episodes:
+        if self.episode >= self.config.episode_budget:
             return "episodes"
         if self.config.max_env_steps is not None and self.env_steps >= self.config.max_env_steps:
             return "max_env_steps"
