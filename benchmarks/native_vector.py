@@ -123,6 +123,10 @@ def main() -> None:
     print(f"pixels ({PIXELS}), frames/s:")
     rows = [[name, f"{rate:,.0f}", f"{rate / px['one env']:.1f}x"] for name, rate in px.items()]
     print_table(["env", "frames/s", "ratio to one env"], rows, blank=False)
+    cart = median[(4096, "shapesort native")] / median[(4096, "CartPoleVectorEnv")]
+    frames = px["native, 256 envs"] / px["one env"]
+    print(f"target: v0 at 4,096 envs >= 1.50x CartPoleVectorEnv: {cart:.2f}x ({'met' if cart >= 1.5 else 'missed'}); "
+          f"pixels at 256 envs >= 10x one env: {frames:.1f}x ({'met' if frames >= 10 else 'missed'})")  # fmt: skip
 
 
 if __name__ == "__main__":
