@@ -1,7 +1,9 @@
 """The family's native vector env: N sub-envs stepped with numpy, no Python loop over envs.
 
 Modelled on Gymnasium's ``CartPoleVectorEnv`` (``gymnasium/envs/classic_control/cartpole.py``):
-the state of every sub-env lives in arrays, and ``step`` updates them all at once.
+the state of every sub-env lives in arrays, and ``step`` updates them all at once. The one
+loop left is over the few random streams whose block of draws runs out in a step (one every
+few hundred trials a sub-env: :mod:`shapesort.vector.streams`).
 """
 
 from __future__ import annotations
@@ -51,7 +53,7 @@ class ShapeSortVectorEnv(VectorEnv):
     - **Rendering**: none (``render_mode=None``): watch a single env instead.
 
     ``get_rng_state(i)`` and ``set_rng_state(i, state)`` are the single env's, for sub-env ``i``:
-    a checkpoint of a vector run resumes exactly.
+    a learner that checkpoints between episodes, as ``shapesort-train`` does, resumes exactly.
     """
 
     metadata = {"render_modes": [], "render_fps": ShapeSortEnv.metadata["render_fps"], "autoreset_mode": None}
