@@ -1,0 +1,156 @@
+"""Soft Actor-Critic with automatic entropy tuning, written from scratch in PyTorch (Haarnoja et
+al., 2018, "Soft Actor-Critic Algorithms and Applications", algorithm 1).
+
+One update, on a batch of transitions:
+
+1. the soft target ``y = r + discount * (1 - terminal) * (min(Q1', Q2')(s', a') - alpha log pi(a'|s'))``,
+   with ``a'`` drawn from the current policy at ``s'`` and the target critics (section 4.2);
+2. each critic's regression onto ``y`` (equation 5);
+3. the actor's loss ``alpha log pi(a|s) - min(Q1, Q2)(s, a)`` through a reparameterised ``a``
+   (equation 7);
+4. the temperature's loss ``-log(alpha) (log pi(a|s) + target_entropy)`` (equation 18), with
+   the target entropy ``-action_dim`` (section 5);
+5. the target critics' Polyak step, ``tau`` toward the critics.
+
+``discount`` is per transition (``gamma ** n`` for an n-step return), and a time-limit
+truncation is not terminal: it bootstraps. The agent knows nothing of the env.
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+import numpy as np
+import torch
+
+from shapesort.sac.networks import SquashedGaussianActor, TwinCritic
+
+
+def soft_target(
+    next_q1: torch.Tensor,
+    next_q2: torch.Tensor,
+    next_log_prob: torch.Tensor,
+    rewards: torch.Tensor,
+    discounts: torch.Tensor,
+    terminal: torch.Tensor,
+    alpha: float | torch.Tensor,
+) -> torch.Tensor:
+    """The critics' regression target (step 1 above), for a batch."""
+    soft_value = torch.minimum(next_q1, next_q2) - alpha * next_log_prob
+    return rewards + discounts * (1.0 - terminal.float()) * soft_value
+
+
+class SACAgent:
+    """SAC for ``obs_dim`` vector observations and ``action_dim`` actions in [-1, 1]."""
+
+    def __init__(
+        self,
+        obs_dim: int,
+        action_dim: int,
+        *,
+        hidden: int = 256,
+        lr: float = 3e-4,
+        tau: float = 0.005,
+        initial_alpha: float = 1.0,
+        target_entropy: float | None = None,
+        device: torch.device | str = "cpu",
+        seed: int = 0,
+    ):
+        self.device = torch.device(device)
+        self.tau = float(tau)
+        self.target_entropy = -float(action_dim) if target_entropy is None else float(target_entropy)
+        with torch.random.fork_rng(devices=[]):  # the initial weights, from the seed alone
+            torch.manual_seed(seed)
+            self.actor = SquashedGaussianActor(obs_dim, action_dim, hidden).to(self.device)
+            self.critic = TwinCritic(obs_dim, action_dim, hidden).to(self.device)
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        self.log_alpha = torch.tensor(float(np.log(initial_alpha)), device=self.device, requires_grad=True)
+        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=lr)
+        self.critic_optimizer = torch.optim.Adam(self.critic.parameters(), lr=lr)
+        self.alpha_optimizer = torch.optim.Adam([self.log_alpha], lr=lr)
+        # the policy's own noise stream: acting and updating draw from it, nothing else does
+        self.generator = torch.Generator(device=self.device).manual_seed(seed)
+        self.updates = 0
+
+    @property
+    def alpha(self) -> float:
+        return self.log_alpha.exp().item()
+
+    def act(self, obs: np.ndarray, deterministic: bool = False) -> np.ndarray:
+        """Actions for a batch of observations (or one): a sample, or the squashed mean."""
+        x = torch.as_tensor(np.asarray(obs, dtype=np.float32), device=self.device)
+        single = x.ndim == 1
+        with torch.no_grad():
+            batch = x.unsqueeze(0) if single else x
+            actions = self.actor.deterministic(batch) if deterministic else self.actor.sample(batch, self.generator)[0]
+        out = actions.cpu().numpy()
+        return out[0] if single else out
+
+    def update(
+        self,
+        obs: torch.Tensor,
+        actions: torch.Tensor,
+        rewards: torch.Tensor,
+        next_obs: torch.Tensor,
+        discounts: torch.Tensor,
+        terminal: torch.Tensor,
+    ) -> dict[str, float]:
+        """One SAC update on a batch; returns the losses and the temperature after it."""
+        alpha = self.log_alpha.exp().detach()
+        with torch.no_grad():
+            next_actions, next_log_prob = self.actor.sample(next_obs, self.generator)
+            next_q1, next_q2 = self.critic_target(next_obs, next_actions)
+            target = soft_target(next_q1, next_q2, next_log_prob, rewards, discounts, terminal, alpha)
+        q1, q2 = self.critic(obs, actions)
+        critic_loss = 0.5 * (((q1 - target) ** 2).mean() + ((q2 - target) ** 2).mean())
+        self.critic_optimizer.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        self.critic_optimizer.step()
+
+        new_actions, log_prob = self.actor.sample(obs, self.generator)
+        self.critic.requires_grad_(False)  # the actor's loss moves the actor alone
+        actor_loss = (alpha * log_prob - torch.minimum(*self.critic(obs, new_actions))).mean()
+        self.critic.requires_grad_(True)
+        self.actor_optimizer.zero_grad(set_to_none=True)
+        actor_loss.backward()
+        self.actor_optimizer.step()
+
+        alpha_loss = -(self.log_alpha * (log_prob.detach() + self.target_entropy)).mean()
+        self.alpha_optimizer.zero_grad(set_to_none=True)
+        alpha_loss.backward()
+        self.alpha_optimizer.step()
+
+        with torch.no_grad():
+            for target_p, p in zip(self.critic_target.parameters(), self.critic.parameters()):
+                target_p.lerp_(p, self.tau)
+        self.updates += 1
+        losses = {"critic_loss": critic_loss, "actor_loss": actor_loss, "alpha_loss": alpha_loss}
+        return {**{name: loss.item() for name, loss in losses.items()}, "alpha": self.alpha}
+
+    def state_dict(self) -> dict[str, Any]:
+        """Tensors and plain data only: it loads with ``torch.load(..., weights_only=True)``."""
+        return {
+            "actor": self.actor.state_dict(),
+            "critic": self.critic.state_dict(),
+            "critic_target": self.critic_target.state_dict(),
+            "log_alpha": self.log_alpha.detach().clone(),
+            "actor_optimizer": self.actor_optimizer.state_dict(),
+            "critic_optimizer": self.critic_optimizer.state_dict(),
+            "alpha_optimizer": self.alpha_optimizer.state_dict(),
+            "generator": self.generator.get_state(),
+            "updates": int(self.updates),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.actor.load_state_dict(state["actor"])
+        self.critic.load_state_dict(state["critic"])
+        self.critic_target.load_state_dict(state["critic_target"])
+        with torch.no_grad():
+            self.log_alpha.copy_(state["log_alpha"])
+        # copies: the agent never shares moment estimates with the dict it was loaded from
+        self.actor_optimizer.load_state_dict(copy.deepcopy(state["actor_optimizer"]))
+        self.critic_optimizer.load_state_dict(copy.deepcopy(state["critic_optimizer"]))
+        self.alpha_optimizer.load_state_dict(copy.deepcopy(state["alpha_optimizer"]))
+        self.generator.set_state(state["generator"])
+        self.updates = int(state["updates"])

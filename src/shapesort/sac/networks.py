@@ -1,0 +1,67 @@
+"""Soft Actor-Critic's networks for vector observations and actions in [-1, 1]^d: a squashed
+Gaussian actor and twin Q critics (Haarnoja et al., 2018, "Soft Actor-Critic Algorithms and
+Applications", section 5 and appendix C). They know nothing of the env."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+#: The actor's log standard deviation is clamped to this range, as SB3's SAC clamps it: below,
+#: the density's gradients blow up; above, the squashed action is noise at the box's edges.
+LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
+
+
+def mlp(inputs: int, outputs: int, hidden: int) -> nn.Sequential:
+    return nn.Sequential(nn.Linear(inputs, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(),
+                         nn.Linear(hidden, outputs))  # fmt: skip
+
+
+def squashed_log_prob(pre_tanh: torch.Tensor, mean: torch.Tensor, log_std: torch.Tensor) -> torch.Tensor:
+    """The log density of ``tanh(u)`` for ``u ~ Normal(mean, exp(log_std))``, summed over the
+    action's dimensions: the Gaussian's, less ``log(1 - tanh(u)^2)`` (the change of variables,
+    the paper's appendix C), written as ``2 (log 2 - u - softplus(-2u))``, which stays finite
+    where ``tanh(u)`` rounds to 1."""
+    gaussian = -0.5 * ((pre_tanh - mean) / log_std.exp()) ** 2 - log_std - 0.5 * math.log(2 * math.pi)
+    correction = 2.0 * (math.log(2.0) - pre_tanh - F.softplus(-2.0 * pre_tanh))
+    return (gaussian - correction).sum(dim=-1)
+
+
+class SquashedGaussianActor(nn.Module):
+    """``obs -> (mean, log_std)`` of a Gaussian over pre-squash actions; actions are its tanh."""
+
+    def __init__(self, obs_dim: int, action_dim: int, hidden: int = 256):
+        super().__init__()
+        self.obs_dim, self.action_dim, self.hidden = obs_dim, action_dim, hidden
+        self.net = mlp(obs_dim, 2 * action_dim, hidden)
+
+    def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        mean, log_std = self.net(obs).chunk(2, dim=-1)
+        return mean, log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
+
+    def sample(self, obs: torch.Tensor, generator: torch.Generator | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """A reparameterised action (gradients flow through it) and its log density."""
+        mean, log_std = self(obs)
+        noise = torch.randn(mean.shape, generator=generator, device=mean.device, dtype=mean.dtype)
+        pre_tanh = mean + log_std.exp() * noise
+        return torch.tanh(pre_tanh), squashed_log_prob(pre_tanh, mean, log_std)
+
+    def deterministic(self, obs: torch.Tensor) -> torch.Tensor:
+        """The mean action, squashed: what evaluation and an exported policy play."""
+        return torch.tanh(self(obs)[0])
+
+
+class TwinCritic(nn.Module):
+    """Two independent ``(obs, action) -> Q`` networks; SAC's targets take their minimum, which
+    counters the overestimation of a single critic (Fujimoto et al., 2018, TD3)."""
+
+    def __init__(self, obs_dim: int, action_dim: int, hidden: int = 256):
+        super().__init__()
+        self.q1, self.q2 = mlp(obs_dim + action_dim, 1, hidden), mlp(obs_dim + action_dim, 1, hidden)
+
+    def forward(self, obs: torch.Tensor, action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        x = torch.cat([obs, action], dim=-1)
+        return self.q1(x).squeeze(-1), self.q2(x).squeeze(-1)

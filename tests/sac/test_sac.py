@@ -1,0 +1,93 @@
+"""The hand-written SAC: its density, its target, its temperature, its determinism, and that it
+learns a continuous action."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+from torch.distributions import Normal, TanhTransform, TransformedDistribution
+
+from shapesort.sac.agent import SACAgent, soft_target
+from shapesort.sac.networks import squashed_log_prob
+
+
+def test_the_squashed_density_is_the_change_of_variables_of_the_gaussian():
+    torch.manual_seed(0)
+    mean, log_std = torch.randn(256, 2), torch.randn(256, 2).clamp(-2, 1)
+    pre_tanh = mean + log_std.exp() * torch.randn(256, 2)
+    reference = TransformedDistribution(Normal(mean, log_std.exp()), [TanhTransform()])
+    expected = reference.log_prob(torch.tanh(pre_tanh).clamp(-1 + 1e-6, 1 - 1e-6)).sum(-1)
+    ok = torch.tanh(pre_tanh).abs().max(-1).values < 0.999  # where float32's tanh is not yet 1
+    assert torch.allclose(squashed_log_prob(pre_tanh, mean, log_std)[ok], expected[ok], atol=1e-3)
+    # far out in the tail it stays finite where tanh rounds to 1
+    assert torch.isfinite(squashed_log_prob(torch.tensor([[30.0]]), torch.zeros(1, 1), torch.zeros(1, 1))).all()
+
+
+def test_the_soft_target_by_hand():
+    target = soft_target(
+        next_q1=torch.tensor([2.0, 5.0]), next_q2=torch.tensor([3.0, 4.0]), next_log_prob=torch.tensor([-1.0, 0.5]),
+        rewards=torch.tensor([1.0, -1.0]), discounts=torch.tensor([0.9, 0.81]), terminal=torch.tensor([False, True]),
+        alpha=0.2,
+    )  # fmt: skip
+    # 1 + 0.9 (min(2, 3) - 0.2 * -1) = 1 + 0.9 * 2.2; a terminal transition keeps its reward alone
+    assert target.tolist() == pytest.approx([1 + 0.9 * 2.2, -1.0])
+
+
+def _batch(n: int = 64, seed: int = 0) -> tuple[torch.Tensor, ...]:
+    """Random transitions: (obs, actions, rewards, next_obs, discounts, terminal)."""
+    g = torch.Generator().manual_seed(seed)
+    obs, actions, rewards = (
+        torch.randn(n, 3, generator=g),
+        torch.rand(n, 2, generator=g) * 2 - 1,
+        torch.randn(n, generator=g),
+    )
+    return obs, actions, rewards, obs.flip(0), torch.full((n,), 0.9), torch.zeros(n, dtype=torch.bool)
+
+
+def test_the_temperature_falls_while_the_policy_is_more_random_than_its_target():
+    agent = SACAgent(3, 2, hidden=32, initial_alpha=1.0, seed=0)
+    # a fresh policy's entropy is far above -2 (the target for two action dimensions): alpha falls
+    for _ in range(20):
+        agent.update(*_batch())
+    assert agent.alpha < 1.0
+    eager = SACAgent(3, 2, hidden=32, initial_alpha=1.0, target_entropy=50.0, seed=0)
+    for _ in range(20):  # a target above any entropy it has: alpha rises
+        eager.update(*_batch())
+    assert eager.alpha > 1.0
+
+
+def test_the_target_critics_follow_by_polyak_steps():
+    agent = SACAgent(3, 2, hidden=16, tau=0.25, seed=0)
+    before = [p.clone() for p in agent.critic_target.parameters()]
+    agent.update(*_batch())
+    for old, target, online in zip(before, agent.critic_target.parameters(), agent.critic.parameters()):
+        assert torch.allclose(target, 0.75 * old + 0.25 * online, atol=1e-6)
+
+
+def test_a_state_dict_resumes_the_same_updates_and_actions(tmp_path):
+    a, b = SACAgent(3, 2, hidden=32, seed=1), SACAgent(3, 2, hidden=32, seed=2)
+    for _ in range(5):
+        a.update(*_batch())
+    torch.save(a.state_dict(), tmp_path / "sac.pt")
+    b.load_state_dict(torch.load(tmp_path / "sac.pt", weights_only=True))
+    for agent in (a, b):
+        agent.update(*_batch(seed=3))
+    obs = np.random.default_rng(0).normal(size=(4, 3))
+    assert np.array_equal(a.act(obs), b.act(obs)) and np.array_equal(a.act(obs, True), b.act(obs, True))
+    assert SACAgent(3, 2, seed=7).act(obs, True).tolist() == SACAgent(3, 2, seed=7).act(obs, True).tolist()
+
+
+def test_it_learns_the_best_action_of_a_continuous_bandit():
+    """Reward -(a0 - 0.5)^2 - (a1 + 0.3)^2, one step per episode: the mean action must find (0.5, -0.3)."""
+    agent = SACAgent(1, 2, hidden=32, lr=3e-3, initial_alpha=0.1, seed=0)
+    obs = torch.ones(128, 1)
+    for _ in range(400):
+        actions = torch.as_tensor(agent.act(obs.numpy()))
+        rewards = -((actions[:, 0] - 0.5) ** 2) - (actions[:, 1] + 0.3) ** 2
+        agent.update(obs, actions, rewards, obs, torch.ones(128), torch.ones(128, dtype=torch.bool))
+    best = agent.act(np.ones((1, 1), dtype=np.float32), deterministic=True)[0]
+    assert abs(best[0] - 0.5) < 0.1 and abs(best[1] + 0.3) < 0.1, best
+    assert math.isfinite(agent.alpha) and agent.updates == 400
