@@ -92,8 +92,7 @@ class TrainConfig:
 
     # ---- the run
     episodes: int | str = setting("auto", int, at_least(1), words=("auto",), metavar="N")
-    """total episodes to reach; a resumed run continues up to this ('auto': the env's budget from
-    the ladder's runs, 500 for v0 and 4,000 for Texture; 500 with --env-kwargs)"""
+    """total episodes to reach, a resumed run's too ('auto': the env's budget from the ladder: 500 for v0)"""
     seed: int = setting(0, int, SEED_BOUNDS, fixed=True)
     """seed of every random stream (env, buffer, exploration, torch)"""
     checkpoint_dir: str = setting("checkpoints", str, metavar="DIR")
