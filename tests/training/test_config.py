@@ -257,7 +257,8 @@ def test_a_file_says_none_as_the_string_none_and_refuses_numbers_that_are_not_fi
         with pytest.raises(ConfigError, match=f"{field}: expected"):
             load_config_file(bad)
     bad.write_text('{"episodes": ' + "9" * 400 + "}")
-    with pytest.raises(ConfigError, match=r"episodes: expected a positive integer or auto, got 9+\.\.\.9+ \(400 characters\)"):
+    too_long = r"episodes: expected a positive integer or auto, got 9+\.\.\.9+ \(400 characters\)"
+    with pytest.raises(ConfigError, match=too_long):
         load_config_file(bad)
     bad.write_text('{"max_env_steps": "off"}')  # a wrong word for an optional field says how to write none
     with pytest.raises(ConfigError, match='none is the string "none"'):
