@@ -21,6 +21,7 @@ against env steps for (a). ``--from-json`` re-tables saved runs.
 from __future__ import annotations
 
 import argparse
+import collections
 import csv
 import json
 import sys
@@ -261,6 +262,12 @@ def plot(rows: list[dict], path: Path) -> None:
 
 def claims_doc(rows: list[dict]) -> str:
     seeds = max(r["seed"] for r in rows if r["claim"] in ("a", "b")) + 1
+    counts = collections.Counter((r["claim"], r["env"], r["arm"]) for r in rows if r["claim"] == "a")
+    each = (
+        f"{seeds} seeds each"
+        if set(counts.values()) == {seeds}
+        else (f"up to {seeds} seeds each (the table's solved column counts each arm's; the rest are still to run)")
+    )
     envs = ",".join(dict.fromkeys(r["env"] for r in rows if r["claim"] == "a"))
     caps = ",".join(f"{env}={cap}" for env, cap in dict.fromkeys((r["env"], r["cap"]) for r in rows
                                                                     if r["claim"] in ("a", "b")))  # fmt: skip
@@ -282,7 +289,7 @@ def claims_doc(rows: list[dict]) -> str:
         "",
         "Double DQN against DQN (`--no-double`), with the default preset and with the paper's values "
         "(section VI) with the trial cut (`--trial-end-terminal`: without it no Q\\* is exact), "
-        f"{seeds} seeds each.",
+        f"{each}.",
         "",
         *md_table(HEADERS, table(rows, "a")),
         "",
