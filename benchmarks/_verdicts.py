@@ -154,5 +154,5 @@ def claim_e(ratio: float | None) -> list[str]:
     if ratio is None:
         return []
     slowed = ratio < 0.5
-    return [f"Verdict: **{'holds' if slowed else 'does not hold'}**: with the window, training ran at {ratio:.2f}x "
+    return [f"Verdict: **{'holds' if slowed else 'does not hold'}**: with the window, training ran at {ratio:.3f}x "
             "the env steps per second (the rule: it holds below 0.5x)."]  # fmt: skip
