@@ -72,6 +72,12 @@ def sgemm_gflops() -> float:
         torch.set_num_threads(threads)
 
 
+def print_sgemm() -> None:
+    """The machine's pace, as the last line of a timing benchmark's output (the block that
+    docs/results.md shows): its timings compare with another machine's through it."""
+    print(f"this machine's single-thread sgemm: {sgemm_gflops():.0f} GFLOP/s")
+
+
 def rss_mb(pid: int) -> float | None:
     """The resident memory of process ``pid`` now, in MiB (None once it has exited)."""
     try:

@@ -17,7 +17,7 @@ import statistics
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from _runs import print_table, run_training, save_rows
+from _runs import print_sgemm, print_table, run_training, save_rows
 
 RUNS = Path(__file__).resolve().parents[1] / "runs" / "ablation"
 
@@ -86,3 +86,4 @@ def main() -> None:
 
 if __name__ == "__main__":
     main()
+    print_sgemm()

@@ -17,6 +17,7 @@ import time
 
 import gymnasium as gym
 import numpy as np
+from _runs import print_sgemm  # noqa: E402  (run as a script folder)
 
 import shapesort
 from shapesort import ShapeSortEnv
@@ -78,3 +79,4 @@ def main() -> None:
 
 if __name__ == "__main__":
     main()
+    print_sgemm()

@@ -14,6 +14,7 @@ import time
 import tracemalloc
 
 import numpy as np
+from _runs import print_sgemm  # noqa: E402  (run as a script folder)
 
 import shapesort
 
@@ -64,3 +65,4 @@ def main() -> None:
 
 if __name__ == "__main__":
     main()
+    print_sgemm()

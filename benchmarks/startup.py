@@ -17,6 +17,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from _runs import print_sgemm  # noqa: E402  (run as a script folder)
+
 
 def help_seconds() -> float:
     start = time.perf_counter()
@@ -54,3 +56,4 @@ def main() -> None:
 
 if __name__ == "__main__":
     main()
+    print_sgemm()

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from _runs import print_sgemm  # noqa: E402  (run as a script folder)
 
 import shapesort
 from shapesort.agent import DoubleDQNAgent
@@ -156,3 +157,4 @@ def main() -> None:
 
 if __name__ == "__main__":
     main()
+    print_sgemm()

@@ -19,7 +19,7 @@ import json
 import statistics
 from pathlib import Path
 
-from _runs import print_table, run_training, save_rows  # noqa: E402  (run as a script folder)
+from _runs import print_sgemm, print_table, run_training, save_rows  # noqa: E402  (run as a script folder)
 
 RUNS = Path(__file__).resolve().parents[1] / "runs" / "time_to_solve"
 
@@ -109,3 +109,4 @@ def main() -> None:
 
 if __name__ == "__main__":
     main()
+    print_sgemm()

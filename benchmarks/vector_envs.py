@@ -14,7 +14,7 @@ import argparse
 import statistics
 from pathlib import Path
 
-from _runs import print_table, run_training, save_rows
+from _runs import print_sgemm, print_table, run_training, save_rows
 
 RUNS = Path(__file__).resolve().parents[1] / "runs" / "vector_envs"
 
@@ -57,3 +57,4 @@ def main() -> None:
 
 if __name__ == "__main__":
     main()
+    print_sgemm()

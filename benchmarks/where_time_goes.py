@@ -30,6 +30,7 @@ from collections import defaultdict
 
 import numpy as np
 import torch
+from _runs import print_sgemm  # noqa: E402  (run as a script folder)
 from throughput import filled_buffer, loop_config, timing_args  # noqa: E402  (run as a script folder)
 
 from shapesort.agent import DoubleDQNAgent
@@ -188,3 +189,4 @@ def print_table(columns: list[str], runs: list[dict], cells) -> None:
 
 if __name__ == "__main__":
     main()
+    print_sgemm()
