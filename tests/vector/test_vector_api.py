@@ -74,7 +74,7 @@ def test_gymnasiums_vector_wrappers_run_on_it() -> None:
         done = terminated | truncated
         if "episode" in infos:
             assert np.allclose(infos["episode"]["r"][done], totals[done])
-            assert (infos["episode"]["l"][done] == 20).all() or terminated.any()
+            assert ((infos["episode"]["l"][done] >= 1) & (infos["episode"]["l"][done] <= 20)).all()
             seen += int(done.sum())
         totals[done] = 0.0
     assert seen >= 8
