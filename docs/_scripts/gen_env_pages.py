@@ -97,7 +97,7 @@ def _figure(env_id: str, entry: dict[str, Any]) -> list[str]:
         caption = (
             f"The greedy policy of a Double DQN trained on this id with the default preset and seed "
             f"{entry['train_seed']} until the default's stop{steps} (`shapesort-train --env {env_id} --seed "
-            f"{entry['train_seed']} --episodes 100000 --max-env-steps 400000`), recorded the way "
+            f"{entry['train_seed']}`, whose `--episodes auto` budget reaches it), recorded the way "
             f"`shapesort-eval --record` records: {episode}."
         )
     else:
