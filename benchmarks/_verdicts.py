@@ -84,6 +84,8 @@ def claim_a(rows: list[dict]) -> list[str]:
     for env in dict.fromkeys(r["env"] for r in runs):
         for setting in dict.fromkeys(r["arm"].split(",")[0] for r in runs if r["env"] == env):
             here = [r for r in runs if r["env"] == env and r["arm"].startswith(setting + ",")]
+            if len({r["arm"] for r in here}) < 2:  # one arm has no finished run yet
+                continue
             lowers, stabler, text = overestimation(here, setting)
             settings.append(f"on {env} with the {setting} values")
             holds.append(lowers and stabler)
