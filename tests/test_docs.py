@@ -153,3 +153,36 @@ def test_a_trained_pixel_gif_replays_every_observation_of_its_episode(monkeypatc
     replayed = gen_gifs.replay_observations(env_id, actions)
     assert len(replayed) == len(entry["observations"]) == len(actions) + 1
     assert all(np.array_equal(a, b) for a, b in zip(replayed, entry["observations"]))
+
+
+def _verdicts(monkeypatch: pytest.MonkeyPatch) -> ModuleType:
+    monkeypatch.syspath_prepend(str(ROOT / "benchmarks"))
+    spec = importlib.util.spec_from_file_location("claims_verdicts", ROOT / "benchmarks" / "_verdicts.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_claims_verdict_rules_on_runs_made_up_to_hold_and_not(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The rules of docs/claims.md: (a) holds only where DQN overestimates, Double DQN's bias is
+    lower and it falls back less; (b) a part is essential when at most half as many seeds solve
+    without it; (e) holds below 0.5x."""
+    verdicts = _verdicts(monkeypatch)
+
+    def run(claim: str, arm: str, seed: int, bias: float, returns: list[float], solved: bool = True) -> dict:
+        return {"claim": claim, "env": "v0", "arm": arm, "seed": seed, "q_bias": [bias, bias],
+                "greedy_return": returns, "solved_env_steps": 1000 if solved else None}  # fmt: skip
+
+    steady, shaky = [0.0, 150.0, 150.0, 150.0], [0.0, 150.0, 120.0, 150.0, 90.0, 150.0, 100.0]
+    holds = [run("a", "default, DQN", s, 3.0 + s % 2, shaky) for s in range(6)]
+    holds += [run("a", "default, Double DQN", s, 0.5, steady) for s in range(6)]
+    assert verdicts.claim_a(holds)[0].startswith("Verdict: **holds**")
+    # Double DQN lower and steadier again, but DQN under V*: no overestimation for it to reduce
+    under = [dict(r, q_bias=[b - 4.0, b - 4.0]) for r in holds for b in [r["q_bias"][0]]]
+    assert verdicts.claim_a(under)[0].startswith("Verdict: **does not hold**")
+    b = [run("b", "default", s, 0, steady) for s in range(4)]
+    b += [run("b", "no replay", s, 0, steady, solved=s == 0) for s in range(4)]
+    b += [run("b", "no target network", s, 0, steady, solved=s != 0) for s in range(4)]
+    assert verdicts.claim_b(b)[0].startswith("Verdict: **holds only** for replay")
+    assert "**holds**" in verdicts.claim_e(0.02)[0] and "**does not hold**" in verdicts.claim_e(0.8)[0]
