@@ -125,3 +125,23 @@ def test_disabled_autoreset_refuses_to_step_an_ended_env() -> None:
 def test_the_vector_env_imports_no_torch() -> None:
     assert modules_loaded_by("import shapesort.vector", "torch", "pygame") == []
     assert shapesort.make_vec is make_vec
+
+
+def test_gymnasium_refuses_a_vector_entry_point_beside_the_familys_time_limit_wrapper() -> None:
+    """Why ``gym.make_vec(id)`` stays SyncVectorEnv: the family's ids need ``additional_wrappers``
+    (gym.make's time limit follows the kwargs), and Gymnasium's make_vec refuses a
+    ``vector_entry_point`` on such a spec. If this starts to pass, make the native env the default."""
+    from gymnasium.envs.registration import register, registry
+
+    from shapesort.registration import TIME_LIMIT_SPEC
+
+    probe = "shapesort-probe/VectorEntryPoint-v0"
+    vector = "shapesort.vector:ShapeSortVectorEnv"
+    register(id=probe, entry_point="shapesort.env:ShapeSortEnv", vector_entry_point=vector,
+             additional_wrappers=(TIME_LIMIT_SPEC,))  # fmt: skip
+    try:
+        with pytest.raises(gym.error.Error, match="additional_wrappers"):
+            gym.make_vec(probe, 2)
+    finally:
+        del registry[probe]
+    assert gym.spec("shapesort/ShapeSort-v0").additional_wrappers == (TIME_LIMIT_SPEC,)
