@@ -47,6 +47,11 @@ class TrainResult:
     stopped_by: str  # one of FINISHED_REASONS or EARLY_REASONS
     checkpoint_dir: Path
     model_path: Path | None  # model.pt, written when the run ended as asked
+    # the run's own budget and stop (a resumed run's are its checkpoint's, not the caller's flags')
+    episode_budget: int = 0  # the episodes it was to reach, 'auto' worked out
+    max_env_steps: int | None = None
+    stop_target: float | None = None  # the greedy return that stops it (None: it trains all episodes)
+    shortest_steps_per_trial: float = 0.0  # its task's (14.375 in v0)
 
     @property
     def finished(self) -> bool:
@@ -116,6 +121,10 @@ def train(
         stopped_by=stopped_by,
         checkpoint_dir=folder,
         model_path=model_path,
+        episode_budget=run.config.episode_budget,
+        max_env_steps=run.config.max_env_steps,
+        stop_target=run.config.stop_target,
+        shortest_steps_per_trial=run.task.optimal_steps_per_trial(),
     )
 
 

@@ -164,6 +164,18 @@ def test_training_cli_prints_its_summary_on_stdout_and_names_the_curve(tmp_path,
     assert out.splitlines()[-1].startswith("watch it: ")  # no stop (--stop-at-return none): nothing unsolved
 
 
+def test_a_resumed_runs_summary_speaks_of_its_own_env_and_budget(tmp_path, capsys):
+    """A resume names only the folder: the summary's shortest path and the last line's budget
+    are the run's (Size's), not the flags' defaults (v0's)."""
+    folder = ["--checkpoint-dir", str(tmp_path), "--learning-starts", "10"]
+    assert train_cli.main(["--env", "shapesort/ShapeSortSize-v0", "--episodes", "2", *folder]) == 0
+    capsys.readouterr()
+    assert train_cli.main(["--episodes", "3", *folder]) == 0
+    out = capsys.readouterr().out
+    assert "trained 3 episodes" in out and "(shortest 22.531)" in out
+    assert out.splitlines()[-1].endswith(f"--episodes 6 --checkpoint-dir {tmp_path}")
+
+
 def test_a_run_that_ends_before_its_stop_says_so_last_with_the_flag_that_goes_on(tmp_path, capsys):
     assert train_cli.main(["--episodes", "2", "--checkpoint-dir", str(tmp_path), "--learning-starts", "10"]) == 0
     last = capsys.readouterr().out.splitlines()[-1]

@@ -78,6 +78,13 @@ def test_a_state_dict_resumes_the_same_updates_and_actions(tmp_path):
     obs = np.random.default_rng(0).normal(size=(4, 3))
     assert np.array_equal(a.act(obs), b.act(obs)) and np.array_equal(a.act(obs, True), b.act(obs, True))
     assert SACAgent(3, 2, seed=7).act(obs, True).tolist() == SACAgent(3, 2, seed=7).act(obs, True).tolist()
+    kept = a.state_dict()  # a snapshot: later updates leave it alone
+    before = [t.clone() for t in kept["actor"].values()]
+    a.update(*_batch(seed=4))
+    assert all(torch.equal(x, y) for x, y in zip(before, kept["actor"].values()))
+    with pytest.raises(ValueError, match="1-D"):
+        obs_, actions, rewards, next_obs, discounts, terminal = _batch()
+        a.update(obs_, actions, rewards[:, None], next_obs, discounts, terminal)
 
 
 def test_it_learns_the_best_action_of_a_continuous_bandit():

@@ -34,6 +34,8 @@ def test_spaces_metadata_and_batches(env_id: str) -> None:
     keys = [k for k in infos if not k.startswith("_")]
     assert keys == list(single.reset(seed=0)[1])  # every key of the single env, in its order
     assert all(infos[f"_{k}"].all() for k in keys)
+    infos["_x"][0] = False  # each mask is its own, writable, as SyncVectorEnv's are
+    assert infos["_stage"][0] and infos["_x"].flags.writeable
 
 
 def test_it_owns_its_time_limit_and_a_truncation_is_not_a_termination() -> None:
@@ -46,7 +48,9 @@ def test_it_owns_its_time_limit_and_a_truncation_is_not_a_termination() -> None:
     assert truncated.all() and not terminated.any()
     assert make_vec("shapesort/ShapeSortSize-v0", 2, max_trials=2).max_episode_steps == 300
     assert make_vec("shapesort/ShapeSort-v0", 2, max_episode_steps=9).max_episode_steps == 9
-    assert make_vec("shapesort/ShapeSort-v0", 2, max_episode_steps=-1).max_episode_steps is None
+    # -1 keeps the family's limit, as gym.make(id, max_episode_steps=-1) does
+    assert make_vec("shapesort/ShapeSort-v0", 2, max_episode_steps=-1).max_episode_steps == 500
+    assert gym.make("shapesort/ShapeSort-v0", max_episode_steps=-1).spec.max_episode_steps == 500
 
 
 def test_same_step_autoreset_gives_the_final_observation_and_info() -> None:

@@ -11,7 +11,6 @@ from typing import Any
 
 from shapesort.cli import collector_paused, parser, print_json, run
 from shapesort.errors import ConfigError
-from shapesort.rules.task import task_of
 from shapesort.training.config import PRESETS, TrainConfig, load_config_file
 from shapesort.training.options import add_options
 
@@ -75,7 +74,7 @@ def _train(config: TrainConfig, explicit: set[str], as_json: bool) -> int:
         how = {"interrupt": "interrupted", "sigterm": "terminated", "window": "window closed"}[result.stopped_by]
         print(
             f"{how} at episode {result.episodes}: the checkpoint {folder / CHECKPOINT_NAME} holds every "
-            f"finished episode; resume with: {PROG} --episodes {config.episode_budget} --checkpoint-dir {folder}",
+            f"finished episode; resume with: {PROG} --episodes {result.episode_budget} --checkpoint-dir {folder}",
             file=sys.stderr,
         )
         return {"interrupt": 130, "sigterm": 143, "window": 0}[result.stopped_by]
@@ -85,7 +84,7 @@ def _train(config: TrainConfig, explicit: set[str], as_json: bool) -> int:
         print_json(_summary(result, curve))
         return 0
     solved = (
-        (f"; reached {config.stop_target:g} at episode {result.solved_episode} ({result.solved_env_steps} env steps)")
+        (f"; reached {result.stop_target:g} at episode {result.solved_episode} ({result.solved_env_steps} env steps)")
         if result.solved_episode
         else ""
     )
@@ -95,23 +94,23 @@ def _train(config: TrainConfig, explicit: set[str], as_json: bool) -> int:
         f"trained {result.episodes} episodes, {result.env_steps} env steps, "
         f"{result.wall_seconds:.1f} s; greedy return {result.greedy_return:.1f} "
         f"(best {result.best_return:.1f}), {result.greedy_steps:.2f} steps a trial (shortest "
-        f"{task_of(config.env, config.env_kwargs).optimal_steps_per_trial():.3f}){solved}\n"
+        f"{result.shortest_steps_per_trial:.3f}){solved}\n"
         f"model: {result.model_path}{best}\n"
         f"metrics: {folder / METRICS_NAME}  curve: {curve}  config: {folder / CONFIG_NAME}\n"
         f"watch it: shapesort-eval --model {result.model_path} --render human"
     )
-    if config.stop_target is not None and result.stopped_by != "target":
-        print(_not_solved(config, result, folder))
+    if result.stop_target is not None and result.stopped_by != "target":
+        print(_not_solved(result, folder))
     return 0
 
 
-def _not_solved(config: TrainConfig, result: Any, folder: Path) -> str:
+def _not_solved(result: Any, folder: Path) -> str:
     """The last line of a run that ended before its stop: what it reached, and how to go on."""
     if result.stopped_by == "max_env_steps":
-        budget, more = f"--max-env-steps {config.max_env_steps}", f"--max-env-steps {2 * result.env_steps}"
+        budget, more = f"--max-env-steps {result.max_env_steps}", f"--max-env-steps {2 * result.env_steps}"
     else:
-        budget, more = f"episode budget ({config.episode_budget})", f"--episodes {2 * config.episode_budget}"
-    return (f"not solved: the stop is a greedy return of {config.stop_target:g} with short paths, and this "
+        budget, more = f"episode budget ({result.episode_budget})", f"--episodes {2 * result.episode_budget}"
+    return (f"not solved: the stop is a greedy return of {result.stop_target:g} with short paths, and this "
             f"run ended at its {budget}; go on with {PROG} {more} --checkpoint-dir {folder}")  # fmt: skip
 
 

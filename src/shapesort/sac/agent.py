@@ -60,7 +60,8 @@ class SACAgent:
         self.device = torch.device(device)
         self.tau = float(tau)
         self.target_entropy = -float(action_dim) if target_entropy is None else float(target_entropy)
-        with torch.random.fork_rng(devices=[]):  # the initial weights, from the seed alone
+        cuda = list(range(torch.cuda.device_count())) if torch.cuda.is_available() else []
+        with torch.random.fork_rng(devices=cuda):  # the initial weights, from the seed alone: no RNG moves
             torch.manual_seed(seed)
             self.actor = SquashedGaussianActor(obs_dim, action_dim, hidden).to(self.device)
             self.critic = TwinCritic(obs_dim, action_dim, hidden).to(self.device)
@@ -96,7 +97,10 @@ class SACAgent:
         discounts: torch.Tensor,
         terminal: torch.Tensor,
     ) -> dict[str, float]:
-        """One SAC update on a batch; returns the losses and the temperature after it."""
+        """One SAC update on a batch; returns the losses and the temperature after it. ``rewards``,
+        ``discounts`` and ``terminal`` are ``(batch,)``: a column would broadcast the target."""
+        if not rewards.ndim == discounts.ndim == terminal.ndim == 1:
+            raise ValueError(f"rewards, discounts and terminal must be 1-D, got {tuple(rewards.shape)}")
         alpha = self.log_alpha.exp().detach()
         with torch.no_grad():
             next_actions, next_log_prob = self.actor.sample(next_obs, self.generator)
@@ -129,18 +133,21 @@ class SACAgent:
         return {**{name: loss.item() for name, loss in losses.items()}, "alpha": self.alpha}
 
     def state_dict(self) -> dict[str, Any]:
-        """Tensors and plain data only: it loads with ``torch.load(..., weights_only=True)``."""
-        return {
-            "actor": self.actor.state_dict(),
-            "critic": self.critic.state_dict(),
-            "critic_target": self.critic_target.state_dict(),
-            "log_alpha": self.log_alpha.detach().clone(),
-            "actor_optimizer": self.actor_optimizer.state_dict(),
-            "critic_optimizer": self.critic_optimizer.state_dict(),
-            "alpha_optimizer": self.alpha_optimizer.state_dict(),
-            "generator": self.generator.get_state(),
-            "updates": int(self.updates),
-        }
+        """Tensors and plain data only: it loads with ``torch.load(..., weights_only=True)``. A
+        copy: later updates do not change it."""
+        return copy.deepcopy(
+            {
+                "actor": self.actor.state_dict(),
+                "critic": self.critic.state_dict(),
+                "critic_target": self.critic_target.state_dict(),
+                "log_alpha": self.log_alpha.detach().clone(),
+                "actor_optimizer": self.actor_optimizer.state_dict(),
+                "critic_optimizer": self.critic_optimizer.state_dict(),
+                "alpha_optimizer": self.alpha_optimizer.state_dict(),
+                "generator": self.generator.get_state(),
+                "updates": int(self.updates),
+            }
+        )
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.actor.load_state_dict(state["actor"])

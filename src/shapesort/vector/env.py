@@ -43,7 +43,8 @@ class ShapeSortVectorEnv(VectorEnv):
       mask, as ``VectorEnv._add_info`` builds them: names are object arrays, and ``x`` is int64
       (float64 with continuous actions).
     - **Time limit**: the env's own, ``task.time_limit(max_trials)`` steps (500 for v0), or
-      ``max_episode_steps`` (``-1``: none). A truncation is not a termination.
+      ``max_episode_steps`` (``-1`` keeps the env's own, as with ``gym.make``). A truncation is
+      not a termination.
     - **Autoreset** (``metadata["autoreset_mode"]``): ``NEXT_STEP`` (the default) resets an ended
       sub-env on the next step, ignoring its action, with reward 0; ``SAME_STEP`` resets it in the
       step that ended it and puts the last observation and info in ``final_obs`` and
@@ -78,8 +79,10 @@ class ShapeSortVectorEnv(VectorEnv):
         self.single = single = ShapeSortEnv(**env_kwargs)  # checks the kwargs, and holds the spaces
         self.task = task = single.task
         self.max_trials, self.continuous = single.max_trials, single.continuous
-        limit = task.time_limit(self.max_trials) if max_episode_steps is None else max_episode_steps
-        self.max_episode_steps = None if limit == -1 else check_int("max_episode_steps", limit, 1, 1 << 62)
+        # -1 is gym.make's "no TimeLimit of mine", after which the family's own limit applies
+        default = max_episode_steps is None or (isinstance(max_episode_steps, int) and max_episode_steps == -1)
+        limit = task.time_limit(self.max_trials) if default else max_episode_steps
+        self.max_episode_steps = check_int("max_episode_steps", limit, 1, 1 << 62)
         self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode}
         self.render_mode = None
         self.single_observation_space = single.observation_space
@@ -226,9 +229,7 @@ class ShapeSortVectorEnv(VectorEnv):
             moved = np.clip(self.x + np.where(move < 0, -MOVE_PX, MOVE_PX), 0, WIDTH)
         np.copyto(self.x, moved, where=moving)
         rewards, terminated, drops = self._drops(drop)
-        truncated = np.zeros(n, dtype=bool)
-        if self.max_episode_steps is not None:
-            truncated = stepping & (self.elapsed >= self.max_episode_steps)
+        truncated = stepping & (self.elapsed >= self.max_episode_steps)
         ended = terminated | truncated
         self._needs_reset = ended.copy()
         if mode != AutoresetMode.SAME_STEP or not ended.any():
@@ -329,12 +330,9 @@ class ShapeSortVectorEnv(VectorEnv):
             values.update(drops)
         else:
             values.update((key, np.where(mask, array, np.zeros_like(array))) for key, array in drops.items())
-        # one mask for every key, read-only: all keys of an env are there or none are
-        shared = mask.copy()
-        shared.flags.writeable = False
         infos: dict[str, Any] = {}
-        for key, array in values.items():
-            infos[key], infos[f"_{key}"] = array, shared
+        for key, array in values.items():  # a mask each, as VectorEnv._add_info makes them: callers write to them
+            infos[key], infos[f"_{key}"] = array, mask.copy()
         return infos
 
     # ------------------------------------------------------------------ RNG state
