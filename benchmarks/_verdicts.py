@@ -109,9 +109,12 @@ def claim_b(rows: list[dict]) -> list[str]:
         rate = float(np.mean(solved[arm]))
         essential = rate <= base / 2
         parts.append((part, essential))
+        fell = {a: np.median([_drops(r["greedy_return"]) for r in runs if r["arm"] == a]) for a in (arm, "default")}
         out.append(f"- Without {part}: {sum(solved[arm])}/{len(solved[arm])} solved, against the default's "
                    f"{sum(solved['default'])}/{len(solved['default'])}: "
-                   f"{'essential' if essential else 'not essential'}.")  # fmt: skip
+                   f"{'essential' if essential else 'not essential'}. After first reaching its best, its greedy "
+                   f"return fell {fell[arm]:.0f} times (a median over seeds), the default's "
+                   f"{fell['default']:.0f}.")  # fmt: skip
     holding = [p for p, e in parts if e]
     if len(holding) == len(parts):
         line = "**holds**"
