@@ -29,12 +29,17 @@ def _paired(rows: list[dict], arm: str, against: str, key) -> np.ndarray:  # noq
     return np.array([mine[s] - theirs[s] for s in sorted(set(mine) & set(theirs))], dtype=np.float64)
 
 
-def _drops(returns: list[float]) -> int:
+def drops_after_best(returns: list[float]) -> int:
     """How often the greedy return fell after it first reached its run's best."""
     if not returns:
         return 0
     first = returns.index(max(returns))
     return sum(1 for a, b in zip(returns[first:], returns[first + 1 :]) if b < a)
+
+
+def median_drops(rows: list[dict], arm: str) -> float:
+    """The median over ``arm``'s seeds of :func:`drops_after_best`."""
+    return float(np.median([drops_after_best(r["greedy_return"]) for r in rows if r["arm"] == arm]))
 
 
 def _signed(low: float, high: float) -> int:
@@ -49,9 +54,9 @@ def overestimation(rows: list[dict], setting: str) -> tuple[bool, bool, str]:
     bias = {arm: np.median([np.mean(r["q_bias"]) for r in rows if r["arm"] == arm]) for arm in (dqn, ddqn)}
     diff = _paired(rows, dqn, ddqn, lambda r: float(np.mean(r["q_bias"])))
     low, high = mean_interval(diff)
-    drops = _paired(rows, ddqn, dqn, lambda r: _drops(r["greedy_return"]))
+    drops = _paired(rows, ddqn, dqn, lambda r: drops_after_best(r["greedy_return"]))
     d_low, d_high = mean_interval(drops)
-    fell = {arm: np.median([_drops(r["greedy_return"]) for r in rows if r["arm"] == arm]) for arm in (dqn, ddqn)}
+    fell = {arm: median_drops(rows, arm) for arm in (dqn, ddqn)}
     over = bias[dqn] > 0
     lowers = over and _signed(low, high) > 0
     stabler = _signed(d_low, d_high) < 0
@@ -109,7 +114,7 @@ def claim_b(rows: list[dict]) -> list[str]:
         rate = float(np.mean(solved[arm]))
         essential = rate <= base / 2
         parts.append((part, essential))
-        fell = {a: np.median([_drops(r["greedy_return"]) for r in runs if r["arm"] == a]) for a in (arm, "default")}
+        fell = {a: median_drops(runs, a) for a in (arm, "default")}
         out.append(f"- Without {part}: {sum(solved[arm])}/{len(solved[arm])} solved, against the default's "
                    f"{sum(solved['default'])}/{len(solved['default'])}: "
                    f"{'essential' if essential else 'not essential'}. After first reaching its best, its greedy "

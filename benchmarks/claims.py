@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 from _runs import print_table, run_training
-from _verdicts import claim_a, claim_b, claim_d, claim_e
+from _verdicts import claim_a, claim_b, claim_d, claim_e, drops_after_best
 
 from shapesort.sweep.summary import iqm, iqm_interval
 
@@ -178,14 +178,6 @@ def render_table(rows: list[dict]) -> list[list]:
         out.append([arm, len(seeds), f"{np.median([rate[(arm, s)] for s in seeds]):,.0f}",
                     f"{np.median(ratios):.3f}", f"{ratios.min():.3f} to {ratios.max():.3f}", display])  # fmt: skip
     return out
-
-
-def drops_after_best(returns: list[float]) -> int:
-    """How often the greedy return fell after it first reached its run's best."""
-    if not returns:
-        return 0
-    first = returns.index(max(returns))
-    return sum(1 for a, b in zip(returns[first:], returns[first + 1 :]) if b < a)
 
 
 def table(rows: list[dict], claim: str) -> list[list]:

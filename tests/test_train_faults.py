@@ -65,8 +65,7 @@ def test_checkpoints_every_few_seconds_lose_at_most_that_much_to_a_kill_9(tmp_pa
     assert read_checkpoint(tmp_path / "checkpoint.pt").episode < 3  # not after every round
     # a later checkpoint comes once a second of training has passed
     wait_until(lambda: read_checkpoint(tmp_path / "checkpoint.pt").episode > 0, proc, timeout=30)
-    first = read_checkpoint(tmp_path / "checkpoint.pt")
-    assert first.elapsed >= 1.0
+    first = read_checkpoint(tmp_path / "checkpoint.pt")  # when it falls due is checkpoint_due's, tested without a clock
     wait_for_episode(tmp_path, first.episode + 3, proc)
     proc.send_signal(signal.SIGKILL)
     proc.communicate()

@@ -7,7 +7,7 @@ import pytest
 
 from shapesort.rules import planning
 from shapesort.rules.spec import MOVE_PX, START_X
-from shapesort.rules.task import SortTask
+from shapesort.rules.task import FAR, SortTask
 
 
 @pytest.mark.parametrize("task", [SortTask(queue=2), SortTask(("shape", "color", "size"), queue=2)])
@@ -45,6 +45,6 @@ def test_a_planner_that_drops_too_deep_pays_for_it() -> None:
     objects = [(0, 0), (3, 3)]
     costs = [planning.trial_costs(task, v) for v in objects]
     start = START_X // MOVE_PX
-    far_edge = min(d for d in range(41) if costs[0][start, d] < planning._FAR)  # x = 0, away from bin 3
+    far_edge = min(d for d in range(41) if costs[0][start, d] < FAR)  # x = 0, away from bin 3
     deep = costs[0][start, far_edge] + costs[1][far_edge].min()
     assert deep == planning.episode_steps(task, objects, None) + 2 * (180 // MOVE_PX)

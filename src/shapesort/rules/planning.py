@@ -31,23 +31,12 @@ import numpy as np
 from shapesort.rules.spec import MOVE_PX, START_X
 from shapesort.rules.task import SortTask
 
-_FAR = 1 << 40  # a cost no path reaches
-
 
 def trial_costs(task: SortTask, values: Sequence[int]) -> np.ndarray:
     """``[p, d]``: the fewest steps (moves and the drops) that sort an object of ``values`` right
-    from grid point ``p`` with its last drop at grid point ``d`` (``_FAR`` where ``d`` is not in the
-    last stage's bin). ``min`` over ``d`` is ``SortTask.shortest_trial`` from ``p``."""
-    moves, bins = task.grid_moves, task.grid_bins
-    cost = moves.copy()  # [p, y]: at y, from p, before the first drop
-    for stage in range(task.stages):
-        inside = bins == values[stage]
-        at_drop = np.where(inside[None, :], cost, _FAR)  # [p, d]: ready to drop this stage at d
-        if stage + 1 < task.stages:  # then on, from that drop point, to every point
-            cost = (at_drop[:, :, None] + moves[None, :, :]).min(axis=1)
-        else:
-            cost = at_drop
-    return cost + task.stages
+    from grid point ``p`` with its last drop at grid point ``d`` (at least ``FAR`` where ``d`` is
+    not in the last stage's bin). ``min`` over ``d`` is ``SortTask.shortest_trial`` from ``p``."""
+    return task.drop_costs(values) + task.stages
 
 
 def _tail(costs: list[np.ndarray], points: int) -> np.ndarray:

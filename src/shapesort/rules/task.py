@@ -31,7 +31,8 @@ from shapesort.rules.spec import (
 )
 
 V0_ATTRIBUTES = ("shape", "color")
-_FAR = 1 << 40  # a cost no path reaches
+#: A cost no path reaches: where a drop point is not in the bin.
+FAR = 1 << 40
 #: The most upcoming objects a queue shows; more would crowd the observation and the scene.
 MAX_QUEUE = 4
 
@@ -149,15 +150,22 @@ class SortTask:
         """The fewest steps that sort one object right on the 20 px grid: the moves through its
         bin at each stage of the level (the object keeps its x between stages), plus one drop a
         stage."""
+        start = _snap(start_x) // MOVE_PX
+        return int(self.drop_costs(values, level, [start]).min()) + self.level(level)
+
+    def drop_costs(
+        self, values: Sequence[int], level: int | None = None, starts: Sequence[int] | None = None
+    ) -> np.ndarray:
+        """``[s, d]``: the fewest moves that sort an object of ``values`` right at each stage of the
+        level, from grid point ``starts[s]`` (every grid point: None) to the last drop at grid
+        point ``d``; ``FAR`` where ``d`` is not in that stage's bin. The drops are not counted."""
         stages = self.level(level)
-        cost = np.abs(self._grid - _snap(start_x)) // MOVE_PX  # moves to each grid point
-        reach = cost
+        cost = self.grid_moves if starts is None else self.grid_moves[np.asarray(starts)]  # [s, y]: moves to y
         for stage in range(stages):
-            # at a point inside this stage's bin, ready to drop
-            reach = np.where(self.grid_bins == values[stage], cost, _FAR)
-            if stage + 1 < stages:  # then on from the drop point to each grid point
-                cost = (reach[:, None] + self.grid_moves).min(axis=0)
-        return int(reach.min()) + stages
+            at_drop = np.where(self.grid_bins[None, :] == values[stage], cost, FAR)  # ready to drop at d
+            if stage + 1 < stages:  # then on, from that drop point, to every point
+                cost = (at_drop[:, :, None] + self.grid_moves[None, :, :]).min(axis=1)
+        return at_drop
 
     def optimal_steps_per_trial(self, level: int | None = None) -> float:
         """The mean shortest trial over uniformly random objects from x = 400 (14.375 for v0).

@@ -76,7 +76,7 @@ class ShapeSortVectorEnv(VectorEnv):
         except ValueError:
             modes = ", ".join(repr(m.value) for m in AutoresetMode)
             raise EnvOptionError(f"autoreset_mode must be one of {modes}, got {autoreset_mode!r}") from None
-        self.single = single = ShapeSortEnv(**env_kwargs)  # checks the kwargs, and holds the spaces
+        single = ShapeSortEnv(**env_kwargs)  # checks the kwargs, and holds the spaces
         self.task = task = single.task
         self.max_trials, self.continuous = single.max_trials, single.continuous
         # -1 is gym.make's "no TimeLimit of mine", after which the family's own limit applies
@@ -95,9 +95,8 @@ class ShapeSortVectorEnv(VectorEnv):
         else:
             self._frames = VectorObservations(task)
         self._streams = DrawStreams(self.num_envs, task.n_bins)
-        self._objects = np.array(task.objects(), dtype=np.int64).reshape(task.n_objects, task.stages)
-        self._stage_values = np.ascontiguousarray(self._objects.T)  # [stage, object]: its value there
-        self._flat_values = self._stage_values.ravel()
+        objects = np.array(task.objects(), dtype=np.int64).reshape(task.n_objects, task.stages)
+        self._stage_values = np.ascontiguousarray(objects.T)  # [stage, object]: its value there
         self._names = [np.array(task.values[a], dtype=object) for a in task.attributes]
         # each env's attribute names, kept as its objects change: gathering strings is slow
         self._shown = [np.full(self.num_envs, names[0], dtype=object) for names in self._names]
@@ -279,7 +278,7 @@ class ShapeSortVectorEnv(VectorEnv):
             bins = np.minimum((self.x * task.n_bins // WIDTH).astype(np.int64), task.n_bins - 1)
         else:
             bins = self._bin_of_x.take(np.asarray(self.x, dtype=np.intp))  # int64 already: no copy
-        hit = bins == self._flat_values.take(stage * task.n_objects + obj)
+        hit = bins == self._stage_values.take(stage * task.n_objects + obj)  # take indexes the flat array
         correct = drop & hit
         rewards = (hit * (CORRECT_REWARD - WRONG_REWARD) + WRONG_REWARD) * drop
         for s in range(task.stages):
