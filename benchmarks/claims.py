@@ -111,9 +111,11 @@ def run_all(args: argparse.Namespace) -> list[dict]:
             continue
         for env in args.envs if claim == "a" else ["v0"]:
             for arm, arm_settings in ARMS[claim].items():
+                if args.arms and arm not in args.arms:
+                    continue
                 settings = dict(arm_settings)
                 preset = settings.pop("preset", "default")
-                for seed in range(args.seeds):
+                for seed in args.only_seeds or range(args.seeds):
                     folder = RUNS / claim / env / arm.replace(", ", "-").replace(" ", "_") / f"seed{seed}"
                     want = {"env": ENVS[env], "seed": seed, "max_env_steps": args.cap[env], **settings}
                     result = finished(folder, preset, want)
@@ -369,6 +371,10 @@ def main() -> int:
                    help="env steps at most per run: one number, or one per env (v0=50000,Size=150000)")  # fmt: skip
     p.add_argument("--envs", type=lambda s: s.split(","), default=["v0", "Size"], help="claim (a)'s envs: v0,Size")
     p.add_argument("--claims", type=lambda s: s.split(","), default=["a", "b"])
+    p.add_argument("--arms", type=lambda s: s.split(";"), default=None,
+                   help="train only these arms, ';'-separated (two processes can split a claim's arms)")  # fmt: skip
+    p.add_argument("--only-seeds", type=lambda s: [int(x) for x in s.split(",")], default=None, metavar="LIST",
+                   help="train only these seeds, in this order (9,8,7: a second process works from the end)")  # fmt: skip
     p.add_argument("--save", type=Path, default=None, metavar="FILE")
     p.add_argument("--finished-only", action="store_true", help="table the runs that finished; train none")
     p.add_argument("--from-json", type=Path, default=None, metavar="FILE", help="re-table saved runs")
