@@ -26,6 +26,7 @@ from torch import nn
 from shapesort.dqn.manual_update import ManualUpdate, supports
 from shapesort.dqn.networks import ConvQNetwork, FourierFeatures, NetworkShape, QNetwork, architecture, build_network
 from shapesort.dqn.replay import Batch
+from shapesort.sac.networks import SquashedGaussianActor, build_actor
 
 __all__ = [
     "ConvQNetwork",
@@ -34,6 +35,7 @@ __all__ = [
     "QNetwork",
     "argmax_actions",
     "build_network",
+    "build_policy_network",
     "q_values",
     "resolve_device",
 ]
@@ -297,20 +299,33 @@ class DoubleDQNAgent:
         self.rng.bit_generator.state = state["rng"]
 
 
+def build_policy_network(architecture: dict[str, int]) -> QNetwork | ConvQNetwork | SquashedGaussianActor:
+    """The network a model file describes: SAC's actor where it names ``action_dim``, else a Q-network."""
+    return build_actor(architecture) if "action_dim" in architecture else build_network(architecture)
+
+
 class GreedyPolicy:
-    """The greedy (argmax) policy of a Q-network: ``policy(obs_batch) -> actions``.
+    """The greedy policy of a model's network: ``policy(obs_batch) -> actions``. A Q-network's is
+    its argmax; SAC's actor's is its squashed mean action, ``(batch, action_dim)`` float32.
 
     Evaluation uses this, with no exploration and no learning (paper, section V).
     """
 
-    def __init__(self, net: QNetwork | ConvQNetwork, device: torch.device | str = "cpu"):
+    def __init__(self, net: QNetwork | ConvQNetwork | SquashedGaussianActor, device: torch.device | str = "cpu"):
         self.device = torch.device(device)
         self.net = net
+        self.continuous = isinstance(net, SquashedGaussianActor)
         net.to(self.device).eval()
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
+        if isinstance(self.net, SquashedGaussianActor):
+            x = torch.as_tensor(np.asarray(obs, dtype=np.float32), device=self.device).reshape(-1, self.net.obs_dim)
+            with torch.no_grad():
+                return self.net.deterministic(x).cpu().numpy()
         return argmax_actions(self.net, obs, self.device)
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:
-        """``(batch, n_actions)``: the network's action values, as float64."""
+        """``(batch, n_actions)``: the network's action values, as float64 (a Q-network's alone)."""
+        if isinstance(self.net, SquashedGaussianActor):
+            raise TypeError("an actor has no action values")
         return q_values(self.net, obs, self.device)

@@ -19,9 +19,9 @@ import numpy as np
 from shapesort.env import ShapeSortEnv
 from shapesort.errors import CheckpointError, ConfigError, one_line
 from shapesort.files.checkpoint import BEST_NAME, CHECKPOINT_NAME, MODEL_NAME, ModelFile, read_model
-from shapesort.registration import make_env, shapesort_env
+from shapesort.registration import PLAY_OWN_ENV_KWARGS, check_env_kwargs, make_env, shapesort_env
 from shapesort.rules.spec import DEFAULT_EVAL_SEED, DEFAULT_TRIALS, ENV_ID, VARIANTS
-from shapesort.training.config import BEFORE_THE_FIELD, PLAY_OWN_ENV_KWARGS, TrainConfig, check_env_kwargs
+from shapesort.training.config import BEFORE_THE_FIELD, TrainConfig
 from shapesort.training.trial_table import Policy, ValueAccuracy, value_accuracy
 
 if TYPE_CHECKING:
@@ -214,15 +214,15 @@ def load_policy(
     default the model's own. Returns ``(GreedyPolicy, model_file)``; raises
     ``CheckpointError`` naming the file, and both envs when the spaces differ.
     """
-    from shapesort.agent import GreedyPolicy, build_network
+    from shapesort.agent import GreedyPolicy, build_policy_network
 
     model = read_model(path)
+    kind = "actor" if "action_dim" in model.architecture else "Q-network"
     try:
-        arch = model.architecture
-        net = build_network(arch)
+        net = build_policy_network(model.architecture)
         net.load_state_dict(model.policy_net)
     except (KeyError, TypeError, ValueError, RuntimeError) as err:
-        raise CheckpointError(f"{path}: does not hold a matching Q-network ({one_line(err)})") from None
+        raise CheckpointError(f"{path}: does not hold a matching {kind} ({one_line(err)})") from None
     _check_spaces(path, net, model, env_id, env_kwargs)
     return GreedyPolicy(net, device), model
 
@@ -261,15 +261,18 @@ def _check_spaces(
     if env_kwargs is not None:  # the user's, checked as shapesort-train checks them (one line each)
         check_env_kwargs(target, env_kwargs, PLAY_OWN_ENV_KWARGS)
     env = ShapeSortEnv(**{**VARIANTS[target], **kwargs})
-    obs_shape, n_actions = env.observation_space.shape, getattr(env.action_space, "n", None)
+    obs_shape, space = env.observation_space.shape, env.action_space
     takes = tuple(getattr(net, "obs_shape", (getattr(net, "obs_dim", 0),)))
-    if obs_shape != takes or n_actions != net.n_actions:
+    if hasattr(net, "action_dim"):  # an actor: continuous actions of its size
+        fits, gives = space.shape == (net.action_dim,) and not hasattr(space, "n"), f"{net.action_dim} numbers as"
+    else:
+        fits, gives = getattr(space, "n", None) == net.n_actions, str(net.n_actions)
+    if obs_shape != takes or not fits:
         trained = own_id + (f" {json.dumps(own_kwargs)}" if own_kwargs else "")
         size = str(takes[0]) if len(takes) == 1 else "x".join(map(str, takes))
         raise CheckpointError(
             f"{path}: the model (trained on {trained}) takes {size} observations and gives "
-            f"{net.n_actions} actions, but {target} has observations of shape {obs_shape} and "
-            f"{env.action_space} actions"
+            f"{gives} actions, but {target} has observations of shape {obs_shape} and {space} actions"
         )
 
 

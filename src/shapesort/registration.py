@@ -17,6 +17,7 @@ and ``env.spec.max_episode_steps`` is the limit applied.
 
 from __future__ import annotations
 
+import inspect
 from typing import Any
 
 import gymnasium as gym
@@ -24,11 +25,14 @@ from gymnasium.envs.registration import WrapperSpec, register, registry
 from gymnasium.wrappers import TimeLimit
 
 from shapesort.env import ShapeSortEnv
-from shapesort.errors import EnvOptionError
+from shapesort.errors import ConfigError, EnvOptionError, one_line
 from shapesort.rules.spec import DEFAULT_TRIALS, ENV_ID, ENV_IDS, VARIANTS
 from shapesort.rules.task import task_of
 
 __all__ = [
+    "PLAY_OWN_ENV_KWARGS",
+    "TRAIN_OWN_ENV_KWARGS",
+    "check_env_kwargs",
     "ENV_ID",
     "ENV_IDS",
     "VARIANTS",
@@ -83,3 +87,25 @@ def shapesort_env(env: gym.Env) -> ShapeSortEnv:
     if not isinstance(inner, ShapeSortEnv):
         raise TypeError(f"expected a ShapeSort env, got {type(inner).__name__}")
     return inner
+
+
+#: Env kwargs that a training config sets through its own fields (kwarg: flag).
+TRAIN_OWN_ENV_KWARGS = {"max_trials": "trials", "render_mode": "render", "level": "curriculum"}
+#: Those that eval and play set through their own flags; the level is theirs to choose.
+PLAY_OWN_ENV_KWARGS = {"max_trials": "trials", "render_mode": "render"}
+
+
+def check_env_kwargs(env_id: str, env_kwargs: dict[str, Any], own: dict[str, str] = TRAIN_OWN_ENV_KWARGS) -> None:
+    """Refuse kwargs that the env does not take, that a flag of the command sets (``own``), or
+    values the env refuses, in one line with the env's own words."""
+    for key, flag in own.items():
+        if key in env_kwargs:
+            raise ConfigError(f"env_kwargs: {key!r} is set by --{flag.replace('_', '-')}, not in env_kwargs")
+    known = set(inspect.signature(ShapeSortEnv).parameters) - set(own)
+    unknown = sorted(set(env_kwargs) - known)
+    if unknown:
+        raise ConfigError(f"env_kwargs: unknown keyword {unknown[0]!r}; the env takes {', '.join(sorted(known))}")
+    try:
+        ShapeSortEnv(**{**VARIANTS[env_id], **env_kwargs})
+    except (ValueError, TypeError, OverflowError) as err:  # the env's own words, whatever the value's type
+        raise ConfigError(f"env_kwargs for {env_id}: {one_line(err)}") from None

@@ -10,6 +10,7 @@ import pytest
 import torch
 from torch.distributions import Normal, TanhTransform, TransformedDistribution
 
+from shapesort.dqn.replay import Batch
 from shapesort.sac.agent import SACAgent, soft_target
 from shapesort.sac.networks import squashed_log_prob
 
@@ -36,33 +37,33 @@ def test_the_soft_target_by_hand():
     assert target.tolist() == pytest.approx([1 + 0.9 * 2.2, -1.0])
 
 
-def _batch(n: int = 64, seed: int = 0) -> tuple[torch.Tensor, ...]:
-    """Random transitions: (obs, actions, rewards, next_obs, discounts, terminal)."""
+def _batch(n: int = 64, seed: int = 0) -> Batch:
+    """Random transitions, as the replay buffer gives them."""
     g = torch.Generator().manual_seed(seed)
     obs, actions, rewards = (
         torch.randn(n, 3, generator=g),
         torch.rand(n, 2, generator=g) * 2 - 1,
         torch.randn(n, generator=g),
     )
-    return obs, actions, rewards, obs.flip(0), torch.full((n,), 0.9), torch.zeros(n, dtype=torch.bool)
+    return Batch(obs, actions, rewards, obs.flip(0), torch.zeros(n), torch.full((n,), 0.9))
 
 
 def test_the_temperature_falls_while_the_policy_is_more_random_than_its_target():
     agent = SACAgent(3, 2, hidden=32, initial_alpha=1.0, seed=0)
     # a fresh policy's entropy is far above -2 (the target for two action dimensions): alpha falls
     for _ in range(20):
-        agent.update(*_batch())
+        agent.update(_batch())
     assert agent.alpha < 1.0
     eager = SACAgent(3, 2, hidden=32, initial_alpha=1.0, target_entropy=50.0, seed=0)
     for _ in range(20):  # a target above any entropy it has: alpha rises
-        eager.update(*_batch())
+        eager.update(_batch())
     assert eager.alpha > 1.0
 
 
 def test_the_target_critics_follow_by_polyak_steps():
     agent = SACAgent(3, 2, hidden=16, tau=0.25, seed=0)
     before = [p.clone() for p in agent.critic_target.parameters()]
-    agent.update(*_batch())
+    agent.update(_batch())
     for old, target, online in zip(before, agent.critic_target.parameters(), agent.critic.parameters()):
         assert torch.allclose(target, 0.75 * old + 0.25 * online, atol=1e-6)
 
@@ -70,21 +71,22 @@ def test_the_target_critics_follow_by_polyak_steps():
 def test_a_state_dict_resumes_the_same_updates_and_actions(tmp_path):
     a, b = SACAgent(3, 2, hidden=32, seed=1), SACAgent(3, 2, hidden=32, seed=2)
     for _ in range(5):
-        a.update(*_batch())
+        a.update(_batch())
     torch.save(a.state_dict(), tmp_path / "sac.pt")
     b.load_state_dict(torch.load(tmp_path / "sac.pt", weights_only=True))
     for agent in (a, b):
-        agent.update(*_batch(seed=3))
+        agent.update(_batch(seed=3))
     obs = np.random.default_rng(0).normal(size=(4, 3))
     assert np.array_equal(a.act(obs), b.act(obs)) and np.array_equal(a.act(obs, True), b.act(obs, True))
     assert SACAgent(3, 2, seed=7).act(obs, True).tolist() == SACAgent(3, 2, seed=7).act(obs, True).tolist()
     kept = a.state_dict()  # a snapshot: later updates leave it alone
     before = [t.clone() for t in kept["actor"].values()]
-    a.update(*_batch(seed=4))
+    a.update(_batch(seed=4))
     assert all(torch.equal(x, y) for x, y in zip(before, kept["actor"].values()))
     with pytest.raises(ValueError, match="1-D"):
-        obs_, actions, rewards, next_obs, discounts, terminal = _batch()
-        a.update(obs_, actions, rewards[:, None], next_obs, discounts, terminal)
+        a.update(_batch()._replace(rewards=torch.zeros(64, 1)))
+    with pytest.raises(ValueError, match="weights"):
+        a.update(_batch(), torch.ones(64))
 
 
 def test_it_learns_the_best_action_of_a_continuous_bandit():
@@ -94,7 +96,7 @@ def test_it_learns_the_best_action_of_a_continuous_bandit():
     for _ in range(400):
         actions = torch.as_tensor(agent.act(obs.numpy()))
         rewards = -((actions[:, 0] - 0.5) ** 2) - (actions[:, 1] + 0.3) ** 2
-        agent.update(obs, actions, rewards, obs, torch.ones(128), torch.ones(128, dtype=torch.bool))
+        agent.update(Batch(obs, actions, rewards, obs, torch.ones(128), torch.ones(128)))
     best = agent.act(np.ones((1, 1), dtype=np.float32), deterministic=True)[0]
     assert abs(best[0] - 0.5) < 0.1 and abs(best[1] + 0.3) < 0.1, best
     assert math.isfinite(agent.alpha) and agent.updates == 400

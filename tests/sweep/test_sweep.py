@@ -17,6 +17,7 @@ import sys
 import pytest
 
 from shapesort.cli.sweep import parse_param, parse_seeds
+from shapesort.files.checkpoint import read_model
 from shapesort.sweep.plan import finished_row, plan_sweep, setting_name, write_result
 
 TINY = ["--param", "batch_size=16", "--param", "learning_starts=16", "--param", "buffer_size=400"]
@@ -202,3 +203,19 @@ def test_a_finished_trial_is_reused_when_the_config_has_gained_a_field_at_its_de
     del data["config"]["hidden"], data["config"]["fourier"]  # a trial from before --fourier trained
     path.write_text(json.dumps(data))  # on raw inputs: not today's default, so not reused for it
     assert finished_row(plan, trial) is None
+
+
+def test_a_sweep_over_sac_on_continuous_actions_trains_each_trial_with_sac(tmp_path):
+    """The sweep trains what shapesort-train trains: on the continuous id, SAC, with its own knob."""
+    out = tmp_path / "sweep"
+    grid = ["--env", "shapesort/ShapeSortContinuous-v0", "--seeds", "0", "--param", "tau=0.005,0.05",
+            "--param", "hidden=32", *TINY, *BUDGET]  # fmt: skip
+    done = in_loopback_namespace(sweep_command(out, *grid, "--json"))
+    assert done.returncode == 0, done.stderr[-3000:]
+    rows = read_results(out)
+    assert [(r["tau"], r["status"]) for r in rows] == [("0.005", "finished"), ("0.05", "finished")]
+    for row in rows:
+        (folder,) = out.glob(f"trials/tau-{row['tau']}_*/seed0")
+        config = json.loads((folder / "config.json").read_text())
+        assert config["env"].endswith("Continuous-v0") and config["tau"] == float(row["tau"])
+        assert "action_dim" in read_model(folder / "model.pt").architecture  # the actor, not a Q-network

@@ -33,8 +33,8 @@ class ExportOptions:
 def build_parser() -> argparse.ArgumentParser:
     p = parser(
         PROG,
-        "Export a trained greedy policy to ONNX (input obs; outputs q_values and action) for a controller "
-        'that runs it without PyTorch. Needs pip install -e ".[export]".',
+        "Export a trained greedy policy to ONNX (input obs; outputs q_values and action, or a SAC model's "
+        'action) for a controller that runs it without PyTorch. Needs pip install -e ".[export]".',
     )
     add_options(p, ExportOptions)
     return p
@@ -42,14 +42,19 @@ def build_parser() -> argparse.ArgumentParser:
 
 def format_report(result: ExportResult) -> str:
     shape = ", ".join(str(d) for d in result.input_shape)
+    if result.output_names == ["action"]:  # SAC's actor
+        outputs = f"outputs: action float32 [batch, {result.n_actions}] (the squashed mean: move, drop)"
+        check = f"within {result.max_q_difference:.2g} of the torch policy's"
+    else:
+        outputs = f"outputs: q_values float32 [batch, {result.n_actions}], action int64 [batch] (the argmax)"
+        check = f"equal the torch policy's (Q-values within {result.max_q_difference:.2g})"
     return "\n".join(
         [
             f"wrote {result.out} ({result.size_bytes} bytes) from {result.model}",
             f"env: {result.env_id}",
             f"input: {result.input_name} float32 [{shape}]",
-            f"outputs: q_values float32 [batch, {result.n_actions}], action int64 [batch] (the argmax)",
-            f"check: onnxruntime's actions equal the torch policy's on {result.checked} observations "
-            f"(Q-values within {result.max_q_difference:.2g})",
+            outputs,
+            f"check: onnxruntime's actions {check} on {result.checked} observations",
         ]
     )
 

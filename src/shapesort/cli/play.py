@@ -7,7 +7,6 @@ from collections.abc import Sequence
 from shapesort.cli import collector_paused, parser, print_json, run
 from shapesort.rules.spec import DEFAULT_TRIALS, ENV_ID, ENV_IDS, VARIANTS
 from shapesort.rules.task import task_of
-from shapesort.training.config import PLAY_OWN_ENV_KWARGS, check_env_kwargs
 from shapesort.training.options import SEED_BOUNDS, add_options, at_least, options, parse_options, setting
 
 #: The ids a keyboard plays: every variant but the continuous one.
@@ -36,6 +35,7 @@ def _play(opts: PlayOptions) -> int:
     import io
 
     with collector_paused():
+        from shapesort.registration import PLAY_OWN_ENV_KWARGS, check_env_kwargs
         from shapesort.tools.play import play
 
     check_env_kwargs(opts.env, opts.env_kwargs, PLAY_OWN_ENV_KWARGS)  # as shapesort-train checks them

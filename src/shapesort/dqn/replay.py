@@ -28,7 +28,7 @@ class Batch(NamedTuple):
     """
 
     obs: torch.Tensor  # (B, obs_dim) float32, or (B, H, W, 3) uint8 frames
-    actions: torch.Tensor  # (B,) int64
+    actions: torch.Tensor  # (B,) int64, or (B, action_dim) float32 for continuous actions
     rewards: torch.Tensor  # (B,) float32: the (n-step) discounted reward sum
     next_obs: torch.Tensor  # (B, obs_dim) float32: the state to bootstrap from
     terminated: torch.Tensor  # (B,) float32: 1 where no bootstrapping from next_obs
@@ -46,6 +46,8 @@ class ReplayBuffer:
             not disturb any other random stream.
         obs_shape: the shape of an image observation instead (``(H, W, 3)``); frames are
             kept as uint8, 4 times smaller than float32, and scaled by the network.
+        action_shape: ``()`` for a discrete action (int64), ``(d,)`` for a continuous one
+            (float32).
     """
 
     def __init__(
@@ -55,6 +57,7 @@ class ReplayBuffer:
         obs_dim: int = 10,
         seed: int | None = None,
         obs_shape: tuple[int, ...] | None = None,
+        action_shape: tuple[int, ...] = (),
     ):
         if capacity < 1:
             raise ValueError(f"capacity must be positive, got {capacity}")
@@ -64,7 +67,8 @@ class ReplayBuffer:
         dtype = np.float32 if len(self.obs_shape) == 1 else np.uint8
         self.obs = np.zeros((capacity, *self.obs_shape), dtype=dtype)
         self.next_obs = np.zeros((capacity, *self.obs_shape), dtype=dtype)
-        self.actions = np.zeros(capacity, dtype=np.int64)
+        self.action_shape = tuple(int(n) for n in action_shape)
+        self.actions = np.zeros((capacity, *self.action_shape), dtype=np.float32 if self.action_shape else np.int64)
         self.rewards = np.zeros(capacity, dtype=np.float32)
         self.terminated = np.zeros(capacity, dtype=np.float32)
         self.truncated = np.zeros(capacity, dtype=np.float32)
@@ -124,6 +128,7 @@ class ReplayBuffer:
             "capacity": self.capacity,
             "obs_dim": self.obs_dim,
             "obs_shape": list(self.obs_shape),
+            "action_shape": list(self.action_shape),
             "pos": self.pos,
             "size": n,
             "added": self.added,
@@ -164,6 +169,8 @@ class ReplayBuffer:
             raise ValueError(
                 f"buffer observations of shape {state.get('obs_shape', state['obs_dim'])}, not {self.obs_shape}"
             )
+        if tuple(state.get("action_shape", ())) != self.action_shape:
+            raise ValueError(f"buffer actions of shape {tuple(state['action_shape'])}, not {self.action_shape}")
         n, pos = int(state["size"]), int(state["pos"]) % self.capacity
         if n > self.capacity:
             raise ValueError(f"saved buffer holds {n} transitions, more than capacity {self.capacity}")

@@ -62,7 +62,7 @@ def _typed(path: Path, data: dict[str, Any], cls: type) -> Any:
 class ModelFile:
     """A greedy policy on disk: what ``model.pt`` and ``best.pt`` hold."""
 
-    architecture: dict[str, int]  # the Q-network's sizes: obs_dim, n_actions, hidden
+    architecture: dict[str, int]  # the network's sizes: obs_dim, n_actions (action_dim: SAC's actor), hidden
     policy_net: dict[str, torch.Tensor]
     config: dict[str, Any]  # the TrainConfig that trained it
     episode: int
@@ -96,7 +96,8 @@ def read_model(path: Path) -> ModelFile:
     data = safe_load(path, expected_format=(MODEL_FORMAT, CHECKPOINT_FORMAT))
     if data["format"] == CHECKPOINT_FORMAT:
         state = read_checkpoint(path, data=data)
-        values = {**_as_dict(state), "policy_net": state.agent.get("policy_net")}
+        policy = state.agent.get("policy_net", state.agent.get("actor"))  # a DQN's, or SAC's actor
+        values = {**_as_dict(state), "policy_net": policy}
         return _typed(path, {**values, "greedy_return": float(state.greedy_return)}, ModelFile)
     return _typed(path, data, ModelFile)
 
@@ -108,7 +109,7 @@ class TrainingState:
 
     config: dict[str, Any]
     architecture: dict[str, int]
-    agent: dict[str, Any]  # DoubleDQNAgent.state_dict()
+    agent: dict[str, Any]  # DoubleDQNAgent's or SACAgent's state_dict()
     buffer: dict[str, Any] | None  # ReplayBuffer.state_dict(), or None (--no-checkpoint-buffer)
     torch_rng: torch.Tensor
     env_rngs: list[dict[str, Any]]  # each env's get_rng_state()

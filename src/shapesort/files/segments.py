@@ -217,6 +217,7 @@ def read_replay_buffer(folder: Path, state: dict[str, Any]) -> ReplayBuffer:
     """The replay buffer that the checkpoint in ``folder`` holds (``state``: its buffer entry),
     for a look at what a run stored: ``buffer.obs[: buffer.size]`` and so on."""
     shape = tuple(int(n) for n in state.get("obs_shape", [state["obs_dim"]]))
-    buffer = ReplayBuffer(capacity=int(state["capacity"]), obs_shape=shape)
+    actions = tuple(int(n) for n in state.get("action_shape", []))
+    buffer = ReplayBuffer(capacity=int(state["capacity"]), obs_shape=shape, action_shape=actions)
     ReplaySegments(folder).restore(buffer, state)
     return buffer

@@ -14,17 +14,40 @@ One update, on a batch of transitions:
 
 ``discount`` is per transition (``gamma ** n`` for an n-step return), and a time-limit
 truncation is not terminal: it bootstraps. The agent knows nothing of the env.
+
+It has the trainer's agent interface, as the Double DQN has it (``act``, ``act_batch``,
+``greedy_actions``, ``update(batch)``, ``set_learning_rate``, ``state_dict``), so one loop drives
+both. SAC explores by sampling its policy: it has no epsilon (0) and no target sync (the Polyak
+step is part of the update).
 """
 
 from __future__ import annotations
 
 import copy
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import torch
 
 from shapesort.sac.networks import SquashedGaussianActor, TwinCritic
+
+
+class TransitionBatch(Protocol):
+    """What an update reads from a replay batch (the trainer's ``Batch``): ``(batch,)`` rewards,
+    discounts and terminal flags, ``(batch, action_dim)`` actions."""
+
+    @property
+    def obs(self) -> torch.Tensor: ...
+    @property
+    def actions(self) -> torch.Tensor: ...
+    @property
+    def rewards(self) -> torch.Tensor: ...
+    @property
+    def next_obs(self) -> torch.Tensor: ...
+    @property
+    def terminated(self) -> torch.Tensor: ...
+    @property
+    def discounts(self) -> torch.Tensor: ...
 
 
 def soft_target(
@@ -73,6 +96,13 @@ class SACAgent:
         # the policy's own noise stream: acting and updating draw from it, nothing else does
         self.generator = torch.Generator(device=self.device).manual_seed(seed)
         self.updates = 0
+        self.epsilon = 0.0  # the trainer logs it; SAC explores by its policy's entropy
+        self.last_losses: dict[str, float] = {}
+
+    @property
+    def policy_net(self) -> SquashedGaussianActor:
+        """The network that a model file keeps and an export runs: the actor."""
+        return self.actor
 
     @property
     def alpha(self) -> float:
@@ -88,17 +118,34 @@ class SACAgent:
         out = actions.cpu().numpy()
         return out[0] if single else out
 
-    def update(
-        self,
-        obs: torch.Tensor,
-        actions: torch.Tensor,
-        rewards: torch.Tensor,
-        next_obs: torch.Tensor,
-        discounts: torch.Tensor,
-        terminal: torch.Tensor,
-    ) -> dict[str, float]:
-        """One SAC update on a batch; returns the losses and the temperature after it. ``rewards``,
-        ``discounts`` and ``terminal`` are ``(batch,)``: a column would broadcast the target."""
+    def act_batch(self, obs: np.ndarray) -> np.ndarray:
+        """Sampled actions for a batch of observations, one forward pass."""
+        return self.act(obs)
+
+    def greedy_actions(self, obs: np.ndarray) -> np.ndarray:
+        """The deterministic policy (the squashed mean) for a batch: what evaluation scores."""
+        return self.act(np.asarray(obs).reshape(-1, self.actor.obs_dim), deterministic=True)
+
+    def decay_epsilon(self) -> None:
+        """No epsilon: the temperature's own update sets how much it explores."""
+
+    def sync_target(self) -> None:
+        """No hard sync: every update moves the target critics by ``tau``."""
+
+    def set_learning_rate(self, lr: float) -> None:
+        """The Adam step size of the actor, the critics and the temperature, from the next update on."""
+        for optimizer in (self.actor_optimizer, self.critic_optimizer, self.alpha_optimizer):
+            optimizer.param_groups[0]["lr"] = lr
+
+    def update(self, batch: TransitionBatch, weights: torch.Tensor | None = None) -> float:
+        """One SAC update on a batch; returns the critics' loss (``last_losses`` holds every loss
+        and the temperature after it). ``rewards``, ``discounts`` and ``terminated`` are
+        ``(batch,)``: a column would broadcast the target. No importance weights: the trainer
+        refuses prioritized replay for SAC."""
+        if weights is not None:
+            raise ValueError("SAC takes no importance-sampling weights")
+        obs, actions, rewards, next_obs = batch.obs, batch.actions, batch.rewards, batch.next_obs
+        discounts, terminal = batch.discounts, batch.terminated
         if not rewards.ndim == discounts.ndim == terminal.ndim == 1:
             raise ValueError(f"rewards, discounts and terminal must be 1-D, got {tuple(rewards.shape)}")
         alpha = self.log_alpha.exp().detach()
@@ -130,7 +177,8 @@ class SACAgent:
                 target_p.lerp_(p, self.tau)
         self.updates += 1
         losses = {"critic_loss": critic_loss, "actor_loss": actor_loss, "alpha_loss": alpha_loss}
-        return {**{name: loss.item() for name, loss in losses.items()}, "alpha": self.alpha}
+        self.last_losses = {**{name: loss.item() for name, loss in losses.items()}, "alpha": self.alpha}
+        return self.last_losses["critic_loss"]
 
     def state_dict(self) -> dict[str, Any]:
         """Tensors and plain data only: it loads with ``torch.load(..., weights_only=True)``. A

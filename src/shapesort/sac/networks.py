@@ -53,6 +53,20 @@ class SquashedGaussianActor(nn.Module):
         """The mean action, squashed: what evaluation and an exported policy play."""
         return torch.tanh(self(obs)[0])
 
+    def architecture(self) -> dict[str, int]:
+        """The sizes a model file keeps: ``action_dim`` (where a Q-network has ``n_actions``)
+        marks an actor."""
+        return {"obs_dim": self.obs_dim, "action_dim": self.action_dim, "hidden": self.hidden}
+
+
+def build_actor(architecture: dict[str, int]) -> SquashedGaussianActor:
+    """The actor that ``architecture`` (a model file's) describes."""
+    arch = {k: int(v) for k, v in architecture.items()}
+    unknown = set(arch) - {"obs_dim", "action_dim", "hidden"}
+    if unknown:
+        raise ValueError(f"an actor has no {', '.join(sorted(unknown))}")
+    return SquashedGaussianActor(arch["obs_dim"], arch["action_dim"], arch["hidden"])
+
 
 class TwinCritic(nn.Module):
     """Two independent ``(obs, action) -> Q`` networks; SAC's targets take their minimum, which

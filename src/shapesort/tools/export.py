@@ -3,13 +3,16 @@
 The exported graph takes one float32 input, ``obs``, of shape ``(batch, *obs_shape)`` (the
 model's env's observation shape; the batch axis is dynamic), and gives two outputs:
 ``q_values`` ``(batch, n_actions)`` float32 and ``action`` ``(batch,)`` int64, the argmax of
-``q_values`` (the first one on a tie, as in torch). The graph's ``metadata_props`` say which env
-it plays, how the observation is laid out and what each action means (:data:`METADATA_KEYS`).
+``q_values`` (the first one on a tie, as in torch). A SAC model's graph is its actor's
+deterministic policy, with one output, ``action`` ``(batch, action_dim)`` float32: the squashed
+mean action, ``[move, drop]`` in [-1, 1]. The graph's ``metadata_props`` say which env it
+plays, how the observation is laid out and what each action means (:data:`METADATA_KEYS`).
 
 The graph comes from PyTorch's TorchScript-based exporter (``torch.onnx.export(dynamo=False)``),
 which needs only the ``onnx`` package; the dynamo exporter would also need onnxscript and
 onnx-ir. Before anything is written, onnxruntime runs the exported bytes on thousands of the
-env's observations and every action must equal the torch policy's; only then is the file moved
+env's observations and every action must equal the torch policy's (an actor's within
+:data:`ACTION_TOLERANCE`); only then is the file moved
 into place (a temp file in the same folder and ``os.replace``), so a failed export leaves no file.
 
 The model is read as ``shapesort-eval`` reads it: ``torch.load(weights_only=True)``, which
@@ -41,9 +44,15 @@ if TYPE_CHECKING:
     import gymnasium as gym
 
     from shapesort.agent import GreedyPolicy
+    from shapesort.sac.networks import SquashedGaussianActor
 
 INPUT_NAME = "obs"
 OUTPUT_NAMES = ("q_values", "action")
+ACTOR_OUTPUT_NAMES = ("action",)
+#: The most an actor's exported action may differ from torch's, per number (float32 rounding).
+ACTION_TOLERANCE = 1e-5
+#: What each number of a continuous action means (ShapeSortContinuous-v0's ``[move, drop]``).
+CONTINUOUS_ACTION_NAMES = ("move (x 20 px, -1 left to 1 right)", "drop (when > 0)")
 #: What the graph's metadata_props hold (each value a string; JSON where it is a list or a dict).
 METADATA_KEYS = (
     "shapesort_version",
@@ -77,13 +86,19 @@ class ExportResult:
     n_actions: int
     size_bytes: int
     checked: int  # observations on which onnxruntime's actions equalled torch's
-    max_q_difference: float  # the largest |q_onnx - q_torch| over them
+    max_q_difference: float  # the largest |q_onnx - q_torch| over them (an actor's: of its actions)
     metadata: dict[str, str] = field(default_factory=dict)
     input_name: str = INPUT_NAME
     output_names: list[str] = field(default_factory=lambda: list(OUTPUT_NAMES))
 
     def summary(self) -> dict[str, Any]:
         """The figures ``shapesort-export --json`` prints."""
+        if self.output_names == list(ACTOR_OUTPUT_NAMES):
+            shapes: dict[str, list[int | str]] = {"action": ["batch", self.n_actions]}
+            checked = {"max_action_difference": self.max_q_difference}
+        else:
+            shapes = {"q_values": ["batch", self.n_actions], "action": ["batch"]}
+            checked = {"max_q_difference": self.max_q_difference}
         return {
             "out": str(self.out),
             "model": str(self.model),
@@ -91,12 +106,12 @@ class ExportResult:
             "input_shape": self.input_shape,
             "input_dtype": "float32",
             "output_names": self.output_names,
-            "output_shapes": {"q_values": ["batch", self.n_actions], "action": ["batch"]},
+            "output_shapes": shapes,
             "env": self.env_id,
             "env_kwargs": self.env_kwargs,
             "bytes": self.size_bytes,
             "checked_observations": self.checked,
-            "max_q_difference": self.max_q_difference,
+            **checked,
         }
 
 
@@ -110,6 +125,17 @@ class PolicyGraph(nn.Module):
     def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         q_values = self.net(obs)
         return q_values, q_values.argmax(dim=1)
+
+
+class ActorGraph(nn.Module):
+    """What is exported of SAC: the actor's squashed mean action, its deterministic policy."""
+
+    def __init__(self, actor: SquashedGaussianActor):
+        super().__init__()
+        self.actor = actor
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.actor.deterministic(obs)
 
 
 def require_onnx() -> tuple[ModuleType, ModuleType]:
@@ -158,8 +184,11 @@ def export_policy(model: Path, out: Path, *, check: int = MIN_CHECK, seed: int =
     policy, model_file = load_policy(model_path)
     env_id, env_kwargs, trials = model_env(model_file)
     env = make_env(env_id, max_trials=trials, **env_kwargs)
+    continuous = bool(getattr(policy, "continuous", False))
+    outputs = ACTOR_OUTPUT_NAMES if continuous else OUTPUT_NAMES
     try:
-        obs_shape, n_actions = _spaces(env, model_path)
+        obs_shape, n_actions = _spaces(env, model_path, continuous)
+        names = CONTINUOUS_ACTION_NAMES[:n_actions] if continuous else ACTION_NAMES[:n_actions]
         metadata = {
             "shapesort_version": shapesort.__version__,
             "model_shapesort_version": model_file.shapesort_version,
@@ -167,11 +196,11 @@ def export_policy(model: Path, out: Path, *, check: int = MIN_CHECK, seed: int =
             "env_kwargs": json.dumps(env_kwargs, sort_keys=True),
             "observation_shape": json.dumps(list(obs_shape)),
             "observation_layout": observation_layout(env),
-            "action_names": json.dumps(list(ACTION_NAMES[:n_actions])),
+            "action_names": json.dumps(list(names)),
             "input_name": INPUT_NAME,
-            "output_names": json.dumps(list(OUTPUT_NAMES)),
+            "output_names": json.dumps(list(outputs)),
         }
-        data = to_onnx(policy.net, obs_shape, metadata, onnx)
+        data = to_onnx(policy.net, obs_shape, metadata, onnx, continuous)
         observations = sample_observations(env, check, seed=seed)
     finally:
         env.close()
@@ -188,21 +217,30 @@ def export_policy(model: Path, out: Path, *, check: int = MIN_CHECK, seed: int =
         checked=len(observations),
         max_q_difference=max_diff,
         metadata=metadata,
+        output_names=list(outputs),
     )
 
 
-def _spaces(env: gym.Env, model: Path) -> tuple[tuple[int, ...], int]:
+def _spaces(env: gym.Env, model: Path, continuous: bool = False) -> tuple[tuple[int, ...], int]:
     space, actions = env.observation_space, env.action_space
     if not isinstance(space, spaces.Box) or space.shape is None:
         raise ExportError(f"{model}: its env's observations ({space}) are not an array the graph can take")
+    if continuous:
+        if not isinstance(actions, spaces.Box) or len(actions.shape) != 1:
+            raise ExportError(f"{model}: its env's actions ({actions}) are not the continuous [move, drop]")
+        return tuple(int(d) for d in space.shape), int(actions.shape[0])
     if not isinstance(actions, spaces.Discrete) or int(actions.n) > len(ACTION_NAMES):
         raise ExportError(f"{model}: its env's actions ({actions}) are not the discrete left, right, drop")
     return tuple(int(d) for d in space.shape), int(actions.n)
 
 
-def to_onnx(net: nn.Module, obs_shape: tuple[int, ...], metadata: dict[str, str], onnx: ModuleType) -> bytes:
-    """The serialized ONNX model of :class:`PolicyGraph` around ``net``, with ``metadata``."""
-    graph = PolicyGraph(net).to("cpu").eval()
+def to_onnx(
+    net: nn.Module, obs_shape: tuple[int, ...], metadata: dict[str, str], onnx: ModuleType, continuous: bool = False
+) -> bytes:
+    """The serialized ONNX model of :class:`PolicyGraph` around ``net`` (:class:`ActorGraph` around
+    an actor), with ``metadata``."""
+    graph = (ActorGraph(net) if continuous else PolicyGraph(net)).to("cpu").eval()  # type: ignore[arg-type]
+    outputs = ACTOR_OUTPUT_NAMES if continuous else OUTPUT_NAMES
     example = torch.zeros((2, *obs_shape), dtype=torch.float32)
     batch = {0: "batch"}
     try:
@@ -216,13 +254,17 @@ def to_onnx(net: nn.Module, obs_shape: tuple[int, ...], metadata: dict[str, str]
                 raw,
                 dynamo=False,
                 input_names=[INPUT_NAME],
-                output_names=list(OUTPUT_NAMES),
-                dynamic_axes={INPUT_NAME: batch, **{name: batch for name in OUTPUT_NAMES}},
+                output_names=list(outputs),
+                dynamic_axes={INPUT_NAME: batch, **{name: batch for name in outputs}},
                 opset_version=OPSET,
             )
             proto = onnx.load_model(str(raw))
         proto.producer_name, proto.producer_version = "shapesort", shapesort.__version__
-        proto.doc_string = "shapesort greedy policy: obs -> q_values, action (argmax)"
+        proto.doc_string = (
+            "shapesort SAC policy: obs -> action (the squashed mean)"
+            if continuous
+            else "shapesort greedy policy: obs -> q_values, action (argmax)"
+        )
         onnx.helper.set_model_props(proto, metadata)
         onnx.checker.check_model(proto)
     except Exception as err:  # noqa: BLE001 - an exporter failure becomes one line
@@ -263,7 +305,8 @@ def sample_observations(env: gym.Env, count: int, *, seed: int = 0) -> np.ndarra
     """
     walked = count - count // 4
     rng = np.random.default_rng(seed)
-    n_actions = int(getattr(env.action_space, "n", 0))
+    n_actions = int(getattr(env.action_space, "n", 3))  # continuous: left, right and drop's odds too
+    discrete = isinstance(env.action_space, spaces.Discrete)
     rows: list[np.ndarray] = []
     episode = 0
     while len(rows) < walked:
@@ -272,7 +315,10 @@ def sample_observations(env: gym.Env, count: int, *, seed: int = 0) -> np.ndarra
         rows.append(obs)
         odds = rng.dirichlet(np.full(n_actions, 0.5))
         for action in rng.choice(n_actions, size=min(_WALK_STEPS, walked - len(rows)), p=odds):
-            obs, _, terminated, truncated, _ = env.step(int(action))
+            if not discrete:  # [move, drop]: a step of random length the way the choice goes, or a drop
+                move = rng.uniform(0, 1) * (-1.0 if action == 0 else 1.0)
+                action = np.array([move, 1.0 if action == 2 else -1.0], dtype=np.float32)
+            obs, _, terminated, truncated, _ = env.step(action if not discrete else int(action))
             rows.append(obs)
             if terminated or truncated:
                 break
@@ -291,17 +337,24 @@ def check_against_torch(
     except Exception as err:  # noqa: BLE001 - onnxruntime's own errors become one line
         raise ExportError(f"{out}: not written: onnxruntime cannot load the graph ({one_line(err)})") from None
     differ, first, max_diff = 0, -1, 0.0
+    continuous = bool(getattr(policy, "continuous", False))
     for start in range(0, len(observations), _CHUNK):
         chunk = observations[start : start + _CHUNK]
-        q_onnx, actions = session.run(list(OUTPUT_NAMES), {INPUT_NAME: chunk})
         expected = np.asarray(policy(chunk))
-        with torch.no_grad():
-            q_torch = policy.net(torch.as_tensor(chunk, device=policy.device)).cpu().numpy()
-        wrong = np.flatnonzero(np.asarray(actions).reshape(-1) != expected.reshape(-1))
+        if continuous:  # the action is the output: compared within float32 rounding
+            (actions,) = session.run(list(ACTOR_OUTPUT_NAMES), {INPUT_NAME: chunk})
+            gap = np.abs(np.asarray(actions) - expected).max(axis=1)
+            wrong = np.flatnonzero(gap > ACTION_TOLERANCE)
+            max_diff = max(max_diff, float(gap.max()))
+        else:
+            q_onnx, actions = session.run(list(OUTPUT_NAMES), {INPUT_NAME: chunk})
+            with torch.no_grad():
+                q_torch = policy.net(torch.as_tensor(chunk, device=policy.device)).cpu().numpy()
+            wrong = np.flatnonzero(np.asarray(actions).reshape(-1) != expected.reshape(-1))
+            max_diff = max(max_diff, float(np.max(np.abs(q_onnx - q_torch))))
         if wrong.size and first < 0:
             first = start + int(wrong[0])
         differ += int(wrong.size)
-        max_diff = max(max_diff, float(np.max(np.abs(q_onnx - q_torch))))
     if differ:
         raise ExportError(
             f"{out}: not written: onnxruntime's action differs from the torch policy's on {differ} of "

@@ -9,7 +9,6 @@ same checks and the same one-line error.
 from __future__ import annotations
 
 import dataclasses
-import inspect
 import json
 import sys
 from collections.abc import Callable
@@ -17,7 +16,7 @@ from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
-from shapesort.errors import ConfigError, one_line
+from shapesort.errors import ConfigError
 from shapesort.rules.discounting import sorting_gamma
 from shapesort.rules.spec import DEFAULT_TRIALS, ENV_ID, ENV_IDS, VARIANTS
 from shapesort.rules.task import SortTask, task_of
@@ -26,6 +25,7 @@ from shapesort.training.options import SEED_BOUNDS, above, at_least, between, ch
 RENDER_CHOICES = ("none", "human")
 DEVICE_CHOICES = ("auto", "cpu", "cuda")
 LOSS_CHOICES = ("mse", "huber")
+ALGO_CHOICES = ("auto", "dqn", "sac")
 
 #: ``paper``: the seed paper's values exactly (section VI): MSE, Adam 1e-3, gamma 0.99,
 #: batch 64, a 50k buffer, epsilon x0.98 per episode, a target sync every 10 episodes,
@@ -143,6 +143,11 @@ class TrainConfig:
     """show a progress bar (on stderr, when it is a terminal)"""
 
     # ---- the learner (fixed for the life of a run: a resume keeps the checkpoint's)
+    algo: str = setting("auto", str, choices=ALGO_CHOICES, fixed=True)
+    """dqn (Double DQN, for the discrete ids) or sac (Soft Actor-Critic, Haarnoja et al., 2018,
+    for continuous actions); 'auto' picks the one the env's actions take"""
+    tau: float = setting(0.005, float, between(0, 1, open_low=True), fixed=True)
+    """SAC: the target critics' Polyak step toward the critics after every update"""
     lr: float = setting(2e-3, float, above(0), fixed=True)
     """Adam learning rate; higher learns faster, lower is steadier (the paper: 1e-3)"""
     lr_end_factor: float = setting(0.1, float, between(0, 1, open_low=True), fixed=True)
@@ -235,11 +240,15 @@ class TrainConfig:
             raise ConfigError("target_sync_episodes and target_sync_steps: one of them must be > 0, got 0 and 0")
         if self.eps_min > self.eps_start:
             raise ConfigError(f"eps_min: expected at most eps_start ({self.eps_start:g}), got {self.eps_min:g}")
+        from shapesort.registration import check_env_kwargs  # here: --help never imports gymnasium
+
         check_env_kwargs(self.env, self.env_kwargs)
-        if {**VARIANTS[self.env], **self.env_kwargs}.get("continuous"):  # before a folder or a sweep exists
-            raise ConfigError(
-                f"env {self.env}: continuous actions need an actor-critic learner; the DQN takes Discrete(3)"
-            )
+        continuous = bool({**VARIANTS[self.env], **self.env_kwargs}.get("continuous"))
+        if continuous != (self.learner == "sac"):  # before a folder or a sweep exists
+            takes = "continuous actions: --algo sac" if continuous else "Discrete(3) actions: --algo dqn"
+            raise ConfigError(f"algo {self.algo}: env {self.env} takes {takes}")
+        if self.learner == "sac" and (self.per or self.dueling or self.obs_pixels):
+            raise ConfigError("algo sac: takes vector observations and uniform replay (no --per, no --dueling)")
 
     @classmethod
     def from_preset(cls, preset: str = "default", **overrides: Any) -> TrainConfig:
@@ -281,6 +290,17 @@ class TrainConfig:
         return auto if self.episodes == "auto" else int(self.episodes)
 
     @property
+    def learner(self) -> str:
+        """``algo``, with 'auto' the learner the env's actions take: sac for continuous ones."""
+        if self.algo != "auto":
+            return self.algo
+        return "sac" if {**VARIANTS[self.env], **self.env_kwargs}.get("continuous") else "dqn"
+
+    @property
+    def obs_pixels(self) -> bool:
+        return {**VARIANTS[self.env], **self.env_kwargs}.get("obs_type", "vector") == "pixels"
+
+    @property
     def discount(self) -> float:
         """The discount the learner uses: ``gamma``, with 'auto' worked out for the env."""
         return float(resolve_auto("gamma", self.gamma, self.task))
@@ -295,7 +315,7 @@ class TrainConfig:
         """The env steps between value measurements: ``values_every``, 'auto' worked out for the
         env's trial states; 0: none (also where no Q* is exact)."""
         task = self.task
-        if not self.trial_end_terminal or task.queue:
+        if not self.trial_end_terminal or task.queue or self.learner == "sac":  # an actor has no Q-table
             return 0
         if self.values_every == "auto":
             return -(-task.stages * task.n_objects * len(task.grid_bins) // VALUE_STATES_PER_ENV_STEP)
@@ -314,31 +334,9 @@ FIXED_ON_RESUME: tuple[str, ...] = tuple(f.name for f in fields(TrainConfig) if 
 
 #: Learner fields added after 0.1.0: the value a checkpoint or config file written without the
 #: field was trained with (for most, not the field's default).
-BEFORE_THE_FIELD: dict[str, Any] = dict(lr_end_factor=1.0, fourier=0, lr_tail_factor=1.0, update_every=1, double=True)
-
-
-#: Env kwargs that a training config sets through its own fields (kwarg: flag).
-TRAIN_OWN_ENV_KWARGS = {"max_trials": "trials", "render_mode": "render", "level": "curriculum"}
-#: Those that eval and play set through their own flags; the level is theirs to choose.
-PLAY_OWN_ENV_KWARGS = {"max_trials": "trials", "render_mode": "render"}
-
-
-def check_env_kwargs(env_id: str, env_kwargs: dict[str, Any], own: dict[str, str] = TRAIN_OWN_ENV_KWARGS) -> None:
-    """Refuse kwargs that the env does not take, that a flag of the command sets (``own``), or
-    values the env refuses, in one line with the env's own words."""
-    from shapesort.env import ShapeSortEnv  # here: --help never imports gymnasium
-
-    for key, flag in own.items():
-        if key in env_kwargs:
-            raise ConfigError(f"env_kwargs: {key!r} is set by --{flag.replace('_', '-')}, not in env_kwargs")
-    known = set(inspect.signature(ShapeSortEnv).parameters) - set(own)
-    unknown = sorted(set(env_kwargs) - known)
-    if unknown:
-        raise ConfigError(f"env_kwargs: unknown keyword {unknown[0]!r}; the env takes {', '.join(sorted(known))}")
-    try:
-        ShapeSortEnv(**{**VARIANTS[env_id], **env_kwargs})
-    except (ValueError, TypeError, OverflowError) as err:  # the env's own words, whatever the value's type
-        raise ConfigError(f"env_kwargs for {env_id}: {one_line(err)}") from None
+BEFORE_THE_FIELD: dict[str, Any] = dict(
+    lr_end_factor=1.0, fourier=0, lr_tail_factor=1.0, update_every=1, double=True, algo="auto", tau=0.005
+)
 
 
 def load_config_file(path: Path) -> dict[str, Any]:

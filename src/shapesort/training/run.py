@@ -36,6 +36,7 @@ from shapesort.files.checkpoint import (
 from shapesort.files.segments import ReplaySegments
 from shapesort.registration import make_env, shapesort_env
 from shapesort.rules.task import SortTask
+from shapesort.sac.agent import SACAgent
 from shapesort.training.config import TrainConfig
 from shapesort.training.curriculum import Curriculum
 from shapesort.training.interrupts import checkpoint_due
@@ -46,14 +47,27 @@ CONFIG_NAME = "config.json"
 AGENT_SETTINGS = ("lr", "loss", "eps_start", "eps_decay", "eps_min", "double")  # as DoubleDQNAgent names them
 
 
-def _replay_buffer(config: TrainConfig, obs_shape: tuple[int, ...], seed: int) -> ReplayBuffer:
+def _replay_buffer(config: TrainConfig, obs_shape: tuple, action_shape: tuple, seed: int) -> ReplayBuffer:
     """The run's replay buffer: uniform, or proportional prioritized with ``--per``."""
     capacity = config.replay_capacity(obs_shape)
     if config.per:
         return PrioritizedReplayBuffer(
             capacity=capacity, obs_shape=obs_shape, seed=seed, alpha=config.per_alpha, eps=config.per_eps
         )
-    return ReplayBuffer(capacity=capacity, obs_shape=obs_shape, seed=seed)
+    return ReplayBuffer(capacity=capacity, obs_shape=obs_shape, action_shape=action_shape, seed=seed)
+
+
+def _learner(config: TrainConfig, task: SortTask, obs_shape: tuple[int, ...], action_shape: tuple[int, ...],
+             device: torch.device, seed: int) -> DoubleDQNAgent | SACAgent:  # fmt: skip
+    """The run's learner: SAC for continuous actions, else the Double DQN."""
+    if config.learner == "sac":
+        return SACAgent(obs_shape[0], action_shape[0], hidden=config.hidden, lr=config.lr, tau=config.tau,
+                        device=device, seed=seed)  # fmt: skip
+    return DoubleDQNAgent(
+        **{name: getattr(config, name) for name in AGENT_SETTINGS}, gamma=config.discount, hidden=config.hidden,
+        obs_shape=obs_shape, dueling=config.dueling, fourier_inputs=task.scalar_inputs, device=device, seed=seed,
+        fourier=config.fourier_frequencies if len(obs_shape) == 1 else 0,  # a frame has no scalar to encode
+    )  # fmt: skip
 
 
 class TrainingRun:
@@ -98,25 +112,16 @@ class TrainingRun:
             )
             for i in range(config.num_envs)
         ]
-        # a vector for the MLP, a frame for the CNN; TrainConfig has refused continuous actions
+        # a vector for the MLP, a frame for the CNN; a discrete action is an int, a continuous one a vector
         obs_shape = tuple(int(n) for n in self.envs[0].observation_space.shape or ())
+        action_shape = tuple(int(n) for n in self.envs[0].action_space.shape or ())
+        self.discrete = not action_shape
         self.task = task
         self.curriculum = Curriculum(self.task.stages, config.curriculum_threshold, 1 if config.curriculum else 0)
         if not config.curriculum:
             self.curriculum.level = self.task.stages
-        learner = {name: getattr(config, name) for name in AGENT_SETTINGS}
-        self.agent = DoubleDQNAgent(
-            **learner,
-            gamma=config.discount,
-            hidden=config.hidden,
-            obs_shape=obs_shape,
-            dueling=config.dueling,
-            fourier=config.fourier_frequencies if len(obs_shape) == 1 else 0,  # a frame has no scalar to encode
-            fourier_inputs=self.task.scalar_inputs,
-            device=self.device,
-            seed=int(explore_seed),
-        )
-        self.buffer = _replay_buffer(config, obs_shape, int(buffer_seed))
+        self.agent = _learner(config, task, obs_shape, action_shape, self.device, int(explore_seed))
+        self.buffer = _replay_buffer(config, obs_shape, action_shape, int(buffer_seed))
         self.segments = ReplaySegments(folder, previous=folder / PREVIOUS_NAME)
         self.collectors = [
             NStepCollector(self.buffer, n=config.n_step, gamma=config.discount) for _ in range(config.num_envs)
@@ -294,7 +299,7 @@ class TrainingRun:
         while active:
             actions = [agent.act(obs[0])] if n == 1 else agent.act_batch(np.stack([obs[i] for i in active]))
             for i, action in zip(list(active), actions):
-                action = int(action)
+                action = int(action) if self.discrete else action
                 next_obs, reward, terminated, truncated, info = envs[i].step(action)
                 ep_return[i] += float(reward)
                 ep_steps[i] += 1
@@ -337,6 +342,7 @@ class TrainingRun:
         progress = min(1.0, self.env_steps / config.per_beta_steps)
         beta = config.per_beta_start + (1.0 - config.per_beta_start) * progress
         sample = buffer.sample_prioritized(config.batch_size, beta, self.device)
+        assert isinstance(self.agent, DoubleDQNAgent)  # TrainConfig refuses --per for SAC
         loss = self.agent.update(sample.batch, sample.weights)
         buffer.update_priorities(sample.indices, self.agent.last_td_errors)
         return loss
@@ -377,6 +383,7 @@ class TrainingRun:
         self.greedy_return, self.greedy_steps = score
         self.greedy_level = level
         if every and self.env_steps // every > round_start // every:  # the same weights against Q*
+            assert isinstance(self.agent, DoubleDQNAgent)  # values_interval is 0 for SAC
             self.values = value_accuracy(self.agent.q_values, config.env, config.env_kwargs, config.discount, level)
         if self.curriculum.advance(self.greedy_return, self.task.best_return(config.trials, level)):
             self._say(

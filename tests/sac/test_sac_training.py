@@ -1,0 +1,140 @@
+"""SAC through the trainer: ``shapesort-train`` picks it for continuous actions, a resume is exact,
+the files it writes evaluate and export, and a wrong choice is one line, exit 2."""
+
+import csv
+import json
+import re
+import signal
+
+import numpy as np
+import onnxruntime as ort
+import pytest
+import torch
+
+from conftest import wait_for_episode
+from shapesort import make_env
+from shapesort.cli.train import main as train_main
+from shapesort.errors import ConfigError
+from shapesort.evaluate import evaluate, load_policy
+from shapesort.files.checkpoint import read_checkpoint, read_latest_checkpoint, read_model
+from shapesort.files.segments import read_replay_buffer
+from shapesort.tools.export import export_policy, sample_observations
+from shapesort.train import train
+from shapesort.training.config import TrainConfig
+
+CONTINUOUS = "shapesort/ShapeSortContinuous-v0"
+
+
+def sac(tiny, folder, **overrides):
+    return tiny(folder, env=CONTINUOUS, hidden=32, **overrides)
+
+
+def rows(folder):
+    with open(folder / "metrics.csv", newline="") as fh:
+        return [{k: v for k, v in r.items() if k != "time"} for r in csv.DictReader(fh)]
+
+
+def test_auto_picks_sac_for_continuous_actions_and_the_dqn_elsewhere():
+    assert TrainConfig(env=CONTINUOUS).learner == "sac"
+    assert TrainConfig().learner == "dqn" and TrainConfig(env="shapesort/ShapeSortPixels-v0").learner == "dqn"
+    assert TrainConfig(env="shapesort/ShapeSort-v0", env_kwargs={"continuous": True}).learner == "sac"
+    # an actor has no Q-table to measure against Q*
+    assert TrainConfig(env=CONTINUOUS).values_interval == 0
+
+
+@pytest.mark.parametrize(
+    "fields, words",
+    [
+        ({"env": CONTINUOUS, "algo": "dqn"}, "takes continuous actions: --algo sac"),
+        ({"algo": "sac"}, "takes Discrete(3) actions: --algo dqn"),
+        ({"env": CONTINUOUS, "per": True}, "no --per"),
+        ({"env": CONTINUOUS, "dueling": True}, "no --dueling"),
+    ],
+)
+def test_a_learner_that_cannot_play_the_env_is_refused(fields, words):
+    with pytest.raises(ConfigError, match=re.escape(words)):
+        TrainConfig(**fields)
+
+
+def test_the_cli_refuses_a_wrong_algo_as_a_usage_error_exit_2_and_writes_nothing(tmp_path, capsys):
+    folder = tmp_path / "run"
+    with pytest.raises(SystemExit) as stop:
+        train_main(["--env", CONTINUOUS, "--algo", "dqn", "--checkpoint-dir", str(folder), "--no-progress"])
+    err = capsys.readouterr().err
+    assert stop.value.code == 2 and "Traceback" not in err
+    assert err.strip().splitlines()[-1].startswith("shapesort-train: error: algo dqn:") and "--algo sac" in err
+    assert not folder.exists()
+
+
+def test_a_sac_run_writes_an_actor_that_evaluates_and_logs_its_rounds(tmp_path, tiny):
+    result = train(sac(tiny, tmp_path, episodes=2))
+    assert result.episodes == 2
+    model = read_model(tmp_path / "model.pt")
+    assert model.architecture == {"obs_dim": 10, "action_dim": 2, "hidden": 32}
+    state = read_checkpoint(tmp_path / "checkpoint.pt")
+    assert {"actor", "critic", "critic_target", "log_alpha"} <= set(state.agent)
+    buffer = read_replay_buffer(tmp_path, state.buffer)
+    assert buffer.actions.dtype == np.float32 and buffer.actions.shape[1:] == (2,)
+    assert np.abs(buffer.actions[: buffer.size]).max() <= 1.0  # the squashed actions, as played
+    logged = rows(tmp_path)
+    assert len(logged) == 2 and all(r["epsilon"] == "0.0" and r["q_bias"] == "" for r in logged)
+    policy, _ = load_policy(tmp_path / "model.pt")
+    actions = policy(np.zeros((3, 10), dtype=np.float32))
+    assert actions.shape == (3, 2) and actions.dtype == np.float32
+    metrics = evaluate(policy, episodes=2, env_id=CONTINUOUS)
+    assert metrics.episodes == 2 and metrics.mean_steps_per_trial > 0.0
+    with pytest.raises(TypeError, match="no action values"):
+        policy.q_values(np.zeros((1, 10), dtype=np.float32))
+
+
+def test_an_interrupted_sac_run_resumes_exactly(tmp_path, tiny):
+    straight, split = tmp_path / "straight", tmp_path / "split"
+    train(sac(tiny, straight, episodes=3, seed=4))
+    train(sac(tiny, split, episodes=1, seed=4))
+    train(sac(tiny, split, episodes=3, seed=4))
+    assert rows(straight) == rows(split)
+    a, b = read_checkpoint(straight / "checkpoint.pt"), read_checkpoint(split / "checkpoint.pt")
+    for part in ("actor", "critic", "critic_target"):
+        for name, tensor in a.agent[part].items():
+            assert torch.equal(tensor, b.agent[part][name]), (part, name)
+    assert torch.equal(a.agent["log_alpha"], b.agent["log_alpha"]) and a.env_steps == b.env_steps
+
+
+def test_a_resume_keeps_the_runs_learner_and_refuses_another(tmp_path, tiny, capsys):
+    train(sac(tiny, tmp_path, episodes=1))
+    flags = ["--checkpoint-dir", str(tmp_path), "--no-progress", "--device", "cpu"]
+    assert train_main(["--episodes", "2", *flags]) == 0  # the plain resume command
+    assert json.loads((tmp_path / "config.json").read_text())["env"] == CONTINUOUS
+    assert read_checkpoint(tmp_path / "checkpoint.pt").episode == 2
+    capsys.readouterr()
+    assert train_main(["--episodes", "3", "--tau", "0.5", *flags]) == 2
+    assert "tau" in capsys.readouterr().err
+
+
+def test_a_sac_model_exports_an_actor_that_onnxruntime_runs_the_same(tmp_path, tiny):
+    train(sac(tiny, tmp_path, episodes=1))
+    result = export_policy(tmp_path / "model.pt", tmp_path / "policy.onnx")
+    assert result.output_names == ["action"] and result.summary()["output_shapes"] == {"action": ["batch", 2]}
+    env = make_env(CONTINUOUS)
+    obs = sample_observations(env, 4096, seed=5)
+    env.close()
+    (actions,) = ort.InferenceSession(str(tmp_path / "policy.onnx"), providers=["CPUExecutionProvider"]).run(
+        ["action"], {"obs": obs}
+    )
+    policy, _ = load_policy(tmp_path / "model.pt")
+    assert actions.shape == (4096, 2) and np.abs(actions - policy(obs)).max() <= 1e-5
+    walked = obs[: 4096 - 4096 // 4]  # the states the random walks met: both ends of x, and every stage
+    assert walked[:, 9].min() < 0.1 and walked[:, 9].max() > 0.9 and set(np.unique(walked[:, 0])) == {0.0, 1.0}
+
+
+def test_a_sac_run_killed_with_kill_9_resumes_from_its_last_checkpoint(tmp_path, tiny, spawn_training):
+    proc = spawn_training(tmp_path, "--env", CONTINUOUS, "--hidden", "32", "--buffer-size", "400")
+    wait_for_episode(tmp_path, 2, proc)
+    proc.send_signal(signal.SIGKILL)
+    proc.communicate()
+    state, _ = read_latest_checkpoint(tmp_path, log=lambda m: None)
+    assert state is not None and state.episode >= 1
+    done = state.episode
+    result = train(sac(tiny, tmp_path, episodes=done + 1, seed=state.config["seed"]))
+    assert result.episodes == done + 1
+    assert len((tmp_path / "metrics.csv").read_text().splitlines()) == done + 2
