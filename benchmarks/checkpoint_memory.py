@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from shapesort.dqn.replay import ReplayBuffer
+from shapesort.common.replay import ReplayBuffer
 from shapesort.files.checkpoint import atomic_save
 from shapesort.files.segments import ReplaySegments
 

@@ -374,7 +374,7 @@ def main() -> int:
     p.add_argument("--arms", type=lambda s: s.split(";"), default=None,
                    help="train only these arms, ';'-separated (two processes can split a claim's arms)")  # fmt: skip
     p.add_argument("--only-seeds", type=lambda s: [int(x) for x in s.split(",")], default=None, metavar="LIST",
-                   help="train only these seeds, in this order (9,8,7: a second process works from the end)")  # fmt: skip
+                   help="train only these seeds, in this order (9,8,7: a second process from the end)")  # fmt: skip
     p.add_argument("--save", type=Path, default=None, metavar="FILE")
     p.add_argument("--finished-only", action="store_true", help="table the runs that finished; train none")
     p.add_argument("--from-json", type=Path, default=None, metavar="FILE", help="re-table saved runs")

@@ -34,7 +34,7 @@ TARGET_SEEDS = 3  # of 5
 
 def update_ms(obs_shape: tuple[int, ...], repeats: int = 5, updates: int = 30) -> float:
     from shapesort.agent import DoubleDQNAgent
-    from shapesort.dqn.replay import ReplayBuffer
+    from shapesort.common.replay import ReplayBuffer
 
     torch.set_num_threads(1)
     agent = DoubleDQNAgent(obs_shape=obs_shape, seed=0)
@@ -56,7 +56,7 @@ def checkpoint_cost(transitions: int) -> tuple[float, float]:
     """(MB, seconds) of the first checkpoint of a full frame buffer, which writes every row as
     replay segments, fsynced; the frames are random bytes, so nothing compresses (the worst
     case: a run's later checkpoints write only the rows added since the one before)."""
-    from shapesort.dqn.replay import ReplayBuffer
+    from shapesort.common.replay import ReplayBuffer
     from shapesort.files.checkpoint import atomic_save
     from shapesort.files.segments import ReplaySegments
 

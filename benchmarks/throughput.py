@@ -31,7 +31,7 @@ from _runs import print_sgemm  # noqa: E402  (run as a script folder)
 
 import shapesort
 from shapesort.agent import DoubleDQNAgent
-from shapesort.dqn.replay import ReplayBuffer
+from shapesort.common.replay import ReplayBuffer
 from shapesort.rules.task import task_of
 from shapesort.train import train
 from shapesort.training.config import TrainConfig

@@ -4,7 +4,7 @@ import torch
 
 from conftest import modules_loaded_by
 from shapesort.agent import DoubleDQNAgent, QNetwork, resolve_device
-from shapesort.dqn.replay import Batch, NStepCollector, ReplayBuffer
+from shapesort.common.replay import Batch, NStepCollector, ReplayBuffer
 
 
 def test_qnetwork_is_the_papers_mlp():

@@ -23,9 +23,9 @@ import numpy as np
 import torch
 from torch import nn
 
+from shapesort.common.replay import Batch
 from shapesort.dqn.manual_update import ManualUpdate, supports
 from shapesort.dqn.networks import ConvQNetwork, FourierFeatures, NetworkShape, QNetwork, architecture, build_network
-from shapesort.dqn.replay import Batch
 from shapesort.sac.networks import SquashedGaussianActor, build_actor
 
 __all__ = [

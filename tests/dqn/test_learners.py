@@ -7,9 +7,9 @@ import torch
 from test_manual_update import random_batch
 
 from shapesort.agent import DoubleDQNAgent, QNetwork
-from shapesort.dqn.networks import mask_inputs
+from shapesort.common.features import mask_inputs
+from shapesort.common.replay import NStepCollector
 from shapesort.dqn.prioritized_replay import PrioritizedReplayBuffer, SumTree
-from shapesort.dqn.replay import NStepCollector
 from shapesort.evaluate import load_policy
 from shapesort.files.checkpoint import read_checkpoint
 from shapesort.files.segments import read_segment
@@ -174,7 +174,7 @@ def test_a_dueling_agent_acts_greedily_through_numpy_as_through_torch():
 
 # ---------------------------------------------------------------- Fourier features of the inputs
 def test_fourier_features_are_the_inputs_then_sines_then_cosines():
-    from shapesort.dqn.networks import FourierFeatures
+    from shapesort.common.features import FourierFeatures
 
     features = FourierFeatures(3, 2)
     obs = torch.tensor([[0.0, 0.25, 1.0]])
@@ -200,7 +200,7 @@ def test_fourier_features_are_the_inputs_then_sines_then_cosines():
 
 
 def test_numpy_encodings_of_one_observation_are_kept_read_only_and_bounded(monkeypatch):
-    from shapesort.dqn import networks
+    from shapesort.common import features as networks
 
     features = networks.FourierFeatures(3, 2, inputs=[2])
     rows = np.random.default_rng(0).random((5, 3)).astype(np.float32)
@@ -271,8 +271,8 @@ PIXELS = "shapesort/ShapeSortPixels-v0"
 
 
 def test_frames_stay_uint8_in_the_buffer_and_the_cnn_scales_them():
+    from shapesort.common.replay import ReplayBuffer
     from shapesort.dqn.networks import ConvQNetwork
-    from shapesort.dqn.replay import ReplayBuffer
 
     buffer = ReplayBuffer(capacity=8, obs_shape=(64, 64, 3), seed=0)
     frame = np.random.default_rng(0).integers(0, 256, (64, 64, 3), dtype=np.uint8)

@@ -7,8 +7,8 @@ import torch
 from torch import nn
 
 from shapesort.agent import DoubleDQNAgent, QNetwork
+from shapesort.common.replay import Batch
 from shapesort.dqn.manual_update import ManualUpdate, supports
-from shapesort.dqn.replay import Batch
 
 
 def random_batch(generator: torch.Generator, size: int) -> Batch:

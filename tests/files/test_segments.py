@@ -6,8 +6,8 @@ import zlib
 import numpy as np
 import pytest
 
+from shapesort.common.replay import ReplayBuffer
 from shapesort.dqn.prioritized_replay import PrioritizedReplayBuffer
-from shapesort.dqn.replay import ReplayBuffer
 from shapesort.errors import CheckpointError
 from shapesort.files.segments import SEGMENTS_DIR, ReplaySegments, missing_segment, read_segment, write_segment
 

@@ -10,7 +10,7 @@ import pytest
 import torch
 from torch.distributions import Normal, TanhTransform, TransformedDistribution
 
-from shapesort.dqn.replay import Batch
+from shapesort.common.replay import Batch
 from shapesort.sac.agent import SACAgent, soft_target
 from shapesort.sac.networks import squashed_log_prob
 

@@ -70,7 +70,13 @@ def test_a_sac_run_writes_an_actor_that_evaluates_and_logs_its_rounds(tmp_path, 
     result = train(sac(tiny, tmp_path, episodes=2))
     assert result.episodes == 2
     model = read_model(tmp_path / "model.pt")
-    assert model.architecture == {"obs_dim": 10, "action_dim": 2, "hidden": 32}
+    assert model.architecture == {
+        "obs_dim": 10,
+        "action_dim": 2,
+        "hidden": 32,
+        "fourier": 4,
+        "fourier_inputs": 1 | 1 << 9,
+    }
     state = read_checkpoint(tmp_path / "checkpoint.pt")
     assert {"actor", "critic", "critic_target", "log_alpha"} <= set(state.agent)
     buffer = read_replay_buffer(tmp_path, state.buffer)

@@ -21,7 +21,7 @@ from typing import Any, NamedTuple
 import numpy as np
 import torch
 
-from shapesort.dqn.replay import Batch, Obs, ReplayBuffer
+from shapesort.common.replay import Batch, Obs, ReplayBuffer
 
 
 class SumTree:

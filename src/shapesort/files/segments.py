@@ -35,7 +35,7 @@ from typing import Any, TypedDict
 import numpy as np
 import torch
 
-from shapesort.dqn.replay import ReplayBuffer
+from shapesort.common.replay import ReplayBuffer
 from shapesort.errors import CheckpointError
 from shapesort.files.torch_files import CHECKPOINT_FORMAT, FORMAT_VERSION, SEGMENT_FORMAT, atomic_save, safe_load
 

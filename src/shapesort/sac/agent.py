@@ -24,30 +24,14 @@ step is part of the update).
 from __future__ import annotations
 
 import copy
-from typing import Any, Protocol
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import torch
 
+from shapesort.common.replay import Batch
 from shapesort.sac.networks import SquashedGaussianActor, TwinCritic
-
-
-class TransitionBatch(Protocol):
-    """What an update reads from a replay batch (the trainer's ``Batch``): ``(batch,)`` rewards,
-    discounts and terminal flags, ``(batch, action_dim)`` actions."""
-
-    @property
-    def obs(self) -> torch.Tensor: ...
-    @property
-    def actions(self) -> torch.Tensor: ...
-    @property
-    def rewards(self) -> torch.Tensor: ...
-    @property
-    def next_obs(self) -> torch.Tensor: ...
-    @property
-    def terminated(self) -> torch.Tensor: ...
-    @property
-    def discounts(self) -> torch.Tensor: ...
 
 
 def soft_target(
@@ -65,7 +49,8 @@ def soft_target(
 
 
 class SACAgent:
-    """SAC for ``obs_dim`` vector observations and ``action_dim`` actions in [-1, 1]."""
+    """SAC for ``obs_dim`` vector observations and ``action_dim`` actions in [-1, 1]; with
+    ``fourier`` > 0 every network reads Fourier features of the inputs ``fourier_inputs``."""
 
     def __init__(
         self,
@@ -79,6 +64,8 @@ class SACAgent:
         target_entropy: float | None = None,
         device: torch.device | str = "cpu",
         seed: int = 0,
+        fourier: int = 0,
+        fourier_inputs: Sequence[int] | None = None,
     ):
         self.device = torch.device(device)
         self.tau = float(tau)
@@ -86,8 +73,9 @@ class SACAgent:
         cuda = list(range(torch.cuda.device_count())) if torch.cuda.is_available() else []
         with torch.random.fork_rng(devices=cuda):  # the initial weights, from the seed alone: no RNG moves
             torch.manual_seed(seed)
-            self.actor = SquashedGaussianActor(obs_dim, action_dim, hidden).to(self.device)
-            self.critic = TwinCritic(obs_dim, action_dim, hidden).to(self.device)
+            shape = (obs_dim, action_dim, hidden, fourier, fourier_inputs)
+            self.actor = SquashedGaussianActor(*shape).to(self.device)
+            self.critic = TwinCritic(*shape).to(self.device)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.log_alpha = torch.tensor(float(np.log(initial_alpha)), device=self.device, requires_grad=True)
         self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=lr)
@@ -137,7 +125,7 @@ class SACAgent:
         for optimizer in (self.actor_optimizer, self.critic_optimizer, self.alpha_optimizer):
             optimizer.param_groups[0]["lr"] = lr
 
-    def update(self, batch: TransitionBatch, weights: torch.Tensor | None = None) -> float:
+    def update(self, batch: Batch, weights: torch.Tensor | None = None) -> float:
         """One SAC update on a batch; returns the critics' loss (``last_losses`` holds every loss
         and the temperature after it). ``rewards``, ``discounts`` and ``terminated`` are
         ``(batch,)``: a column would broadcast the target. No importance weights: the trainer

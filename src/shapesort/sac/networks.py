@@ -5,10 +5,13 @@ Applications", section 5 and appendix C). They know nothing of the env."""
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import torch
 import torch.nn.functional as F
 from torch import nn
+
+from shapesort.common.features import FourierFeatures, mask_inputs
 
 #: The actor's log standard deviation is clamped to this range, as SB3's SAC clamps it: below,
 #: the density's gradients blow up; above, the squashed action is noise at the box's edges.
@@ -30,15 +33,35 @@ def squashed_log_prob(pre_tanh: torch.Tensor, mean: torch.Tensor, log_std: torch
     return (gaussian - correction).sum(dim=-1)
 
 
-class SquashedGaussianActor(nn.Module):
-    """``obs -> (mean, log_std)`` of a Gaussian over pre-squash actions; actions are its tanh."""
+def encoder(obs_dim: int, fourier: int, inputs: Sequence[int] | int | None) -> FourierFeatures | None:
+    """The networks' input encoding: Fourier features of ``inputs`` (indices or a bit mask), or none."""
+    if not fourier:
+        return None
+    return FourierFeatures(obs_dim, fourier, mask_inputs(inputs) if isinstance(inputs, int) else inputs)
 
-    def __init__(self, obs_dim: int, action_dim: int, hidden: int = 256):
+
+class SquashedGaussianActor(nn.Module):
+    """``obs -> (mean, log_std)`` of a Gaussian over pre-squash actions; actions are its tanh.
+
+    With ``fourier`` > 0 the observation first passes through Fourier features of the inputs
+    ``fourier_inputs``, as the DQN's MLP does: the values turn sharply at every bin edge along x."""
+
+    def __init__(
+        self,
+        obs_dim: int,
+        action_dim: int,
+        hidden: int = 256,
+        fourier: int = 0,
+        fourier_inputs: Sequence[int] | int | None = None,
+    ):
         super().__init__()
-        self.obs_dim, self.action_dim, self.hidden = obs_dim, action_dim, hidden
-        self.net = mlp(obs_dim, 2 * action_dim, hidden)
+        self.obs_dim, self.action_dim, self.hidden, self.fourier = obs_dim, action_dim, hidden, int(fourier)
+        self.features = encoder(obs_dim, self.fourier, fourier_inputs)
+        self.net = mlp(obs_dim if self.features is None else self.features.out_dim, 2 * action_dim, hidden)
 
     def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        if self.features is not None:
+            obs = self.features(obs)
         mean, log_std = self.net(obs).chunk(2, dim=-1)
         return mean, log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
 
@@ -56,26 +79,41 @@ class SquashedGaussianActor(nn.Module):
     def architecture(self) -> dict[str, int]:
         """The sizes a model file keeps: ``action_dim`` (where a Q-network has ``n_actions``)
         marks an actor."""
-        return {"obs_dim": self.obs_dim, "action_dim": self.action_dim, "hidden": self.hidden}
+        sizes = {"obs_dim": self.obs_dim, "action_dim": self.action_dim, "hidden": self.hidden}
+        if self.features is not None:
+            sizes.update(fourier=self.fourier, fourier_inputs=self.features.inputs_mask())
+        return sizes
 
 
 def build_actor(architecture: dict[str, int]) -> SquashedGaussianActor:
     """The actor that ``architecture`` (a model file's) describes."""
     arch = {k: int(v) for k, v in architecture.items()}
-    unknown = set(arch) - {"obs_dim", "action_dim", "hidden"}
+    unknown = set(arch) - {"obs_dim", "action_dim", "hidden", "fourier", "fourier_inputs"}
     if unknown:
         raise ValueError(f"an actor has no {', '.join(sorted(unknown))}")
-    return SquashedGaussianActor(arch["obs_dim"], arch["action_dim"], arch["hidden"])
+    fourier = (arch.get("fourier", 0), arch.get("fourier_inputs"))
+    return SquashedGaussianActor(arch["obs_dim"], arch["action_dim"], arch["hidden"], *fourier)
 
 
 class TwinCritic(nn.Module):
     """Two independent ``(obs, action) -> Q`` networks; SAC's targets take their minimum, which
     counters the overestimation of a single critic (Fujimoto et al., 2018, TD3)."""
 
-    def __init__(self, obs_dim: int, action_dim: int, hidden: int = 256):
+    def __init__(
+        self,
+        obs_dim: int,
+        action_dim: int,
+        hidden: int = 256,
+        fourier: int = 0,
+        fourier_inputs: Sequence[int] | int | None = None,
+    ):
         super().__init__()
-        self.q1, self.q2 = mlp(obs_dim + action_dim, 1, hidden), mlp(obs_dim + action_dim, 1, hidden)
+        self.features = encoder(obs_dim, fourier, fourier_inputs)
+        inputs = (obs_dim if self.features is None else self.features.out_dim) + action_dim
+        self.q1, self.q2 = mlp(inputs, 1, hidden), mlp(inputs, 1, hidden)
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        if self.features is not None:
+            obs = self.features(obs)
         x = torch.cat([obs, action], dim=-1)
         return self.q1(x).squeeze(-1), self.q2(x).squeeze(-1)

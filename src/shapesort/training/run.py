@@ -21,8 +21,8 @@ import torch
 
 import shapesort
 from shapesort.agent import DoubleDQNAgent, resolve_device
+from shapesort.common.replay import NStepCollector, ReplayBuffer
 from shapesort.dqn.prioritized_replay import PrioritizedReplayBuffer
-from shapesort.dqn.replay import NStepCollector, ReplayBuffer
 from shapesort.errors import TrainingError, one_line
 from shapesort.files.checkpoint import (
     BEST_NAME,
@@ -62,7 +62,8 @@ def _learner(config: TrainConfig, task: SortTask, obs_shape: tuple[int, ...], ac
     """The run's learner: SAC for continuous actions, else the Double DQN."""
     if config.learner == "sac":
         return SACAgent(obs_shape[0], action_shape[0], hidden=config.hidden, lr=config.lr, tau=config.tau,
-                        device=device, seed=seed)  # fmt: skip
+                        device=device, seed=seed, fourier=config.fourier_frequencies,
+                        fourier_inputs=task.scalar_inputs)  # fmt: skip
     return DoubleDQNAgent(
         **{name: getattr(config, name) for name in AGENT_SETTINGS}, gamma=config.discount, hidden=config.hidden,
         obs_shape=obs_shape, dueling=config.dueling, fourier_inputs=task.scalar_inputs, device=device, seed=seed,
@@ -113,10 +114,9 @@ class TrainingRun:
             for i in range(config.num_envs)
         ]
         # a vector for the MLP, a frame for the CNN; a discrete action is an int, a continuous one a vector
-        obs_shape = tuple(int(n) for n in self.envs[0].observation_space.shape or ())
-        action_shape = tuple(int(n) for n in self.envs[0].action_space.shape or ())
-        self.discrete = not action_shape
-        self.task = task
+        spaces = (self.envs[0].observation_space, self.envs[0].action_space)
+        obs_shape, action_shape = (tuple(int(n) for n in space.shape or ()) for space in spaces)
+        self.task, self.discrete = task, not action_shape
         self.curriculum = Curriculum(self.task.stages, config.curriculum_threshold, 1 if config.curriculum else 0)
         if not config.curriculum:
             self.curriculum.level = self.task.stages

@@ -1,0 +1,1 @@
+"""What both learners use (as Stable-Baselines3's ``common/``): the replay buffer and the input features."""
