@@ -191,7 +191,8 @@ class BadFiles:
             data["format"] = "somebody-else"
         elif kind == "architecture":
             # the file claims the architecture it was saved with, and holds a smaller network
-            net = data["policy_net"] if data["format"] == MODEL_FORMAT else data["agent"]["policy_net"]
+            agent = data.get("agent", {})  # a checkpoint's policy: the DQN's policy net, or SAC's actor
+            net = data["policy_net"] if data["format"] == MODEL_FORMAT else agent.get("policy_net", agent.get("actor"))
             for name, tensor in list(net.items()):
                 net[name] = tensor[..., :3].clone()
         else:

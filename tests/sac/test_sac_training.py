@@ -14,7 +14,7 @@ import torch
 from conftest import wait_for_episode
 from shapesort import make_env
 from shapesort.cli.train import main as train_main
-from shapesort.errors import ConfigError
+from shapesort.errors import CheckpointError, ConfigError
 from shapesort.evaluate import evaluate, load_policy
 from shapesort.files.checkpoint import read_checkpoint, read_latest_checkpoint, read_model
 from shapesort.files.segments import read_replay_buffer
@@ -144,3 +144,48 @@ def test_a_sac_run_killed_with_kill_9_resumes_from_its_last_checkpoint(tmp_path,
     result = train(sac(tiny, tmp_path, episodes=done + 1, seed=state.config["seed"]))
     assert result.episodes == done + 1
     assert len((tmp_path / "metrics.csv").read_text().splitlines()) == done + 2
+
+
+@pytest.mark.parametrize("source", ["model.pt", "checkpoint.pt"])
+def test_a_hostile_sac_file_is_refused_in_one_line_without_running_it(
+    bad_path_kind, source, tmp_path, tiny, bad_files, capfd
+):
+    run = tmp_path / "run"
+    train(sac(tiny, run, episodes=1))
+    path = bad_files.make(bad_path_kind, run / source, tmp_path / "bad.pt")
+    with pytest.raises(CheckpointError) as err:
+        load_policy(path)
+    message = str(err.value)
+    assert message.startswith(f"{path}:") and "\n" not in message
+    assert bad_files.reasons.get(bad_path_kind, "does not hold a matching actor") in message
+    assert not bad_files.marker.exists() and "PWNED" not in "".join(capfd.readouterr())
+
+
+def test_an_actor_whose_weights_do_not_fit_its_sizes_is_refused(tmp_path, tiny):
+    train(sac(tiny, tmp_path, episodes=1))
+    data = torch.load(tmp_path / "model.pt", weights_only=True)
+    data["architecture"] = {**data["architecture"], "hidden": 64}
+    torch.save(data, tmp_path / "bad.pt")
+    with pytest.raises(CheckpointError, match="does not hold a matching actor"):
+        load_policy(tmp_path / "bad.pt")
+
+
+def test_sigterm_checkpoints_a_sac_run_that_then_resumes(tmp_path, tiny, spawn_training):
+    proc = spawn_training(tmp_path, "--env", CONTINUOUS, "--hidden", "32", "--buffer-size", "400")
+    wait_for_episode(tmp_path, 1, proc)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143 and "resume with: shapesort-train" in err and "Traceback" not in err
+    done = read_checkpoint(tmp_path / "checkpoint.pt").episode
+    assert train(sac(tiny, tmp_path, episodes=done + 1, seed=1)).episodes == done + 1
+
+
+def test_tensorboard_shows_the_temperature_and_the_losses_as_sb3_logs_them(tmp_path, tiny):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    train(sac(tiny, tmp_path, episodes=2, tensorboard=True))
+    acc = EventAccumulator(str(tmp_path / "tensorboard"))
+    acc.Reload()
+    tags = set(acc.Tags()["scalars"])
+    assert {"train/alpha", "train/critic_loss", "train/actor_loss", "train/alpha_loss", "eval/greedy_return"} <= tags
+    assert all(e.value > 0 for e in acc.Scalars("train/alpha"))

@@ -94,6 +94,7 @@ class RoundSummary(NamedTuple):
     seconds: float  # this round's wall time
     greedy_level: int | None = None  # the curriculum level the greedy evaluation played
     values: ValueAccuracy | None = None  # its network against Q*, where Q* is exact
+    learner: dict[str, float] = {}  # the learner's own figures after its last update (SAC: alpha and its losses)
 
 
 class RunLog:
@@ -276,6 +277,8 @@ def _log_tensorboard(
     if summary.values is not None:  # the greedy network against Q*
         for name, value in summary.values._asdict().items():
             tb.add_scalar(f"eval/{name}", value, step)
+    for name, value in summary.learner.items():  # as SB3's SAC logs its ent_coef and losses
+        tb.add_scalar(f"train/{name}", value, step)
     if summary.seconds > 0:
         tb.add_scalar("perf/steps_per_second", sum(ep.steps for ep in summary.episodes) / summary.seconds, step)
 

@@ -366,7 +366,7 @@ class TrainingRun:
             self._evaluate_greedy(self.env_steps - sum(record.steps for record in records))
         summary = RoundSummary(
             records, self.env_steps, self.agent.epsilon, learning_rate, losses, self.greedy_return, self.greedy_steps,
-            self.elapsed(), seconds, self.greedy_level, self.values,
+            self.elapsed(), seconds, self.greedy_level, self.values, getattr(self.agent, "last_losses", {}),
         )  # fmt: skip
         assert self.log is not None
         self.log.write_round(summary)  # log, then checkpoint: a resume drops rows it did not see
