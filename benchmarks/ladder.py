@@ -6,7 +6,8 @@ Each (variant, learner, seed) trains in a fresh process, one after another, into
 ``runs/ladder/<variant>/<learner>/seed<k>``. A run stops at the variant's best greedy return
 (with paths within 1.05x the shortest, except with a queue) or at ``--cap`` env steps. The
 held-out ``shapesort-eval --episodes 100`` of each final model gives the all-correct rate.
-Continuous actions, which the DQN cannot take, are listed as pending. With
+Continuous actions, which the DQN cannot take and the in-package SAC learns, are listed as
+pending until SAC's runs are here. With
 ``--save FILE`` each run is saved as it ends, and the runs already in FILE are not run again.
 """
 
@@ -76,7 +77,7 @@ ARMS = [
     *((v, "default", {}) for v in (*VARIANTS, PIXELS)),
     *((v, name, {**EVERY_STEP, **x}) for v, name, x in _AT_EVERY_STEP),
 ]
-PENDING = {"ShapeSortContinuous-v0": "continuous actions: SAC in the actor-critic table"}
+PENDING = {"ShapeSortContinuous-v0": "continuous actions: the in-package SAC, not yet run here"}
 #: The share of the best return that the learner issue's pixel target asks a seed to reach.
 NEAR_BEST = 0.9
 

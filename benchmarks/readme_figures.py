@@ -75,7 +75,7 @@ def ladder(data: Path) -> list[str]:
         steps = f"{statistics.median(r['env_steps'] for r in solved):,.0f}" if solved else "not solved"
         correct = statistics.median(r["heldout_all_correct"] for r in arm)
         lines.append(f"| `shapesort/{variant}` | {len(solved)}/{len(arm)} | {steps} | {correct:.2f} |")
-    lines.append("| `shapesort/ShapeSortContinuous-v0` | no learner yet | - | - |")
+    lines.append("| `shapesort/ShapeSortContinuous-v0` | SAC, not yet on the ladder | - | - |")
     return lines
 
 
