@@ -68,12 +68,12 @@ def test_the_stop_target_is_the_variants_best_return():
     assert TrainConfig(stop_at_return=None).stop_target is None
 
 
-def test_the_dqn_says_that_continuous_actions_need_another_learner(tmp_path, tiny):
+def test_a_learner_that_cannot_play_the_env_is_refused_before_a_folder_exists(tmp_path, tiny):
     # refused with the config, before a folder is made: a sweep refuses the grid before Ray starts
-    with pytest.raises(ConfigError, match="continuous actions need an actor-critic learner"):
-        tiny(tmp_path, env="shapesort/ShapeSortContinuous-v0", episodes=1)
-    with pytest.raises(ConfigError, match="continuous actions need an actor-critic learner"):
-        tiny(tmp_path, env_kwargs={"continuous": True})
+    with pytest.raises(ConfigError, match="takes continuous actions: --algo sac"):
+        tiny(tmp_path, env="shapesort/ShapeSortContinuous-v0", algo="dqn", episodes=1)
+    with pytest.raises(ConfigError, match="takes continuous actions: --algo sac"):
+        tiny(tmp_path, env_kwargs={"continuous": True}, algo="dqn")
     assert not (tmp_path / "checkpoint.pt").exists()
 
 

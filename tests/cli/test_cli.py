@@ -70,7 +70,7 @@ BAD_INPUT = [
     ("sweep", ["--param", f"episodes={HUGE}"], "--param episodes="),
     ("sweep", ["--param", "lr=inf"], "--param lr=inf: expected a number > 0, got 'inf'"),
     ("sweep", ["--param", "lr=0.001,1e-3"], "--param lr: 1e-3 is 0.001 again; give each value once"),
-    ("sweep", ["--param", "env=shapesort/ShapeSortContinuous-v0"], "continuous actions need an actor-critic learner"),
+    ("sweep", ["--param", "env=shapesort/ShapeSortContinuous-v0", "--param", "algo=dqn"], "takes continuous actions"),
     ("train", ["--episodes", "-3"], "expected a positive integer"),
     ("train", ["--episodes", "many"], "positive integer"),
     ("train", ["--render", "window"], "invalid choice"),
