@@ -247,9 +247,10 @@ def _learners(env_id: str, env: Any) -> list[str]:
     inner = env.unwrapped
     if inner.continuous:
         text = (
-            f"The Double DQN needs discrete actions, and `shapesort-train --env {env_id}` refuses this id in one "
-            "line. `benchmarks/actor_critic.py` trains Stable-Baselines3's SAC on it: "
-            "[actor-critic baselines](../results.md#actor-critic-baselines)."
+            f"`shapesort-train --env {env_id}` trains the in-package Soft Actor-Critic on it (`--algo auto` picks "
+            "it for continuous actions; the Double DQN needs discrete ones): "
+            "[Soft Actor-Critic](../learners.md#soft-actor-critic). `benchmarks/actor_critic.py` trains "
+            "Stable-Baselines3's SAC on it: [actor-critic baselines](../results.md#actor-critic-baselines)."
         )
     elif inner.obs_type == "pixels":
         text = (

@@ -47,8 +47,12 @@ def test_auto_picks_sac_for_continuous_actions_and_the_dqn_elsewhere():
     [
         ({"env": CONTINUOUS, "algo": "dqn"}, "takes continuous actions: --algo sac"),
         ({"algo": "sac"}, "takes Discrete(3) actions: --algo dqn"),
-        ({"env": CONTINUOUS, "per": True}, "no --per"),
-        ({"env": CONTINUOUS, "dueling": True}, "no --dueling"),
+        ({"env": CONTINUOUS, "per": True, "dueling": True}, "algo sac: --per, --dueling: the DQN's alone"),
+        ({"env": CONTINUOUS, "loss": "huber", "double": False}, "--loss, --no-double: the DQN's alone"),
+        ({"env": CONTINUOUS, "n_step": 3}, "--n-step: the DQN's alone"),
+        ({"env": CONTINUOUS, "values_every": 100}, "--values-every: the DQN's alone"),
+        ({"env": "shapesort/ShapeSortPixels-v0", "env_kwargs": {"continuous": True}}, "pixels: the DQN's alone"),
+        ({"tau": 0.05}, "tau 0.05: SAC's alone"),
     ],
 )
 def test_a_learner_that_cannot_play_the_env_is_refused(fields, words):
@@ -112,8 +116,9 @@ def test_a_resume_keeps_the_runs_learner_and_refuses_another(tmp_path, tiny, cap
     assert train_main(["--episodes", "2", *flags]) == 0  # the plain resume command
     assert json.loads((tmp_path / "config.json").read_text())["env"] == CONTINUOUS
     assert read_checkpoint(tmp_path / "checkpoint.pt").episode == 2
+    assert train_main(["--episodes", "3", "--env", CONTINUOUS, "--algo", "sac", *flags]) == 0  # what auto chose
     capsys.readouterr()
-    assert train_main(["--episodes", "3", "--tau", "0.5", *flags]) == 2
+    assert train_main(["--episodes", "4", "--env", CONTINUOUS, "--tau", "0.5", *flags]) == 2
     assert "tau" in capsys.readouterr().err
 
 
@@ -189,3 +194,15 @@ def test_tensorboard_shows_the_temperature_and_the_losses_as_sb3_logs_them(tmp_p
     tags = set(acc.Tags()["scalars"])
     assert {"train/alpha", "train/critic_loss", "train/actor_loss", "train/alpha_loss", "eval/greedy_return"} <= tags
     assert all(e.value > 0 for e in acc.Scalars("train/alpha"))
+
+
+def test_naming_the_learner_that_auto_chose_resumes_and_another_is_refused():
+    from shapesort.errors import TrainingError
+    from shapesort.training.resume import resumed_config
+
+    old_dqn = {k: v for k, v in TrainConfig().to_dict().items() if k not in ("algo", "tau")}  # before --algo existed
+    assert resumed_config(old_dqn, TrainConfig(algo="dqn"), {"algo"}).learner == "dqn"
+    saved_sac = TrainConfig(env=CONTINUOUS).to_dict()
+    assert resumed_config(saved_sac, TrainConfig(env=CONTINUOUS, algo="sac"), {"algo"}).learner == "sac"
+    with pytest.raises(TrainingError, match="--algo dqn"):
+        resumed_config(saved_sac, TrainConfig(algo="dqn"), {"algo"})

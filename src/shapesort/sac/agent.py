@@ -71,8 +71,9 @@ class SACAgent:
         self.tau = float(tau)
         self.target_entropy = -float(action_dim) if target_entropy is None else float(target_entropy)
         cuda = list(range(torch.cuda.device_count())) if torch.cuda.is_available() else []
+        weights_seed, noise_seed = (int(s) for s in np.random.SeedSequence(seed).generate_state(2))
         with torch.random.fork_rng(devices=cuda):  # the initial weights, from the seed alone: no RNG moves
-            torch.manual_seed(seed)
+            torch.manual_seed(weights_seed)
             shape = (obs_dim, action_dim, hidden, fourier, fourier_inputs)
             self.actor = SquashedGaussianActor(*shape).to(self.device)
             self.critic = TwinCritic(*shape).to(self.device)
@@ -81,8 +82,10 @@ class SACAgent:
         self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=lr)
         self.critic_optimizer = torch.optim.Adam(self.critic.parameters(), lr=lr)
         self.alpha_optimizer = torch.optim.Adam([self.log_alpha], lr=lr)
-        # the policy's own noise stream: acting and updating draw from it, nothing else does
-        self.generator = torch.Generator(device=self.device).manual_seed(seed)
+        # the policy's own noise stream: acting and updating draw from it, nothing else does. On the
+        # CPU whatever the device, so that a run resumes on another device (a CUDA generator's state
+        # is not a CPU one's)
+        self.generator = torch.Generator().manual_seed(noise_seed)
         self.updates = 0
         self.epsilon = 0.0  # the trainer logs it; SAC explores by its policy's entropy
         self.last_losses: dict[str, float] = {}

@@ -66,9 +66,10 @@ class SquashedGaussianActor(nn.Module):
         return mean, log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
 
     def sample(self, obs: torch.Tensor, generator: torch.Generator | None = None) -> tuple[torch.Tensor, torch.Tensor]:
-        """A reparameterised action (gradients flow through it) and its log density."""
+        """A reparameterised action (gradients flow through it) and its log density; ``generator``
+        is a CPU one, whatever the device."""
         mean, log_std = self(obs)
-        noise = torch.randn(mean.shape, generator=generator, device=mean.device, dtype=mean.dtype)
+        noise = torch.randn(mean.shape, generator=generator, dtype=mean.dtype).to(mean.device)  # a CPU stream
         pre_tanh = mean + log_std.exp() * noise
         return torch.tanh(pre_tanh), squashed_log_prob(pre_tanh, mean, log_std)
 

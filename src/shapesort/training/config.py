@@ -172,9 +172,9 @@ class TrainConfig:
     moves (at 0.99 the paper's agent settles into move loops); lower can make a wrong drop worth
     more than a long walk to the right bin"""
     hidden: int = setting(256, int, at_least(1), fixed=True)
-    """width of the Q-network's two hidden layers (the paper: 256); wider holds the values of a
-    task with more objects more precisely (benchmarks/fit_bound.py), at an update cost that grows
-    with its square"""
+    """width of the networks' two hidden layers (the paper: 256; SAC's actor and critics too); wider
+    holds the values of a task with more objects more precisely (benchmarks/fit_bound.py), at an
+    update cost that grows with its square"""
     batch_size: int = setting(64, int, at_least(1), fixed=True)
     """minibatch size; larger gives smoother updates that cost more"""
     buffer_size: int | str = setting("auto", int, at_least(1), words=("auto",), metavar="N", fixed=True)
@@ -243,12 +243,18 @@ class TrainConfig:
         from shapesort.registration import check_env_kwargs  # here: --help never imports gymnasium
 
         check_env_kwargs(self.env, self.env_kwargs)
-        continuous = bool({**VARIANTS[self.env], **self.env_kwargs}.get("continuous"))
-        if continuous != (self.learner == "sac"):  # before a folder or a sweep exists
-            takes = "continuous actions: --algo sac" if continuous else "Discrete(3) actions: --algo dqn"
+        kwargs = {**VARIANTS[self.env], **self.env_kwargs}
+        if bool(kwargs.get("continuous")) != (self.learner == "sac"):  # before a folder or a sweep exists
+            takes = "continuous actions: --algo sac" if kwargs.get("continuous") else "Discrete(3) actions: --algo dqn"
             raise ConfigError(f"algo {self.algo}: env {self.env} takes {takes}")
-        if self.learner == "sac" and (self.per or self.dueling or self.obs_pixels):
-            raise ConfigError("algo sac: takes vector observations and uniform replay (no --per, no --dueling)")
+        flags = {"--per": self.per, "--dueling": self.dueling, "--loss": self.loss != "mse",
+                 "--no-double": not self.double, "--n-step": self.n_step > 1,
+                 "--values-every": self.values_every not in ("auto", 0)}  # fmt: skip
+        dqn_only = [f for f, on in flags.items() if on] + ["pixels"] * (kwargs.get("obs_type") == "pixels")
+        if self.learner == "sac" and dqn_only:
+            raise ConfigError(f"algo sac: {', '.join(dqn_only)}: the DQN's alone; SAC takes vector observations")
+        if self.learner == "dqn" and self.tau != 0.005:
+            raise ConfigError(f"tau {self.tau:g}: SAC's alone (the DQN syncs its target net by --target-sync-steps)")
 
     @classmethod
     def from_preset(cls, preset: str = "default", **overrides: Any) -> TrainConfig:
@@ -295,10 +301,6 @@ class TrainConfig:
         if self.algo != "auto":
             return self.algo
         return "sac" if {**VARIANTS[self.env], **self.env_kwargs}.get("continuous") else "dqn"
-
-    @property
-    def obs_pixels(self) -> bool:
-        return {**VARIANTS[self.env], **self.env_kwargs}.get("obs_type", "vector") == "pixels"
 
     @property
     def discount(self) -> float:

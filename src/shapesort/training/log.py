@@ -277,7 +277,7 @@ def _log_tensorboard(
     if summary.values is not None:  # the greedy network against Q*
         for name, value in summary.values._asdict().items():
             tb.add_scalar(f"eval/{name}", value, step)
-    for name, value in summary.learner.items():  # as SB3's SAC logs its ent_coef and losses
+    for name, value in summary.learner.items():  # SAC's alpha (SB3's ent_coef) and its losses
         tb.add_scalar(f"train/{name}", value, step)
     if summary.seconds > 0:
         tb.add_scalar("perf/steps_per_second", sum(ep.steps for ep in summary.episodes) / summary.seconds, step)

@@ -1,8 +1,8 @@
 """What a resumed run keeps: the checkpoint's config, with the fields the user set now on top.
 
 A learner field (``fixed``) always comes from the checkpoint, and a flag that changes one is
-refused; a gamma, a fourier or a buffer size compares as the value it resolves to for the
-checkpoint's env.
+refused; a gamma, a fourier, a buffer size or the learner (``algo``) compares as the value it
+resolves to for the checkpoint's env.
 """
 
 from __future__ import annotations
@@ -28,12 +28,15 @@ def _same_learner_value(name: str, saved_cfg: dict[str, Any], config: TrainConfi
     ``auto``, and the default's ``auto`` a v0 run saved with 4 frequencies; so does a buffer
     size (``--buffer-size 200000`` resumes a vector run saved with ``auto``)."""
     saved, now = saved_cfg.get(name), getattr(config, name)
-    if (name not in RESOLVED and name != "buffer_size") or saved == now:
+    if (name not in RESOLVED and name not in ("buffer_size", "algo")) or saved == now:
         return bool(saved == now)
     env, env_kwargs = saved_cfg.get("env", config.env), saved_cfg.get("env_kwargs", config.env_kwargs)
     try:
+        kwargs = {**VARIANTS.get(env, {}), **env_kwargs}
+        if name == "algo":  # 'auto' is the learner that the run's env takes
+            return {saved, now} <= {"sac" if kwargs.get("continuous") else "dqn", "auto"}
         if name == "buffer_size":  # 'auto' is a number for the run's observation: a vector's or a frame's
-            frames = {**VARIANTS.get(env, {}), **env_kwargs}.get("obs_type") == "pixels"
+            frames = kwargs.get("obs_type") == "pixels"
             return bool(_buffer_size(saved, frames) == _buffer_size(now, frames))
         task = task_of(env, env_kwargs)
         return bool(resolve_auto(name, saved, task) == resolve_auto(name, now, task))
