@@ -354,6 +354,11 @@ def md_table(headers: list[str], rows: list[list]) -> list[str]:
     ]
 
 
+def run_key(row: dict) -> tuple:
+    """A saved run's identity: a rerun of one replaces it, and runs split over several sittings add up."""
+    return row["claim"], row["env"], row["arm"], row["seed"]
+
+
 def caps(text: str) -> dict[str, int]:
     """``--cap``: one number for every env, or ``ENV=N`` pairs (the ENVS keys), comma-separated."""
     if "=" not in text:
@@ -385,8 +390,8 @@ def main() -> int:
     if not args.from_json and "a" in args.claims and set(args.envs) - set(args.cap):
         p.error(f"--cap names no cap for {', '.join(set(args.envs) - set(args.cap))}")
     rows = json.loads(args.from_json.read_text()) if args.from_json else run_all(args)
-    if args.save is not None and args.save.exists() and not args.from_json:  # keep the other claims' saved runs
-        rows = [r for r in json.loads(args.save.read_text()) if r["claim"] not in args.claims] + rows
+    if args.save is not None and args.save.exists() and not args.from_json:  # keep the saved runs not rerun now
+        rows = [r for r in json.loads(args.save.read_text()) if run_key(r) not in {run_key(n) for n in rows}] + rows
     if args.check:
         return 0 if DOC.read_text() == claims_doc(rows) else 1
     if args.save is not None:
