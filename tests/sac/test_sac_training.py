@@ -52,7 +52,9 @@ def test_auto_picks_sac_for_continuous_actions_and_the_dqn_elsewhere():
         ({"env": CONTINUOUS, "n_step": 3}, "--n-step: the DQN's alone"),
         ({"env": CONTINUOUS, "values_every": 100}, "--values-every: the DQN's alone"),
         ({"env": "shapesort/ShapeSortPixels-v0", "env_kwargs": {"continuous": True}}, "pixels: the DQN's alone"),
-        ({"tau": 0.05}, "tau 0.05: SAC's alone"),
+        ({"tau": 0.05}, "--tau: SAC's alone"),
+        ({"tau": 0.05, "target_entropy": -1.0}, "--tau, --target-entropy: SAC's alone"),
+        ({"env": CONTINUOUS, "target_entropy": 1.5}, "target_entropy: expected at most 2 log 2"),
     ],
 )
 def test_a_learner_that_cannot_play_the_env_is_refused(fields, words):
@@ -110,6 +112,16 @@ def test_an_interrupted_sac_run_resumes_exactly(tmp_path, tiny):
     assert torch.equal(a.agent["log_alpha"], b.agent["log_alpha"]) and a.env_steps == b.env_steps
 
 
+def test_target_entropy_reaches_the_temperatures_tuning(tmp_path, tiny):
+    from shapesort.training.run import _learner
+
+    def built(config):
+        return _learner(config, config.task, (10,), (2,), torch.device("cpu"), 0)
+
+    assert built(sac(tiny, tmp_path)).target_entropy == -2.0  # auto: minus the actions' dimension
+    assert built(sac(tiny, tmp_path, target_entropy=-0.5)).target_entropy == -0.5
+
+
 def test_a_resume_keeps_the_runs_learner_and_refuses_another(tmp_path, tiny, capsys):
     train(sac(tiny, tmp_path, episodes=1))
     flags = ["--checkpoint-dir", str(tmp_path), "--no-progress", "--device", "cpu"]
@@ -120,6 +132,8 @@ def test_a_resume_keeps_the_runs_learner_and_refuses_another(tmp_path, tiny, cap
     capsys.readouterr()
     assert train_main(["--episodes", "4", "--env", CONTINUOUS, "--tau", "0.5", *flags]) == 2
     assert "tau" in capsys.readouterr().err
+    assert train_main(["--episodes", "4", "--env", CONTINUOUS, "--target-entropy", "-1", *flags]) == 2
+    assert "--target-entropy -1.0 (checkpoint: auto)" in capsys.readouterr().err
 
 
 def test_a_sac_model_exports_an_actor_that_onnxruntime_runs_the_same(tmp_path, tiny):

@@ -9,12 +9,14 @@ import pytest
 from shapesort.cli.train import config_from_args, main
 from shapesort.errors import ConfigError, ShapeSortError, TrainingError
 from shapesort.rules.task import task_of
-from shapesort.training.config import AUTO_EPISODES, FIXED_ON_RESUME, PRESETS, TrainConfig, load_config_file
+from shapesort.training.config import AUTO_EPISODES, FIXED_ON_RESUME, PRESETS, TrainConfig
+from shapesort.training.config_file import load_config_file
 from shapesort.training.resume import resumed_config
 
 #: The learner's fields, which a resumed run may not change (the old train.LEARNER_FIELDS).
 LEARNER = {
-    "seed", "trials", "algo", "tau", "preset", "num_envs", "lr", "lr_end_factor", "lr_decay_steps", "lr_tail_factor",
+    "seed", "trials", "algo", "tau", "target_entropy", "preset", "num_envs", "lr", "lr_end_factor", "lr_decay_steps",
+    "lr_tail_factor",
     "lr_tail_steps", "gamma", "hidden",
     "batch_size", "buffer_size", "eps_start",
     "eps_decay", "eps_min", "target_sync_episodes", "target_sync_steps", "double", "n_step", "updates_per_step",

@@ -11,7 +11,8 @@ from typing import Any
 
 from shapesort.cli import collector_paused, parser, print_json, run
 from shapesort.errors import ConfigError
-from shapesort.training.config import PRESETS, TrainConfig, load_config_file
+from shapesort.training.config import PRESETS, TrainConfig
+from shapesort.training.config_file import load_config_file
 from shapesort.training.options import add_options
 
 PROG = "shapesort-train"

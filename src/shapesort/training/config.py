@@ -9,18 +9,16 @@ same checks and the same one-line error.
 from __future__ import annotations
 
 import dataclasses
-import json
-import sys
+import math
 from collections.abc import Callable
 from dataclasses import fields
-from pathlib import Path
 from typing import Any
 
 from shapesort.errors import ConfigError
 from shapesort.rules.discounting import sorting_gamma
 from shapesort.rules.spec import DEFAULT_TRIALS, ENV_ID, ENV_IDS, VARIANTS
 from shapesort.rules.task import SortTask, task_of
-from shapesort.training.options import SEED_BOUNDS, above, at_least, between, check_value, options, setting
+from shapesort.training.options import SEED_BOUNDS, above, at_least, between, options, setting
 
 RENDER_CHOICES = ("none", "human")
 DEVICE_CHOICES = ("auto", "cpu", "cuda")
@@ -148,6 +146,9 @@ class TrainConfig:
     for continuous actions); 'auto' picks the one the env's actions take"""
     tau: float = setting(0.005, float, between(0, 1, open_low=True), fixed=True)
     """SAC: the target critics' Polyak step toward the critics after every update"""
+    target_entropy: float | str = setting("auto", float, words=("auto",), metavar="H", fixed=True)
+    """SAC: the policy entropy that its temperature's tuning holds ('auto': -2, minus the actions'
+    dimension, Haarnoja et al.'s choice); higher keeps exploring longer"""
     lr: float = setting(2e-3, float, above(0), fixed=True)
     """Adam learning rate; higher learns faster, lower is steadier (the paper: 1e-3)"""
     lr_end_factor: float = setting(0.1, float, between(0, 1, open_low=True), fixed=True)
@@ -253,8 +254,15 @@ class TrainConfig:
         dqn_only = [f for f, on in flags.items() if on] + ["pixels"] * (kwargs.get("obs_type") == "pixels")
         if self.learner == "sac" and dqn_only:
             raise ConfigError(f"algo sac: {', '.join(dqn_only)}: the DQN's alone; SAC takes vector observations")
-        if self.learner == "dqn" and self.tau != 0.005:
-            raise ConfigError(f"tau {self.tau:g}: SAC's alone (the DQN syncs its target net by --target-sync-steps)")
+        sac_only = [
+            f for f, on in {"--tau": self.tau != 0.005, "--target-entropy": self.target_entropy != "auto"}.items() if on
+        ]
+        if self.learner == "dqn" and sac_only:  # the DQN explores by epsilon, and syncs its target by steps
+            raise ConfigError(f"{', '.join(sac_only)}: SAC's alone (the DQN's target net syncs by --target-sync-steps)")
+        if self.target_entropy != "auto" and float(self.target_entropy) > 2 * math.log(2):
+            raise ConfigError(
+                f"target_entropy: expected at most 2 log 2 (uniform actions), got {self.target_entropy:g}"
+            )
 
     @classmethod
     def from_preset(cls, preset: str = "default", **overrides: Any) -> TrainConfig:
@@ -337,53 +345,15 @@ FIXED_ON_RESUME: tuple[str, ...] = tuple(f.name for f in fields(TrainConfig) if 
 #: Learner fields added after 0.1.0: the value a checkpoint or config file written without the
 #: field was trained with (for most, not the field's default).
 BEFORE_THE_FIELD: dict[str, Any] = dict(
-    lr_end_factor=1.0, fourier=0, lr_tail_factor=1.0, update_every=1, double=True, algo="auto", tau=0.005
+    lr_end_factor=1.0,
+    fourier=0,
+    lr_tail_factor=1.0,
+    update_every=1,
+    double=True,
+    algo="auto",
+    tau=0.005,
+    target_entropy="auto",
 )
-
-
-def load_config_file(path: Path) -> dict[str, Any]:
-    """Checked fields from a JSON (or TOML) config, such as the ``config.json`` every run writes."""
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as err:
-        reason = err.strerror if isinstance(err, OSError) else "not a text file"
-        raise ConfigError(f"--config {path}: cannot read it ({reason or err})") from None
-    try:
-        if path.suffix.lower() == ".toml":
-            data = _read_toml(text)
-        else:
-            data = json.loads(text)
-    except (ValueError, ImportError) as err:
-        raise ConfigError(f"--config {path}: not valid {path.suffix.lstrip('.') or 'JSON'} ({err})") from None
-    if not isinstance(data, dict):
-        raise ConfigError(f"--config {path}: expected an object of config fields")
-    if data.pop("shapesort_version", None) is not None:  # a run's own config.json holds every field,
-        data = {**BEFORE_THE_FIELD, **data}  # so one it lacks predates that field
-    by_name = {f.name: f for f in fields(TrainConfig)}
-    unknown = sorted(set(data) - set(by_name))
-    if unknown:
-        raise ConfigError(f"--config {path}: unknown field(s) {', '.join(unknown)}")
-    # TOML has no null, and JSON users write what the flag takes: the string "none" is None where
-    # the flag accepts none
-    data = {k: None if _is_none_word(v) and by_name[k].metadata["optional"] else v for k, v in data.items()}
-    try:
-        return {name: check_value(by_name[name], value) for name, value in data.items()}
-    except ConfigError as err:
-        hint = ' (in a file, none is the string "none")' if "or none" in str(err) else ""
-        raise ConfigError(f"--config {path}: {err}{hint}") from None
-
-
-def _is_none_word(value: Any) -> bool:
-    return isinstance(value, str) and value.strip().lower() == "none"
-
-
-def _read_toml(text: str) -> Any:
-    if sys.version_info >= (3, 11):
-        import tomllib
-
-        return tomllib.loads(text)
-    raise ImportError("reading TOML needs Python 3.11 or later; use a JSON file")
 
 
 #: The learner fields whose 'auto' is worked out from the env: how, and the type of a value.
