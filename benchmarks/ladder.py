@@ -6,8 +6,8 @@ Each (variant, learner, seed) trains in a fresh process, one after another, into
 ``runs/ladder/<variant>/<learner>/seed<k>``. A run stops at the variant's best greedy return
 (with paths within 1.05x the shortest, except with a queue) or at ``--cap`` env steps. The
 held-out ``shapesort-eval --episodes 100`` of each final model gives the all-correct rate.
-Continuous actions, which the DQN cannot take and the in-package SAC learns, are listed as
-pending until SAC's runs are here. With
+Continuous actions, which the DQN cannot take, are the in-package SAC's rung (capped at 300k
+env steps), listed as pending until its runs are here. With
 ``--save FILE`` each run is saved as it ends, and the runs already in FILE are not run again.
 """
 
@@ -77,7 +77,14 @@ ARMS = [
     *((v, "default", {}) for v in (*VARIANTS, PIXELS)),
     *((v, name, {**EVERY_STEP, **x}) for v, name, x in _AT_EVERY_STEP),
 ]
-PENDING = {"ShapeSortContinuous-v0": "continuous actions: the in-package SAC, not yet run here"}
+#: Continuous actions: the in-package SAC, with the paper's target entropy (auto: -2) and two
+#: higher ones, which keep it exploring longer; the issue's budget for it is 300k env steps.
+CONTINUOUS = "ShapeSortContinuous-v0"
+ARMS += [(CONTINUOUS, "sac", {}), *((CONTINUOUS, f"sac-entropy{h:+g}", {"target_entropy": h}) for h in (-1.0, 0.0))]
+CAPS = {CONTINUOUS: 300_000}
+#: Rungs without a run here yet, and why: a row each until their runs are saved.
+PENDING = {CONTINUOUS: "continuous actions: the in-package SAC, not yet run here"}
+CAP = 200_000
 #: The share of the best return that the learner issue's pixel target asks a seed to reach.
 NEAR_BEST = 0.9
 
@@ -154,7 +161,8 @@ def table(rows: list[dict]) -> list[list]:
             ]
         )
     for variant, why in PENDING.items():
-        out.append([variant, "pending", "-", "-", "-", why, "-", "-"])
+        if not any(r["variant"] == variant for r in rows):
+            out.append([variant, "pending", "-", "-", "-", why, "-", "-"])
     return out
 
 
@@ -232,7 +240,7 @@ def _summary(arm_rows: list[dict]) -> str:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=5)
-    p.add_argument("--cap", type=int, default=200_000, help="env steps a run may take")
+    p.add_argument("--cap", type=int, default=CAP, help="env steps a run may take (Continuous: 300,000 unless given)")
     p.add_argument("--save", type=Path, default=None, metavar="FILE", help="also save the rows as JSON to FILE")
     p.add_argument("--from-json", type=Path, default=None, help="table the rows of an earlier --save instead")
     p.add_argument("--arms", nargs="*", default=None, metavar="VARIANT:LEARNER", help="run only these arms")
@@ -244,9 +252,8 @@ def main() -> None:
         rows = json.loads(args.save.read_text()) if args.save is not None and args.save.exists() else []
         for variant, learner, extra in ARMS:
             if args.arms is None or f"{variant}:{learner}" in args.arms:
-                measure(
-                    variant, learner, extra, list(range(args.seeds)), args.cap, rows, lambda r: save_rows(args.save, r)
-                )
+                cap = CAPS.get(variant, args.cap) if args.cap == CAP else args.cap
+                measure(variant, learner, extra, list(range(args.seeds)), cap, rows, lambda r: save_rows(args.save, r))
     headers = ["variant", "learner", "solved", "median env steps to solve", "median seconds to solve",
                "median final greedy return", "median held-out all-correct rate", "cap (env steps)"]  # fmt: skip
     print_table(headers, table(rows))
