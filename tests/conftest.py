@@ -157,6 +157,19 @@ class BadFiles:
     def __init__(self, marker: Path):
         self.marker = marker
 
+    def assert_policy_refused(self, kind: str, path: Path, otherwise: str, capfd) -> None:
+        """``load_policy(path)`` refuses the ``kind`` file in one line that names it, with the
+        kind's reason (``otherwise`` for a kind the network's builder judges), running none of it."""
+        from shapesort.errors import CheckpointError
+        from shapesort.evaluate import load_policy
+
+        with pytest.raises(CheckpointError) as err:
+            load_policy(path)
+        message = str(err.value)
+        assert message.startswith(f"{path}:") and "\n" not in message
+        assert self.reasons.get(kind, otherwise) in message
+        assert not self.marker.exists() and "PWNED" not in "".join(capfd.readouterr())
+
     def make(self, kind: str, good: Path, path: Path) -> Path:
         good_bytes = Path(good).read_bytes()
         if kind == "missing":

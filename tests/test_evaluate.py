@@ -109,12 +109,7 @@ def test_load_policy_of_a_saved_net(save_model, tmp_path):
 @pytest.mark.parametrize("source", ["model.pt", "checkpoint.pt"])
 def test_load_policy_turns_away_bad_files_with_one_line(bad_path_kind, source, trained_run, bad_files, tmp_path, capfd):
     path = bad_files.make(bad_path_kind, trained_run.folder / source, tmp_path / "bad.pt")
-    with pytest.raises(CheckpointError) as err:
-        load_policy(path)
-    message = str(err.value)
-    assert message.startswith(f"{path}:") and "\n" not in message
-    assert bad_files.reasons.get(bad_path_kind, "does not hold a matching Q-network") in message
-    assert not bad_files.marker.exists() and "PWNED" not in "".join(capfd.readouterr())
+    bad_files.assert_policy_refused(bad_path_kind, path, "does not hold a matching Q-network", capfd)
 
 
 def test_load_policy_refuses_a_network_for_another_task(save_model, tmp_path):

@@ -172,12 +172,7 @@ def test_a_hostile_sac_file_is_refused_in_one_line_without_running_it(
     run = tmp_path / "run"
     train(sac(tiny, run, episodes=1))
     path = bad_files.make(bad_path_kind, run / source, tmp_path / "bad.pt")
-    with pytest.raises(CheckpointError) as err:
-        load_policy(path)
-    message = str(err.value)
-    assert message.startswith(f"{path}:") and "\n" not in message
-    assert bad_files.reasons.get(bad_path_kind, "does not hold a matching actor") in message
-    assert not bad_files.marker.exists() and "PWNED" not in "".join(capfd.readouterr())
+    bad_files.assert_policy_refused(bad_path_kind, path, "does not hold a matching actor", capfd)
 
 
 def test_an_actor_whose_weights_do_not_fit_its_sizes_is_refused(tmp_path, tiny):
