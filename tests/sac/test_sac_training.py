@@ -128,11 +128,11 @@ def test_a_resume_keeps_the_runs_learner_and_refuses_another(tmp_path, tiny, cap
     assert train_main(["--episodes", "2", *flags]) == 0  # the plain resume command
     assert json.loads((tmp_path / "config.json").read_text())["env"] == CONTINUOUS
     assert read_checkpoint(tmp_path / "checkpoint.pt").episode == 2
-    assert train_main(["--episodes", "3", "--env", CONTINUOUS, "--algo", "sac", *flags]) == 0  # what auto chose
+    assert train_main(["--episodes", "3", "--algo", "sac", *flags]) == 0  # what auto chose, checked on the run's env
     capsys.readouterr()
-    assert train_main(["--episodes", "4", "--env", CONTINUOUS, "--tau", "0.5", *flags]) == 2
-    assert "tau" in capsys.readouterr().err
-    assert train_main(["--episodes", "4", "--env", CONTINUOUS, "--target-entropy", "-1", *flags]) == 2
+    assert train_main(["--episodes", "4", "--tau", "0.5", *flags]) == 2
+    assert "--tau 0.5 (checkpoint: 0.005)" in capsys.readouterr().err
+    assert train_main(["--episodes", "4", "--target-entropy", "-1", *flags]) == 2
     assert "--target-entropy -1.0 (checkpoint: auto)" in capsys.readouterr().err
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from collections.abc import Sequence
 from dataclasses import fields
@@ -56,10 +57,31 @@ def _parse(argv: Sequence[str] | None) -> tuple[TrainConfig, set[str], bool]:
     try:
         from_file = load_config_file(args.pop("config")) if "config" in args else {}
         values = {**from_file, **args}
+        values = {**_resumed_env(values), **values}
         config = TrainConfig.from_preset(values.pop("preset", "default"), **values)
     except ConfigError as err:
         p.error(str(err))
     return config, set(from_file) | set(args), as_json
+
+
+def _resumed_env(values: dict[str, Any]) -> dict[str, Any]:
+    """The env (and its kwargs) of the run that these values resume, where they name none: the
+    flags are checked against the env they will train on (``--algo sac`` on a continuous run's
+    folder), not v0's. Not counted as set by the user; the resume itself reads the checkpoint."""
+    from shapesort.files.checkpoint import CHECKPOINT_NAME
+    from shapesort.rules.spec import ENV_IDS
+    from shapesort.train import CONFIG_NAME
+
+    folder = Path(values.get("checkpoint_dir", TrainConfig.checkpoint_dir))
+    if values.get("fresh") or not (folder / CHECKPOINT_NAME).is_file():
+        return {}
+    try:
+        saved = json.loads((folder / CONFIG_NAME).read_text())
+    except (OSError, UnicodeDecodeError, ValueError):
+        return {}  # the resume says what is wrong with the folder
+    if not isinstance(saved, dict) or saved.get("env") not in ENV_IDS or not isinstance(saved.get("env_kwargs"), dict):
+        return {}
+    return {name: saved[name] for name in ("env", "env_kwargs") if name not in values}
 
 
 def _train(config: TrainConfig, explicit: set[str], as_json: bool) -> int:
