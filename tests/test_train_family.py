@@ -113,7 +113,7 @@ def test_a_curriculum_is_a_learner_setting_that_a_resume_keeps(tmp_path, tiny):
 def test_stop_at_return_takes_best_from_a_file_too(tmp_path):
     path = tmp_path / "c.json"
     path.write_text(json.dumps({"stop_at_return": "best", "env": SIZE}))
-    from shapesort.training.config_file import load_config_file
+    from shapesort.cli.train import load_config_file
 
     assert load_config_file(path) == {"stop_at_return": "best", "env": SIZE}
     path.write_text(json.dumps({"stop_at_return": "most"}))

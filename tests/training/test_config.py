@@ -6,11 +6,10 @@ from pathlib import Path
 
 import pytest
 
-from shapesort.cli.train import config_from_args, main
+from shapesort.cli.train import config_from_args, load_config_file, main
 from shapesort.errors import ConfigError, ShapeSortError, TrainingError
 from shapesort.rules.task import task_of
 from shapesort.training.config import AUTO_EPISODES, FIXED_ON_RESUME, PRESETS, TrainConfig
-from shapesort.training.config_file import load_config_file
 from shapesort.training.resume import resumed_config
 
 #: The learner's fields, which a resumed run may not change (the old train.LEARNER_FIELDS).
