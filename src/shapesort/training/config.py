@@ -311,6 +311,11 @@ class TrainConfig:
         return "sac" if {**VARIANTS[self.env], **self.env_kwargs}.get("continuous") else "dqn"
 
     @property
+    def sac_target_entropy(self) -> float | None:
+        """SAC's target entropy: ``target_entropy``, with 'auto' None (the agent's -action_dim)."""
+        return None if self.target_entropy == "auto" else float(self.target_entropy)
+
+    @property
     def discount(self) -> float:
         """The discount the learner uses: ``gamma``, with 'auto' worked out for the env."""
         return float(resolve_auto("gamma", self.gamma, self.task))
