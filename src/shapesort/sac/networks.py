@@ -40,11 +40,9 @@ def encoder(obs_dim: int, fourier: int, inputs: Sequence[int] | int | None) -> F
     return FourierFeatures(obs_dim, fourier, mask_inputs(inputs) if isinstance(inputs, int) else inputs)
 
 
-class SquashedGaussianActor(nn.Module):
-    """``obs -> (mean, log_std)`` of a Gaussian over pre-squash actions; actions are its tanh.
-
-    With ``fourier`` > 0 the observation first passes through Fourier features of the inputs
-    ``fourier_inputs``, as the DQN's MLP does: the values turn sharply at every bin edge along x."""
+class _EncodedNetwork(nn.Module):
+    """What the actor and the critics share: their sizes, and the optional Fourier features of
+    the observation that their first layer reads (``encode``)."""
 
     def __init__(
         self,
@@ -57,12 +55,28 @@ class SquashedGaussianActor(nn.Module):
         super().__init__()
         self.obs_dim, self.action_dim, self.hidden, self.fourier = obs_dim, action_dim, hidden, int(fourier)
         self.features = encoder(obs_dim, self.fourier, fourier_inputs)
-        self.net = mlp(obs_dim if self.features is None else self.features.out_dim, 2 * action_dim, hidden)
+        self.encoded_dim = obs_dim if self.features is None else self.features.out_dim
+        self.build_heads()
+
+    def build_heads(self) -> None:
+        """The layers after the encoding, built once the sizes are set."""
+        raise NotImplementedError
+
+    def encode(self, obs: torch.Tensor) -> torch.Tensor:
+        return obs if self.features is None else self.features(obs)
+
+
+class SquashedGaussianActor(_EncodedNetwork):
+    """``obs -> (mean, log_std)`` of a Gaussian over pre-squash actions; actions are its tanh.
+
+    With ``fourier`` > 0 the observation first passes through Fourier features of the inputs
+    ``fourier_inputs``, as the DQN's MLP does: the values turn sharply at every bin edge along x."""
+
+    def build_heads(self) -> None:
+        self.net = mlp(self.encoded_dim, 2 * self.action_dim, self.hidden)
 
     def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        if self.features is not None:
-            obs = self.features(obs)
-        mean, log_std = self.net(obs).chunk(2, dim=-1)
+        mean, log_std = self.net(self.encode(obs)).chunk(2, dim=-1)
         return mean, log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
 
     def sample(self, obs: torch.Tensor, generator: torch.Generator | None = None) -> tuple[torch.Tensor, torch.Tensor]:
@@ -96,25 +110,14 @@ def build_actor(architecture: dict[str, int]) -> SquashedGaussianActor:
     return SquashedGaussianActor(arch["obs_dim"], arch["action_dim"], arch["hidden"], *fourier)
 
 
-class TwinCritic(nn.Module):
+class TwinCritic(_EncodedNetwork):
     """Two independent ``(obs, action) -> Q`` networks; SAC's targets take their minimum, which
     counters the overestimation of a single critic (Fujimoto et al., 2018, TD3)."""
 
-    def __init__(
-        self,
-        obs_dim: int,
-        action_dim: int,
-        hidden: int = 256,
-        fourier: int = 0,
-        fourier_inputs: Sequence[int] | int | None = None,
-    ):
-        super().__init__()
-        self.features = encoder(obs_dim, fourier, fourier_inputs)
-        inputs = (obs_dim if self.features is None else self.features.out_dim) + action_dim
-        self.q1, self.q2 = mlp(inputs, 1, hidden), mlp(inputs, 1, hidden)
+    def build_heads(self) -> None:
+        inputs = self.encoded_dim + self.action_dim
+        self.q1, self.q2 = mlp(inputs, 1, self.hidden), mlp(inputs, 1, self.hidden)
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        if self.features is not None:
-            obs = self.features(obs)
-        x = torch.cat([obs, action], dim=-1)
+        x = torch.cat([self.encode(obs), action], dim=-1)
         return self.q1(x).squeeze(-1), self.q2(x).squeeze(-1)
