@@ -391,7 +391,8 @@ def main() -> int:
         p.error(f"--cap names no cap for {', '.join(set(args.envs) - set(args.cap))}")
     rows = json.loads(args.from_json.read_text()) if args.from_json else run_all(args)
     if args.save is not None and args.save.exists() and not args.from_json:  # keep the saved runs not rerun now
-        rows = [r for r in json.loads(args.save.read_text()) if run_key(r) not in {run_key(n) for n in rows}] + rows
+        rerun = {run_key(r) for r in rows}
+        rows = [r for r in json.loads(args.save.read_text()) if run_key(r) not in rerun] + rows
     if args.check:
         return 0 if DOC.read_text() == claims_doc(rows) else 1
     if args.save is not None:

@@ -240,7 +240,9 @@ def _summary(arm_rows: list[dict]) -> str:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=5)
-    p.add_argument("--cap", type=int, default=CAP, help="env steps a run may take (Continuous: 300,000 unless given)")
+    p.add_argument(
+        "--cap", type=int, default=None, help="env steps a run may take (default: 200,000; Continuous 300,000)"
+    )
     p.add_argument("--save", type=Path, default=None, metavar="FILE", help="also save the rows as JSON to FILE")
     p.add_argument("--from-json", type=Path, default=None, help="table the rows of an earlier --save instead")
     p.add_argument("--arms", nargs="*", default=None, metavar="VARIANT:LEARNER", help="run only these arms")
@@ -252,7 +254,7 @@ def main() -> None:
         rows = json.loads(args.save.read_text()) if args.save is not None and args.save.exists() else []
         for variant, learner, extra in ARMS:
             if args.arms is None or f"{variant}:{learner}" in args.arms:
-                cap = CAPS.get(variant, args.cap) if args.cap == CAP else args.cap
+                cap = args.cap or CAPS.get(variant, CAP)
                 measure(variant, learner, extra, list(range(args.seeds)), cap, rows, lambda r: save_rows(args.save, r))
     headers = ["variant", "learner", "solved", "median env steps to solve", "median seconds to solve",
                "median final greedy return", "median held-out all-correct rate", "cap (env steps)"]  # fmt: skip

@@ -342,10 +342,10 @@ def check_against_torch(
         chunk = observations[start : start + _CHUNK]
         expected = np.asarray(policy(chunk))
         if continuous:  # the action is the output: compared within float32 rounding
-            (actions,) = session.run(list(ACTOR_OUTPUT_NAMES), {INPUT_NAME: chunk})
-            gap = np.abs(np.asarray(actions) - expected).max(axis=1)
+            actions = np.asarray(session.run(list(ACTOR_OUTPUT_NAMES), {INPUT_NAME: chunk})[0])
+            gap = np.abs(actions - expected).max(axis=1)
             # and the same drop decision: the env drops where the second number is above 0
-            wrong = np.flatnonzero((gap > ACTION_TOLERANCE) | ((np.asarray(actions)[:, 1] > 0) != (expected[:, 1] > 0)))
+            wrong = np.flatnonzero((gap > ACTION_TOLERANCE) | ((actions[:, 1] > 0) != (expected[:, 1] > 0)))
             max_diff = max(max_diff, float(gap.max()))
         else:
             q_onnx, actions = session.run(list(OUTPUT_NAMES), {INPUT_NAME: chunk})

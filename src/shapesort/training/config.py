@@ -244,7 +244,7 @@ class TrainConfig:
         from shapesort.registration import check_env_kwargs  # here: --help never imports gymnasium
 
         check_env_kwargs(self.env, self.env_kwargs)
-        kwargs = {**VARIANTS[self.env], **self.env_kwargs}
+        kwargs = self.env_settings
         if bool(kwargs.get("continuous")) != (self.learner == "sac"):  # before a folder or a sweep exists
             takes = "continuous actions: --algo sac" if kwargs.get("continuous") else "Discrete(3) actions: --algo dqn"
             raise ConfigError(f"algo {self.algo}: env {self.env} takes {takes}")
@@ -254,9 +254,8 @@ class TrainConfig:
         dqn_only = [f for f, on in flags.items() if on] + ["pixels"] * (kwargs.get("obs_type") == "pixels")
         if self.learner == "sac" and dqn_only:
             raise ConfigError(f"algo sac: {', '.join(dqn_only)}: the DQN's alone; SAC takes vector observations")
-        sac_only = [
-            f for f, on in {"--tau": self.tau != 0.005, "--target-entropy": self.target_entropy != "auto"}.items() if on
-        ]
+        sac_only = [f"--{name.replace('_', '-')}" for name in ("tau", "target_entropy")
+                    if getattr(self, name) != getattr(TrainConfig, name)]  # fmt: skip
         if self.learner == "dqn" and sac_only:  # the DQN explores by epsilon, and syncs its target by steps
             raise ConfigError(f"{', '.join(sac_only)}: SAC's alone (the DQN's target net syncs by --target-sync-steps)")
         if self.target_entropy != "auto" and float(self.target_entropy) > 2 * math.log(2):
@@ -308,7 +307,12 @@ class TrainConfig:
         """``algo``, with 'auto' the learner the env's actions take: sac for continuous ones."""
         if self.algo != "auto":
             return self.algo
-        return "sac" if {**VARIANTS[self.env], **self.env_kwargs}.get("continuous") else "dqn"
+        return "sac" if self.env_settings.get("continuous") else "dqn"
+
+    @property
+    def env_settings(self) -> dict[str, Any]:
+        """The env's keyword arguments: the id's own, under ``env_kwargs``."""
+        return {**VARIANTS[self.env], **self.env_kwargs}
 
     @property
     def sac_target_entropy(self) -> float | None:
