@@ -11,7 +11,7 @@ import torch
 from torch.distributions import Normal, TanhTransform, TransformedDistribution
 
 from shapesort.common.replay import Batch
-from shapesort.sac.agent import SACAgent, soft_target
+from shapesort.sac.agent import HOLD_STEPS, SACAgent, soft_target
 from shapesort.sac.networks import squashed_log_prob
 
 
@@ -87,6 +87,47 @@ def test_a_state_dict_resumes_the_same_updates_and_actions(tmp_path):
         a.update(_batch()._replace(rewards=torch.zeros(64, 1)))
     with pytest.raises(ValueError, match="weights"):
         a.update(_batch(), torch.ones(64))
+
+
+def _holds(actions: np.ndarray) -> list[int]:
+    """The lengths of the runs of one repeated action in a sequence of actions."""
+    changes = np.flatnonzero(np.any(actions[1:] != actions[:-1], axis=1)) + 1
+    return np.diff(np.concatenate([[0], changes, [len(actions)]])).tolist()
+
+
+def test_the_warm_up_holds_uniform_random_actions_for_zeta_drawn_steps_then_the_policy_acts():
+    agent = SACAgent(3, 2, hidden=32, seed=0, random_steps=20_000)
+    obs = np.random.default_rng(1).normal(size=(20_000, 3)).astype(np.float32)
+    warm = np.stack([agent.act(o) for o in obs])
+    assert agent.random_acted == 20_000 and np.all(np.abs(warm) <= 1.0)
+    held = _holds(warm)[:-1]  # the last may have been cut short by the end of the warm-up
+    assert max(held) <= HOLD_STEPS and 1 < np.mean(held) < 10
+    # zeta(2) over 1..100: P(1) = 1 / sum(n^-2) = 0.61, P(2) = 0.15
+    assert abs(held.count(1) / len(held) - 0.61) < 0.03 and abs(held.count(2) / len(held) - 0.15) < 0.03
+    starts = warm[np.cumsum([0] + held[:-1])]  # one action per hold: uniform over the box
+    assert abs(starts.mean()) < 0.05 and abs((starts**2).mean() - 1 / 3) < 0.03
+    policy = np.stack([agent.act(o) for o in obs[:200]])  # past the warm-up: samples, never held
+    assert max(_holds(policy)) == 1
+    assert np.array_equal(agent.act(obs[:4], deterministic=True), agent.act(obs[:4], deterministic=True))
+
+
+def test_a_state_dict_taken_mid_hold_resumes_the_same_warm_up(tmp_path):
+    a, b = SACAgent(3, 2, hidden=32, seed=5, random_steps=1000), SACAgent(3, 2, hidden=32, seed=6, random_steps=1000)
+    obs = np.zeros((2, 3), dtype=np.float32)
+    for _ in range(37):  # a batch of two rows: each keeps its own hold
+        a.act(obs)
+    torch.save(a.state_dict(), tmp_path / "sac.pt")
+    b.load_state_dict(torch.load(tmp_path / "sac.pt", weights_only=True))
+    rest_a = np.stack([a.act(obs) for _ in range(200)])
+    rest_b = np.stack([b.act(obs) for _ in range(200)])
+    assert np.array_equal(rest_a, rest_b) and a.random_acted == 2 * 237
+    assert not np.array_equal(rest_a[:, 0], rest_a[:, 1])  # the rows hold different actions
+    old = a.state_dict()
+    for name in ("random_acted", "held", "hold_left"):  # a checkpoint from before the warm-up
+        del old[name]
+    c = SACAgent(3, 2, hidden=32, seed=5, random_steps=1000)
+    c.load_state_dict(old)
+    assert c.random_acted == 1000  # played as it was: no warm-up
 
 
 def test_it_learns_the_best_action_of_a_continuous_bandit():

@@ -99,11 +99,15 @@ def test_a_sac_run_writes_an_actor_that_evaluates_and_logs_its_rounds(tmp_path, 
         policy.q_values(np.zeros((1, 10), dtype=np.float32))
 
 
-def test_an_interrupted_sac_run_resumes_exactly(tmp_path, tiny):
+@pytest.mark.parametrize("random_steps", [0, 80])  # the policy alone; a warm-up that spans the resume
+def test_an_interrupted_sac_run_resumes_exactly(tmp_path, tiny, random_steps):
     straight, split = tmp_path / "straight", tmp_path / "split"
-    train(sac(tiny, straight, episodes=3, seed=4))
-    train(sac(tiny, split, episodes=1, seed=4))
-    train(sac(tiny, split, episodes=3, seed=4))
+    train(sac(tiny, straight, episodes=3, seed=4, random_steps=random_steps))
+    assert read_checkpoint(straight / "checkpoint.pt").env_steps > random_steps
+    train(sac(tiny, split, episodes=1, seed=4, random_steps=random_steps))
+    if random_steps:
+        assert read_checkpoint(split / "checkpoint.pt").agent["random_acted"] < random_steps
+    train(sac(tiny, split, episodes=3, seed=4, random_steps=random_steps))
     assert rows(straight) == rows(split)
     a, b = read_checkpoint(straight / "checkpoint.pt"), read_checkpoint(split / "checkpoint.pt")
     for part in ("actor", "critic", "critic_target"):

@@ -14,8 +14,8 @@ from shapesort.training.resume import resumed_config
 
 #: The learner's fields, which a resumed run may not change (the old train.LEARNER_FIELDS).
 LEARNER = {
-    "seed", "trials", "algo", "tau", "target_entropy", "preset", "num_envs", "lr", "lr_end_factor", "lr_decay_steps",
-    "lr_tail_factor",
+    "seed", "trials", "algo", "tau", "target_entropy", "random_steps", "preset", "num_envs", "lr", "lr_end_factor",
+    "lr_decay_steps", "lr_tail_factor",
     "lr_tail_steps", "gamma", "hidden",
     "batch_size", "buffer_size", "eps_start",
     "eps_decay", "eps_min", "target_sync_episodes", "target_sync_steps", "double", "n_step", "updates_per_step",

@@ -19,6 +19,13 @@ It has the trainer's agent interface, as the Double DQN has it (``act``, ``act_b
 ``greedy_actions``, ``update(batch)``, ``set_learning_rate``, ``state_dict``), so one loop drives
 both. SAC explores by sampling its policy: it has no epsilon (0) and no target sync (the Polyak
 step is part of the update).
+
+With ``random_steps`` > 0, the first that many sampled actions are not the policy's: each is
+uniform in the box and held for a number of steps drawn from a zeta distribution (exponent 2,
+at most ``HOLD_STEPS``), as in Dabney, Ostrovski and Barreto (2021), "Temporally-Extended
+epsilon-Greedy Exploration". An action held for several steps travels where independent noise
+only wanders, so the replay holds trips to far states before the policy acts; updates run
+from the start as usual.
 """
 
 from __future__ import annotations
@@ -32,6 +39,12 @@ import torch
 
 from shapesort.common.replay import Batch
 from shapesort.sac.networks import SquashedGaussianActor, TwinCritic
+
+#: The longest hold of a random warm-up action, in steps.
+HOLD_STEPS = 100
+#: The cumulative zeta(2) distribution over 1..HOLD_STEPS steps (P(n) proportional to n^-2).
+_HOLD_CDF = torch.cumsum(torch.arange(1, HOLD_STEPS + 1, dtype=torch.float64) ** -2.0, 0)
+_HOLD_CDF /= _HOLD_CDF[-1].clone()
 
 
 def soft_target(
@@ -66,6 +79,7 @@ class SACAgent:
         seed: int = 0,
         fourier: int = 0,
         fourier_inputs: Sequence[int] | None = None,
+        random_steps: int = 0,
     ):
         self.device = torch.device(device)
         self.tau = float(tau)
@@ -87,6 +101,10 @@ class SACAgent:
         # is not a CPU one's)
         self.generator = torch.Generator().manual_seed(noise_seed)
         self.updates = 0
+        # the warm-up's random actions: how many were played, and each batch row's held action
+        # with the steps left on it (rows keep their holds by position)
+        self.random_steps, self.random_acted = int(random_steps), 0
+        self.held, self.hold_left = torch.zeros(0, action_dim), torch.zeros(0, dtype=torch.int64)
         self.epsilon = 0.0  # the trainer logs it; SAC explores by its policy's entropy
         self.last_losses: dict[str, float] = {}
 
@@ -105,9 +123,31 @@ class SACAgent:
         single = x.ndim == 1
         with torch.no_grad():
             batch = x.unsqueeze(0) if single else x
-            actions = self.actor.deterministic(batch) if deterministic else self.actor.sample(batch, self.generator)[0]
+            if deterministic:
+                actions = self.actor.deterministic(batch)
+            elif self.random_acted < self.random_steps:
+                actions = self._held_random_actions(batch.shape[0])
+            else:
+                actions = self.actor.sample(batch, self.generator)[0]
         out = actions.cpu().numpy()
         return out[0] if single else out
+
+    def _held_random_actions(self, rows: int) -> torch.Tensor:
+        """The warm-up's actions for ``rows`` rows: each row's held action, and a fresh uniform
+        one, with a fresh zeta-drawn hold, where a row's hold has run out."""
+        if rows != self.held.shape[0]:  # the batch shrank or grew: rows keep their holds by position
+            extra = max(rows - self.held.shape[0], 0)
+            self.held = torch.cat([self.held[:rows], torch.zeros(extra, self.held.shape[1])])
+            self.hold_left = torch.cat([self.hold_left[:rows], torch.zeros(extra, dtype=torch.int64)])
+        fresh = self.hold_left <= 0
+        count = int(fresh.sum())
+        if count:
+            self.held[fresh] = torch.rand((count, self.held.shape[1]), generator=self.generator) * 2 - 1
+            u = torch.rand(count, generator=self.generator, dtype=torch.float64)
+            self.hold_left[fresh] = torch.searchsorted(_HOLD_CDF, u) + 1
+        self.hold_left -= 1
+        self.random_acted += rows
+        return self.held.clone()
 
     def act_batch(self, obs: np.ndarray) -> np.ndarray:
         """Sampled actions for a batch of observations, one forward pass."""
@@ -185,6 +225,9 @@ class SACAgent:
                 "alpha_optimizer": self.alpha_optimizer.state_dict(),
                 "generator": self.generator.get_state(),
                 "updates": int(self.updates),
+                "random_acted": int(self.random_acted),
+                "held": self.held,
+                "hold_left": self.hold_left,
             }
         )
 
@@ -200,3 +243,7 @@ class SACAgent:
         self.alpha_optimizer.load_state_dict(copy.deepcopy(state["alpha_optimizer"]))
         self.generator.set_state(state["generator"])
         self.updates = int(state["updates"])
+        # a checkpoint from before the warm-up existed ran without one
+        self.random_acted = int(state.get("random_acted", self.random_steps))
+        self.held = state.get("held", self.held[:0]).clone()
+        self.hold_left = state.get("hold_left", self.hold_left[:0]).clone()

@@ -149,6 +149,10 @@ class TrainConfig:
     target_entropy: float | str = setting("auto", float, words=("auto",), metavar="H", fixed=True)
     """SAC: the policy entropy that its temperature's tuning holds ('auto': -2, minus the actions'
     dimension, Haarnoja et al.'s choice); higher keeps exploring longer"""
+    random_steps: int = setting(20_000, int, at_least(0), metavar="N", fixed=True)
+    """SAC: the first N env steps play uniform random actions, each held for a zeta-drawn number
+    of steps (Dabney et al., 2021), so that the replay holds trips to the far bins before the
+    policy acts (0: the policy from the first step)"""
     lr: float = setting(2e-3, float, above(0), fixed=True)
     """Adam learning rate; higher learns faster, lower is steadier (the paper: 1e-3)"""
     lr_end_factor: float = setting(0.1, float, between(0, 1, open_low=True), fixed=True)
@@ -254,7 +258,7 @@ class TrainConfig:
         dqn_only = [f for f, on in flags.items() if on] + ["pixels"] * (kwargs.get("obs_type") == "pixels")
         if self.learner == "sac" and dqn_only:
             raise ConfigError(f"algo sac: {', '.join(dqn_only)}: the DQN's alone; SAC takes vector observations")
-        sac_only = [f"--{name.replace('_', '-')}" for name in ("tau", "target_entropy")
+        sac_only = [f"--{name.replace('_', '-')}" for name in ("tau", "target_entropy", "random_steps")
                     if getattr(self, name) != getattr(TrainConfig, name)]  # fmt: skip
         if self.learner == "dqn" and sac_only:  # the DQN explores by epsilon, and syncs its target by steps
             raise ConfigError(f"{', '.join(sac_only)}: SAC's alone (the DQN's target net syncs by --target-sync-steps)")
@@ -362,6 +366,7 @@ BEFORE_THE_FIELD: dict[str, Any] = dict(
     algo="auto",
     tau=0.005,
     target_entropy="auto",
+    random_steps=0,
 )
 
 

@@ -61,8 +61,8 @@ def _learner(config: TrainConfig, task: SortTask, obs_shape: tuple[int, ...], ac
              device: torch.device, seed: int) -> DoubleDQNAgent | SACAgent:  # fmt: skip
     """The run's learner: SAC for continuous actions, else the Double DQN."""
     if config.learner == "sac":
-        return SACAgent(obs_shape[0], action_shape[0], hidden=config.hidden, lr=config.lr, tau=config.tau,
-                        target_entropy=config.sac_target_entropy, device=device, seed=seed,
+        return SACAgent(obs_shape[0], action_shape[0], hidden=config.hidden, lr=config.lr, tau=config.tau, seed=seed,
+                        target_entropy=config.sac_target_entropy, device=device, random_steps=config.random_steps,
                         fourier=config.fourier_frequencies, fourier_inputs=task.scalar_inputs)  # fmt: skip
     return DoubleDQNAgent(
         **{name: getattr(config, name) for name in AGENT_SETTINGS}, gamma=config.discount, hidden=config.hidden,
