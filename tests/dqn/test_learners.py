@@ -294,6 +294,7 @@ def test_a_pixel_run_trains_a_cnn_resumes_exactly_and_evaluates(tmp_path, tiny):
     assert_same_run(straight, split)
     policy, model = load_policy(split / "model.pt")
     assert model.architecture["height"] == 64 and model.architecture["channels"] == 3
+    assert model.architecture["frame_encoder"] == 1  # the default, patch
     assert "fourier" not in model.architecture  # the default's Fourier features are for vectors
     from shapesort.evaluate import evaluate
 
@@ -303,6 +304,45 @@ def test_a_pixel_run_trains_a_cnn_resumes_exactly_and_evaluates(tmp_path, tiny):
     assert tuple(state.buffer["obs_shape"]) == (64, 64, 3)
     rows = read_segment(split / "buffer", state.buffer["segments"][-1])  # frames are kept as bytes
     assert rows["obs"].dtype == np.uint8 and rows["obs"].shape[1:] == (64, 64, 3)
+
+
+@pytest.mark.parametrize("encoder", ["patch", "atari"])
+def test_each_frame_encoder_round_trips_through_its_architecture(encoder):
+    from shapesort.dqn.networks import ConvQNetwork, build_network
+
+    net = ConvQNetwork(64, 64, 3, encoder=encoder)
+    rebuilt = build_network(net.architecture())
+    assert rebuilt.encoder_name == encoder
+    rebuilt.load_state_dict(net.state_dict())  # the same layers, every weight in place
+    frame = torch.randint(0, 256, (2, 64, 64, 3), dtype=torch.uint8)
+    assert torch.equal(rebuilt(frame), net(frame))
+    convs = [m for m in net.encoder if isinstance(m, torch.nn.Conv2d)]
+    assert [c.kernel_size[0] for c in convs] == ([4, 3] if encoder == "patch" else [8, 4, 3])
+
+
+def test_a_frame_architecture_from_before_the_choice_is_the_atari_encoder_and_a_bad_code_is_refused():
+    from shapesort.dqn.networks import ConvQNetwork, build_network
+
+    old = {k: v for k, v in ConvQNetwork(64, 64, 3, encoder="atari").architecture().items()}
+    assert "frame_encoder" not in old  # what files written before the choice hold
+    assert build_network(old).encoder_name == "atari"
+    with pytest.raises(ValueError, match="frame_encoder must be 0..1, got 5"):
+        build_network({**old, "frame_encoder": 5})
+
+
+def test_the_frame_encoder_reaches_a_pixel_run_and_a_run_from_before_it_keeps_the_atari_one(tmp_path, tiny):
+    from shapesort.errors import ConfigError
+    from shapesort.training.resume import resumed_config
+
+    kw = {"env": PIXELS, "trials": 1, "batch_size": 8, "learning_starts": 8, "buffer_size": 200, "episodes": 1}
+    train(tiny(tmp_path / "atari", frame_encoder="atari", **kw))
+    _, model = load_policy(tmp_path / "atari" / "model.pt")
+    assert "frame_encoder" not in model.architecture  # atari: written as files before the choice
+    saved = TrainConfig(env=PIXELS).to_dict()
+    del saved["frame_encoder"]
+    assert resumed_config(saved, TrainConfig(env=PIXELS), explicit=set()).frame_encoder == "atari"
+    with pytest.raises(ConfigError, match="--frame-encoder atari: frames' alone"):
+        TrainConfig(frame_encoder="atari")
 
 
 # ---------------------------------------------------------------- the learning-rate schedule

@@ -19,7 +19,9 @@ else:  # PEP 692's Unpack for **kwargs came to typing in 3.11
 
 from shapesort.common.features import FourierFeatures, inputs_mask, mask_inputs
 
-__all__ = ["ConvQNetwork", "FourierFeatures", "NetworkShape", "QNetwork", "architecture", "build_network"]
+__all__ = [
+    "FRAME_ENCODERS", "ConvQNetwork", "FourierFeatures", "NetworkShape", "QNetwork", "architecture", "build_network",
+]  # fmt: skip
 
 
 class QNetwork(nn.Module):
@@ -85,28 +87,56 @@ class QNetwork(nn.Module):
         return [*layers, self.advantage] if self.dueling else layers
 
 
+#: The CNN's frame encoders, by the code a model file keeps as ``frame_encoder`` (a file without
+#: it predates the choice, and holds the first).
+FRAME_ENCODERS = ("atari", "patch")
+
+
+def frame_encoder(name: str, channels: int) -> nn.Sequential:
+    """The convolutions that bring a frame to the features the hidden layer reads.
+
+    - ``atari``: the Atari DQN's encoder at half its width (Mnih et al., 2015): 16, 32 and 32
+      channels, kernels 8, 4 and 3, strides 4, 2 and 1; a 64x64 frame becomes 4x4x32. About
+      2.7 MFLOP a frame forward.
+    - ``patch``: 16 filters on each 4x4 patch (kernel 4, stride 4, as a vision transformer cuts
+      its patches, Dosovitskiy et al., 2021), then 16 filters of 3x3 patches at stride 2; a 64x64
+      frame becomes 7x7x16. About 1.2 MFLOP, most of it in the hidden layer. These frames are
+      flat-colored sprites on a plain ground: a 3x3 window of patches spans a sprite, which is
+      all that the second layer must tell apart, and no layer pools, so x survives as where a
+      feature fires.
+    """
+    if name == "atari":
+        layers = [nn.Conv2d(channels, 16, 8, stride=4), nn.ReLU(), nn.Conv2d(16, 32, 4, stride=2), nn.ReLU(),
+                  nn.Conv2d(32, 32, 3, stride=1), nn.ReLU()]  # fmt: skip
+    elif name == "patch":
+        layers = [nn.Conv2d(channels, 16, 4, stride=4), nn.ReLU(), nn.Conv2d(16, 16, 3, stride=2), nn.ReLU()]
+    else:
+        raise ValueError(f"frame_encoder must be one of {', '.join(FRAME_ENCODERS)}, got {name!r}")
+    return nn.Sequential(*layers, nn.Flatten())
+
+
 class ConvQNetwork(nn.Module):
     """A small CNN for ``(height, width, 3)`` frames, then the MLP's hidden layer and head.
 
-    The Atari DQN's encoder shape at half its width (Mnih et al., 2015): convolutions of 16, 32
-    and 32 channels (kernels 8, 4, 3; strides 4, 2, 1) bring a 64x64 frame to 4x4x32 before one
-    hidden layer. The first layer's 8-pixel kernel spans most of the object's 13-pixel sprite.
-    Frames are stored as uint8, as the Atari DQN stores them, and scaled to [0, 1] here, on the
-    network's device. The Double DQN update above the encoder is unchanged (through autograd).
+    ``encoder`` names the convolutions (:func:`frame_encoder`). Frames are stored as uint8, as
+    the Atari DQN stores them, and scaled to [0, 1] here, on the network's device. The Double
+    DQN update above the encoder is unchanged (through autograd).
     """
 
     def __init__(
-        self, height: int, width: int, channels: int, n_actions: int = 3, hidden: int = 256, dueling: bool = False
+        self,
+        height: int,
+        width: int,
+        channels: int,
+        n_actions: int = 3,
+        hidden: int = 256,
+        dueling: bool = False,
+        encoder: str = "patch",
     ):
         super().__init__()
         self.obs_shape = (height, width, channels)
-        self.n_actions, self.hidden, self.dueling = n_actions, hidden, bool(dueling)
-        self.encoder = nn.Sequential(
-            nn.Conv2d(channels, 16, 8, stride=4), nn.ReLU(),
-            nn.Conv2d(16, 32, 4, stride=2), nn.ReLU(),
-            nn.Conv2d(32, 32, 3, stride=1), nn.ReLU(),
-            nn.Flatten(),
-        )  # fmt: skip
+        self.n_actions, self.hidden, self.dueling, self.encoder_name = n_actions, hidden, bool(dueling), encoder
+        self.encoder = frame_encoder(encoder, channels)
         with torch.no_grad():
             features = self.encoder(torch.zeros(1, channels, height, width)).shape[1]
         self.body = QNetwork(features, n_actions, hidden, dueling)
@@ -122,6 +152,8 @@ class ConvQNetwork(nn.Module):
     def architecture(self) -> dict[str, int]:
         height, width, channels = self.obs_shape
         sizes = {"height": height, "width": width, "channels": channels, "n_actions": self.n_actions}
+        code = FRAME_ENCODERS.index(self.encoder_name)  # 0 unwritten: as files before the choice
+        sizes.update({"frame_encoder": code} if code else {})
         return {**sizes, "hidden": self.hidden, **({"dueling": 1} if self.dueling else {})}
 
 
@@ -130,7 +162,8 @@ class NetworkShape(TypedDict, total=False):
 
     ``obs_shape`` is a vector's ``(size,)`` or a frame's ``(height, width, channels)``, and
     overrides ``obs_dim``; ``fourier`` and ``fourier_inputs`` are :class:`QNetwork`'s, and a
-    frame ignores them. :func:`architecture` fills in the defaults.
+    frame ignores them; ``frame_encoder`` is :class:`ConvQNetwork`'s, and a vector ignores it.
+    :func:`architecture` fills in the defaults.
     """
 
     obs_dim: int
@@ -140,6 +173,7 @@ class NetworkShape(TypedDict, total=False):
     dueling: bool
     fourier: int
     fourier_inputs: Sequence[int] | None
+    frame_encoder: str
 
 
 def architecture(**shape: Unpack[NetworkShape]) -> dict[str, int]:
@@ -158,6 +192,8 @@ def architecture(**shape: Unpack[NetworkShape]) -> dict[str, int]:
         arch["obs_dim"] = int(obs_shape[0])
     else:
         arch.update(zip(("height", "width", "channels"), map(int, obs_shape)))
+        code = FRAME_ENCODERS.index(shape.get("frame_encoder", "patch"))
+        arch.update({"frame_encoder": code} if code else {})
     return arch
 
 
@@ -167,6 +203,9 @@ def build_network(architecture: dict[str, int]) -> QNetwork | ConvQNetwork:
     dueling = bool(arch.get("dueling", 0))
     if "height" in arch:
         frame = (arch["height"], arch["width"], arch["channels"])
-        return ConvQNetwork(*frame, arch["n_actions"], arch["hidden"], dueling)
+        code = arch.get("frame_encoder", 0)
+        if not 0 <= code < len(FRAME_ENCODERS):
+            raise ValueError(f"frame_encoder must be 0..{len(FRAME_ENCODERS) - 1}, got {code}")
+        return ConvQNetwork(*frame, arch["n_actions"], arch["hidden"], dueling, FRAME_ENCODERS[code])
     inputs = arch.get("fourier_inputs")
     return QNetwork(arch["obs_dim"], arch["n_actions"], arch["hidden"], dueling, arch.get("fourier", 0), inputs)

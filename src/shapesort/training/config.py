@@ -224,6 +224,10 @@ class TrainConfig:
     ReLU MLP fed x / 800 alone learns slowly; N = 4 costs about 10 percent more per update, and
     more frequencies hold the values of more objects, at a little more cost again. Frames go to
     the CNN as they are, whatever N"""
+    frame_encoder: str = setting("patch", str, choices=("patch", "atari"), fixed=True)
+    """pixels: the CNN's convolutions, 'patch' (16 filters on each 4x4 patch, then 16 on 3x3 windows
+    of patches: about 1.2 MFLOP a 64x64 frame) or 'atari' (the Atari DQN's, Mnih et al., 2015, at
+    half width: about 2.7 MFLOP)"""
     dueling: bool = setting(False, bool, fixed=True)
     """a dueling head (value and mean-subtracted advantage streams on the same trunk): learns the
     state's value from every action's update, for a few more weights to update"""
@@ -255,13 +259,16 @@ class TrainConfig:
         flags = {"--per": self.per, "--dueling": self.dueling, "--loss": self.loss != "mse",
                  "--no-double": not self.double, "--n-step": self.n_step > 1,
                  "--values-every": self.values_every not in ("auto", 0)}  # fmt: skip
-        dqn_only = [f for f, on in flags.items() if on] + ["pixels"] * (kwargs.get("obs_type") == "pixels")
+        pixels = kwargs.get("obs_type") == "pixels"
+        if not pixels and self.frame_encoder != TrainConfig.frame_encoder:
+            raise ConfigError(f"--frame-encoder {self.frame_encoder}: frames' alone (env {self.env} observes vectors)")
+        dqn_only = [f for f, on in flags.items() if on] + ["pixels"] * pixels
         if self.learner == "sac" and dqn_only:
             raise ConfigError(f"algo sac: {', '.join(dqn_only)}: the DQN's alone; SAC takes vector observations")
         sac_only = [f"--{name.replace('_', '-')}" for name in ("tau", "target_entropy", "random_steps")
                     if getattr(self, name) != getattr(TrainConfig, name)]  # fmt: skip
         if self.learner == "dqn" and sac_only:  # the DQN explores by epsilon, and syncs its target by steps
-            raise ConfigError(f"{', '.join(sac_only)}: SAC's alone (the DQN's target net syncs by --target-sync-steps)")
+            raise ConfigError(f"{', '.join(sac_only)}: SAC's alone (the DQN explores by --eps-*)")
         if self.target_entropy != "auto" and float(self.target_entropy) > 2 * math.log(2):
             raise ConfigError(
                 f"target_entropy: expected at most 2 log 2 (uniform actions), got {self.target_entropy:g}"
@@ -367,6 +374,7 @@ BEFORE_THE_FIELD: dict[str, Any] = dict(
     tau=0.005,
     target_entropy="auto",
     random_steps=0,
+    frame_encoder="atari",
 )
 
 

@@ -44,7 +44,7 @@ from shapesort.training.log import EpisodeRecord, RoundSummary, RunLog, first_re
 from shapesort.training.trial_table import ValueAccuracy, greedy_score, value_accuracy
 
 CONFIG_NAME = "config.json"
-AGENT_SETTINGS = ("lr", "loss", "eps_start", "eps_decay", "eps_min", "double")  # as DoubleDQNAgent names them
+AGENT_SETTINGS = ("lr", "loss", "eps_start", "eps_decay", "eps_min", "double", "frame_encoder")  # the agent's keywords
 
 
 def _replay_buffer(config: TrainConfig, obs_shape: tuple, action_shape: tuple, seed: int) -> ReplayBuffer:
