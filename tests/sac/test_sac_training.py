@@ -53,6 +53,7 @@ def test_auto_picks_sac_for_continuous_actions_and_the_dqn_elsewhere():
         ({"env": CONTINUOUS, "values_every": 100}, "--values-every: the DQN's alone"),
         ({"env": "shapesort/ShapeSortPixels-v0", "env_kwargs": {"continuous": True}}, "pixels: the DQN's alone"),
         ({"tau": 0.05}, "--tau: SAC's alone"),
+        ({"random_steps": 0}, "--random-steps: SAC's alone"),
         ({"tau": 0.05, "target_entropy": -1.0}, "--tau, --target-entropy: SAC's alone"),
         ({"env": CONTINUOUS, "target_entropy": 1.5}, "target_entropy: expected at most 2 log 2"),
     ],
