@@ -142,12 +142,16 @@ class ConvQNetwork(nn.Module):
         self.body = QNetwork(features, n_actions, hidden, dueling)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        # pixel values 0..255, as uint8 (the buffer's) or float; (B, H, W, C) -> (B, C, H, W),
-        # contiguous: the permuted strides take a CPU convolution's slow path (~1.7x). The
-        # transpose runs on the uint8 frame, a quarter of the float's bytes, and the scaling in
-        # place (on a copy: never the caller's tensor): the same values, about 40% less time.
-        x = obs.permute(0, 3, 1, 2).contiguous().to(torch.float32, copy=True).div_(255.0)
-        return self.body(self.encoder(x))
+        # pixel values 0..255, as uint8 (the buffer's) or float; (B, H, W, C) -> (B, C, H, W).
+        # The permuted view of a (B, H, W, C) frame is already laid out channels-last, which the
+        # patch encoder's convolutions take as it is, with no transposing copy, and with the same
+        # values as from a contiguous copy. The atari encoder's first convolution took the
+        # permuted strides' slow path (~1.7x), so it transposes the uint8 frame (a quarter of the
+        # float's bytes) first, as runs from before the patch encoder did. The scaling works in
+        # place, on a copy: never the caller's tensor.
+        x = obs.permute(0, 3, 1, 2)
+        x = x.contiguous() if self.encoder_name == "atari" else x
+        return self.body(self.encoder(x.to(torch.float32, copy=True).div_(255.0)))
 
     def architecture(self) -> dict[str, int]:
         height, width, channels = self.obs_shape
