@@ -76,6 +76,8 @@ PIXELS = "ShapeSortPixels-v0"
 ARMS = [
     *((v, "default", {}) for v in (*VARIANTS, PIXELS)),
     *((v, name, {**EVERY_STEP, **x}) for v, name, x in _AT_EVERY_STEP),
+    # the default's CNN before the patch encoder: the pixel learner's steps-to-solve baseline
+    (PIXELS, "atari-encoder", {"frame_encoder": "atari"}),
 ]
 #: Continuous actions: the in-package SAC, with the paper's target entropy (auto: -2) and two
 #: higher ones, which keep it exploring longer; the issue's budget for it is 300k env steps.
@@ -246,6 +248,8 @@ def main() -> None:
     p.add_argument("--save", type=Path, default=None, metavar="FILE", help="also save the rows as JSON to FILE")
     p.add_argument("--from-json", type=Path, default=None, help="table the rows of an earlier --save instead")
     p.add_argument("--arms", nargs="*", default=None, metavar="VARIANT:LEARNER", help="run only these arms")
+    p.add_argument("--only-seeds", type=lambda s: [int(x) for x in s.split(",")], default=None, metavar="LIST",
+                   help="run only these seeds (comma-separated), so that processes can split an arm")  # fmt: skip
     args = p.parse_args()
     if args.from_json:
         rows = json.loads(args.from_json.read_text())
@@ -255,7 +259,8 @@ def main() -> None:
         for variant, learner, extra in ARMS:
             if args.arms is None or f"{variant}:{learner}" in args.arms:
                 cap = args.cap or CAPS.get(variant, CAP)
-                measure(variant, learner, extra, list(range(args.seeds)), cap, rows, lambda r: save_rows(args.save, r))
+                seeds = args.only_seeds or list(range(args.seeds))
+                measure(variant, learner, extra, seeds, cap, rows, lambda r: save_rows(args.save, r))
     headers = ["variant", "learner", "solved", "median env steps to solve", "median seconds to solve",
                "median final greedy return", "median held-out all-correct rate", "cap (env steps)"]  # fmt: skip
     print_table(headers, table(rows))

@@ -2,14 +2,18 @@
 
     python benchmarks/pixel_learner.py [--ladder FILE] [--save FILE]
 
-Measures, on ShapeSortPixels-v0's 64x64 RGB frames: the CNN's Double DQN update at batch 64
-(median of 5 repeats of 30 updates) against the MLP's on vector observations, in the same
-process; the bytes a transition takes in the buffer; and the size and write time of the first
-checkpoint of a buffer that holds 10k and 50k frame transitions (random bytes: the worst case).
-Then it tables the difficulty ladder's pixel rows against the learner issue's target, at least
-3 of 5 seeds at 90% of the best return within 300k env steps: the default learner, trained by
-``benchmarks/ladder.py`` into ``runs/ladder/ShapeSortPixels-v0/default`` (``--ladder``: the
-ladder's saved rows, docs/data/ladder.json by default).
+Measures, on ShapeSortPixels-v0's 64x64 RGB frames: the Double DQN update at batch 64 of the CNN
+with each frame encoder (``patch``, the default, and ``atari``) and of the MLP on vector
+observations, in the same process, interleaved (the median of 5 rounds of 30 updates each); the
+FLOPs of one update (torch's FlopCounterMode: the convolutions and matrix products, forward and
+backward) and the share of this machine's single-thread sgemm speed that reaches; the bytes a
+transition takes in the buffer; and the size and write time of the first checkpoint of a buffer
+that holds 10k and 50k frame transitions (random bytes: the worst case). Then it tables the
+difficulty ladder's pixel rows, trained by ``benchmarks/ladder.py`` (``--ladder``: the ladder's
+saved rows, docs/data/ladder.json by default), against the speed issue's targets: the default's
+update at most 7x the MLP's, and Pixels solved on 5 of 5 seeds in at most 1.2x the median env
+steps of the ``atari`` encoder's runs, and against the learner issue's, at least 3 of 5 seeds at
+90% of the best return within 300k env steps.
 """
 
 from __future__ import annotations
@@ -30,26 +34,46 @@ ROOT = Path(__file__).resolve().parents[1]
 FRAME = (64, 64, 3)
 TARGET_STEPS = 300_000
 TARGET_SEEDS = 3  # of 5
+TARGET_UPDATE_RATIO = 7.0  # the default CNN's update against the MLP's, at most
+TARGET_STEPS_RATIO = 1.2  # the default's median env steps to solve against the atari encoder's, at most
+ARMS_COMPARED = ("default", "atari-encoder")  # the ladder's pixel arms
+#: The learners timed: (name, observation shape, the agent's network keywords).
+LEARNERS = [("CNN, patch encoder", FRAME, {"frame_encoder": "patch"}),
+            ("CNN, atari encoder", FRAME, {"frame_encoder": "atari"}), ("MLP on vectors", (10,), {})]  # fmt: skip
 
 
-def update_ms(obs_shape: tuple[int, ...], repeats: int = 5, updates: int = 30) -> float:
+def _agent_and_buffer(obs_shape: tuple[int, ...], network: dict):
     from shapesort.agent import DoubleDQNAgent
     from shapesort.common.replay import ReplayBuffer
 
-    torch.set_num_threads(1)
-    agent = DoubleDQNAgent(obs_shape=obs_shape, seed=0)
+    agent = DoubleDQNAgent(obs_shape=obs_shape, seed=0, **network)
     buffer = ReplayBuffer(capacity=1_000, obs_shape=obs_shape, seed=0)
     rng = np.random.default_rng(0)
     for _ in range(1_000):
         obs = rng.integers(0, 256, obs_shape, dtype=np.uint8) if len(obs_shape) == 3 else rng.random(obs_shape)
         buffer.add(obs, int(rng.integers(3)), float(rng.normal()), obs, False, False, 0.9)
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        for _ in range(updates):
+    return agent, buffer
+
+
+def update_costs(rounds: int = 5, updates: int = 30) -> dict[str, tuple[float, float]]:
+    """Each learner's (median ms, FLOPs) of one update at batch 64, timed in interleaved rounds."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    torch.set_num_threads(1)
+    built = {name: _agent_and_buffer(shape, network) for name, shape, network in LEARNERS}
+    flops = {}
+    for name, (agent, buffer) in built.items():
+        with FlopCounterMode(display=False) as counter:
             agent.update(buffer.sample(64))
-        times.append((time.perf_counter() - start) / updates * 1e3)
-    return statistics.median(times)
+        flops[name] = float(counter.get_total_flops())
+    times: dict[str, list[float]] = {name: [] for name in built}
+    for _ in range(rounds):
+        for name, (agent, buffer) in built.items():
+            start = time.perf_counter()
+            for _ in range(updates):
+                agent.update(buffer.sample(64))
+            times[name].append((time.perf_counter() - start) / updates * 1e3)
+    return {name: (statistics.median(times[name]), flops[name]) for name in built}
 
 
 def checkpoint_cost(transitions: int) -> tuple[float, float]:
@@ -89,28 +113,45 @@ def seed_rows(rows: list[dict]) -> tuple[list[list], int]:
     return out, reached
 
 
+def solve_steps_ratio(default: list[dict], atari: list[dict]) -> float | None:
+    """The default's median env steps to solve over the atari encoder's, when both solved every seed."""
+    solved = [[r["env_steps"] for r in arm if r["stopped_by"] == "target"] for arm in (default, atari)]
+    if not all(solved) or len(solved[0]) < len(default) or len(solved[1]) < len(atari):
+        return None
+    return statistics.median(solved[0]) / statistics.median(solved[1])
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--ladder", type=Path, default=ROOT / "docs" / "data" / "ladder.json", metavar="FILE",
                    help="the ladder's saved rows, whose pixel runs are tabled")  # fmt: skip
     p.add_argument("--save", type=Path, default=None, metavar="FILE", help="also save the figures as JSON to FILE")
     args = p.parse_args()
-    cnn, mlp = update_ms(FRAME), update_ms((10,))
+    sgemm = sgemm_gflops()
+    costs = update_costs()
+    mlp_ms = costs["MLP on vectors"][0]
+    print(f"this machine's single-thread sgemm: {sgemm:.0f} GFLOP/s")
+    update_rows = [
+        [name, f"{ms:.2f} ms", f"{ms / mlp_ms:.1f}x", f"{flops / 1e6:,.0f}",
+         f"{flops / (ms / 1e3) / (sgemm * 1e9):.0%}", f"{TARGET_STEPS / 2 * ms / 1e3 / 60:.0f} min"]
+        for name, (ms, flops) in costs.items()
+    ]  # fmt: skip
+    headers = ["update at batch 64", "median of 5 rounds", "against the MLP's", "MFLOP an update",
+               "share of sgemm speed", "300k env steps at an update every 2: updates alone"]  # fmt: skip
+    print_table(headers, update_rows)
+    default_ratio = costs["CNN, patch encoder"][0] / mlp_ms
+    print(f"the default CNN's update: {default_ratio:.1f}x the MLP's (the target: at most {TARGET_UPDATE_RATIO:g}x)")
     per_transition = 2 * int(np.prod(FRAME)) + 8 + 4 * 4  # obs and next_obs uint8, then the scalars
-    costs = {n: checkpoint_cost(n) for n in (10_000, 50_000)}
-    print(f"CNN update: {cnn:.1f} ms; MLP update: {mlp:.2f} ms ({cnn / mlp:.0f}x), same process, batch 64")
+    checkpoints = {n: checkpoint_cost(n) for n in (10_000, 50_000)}
     rows = [
-        ["CNN update, batch 64 (median of 5)", f"{cnn:.1f} ms"],
-        ["MLP update on vectors, same process", f"{mlp:.2f} ms"],
         ["bytes a frame transition takes", f"{per_transition:,}"],
         *([f"first checkpoint of {n:,} random frame transitions", f"{mb:,.0f} MB, written in {s:.1f} s"]
-          for n, (mb, s) in costs.items()),
-        ["this machine's single-thread sgemm", f"{sgemm_gflops():.0f} GFLOP/s"],
-        ["300k env steps at the default's update every 2: updates alone",
-         f"{TARGET_STEPS / 2 * cnn / 1e3 / 60:.0f} min a seed"],
+          for n, (mb, s) in checkpoints.items()),
     ]  # fmt: skip
     print_table(["figure", "measured"], rows)
-    ladder = [r for r in json.loads(args.ladder.read_text()) if r["variant"] == PIXELS and r["learner"] == "default"]
+    saved = json.loads(args.ladder.read_text())
+    ladder, atari = ([r for r in saved if r["variant"] == PIXELS and r["learner"] == arm] for arm in ARMS_COMPARED)
+    steps_ratio = solve_steps_ratio(ladder, atari)
     runs, reached = seed_rows(ladder)
     headers = ["seed", f"env steps to {NEAR_BEST:.0%} of the best", "env steps to solve", "env steps to the stop",
                "seconds", "final greedy return", "held-out all-correct rate", "peak RSS (MB)"]  # fmt: skip
@@ -120,8 +161,12 @@ def main() -> None:
         f"{reached} of {len(ladder)} seeds reached {NEAR_BEST:.0%} of the best greedy return within "
         f"{TARGET_STEPS:,} env steps (the target: {TARGET_SEEDS} of 5)."
     )
-    figures = {"cnn_update_ms": cnn, "mlp_update_ms": mlp, "bytes_per_transition": per_transition,
-               "checkpoints": {str(n): c for n, c in costs.items()}, "seeds_near_best": reached}  # fmt: skip
+    if steps_ratio is not None:
+        print(f"the default's median env steps to solve: {steps_ratio:.2f}x the atari encoder's "
+              f"(the target: 5 of 5 solved, at most {TARGET_STEPS_RATIO:g}x)")  # fmt: skip
+    figures = {"sgemm_gflops": sgemm, "updates": {name: {"ms": ms, "flops": f} for name, (ms, f) in costs.items()},
+               "bytes_per_transition": per_transition, "checkpoints": {str(n): c for n, c in checkpoints.items()},
+               "seeds_near_best": reached, "steps_ratio": steps_ratio}  # fmt: skip
     save_rows(args.save, [figures])
 
 

@@ -31,6 +31,8 @@ LADDER_IDS = (
     "ShapeSortPixels-v0",
     "ShapeSortQueue-v0",
 )
+#: The rung of continuous actions, which the in-package SAC learns (the ladder's ``sac`` arm).
+CONTINUOUS = "ShapeSortContinuous-v0"
 
 
 def _grab(text: str, pattern: str) -> float:
@@ -65,17 +67,19 @@ def speed(data: Path) -> str:
 
 def ladder(data: Path) -> list[str]:
     """The default learner on each variant: seeds solved, env steps, held-out all-correct rate."""
-    rows = [r for r in json.loads((data / "ladder.json").read_text()) if r["learner"] == "default"]
+    rows = json.loads((data / "ladder.json").read_text())
     lines = ["| id | seeds solved | median env steps to solve | held-out all-correct |", "|---|---|---|---|"]
-    for variant in LADDER_IDS:
-        arm = [r for r in rows if r["variant"] == variant]
+    for variant, learner in [*((v, "default") for v in LADDER_IDS), (CONTINUOUS, "sac")]:
+        arm = [r for r in rows if r["variant"] == variant and r["learner"] == learner]
         if not arm:
             continue
         solved = [r for r in arm if r["stopped_by"] == "target"]
         steps = f"{statistics.median(r['env_steps'] for r in solved):,.0f}" if solved else "not solved"
         correct = statistics.median(r["heldout_all_correct"] for r in arm)
-        lines.append(f"| `shapesort/{variant}` | {len(solved)}/{len(arm)} | {steps} | {correct:.2f} |")
-    lines.append("| `shapesort/ShapeSortContinuous-v0` | SAC, not yet on the ladder | - | - |")
+        name = f"`shapesort/{variant}`" + (" (SAC)" if learner == "sac" else "")
+        lines.append(f"| {name} | {len(solved)}/{len(arm)} | {steps} | {correct:.2f} |")
+    if not any(r["variant"] == CONTINUOUS for r in rows):
+        lines.append(f"| `shapesort/{CONTINUOUS}` | SAC, not yet on the ladder | - | - |")
     return lines
 
 

@@ -52,6 +52,14 @@ def test_the_block_follows_the_data(tmp_path):
     (data / "ladder.json").write_text(json.dumps(rows))
     assert "| `shapesort/ShapeSort-v0` | 0/5 | not solved |" in figures.block(data)
     assert figures.block(data) != figures.block(ROOT / "docs" / "data")
+    # the continuous rung: SAC's rows once the ladder has them, a line saying so until then
+    rows = [r for r in rows if r["variant"] != "ShapeSortContinuous-v0"]
+    (data / "ladder.json").write_text(json.dumps(rows))
+    assert "| `shapesort/ShapeSortContinuous-v0` | SAC, not yet on the ladder |" in figures.block(data)
+    sac = {**rows[0], "variant": "ShapeSortContinuous-v0", "learner": "sac", "seed": 0}
+    sac.update(stopped_by="target", env_steps=12_345, heldout_all_correct=1.0)
+    (data / "ladder.json").write_text(json.dumps([*rows, sac]))
+    assert "| `shapesort/ShapeSortContinuous-v0` (SAC) | 1/1 | 12,345 | 1.00 |" in figures.block(data)
 
 
 def test_readme_commands_are_what_ci_runs():
