@@ -128,6 +128,9 @@ def test_a_state_dict_taken_mid_hold_resumes_the_same_warm_up(tmp_path):
     c = SACAgent(3, 2, hidden=32, seed=5, random_steps=1000)
     c.load_state_dict(old)
     assert c.random_acted == 1000  # played as it was: no warm-up
+    for bad in (7, torch.zeros(2, 3), torch.zeros(2)):  # a file's held actions that fit no agent here
+        with pytest.raises(ValueError, match="held actions do not fit"):
+            c.load_state_dict({**a.state_dict(), "held": bad})
 
 
 def test_it_learns_the_best_action_of_a_continuous_bandit():

@@ -245,5 +245,8 @@ class SACAgent:
         self.updates = int(state["updates"])
         # a checkpoint from before the warm-up existed ran without one
         self.random_acted = int(state.get("random_acted", self.random_steps))
-        self.held = state.get("held", self.held[:0]).clone()
-        self.hold_left = state.get("hold_left", self.hold_left[:0]).clone()
+        held, left = state.get("held", self.held[:0]), state.get("hold_left", self.hold_left[:0])
+        fits = isinstance(held, torch.Tensor) and isinstance(left, torch.Tensor) and held.ndim == 2
+        if not (fits and held.shape[1] == self.held.shape[1] and tuple(left.shape) == tuple(held.shape[:1])):
+            raise ValueError("the warm-up's held actions do not fit this agent's actions")
+        self.held, self.hold_left = held.float().clone(), left.long().clone()
