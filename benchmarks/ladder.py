@@ -83,7 +83,7 @@ ARMS = [
 #: higher ones, which keep it exploring longer; the issue's budget for it is 300k env steps.
 CONTINUOUS = "ShapeSortContinuous-v0"
 ARMS += [(CONTINUOUS, "sac", {}), *((CONTINUOUS, f"sac-entropy{h:+g}", {"target_entropy": h}) for h in (-1.0, 0.0))]
-CAPS = {CONTINUOUS: 300_000}
+CAPS = {CONTINUOUS: 300_000, PIXELS: 300_000}  # the learner issue's budgets
 #: Rungs without a run here yet, and why: a row each until their runs are saved.
 PENDING = {CONTINUOUS: "continuous actions: the in-package SAC, not yet run here"}
 CAP = 200_000

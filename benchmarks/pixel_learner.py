@@ -138,7 +138,7 @@ def main() -> None:
     ]  # fmt: skip
     headers = ["update at batch 64", "median of 5 rounds", "against the MLP's", "MFLOP an update",
                "share of sgemm speed", "300k env steps at an update every 2: updates alone"]  # fmt: skip
-    print_table(headers, update_rows)
+    print_table(headers, update_rows, blank=False)  # one block, from the sgemm line on: results.md shows it
     default_ratio = costs["CNN, patch encoder"][0] / mlp_ms
     print(f"the default CNN's update: {default_ratio:.1f}x the MLP's (the target: at most {TARGET_UPDATE_RATIO:g}x)")
     per_transition = 2 * int(np.prod(FRAME)) + 8 + 4 * 4  # obs and next_obs uint8, then the scalars
@@ -148,7 +148,7 @@ def main() -> None:
         *([f"first checkpoint of {n:,} random frame transitions", f"{mb:,.0f} MB, written in {s:.1f} s"]
           for n, (mb, s) in checkpoints.items()),
     ]  # fmt: skip
-    print_table(["figure", "measured"], rows)
+    print_table(["figure", "measured"], rows, blank=False)
     saved = json.loads(args.ladder.read_text())
     ladder, atari = ([r for r in saved if r["variant"] == PIXELS and r["learner"] == arm] for arm in ARMS_COMPARED)
     steps_ratio = solve_steps_ratio(ladder, atari)
