@@ -273,7 +273,8 @@ def test_episodes_auto_follows_the_ladders_runs():
     unsolved rung, twice its cap's episodes at the shortest paths."""
     rows = json.loads((Path(__file__).parents[2] / "docs" / "data" / "ladder.json").read_text())
     for env, budget in AUTO_EPISODES.items():
-        runs = [r for r in rows if r["env"] == env and r["learner"] == "default"]
+        learner = "sac" if env == "shapesort/ShapeSortContinuous-v0" else "default"  # the ladder's arm for the rung
+        runs = [r for r in rows if r["env"] == env and r["learner"] == learner]
         assert len(runs) == 5, env
         solved = [r["solved_episode"] for r in runs if r["solved_episode"]]
         need = 2 * max(solved) if solved else 2 * runs[0]["cap"] / (5 * task_of(env).optimal_steps_per_trial())
