@@ -98,6 +98,11 @@ def print_table(headers: list[str], rows: list[list], *, blank: bool = True) -> 
         print("| " + " | ".join(str(cell) for cell in row) + " |")
 
 
+def seed_list(text: str) -> list[int]:
+    """``--only-seeds``' value: comma-separated seeds, in order ("9,8,7")."""
+    return [int(x) for x in text.split(",")]
+
+
 def save_rows(path: Path | None, rows: list[dict]) -> None:
     """Keep the per-run rows as JSON, for tables and plots made later without rerunning."""
     if path is not None:

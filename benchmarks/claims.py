@@ -29,7 +29,7 @@ import warnings
 from pathlib import Path
 
 import numpy as np
-from _runs import print_table, run_training
+from _runs import print_table, run_training, seed_list
 from _verdicts import claim_a, claim_b, claim_d, claim_e, drops_after_best
 
 from shapesort.sweep.summary import iqm, iqm_interval
@@ -378,7 +378,7 @@ def main() -> int:
     p.add_argument("--claims", type=lambda s: s.split(","), default=["a", "b"])
     p.add_argument("--arms", type=lambda s: s.split(";"), default=None,
                    help="train only these arms, ';'-separated (two processes can split a claim's arms)")  # fmt: skip
-    p.add_argument("--only-seeds", type=lambda s: [int(x) for x in s.split(",")], default=None, metavar="LIST",
+    p.add_argument("--only-seeds", type=seed_list, default=None, metavar="LIST",
                    help="train only these seeds, in this order (9,8,7: a second process from the end)")  # fmt: skip
     p.add_argument("--save", type=Path, default=None, metavar="FILE")
     p.add_argument("--finished-only", action="store_true", help="table the runs that finished; train none")

@@ -20,7 +20,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from _runs import print_table, run_training, save_rows  # noqa: E402  (run as a script folder)
+from _runs import print_table, run_training, save_rows, seed_list  # noqa: E402  (run as a script folder)
 
 ROOT = Path(__file__).resolve().parents[1]
 RUNS = ROOT / "runs" / "ladder"
@@ -248,7 +248,7 @@ def main() -> None:
     p.add_argument("--save", type=Path, default=None, metavar="FILE", help="also save the rows as JSON to FILE")
     p.add_argument("--from-json", type=Path, default=None, help="table the rows of an earlier --save instead")
     p.add_argument("--arms", nargs="*", default=None, metavar="VARIANT:LEARNER", help="run only these arms")
-    p.add_argument("--only-seeds", type=lambda s: [int(x) for x in s.split(",")], default=None, metavar="LIST",
+    p.add_argument("--only-seeds", type=seed_list, default=None, metavar="LIST",
                    help="run only these seeds (comma-separated), so that processes can split an arm")  # fmt: skip
     args = p.parse_args()
     if args.from_json:

@@ -112,20 +112,16 @@ def _resumed_env(values: dict[str, Any]) -> dict[str, Any]:
     """The env (and its kwargs) of the run that these values resume, where they name none: the
     flags are checked against the env they will train on (``--algo sac`` on a continuous run's
     folder), not v0's. Not counted as set by the user; the resume itself reads the checkpoint."""
-    from shapesort.files.checkpoint import CHECKPOINT_NAME
-    from shapesort.rules.spec import ENV_IDS
-    from shapesort.train import CONFIG_NAME
+    from shapesort.files.names import CHECKPOINT_NAME, CONFIG_NAME  # names alone: no torch before the checks
 
     folder = Path(values.get("checkpoint_dir", TrainConfig.checkpoint_dir))
     if values.get("fresh") or not (folder / CHECKPOINT_NAME).is_file():
         return {}
     try:
-        saved = json.loads((folder / CONFIG_NAME).read_text())
-    except (OSError, UnicodeDecodeError, ValueError):
+        saved = load_config_file(folder / CONFIG_NAME)
+    except ConfigError:
         return {}  # the resume says what is wrong with the folder
-    if not isinstance(saved, dict) or saved.get("env") not in ENV_IDS or not isinstance(saved.get("env_kwargs"), dict):
-        return {}
-    return {name: saved[name] for name in ("env", "env_kwargs") if name not in values}
+    return {name: saved[name] for name in ("env", "env_kwargs") if name in saved and name not in values}
 
 
 def _train(config: TrainConfig, explicit: set[str], as_json: bool) -> int:

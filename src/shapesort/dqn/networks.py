@@ -115,6 +115,13 @@ def frame_encoder(name: str, channels: int) -> nn.Sequential:
     return nn.Sequential(*layers, nn.Flatten())
 
 
+def _encoder_entry(name: str) -> dict[str, int]:
+    """A frame encoder's entry in an ``architecture`` dict: its code, unwritten for ``atari`` (0),
+    as in the files written before the choice."""
+    code = FRAME_ENCODERS.index(name)
+    return {"frame_encoder": code} if code else {}
+
+
 class ConvQNetwork(nn.Module):
     """A small CNN for ``(height, width, 3)`` frames, then the MLP's hidden layer and head.
 
@@ -156,8 +163,7 @@ class ConvQNetwork(nn.Module):
     def architecture(self) -> dict[str, int]:
         height, width, channels = self.obs_shape
         sizes = {"height": height, "width": width, "channels": channels, "n_actions": self.n_actions}
-        code = FRAME_ENCODERS.index(self.encoder_name)  # 0 unwritten: as files before the choice
-        sizes.update({"frame_encoder": code} if code else {})
+        sizes.update(_encoder_entry(self.encoder_name))
         return {**sizes, "hidden": self.hidden, **({"dueling": 1} if self.dueling else {})}
 
 
@@ -196,8 +202,7 @@ def architecture(**shape: Unpack[NetworkShape]) -> dict[str, int]:
         arch["obs_dim"] = int(obs_shape[0])
     else:
         arch.update(zip(("height", "width", "channels"), map(int, obs_shape)))
-        code = FRAME_ENCODERS.index(shape.get("frame_encoder", "patch"))
-        arch.update({"frame_encoder": code} if code else {})
+        arch.update(_encoder_entry(shape.get("frame_encoder", "patch")))
     return arch
 
 

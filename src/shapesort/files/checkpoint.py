@@ -23,6 +23,12 @@ from typing import Any
 import torch
 
 from shapesort.errors import CheckpointError
+
+# the folder's file names live in names.py (no torch there); here they stay importable as before
+from shapesort.files.names import BEST_NAME as BEST_NAME
+from shapesort.files.names import CHECKPOINT_NAME as CHECKPOINT_NAME
+from shapesort.files.names import MODEL_NAME as MODEL_NAME
+from shapesort.files.names import PREVIOUS_NAME as PREVIOUS_NAME
 from shapesort.files.segments import SEGMENTS_DIR, missing_segment, segment_refs
 from shapesort.files.torch_files import (
     CHECKPOINT_FORMAT,
@@ -32,11 +38,6 @@ from shapesort.files.torch_files import (
     atomic_save,
     safe_load,
 )
-
-CHECKPOINT_NAME = "checkpoint.pt"
-PREVIOUS_NAME = "checkpoint.prev.pt"
-MODEL_NAME = "model.pt"
-BEST_NAME = "best.pt"
 
 
 def _typed(path: Path, data: dict[str, Any], cls: type) -> Any:

@@ -317,14 +317,12 @@ class TrainConfig:
     @property
     def learner(self) -> str:
         """``algo``, with 'auto' the learner the env's actions take: sac for continuous ones."""
-        if self.algo != "auto":
-            return self.algo
-        return "sac" if self.env_settings.get("continuous") else "dqn"
+        return self.algo if self.algo != "auto" else learner_for(self.env_settings)
 
     @property
     def env_settings(self) -> dict[str, Any]:
-        """The env's keyword arguments: the id's own, under ``env_kwargs``."""
-        return {**VARIANTS[self.env], **self.env_kwargs}
+        """The env's keyword arguments (:func:`env_settings` of ``env`` and ``env_kwargs``)."""
+        return env_settings(self.env, self.env_kwargs)
 
     @property
     def sac_target_entropy(self) -> float | None:
@@ -363,20 +361,23 @@ class TrainConfig:
 #: The fields a resumed run may not change (those marked ``fixed``).
 FIXED_ON_RESUME: tuple[str, ...] = tuple(f.name for f in fields(TrainConfig) if f.metadata["fixed"])
 
+
+def env_settings(env: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The env's keyword arguments: the id's own (none for an id it does not know), under ``env_kwargs``."""
+    return {**VARIANTS.get(env, {}), **env_kwargs}
+
+
+def learner_for(settings: dict[str, Any]) -> str:
+    """The learner that an env of these keyword arguments takes: sac for continuous actions, else dqn."""
+    return "sac" if settings.get("continuous") else "dqn"
+
+
 #: Learner fields added after 0.1.0: the value a checkpoint or config file written without the
 #: field was trained with (for most, not the field's default).
 BEFORE_THE_FIELD: dict[str, Any] = dict(
-    lr_end_factor=1.0,
-    fourier=0,
-    lr_tail_factor=1.0,
-    update_every=1,
-    double=True,
-    algo="auto",
-    tau=0.005,
-    target_entropy="auto",
-    random_steps=0,
-    frame_encoder="atari",
-)
+    lr_end_factor=1.0, fourier=0, lr_tail_factor=1.0, update_every=1, double=True, algo="auto", tau=0.005,
+    target_entropy="auto", random_steps=0, frame_encoder="atari",
+)  # fmt: skip
 
 
 #: The learner fields whose 'auto' is worked out from the env: how, and the type of a value.

@@ -10,7 +10,6 @@ from __future__ import annotations
 from typing import Any
 
 from shapesort.errors import CheckpointError, ConfigError, TrainingError, one_line
-from shapesort.rules.spec import VARIANTS
 from shapesort.rules.task import task_of
 from shapesort.training.config import (
     BEFORE_THE_FIELD,
@@ -18,6 +17,8 @@ from shapesort.training.config import (
     RESOLVED,
     TrainConfig,
     auto_buffer_size,
+    env_settings,
+    learner_for,
     resolve_auto,
 )
 
@@ -32,9 +33,9 @@ def _same_learner_value(name: str, saved_cfg: dict[str, Any], config: TrainConfi
         return bool(saved == now)
     env, env_kwargs = saved_cfg.get("env", config.env), saved_cfg.get("env_kwargs", config.env_kwargs)
     try:
-        kwargs = {**VARIANTS.get(env, {}), **env_kwargs}
+        kwargs = env_settings(env, env_kwargs)
         if name == "algo":  # 'auto' is the learner that the run's env takes
-            return {saved, now} <= {"sac" if kwargs.get("continuous") else "dqn", "auto"}
+            return {saved, now} <= {learner_for(kwargs), "auto"}
         if name == "buffer_size":  # 'auto' is a number for the run's observation: a vector's or a frame's
             frames = kwargs.get("obs_type") == "pixels"
             return bool(_buffer_size(saved, frames) == _buffer_size(now, frames))

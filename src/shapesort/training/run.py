@@ -33,6 +33,7 @@ from shapesort.files.checkpoint import (
     write_checkpoint,
     write_model,
 )
+from shapesort.files.names import CONFIG_NAME
 from shapesort.files.segments import ReplaySegments
 from shapesort.registration import make_env, shapesort_env
 from shapesort.rules.task import SortTask
@@ -43,7 +44,6 @@ from shapesort.training.interrupts import checkpoint_due
 from shapesort.training.log import EpisodeRecord, RoundSummary, RunLog, first_reaching, print_to_stderr
 from shapesort.training.trial_table import ValueAccuracy, greedy_score, value_accuracy
 
-CONFIG_NAME = "config.json"
 AGENT_SETTINGS = ("lr", "loss", "eps_start", "eps_decay", "eps_min", "double", "frame_encoder")  # the agent's keywords
 
 
