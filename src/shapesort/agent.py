@@ -227,6 +227,9 @@ class DoubleDQNAgent:
         """Once per episode (paper: epsilon <- max(eps_min, epsilon * decay))."""
         self.epsilon = max(self.eps_min, self.epsilon * self.eps_decay)
 
+    def end_holds(self, row: int) -> None:
+        """Epsilon-greedy holds no action from one step to the next: nothing to end."""
+
     def sync_target(self) -> None:
         self.target_net.load_state_dict(self.policy_net.state_dict())
 

@@ -111,6 +111,19 @@ def test_the_warm_up_holds_uniform_random_actions_for_zeta_drawn_steps_then_the_
     assert np.array_equal(agent.act(obs[:4], deterministic=True), agent.act(obs[:4], deterministic=True))
 
 
+def test_end_holds_draws_the_rows_next_warm_up_action_fresh_and_leaves_the_others_held():
+    agent = SACAgent(3, 2, hidden=32, seed=2, random_steps=10_000)
+    obs = np.zeros((2, 3), dtype=np.float32)
+    agent.end_holds(0)  # before any hold: nothing to end, and nothing breaks
+    first = agent.act(obs)
+    agent.hold_left[:] = 50  # both rows mid-hold
+    agent.end_holds(1)
+    agent.end_holds(7)  # a row the batch does not have
+    second = agent.act(obs)
+    assert np.array_equal(second[0], first[0]) and not np.array_equal(second[1], first[1])
+    assert agent.hold_left.tolist()[0] == 49 and 0 <= agent.hold_left.tolist()[1] < HOLD_STEPS
+
+
 def test_a_state_dict_taken_mid_hold_resumes_the_same_warm_up(tmp_path):
     a, b = SACAgent(3, 2, hidden=32, seed=5, random_steps=1000), SACAgent(3, 2, hidden=32, seed=6, random_steps=1000)
     obs = np.zeros((2, 3), dtype=np.float32)

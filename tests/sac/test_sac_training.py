@@ -100,6 +100,19 @@ def test_a_sac_run_writes_an_actor_that_evaluates_and_logs_its_rounds(tmp_path, 
         policy.q_values(np.zeros((1, 10), dtype=np.float32))
 
 
+def test_no_warm_up_hold_crosses_the_end_of_a_trial(tmp_path, tiny):
+    """A held drop would spend the next trial's drops where its object appears: the trainer ends
+    every hold at a trial's end, so the first warm-up action of each trial is a fresh draw."""
+    train(sac(tiny, tmp_path, episodes=6, seed=3, random_steps=5_000))
+    state = read_checkpoint(tmp_path / "checkpoint.pt")
+    buffer = read_replay_buffer(tmp_path, state.buffer)
+    actions, ends = buffer.actions[: buffer.size], buffer.terminated[: buffer.size - 1] > 0
+    assert state.agent["random_acted"] == buffer.size < 5_000  # every action stored was a warm-up's
+    repeats = np.all(actions[1:] == actions[:-1], axis=1)
+    assert ends.sum() >= 10 and repeats[~ends].sum() > 20  # trials, and holds within them
+    assert not repeats[ends].any()
+
+
 @pytest.mark.parametrize("random_steps", [0, 80])  # the policy alone; a warm-up that spans the resume
 def test_an_interrupted_sac_run_resumes_exactly(tmp_path, tiny, random_steps):
     straight, split = tmp_path / "straight", tmp_path / "split"

@@ -23,9 +23,9 @@ step is part of the update).
 With ``random_steps`` > 0, the first that many sampled actions are not the policy's: each is
 uniform in the box and held for a number of steps drawn from a zeta distribution (exponent 2,
 at most ``HOLD_STEPS``), as in Dabney, Ostrovski and Barreto (2021), "Temporally-Extended
-epsilon-Greedy Exploration". An action held for several steps travels where independent noise
-only wanders, so the replay holds trips to far states before the policy acts; updates run
-from the start as usual.
+epsilon-Greedy Exploration", and cut short where the trainer calls ``end_holds`` (at the end of
+each trial). An action held for several steps travels where independent noise only wanders, so
+the replay holds trips to far states before the policy acts; updates run from the start as usual.
 """
 
 from __future__ import annotations
@@ -159,6 +159,13 @@ class SACAgent:
 
     def decay_epsilon(self) -> None:
         """No epsilon: the temperature's own update sets how much it explores."""
+
+    def end_holds(self, row: int) -> None:
+        """Let batch row ``row``'s held warm-up action run out: its next is drawn fresh. The
+        trainer calls it where that row's trial or episode ended, so a hold never crosses into
+        the next task: a held drop would otherwise spend the next trials' drops at once."""
+        if row < self.hold_left.shape[0]:
+            self.hold_left[row] = 0
 
     def sync_target(self) -> None:
         """No hard sync: every update moves the target critics by ``tau``."""

@@ -102,16 +102,10 @@ class TrainingRun:
         torch.manual_seed(config.seed)
         buffer_seed, explore_seed = np.random.SeedSequence(config.seed).generate_state(2)
         # Only the first env draws when watching: one window, whatever --num-envs is.
-        render_mode = None if config.render == "none" else "human"
+        watch = None if config.render == "none" else "human"
+        kwargs = {"max_trials": config.trials, "disable_env_checker": True, **config.env_kwargs}
         self.envs = [
-            make_env(
-                config.env,
-                max_trials=config.trials,
-                render_mode=render_mode if i == 0 else None,
-                disable_env_checker=True,
-                **config.env_kwargs,
-            )
-            for i in range(config.num_envs)
+            make_env(config.env, render_mode=watch if i == 0 else None, **kwargs) for i in range(config.num_envs)
         ]
         # a vector for the MLP, a frame for the CNN; a discrete action is an int, a continuous one a vector
         spaces = (self.envs[0].observation_space, self.envs[0].action_space)
@@ -298,9 +292,11 @@ class TrainingRun:
         losses: list[float] = []
         while active:
             actions = [agent.act(obs[0])] if n == 1 else agent.act_batch(np.stack([obs[i] for i in active]))
-            for i, action in zip(list(active), actions):
+            for row, (i, action) in enumerate(zip(list(active), actions)):
                 action = int(action) if self.discrete else action
                 next_obs, reward, terminated, truncated, info = envs[i].step(action)
+                if info["trial_end"] or truncated:  # the next trial's exploration starts afresh
+                    agent.end_holds(row)
                 ep_return[i] += float(reward)
                 ep_steps[i] += 1
                 self.env_steps += 1
