@@ -1,6 +1,7 @@
 """How well the Q-network can hold the answer: fit it to the exact optimal Q-values, supervised.
 
-    python benchmarks/fit_bound.py [--steps 40000] [--widths 256,512] [--fourier 0,4] [--save FILE] [--from-json FILE]
+    python benchmarks/fit_bound.py [--steps 40000] [--widths 256,512] [--fourier 0,4] [--variants A,B] [--gamma G]
+                                   [--save FILE] [--from-json FILE]
 
 A DQN learns Q from its own bootstrapped targets, from the transitions its exploration finds. This
 removes both: the targets are the exact discounted optimum (``shapesort.rules.discounting``, at each
@@ -10,6 +11,12 @@ cannot reach within a number of updates, the DQN cannot either with as many. The
 the fitted network is scored by the exact trial table: the share of objects it sorts perfectly,
 the share of its trials that loop, and its expected return over the best. ``--fourier`` fits
 with the raw inputs (0) and with Fourier features of the stage and x (the default's 4).
+
+On the queue (``--variants ShapeSortQueue-v0``) the targets are the same trial values (with the
+trial cut, the default, a trial's value does not depend on the objects queued behind it), and
+every sampled state shows a random queue, as many slots filled as at a random trial of five.
+Its greedy policy is scored by playing each object's trial by the rules from every grid point
+x, with 4 random queues each: in a queue a trial starts where the last object was dropped.
 """
 
 from __future__ import annotations
@@ -27,23 +34,70 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
 from shapesort.dqn.networks import QNetwork  # noqa: E402
 from shapesort.rules.discounting import sorting_gamma, trial_q_values  # noqa: E402
-from shapesort.rules.spec import MOVE_PX, VARIANTS, WIDTH  # noqa: E402
+from shapesort.rules.spec import DEFAULT_TRIALS, DROP, LEFT, MOVE_PX, VARIANTS, WIDTH  # noqa: E402
 from shapesort.rules.task import task_of  # noqa: E402
 from shapesort.training.trial_table import greedy_trial_table  # noqa: E402
 
 NAMES = ["ShapeSort-v0", "ShapeSortSize-v0", "ShapeSortTexture-v0"]
+#: Random queues per (object, start) when a queue's greedy policy is scored.
+QUEUES_PER_START = 4
 
 
-def fit(name: str, width: int, steps: int, fourier: int = 0, checks: int = 4) -> dict:
+def random_queues(task, rows: int, rng: np.random.Generator) -> np.ndarray:
+    """``(rows, queue * block)``: the queue part of ``rows`` observations at random trials of an
+    episode of DEFAULT_TRIALS: at trial t, ``min(queue, DEFAULT_TRIALS - 1 - t)`` slots are filled."""
+    trial = rng.integers(DEFAULT_TRIALS, size=rows)
+    filled = np.minimum(task.queue, DEFAULT_TRIALS - 1 - trial)
+    objects = rng.integers(task.n_objects, size=(rows, task.queue))
+    out = task.one_hots[objects]  # (rows, queue, block)
+    out[np.arange(task.queue)[None, :] >= filled[:, None]] = 0.0
+    return out.reshape(rows, -1)
+
+
+def queue_trials(policy, task, rng: np.random.Generator) -> dict[str, float]:
+    """Every object's trial from every grid point, with random queues, played greedily by the
+    rules: the share sorted right at every stage, and the share that loop (a stage that takes more
+    moves than the grid has points has come back to a point it left)."""
+    grid = WIDTH // MOVE_PX + 1
+    obj = np.repeat(np.arange(task.n_objects), grid * QUEUES_PER_START)
+    at = np.tile(np.repeat(np.arange(grid), QUEUES_PER_START), task.n_objects)
+    queue = random_queues(task, len(obj), rng)
+    values = np.array(task.objects())[obj]
+    stage = np.zeros(len(obj), dtype=np.int64)
+    moves = np.zeros(len(obj), dtype=np.int64)
+    right, done = np.ones(len(obj), dtype=bool), np.zeros(len(obj), dtype=bool)
+    while not done.all():
+        live = np.flatnonzero(~done)
+        obs = task.stage_rows[stage[live], obj[live]].copy()
+        obs[:, task.x_index] = at[live] * MOVE_PX / WIDTH
+        obs[:, task.x_index + 1 :] = queue[live]
+        actions = np.asarray(policy(obs))
+        drop = actions == DROP
+        at[live[~drop]] = np.clip(at[live[~drop]] + np.where(actions[~drop] == LEFT, -1, 1), 0, grid - 1)
+        moves[live[~drop]] += 1
+        dropped = live[drop]
+        right[dropped] &= task.grid_bins[at[dropped]] == values[dropped, stage[dropped]]
+        stage[dropped] += 1
+        moves[dropped] = 0
+        done[dropped[(stage[dropped] == task.stages) | ~right[dropped]]] = True
+        done[live[moves[live] > grid]] = True
+    loops = (stage < task.stages) & right
+    return {"perfect": float((right & ~loops).mean()), "loops": float(loops.mean())}
+
+
+def fit(name: str, width: int, steps: int, fourier: int = 0, checks: int = 4, gamma: float | None = None) -> dict:
     torch.manual_seed(0)
     env_id = f"shapesort/{name}"
     task = task_of(env_id, {})
-    gamma = sorting_gamma(task)
+    gamma = sorting_gamma(task) if gamma is None else gamma
     q = trial_q_values(task, gamma)  # (stages, objects, 41, 3)
     grid = q.shape[2]
     states = np.repeat(task.stage_rows[:, :, None, :], grid, axis=2).copy()
     states[..., task.x_index] = np.arange(grid) * MOVE_PX / WIDTH
     x = torch.tensor(states.reshape(-1, task.obs_dim))
+    rng = np.random.default_rng(0)
+    if task.queue:  # the argmax is checked with a random queue at every state
+        x[:, task.x_index + 1 :] = torch.from_numpy(random_queues(task, len(x), rng))
     y = torch.tensor(q.reshape(-1, 3), dtype=torch.float32)
     net = QNetwork(task.obs_dim, 3, hidden=width, fourier=fourier, fourier_inputs=task.scalar_inputs)
     opt = torch.optim.Adam(net.parameters(), lr=2e-3)
@@ -56,13 +110,16 @@ def fit(name: str, width: int, steps: int, fourier: int = 0, checks: int = 4) ->
     rows, start = [], time.perf_counter()
     for step in range(1, steps + 1):
         batch = torch.randint(len(x), (64,))
-        loss = ((net(x[batch]) - y[batch]) ** 2).mean()
+        inputs = x[batch]
+        if task.queue:  # x[batch] is a copy
+            inputs[:, task.x_index + 1 :] = torch.from_numpy(random_queues(task, 64, rng))
+        loss = ((net(inputs) - y[batch]) ** 2).mean()
         opt.zero_grad()
         loss.backward()
         opt.step()
         sched.step()
         if step % (steps // checks) == 0:
-            table = greedy_trial_table(policy, VARIANTS[env_id])
+            score = _score(policy, task, env_id, rng)
             with torch.no_grad():
                 agree = float((net(x).argmax(1) == y.argmax(1)).float().mean())
             rows.append(
@@ -73,14 +130,30 @@ def fit(name: str, width: int, steps: int, fourier: int = 0, checks: int = 4) ->
                     "gamma": gamma,
                     "updates": step,
                     "argmax_agreement": agree,
-                    "perfect": float((table.returns == table.trial_best).mean()),
-                    "loops": float(table.unfinished.mean()),
-                    "return_share": table.expected_return() / task.best_return(),
+                    **score,
                     "seconds": time.perf_counter() - start,
                 }
             )
             print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
     return {"rows": rows}
+
+
+def _score(policy, task, env_id: str, rng: np.random.Generator) -> dict[str, float]:
+    """The fitted greedy policy's share of objects sorted perfectly, of trials that loop, and
+    its expected return over the best (a queue: the share of trials sorted right)."""
+    if task.queue:
+        trials = queue_trials(policy, task, rng)
+        return {**trials, "return_share": None}  # a trial here stops at its first wrong drop
+    table = greedy_trial_table(policy, VARIANTS[env_id])
+    return {
+        "perfect": float((table.returns == table.trial_best).mean()),
+        "loops": float(table.unfinished.mean()),
+        "return_share": table.expected_return() / task.best_return(),
+    }
+
+
+def _share(share: float | None) -> str:
+    return "-" if share is None else f"{share:.2f}"
 
 
 def _inputs(fourier: int) -> str:
@@ -93,6 +166,9 @@ def main() -> None:
     p.add_argument("--widths", default="256,512")
     p.add_argument("--variants", default=",".join(NAMES))
     p.add_argument("--fourier", default="0,4", help="Fourier frequencies of the scalars to fit with (0: raw inputs)")
+    p.add_argument(
+        "--gamma", type=float, default=None, help="fit at this discount (default: each variant's --gamma auto)"
+    )
     p.add_argument("--save", type=Path)
     p.add_argument("--from-json", type=Path)
     args = p.parse_args()
@@ -106,7 +182,7 @@ def main() -> None:
                 for width in (int(w) for w in args.widths.split(",")):
                     if (name == "ShapeSort-v0" or fourier) and width != 256:
                         continue  # v0 is the control, and the features are tried at the default's width
-                    rows += fit(name, width, args.steps, fourier)["rows"]
+                    rows += fit(name, width, args.steps, fourier, gamma=args.gamma)["rows"]
         if args.save:
             args.save.write_text(json.dumps(rows, indent=1) + "\n")
     print("| variant | gamma | inputs | hidden width | updates | argmax agrees with Q* | objects sorted perfectly "
@@ -116,7 +192,7 @@ def main() -> None:
         print(
             f"| {r['variant']} | {r['gamma']} | {_inputs(r.get('fourier', 0))} | {r['width']} | {r['updates']:,} "
             f"| {r['argmax_agreement']:.3f} "
-            f"| {r['perfect']:.3f} | {r['loops']:.3f} | {r['return_share']:.2f} |"
+            f"| {r['perfect']:.3f} | {r['loops']:.3f} | {_share(r['return_share'])} |"
         )
 
 
