@@ -25,6 +25,7 @@ from _runs import print_table, run_training, save_rows, seed_list  # noqa: E402 
 ROOT = Path(__file__).resolve().parents[1]
 RUNS = ROOT / "runs" / "ladder"
 VARIANTS = ("ShapeSort-v0", "ShapeSort6-v0", "ShapeSortSize-v0", "ShapeSortQueue-v0", "ShapeSortTexture-v0")
+QUEUE = "ShapeSortQueue-v0"
 #: How the raw-input rows ran: 0.1.0's network inputs, and the paper's 50k buffer.
 RAW = {"fourier": 0, "buffer_size": 50_000}
 #: How Texture's older rows ran: before ``--fourier auto`` gave a four-stage task 8 frequencies,
@@ -78,6 +79,12 @@ ARMS = [
     *((v, name, {**EVERY_STEP, **x}) for v, name, x in _AT_EVERY_STEP),
     # the default's CNN before the patch encoder: the pixel learner's steps-to-solve baseline
     (PIXELS, "atari-encoder", {"frame_encoder": "atari"}),
+    # probes of what holds the queue back: its objects start where the last was dropped, so the
+    # trial cut's reason does not hold there; and from a far start the right sort is worth little
+    # at 0.9 (shape 0 then color 3 from x = 640: 0.9**23 * 10 + 0.9**45 * 20 = 1.06, against 0 for
+    # never dropping and -1 for a wrong drop at once), more at 0.95 and 0.97
+    (QUEUE, "no-trial-cut", {"trial_end_terminal": False}),
+    *((QUEUE, f"gamma-{g:g}", {"gamma": g}) for g in (0.95, 0.97)),
 ]
 #: Continuous actions: the in-package SAC, with the paper's target entropy (auto: -2) and two
 #: higher ones, which keep it exploring longer; the issue's budget for it is 300k env steps.
