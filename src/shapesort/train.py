@@ -52,6 +52,7 @@ class TrainResult:
     max_env_steps: int | None = None
     stop_target: float | None = None  # the greedy return that stops it (None: it trains all episodes)
     shortest_steps_per_trial: float = 0.0  # its task's (14.375 in v0)
+    stop_steps_ratio: float | None = None  # the stop's bound on steps per trial over the shortest (None: none)
 
     @property
     def finished(self) -> bool:
@@ -125,6 +126,7 @@ def train(
         max_env_steps=run.config.max_env_steps,
         stop_target=run.config.stop_target,
         shortest_steps_per_trial=run.task.optimal_steps_per_trial(),
+        stop_steps_ratio=run.steps_ratio_limit,
     )
 
 

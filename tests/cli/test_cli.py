@@ -180,7 +180,17 @@ def test_a_run_that_ends_before_its_stop_says_so_last_with_the_flag_that_goes_on
     assert train_cli.main(["--episodes", "2", "--checkpoint-dir", str(tmp_path), "--learning-starts", "10"]) == 0
     last = capsys.readouterr().out.splitlines()[-1]
     assert last.startswith("not solved: ") and "episode budget (2)" in last
+    assert "a greedy return of 150 with paths within 1.05x the shortest" in last
     assert last.endswith(f"shapesort-train --episodes 4 --checkpoint-dir {tmp_path}")
+
+
+def test_a_queue_run_that_ends_before_its_stop_names_the_return_alone(tmp_path, capsys):
+    """A queue's stop asks the greedy return alone: its trials start where the last object was
+    dropped, so no shortest path is fixed."""
+    folder = ["--checkpoint-dir", str(tmp_path), "--learning-starts", "10"]
+    assert train_cli.main(["--env", "shapesort/ShapeSortQueue-v0", "--episodes", "2", *folder]) == 0
+    last = capsys.readouterr().out.splitlines()[-1]
+    assert last.startswith("not solved: the stop is a greedy return of 150, and this run ended")
 
 
 def test_train_json_is_one_object_and_nothing_else_on_stdout(tmp_path, tiny_flags, capfd):

@@ -173,7 +173,9 @@ def _not_solved(result: Any, folder: Path) -> str:
         budget, more = f"--max-env-steps {result.max_env_steps}", f"--max-env-steps {2 * result.env_steps}"
     else:
         budget, more = f"episode budget ({result.episode_budget})", f"--episodes {2 * result.episode_budget}"
-    return (f"not solved: the stop is a greedy return of {result.stop_target:g} with short paths, and this "
+    ratio = result.stop_steps_ratio
+    paths = "" if ratio is None else f" with paths within {ratio:g}x the shortest"
+    return (f"not solved: the stop is a greedy return of {result.stop_target:g}{paths}, and this "
             f"run ended at its {budget}; go on with {PROG} {more} --checkpoint-dir {folder}")  # fmt: skip
 
 

@@ -251,12 +251,17 @@ class TrainingRun:
         """Training seconds so far, over this call and the ones before it."""
         return self.elapsed_before + time.perf_counter() - self.start_time
 
+    @property
+    def steps_ratio_limit(self) -> float | None:
+        """The stop's bound on the greedy steps per trial over the shortest; None with a queue."""
+        return None if self.task.queue else self.config.stop_at_steps_ratio
+
     # ------------------------------------------------------------------ the loop
     def stop_reason(self) -> str | None:
         """Why the run should stop now, or None to play another round."""
         solved = self.solved_episode is not None and self._greedy_on_the_task()
         if self.target is not None and solved and self.greedy_return >= self.target:
-            limit = None if self.task.queue else self.config.stop_at_steps_ratio
+            limit = self.steps_ratio_limit
             if limit is None or self.greedy_steps <= limit * self.task.optimal_steps_per_trial():
                 return "target"
         if self.episode >= self.config.episode_budget:
