@@ -1,0 +1,178 @@
+"""Stable-Baselines3's actor-critics run to convergence, over seeds, scored by shapesort's evaluator.
+
+    python benchmarks/sb3_baselines.py [--seeds 0,1,2,3,4] [--arms NAME ...] [--scale X] [--save FILE]
+                                       [--from-json FILE]
+
+The seed paper's third Future Work item, as baselines beside the in-package learners (the
+ladder's rows): SB3's PPO on ShapeSort-v0 and ShapeSortSize-v0 for 1M env steps each, and SB3's
+SAC on ShapeSortContinuous-v0 for 300k, the in-package SAC's budget. Not hand-written: these are
+SB3's own algorithms, with values that suit the task.
+
+- PPO takes rl-zoo3's layout for small discrete tasks: 8 envs (``make_vec_env``) of 256 steps a
+  rollout, minibatches of 256, 10 epochs, SB3's 64x64 networks and one torch thread
+  (benchmarks/ppo_speed.py measured each of these against the setting of actor_critic.py), with
+  an entropy bonus of 0.01 and the task's ``--gamma auto`` (0.9 on v0, 0.95 on Size: SB3's 0.99
+  lets move loops outvalue drops, as in the paper's runs).
+- SAC takes SB3's defaults but the discount (0.9, v0's) and the same 20,000 env steps of uniform
+  random actions before it learns as the in-package SAC (``learning_starts``; SB3 holds none).
+
+Every ``--eval-every`` env steps, 20 greedy (deterministic) episodes give the curve; the final
+policy plays 100 held-out episodes through ``shapesort.evaluate``. The table gives, per arm, the
+seeds whose final policy sorts every held-out object right, the IQM of the final held-out return
+over seeds with a 95% bootstrap interval, and the IQM env steps at which the curve first reached
+the best return. Each seed's row is saved as it ends (``--save``), and the seeds already saved are
+not run again. Needs ``pip install -e ".[sb3]"``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+from _runs import print_sgemm, print_table, save_rows, seed_list  # noqa: E402  (run as a script folder)
+
+#: name -> (env id, SB3 algorithm, env steps, env steps between curve points)
+ARMS = {
+    "PPO on v0": ("shapesort/ShapeSort-v0", "PPO", 1_000_000, 50_000),
+    "PPO on Size": ("shapesort/ShapeSortSize-v0", "PPO", 1_000_000, 50_000),
+    "SAC on Continuous": ("shapesort/ShapeSortContinuous-v0", "SAC", 300_000, 20_000),
+}
+PPO_ENVS = 8
+PPO_VALUES = {"n_steps": 256, "batch_size": 256, "n_epochs": 10, "ent_coef": 0.01}
+SAC_RANDOM_STEPS = 20_000
+CURVE_EPISODES, HELDOUT_EPISODES = 20, 100
+CURVE_SEED = 1_000_003  # the curve's episodes: others than the held-out evaluation's
+
+
+def sb3_model(algorithm: str, env_id: str, seed: int):
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.env_util import make_vec_env
+
+    import shapesort
+    from shapesort.rules.discounting import sorting_gamma
+    from shapesort.rules.task import task_of
+
+    gamma = sorting_gamma(task_of(env_id))
+    if algorithm == "PPO":
+        envs = make_vec_env(env_id, n_envs=PPO_ENVS, seed=seed)
+        return PPO("MlpPolicy", envs, gamma=gamma, seed=seed, device="cpu", verbose=0, **PPO_VALUES)
+    env = shapesort.make_env(env_id)
+    return SAC("MlpPolicy", env, gamma=gamma, learning_starts=SAC_RANDOM_STEPS, seed=seed, device="cpu", verbose=0)
+
+
+def deterministic(model):
+    """An SB3 model as the evaluator's policy: a batch of observations -> a batch of actions."""
+
+    def policy(obs: np.ndarray) -> np.ndarray:
+        actions = np.asarray(model.predict(obs, deterministic=True)[0])
+        return actions if actions.ndim == 2 else actions.reshape(len(obs))  # (B, 2) for SAC, (B,) for PPO
+
+    return policy
+
+
+def measure(arm: str, seed: int, scale: float) -> dict:
+    import torch
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from shapesort.evaluate import evaluate
+
+    env_id, algorithm, steps, every = ARMS[arm]
+    steps, every = int(steps * scale), max(int(every * scale), 1)
+    torch.set_num_threads(1)
+    model = sb3_model(algorithm, env_id, seed)
+    curve: list[list[float]] = []
+    scoring = {"seconds": 0.0}
+
+    class Curve(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= (len(curve) + 1) * every:
+                start = time.perf_counter()
+                score = evaluate(deterministic(self.model), env_id=env_id, episodes=CURVE_EPISODES, seed=CURVE_SEED)
+                curve.append([self.num_timesteps, score.mean_return])
+                scoring["seconds"] += time.perf_counter() - start
+            return True
+
+    start = time.perf_counter()
+    model.learn(total_timesteps=steps, callback=Curve())
+    seconds = time.perf_counter() - start - scoring["seconds"]
+    final = evaluate(deterministic(model), env_id=env_id, episodes=HELDOUT_EPISODES)
+    reached = next((s for s, r in curve if r >= final.best_return), None)
+    return {
+        "arm": arm,
+        "env": env_id,
+        "algorithm": algorithm,
+        "seed": seed,
+        "env_steps": int(model.num_timesteps),
+        "train_seconds": seconds,
+        "curve": curve,
+        "first_best_env_steps": reached,
+        "mean_return": final.mean_return,
+        "best_return": final.best_return,
+        "all_correct_rate": final.all_correct_rate,
+        "steps_per_trial": final.mean_steps_per_trial,
+        "truncated_episodes": final.truncated_episodes,
+    }
+
+
+def table(rows: list[dict]) -> list[list]:
+    from shapesort.sweep.summary import iqm, iqm_interval
+
+    out = []
+    for arm in ARMS:
+        runs = [r for r in rows if r["arm"] == arm]
+        if not runs:
+            continue
+        finals = [r["mean_return"] for r in runs]
+        low, high = iqm_interval(finals)
+        reached = [r["first_best_env_steps"] for r in runs if r["first_best_env_steps"] is not None]
+        out.append(
+            [
+                arm,
+                len(runs),
+                f"{runs[0]['env_steps']:,}",
+                f"{sum(r['all_correct_rate'] == 1.0 for r in runs)}/{len(runs)}",
+                f"{iqm(finals):.1f} [{low:.1f}, {high:.1f}] of {runs[0]['best_return']:g}",
+                f"{np.median([r['all_correct_rate'] for r in runs]):.2f}",
+                f"{iqm(reached):,.0f} ({len(reached)} seeds)" if reached else "-",
+                f"{np.median([r['train_seconds'] for r in runs]):.0f}",
+            ]
+        )
+    return out
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--seeds", type=seed_list, default=[0, 1, 2, 3, 4], metavar="LIST")
+    p.add_argument("--arms", nargs="+", default=list(ARMS), choices=list(ARMS), metavar="NAME")
+    p.add_argument("--scale", type=float, default=1.0, help="multiply every arm's env steps (a quick look)")
+    p.add_argument("--save", type=Path, default=None, metavar="FILE", help="also save the rows as JSON to FILE")
+    p.add_argument("--from-json", type=Path, default=None, help="table the rows of an earlier --save instead")
+    args = p.parse_args()
+    if args.from_json:
+        rows = json.loads(args.from_json.read_text())
+    else:
+        print_sgemm()
+        rows = json.loads(args.save.read_text()) if args.save is not None and args.save.exists() else []
+        for arm in args.arms:
+            for seed in args.seeds:
+                if any((r["arm"], r["seed"]) == (arm, seed) for r in rows):
+                    continue
+                row = measure(arm, seed, args.scale)
+                rows.append(row)
+                save_rows(args.save, rows)
+                print(
+                    f"{arm:18} seed {seed}: {row['env_steps']:,} env steps, {row['train_seconds']:.0f} s, held-out "
+                    f"return {row['mean_return']:.1f} of {row['best_return']:g}, "
+                    f"all-correct {row['all_correct_rate']:.2f}",
+                    flush=True,
+                )
+    headers = ["arm", "seeds", "env steps", "seeds sorting all right", "IQM final held-out return [95%]",
+               "median all-correct rate", "IQM env steps to the best", "median train s"]  # fmt: skip
+    print_table(headers, table(rows))
+
+
+if __name__ == "__main__":
+    main()
