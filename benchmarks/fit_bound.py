@@ -70,7 +70,7 @@ def queue_trials(policy, task, rng: np.random.Generator) -> dict[str, float]:
         live = np.flatnonzero(~done)
         obs = task.stage_rows[stage[live], obj[live]].copy()
         obs[:, task.x_index] = at[live] * MOVE_PX / WIDTH
-        obs[:, task.x_index + 1 :] = queue[live]
+        obs[:, task.queue_slice] = queue[live]
         actions = np.asarray(policy(obs))
         drop = actions == DROP
         at[live[~drop]] = np.clip(at[live[~drop]] + np.where(actions[~drop] == LEFT, -1, 1), 0, grid - 1)
@@ -97,7 +97,7 @@ def fit(name: str, width: int, steps: int, fourier: int = 0, checks: int = 4, ga
     x = torch.tensor(states.reshape(-1, task.obs_dim))
     rng = np.random.default_rng(0)
     if task.queue:  # the argmax is checked with a random queue at every state
-        x[:, task.x_index + 1 :] = torch.from_numpy(random_queues(task, len(x), rng))
+        x[:, task.queue_slice] = torch.from_numpy(random_queues(task, len(x), rng))
     y = torch.tensor(q.reshape(-1, 3), dtype=torch.float32)
     net = QNetwork(task.obs_dim, 3, hidden=width, fourier=fourier, fourier_inputs=task.scalar_inputs)
     opt = torch.optim.Adam(net.parameters(), lr=2e-3)
@@ -112,7 +112,7 @@ def fit(name: str, width: int, steps: int, fourier: int = 0, checks: int = 4, ga
         batch = torch.randint(len(x), (64,))
         inputs = x[batch]
         if task.queue:  # x[batch] is a copy
-            inputs[:, task.x_index + 1 :] = torch.from_numpy(random_queues(task, 64, rng))
+            inputs[:, task.queue_slice] = torch.from_numpy(random_queues(task, 64, rng))
         loss = ((net(inputs) - y[batch]) ** 2).mean()
         opt.zero_grad()
         loss.backward()

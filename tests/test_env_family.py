@@ -26,7 +26,7 @@ LADDER = {
     "shapesort/ShapeSortSize-v0": ((14,), 3, 200.0),
     "shapesort/ShapeSortTexture-v0": ((18,), 4, 250.0),
     "shapesort/ShapeSort6-v0": ((14,), 2, 150.0),
-    "shapesort/ShapeSortQueue-v0": ((26,), 2, 150.0),
+    "shapesort/ShapeSortQueue-v0": ((27,), 2, 150.0),
     "shapesort/ShapeSortContinuous-v0": ((10,), 2, 150.0),
     "shapesort/ShapeSortPixels-v0": ((64, 64, 3), 2, 150.0),
 }
@@ -177,6 +177,30 @@ def test_a_wrong_drop_at_any_stage_forfeits_the_bonus():
     assert [env.step(2)[1], env.step(2)[1], env.step(2)[1]] == [10, 10, -10]
 
 
+def test_a_queue_shows_whether_the_trials_drops_were_all_right_and_the_native_vector_env_agrees():
+    """A wrong first drop closes the trial's bonus: the queue's last input reads 0 until the trial
+    ends, and 1 again for the next object. Without it, the state after the wrong drop looked like
+    the one reached by a right drop, which is worth the bonus more."""
+    from shapesort.vector import ShapeSortVectorEnv
+
+    env = shapesort.ShapeSortEnv(queue=2, max_trials=3)
+    vec = ShapeSortVectorEnv(1, queue=2, max_trials=3)
+    obs, _ = env.reset(seed=5, options={"shape": "cross"})  # bin 3
+    vec_obs, _ = vec.reset(seed=5, options={"shape": "cross"})
+    assert obs[-1] == 1.0 and env.task.trial_right_index == 26 and np.array_equal(vec_obs[0], obs)
+    flags = []
+    for action in (0, 0, 0, 0, 0, 0, 2, 2, 2, 2):  # a wrong shape drop at x = 280 (bin 1), then drops
+        obs, reward, terminated, *_ = env.step(action)
+        vec_obs, *_ = vec.step(np.array([action]))
+        assert np.array_equal(vec_obs[0], obs)
+        flags.append(float(obs[-1]))
+        if terminated:
+            break
+    assert flags[:6] == [1.0] * 6 and flags[6] == 0.0  # stage 1, after the wrong drop
+    assert flags[7] == 1.0  # the trial ended: the next object starts with its bonus open
+    assert shapesort.ShapeSortEnv().observation_space.shape == (10,)  # no queue: v0's layout
+
+
 def test_six_bins_split_the_belt_in_six():
     env = shapesort.ShapeSortEnv(n_bins=6)
     obs, info = env.reset(seed=1, options={"shape": "ring", "color": "orange"})
@@ -188,7 +212,7 @@ def test_a_queue_shows_the_next_objects_and_starts_each_where_the_last_was_dropp
     env = shapesort.ShapeSortEnv(queue=2, max_trials=3)
     obs, _ = env.reset(seed=4)
     coming = [list(v) for v in env.upcoming]
-    assert len(coming) == 2 and obs.shape == (26,)
+    assert len(coming) == 2 and obs.shape == (27,)
     for slot, values in enumerate(coming):
         block = obs[10 + 8 * slot : 18 + 8 * slot]
         assert list(block.reshape(2, 4).argmax(axis=1)) == values and block.sum() == 2

@@ -163,6 +163,8 @@ def _observation(env: Any, notes: dict[str, str], entry: dict[str, Any]) -> list
     for slot in range(task.queue):
         start = task.x_index + 1 + slot * task.block
         rows.append((f"{start}-{start + task.block - 1}", f"queued object {slot + 1}: the one-hots above", "{0, 1}"))
+    if task.trial_right_index is not None:
+        rows.append((str(task.trial_right_index), "1 while every drop of the trial so far was right", "{0, 1}"))
     lines += _markdown_table(("Index", "Observation", "Values"), rows)
     if task.queue:
         lines += ["A queue slot past the episode's last trial is all zeros.", ""]

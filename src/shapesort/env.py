@@ -117,7 +117,7 @@ class ShapeSortEnv(gym.Env):
     | ShapeSortSize-v0        | attributes=shape,color,size | 3     | Box (14,)           | 200         |
     | ShapeSortTexture-v0     | ... + texture              | 4      | Box (18,)           | 250         |
     | ShapeSort6-v0           | n_bins=6                   | 2      | Box (14,)           | 150         |
-    | ShapeSortQueue-v0       | queue=2                    | 2      | Box (26,)           | 150         |
+    | ShapeSortQueue-v0       | queue=2                    | 2      | Box (27,)           | 150         |
     | ShapeSortContinuous-v0  | continuous=True            | 2      | Box (10,)           | 150         |
     | ShapeSortPixels-v0      | obs_type="pixels"          | 2      | Box (64, 64, 3) uint8 | 150       |
 
@@ -130,6 +130,7 @@ class ShapeSortEnv(gym.Env):
       | 1 .. S n                      | one-hot of each attribute, in stage order      |
       | S n + 1                       | x / 800                                        |
       | S n + 2 .. S n (1 + q) + 1    | one-hot of each queued object, next first      |
+      | S n (1 + q) + 2, with a queue | 1 while the trial's drops were all right, or 0 |
 
       Sizes: small, medium, large, huge. Textures: solid, striped, dotted,
       checkered. With ``n_bins=6`` shapes add diamond and ring, colors purple and orange, and
@@ -142,12 +143,14 @@ class ShapeSortEnv(gym.Env):
     - **Starting state** (queue): the observation also shows the next ``queue`` objects, and
       each object starts where the previous one was dropped, so where inside a bin the agent
       drops matters for the next object. Elsewhere every object starts at ``x = 400``.
+    - **Hidden without a queue**: whether the trial's bonus is still open, so a state after a
+      wrong drop looks like one reached by right drops. A queued object starts anywhere, and a
+      wrong first drop there would borrow the bonus of the states it lands in: a queue shows it.
     - **Curriculum**: ``level`` (1 to S, default S) sorts only the first ``level`` attributes;
       ``reset(options={"level": k})`` changes it, and it holds until changed. The observation
       keeps the full layout at every level; ``best_return`` follows the level.
     - **Episode end**: termination after the last drop of trial ``max_trials`` (the drop of stage
-      ``level``); truncation by ``gym.make``'s ``TimeLimit`` of ``50 S`` steps a trial, at every
-      level.
+      ``level``); truncation by ``gym.make``'s ``TimeLimit`` of ``50 S`` steps a trial, at every level.
     - **Info**: per attribute ``a``: ``a`` (the value's name), ``a_correct``, ``sorted_a``. The
       count of fully right trials is ``both_correct`` with two stages, ``all_correct`` else.
 
@@ -342,7 +345,8 @@ class ShapeSortEnv(gym.Env):
         obs = self._rows[self.stage, self.object].copy()
         obs[self._x_index] = self.x / WIDTH
         if self.task.queue:
-            obs[self._x_index + 1 :] = self._queue_obs
+            obs[self.task.queue_slice] = self._queue_obs
+            obs[-1] = float(self.trial_right)
         return obs
 
     def _info(

@@ -106,8 +106,20 @@ class SortTask:
         return (0, self.x_index)
 
     @property
+    def queue_slice(self) -> slice:
+        """Where the queued objects' one-hots sit in the observation (empty without a queue)."""
+        start = self.x_index + 1
+        return slice(start, start + self.block * self.queue)
+
+    @property
+    def trial_right_index(self) -> int | None:
+        """With a queue, the observation's last input: 1 while every drop of the trial so far was
+        right (its bonus still open), else 0. None without a queue, whose layout is v0's."""
+        return self.x_index + 1 + self.block * self.queue if self.queue else None
+
+    @property
     def obs_dim(self) -> int:
-        return 2 + self.block * (1 + self.queue)
+        return 2 + self.block * (1 + self.queue) + (1 if self.queue else 0)
 
     @property
     def success_key(self) -> str:
@@ -213,6 +225,8 @@ class SortTask:
         for stage in range(self.stages):
             rows[stage, :, 0] = stage / (self.stages - 1) if self.stages > 1 else 0.0
             rows[stage, :, 1 : 1 + self.block] = self.one_hots
+        if self.trial_right_index is not None:  # a trial starts with every drop still right
+            rows[:, :, self.trial_right_index] = 1.0
         return rows
 
     def queue_one_hots(self, upcoming: Sequence[Sequence[int]]) -> np.ndarray:

@@ -292,6 +292,8 @@ def observation_layout(env: gym.Env) -> str:
     for slot in range(task.queue):
         start = task.x_index + 1 + slot * task.block
         parts.append(f"[{start}:{start + task.block}] queued object {slot + 1}'s one-hots (zeros past the last trial)")
+    if task.trial_right_index is not None:
+        parts.append(f"[{task.trial_right_index}] 1 while every drop of the trial so far was right, else 0")
     return "; ".join(parts)
 
 

@@ -308,7 +308,7 @@ class ShapeSortVectorEnv(VectorEnv):
     # ------------------------------------------------------------------ what the envs show
     def _observe(self) -> np.ndarray:
         queued = self.queued if self.task.queue else None
-        return self._frames.observe(self.stage, self.obj, self.x, queued)
+        return self._frames.observe(self.stage, self.obj, self.x, queued, self.trial_right)
 
     def _infos(self, mask: np.ndarray, drops: dict[str, np.ndarray]) -> dict[str, Any]:
         """The single env's info of each env in ``mask``, as arrays with ``_key`` masks (zeros, or

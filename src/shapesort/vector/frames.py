@@ -20,11 +20,14 @@ class VectorObservations:
         # a queue slot past the episode's end is zeros: one-hots of "object -1" are a row of zeros
         self.slots = np.concatenate([task.one_hots, np.zeros((1, task.block), dtype=np.float32)])
 
-    def observe(self, stage: np.ndarray, obj: np.ndarray, x: np.ndarray, queued: np.ndarray | None) -> np.ndarray:
+    def observe(
+        self, stage: np.ndarray, obj: np.ndarray, x: np.ndarray, queued: np.ndarray | None, trial_right: np.ndarray
+    ) -> np.ndarray:
         obs = self.rows.take(stage * self.task.n_objects + obj, axis=0)  # fresh; take beats fancy indexing
         obs[:, self.task.x_index] = x / WIDTH
         if queued is not None:  # (N, queue) object indices, -1 past the end
-            obs[:, self.task.x_index + 1 :] = self.slots[queued].reshape(len(obs), -1)
+            obs[:, self.task.queue_slice] = self.slots[queued].reshape(len(obs), -1)
+            obs[:, -1] = trial_right
         return obs
 
 
@@ -58,8 +61,9 @@ class PixelObservations:
         return self.painter.radius + np.round(x.astype(np.float64) / WIDTH * self.scale).astype(np.int64)
 
     def observe(
-        self, stage: np.ndarray, obj: np.ndarray, x: np.ndarray, queued: np.ndarray | None = None
+        self, stage: np.ndarray, obj: np.ndarray, x: np.ndarray, queued: np.ndarray | None = None, trial_right=None
     ) -> np.ndarray:
+        """The frames; a frame shows neither the queue nor whether the trial's drops were right."""
         frames = self.painter.backgrounds.take(stage, axis=0)  # a fresh (N, size, size, 3) array
         start = np.arange(len(frames)) * self.frame_len + self.columns(x) * 3
         frames.reshape(-1)[start[:, None] + self.places.take(obj, axis=0)] = self.values.take(obj, axis=0)
