@@ -182,3 +182,33 @@ def test_the_vector_states_built_from_the_rules_are_what_an_env_shows(kwargs):
 def test_no_exact_values_with_a_queue():
     with pytest.raises(ValueError, match="queue"):
         value_accuracy(lambda batch: np.zeros((len(batch), 3)), "shapesort/ShapeSortQueue-v0", {}, 0.9)
+
+
+def test_a_queues_table_plays_every_object_from_every_start_and_only_a_perfect_sorter_scores_the_best():
+    from shapesort.rules.baselines import oracle_for
+    from shapesort.rules.spec import DROP, RIGHT
+    from shapesort.training import trial_table as tt
+
+    queue_id, task = "shapesort/ShapeSortQueue-v0", task_of("shapesort/ShapeSortQueue-v0")
+    cases = tt.queue_cases(task)
+    assert len(cases.objects) == 16 * 41 * tt.QUEUES_PER_START and cases.queues.shape[1] == 16
+    assert set(cases.starts.tolist()) == set(range(41)) and set(cases.objects.tolist()) == set(range(16))
+    filled = cases.queues.sum(axis=1) / 2  # objects queued: 2 at 3 of 5 trials, 1 at one, 0 at the last
+    assert abs((filled == 2).mean() - 3 / 5) < 0.05 and abs((filled == 0).mean() - 1 / 5) < 0.05
+    assert tt.greedy_score(oracle_for(task), queue_id)[0] == 150.0
+    assert tt.greedy_score(lambda obs: np.full(len(obs), RIGHT), queue_id)[0] == 0.0  # every trial loops
+    seen = []
+
+    def drop_at_once(obs):
+        seen.append(obs.copy())
+        return np.full(len(obs), DROP)
+
+    table = tt._table_from_rules(drop_at_once, task, None, cases)
+    values, bins = np.array(task.objects())[cases.objects], task.grid_bins[cases.starts]
+    shape_right, color_right = values[:, 0] == bins, values[:, 1] == bins
+    expected = np.where(shape_right, 10, -10) + np.where(color_right, 10, -10) + 10 * (shape_right & color_right)
+    assert np.array_equal(table.returns, expected) and not table.unfinished.any()
+    first, second = seen
+    assert np.array_equal(first[:, task.queue_slice], cases.queues) and (first[:, -1] == 1).all()
+    assert np.array_equal(second[:, -1], shape_right.astype(np.float32))  # a wrong first drop closes the bonus
+    assert np.array_equal(second[:, task.queue_slice], cases.queues) and (second[:, 0] == 1).all()

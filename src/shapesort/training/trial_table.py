@@ -3,10 +3,10 @@
 A greedy policy is deterministic and every trial starts at x = 400, so the outcome of each
 possible object (16 in v0) decides every greedy episode. The trainer scores its policy this
 way after every round; the evaluator plays sampled episodes instead. In the queue variant an
-object starts where the last one was dropped and the observation shows the queue, so no
-table is exact there: :func:`greedy_score` plays a fixed set of episodes instead. Vector
-observations are played on the task's rules, which show the policy the same rows as envs
-would; frames are played through envs.
+object starts where the last one was dropped and the observation shows the queue, so
+:func:`greedy_score` plays every object's trial from every start, with random queues: a
+stricter test than any sample of episodes. Vector observations are played on the task's
+rules, which show the policy the same rows as envs would; frames are played through envs.
 """
 
 from __future__ import annotations
@@ -138,23 +138,28 @@ def _played_table(policy: Policy, env_kwargs: dict[str, Any], level: int | None)
     return TrialTable(returns.reshape(shape), steps.reshape(shape), ~finished.reshape(shape), best)
 
 
-def _table_from_rules(policy: Policy, task: SortTask, level: int | None) -> TrialTable:
+def _table_from_rules(policy: Policy, task: SortTask, level: int | None, cases: QueueCases | None = None) -> TrialTable:
     """The trials of vector observations, played on the task's rules instead of through envs.
 
     Every step the policy sees the same rows, bit for bit, that ``_played_table``'s envs
     would give it: each (stage, object)'s prebuilt row with x / 800, and a finished trial's
     last observation. So the table is the same, without an env step's checks and info dict
-    per object: Texture's 256 objects took a quarter of its training time in those.
+    per object: Texture's 256 objects took a quarter of its training time in those. With
+    ``cases`` (a queue) the trials are those cases': an object, a start and a queue each.
     """
     stages, objects = task.level(level), task.objects()
     rows, x_index, bins = task.stage_rows, task.x_index, task.grid_bins.tolist()
     wall = len(bins) - 1  # the task's grid: x = 0, 20, ..., 800
-    n, start = len(objects), START_X // MOVE_PX  # positions as grid indices, x / 20
-    stage, position, right_so_far = [0] * n, [start] * n, [True] * n
+    of = list(range(len(objects))) if cases is None else cases.objects.tolist()
+    n = len(of)
+    position = [START_X // MOVE_PX] * n if cases is None else cases.starts.tolist()  # grid indices, x / 20
+    stage, right_so_far = [0] * n, [True] * n
     returns, steps, finished = [0.0] * n, [0] * n, [False] * n
-    visited = [{(0, start)} for _ in range(n)]
-    obs = rows[0].copy()
-    obs[:, x_index] = START_X / WIDTH
+    visited = [{(0, p)} for p in position]
+    obs = rows[0].take(of, axis=0)
+    obs[:, x_index] = np.array(position) * MOVE_PX / WIDTH
+    if cases is not None:
+        obs[:, task.queue_slice] = cases.queues
     playing = list(range(n))
     for _ in range(STEPS_PER_STAGE_LIMIT * stages):
         actions = np.asarray(policy(obs)).tolist()
@@ -163,7 +168,7 @@ def _table_from_rules(policy: Policy, task: SortTask, level: int | None) -> Tria
             action, s, p = actions[i], stage[i], position[i]
             steps[i] += 1
             if action == DROP:
-                correct = bins[p] == objects[i][s]
+                correct = bins[p] == objects[of[i]][s]
                 right_so_far[i] = right_so_far[i] and correct
                 reward = CORRECT_REWARD if correct else WRONG_REWARD
                 if s + 1 == stages:  # the trial's last drop; its observation stays as it was
@@ -174,18 +179,47 @@ def _table_from_rules(policy: Policy, task: SortTask, level: int | None) -> Tria
                 stage[i] = s = s + 1  # the same x, on the next conveyor
             else:
                 position[i] = p = max(p - 1, 0) if action == LEFT else min(p + 1, wall)
-            obs[i] = rows[s, i]
+            obs[i, : x_index + 1] = rows[s, of[i], : x_index + 1]  # the queue's part stays
             obs[i, x_index] = p * MOVE_PX / WIDTH
+            if cases is not None:
+                obs[i, -1] = float(right_so_far[i])
             if (s, p) not in visited[i]:  # else back at a (stage, x) it has visited: a loop
                 visited[i].add((s, p))
                 still_playing.append(i)
         playing = still_playing
         if not playing:
             break
-    shape = (task.n_bins,) * task.stages
+    shape = (task.n_bins,) * task.stages if cases is None else (n,)
     best = task.trial_best_return(level)
     table = np.array(returns).reshape(shape), np.array(steps, dtype=np.int64).reshape(shape)
     return TrialTable(*table, ~np.array(finished).reshape(shape), best)
+
+
+class QueueCases(NamedTuple):
+    """The trials that score a queue's greedy policy: every object from every grid point, each
+    with ``QUEUES_PER_START`` random queues, as many slots filled as at a random trial."""
+
+    objects: np.ndarray  # (n,) flat object indices
+    starts: np.ndarray  # (n,) grid points, x / 20
+    queues: np.ndarray  # (n, queue * block): the queue's part of the observation
+
+
+#: Random queues per (object, start) in a queue's table, and the seed they are drawn from.
+QUEUES_PER_START, QUEUE_SEED = 2, 7_000_001
+
+
+@lru_cache(maxsize=8)
+def queue_cases(task: SortTask, max_trials: int = DEFAULT_TRIALS) -> QueueCases:
+    """:class:`QueueCases` for ``task``, the same on every call: a run's greedy scores compare."""
+    rng = np.random.default_rng(QUEUE_SEED)
+    grid = WIDTH // MOVE_PX + 1
+    objects = np.repeat(np.arange(task.n_objects), grid * QUEUES_PER_START)
+    starts = np.tile(np.repeat(np.arange(grid), QUEUES_PER_START), task.n_objects)
+    trial = rng.integers(max_trials, size=len(objects))  # trial t shows min(queue, trials - 1 - t) objects
+    filled = np.minimum(task.queue, max_trials - 1 - trial)
+    queues = task.one_hots[rng.integers(task.n_objects, size=(len(objects), task.queue))]
+    queues[np.arange(task.queue)[None, :] >= filled[:, None]] = 0.0
+    return QueueCases(objects, starts, queues.reshape(len(objects), -1))
 
 
 #: One env per object for each (kwargs, level) scored lately. The trainer scores its policy after
@@ -215,13 +249,21 @@ def greedy_score(
     max_trials: int = DEFAULT_TRIALS,
     level: int | None = None,
 ) -> tuple[float, float]:
-    """The greedy policy's expected episode return and steps per trial: exact from the trial
-    table, or, with a queue, the means over a fixed set of sampled episodes."""
+    """The greedy policy's expected episode return and steps per trial, from its trial table.
+
+    With a queue an object starts where the last was dropped, so the table is every object's
+    trial from every grid point (:func:`queue_cases`), and its expected return weighs every
+    start alike: a policy scores the best only if it sorts every object right from anywhere.
+    Frames with a queue are played as sampled episodes instead."""
     kwargs = {**VARIANTS[env_id], **(env_kwargs or {})}  # the id's own kwargs, under the user's
     if not kwargs.get("queue"):
         table = greedy_trial_table(policy, kwargs, level)
-        return table.expected_return(max_trials), table.steps_per_trial()
-    return _sampled_score(policy, kwargs, max_trials, level)
+    elif kwargs.get("obs_type", "vector") == "vector" and not kwargs.get("continuous"):
+        task = task_of(ENV_ID, kwargs)
+        table = _table_from_rules(policy, task, level, queue_cases(task, max_trials))
+    else:
+        return _sampled_score(policy, kwargs, max_trials, level)
+    return table.expected_return(max_trials), table.steps_per_trial()
 
 
 def _sampled_score(policy: Policy, kwargs: dict[str, Any], max_trials: int, level: int | None) -> tuple[float, float]:
