@@ -61,7 +61,12 @@ class PixelObservations:
         return self.painter.radius + np.round(x.astype(np.float64) / WIDTH * self.scale).astype(np.int64)
 
     def observe(
-        self, stage: np.ndarray, obj: np.ndarray, x: np.ndarray, queued: np.ndarray | None = None, trial_right=None
+        self,
+        stage: np.ndarray,
+        obj: np.ndarray,
+        x: np.ndarray,
+        queued: np.ndarray | None = None,
+        trial_right: np.ndarray | None = None,
     ) -> np.ndarray:
         """The frames; a frame shows neither the queue nor whether the trial's drops were right."""
         frames = self.painter.backgrounds.take(stage, axis=0)  # a fresh (N, size, size, 3) array
