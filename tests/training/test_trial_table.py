@@ -184,17 +184,23 @@ def test_no_exact_values_with_a_queue():
         value_accuracy(lambda batch: np.zeros((len(batch), 3)), "shapesort/ShapeSortQueue-v0", {}, 0.9)
 
 
-def test_a_queues_table_plays_every_object_from_every_start_and_only_a_perfect_sorter_scores_the_best():
+def test_a_queues_table_plays_every_object_from_every_start_its_drops_reach():
     from shapesort.rules.baselines import oracle_for
     from shapesort.rules.spec import DROP, RIGHT
     from shapesort.training import trial_table as tt
 
     queue_id, task = "shapesort/ShapeSortQueue-v0", task_of("shapesort/ShapeSortQueue-v0")
-    cases = tt.queue_cases(task)
+    cases = tt.queue_cases(task, list(range(41)))
     assert len(cases.objects) == 16 * 41 * tt.QUEUES_PER_START and cases.queues.shape[1] == 16
     assert set(cases.starts.tolist()) == set(range(41)) and set(cases.objects.tolist()) == set(range(16))
     filled = cases.queues.sum(axis=1) / 2  # objects queued: 2 at 3 of 5 trials, 1 at one, 0 at the last
     assert abs((filled == 2).mean() - 3 / 5) < 0.05 and abs((filled == 0).mean() - 1 / 5) < 0.05
+    again = tt.queue_cases(task, [30, 3])  # a start's queues are its own, whatever else is asked
+    assert np.array_equal(again.queues[:32], cases.queues[30 * 32 : 31 * 32])
+    # the oracle drops as soon as it is inside the bin, at the edge it came in by: its trials end at
+    # x = 180, 200, 380, 400, 580 or 600, and from each every object is sorted right
+    oracle = tt.queue_table(oracle_for(task), task, None)
+    assert set(oracle.ends.tolist()) == {9, 10, 19, 20, 29, 30} and (oracle.returns == 30).all()
     assert tt.greedy_score(oracle_for(task), queue_id)[0] == 150.0
     assert tt.greedy_score(lambda obs: np.full(len(obs), RIGHT), queue_id)[0] == 0.0  # every trial loops
     seen = []
@@ -212,3 +218,5 @@ def test_a_queues_table_plays_every_object_from_every_start_and_only_a_perfect_s
     assert np.array_equal(first[:, task.queue_slice], cases.queues) and (first[:, -1] == 1).all()
     assert np.array_equal(second[:, -1], shape_right.astype(np.float32))  # a wrong first drop closes the bonus
     assert np.array_equal(second[:, task.queue_slice], cases.queues) and (second[:, 0] == 1).all()
+    # dropping at once from x = 400 ends every trial there: one start, 32 trials
+    assert len(tt.queue_table(drop_at_once, task, None).returns) == 32

@@ -3,10 +3,9 @@
 A greedy policy is deterministic and every trial starts at x = 400, so the outcome of each
 possible object (16 in v0) decides every greedy episode. The trainer scores its policy this
 way after every round; the evaluator plays sampled episodes instead. In the queue variant an
-object starts where the last one was dropped and the observation shows the queue, so
-:func:`greedy_score` plays every object's trial from every start, with random queues: a
-stricter test than any sample of episodes. Vector observations are played on the task's
-rules, which show the policy the same rows as envs would; frames are played through envs.
+object starts where the last one was dropped, so :func:`greedy_score` plays every object's
+trial, with random queues, from every start the policy's own drops reach. Vector observations
+are played on the task's rules, which show the policy the same rows as envs would.
 """
 
 from __future__ import annotations
@@ -52,16 +51,15 @@ class TrialTable:
 
     A greedy policy is deterministic and every trial starts at x = 400, so these trials decide
     every episode. A trial that does not loop visits each (stage, x) at most once, so it ends
-    within its share of the time limit. A trial that loops keeps what it earned before the
-    loop and runs the episode into the time limit, which forfeits the trials after it.
-    ``expected_return`` accounts for both, so it is the exact expected greedy episode return,
-    not an optimistic one.
+    within its share of the time limit; one that loops keeps what it earned before the loop and
+    forfeits the trials after it. ``expected_return`` accounts for both: it is exact.
     """
 
     returns: np.ndarray  # trial return, [shape, color] in v0 (one axis per attribute)
     steps: np.ndarray  # steps taken (until the loop was found, for a loop)
     unfinished: np.ndarray  # bool: the trial loops
     trial_best: float = TRIAL_BEST_RETURN  # a perfect trial's return at the table's level
+    ends: np.ndarray | None = None  # grid point (x / 20) of each trial's last drop, or where it looped
 
     def expected_return(self, max_trials: int = DEFAULT_TRIALS) -> float:
         """Exact expected episode return over uniformly random objects."""
@@ -76,9 +74,7 @@ class TrialTable:
 
     def steps_per_trial(self) -> float:
         """Expected steps of a greedy trial over uniformly random objects; infinite if one loops.
-
-        ``SortTask.optimal_steps_per_trial()`` is the shortest possible (14.375 in v0).
-        """
+        ``SortTask.optimal_steps_per_trial()`` is the shortest possible (14.375 in v0)."""
         return float("inf") if self.unfinished.any() else float(self.steps.mean())
 
     @property
@@ -89,13 +85,10 @@ class TrialTable:
 def greedy_trial_table(
     policy: Policy, env_kwargs: dict[str, Any] | None = None, level: int | None = None
 ) -> TrialTable:
-    """Run every possible trial in lockstep, one batched forward pass per step.
-
-    The policy is deterministic, and so are the dynamics within a trial, so a trial that
-    comes back to a (stage, x) it has visited loops forever without another drop. It is
-    stopped there and marked unfinished: the same outcome as running it to the step cap,
-    found in a few steps instead.
-    """
+    """Run every possible trial in lockstep, one batched forward pass per step. The policy and
+    the dynamics within a trial are deterministic, so a trial back at a (stage, x) it visited
+    loops forever without another drop: it is stopped there and marked unfinished, as running
+    it to the step cap would, in a few steps."""
     kwargs = env_kwargs or {}
     task = task_of(ENV_ID, kwargs)
     if task.queue:
@@ -112,10 +105,7 @@ def _played_table(policy: Policy, env_kwargs: dict[str, Any], level: int | None)
     objects = task.objects()
     obs = np.stack([env.reset(seed=0, options=dict(zip(task.attributes, v)))[0] for env, v in zip(envs, objects)])
     n = len(objects)
-    returns = np.zeros(n)
-    steps = np.zeros(n, dtype=np.int64)
-    finished = np.zeros(n, dtype=bool)
-    active = np.ones(n, dtype=bool)
+    returns, steps, finished, active = np.zeros(n), np.zeros(n, dtype=np.int64), np.zeros(n, bool), np.ones(n, bool)
     visited: list[set[tuple[int, float]]] = [{(0, env.x)} for env in envs]
     for _ in range(STEPS_PER_STAGE_LIMIT * level):
         actions = policy(obs)
@@ -192,12 +182,12 @@ def _table_from_rules(policy: Policy, task: SortTask, level: int | None, cases: 
     shape = (task.n_bins,) * task.stages if cases is None else (n,)
     best = task.trial_best_return(level)
     table = np.array(returns).reshape(shape), np.array(steps, dtype=np.int64).reshape(shape)
-    return TrialTable(*table, ~np.array(finished).reshape(shape), best)
+    return TrialTable(*table, ~np.array(finished).reshape(shape), best, np.array(position).reshape(shape))
 
 
 class QueueCases(NamedTuple):
-    """The trials that score a queue's greedy policy: every object from every grid point, each
-    with ``QUEUES_PER_START`` random queues, as many slots filled as at a random trial."""
+    """Trials that score a queue's greedy policy: each object from each of some starts, with
+    ``QUEUES_PER_START`` random queues each, as many slots filled as at a random trial."""
 
     objects: np.ndarray  # (n,) flat object indices
     starts: np.ndarray  # (n,) grid points, x / 20
@@ -206,20 +196,37 @@ class QueueCases(NamedTuple):
 
 #: Random queues per (object, start) in a queue's table, and the seed they are drawn from.
 QUEUES_PER_START, QUEUE_SEED = 2, 7_000_001
+_TABLE_ARRAYS = ("returns", "steps", "unfinished", "ends")
 
 
-@lru_cache(maxsize=8)
-def queue_cases(task: SortTask, max_trials: int = DEFAULT_TRIALS) -> QueueCases:
-    """:class:`QueueCases` for ``task``, the same on every call: a run's greedy scores compare."""
-    rng = np.random.default_rng(QUEUE_SEED)
-    grid = WIDTH // MOVE_PX + 1
-    objects = np.repeat(np.arange(task.n_objects), grid * QUEUES_PER_START)
-    starts = np.tile(np.repeat(np.arange(grid), QUEUES_PER_START), task.n_objects)
-    trial = rng.integers(max_trials, size=len(objects))  # trial t shows min(queue, trials - 1 - t) objects
-    filled = np.minimum(task.queue, max_trials - 1 - trial)
-    queues = task.one_hots[rng.integers(task.n_objects, size=(len(objects), task.queue))]
-    queues[np.arange(task.queue)[None, :] >= filled[:, None]] = 0.0
-    return QueueCases(objects, starts, queues.reshape(len(objects), -1))
+def queue_cases(task: SortTask, starts: list[int], max_trials: int = DEFAULT_TRIALS) -> QueueCases:
+    """:class:`QueueCases` for ``task`` from the grid points ``starts``. A start's queues come
+    from its own stream, so a case is the same whenever it is asked for."""
+    per_start, queues = task.n_objects * QUEUES_PER_START, []
+    for start in starts:
+        rng = np.random.default_rng([QUEUE_SEED, start])
+        trial = rng.integers(max_trials, size=per_start)  # trial t shows min(queue, trials - 1 - t) objects
+        shown = task.one_hots[rng.integers(task.n_objects, size=(per_start, task.queue))]
+        shown[np.arange(task.queue)[None, :] >= np.minimum(task.queue, max_trials - 1 - trial)[:, None]] = 0.0
+        queues.append(shown.reshape(per_start, -1))
+    objects = np.tile(np.repeat(np.arange(task.n_objects), QUEUES_PER_START), len(starts))
+    return QueueCases(objects, np.repeat(np.asarray(starts, dtype=np.int64), per_start), np.concatenate(queues))
+
+
+def queue_table(policy: Policy, task: SortTask, level: int | None, max_trials: int = DEFAULT_TRIALS) -> TrialTable:
+    """Every trial a queue's greedy policy can meet: each object, with random queues, from x =
+    400 and from each point where such a trial ends, until no new one turns up. Weighed alike,
+    they make its expected return: the best only if it sorts right from every start it reaches."""
+    starts, tables = [START_X // MOVE_PX], []
+    seen = set(starts)
+    while starts:
+        table = _table_from_rules(policy, task, level, queue_cases(task, starts, max_trials))
+        tables.append(table)
+        assert table.ends is not None
+        starts = sorted(set(table.ends[~table.unfinished].tolist()) - seen)
+        seen.update(starts)
+    returns, steps, unfinished, ends = (np.concatenate([getattr(t, k) for t in tables]) for k in _TABLE_ARRAYS)
+    return TrialTable(returns, steps, unfinished, tables[0].trial_best, ends)
 
 
 #: One env per object for each (kwargs, level) scored lately. The trainer scores its policy after
@@ -252,15 +259,13 @@ def greedy_score(
     """The greedy policy's expected episode return and steps per trial, from its trial table.
 
     With a queue an object starts where the last was dropped, so the table is every object's
-    trial from every grid point (:func:`queue_cases`), and its expected return weighs every
-    start alike: a policy scores the best only if it sorts every object right from anywhere.
-    Frames with a queue are played as sampled episodes instead."""
+    trial from every start the policy's own drops reach (:func:`queue_table`). Frames with a
+    queue are played as sampled episodes instead."""
     kwargs = {**VARIANTS[env_id], **(env_kwargs or {})}  # the id's own kwargs, under the user's
     if not kwargs.get("queue"):
         table = greedy_trial_table(policy, kwargs, level)
     elif kwargs.get("obs_type", "vector") == "vector" and not kwargs.get("continuous"):
-        task = task_of(ENV_ID, kwargs)
-        table = _table_from_rules(policy, task, level, queue_cases(task, max_trials))
+        table = queue_table(policy, task_of(ENV_ID, kwargs), level, max_trials)
     else:
         return _sampled_score(policy, kwargs, max_trials, level)
     return table.expected_return(max_trials), table.steps_per_trial()
@@ -269,10 +274,8 @@ def greedy_score(
 def _sampled_score(policy: Policy, kwargs: dict[str, Any], max_trials: int, level: int | None) -> tuple[float, float]:
     envs = [ShapeSortEnv(max_trials=max_trials, **kwargs, level=level) for _ in range(SAMPLED_EPISODES)]
     obs = np.stack([env.reset(seed=SAMPLED_SEED + i)[0] for i, env in enumerate(envs)])
-    limit = envs[0].task.time_limit(max_trials)
-    returns = np.zeros(len(envs))
-    steps = np.zeros(len(envs), dtype=np.int64)
-    active = np.ones(len(envs), dtype=bool)
+    limit, n = envs[0].task.time_limit(max_trials), len(envs)
+    returns, steps, active = np.zeros(n), np.zeros(n, dtype=np.int64), np.ones(n, dtype=bool)
     for _ in range(limit):
         actions = policy(obs)
         for i in np.flatnonzero(active).tolist():
