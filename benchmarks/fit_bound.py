@@ -16,7 +16,8 @@ On the queue (``--variants ShapeSortQueue-v0``) the targets are the same trial v
 trial cut, the default, a trial's value does not depend on the objects queued behind it), and
 every sampled state shows a random queue, as many slots filled as at a random trial of five.
 Its greedy policy is scored by playing each object's trial by the rules from every grid point
-x, with 4 random queues each: in a queue a trial starts where the last object was dropped.
+x, with the trainer's 8 random queues each (``shapesort.rules.queue_trials``): in a queue a
+trial starts where the last object was dropped.
 """
 
 from __future__ import annotations
@@ -34,13 +35,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
 from shapesort.dqn.networks import QNetwork  # noqa: E402
 from shapesort.rules.discounting import sorting_gamma, trial_q_values  # noqa: E402
-from shapesort.rules.spec import DEFAULT_TRIALS, DROP, LEFT, MOVE_PX, VARIANTS, WIDTH  # noqa: E402
+from shapesort.rules.queue_trials import play_cases, queue_cases  # noqa: E402
+from shapesort.rules.spec import DEFAULT_TRIALS, MOVE_PX, VARIANTS, WIDTH  # noqa: E402
 from shapesort.rules.task import task_of  # noqa: E402
 from shapesort.training.trial_table import greedy_trial_table  # noqa: E402
 
 NAMES = ["ShapeSort-v0", "ShapeSortSize-v0", "ShapeSortTexture-v0"]
-#: Random queues per (object, start) when a queue's greedy policy is scored.
-QUEUES_PER_START = 4
 
 
 def random_queues(task, rows: int, rng: np.random.Generator) -> np.ndarray:
@@ -54,35 +54,14 @@ def random_queues(task, rows: int, rng: np.random.Generator) -> np.ndarray:
     return out.reshape(rows, -1)
 
 
-def queue_trials(policy, task, rng: np.random.Generator) -> dict[str, float]:
-    """Every object's trial from every grid point, with random queues, played greedily by the
-    rules: the share sorted right at every stage, and the share that loop (a stage that takes more
-    moves than the grid has points has come back to a point it left)."""
-    grid = WIDTH // MOVE_PX + 1
-    obj = np.repeat(np.arange(task.n_objects), grid * QUEUES_PER_START)
-    at = np.tile(np.repeat(np.arange(grid), QUEUES_PER_START), task.n_objects)
-    queue = random_queues(task, len(obj), rng)
-    values = np.array(task.objects())[obj]
-    stage = np.zeros(len(obj), dtype=np.int64)
-    moves = np.zeros(len(obj), dtype=np.int64)
-    right, done = np.ones(len(obj), dtype=bool), np.zeros(len(obj), dtype=bool)
-    while not done.all():
-        live = np.flatnonzero(~done)
-        obs = task.stage_rows[stage[live], obj[live]].copy()
-        obs[:, task.x_index] = at[live] * MOVE_PX / WIDTH
-        obs[:, task.queue_slice] = queue[live]
-        actions = np.asarray(policy(obs))
-        drop = actions == DROP
-        at[live[~drop]] = np.clip(at[live[~drop]] + np.where(actions[~drop] == LEFT, -1, 1), 0, grid - 1)
-        moves[live[~drop]] += 1
-        dropped = live[drop]
-        right[dropped] &= task.grid_bins[at[dropped]] == values[dropped, stage[dropped]]
-        stage[dropped] += 1
-        moves[dropped] = 0
-        done[dropped[(stage[dropped] == task.stages) | ~right[dropped]]] = True
-        done[live[moves[live] > grid]] = True
-    loops = (stage < task.stages) & right
-    return {"perfect": float((right & ~loops).mean()), "loops": float(loops.mean())}
+def queue_score(policy, task) -> dict[str, float]:
+    """Every object's trial from every grid point, with the trainer's random queues, played by the
+    rules: the share sorted right at every stage, and the share that loop."""
+    trials = play_cases(policy, task, None, queue_cases(task, list(range(WIDTH // MOVE_PX + 1))))
+    return {
+        "perfect": float((trials.returns == task.trial_best_return()).mean()),
+        "loops": float(trials.unfinished.mean()),
+    }
 
 
 def fit(name: str, width: int, steps: int, fourier: int = 0, checks: int = 4, gamma: float | None = None) -> dict:
@@ -119,7 +98,7 @@ def fit(name: str, width: int, steps: int, fourier: int = 0, checks: int = 4, ga
         opt.step()
         sched.step()
         if step % (steps // checks) == 0:
-            score = _score(policy, task, env_id, rng)
+            score = _score(policy, task, env_id)
             with torch.no_grad():
                 agree = float((net(x).argmax(1) == y.argmax(1)).float().mean())
             rows.append(
@@ -138,12 +117,11 @@ def fit(name: str, width: int, steps: int, fourier: int = 0, checks: int = 4, ga
     return {"rows": rows}
 
 
-def _score(policy, task, env_id: str, rng: np.random.Generator) -> dict[str, float]:
+def _score(policy, task, env_id: str) -> dict[str, float]:
     """The fitted greedy policy's share of objects sorted perfectly, of trials that loop, and
     its expected return over the best (a queue: the share of trials sorted right)."""
     if task.queue:
-        trials = queue_trials(policy, task, rng)
-        return {**trials, "return_share": None}  # a trial here stops at its first wrong drop
+        return {**queue_score(policy, task), "return_share": None}  # the share of trials, not of a return
     table = greedy_trial_table(policy, VARIANTS[env_id])
     return {
         "perfect": float((table.returns == table.trial_best).mean()),

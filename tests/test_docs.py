@@ -188,11 +188,11 @@ def test_the_claims_verdict_rules_on_runs_made_up_to_hold_and_not(monkeypatch: p
     assert "**holds**" in verdicts.claim_e(0.02)[0] and "**does not hold**" in verdicts.claim_e(0.8)[0]
 
 
-def test_the_queue_fit_scores_the_oracle_perfect_a_mover_looping_and_a_dropper_by_chance(
+def test_the_queue_fit_shows_random_queues_filled_as_at_a_random_trial_and_scores_by_the_rules(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    """benchmarks/fit_bound.py plays each object's trial by the rules from every grid point: its
-    scores for three policies whose outcome the rules fix."""
+    """benchmarks/fit_bound.py on the queue: its states' queues, and its score of three policies
+    whose outcome the rules fix."""
     import numpy as np
 
     from shapesort.rules.baselines import oracle_for
@@ -204,12 +204,11 @@ def test_the_queue_fit_scores_the_oracle_perfect_a_mover_looping_and_a_dropper_b
     assert spec is not None and spec.loader is not None
     fit_bound = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(fit_bound)
-    task, rng = task_of("shapesort/ShapeSortQueue-v0"), np.random.default_rng(0)
-    queues = fit_bound.random_queues(task, 5_000, rng).reshape(5_000, task.queue, task.block)
+    task = task_of("shapesort/ShapeSortQueue-v0")
+    queues = fit_bound.random_queues(task, 5_000, np.random.default_rng(0)).reshape(5_000, task.queue, task.block)
     assert set(queues.sum(axis=2).sum(axis=1).tolist()) == {0.0, 2.0, 4.0}  # 0, 1 or 2 objects queued
     assert abs((queues.sum(axis=(1, 2)) == 4).mean() - 3 / 5) < 0.03  # both slots at 3 of 5 trials
-    assert fit_bound.queue_trials(oracle_for(task), task, rng) == {"perfect": 1.0, "loops": 0.0}
-    right = fit_bound.queue_trials(lambda obs: np.full(len(obs), RIGHT), task, rng)
-    assert right == {"perfect": 0.0, "loops": 1.0}
+    assert fit_bound.queue_score(oracle_for(task), task) == {"perfect": 1.0, "loops": 0.0}
+    assert fit_bound.queue_score(lambda obs: np.full(len(obs), RIGHT), task) == {"perfect": 0.0, "loops": 1.0}
     # dropping at once sorts an object right where both its bins lie under x: 1 in 16, at every x
-    assert fit_bound.queue_trials(lambda obs: np.full(len(obs), DROP), task, rng) == {"perfect": 1 / 16, "loops": 0.0}
+    assert fit_bound.queue_score(lambda obs: np.full(len(obs), DROP), task) == {"perfect": 1 / 16, "loops": 0.0}

@@ -185,38 +185,66 @@ def test_no_exact_values_with_a_queue():
 
 
 def test_a_queues_table_plays_every_object_from_every_start_its_drops_reach():
+    from shapesort.rules import queue_trials as qt
     from shapesort.rules.baselines import oracle_for
     from shapesort.rules.spec import DROP, RIGHT
-    from shapesort.training import trial_table as tt
+    from shapesort.training.trial_table import greedy_score
 
     queue_id, task = "shapesort/ShapeSortQueue-v0", task_of("shapesort/ShapeSortQueue-v0")
-    cases = tt.queue_cases(task, list(range(41)))
-    assert len(cases.objects) == 16 * 41 * tt.QUEUES_PER_START and cases.queues.shape[1] == 16
+    per_start = 16 * qt.QUEUES_PER_START
+    cases = qt.queue_cases(task, list(range(41)))
+    assert len(cases.objects) == 41 * per_start and cases.queues.shape[1] == 16
     assert set(cases.starts.tolist()) == set(range(41)) and set(cases.objects.tolist()) == set(range(16))
     filled = cases.queues.sum(axis=1) / 2  # objects queued: 2 at 3 of 5 trials, 1 at one, 0 at the last
     assert abs((filled == 2).mean() - 3 / 5) < 0.05 and abs((filled == 0).mean() - 1 / 5) < 0.05
-    again = tt.queue_cases(task, [30, 3])  # a start's queues are its own, whatever else is asked
-    assert np.array_equal(again.queues[:32], cases.queues[30 * 32 : 31 * 32])
+    again = qt.queue_cases(task, [30, 3])  # a start's queues are its own, whatever else is asked
+    assert np.array_equal(again.queues[:per_start], cases.queues[30 * per_start : 31 * per_start])
     # the oracle drops as soon as it is inside the bin, at the edge it came in by: its trials end at
     # x = 180, 200, 380, 400, 580 or 600, and from each every object is sorted right
-    oracle = tt.queue_table(oracle_for(task), task, None)
+    oracle = qt.queue_trials(oracle_for(task), task, None)
     assert set(oracle.ends.tolist()) == {9, 10, 19, 20, 29, 30} and (oracle.returns == 30).all()
-    assert tt.greedy_score(oracle_for(task), queue_id)[0] == 150.0
-    assert tt.greedy_score(lambda obs: np.full(len(obs), RIGHT), queue_id)[0] == 0.0  # every trial loops
+    assert len(oracle.returns) == 6 * per_start  # x = 400, itself an edge, then the five others
+    assert greedy_score(oracle_for(task), queue_id)[0] == 150.0
+    assert greedy_score(lambda obs: np.full(len(obs), RIGHT), queue_id)[0] == 0.0  # every trial loops
     seen = []
 
     def drop_at_once(obs):
         seen.append(obs.copy())
         return np.full(len(obs), DROP)
 
-    table = tt._table_from_rules(drop_at_once, task, None, cases)
+    trials = qt.play_cases(drop_at_once, task, None, cases)
     values, bins = np.array(task.objects())[cases.objects], task.grid_bins[cases.starts]
     shape_right, color_right = values[:, 0] == bins, values[:, 1] == bins
     expected = np.where(shape_right, 10, -10) + np.where(color_right, 10, -10) + 10 * (shape_right & color_right)
-    assert np.array_equal(table.returns, expected) and not table.unfinished.any()
+    assert np.array_equal(trials.returns, expected) and not trials.unfinished.any() and (trials.steps == 2).all()
     first, second = seen
     assert np.array_equal(first[:, task.queue_slice], cases.queues) and (first[:, -1] == 1).all()
     assert np.array_equal(second[:, -1], shape_right.astype(np.float32))  # a wrong first drop closes the bonus
     assert np.array_equal(second[:, task.queue_slice], cases.queues) and (second[:, 0] == 1).all()
-    # dropping at once from x = 400 ends every trial there: one start, 32 trials
-    assert len(tt.queue_table(drop_at_once, task, None).returns) == 32
+    assert len(qt.queue_trials(drop_at_once, task, None).returns) == per_start  # every trial ends at x = 400
+
+
+def test_the_queues_trials_show_the_policy_what_an_env_would():
+    """Each observation a queue trial shows the policy, walked the same way through an env."""
+    from shapesort import ShapeSortEnv
+    from shapesort.rules import queue_trials as qt
+
+    task = task_of("shapesort/ShapeSortQueue-v0")
+    moves = [0, 0, 0, 0, 0, 0, 2, 1, 1, 1, 2]  # to x = 280 (bin 1), drop, right to 340, drop
+    for obj in (4, 13):  # (1, 0): the first drop right; (3, 1): wrong
+        cases = qt.queue_cases(task, [20])
+        pick = np.flatnonzero(cases.objects == obj)[:1]
+        one = qt.QueueCases(cases.objects[pick], cases.starts[pick], cases.queues[pick])
+        seen: list[np.ndarray] = []
+
+        def walk(obs, seen=seen):
+            seen.append(obs[0].copy())
+            return np.array([moves[len(seen) - 1]])
+
+        qt.play_cases(walk, task, None, one)
+        env = ShapeSortEnv(queue=2)
+        env.reset(seed=0)
+        env.values, env.object = list(task.objects()[obj]), obj
+        env._queue_obs = one.queues[0].copy()
+        shown = [env._obs()] + [env.step(a)[0] for a in moves[: len(seen) - 1]]
+        assert np.array_equal(np.stack(seen), np.stack(shown))

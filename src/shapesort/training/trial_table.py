@@ -20,6 +20,7 @@ import numpy as np
 
 from shapesort.env import ShapeSortEnv
 from shapesort.rules.discounting import trial_q_values
+from shapesort.rules.queue_trials import queue_trials
 from shapesort.rules.spec import (
     BOTH_CORRECT_BONUS,
     CORRECT_REWARD,
@@ -59,7 +60,6 @@ class TrialTable:
     steps: np.ndarray  # steps taken (until the loop was found, for a loop)
     unfinished: np.ndarray  # bool: the trial loops
     trial_best: float = TRIAL_BEST_RETURN  # a perfect trial's return at the table's level
-    ends: np.ndarray | None = None  # grid point (x / 20) of each trial's last drop, or where it looped
 
     def expected_return(self, max_trials: int = DEFAULT_TRIALS) -> float:
         """Exact expected episode return over uniformly random objects."""
@@ -128,28 +128,23 @@ def _played_table(policy: Policy, env_kwargs: dict[str, Any], level: int | None)
     return TrialTable(returns.reshape(shape), steps.reshape(shape), ~finished.reshape(shape), best)
 
 
-def _table_from_rules(policy: Policy, task: SortTask, level: int | None, cases: QueueCases | None = None) -> TrialTable:
+def _table_from_rules(policy: Policy, task: SortTask, level: int | None) -> TrialTable:
     """The trials of vector observations, played on the task's rules instead of through envs.
 
     Every step the policy sees the same rows, bit for bit, that ``_played_table``'s envs
     would give it: each (stage, object)'s prebuilt row with x / 800, and a finished trial's
     last observation. So the table is the same, without an env step's checks and info dict
-    per object: Texture's 256 objects took a quarter of its training time in those. With
-    ``cases`` (a queue) the trials are those cases': an object, a start and a queue each.
+    per object: Texture's 256 objects took a quarter of its training time in those.
     """
     stages, objects = task.level(level), task.objects()
     rows, x_index, bins = task.stage_rows, task.x_index, task.grid_bins.tolist()
     wall = len(bins) - 1  # the task's grid: x = 0, 20, ..., 800
-    of = list(range(len(objects))) if cases is None else cases.objects.tolist()
-    n = len(of)
-    position = [START_X // MOVE_PX] * n if cases is None else cases.starts.tolist()  # grid indices, x / 20
-    stage, right_so_far = [0] * n, [True] * n
+    n, start = len(objects), START_X // MOVE_PX  # positions as grid indices, x / 20
+    stage, position, right_so_far = [0] * n, [start] * n, [True] * n
     returns, steps, finished = [0.0] * n, [0] * n, [False] * n
-    visited = [{(0, p)} for p in position]
-    obs = rows[0].take(of, axis=0)
-    obs[:, x_index] = np.array(position) * MOVE_PX / WIDTH
-    if cases is not None:
-        obs[:, task.queue_slice] = cases.queues
+    visited = [{(0, start)} for _ in range(n)]
+    obs = rows[0].copy()
+    obs[:, x_index] = START_X / WIDTH
     playing = list(range(n))
     for _ in range(STEPS_PER_STAGE_LIMIT * stages):
         actions = np.asarray(policy(obs)).tolist()
@@ -158,7 +153,7 @@ def _table_from_rules(policy: Policy, task: SortTask, level: int | None, cases: 
             action, s, p = actions[i], stage[i], position[i]
             steps[i] += 1
             if action == DROP:
-                correct = bins[p] == objects[of[i]][s]
+                correct = bins[p] == objects[i][s]
                 right_so_far[i] = right_so_far[i] and correct
                 reward = CORRECT_REWARD if correct else WRONG_REWARD
                 if s + 1 == stages:  # the trial's last drop; its observation stays as it was
@@ -169,64 +164,18 @@ def _table_from_rules(policy: Policy, task: SortTask, level: int | None, cases: 
                 stage[i] = s = s + 1  # the same x, on the next conveyor
             else:
                 position[i] = p = max(p - 1, 0) if action == LEFT else min(p + 1, wall)
-            obs[i, : x_index + 1] = rows[s, of[i], : x_index + 1]  # the queue's part stays
+            obs[i] = rows[s, i]
             obs[i, x_index] = p * MOVE_PX / WIDTH
-            if cases is not None:
-                obs[i, -1] = float(right_so_far[i])
             if (s, p) not in visited[i]:  # else back at a (stage, x) it has visited: a loop
                 visited[i].add((s, p))
                 still_playing.append(i)
         playing = still_playing
         if not playing:
             break
-    shape = (task.n_bins,) * task.stages if cases is None else (n,)
+    shape = (task.n_bins,) * task.stages
     best = task.trial_best_return(level)
     table = np.array(returns).reshape(shape), np.array(steps, dtype=np.int64).reshape(shape)
-    return TrialTable(*table, ~np.array(finished).reshape(shape), best, np.array(position).reshape(shape))
-
-
-class QueueCases(NamedTuple):
-    """Trials that score a queue's greedy policy: each object from each of some starts, with
-    ``QUEUES_PER_START`` random queues each, as many slots filled as at a random trial."""
-
-    objects: np.ndarray  # (n,) flat object indices
-    starts: np.ndarray  # (n,) grid points, x / 20
-    queues: np.ndarray  # (n, queue * block): the queue's part of the observation
-
-
-#: Random queues per (object, start) in a queue's table, and the seed they are drawn from.
-QUEUES_PER_START, QUEUE_SEED = 2, 7_000_001
-_TABLE_ARRAYS = ("returns", "steps", "unfinished", "ends")
-
-
-def queue_cases(task: SortTask, starts: list[int], max_trials: int = DEFAULT_TRIALS) -> QueueCases:
-    """:class:`QueueCases` for ``task`` from the grid points ``starts``. A start's queues come
-    from its own stream, so a case is the same whenever it is asked for."""
-    per_start, queues = task.n_objects * QUEUES_PER_START, []
-    for start in starts:
-        rng = np.random.default_rng([QUEUE_SEED, start])
-        trial = rng.integers(max_trials, size=per_start)  # trial t shows min(queue, trials - 1 - t) objects
-        shown = task.one_hots[rng.integers(task.n_objects, size=(per_start, task.queue))]
-        shown[np.arange(task.queue)[None, :] >= np.minimum(task.queue, max_trials - 1 - trial)[:, None]] = 0.0
-        queues.append(shown.reshape(per_start, -1))
-    objects = np.tile(np.repeat(np.arange(task.n_objects), QUEUES_PER_START), len(starts))
-    return QueueCases(objects, np.repeat(np.asarray(starts, dtype=np.int64), per_start), np.concatenate(queues))
-
-
-def queue_table(policy: Policy, task: SortTask, level: int | None, max_trials: int = DEFAULT_TRIALS) -> TrialTable:
-    """Every trial a queue's greedy policy can meet: each object, with random queues, from x =
-    400 and from each point where such a trial ends, until no new one turns up. Weighed alike,
-    they make its expected return: the best only if it sorts right from every start it reaches."""
-    starts, tables = [START_X // MOVE_PX], []
-    seen = set(starts)
-    while starts:
-        table = _table_from_rules(policy, task, level, queue_cases(task, starts, max_trials))
-        tables.append(table)
-        assert table.ends is not None
-        starts = sorted(set(table.ends[~table.unfinished].tolist()) - seen)
-        seen.update(starts)
-    returns, steps, unfinished, ends = (np.concatenate([getattr(t, k) for t in tables]) for k in _TABLE_ARRAYS)
-    return TrialTable(returns, steps, unfinished, tables[0].trial_best, ends)
+    return TrialTable(*table, ~np.array(finished).reshape(shape), best)
 
 
 #: One env per object for each (kwargs, level) scored lately. The trainer scores its policy after
@@ -259,13 +208,15 @@ def greedy_score(
     """The greedy policy's expected episode return and steps per trial, from its trial table.
 
     With a queue an object starts where the last was dropped, so the table is every object's
-    trial from every start the policy's own drops reach (:func:`queue_table`). Frames with a
-    queue are played as sampled episodes instead."""
+    trial from every start the policy's own drops reach (:func:`~shapesort.rules.queue_trials.
+    queue_trials`). Continuous actions with a queue are played as sampled episodes instead."""
     kwargs = {**VARIANTS[env_id], **(env_kwargs or {})}  # the id's own kwargs, under the user's
     if not kwargs.get("queue"):
         table = greedy_trial_table(policy, kwargs, level)
     elif kwargs.get("obs_type", "vector") == "vector" and not kwargs.get("continuous"):
-        table = queue_table(policy, task_of(ENV_ID, kwargs), level, max_trials)
+        task = task_of(ENV_ID, kwargs)
+        trials = queue_trials(policy, task, level, max_trials)
+        table = TrialTable(trials.returns, trials.steps, trials.unfinished, task.trial_best_return(level))
     else:
         return _sampled_score(policy, kwargs, max_trials, level)
     return table.expected_return(max_trials), table.steps_per_trial()
