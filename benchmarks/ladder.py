@@ -79,17 +79,23 @@ ARMS = [
     *((v, name, {**EVERY_STEP, **x}) for v, name, x in _AT_EVERY_STEP),
     # the default's CNN before the patch encoder: the pixel learner's steps-to-solve baseline
     (PIXELS, "atari-encoder", {"frame_encoder": "atari"}),
-    # probes of what holds the queue back: its objects start where the last was dropped, so the
-    # trial cut's reason does not hold there; and from a far start the right sort is worth little
-    # at 0.9 (shape 0 then color 3 from x = 640: 0.9**23 * 10 + 0.9**45 * 20 = 1.06, against 0 for
-    # never dropping and -1 for a wrong drop at once), more at 0.95 and 0.97
+    # the queue's objects start where the last was dropped, so the trial cut's reason (the next
+    # object does not depend on anything the agent did) does not hold there
     (QUEUE, "no-trial-cut", {"trial_end_terminal": False}),
-    *((QUEUE, f"gamma-{g:g}", {"gamma": g}) for g in (0.95, 0.97)),
 ]
 #: Continuous actions: the in-package SAC, with the paper's target entropy (auto: -2) and two
 #: higher ones, which keep it exploring longer; the issue's budget for it is 300k env steps.
 CONTINUOUS = "ShapeSortContinuous-v0"
 ARMS += [(CONTINUOUS, "sac", {}), *((CONTINUOUS, f"sac-entropy{h:+g}", {"target_entropy": h}) for h in (-1.0, 0.0))]
+#: Rows kept from before a change that no flag undoes: tabled beside today's, never run again.
+#: ``*-bonus-hidden``: the queue before its observation showed whether the trial's drops were all
+#: right (ShapeSortEnv's docstring says why it does); ``sac-holds-across-trials``: SAC before its
+#: warm-up holds ended with their trial.
+RECORDED = [
+    *((QUEUE, f"{name}-bonus-hidden") for name in ("default", "every-step", "raw-inputs", "buffer-50k")),
+    (CONTINUOUS, "sac-holds-across-trials"),
+]
+ARMS += [(variant, learner, None) for variant, learner in RECORDED]
 CAPS = {CONTINUOUS: 300_000, PIXELS: 300_000}  # the learner issue's budgets
 #: Rungs without a run here yet, and why: a row each until their runs are saved.
 PENDING = {CONTINUOUS: "continuous actions: the in-package SAC, not yet run here"}
@@ -214,7 +220,9 @@ def curriculum_effect(rows: list[dict], base: str = "raw-inputs", with_it: str =
 #: (variant, arm, the arm it is compared with): the lines under the table
 COMPARISONS = [
     # v0, 6 and Size solve 5/5 either way: the table shows their env steps and seconds
-    *((variant, "default", "every-step") for variant in ("ShapeSortQueue-v0", "ShapeSortTexture-v0")),
+    ("ShapeSortTexture-v0", "default", "every-step"),
+    ("ShapeSortQueue-v0", "default", "default-bonus-hidden"),
+    ("ShapeSortQueue-v0", "default-bonus-hidden", "every-step-bonus-hidden"),
     ("ShapeSortTexture-v0", "every-step", "fourier-4-no-tail"),
     ("ShapeSortTexture-v0", "fourier-8", "fourier-4-no-tail"),
     ("ShapeSortTexture-v0", "lr-2e-5-at-300k", "fourier-4-no-tail"),
@@ -264,7 +272,7 @@ def main() -> None:
         # with --save, the runs already in FILE are kept: an interrupted ladder continues
         rows = json.loads(args.save.read_text()) if args.save is not None and args.save.exists() else []
         for variant, learner, extra in ARMS:
-            if args.arms is None or f"{variant}:{learner}" in args.arms:
+            if extra is not None and (args.arms is None or f"{variant}:{learner}" in args.arms):
                 cap = args.cap or CAPS.get(variant, CAP)
                 seeds = args.only_seeds or list(range(args.seeds))
                 measure(variant, learner, extra, seeds, cap, rows, lambda r: save_rows(args.save, r))

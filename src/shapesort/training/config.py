@@ -54,7 +54,7 @@ VALUE_STATES_PER_ENV_STEP = 16
 #: episodes at the shortest paths. Other ids, and an id with kwargs, take 500.
 AUTO_EPISODES: dict[str, int] = {
     "shapesort/ShapeSort-v0": 500, "shapesort/ShapeSort6-v0": 1_000, "shapesort/ShapeSortSize-v0": 1_000,
-    "shapesort/ShapeSortTexture-v0": 4_000, "shapesort/ShapeSortQueue-v0": 4_500, "shapesort/ShapeSortPixels-v0": 500,
+    "shapesort/ShapeSortTexture-v0": 4_000, "shapesort/ShapeSortQueue-v0": 1_500, "shapesort/ShapeSortPixels-v0": 500,
     "shapesort/ShapeSortContinuous-v0": 3_500,  # from SAC's rows: it learns this rung
 }  # fmt: skip
 
