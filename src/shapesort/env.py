@@ -143,9 +143,8 @@ class ShapeSortEnv(gym.Env):
     - **Starting state** (queue): the observation also shows the next ``queue`` objects, and
       each object starts where the previous one was dropped, so where inside a bin the agent
       drops matters for the next object. Elsewhere every object starts at ``x = 400``.
-    - **Hidden without a queue**: whether the trial's bonus is still open, so a state after a
-      wrong drop looks like one reached by right drops. A queued object starts anywhere, and a
-      wrong first drop there would borrow the bonus of the states it lands in: a queue shows it.
+    - **Hidden without a queue**: whether the trial's bonus is still open (a state after a wrong drop
+      looks like one reached by right drops); a queued object starts anywhere, so a queue shows it.
     - **Curriculum**: ``level`` (1 to S, default S) sorts only the first ``level`` attributes;
       ``reset(options={"level": k})`` changes it, and it holds until changed. The observation
       keeps the full layout at every level; ``best_return`` follows the level.

@@ -19,18 +19,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from shapesort.rules.spec import (
-    BOTH_CORRECT_BONUS,
-    CORRECT_REWARD,
-    DEFAULT_TRIALS,
-    DROP,
-    LEFT,
-    MOVE_PX,
-    START_X,
-    STEPS_PER_STAGE_LIMIT,
-    WIDTH,
-    WRONG_REWARD,
-)
+from shapesort.rules import spec
+from shapesort.rules.spec import DEFAULT_TRIALS, DROP, LEFT, MOVE_PX, START_X, STEPS_PER_STAGE_LIMIT, WIDTH
 from shapesort.rules.task import SortTask
 
 Policy = Callable[[np.ndarray], np.ndarray]  # a batch of observations -> a batch of actions
@@ -94,8 +84,8 @@ def play_cases(policy: Policy, task: SortTask, level: int | None, cases: QueueCa
         correct = task.grid_bins[position[drops]] == values[drops, stage[drops]]
         right[drops] &= correct
         last = stage[drops] + 1 == stages
-        bonus = np.where(last & right[drops], BOTH_CORRECT_BONUS, 0)
-        returns[drops] += np.where(correct, CORRECT_REWARD, WRONG_REWARD) + bonus
+        bonus = np.where(last & right[drops], spec.BOTH_CORRECT_BONUS, 0)
+        returns[drops] += np.where(correct, spec.CORRECT_REWARD, spec.WRONG_REWARD) + bonus
         finished[drops[last]], playing[drops[last]] = True, False  # its observation stays as it was
         stage[drops[~last]] += 1  # the same x, on the next conveyor
         step = np.where(actions[actions != DROP] == LEFT, -1, 1)

@@ -101,8 +101,7 @@ class TrainingRun:
         # ---- seeding: one block, every stream derived from config.seed
         torch.manual_seed(config.seed)
         buffer_seed, explore_seed = np.random.SeedSequence(config.seed).generate_state(2)
-        # Only the first env draws when watching: one window, whatever --num-envs is.
-        watch = None if config.render == "none" else "human"
+        watch = None if config.render == "none" else "human"  # the first env alone draws: one window
         kwargs = {"max_trials": config.trials, "disable_env_checker": True, **config.env_kwargs}
         self.envs = [
             make_env(config.env, render_mode=watch if i == 0 else None, **kwargs) for i in range(config.num_envs)
