@@ -222,6 +222,7 @@ COMPARISONS = [
     # v0, 6 and Size solve 5/5 either way: the table shows their env steps and seconds
     ("ShapeSortTexture-v0", "default", "every-step"),
     ("ShapeSortQueue-v0", "default", "default-bonus-hidden"),
+    ("ShapeSortQueue-v0", "no-trial-cut", "default"),
     ("ShapeSortQueue-v0", "default-bonus-hidden", "every-step-bonus-hidden"),
     ("ShapeSortTexture-v0", "every-step", "fourier-4-no-tail"),
     ("ShapeSortTexture-v0", "fourier-8", "fourier-4-no-tail"),
