@@ -58,6 +58,8 @@ BENCHMARKS = {
     # and `python benchmarks/actor_critic.py --save FILE` run them again
     "ladder": ["ladder.py", "--from-json", str(DATA / "ladder.json")],
     "actor_critic": ["actor_critic.py", "--from-json", str(DATA / "actor_critic.json")],
+    # SB3's baselines run long, about 3 minutes a PPO seed: `python benchmarks/sb3_baselines.py --save FILE`
+    "sb3_baselines": ["sb3_baselines.py", "--from-json", str(DATA / "sb3_baselines.json")],
     # about 4 minutes
     "ppo_speed": ["ppo_speed.py"],
     "pixel_learner": ["pixel_learner.py", "--save", str(DATA / "pixel_learner.json")],

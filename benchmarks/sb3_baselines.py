@@ -137,7 +137,7 @@ def table(rows: list[dict]) -> list[list]:
                 f"{iqm(finals):.1f} [{low:.1f}, {high:.1f}] of {runs[0]['best_return']:g}",
                 f"{np.median([r['all_correct_rate'] for r in runs]):.2f}",
                 f"{iqm(reached):,.0f} ({len(reached)} seeds)" if reached else "-",
-                f"{np.median([r['train_seconds'] for r in runs]):.0f}",
+                f"{np.median([r['truncated_episodes'] for r in runs]):.0f} of {HELDOUT_EPISODES}",
             ]
         )
     return out
@@ -170,7 +170,7 @@ def main() -> None:
                     flush=True,
                 )
     headers = ["arm", "seeds", "env steps", "seeds sorting all right", "IQM final held-out return [95%]",
-               "median all-correct rate", "IQM env steps to the best", "median train s"]  # fmt: skip
+               "median all-correct rate", "IQM env steps to the best", "median truncated episodes"]  # fmt: skip
     print_table(headers, table(rows))
 
 
