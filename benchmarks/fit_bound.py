@@ -35,23 +35,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
 from shapesort.dqn.networks import QNetwork  # noqa: E402
 from shapesort.rules.discounting import sorting_gamma, trial_q_values  # noqa: E402
-from shapesort.rules.queue_trials import play_cases, queue_cases  # noqa: E402
-from shapesort.rules.spec import DEFAULT_TRIALS, MOVE_PX, VARIANTS, WIDTH  # noqa: E402
+from shapesort.rules.queue_trials import play_cases, queue_cases, random_queues  # noqa: E402
+from shapesort.rules.spec import MOVE_PX, VARIANTS, WIDTH  # noqa: E402
 from shapesort.rules.task import task_of  # noqa: E402
 from shapesort.training.trial_table import greedy_trial_table  # noqa: E402
 
 NAMES = ["ShapeSort-v0", "ShapeSortSize-v0", "ShapeSortTexture-v0"]
-
-
-def random_queues(task, rows: int, rng: np.random.Generator) -> np.ndarray:
-    """``(rows, queue * block)``: the queue part of ``rows`` observations at random trials of an
-    episode of DEFAULT_TRIALS: at trial t, ``min(queue, DEFAULT_TRIALS - 1 - t)`` slots are filled."""
-    trial = rng.integers(DEFAULT_TRIALS, size=rows)
-    filled = np.minimum(task.queue, DEFAULT_TRIALS - 1 - trial)
-    objects = rng.integers(task.n_objects, size=(rows, task.queue))
-    out = task.one_hots[objects]  # (rows, queue, block)
-    out[np.arange(task.queue)[None, :] >= filled[:, None]] = 0.0
-    return out.reshape(rows, -1)
 
 
 def queue_score(policy, task) -> dict[str, float]:

@@ -48,17 +48,20 @@ class QueueTrials(NamedTuple):
     ends: np.ndarray  # grid point of its last drop, or where it looped
 
 
+def random_queues(task: SortTask, rows: int, rng: np.random.Generator, max_trials: int = DEFAULT_TRIALS) -> np.ndarray:
+    """``(rows, queue * block)``: the queue's part of ``rows`` observations, each at a random trial
+    of an episode of ``max_trials``: trial t shows ``min(queue, max_trials - 1 - t)`` objects."""
+    trial = rng.integers(max_trials, size=rows)
+    shown = task.one_hots[rng.integers(task.n_objects, size=(rows, task.queue))]
+    shown[np.arange(task.queue)[None, :] >= np.minimum(task.queue, max_trials - 1 - trial)[:, None]] = 0.0
+    return shown.reshape(rows, -1)
+
+
 def queue_cases(task: SortTask, starts: list[int], max_trials: int = DEFAULT_TRIALS) -> QueueCases:
-    """Every object from each grid point of ``starts``, with random queues, as many slots filled
-    as at a random trial. A start's queues come from its own stream: a case is the same
-    whenever it is asked for."""
-    per_start, queues = task.n_objects * QUEUES_PER_START, []
-    for start in starts:
-        rng = np.random.default_rng([QUEUE_SEED, start])
-        trial = rng.integers(max_trials, size=per_start)  # trial t shows min(queue, trials - 1 - t) objects
-        shown = task.one_hots[rng.integers(task.n_objects, size=(per_start, task.queue))]
-        shown[np.arange(task.queue)[None, :] >= np.minimum(task.queue, max_trials - 1 - trial)[:, None]] = 0.0
-        queues.append(shown.reshape(per_start, -1))
+    """Every object from each grid point of ``starts``, with random queues. A start's queues come
+    from its own stream: a case is the same whenever it is asked for."""
+    per_start = task.n_objects * QUEUES_PER_START
+    queues = [random_queues(task, per_start, np.random.default_rng([QUEUE_SEED, s]), max_trials) for s in starts]
     objects = np.tile(np.repeat(np.arange(task.n_objects), QUEUES_PER_START), len(starts))
     return QueueCases(objects, np.repeat(np.asarray(starts, dtype=np.int64), per_start), np.concatenate(queues))
 
