@@ -83,6 +83,16 @@ ARMS = [
     # object does not depend on anything the agent did) does not hold there
     (QUEUE, "no-trial-cut", {"trial_end_terminal": False}),
 ]
+#: The curriculum's schedule on the default learner, one lever at a time from its default (a
+#: level's greedy return at 0.9 of its best moves it up): a lower threshold, a budget of 20k env
+#: steps a level, and that budget with a quarter of the episodes replaying earlier levels.
+CURRICULUM_SCHEDULES = [
+    ("curriculum", {"curriculum": True}),
+    ("curriculum-0.5", {"curriculum": True, "curriculum_threshold": 0.5}),
+    ("curriculum-budget-20k", {"curriculum": True, "curriculum_level_steps": 20_000}),
+    ("curriculum-budget-20k-mix-0.25", {"curriculum": True, "curriculum_level_steps": 20_000, "curriculum_mix": 0.25}),
+]
+ARMS += [(v, name, x) for v in ("ShapeSortSize-v0", "ShapeSortTexture-v0") for name, x in CURRICULUM_SCHEDULES]
 #: Continuous actions: the in-package SAC, with the paper's target entropy (auto: -2) and two
 #: higher ones, which keep it exploring longer; the issue's budget for it is 300k env steps.
 CONTINUOUS = "ShapeSortContinuous-v0"

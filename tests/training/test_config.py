@@ -9,7 +9,7 @@ import pytest
 from shapesort.cli.train import config_from_args, load_config_file, main
 from shapesort.errors import ConfigError, ShapeSortError, TrainingError
 from shapesort.rules.task import task_of
-from shapesort.training.config import AUTO_EPISODES, FIXED_ON_RESUME, PRESETS, TrainConfig
+from shapesort.training.config import AUTO_EPISODES, CURRICULUM_SCHEDULE, FIXED_ON_RESUME, PRESETS, TrainConfig
 from shapesort.training.resume import resumed_config
 
 #: The learner's fields, which a resumed run may not change (the old train.LEARNER_FIELDS).
@@ -68,7 +68,7 @@ def test_the_auto_buffer_keeps_200k_vector_transitions_and_50k_frames(tiny, tmp_
 
 
 def test_the_fields_fixed_on_resume_are_the_learners():
-    assert set(FIXED_ON_RESUME) == LEARNER | {"env", "env_kwargs", "curriculum", "curriculum_threshold"}
+    assert set(FIXED_ON_RESUME) == LEARNER | {"env", "env_kwargs", "curriculum", *CURRICULUM_SCHEDULE}
 
 
 def test_a_run_from_before_the_lr_tail_holds_its_rate_after_the_first_anneal(tmp_path):

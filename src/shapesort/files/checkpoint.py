@@ -127,6 +127,7 @@ class TrainingState:
     greedy_steps: float = float("nan")  # the last greedy evaluation's expected steps per trial
     best_steps: float = float("nan")  # those of best.pt
     level: int | None = None  # a curriculum run's level (None: the env's hardest)
+    level_started: int = 0  # the env step at which that level began
 
 
 def write_checkpoint(folder: Path, state: TrainingState, *, rotate: bool = True) -> None:
@@ -209,6 +210,7 @@ _KINDS: dict[str, type | tuple[type, ...]] = {
     "greedy_steps": (int, float),
     "best_steps": (int, float),
     "level": _OPTIONAL_INT,
+    "level_started": int,
     "env_id": str,
     "env_kwargs": dict,
 }

@@ -24,6 +24,8 @@ RENDER_CHOICES = ("none", "human")
 DEVICE_CHOICES = ("auto", "cpu", "cuda")
 LOSS_CHOICES = ("mse", "huber")
 ALGO_CHOICES = ("auto", "dqn", "sac")
+#: The fields that shape a curriculum: each needs --curriculum.
+CURRICULUM_SCHEDULE = ("curriculum_threshold", "curriculum_level_steps", "curriculum_mix", "curriculum_epsilon")
 
 #: ``paper``: the seed paper's values exactly (section VI): MSE, Adam 1e-3, gamma 0.99,
 #: batch 64, a 50k buffer, epsilon x0.98 per episode, a target sync every 10 episodes,
@@ -88,6 +90,15 @@ class TrainConfig:
     return at the current level reaches --curriculum-threshold of that level's best"""
     curriculum_threshold: float = setting(0.9, float, between(0, 1, open_low=True), fixed=True)
     """the share of a level's best greedy return that moves a curriculum run to the next level"""
+    curriculum_level_steps: int | None = setting(None, int, at_least(1), optional=True, metavar="N", fixed=True)
+    """a curriculum run also moves up once it has spent N env steps at a level ('none': the
+    threshold alone)"""
+    curriculum_mix: float = setting(0.0, float, between(0, 1), fixed=True)
+    """the share of a curriculum run's episodes, past level 1, that replay a level below the
+    current one, drawn uniformly (0: every episode at the current level)"""
+    curriculum_epsilon: float | None = setting(None, float, between(0, 1), optional=True, metavar="E", fixed=True)
+    """epsilon starts each new curriculum level from at least E, for the new level's bins (a
+    short level-1 episode decays epsilon in few env steps; 'none': epsilon decays on)"""
 
     # ---- the run
     episodes: int | str = setting("auto", int, at_least(1), words=("auto",), metavar="N")
@@ -259,7 +270,8 @@ class TrainConfig:
             raise ConfigError(f"algo {self.algo}: env {self.env} takes {takes}")
         flags = {"--per": self.per, "--dueling": self.dueling, "--loss": self.loss != "mse",
                  "--no-double": not self.double, "--n-step": self.n_step > 1,
-                 "--values-every": self.values_every not in ("auto", 0)}  # fmt: skip
+                 "--values-every": self.values_every not in ("auto", 0),
+                 "--curriculum-epsilon": self.curriculum_epsilon is not None}  # fmt: skip
         pixels = kwargs.get("obs_type") == "pixels"
         if not pixels and self.frame_encoder != TrainConfig.frame_encoder:
             raise ConfigError(f"--frame-encoder {self.frame_encoder}: frames' alone (env {self.env} observes vectors)")
@@ -270,6 +282,10 @@ class TrainConfig:
                     if getattr(self, name) != getattr(TrainConfig, name)]  # fmt: skip
         if self.learner == "dqn" and sac_only:  # the DQN explores by epsilon, and syncs its target by steps
             raise ConfigError(f"{', '.join(sac_only)}: SAC's alone (the DQN explores by --eps-*)")
+        schedule = [f"--{name.replace('_', '-')}" for name in CURRICULUM_SCHEDULE
+                    if getattr(self, name) != getattr(TrainConfig, name)]  # fmt: skip
+        if schedule and not self.curriculum:
+            raise ConfigError(f"{', '.join(schedule)}: a curriculum's schedule, and --curriculum is off")
         if self.target_entropy != "auto" and float(self.target_entropy) > 2 * math.log(2):
             raise ConfigError(
                 f"target_entropy: expected at most 2 log 2 (uniform actions), got {self.target_entropy:g}"

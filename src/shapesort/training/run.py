@@ -110,9 +110,7 @@ class TrainingRun:
         spaces = (self.envs[0].observation_space, self.envs[0].action_space)
         obs_shape, action_shape = (tuple(int(n) for n in space.shape or ()) for space in spaces)
         self.task, self.discrete = task, not action_shape
-        self.curriculum = Curriculum(self.task.stages, config.curriculum_threshold, 1 if config.curriculum else 0)
-        if not config.curriculum:
-            self.curriculum.level = self.task.stages
+        self.curriculum = Curriculum.of(config, self.task.stages)
         self.agent = _learner(config, task, obs_shape, action_shape, self.device, int(explore_seed))
         self.buffer = _replay_buffer(config, obs_shape, action_shape, int(buffer_seed))
         self.segments = ReplaySegments(folder, previous=folder / PREVIOUS_NAME)
@@ -173,6 +171,7 @@ class TrainingRun:
         self.best_steps, self.greedy_steps = float(saved.best_steps), float(saved.greedy_steps)
         self.solved_episode, self.solved_env_steps = saved.solved_episode, saved.solved_env_steps
         self.curriculum.level = self.task.stages if saved.level is None else saved.level
+        self.curriculum.started_at = saved.level_started
         if TrainConfig(**saved.config).stop_target != self.target:  # --stop-at-return changed
             top = self.task.stages if self.config.curriculum else None
             reached = None if self.target is None else first_reaching(self.folder, saved.metrics_rows, self.target, top)
@@ -214,6 +213,7 @@ class TrainingRun:
             greedy_steps=self.greedy_steps,
             best_steps=self.best_steps,
             level=self.curriculum.level,
+            level_started=self.curriculum.started_at,
             solved_episode=self.solved_episode,
             solved_env_steps=self.solved_env_steps,
             elapsed=self.elapsed(),
@@ -284,10 +284,10 @@ class TrainingRun:
         epsilon = agent.epsilon  # what every episode of the round is played with
         # Plain lists: per-element numpy indexing costs more than the env step here.
         # a curriculum sets the level at every reset: a resumed run's new envs start at the top
-        options = {"level": self.curriculum.level} if config.curriculum else None
+        options = [self.curriculum.reset_options(config.seed, self.episode + i) for i in range(n)]
         obs = [
-            env.reset(seed=seed if self.episode == 0 else None, options=options)[0]
-            for env, seed in zip(envs, self.env_seeds)
+            env.reset(seed=seed if self.episode == 0 else None, options=opts)[0]
+            for env, seed, opts in zip(envs, self.env_seeds, options)
         ]
         active = list(range(n))  # the envs still in their episode, in order
         ep_return, ep_steps = [0.0] * n, [0] * n
@@ -385,10 +385,10 @@ class TrainingRun:
         if every and self.env_steps // every > round_start // every:  # the same weights against Q*
             assert isinstance(self.agent, DoubleDQNAgent)  # values_interval is 0 for SAC
             self.values = value_accuracy(self.agent.q_values, config.env, config.env_kwargs, config.discount, level)
-        if self.curriculum.advance(self.greedy_return, self.task.best_return(config.trials, level)):
-            self._say(
-                f"curriculum: level {self.curriculum.level} of {self.task.stages} from episode {self.episode + 1}"
-            )
+        if self.curriculum.advance(self.greedy_return, self.task.best_return(config.trials, level), self.env_steps):
+            if config.curriculum_epsilon is not None:  # a DQN's alone (the config's check)
+                self.agent.epsilon = max(self.agent.epsilon, config.curriculum_epsilon)
+            self._say(f"curriculum: {self.curriculum} from episode {self.episode + 1}")
         if not self._greedy_on_the_task():
             return  # best.pt and the stop target are about the whole task
         # best.pt: the highest return, and of equal returns the shortest paths
