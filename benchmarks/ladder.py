@@ -93,10 +93,12 @@ CURRICULUM_SCHEDULES = [
     ("curriculum-budget-20k-mix-0.25", {"curriculum": True, "curriculum_level_steps": 20_000, "curriculum_mix": 0.25}),
 ]
 ARMS += [(v, name, x) for v in ("ShapeSortSize-v0", "ShapeSortTexture-v0") for name, x in CURRICULUM_SCHEDULES]
-#: Continuous actions: the in-package SAC, with the paper's target entropy (auto: -2) and two
-#: higher ones, which keep it exploring longer; the issue's budget for it is 300k env steps.
+#: Continuous actions: the in-package SAC, with the paper's target entropy (auto: -2), a lower
+#: one (its mean actions nearer the box's edge: full moves) and two higher ones, which keep it
+#: exploring longer; the issue's budget for it is 300k env steps.
 CONTINUOUS = "ShapeSortContinuous-v0"
-ARMS += [(CONTINUOUS, "sac", {}), *((CONTINUOUS, f"sac-entropy{h:+g}", {"target_entropy": h}) for h in (-1.0, 0.0))]
+SAC_ENTROPIES = (-4.0, -1.0, 0.0)
+ARMS += [(CONTINUOUS, "sac", {}), *((CONTINUOUS, f"sac-entropy{h:+g}", {"target_entropy": h}) for h in SAC_ENTROPIES)]
 #: Rows kept from before a change that no flag undoes: tabled beside today's, never run again.
 #: ``*-bonus-hidden``: the queue before its observation showed whether the trial's drops were all
 #: right (ShapeSortEnv's docstring says why it does); ``sac-holds-across-trials``: SAC before its
@@ -152,7 +154,8 @@ def measure(variant: str, learner: str, extra: dict, seeds: list[int], cap: int,
             heldout_all_correct=evaluation["all_correct_rate"],
         )
         if extra.get("curriculum"):  # kept with the row: the run folder may not travel with it
-            row["final_level"] = _final_level(variant, seed)
+            row["final_level"] = _final_level(variant, learner, seed)
+            row["level_starts"] = level_starts(folder, row["episodes"])
         rows.append(row)
         save(rows)
         solved = row["stopped_by"] == "target"
@@ -191,7 +194,21 @@ def table(rows: list[dict]) -> list[list]:
     return out
 
 
-def _final_level(variant: str, seed: int, row: dict | None = None) -> str:
+def level_starts(folder: Path, episodes: int) -> list[int]:
+    """The env steps at which a curriculum run in ``folder`` moved up to each level past the
+    first: those of the last greedy evaluation at the level below (the one that moved it)."""
+    import csv
+    import itertools
+
+    last_at: dict[int, int] = {}
+    with open(folder / "metrics.csv", newline="") as fh:
+        for metrics in itertools.islice(csv.DictReader(fh), episodes):
+            if metrics["greedy_return"] and metrics.get("level"):
+                last_at[int(metrics["level"])] = int(metrics["env_steps"])
+    return [last_at[level] for level in sorted(last_at)[:-1]]
+
+
+def _final_level(variant: str, learner: str, seed: int, row: dict | None = None) -> str:
     """The curriculum level a run ended at, as "k of S": saved in its row, else read from its
     last checkpoint ("?" without either)."""
     if row is not None and "final_level" in row:
@@ -201,7 +218,7 @@ def _final_level(variant: str, seed: int, row: dict | None = None) -> str:
     from shapesort.registration import task_of
 
     try:
-        level = read_checkpoint(RUNS / variant / "raw-curriculum" / f"seed{seed}" / "checkpoint.pt").level
+        level = read_checkpoint(RUNS / variant / learner / f"seed{seed}" / "checkpoint.pt").level
     except (OSError, CheckpointError):
         return "?"
     return f"{level} of {task_of(f'shapesort/{variant}').stages}"
@@ -217,7 +234,7 @@ def curriculum_effect(rows: list[dict], base: str = "raw-inputs", with_it: str =
             continue
         solved = {a: sum(r["stopped_by"] == "target" for r in arm) for a, arm in arms.items()}
         final = {a: statistics.median(r["greedy_return"] for r in arm) for a, arm in arms.items()}
-        levels = [_final_level(variant, r["seed"], r) for r in arms[with_it]]
+        levels = [_final_level(variant, with_it, r["seed"], r) for r in arms[with_it]]
         lines.append(
             f"{variant}: {with_it} {solved[with_it]}/{len(arms[with_it])} solved with a median final greedy "
             f"return of {final[with_it]:.1f}, against {solved[base]}/{len(arms[base])} and {final[base]:.1f} for "

@@ -212,3 +212,35 @@ def test_the_queue_fit_shows_random_queues_filled_as_at_a_random_trial_and_score
     assert fit_bound.queue_score(lambda obs: np.full(len(obs), RIGHT), task) == {"perfect": 0.0, "loops": 1.0}
     # dropping at once sorts an object right where both its bins lie under x: 1 in 16, at every x
     assert fit_bound.queue_score(lambda obs: np.full(len(obs), DROP), task) == {"perfect": 1 / 16, "loops": 0.0}
+
+
+def test_the_curriculum_sweep_counts_an_unsolved_seed_at_its_cap_and_reads_the_target(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """benchmarks/curriculum.py: the IQM env steps to the stop, against the default's, with
+    an unsolved seed at its cap; and what a level-up keeps, from the exact values."""
+    monkeypatch.syspath_prepend(str(ROOT / "benchmarks"))
+    spec = importlib.util.spec_from_file_location("curriculum_sweep", ROOT / "benchmarks" / "curriculum.py")
+    assert spec is not None and spec.loader is not None
+    sweep = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(sweep)
+
+    def row(learner: str, seed: int, steps: int, solved: bool = True) -> dict:
+        return {"variant": "ShapeSortTexture-v0", "learner": learner, "seed": seed, "env_steps": steps,
+                "stopped_by": "target" if solved else "max_env_steps", "cap": 300_000, "greedy_return": 250.0,
+                "best_possible": 250.0, "heldout_all_correct": 1.0, "final_level": "4 of 4",
+                "level_starts": [1_000, 2_000, 3_000 + seed]}  # fmt: skip
+
+    base = [row("default", s, steps) for s, steps in enumerate([100_000, 200_000, 200_000, 200_000, 400_000])]
+    fast = [row("curriculum", s, 100_000) for s in range(4)] + [row("curriculum", 4, 50_000, solved=False)]
+    table, lines = sweep.sweep_table(base + fast)
+    assert [line[:3] for line in table] == [["ShapeSortTexture-v0", "default", "5/5"],
+                                            ["ShapeSortTexture-v0", "curriculum", "4/5"]]  # fmt: skip
+    assert table[1][3].startswith("100,000 [") and table[1][3].endswith("(at least)")  # seed 4 counts at 300k
+    assert table[1][4] == "0.50" and table[1][5] == "3,002"
+    assert lines == [
+        "The target, Texture's stop with the default schedule in at most 0.7x the IQM env steps without "
+        "a curriculum: 0.50x over 5 seeds, met."
+    ]
+    kept = sweep.level_up_lines()
+    assert len(kept) == 2 + 3 and all("stays the same" in line for line in kept)

@@ -96,6 +96,7 @@ def test_a_run_with_mixed_levels_plays_earlier_levels_and_resumes_exactly(tmp_pa
     kw = dict(env=SIZE, curriculum=True, curriculum_mix=0.5, curriculum_level_steps=10**6, stop_at_return=None)
     straight, split = straight_and_split(tmp_path, tiny, 4, 12, **kw)
     assert_same_run(straight, split)
-    assert read_checkpoint(straight / "checkpoint.pt").level_started == read_checkpoint(split / "checkpoint.pt").level_started
+    started = [read_checkpoint(folder / "checkpoint.pt").level_started for folder in (straight, split)]
+    assert started[0] == started[1] > 0
     at_top = played_levels[2:12]  # the straight run's episodes after it reached level 3
     assert 3 in at_top and {1, 2} & set(at_top)

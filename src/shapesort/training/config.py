@@ -24,7 +24,6 @@ RENDER_CHOICES = ("none", "human")
 DEVICE_CHOICES = ("auto", "cpu", "cuda")
 LOSS_CHOICES = ("mse", "huber")
 ALGO_CHOICES = ("auto", "dqn", "sac")
-#: The fields that shape a curriculum: each needs --curriculum.
 CURRICULUM_SCHEDULE = ("curriculum_threshold", "curriculum_level_steps", "curriculum_mix", "curriculum_epsilon")
 
 #: ``paper``: the seed paper's values exactly (section VI): MSE, Adam 1e-3, gamma 0.99,
@@ -40,7 +39,6 @@ PRESETS: dict[str, dict[str, Any]] = {
     },
 }  # fmt: skip
 PRESET_CHOICES = tuple(PRESETS)
-
 #: ``buffer_size='auto'``. A frame transition takes 24.6 kB at 64x64, so frames keep the paper's
 #: 50,000 (1.2 GB); a vector one takes about 100 bytes, so 200,000 cost about 20 MB.
 AUTO_VECTOR_BUFFER, AUTO_FRAME_BUFFER = 200_000, 50_000
@@ -48,7 +46,6 @@ AUTO_VECTOR_BUFFER, AUTO_FRAME_BUFFER = 200_000, 50_000
 #: exact optimal values (benchmarks/fit_bound.py), 4 hold v0's and Size's (three stages) within
 #: 30k updates, but 255 of Texture's 256 objects after 40k; 8 hold all of Texture's after 30k.
 AUTO_FOURIER: tuple[int, int] = (4, 8)
-
 #: ``values_every='auto'``: states per env step between measurements (batch-64 updates pass ~160 rows an env step).
 VALUE_STATES_PER_ENV_STEP = 16
 #: ``episodes='auto'``: twice the episodes of the ladder's slowest default seed to the stop
@@ -91,14 +88,11 @@ class TrainConfig:
     curriculum_threshold: float = setting(0.9, float, between(0, 1, open_low=True), fixed=True)
     """the share of a level's best greedy return that moves a curriculum run to the next level"""
     curriculum_level_steps: int | None = setting(None, int, at_least(1), optional=True, metavar="N", fixed=True)
-    """a curriculum run also moves up once it has spent N env steps at a level ('none': the
-    threshold alone)"""
+    """also move a curriculum run up once it has spent N env steps at a level ('none': the threshold alone)"""
     curriculum_mix: float = setting(0.0, float, between(0, 1), fixed=True)
-    """the share of a curriculum run's episodes, past level 1, that replay a level below the
-    current one, drawn uniformly (0: every episode at the current level)"""
+    """the share of a curriculum run's episodes past level 1 that replay a lower level, drawn uniformly"""
     curriculum_epsilon: float | None = setting(None, float, between(0, 1), optional=True, metavar="E", fixed=True)
-    """epsilon starts each new curriculum level from at least E, for the new level's bins (a
-    short level-1 episode decays epsilon in few env steps; 'none': epsilon decays on)"""
+    """start each new curriculum level from at least epsilon E, to find its new bins ('none': decay on)"""
 
     # ---- the run
     episodes: int | str = setting("auto", int, at_least(1), words=("auto",), metavar="N")
@@ -284,7 +278,7 @@ class TrainConfig:
             raise ConfigError(f"{', '.join(sac_only)}: SAC's alone (the DQN explores by --eps-*)")
         schedule = [f"--{name.replace('_', '-')}" for name in CURRICULUM_SCHEDULE
                     if getattr(self, name) != getattr(TrainConfig, name)]  # fmt: skip
-        if schedule and not self.curriculum:
+        if schedule and not self.curriculum:  # the fields that shape a curriculum need one
             raise ConfigError(f"{', '.join(schedule)}: a curriculum's schedule, and --curriculum is off")
         if self.target_entropy != "auto" and float(self.target_entropy) > 2 * math.log(2):
             raise ConfigError(
@@ -313,16 +307,12 @@ class TrainConfig:
         return task_of(self.env, self.env_kwargs)
 
     @property
-    def best_return(self) -> float:
-        """The best episode return of the env at its hardest level."""
-        return self.task.best_return(self.trials)
-
-    @property
     def stop_target(self) -> float | None:
-        """The greedy return to stop at: ``stop_at_return``, capped at the best possible."""
+        """The greedy return to stop at: ``stop_at_return``, capped at the best possible (at the hardest level)."""
         if self.stop_at_return is None:
             return None
-        return self.best_return if self.stop_at_return == "best" else min(float(self.stop_at_return), self.best_return)
+        best = self.task.best_return(self.trials)
+        return best if self.stop_at_return == "best" else min(float(self.stop_at_return), best)
 
     @property
     def episode_budget(self) -> int:

@@ -1,0 +1,123 @@
+"""The curriculum sweep: does a schedule of levels get Size and Texture to their stop sooner?
+
+    python benchmarks/curriculum.py [--from-json docs/data/ladder.json]
+
+Tables the ladder's rows (``benchmarks/ladder.py``: ``--arms ShapeSortTexture-v0:curriculum ...``
+runs them) of the default learner on Size and Texture without a curriculum and with each
+schedule in ``ladder.CURRICULUM_SCHEDULES``: 5 seeds each, and the IQM of the env steps to the
+stop with a 95% bootstrap interval over seeds. A seed that did not reach the stop counts at its
+cap, so an arm's IQM with an unsolved seed is a lower bound. The issue's target is the default
+schedule on Texture at most 0.7x the IQM of the default without one.
+
+Then, exact from the rules: how much of what a level taught still holds at the next. The
+observation has no level input (v0's stays bit for bit), so a level-up changes the values of
+the states both levels share: at level k the last stage's right drop ends the trial with the
+bonus, at level k + 1 it leads on to one more stage.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+from pathlib import Path
+
+import numpy as np
+from _runs import print_table  # noqa: E402  (run as a script folder)
+from ladder import CURRICULUM_SCHEDULES
+
+ROOT = Path(__file__).resolve().parents[1]
+VARIANTS = ("ShapeSortSize-v0", "ShapeSortTexture-v0")
+TARGET_RATIO = 0.7
+
+
+def steps_to_stop(row: dict) -> int:
+    """The env steps a run took to its stop, or its cap where it did not reach it."""
+    return int(row["env_steps"]) if row["stopped_by"] == "target" else int(row["cap"])
+
+
+def arm_line(variant: str, learner: str, runs: list[dict], base_iqm: float | None) -> list:
+    from shapesort.sweep.summary import iqm, iqm_interval
+
+    steps = np.array([steps_to_stop(r) for r in runs])
+    solved = sum(r["stopped_by"] == "target" for r in runs)
+    centre, (low, high) = iqm(steps), iqm_interval(steps)
+    starts = [r.get("level_starts") for r in runs if r.get("level_starts") is not None]
+    top_at = f"{statistics.median(s[-1] for s in starts):,.0f}" if starts and all(starts) else "-"
+    levels = ", ".join(str(r.get("final_level", "-")).split(" ")[0] for r in runs) if learner != "default" else "-"
+    return [
+        variant,
+        learner,
+        f"{solved}/{len(runs)}",
+        f"{centre:,.0f} [{low:,.0f}, {high:,.0f}]" + ("" if solved == len(runs) else " (at least)"),
+        "1.00" if base_iqm is None else f"{centre / base_iqm:.2f}",
+        top_at,
+        levels,
+        f"{statistics.median(r['greedy_return'] for r in runs):.1f} of {runs[0]['best_possible']:g}",
+        f"{statistics.median(r['heldout_all_correct'] for r in runs):.2f}",
+        f"{runs[0]['cap']:,}",
+    ]
+
+
+def sweep_table(rows: list[dict]) -> tuple[list[list], list[str]]:
+    from shapesort.sweep.summary import iqm
+
+    table, lines = [], []
+    for variant in VARIANTS:
+        base = [r for r in rows if r["variant"] == variant and r["learner"] == "default"]
+        if not base:
+            continue
+        base_iqm = iqm(np.array([steps_to_stop(r) for r in base]))
+        table.append(arm_line(variant, "default", base, None))
+        for learner, _ in CURRICULUM_SCHEDULES:
+            arm = (variant, learner)
+            runs = sorted((r for r in rows if (r["variant"], r["learner"]) == arm), key=lambda r: r["seed"])
+            if runs:
+                table.append(arm_line(variant, learner, runs, base_iqm))
+                if variant == "ShapeSortTexture-v0" and learner == "curriculum":
+                    ratio = iqm(np.array([steps_to_stop(r) for r in runs])) / base_iqm
+                    met = "met" if ratio <= TARGET_RATIO and len(runs) >= 5 else "not met"
+                    lines.append(
+                        f"The target, Texture's stop with the default schedule in at most {TARGET_RATIO}x the IQM "
+                        f"env steps without a curriculum: {ratio:.2f}x over {len(runs)} seeds, {met}."
+                    )
+    return table, lines
+
+
+def level_up_lines() -> list[str]:
+    """What a level-up keeps, from the exact optimal values of the states two levels share."""
+    from shapesort.rules.discounting import sorting_gamma, trial_q_values
+    from shapesort.rules.task import task_of
+
+    lines = []
+    for variant in VARIANTS:
+        task = task_of(f"shapesort/{variant}", {})
+        gamma = sorting_gamma(task)
+        for level in range(1, task.stages):
+            below, above = trial_q_values(task, gamma, level), trial_q_values(task, gamma, level + 1)[:level]
+            kept = (below.argmax(-1) == above.argmax(-1)).mean()
+            change = np.abs(below - above)
+            lines.append(
+                f"{variant} (gamma {gamma:g}), level {level} to {level + 1}: the best action of "
+                f"{kept:.1%} of the states the levels share stays the same; their optimal values move "
+                f"by {change.mean():.2f} on average (at most {change.max():.2f})."
+            )
+    return lines
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--from-json", type=Path, default=ROOT / "docs" / "data" / "ladder.json")
+    args = p.parse_args()
+    rows = json.loads(args.from_json.read_text())
+    table, lines = sweep_table(rows)
+    headers = ["variant", "learner", "solved", "IQM env steps to the stop [95%]", "against the default",
+               "median env steps at the top level's start", "level each seed ended at",
+               "median final greedy return", "median held-out all-correct rate", "cap (env steps)"]  # fmt: skip
+    print_table(headers, table)
+    for line in [*lines, *level_up_lines()]:
+        print(line)
+
+
+if __name__ == "__main__":
+    main()
