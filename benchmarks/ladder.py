@@ -52,8 +52,6 @@ _AT_EVERY_STEP = [
     # and before its learning-rate anneal too: the greedy policy swings between rounds
     ("ShapeSortSize-v0", "raw-constant-lr", {**RAW, "lr_end_factor": 1.0}),
     ("ShapeSortTexture-v0", "raw-constant-lr", {**RAW, "lr_end_factor": 1.0}),
-    ("ShapeSortSize-v0", "raw-curriculum", {**RAW, "curriculum": True}),
-    ("ShapeSortTexture-v0", "raw-curriculum", {**RAW, "curriculum": True}),
     # the default before its 200k buffer (--buffer-size auto): the same runs below 50k env steps
     *((v, "buffer-50k", {"buffer_size": 50_000, **_texture_before(v)}) for v in VARIANTS[2:]),
     # probes of what might solve Texture: more frequencies, and a learning rate that anneals lower
@@ -103,9 +101,14 @@ ARMS += [(CONTINUOUS, "sac", {}), *((CONTINUOUS, f"sac-entropy{h:+g}", {"target_
 #: ``*-bonus-hidden``: the queue before its observation showed whether the trial's drops were all
 #: right (ShapeSortEnv's docstring says why it does); ``sac-holds-across-trials``: SAC before its
 #: warm-up holds ended with their trial.
+#: ``*-replay-kept``: a curriculum before its replay skipped the transitions with which a lower
+#: level ended its trials (``Curriculum.skip_stale_trial_ends`` says why); the raw one ran at
+#: EVERY_STEP, the others on the default.
 RECORDED = [
     *((QUEUE, f"{name}-bonus-hidden") for name in ("default", "every-step", "raw-inputs", "buffer-50k")),
     (CONTINUOUS, "sac-holds-across-trials"),
+    *((v, "raw-curriculum-replay-kept") for v in ("ShapeSortSize-v0", "ShapeSortTexture-v0")),
+    *(("ShapeSortTexture-v0", f"{name}-replay-kept") for name in ("curriculum", "curriculum-budget-20k")),
 ]
 ARMS += [(variant, learner, None) for variant, learner in RECORDED]
 CAPS = {CONTINUOUS: 300_000, PIXELS: 300_000}  # the learner issue's budgets
@@ -224,7 +227,9 @@ def _final_level(variant: str, learner: str, seed: int, row: dict | None = None)
     return f"{level} of {task_of(f'shapesort/{variant}').stages}"
 
 
-def curriculum_effect(rows: list[dict], base: str = "raw-inputs", with_it: str = "raw-curriculum") -> list[str]:
+def curriculum_effect(
+    rows: list[dict], base: str = "raw-inputs", with_it: str = "raw-curriculum-replay-kept"
+) -> list[str]:
     """A line per variant run both ways: the curriculum's solved seeds and median final greedy
     return against the same learner's without it."""
     lines = []

@@ -3,6 +3,7 @@ back in, and epsilon raised at a new level; each a learner setting that a resume
 
 import csv
 
+import numpy as np
 import pytest
 
 import shapesort.training.run as run_mod
@@ -100,3 +101,52 @@ def test_a_run_with_mixed_levels_plays_earlier_levels_and_resumes_exactly(tmp_pa
     assert started[0] == started[1] > 0
     at_top = played_levels[2:12]  # the straight run's episodes after it reached level 3
     assert 3 in at_top and {1, 2} & set(at_top)
+
+
+def _staged_buffer(buffer_class=None, **kwargs):
+    """A buffer of 3-stage transitions (the stage as obs[0] = stage / 2): at each stage one that
+    ended its trial and one that did not, ten times over."""
+    from shapesort.common.replay import ReplayBuffer
+
+    buffer = (buffer_class or ReplayBuffer)(capacity=60, obs_dim=3, seed=0, **kwargs)
+    for _ in range(10):
+        for stage in range(3):
+            for ended in (True, False):
+                obs = np.array([stage / 2, 0.0, 0.0], dtype=np.float32)
+                buffer.add(obs, 0, 1.0, obs, terminated=ended, truncated=False, discount=0.9)
+    return buffer
+
+
+@pytest.mark.parametrize("prioritized", [False, True])
+def test_a_level_up_skips_the_trial_ends_of_the_levels_below_and_nothing_else(prioritized):
+    from shapesort.dqn.prioritized_replay import PrioritizedReplayBuffer
+
+    buffer = _staged_buffer(PrioritizedReplayBuffer, alpha=0.6) if prioritized else _staged_buffer()
+    curriculum = Curriculum(stages=3, threshold=0.9)
+    curriculum.skip_stale_trial_ends(buffer)
+
+    def sampled_kinds():  # (stage, ended) of each slot of a large sample
+        idx = buffer.sample_prioritized(2_000, beta=0.4).indices if prioritized else buffer.sample_indices(2_000)
+        return set(zip(np.rint(buffer.obs[idx, 0] * 2).astype(int).tolist(), buffer.terminated[idx].tolist()))
+
+    everything = {(s, e) for s in range(3) for e in (0.0, 1.0)}
+    assert sampled_kinds() == everything  # level 1: nothing is stale yet
+    curriculum.level = 2  # a level-1 trial ended at stage 0: at level 2 it leads on to stage 1
+    assert sampled_kinds() == everything - {(0, 1.0)}
+    curriculum.level = 3
+    assert sampled_kinds() == everything - {(0, 1.0), (1, 1.0)}
+
+
+def test_a_run_without_a_curriculum_and_a_frame_buffer_skip_nothing():
+    from shapesort.common.replay import ReplayBuffer
+
+    buffer = _staged_buffer()
+    Curriculum(stages=3, threshold=0.9, level=3, on=False).skip_stale_trial_ends(buffer)
+    assert buffer.skip is None
+    frames = ReplayBuffer(capacity=4, obs_shape=(8, 8, 3), seed=0)
+    Curriculum(stages=2, threshold=0.9, level=2).skip_stale_trial_ends(frames)
+    assert frames.skip is None
+    # and a buffer that skips nothing draws the very slots it drew before skipping existed
+    plain, again = _staged_buffer(), _staged_buffer()
+    Curriculum(stages=3, threshold=0.9, level=1).skip_stale_trial_ends(again)
+    assert np.array_equal(plain.sample_indices(500), again.sample_indices(500))

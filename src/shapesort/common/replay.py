@@ -10,7 +10,7 @@
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -18,6 +18,8 @@ import torch
 
 #: An observation: a float32 vector, or a uint8 frame.
 Obs = np.ndarray
+#: Draws of a skipped slot before the sample keeps it: skipped slots are a few percent of a buffer.
+SKIP_TRIES = 64
 
 
 class Batch(NamedTuple):
@@ -79,6 +81,9 @@ class ReplayBuffer:
         # sits in slot t % capacity, so a checkpoint can tell which rows are new since the last
         self.added = 0
         self.rng = np.random.default_rng(seed)
+        # slots -> bool, True where a slot must not be sampled now (a curriculum's stale trial
+        # ends); None samples every slot. Drawn again until none is skipped.
+        self.skip: Callable[[np.ndarray], np.ndarray] | None = None
 
     def __len__(self) -> int:
         return self.size
@@ -101,7 +106,19 @@ class ReplayBuffer:
     def sample_indices(self, batch_size: int) -> np.ndarray:
         if self.size == 0:
             raise ValueError("cannot sample from an empty replay buffer")
-        return self.rng.integers(0, self.size, size=batch_size)
+        idx = self.rng.integers(0, self.size, size=batch_size)
+        return idx if self.skip is None else self.redraw_skipped(idx, lambda n: self.rng.integers(0, self.size, size=n))
+
+    def redraw_skipped(self, idx: np.ndarray, draw: Callable[[int], np.ndarray]) -> np.ndarray:
+        """``idx`` with each slot that ``skip`` names drawn again by ``draw(n)``, until none is
+        (a sample from the slots not skipped); as drawn, after ``SKIP_TRIES`` tries."""
+        assert self.skip is not None
+        for _ in range(SKIP_TRIES):
+            skipped = self.skip(idx)
+            if not skipped.any():
+                break
+            idx[skipped] = draw(int(skipped.sum()))
+        return idx
 
     def sample(self, batch_size: int, device: torch.device | str = "cpu") -> Batch:
         return self._gather(self.sample_indices(batch_size), torch.device(device))

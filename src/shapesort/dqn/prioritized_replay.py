@@ -110,6 +110,9 @@ class PrioritizedReplayBuffer(ReplayBuffer):
         total = self.tree.total
         prefix = (np.arange(batch_size) + self.rng.random(batch_size)) * (total / batch_size)
         idx = self.tree.find(np.minimum(prefix, np.nextafter(total, 0)), self.size)
+        if self.skip is not None:  # P(i) over the slots not skipped: a constant factor, which the max cancels
+            top = np.nextafter(total, 0)
+            idx = self.redraw_skipped(idx, lambda n: self.tree.find(self.rng.random(n) * top, self.size))
         probs = self.tree.get(idx) / total
         weights = (self.size * probs) ** -beta
         weights = (weights / weights.max()).astype(np.float32)

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
+    from shapesort.common.replay import ReplayBuffer
     from shapesort.training.config import TrainConfig
 
 #: Mixed into the seed of an episode's level draw, apart from every other stream of the run.
@@ -70,6 +71,31 @@ class Curriculum:
             return self.level
         rng = np.random.default_rng((LEVEL_DRAW_KEY, seed, episode))
         return int(rng.integers(1, self.level)) if rng.random() < self.mix else self.level
+
+    def level_epsilon(self, epsilon: float) -> float:
+        """The epsilon a new level starts from: at least ``epsilon`` (the DQN's alone: the config refuses SAC's)."""
+        return epsilon if self.epsilon is None else max(epsilon, self.epsilon)
+
+    def skip_stale_trial_ends(self, buffer: ReplayBuffer) -> None:
+        """Have ``buffer`` skip the transitions with which a lower level ended its trial.
+
+        The observation does not show the level, so the drop that ended a trial at level ``k``'s
+        last stage (``terminated``, its reward with the bonus) is, at level ``k + 1``, the same
+        state and action leading on to one more stage: replaying it would train the new level's
+        value of that drop towards the old one. Every other transition means the same at both
+        levels. The stage is the vector observation's first input, ``stage / (stages - 1)``; a
+        frame does not show it as a number, so a frame buffer keeps every transition. With
+        ``--n-step`` above 1 a transition is named by its first stage, so the new level's trial
+        ends whose steps began a stage earlier are skipped too."""
+        if not self.on or self.stages < 2 or len(buffer.obs_shape) != 1:
+            return
+        top = self.stages - 1
+
+        def stale(idx: np.ndarray) -> np.ndarray:
+            stage = np.rint(buffer.obs[idx, 0] * top)
+            return (buffer.terminated[idx] > 0) & (stage < self.level - 1)
+
+        buffer.skip = stale
 
     def reset_options(self, seed: int, episode: int) -> dict[str, int] | None:
         """The ``reset`` options of the run's ``episode``-th episode: its level, with a curriculum."""

@@ -113,6 +113,7 @@ class TrainingRun:
         self.curriculum = Curriculum.of(config, self.task.stages)
         self.agent = _learner(config, task, obs_shape, action_shape, self.device, int(explore_seed))
         self.buffer = _replay_buffer(config, obs_shape, action_shape, int(buffer_seed))
+        self.curriculum.skip_stale_trial_ends(self.buffer)
         self.segments = ReplaySegments(folder, previous=folder / PREVIOUS_NAME)
         self.collectors = [
             NStepCollector(self.buffer, n=config.n_step, gamma=config.discount) for _ in range(config.num_envs)
@@ -386,8 +387,7 @@ class TrainingRun:
             assert isinstance(self.agent, DoubleDQNAgent)  # values_interval is 0 for SAC
             self.values = value_accuracy(self.agent.q_values, config.env, config.env_kwargs, config.discount, level)
         if self.curriculum.advance(self.greedy_return, self.task.best_return(config.trials, level), self.env_steps):
-            if config.curriculum_epsilon is not None:  # a DQN's alone (the config's check)
-                self.agent.epsilon = max(self.agent.epsilon, config.curriculum_epsilon)
+            self.agent.epsilon = self.curriculum.level_epsilon(self.agent.epsilon)
             self._say(f"curriculum: {self.curriculum} from episode {self.episode + 1}")
         if not self._greedy_on_the_task():
             return  # best.pt and the stop target are about the whole task
