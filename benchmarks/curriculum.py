@@ -24,10 +24,15 @@ from pathlib import Path
 
 import numpy as np
 from _runs import print_table  # noqa: E402  (run as a script folder)
-from ladder import CURRICULUM_SCHEDULES
+from ladder import CURRICULUM_SCHEDULES, RECORDED
 
 ROOT = Path(__file__).resolve().parents[1]
 VARIANTS = ("ShapeSortSize-v0", "ShapeSortTexture-v0")
+#: The schedules, then those of the default's that ran before the replay skipped stale trial ends.
+LEARNERS = [
+    *(name for name, _ in CURRICULUM_SCHEDULES),
+    *dict.fromkeys(name for _, name in RECORDED if name.startswith("curriculum") and name.endswith("-replay-kept")),
+]
 TARGET_RATIO = 0.7
 
 
@@ -45,12 +50,13 @@ def arm_line(variant: str, learner: str, runs: list[dict], base_iqm: float | Non
     starts = [r.get("level_starts") for r in runs if r.get("level_starts") is not None]
     top_at = f"{statistics.median(s[-1] for s in starts):,.0f}" if starts and all(starts) else "-"
     levels = ", ".join(str(r.get("final_level", "-")).split(" ")[0] for r in runs) if learner != "default" else "-"
+    bound = "" if solved == len(runs) else " (at least)"  # an unsolved seed counts at its cap
     return [
         variant,
         learner,
         f"{solved}/{len(runs)}",
-        f"{centre:,.0f} [{low:,.0f}, {high:,.0f}]" + ("" if solved == len(runs) else " (at least)"),
-        "1.00" if base_iqm is None else f"{centre / base_iqm:.2f}",
+        f"{centre:,.0f} [{low:,.0f}, {high:,.0f}]{bound}",
+        "1.00" if base_iqm is None else f"{centre / base_iqm:.2f}{bound}",
         top_at,
         levels,
         f"{statistics.median(r['greedy_return'] for r in runs):.1f} of {runs[0]['best_possible']:g}",
@@ -69,17 +75,19 @@ def sweep_table(rows: list[dict]) -> tuple[list[list], list[str]]:
             continue
         base_iqm = iqm(np.array([steps_to_stop(r) for r in base]))
         table.append(arm_line(variant, "default", base, None))
-        for learner, _ in CURRICULUM_SCHEDULES:
+        for learner in LEARNERS:
             arm = (variant, learner)
             runs = sorted((r for r in rows if (r["variant"], r["learner"]) == arm), key=lambda r: r["seed"])
             if runs:
                 table.append(arm_line(variant, learner, runs, base_iqm))
                 if variant == "ShapeSortTexture-v0" and learner == "curriculum":
                     ratio = iqm(np.array([steps_to_stop(r) for r in runs])) / base_iqm
-                    met = "met" if ratio <= TARGET_RATIO and len(runs) >= 5 else "not met"
+                    solved = sum(r["stopped_by"] == "target" for r in runs)
+                    # an unsolved seed counts at its cap, so its ratio is a lower bound: met needs every seed
+                    met = "met" if ratio <= TARGET_RATIO and solved == len(runs) >= 5 else "not met"
                     lines.append(
                         f"The target, Texture's stop with the default schedule in at most {TARGET_RATIO}x the IQM "
-                        f"env steps without a curriculum: {ratio:.2f}x over {len(runs)} seeds, {met}."
+                        f"env steps without a curriculum: {ratio:.2f}x, {solved} of {len(runs)} seeds solved: {met}."
                     )
     return table, lines
 

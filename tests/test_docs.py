@@ -237,10 +237,12 @@ def test_the_curriculum_sweep_counts_an_unsolved_seed_at_its_cap_and_reads_the_t
     assert [line[:3] for line in table] == [["ShapeSortTexture-v0", "default", "5/5"],
                                             ["ShapeSortTexture-v0", "curriculum", "4/5"]]  # fmt: skip
     assert table[1][3].startswith("100,000 [") and table[1][3].endswith("(at least)")  # seed 4 counts at 300k
-    assert table[1][4] == "0.50" and table[1][5] == "3,002"
+    assert table[1][4] == "0.50 (at least)" and table[1][5] == "3,002"
     assert lines == [
         "The target, Texture's stop with the default schedule in at most 0.7x the IQM env steps without "
-        "a curriculum: 0.50x over 5 seeds, met."
+        "a curriculum: 0.50x, 4 of 5 seeds solved: not met."  # a lower bound: seed 4 counts at its cap
     ]
+    table, lines = sweep.sweep_table(base + [row("curriculum", s, 100_000) for s in range(5)])
+    assert lines[0].endswith("0.50x, 5 of 5 seeds solved: met.") and table[1][4] == "0.50"
     kept = sweep.level_up_lines()
     assert len(kept) == 2 + 3 and all("stays the same" in line for line in kept)
