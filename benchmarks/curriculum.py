@@ -48,7 +48,12 @@ def arm_line(variant: str, learner: str, runs: list[dict], base_iqm: float | Non
     solved = sum(r["stopped_by"] == "target" for r in runs)
     centre, (low, high) = iqm(steps), iqm_interval(steps)
     starts = [r.get("level_starts") for r in runs if r.get("level_starts") is not None]
-    top_at = f"{statistics.median(s[-1] for s in starts):,.0f}" if starts and all(starts) else "-"
+    top_at, rate = "-", "-"
+    if starts and all(starts):
+        from shapesort.training.config import TrainConfig
+
+        top = statistics.median(s[-1] for s in starts)  # the default's rate schedule, at that env step
+        top_at, rate = f"{top:,.0f}", f"{TrainConfig().learning_rate(int(top)):.1e}"
     levels = ", ".join(str(r.get("final_level", "-")).split(" ")[0] for r in runs) if learner != "default" else "-"
     bound = "" if solved == len(runs) else " (at least)"  # an unsolved seed counts at its cap
     return [
@@ -58,6 +63,7 @@ def arm_line(variant: str, learner: str, runs: list[dict], base_iqm: float | Non
         f"{centre:,.0f} [{low:,.0f}, {high:,.0f}]{bound}",
         "1.00" if base_iqm is None else f"{centre / base_iqm:.2f}{bound}",
         top_at,
+        rate,
         levels,
         f"{statistics.median(r['greedy_return'] for r in runs):.1f} of {runs[0]['best_possible']:g}",
         f"{statistics.median(r['heldout_all_correct'] for r in runs):.2f}",
@@ -120,7 +126,7 @@ def main() -> None:
     rows = json.loads(args.from_json.read_text())
     table, lines = sweep_table(rows)
     headers = ["variant", "learner", "solved", "IQM env steps to the stop [95%]", "against the default",
-               "median env steps at the top level's start", "level each seed ended at",
+               "median env steps at the top level's start", "learning rate there", "level each seed ended at",
                "median final greedy return", "median held-out all-correct rate", "cap (env steps)"]  # fmt: skip
     print_table(headers, table)
     for line in [*lines, *level_up_lines()]:

@@ -237,7 +237,7 @@ def test_the_curriculum_sweep_counts_an_unsolved_seed_at_its_cap_and_reads_the_t
     assert [line[:3] for line in table] == [["ShapeSortTexture-v0", "default", "5/5"],
                                             ["ShapeSortTexture-v0", "curriculum", "4/5"]]  # fmt: skip
     assert table[1][3].startswith("100,000 [") and table[1][3].endswith("(at least)")  # seed 4 counts at 300k
-    assert table[1][4] == "0.50 (at least)" and table[1][5] == "3,002"
+    assert table[1][4] == "0.50 (at least)" and table[1][5] == "3,002" and table[1][6] == "2.0e-03"
     assert lines == [
         "The target, Texture's stop with the default schedule in at most 0.7x the IQM env steps without "
         "a curriculum: 0.50x, 4 of 5 seeds solved: not met."  # a lower bound: seed 4 counts at its cap
