@@ -156,6 +156,8 @@ def measure(variant: str, learner: str, extra: dict, seeds: list[int], cap: int,
             heldout_return=evaluation["mean_return"],
             heldout_all_correct=evaluation["all_correct_rate"],
         )
+        if variant == CONTINUOUS:  # how soon SAC's greedy return was the best, and its paths then
+            row.update(best_reached(folder, row["episodes"], evaluation["best_return"]))
         if extra.get("curriculum"):  # kept with the row: the run folder may not travel with it
             row["final_level"] = _final_level(variant, learner, seed)
             row["level_starts"] = level_starts(folder, row["episodes"])
@@ -195,6 +197,22 @@ def table(rows: list[dict]) -> list[list]:
         if not any(r["variant"] == variant for r in rows):
             out.append([variant, "pending", "-", "-", "-", why, "-", "-"])
     return out
+
+
+def best_reached(folder: Path, episodes: int, best: float) -> dict:
+    """The env steps of the first greedy evaluation at ``best``, how many reached it, and the
+    shortest greedy steps a trial among them (benchmarks/continuous_paths.py tables them)."""
+    import csv
+    import itertools
+
+    at = []
+    with open(folder / "metrics.csv", newline="") as fh:
+        for metrics in itertools.islice(csv.DictReader(fh), episodes):
+            if metrics["greedy_return"] and float(metrics["greedy_return"]) >= best:
+                at.append((int(metrics["env_steps"]), float(metrics["greedy_steps"])))
+    if not at:
+        return {}
+    return {"env_steps_to_best": at[0][0], "evaluations_at_best": len(at), "best_paths": min(s for _, s in at)}
 
 
 def level_starts(folder: Path, episodes: int) -> list[int]:

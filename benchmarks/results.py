@@ -59,6 +59,8 @@ BENCHMARKS = {
     "ladder": ["ladder.py", "--from-json", str(DATA / "ladder.json")],
     # the curriculum's rows of the ladder, against the default's, and what a level-up keeps (exact, from the rules)
     "curriculum": ["curriculum.py", "--from-json", str(DATA / "ladder.json")],
+    # exact, from the rules, and SAC's rows of the ladder: seconds
+    "continuous_paths": ["continuous_paths.py", "--from-json", str(DATA / "ladder.json")],
     "actor_critic": ["actor_critic.py", "--from-json", str(DATA / "actor_critic.json")],
     # SB3's baselines run long, about 3 minutes a PPO seed: `python benchmarks/sb3_baselines.py --save FILE`
     "sb3_baselines": ["sb3_baselines.py", "--from-json", str(DATA / "sb3_baselines.json")],

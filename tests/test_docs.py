@@ -246,3 +246,26 @@ def test_the_curriculum_sweep_counts_an_unsolved_seed_at_its_cap_and_reads_the_t
     assert lines[0].endswith("0.50x, 5 of 5 seeds solved: met.") and table[1][4] == "0.50"
     kept = sweep.level_up_lines()
     assert len(kept) == 2 + 3 and all("stays the same" in line for line in kept)
+
+
+def test_the_continuous_path_bound_is_the_grid_s_at_full_moves_and_grows_as_moves_shrink(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """benchmarks/continuous_paths.py: with moves of the whole box its fewest steps are the
+    rules' own shortest trial for every object; shorter largest moves never take fewer."""
+    from shapesort.rules.task import task_of
+
+    monkeypatch.syspath_prepend(str(ROOT / "benchmarks"))
+    spec = importlib.util.spec_from_file_location("continuous_paths", ROOT / "benchmarks" / "continuous_paths.py")
+    assert spec is not None and spec.loader is not None
+    paths = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(paths)
+    task = task_of("shapesort/ShapeSortContinuous-v0")
+    for values in task.objects():
+        full = paths.shortest_trial(values, 1.0)
+        assert full == task.shortest_trial(values), values
+        assert full <= paths.shortest_trial(values, 0.99) <= paths.shortest_trial(values, 0.9), values
+    # an object in the start's own bins: both drops at once, however short the moves
+    assert paths.shortest_trial((2, 2), 0.5) == 2
+    # 200 px to the next bin's edge: 10 full moves, 11 of 0.99 of the box
+    assert paths.shortest_trial((3, 3), 1.0) == 12 and paths.shortest_trial((3, 3), 0.99) == 13
