@@ -3,7 +3,8 @@
     python benchmarks/continuous_paths.py [--from-json docs/data/ladder.json]
 
 A continuous move carries the object ``move * 20`` px, with ``move`` in [-1, 1]; a
-squashed-Gaussian actor's deterministic action, ``tanh(mean)``, never reaches 1. If its largest
+squashed-Gaussian actor's deterministic action, ``tanh(mean)``, reaches 1 only as its mean
+grows without bound (in float32, past about 9), which the entropy term resists. If its largest
 moves are a fraction ``m`` of the box, a trip of ``d`` px takes ``ceil(d / (20 m))`` moves at
 best, and bins are half-open (``x`` in ``[200 b, 200 b + 200)``, the last one closed), so the
 fewest steps of a trial grow above the grid's 14.375 as ``m`` falls. The table gives them for a

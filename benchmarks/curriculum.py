@@ -47,9 +47,10 @@ def arm_line(variant: str, learner: str, runs: list[dict], base_iqm: float | Non
     steps = np.array([steps_to_stop(r) for r in runs])
     solved = sum(r["stopped_by"] == "target" for r in runs)
     centre, (low, high) = iqm(steps), iqm_interval(steps)
-    starts = [r.get("level_starts") for r in runs if r.get("level_starts") is not None]
+    stages = {"ShapeSortSize-v0": 3, "ShapeSortTexture-v0": 4}[variant]
+    starts = [r["level_starts"] for r in runs if len(r.get("level_starts") or ()) == stages - 1]  # reached the top
     top_at, rate = "-", "-"
-    if starts and all(starts):
+    if starts:
         from shapesort.training.config import TrainConfig
 
         top = statistics.median(s[-1] for s in starts)  # the default's rate schedule, at that env step
@@ -126,7 +127,8 @@ def main() -> None:
     rows = json.loads(args.from_json.read_text())
     table, lines = sweep_table(rows)
     headers = ["variant", "learner", "solved", "IQM env steps to the stop [95%]", "against the default",
-               "median env steps at the top level's start", "learning rate there", "level each seed ended at",
+               "median env steps at the top level's start (seeds that reached it)", "learning rate there",
+               "level each seed ended at",
                "median final greedy return", "median held-out all-correct rate", "cap (env steps)"]  # fmt: skip
     print_table(headers, table)
     for line in [*lines, *level_up_lines()]:

@@ -42,6 +42,7 @@ def test_a_schedule_without_a_curriculum_and_an_epsilon_for_sac_are_refused():
     for field, value in [("curriculum_mix", 0.2), ("curriculum_level_steps", 5_000), ("curriculum_epsilon", 0.5)]:
         with pytest.raises(ConfigError, match="--curriculum is off"):
             TrainConfig(**{field: value})
+    assert TrainConfig(curriculum_threshold=0.5).curriculum_threshold == 0.5  # as before the schedule's flags
     with pytest.raises(ConfigError, match="--curriculum-epsilon"):
         TrainConfig(env="shapesort/ShapeSortContinuous-v0", curriculum=True, curriculum_epsilon=0.5)
     with pytest.raises(ConfigError, match="curriculum_mix"):
@@ -137,12 +138,18 @@ def test_a_level_up_skips_the_trial_ends_of_the_levels_below_and_nothing_else(pr
     assert sampled_kinds() == everything - {(0, 1.0), (1, 1.0)}
 
 
-def test_a_run_without_a_curriculum_and_a_frame_buffer_skip_nothing():
+def test_a_run_without_a_curriculum_and_buffers_whose_rows_cannot_tell_a_stale_trial_end_skip_nothing():
     from shapesort.common.replay import ReplayBuffer
 
     buffer = _staged_buffer()
     Curriculum(stages=3, threshold=0.9, level=3, on=False).skip_stale_trial_ends(buffer)
     assert buffer.skip is None
+    # an n-step transition is stored under its first stage; without the trial cut a trial end is not terminated
+    for learner in [dict(n_step=3), dict(trial_end_terminal=False)]:
+        Curriculum.of(TrainConfig(env=SIZE, curriculum=True, **learner), 3).skip_stale_trial_ends(buffer)
+        assert buffer.skip is None, learner
+    Curriculum.of(TrainConfig(env=SIZE, curriculum=True), 3).skip_stale_trial_ends(buffer)
+    assert buffer.skip is not None
     frames = ReplayBuffer(capacity=4, obs_shape=(8, 8, 3), seed=0)
     Curriculum(stages=2, threshold=0.9, level=2).skip_stale_trial_ends(frames)
     assert frames.skip is None
@@ -150,3 +157,18 @@ def test_a_run_without_a_curriculum_and_a_frame_buffer_skip_nothing():
     plain, again = _staged_buffer(), _staged_buffer()
     Curriculum(stages=3, threshold=0.9, level=1).skip_stale_trial_ends(again)
     assert np.array_equal(plain.sample_indices(500), again.sample_indices(500))
+
+
+def test_a_curriculum_run_evaluated_every_few_episodes_resumes_with_its_rows_levels(tmp_path, tiny, monkeypatch):
+    """Between two greedy evaluations the metrics rows carry the last one's level: a resumed run
+    reads it from the checkpoint, so its rows match an uninterrupted run's."""
+    from test_resume import assert_same_run, straight_and_split
+
+    def perfect(policy, env_id, env_kwargs, trials, level=None):  # floats, as a real score
+        return float((10 * (3 if level is None else level) + 10) * trials), 5.0
+
+    monkeypatch.setattr(run_mod, "greedy_score", perfect)
+    kw = dict(env=SIZE, curriculum=True, eval_every=3, stop_at_return=None)
+    straight, split = straight_and_split(tmp_path, tiny, 4, 9, **kw)
+    assert_same_run(straight, split)
+    assert read_checkpoint(split / "checkpoint.pt").greedy_level in (2, 3)

@@ -128,6 +128,7 @@ class TrainingState:
     best_steps: float = float("nan")  # those of best.pt
     level: int | None = None  # a curriculum run's level (None: the env's hardest)
     level_started: int = 0  # the env step at which that level began
+    greedy_level: int | None = None  # the level of the last greedy evaluation (None: none yet)
 
 
 def write_checkpoint(folder: Path, state: TrainingState, *, rotate: bool = True) -> None:
@@ -211,6 +212,7 @@ _KINDS: dict[str, type | tuple[type, ...]] = {
     "best_steps": (int, float),
     "level": _OPTIONAL_INT,
     "level_started": int,
+    "greedy_level": _OPTIONAL_INT,
     "env_id": str,
     "env_kwargs": dict,
 }

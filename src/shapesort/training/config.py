@@ -276,7 +276,7 @@ class TrainConfig:
                     if getattr(self, name) != getattr(TrainConfig, name)]  # fmt: skip
         if self.learner == "dqn" and sac_only:  # the DQN explores by epsilon, and syncs its target by steps
             raise ConfigError(f"{', '.join(sac_only)}: SAC's alone (the DQN explores by --eps-*)")
-        schedule = [f"--{name.replace('_', '-')}" for name in CURRICULUM_SCHEDULE
+        schedule = [f"--{name.replace('_', '-')}" for name in CURRICULUM_SCHEDULE[1:]  # a threshold alone: as before
                     if getattr(self, name) != getattr(TrainConfig, name)]  # fmt: skip
         if schedule and not self.curriculum:  # the fields that shape a curriculum need one
             raise ConfigError(f"{', '.join(schedule)}: a curriculum's schedule, and --curriculum is off")

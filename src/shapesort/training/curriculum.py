@@ -37,13 +37,15 @@ class Curriculum:
     epsilon: float | None = None  # the epsilon a new level starts from, if above the current
     started_at: int = 0  # the env step at which the current level began
     on: bool = True  # False: a run without a curriculum, at the top level throughout
+    exact_trial_ends: bool = True  # each terminated transition is one step, at a trial's end
 
     @classmethod
     def of(cls, config: TrainConfig, stages: int) -> Curriculum:
         """The curriculum that ``config`` asks for; without one, a run at the top level throughout."""
         level = 1 if config.curriculum else stages
         schedule = (config.curriculum_level_steps, config.curriculum_mix, config.curriculum_epsilon)
-        return cls(stages, config.curriculum_threshold, level, *schedule, on=config.curriculum)
+        exact = config.n_step == 1 and config.trial_end_terminal
+        return cls(stages, config.curriculum_threshold, level, *schedule, on=config.curriculum, exact_trial_ends=exact)
 
     def __str__(self) -> str:
         return f"level {self.level} of {self.stages}"
@@ -83,11 +85,12 @@ class Curriculum:
         last stage (``terminated``, its reward with the bonus) is, at level ``k + 1``, the same
         state and action leading on to one more stage: replaying it would train the new level's
         value of that drop towards the old one. Every other transition means the same at both
-        levels. The stage is the vector observation's first input, ``stage / (stages - 1)``; a
-        frame does not show it as a number, so a frame buffer keeps every transition. With
-        ``--n-step`` above 1 a transition is named by its first stage, so the new level's trial
-        ends whose steps began a stage earlier are skipped too."""
-        if not self.on or self.stages < 2 or len(buffer.obs_shape) != 1:
+        levels. The stage is the vector observation's first input, ``stage / (stages - 1)``.
+        The buffer keeps every transition where the rows cannot tell a stale trial end: a frame
+        does not show the stage as a number; an n-step transition is stored under its first
+        stage, which may be a stage before its cut; and without the trial cut a trial end is not
+        marked terminated."""
+        if not self.on or self.stages < 2 or len(buffer.obs_shape) != 1 or not self.exact_trial_ends:
             return
         top = self.stages - 1
 

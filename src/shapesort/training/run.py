@@ -134,9 +134,7 @@ class TrainingRun:
         self.elapsed_before = 0.0
         self.log: RunLog | None = None
         self._metrics_rows: int | None = None  # the rows to keep on resume; None: a fresh log
-        # After falling back to checkpoint.prev.pt, the first save must not rotate the unreadable
-        # checkpoint.pt over the good previous one.
-        self._rotate = True
+        self._rotate = True  # False after a fall-back to checkpoint.prev.pt: no rotating a broken file over it
         self._checkpointed_at, self._write_seconds = time.perf_counter(), 0.0  # last checkpoint: end, write time
 
     def __enter__(self) -> TrainingRun:
@@ -171,8 +169,8 @@ class TrainingRun:
         self.best_return, self.greedy_return = float(saved.best_return), float(saved.greedy_return)
         self.best_steps, self.greedy_steps = float(saved.best_steps), float(saved.greedy_steps)
         self.solved_episode, self.solved_env_steps = saved.solved_episode, saved.solved_env_steps
-        self.curriculum.level = self.task.stages if saved.level is None else saved.level
-        self.curriculum.started_at = saved.level_started
+        self.curriculum.level, self.curriculum.started_at = saved.level or self.task.stages, saved.level_started
+        self.greedy_level = saved.greedy_level  # the level of the metrics rows until the next evaluation
         if TrainConfig(**saved.config).stop_target != self.target:  # --stop-at-return changed
             top = self.task.stages if self.config.curriculum else None
             reached = None if self.target is None else first_reaching(self.folder, saved.metrics_rows, self.target, top)
@@ -215,6 +213,7 @@ class TrainingRun:
             best_steps=self.best_steps,
             level=self.curriculum.level,
             level_started=self.curriculum.started_at,
+            greedy_level=self.greedy_level,
             solved_episode=self.solved_episode,
             solved_env_steps=self.solved_env_steps,
             elapsed=self.elapsed(),
