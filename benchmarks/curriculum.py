@@ -82,6 +82,11 @@ def sweep_table(rows: list[dict]) -> tuple[list[list], list[str]]:
             continue
         base_iqm = iqm(np.array([steps_to_stop(r) for r in base]))
         table.append(arm_line(variant, "default", base, None))
+        caps = {r["cap"] for r in rows if r["variant"] == variant and r["learner"] in LEARNERS}
+        for cap in sorted(c for c in caps if c < base[0]["cap"]):  # the default's runs had room to run on
+            within = sum(r["stopped_by"] == "target" and r["env_steps"] <= cap for r in base)
+            reached = f"{within} of {len(base)} seeds reached the stop within {cap:,} env steps"
+            lines.append(f"{variant}: without a curriculum, {reached}.")
         for learner in LEARNERS:
             arm = (variant, learner)
             runs = sorted((r for r in rows if (r["variant"], r["learner"]) == arm), key=lambda r: r["seed"])
