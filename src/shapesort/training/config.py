@@ -83,8 +83,8 @@ class TrainConfig:
     env_kwargs: dict = setting({}, dict, fixed=True)
     """env keyword arguments as a JSON object, over the id's own, e.g. '{"n_bins": 5}'"""
     curriculum: bool = setting(False, bool, fixed=True)
-    """sort the first attribute alone at first, and add the next stage each time the greedy
-    return at the current level reaches --curriculum-threshold of that level's best"""
+    """sort the first attribute alone, then add a stage each time the greedy return at a level reaches
+    --curriculum-threshold of its best; no rung measured reaches its stop sooner (docs: the curriculum sweep)"""
     curriculum_threshold: float = setting(0.9, float, between(0, 1, open_low=True), fixed=True)
     """the share of a level's best greedy return that moves a curriculum run to the next level"""
     curriculum_level_steps: int | None = setting(None, int, at_least(1), optional=True, metavar="N", fixed=True)
