@@ -155,13 +155,18 @@ def test_a_trained_pixel_gif_replays_every_observation_of_its_episode(monkeypatc
     assert all(np.array_equal(a, b) for a, b in zip(replayed, entry["observations"]))
 
 
-def _verdicts(monkeypatch: pytest.MonkeyPatch) -> ModuleType:
+def _benchmark(monkeypatch: pytest.MonkeyPatch, script: str, name: str) -> ModuleType:
+    """``benchmarks/<script>`` as a module named ``name``, with the benchmarks folder importable."""
     monkeypatch.syspath_prepend(str(ROOT / "benchmarks"))
-    spec = importlib.util.spec_from_file_location("claims_verdicts", ROOT / "benchmarks" / "_verdicts.py")
+    spec = importlib.util.spec_from_file_location(name, ROOT / "benchmarks" / script)
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+def _verdicts(monkeypatch: pytest.MonkeyPatch) -> ModuleType:
+    return _benchmark(monkeypatch, "_verdicts.py", "claims_verdicts")
 
 
 def test_the_claims_verdict_rules_on_runs_made_up_to_hold_and_not(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -199,11 +204,7 @@ def test_the_queue_fit_shows_random_queues_filled_as_at_a_random_trial_and_score
     from shapesort.rules.spec import DROP, RIGHT
     from shapesort.rules.task import task_of
 
-    monkeypatch.syspath_prepend(str(ROOT / "benchmarks"))
-    spec = importlib.util.spec_from_file_location("fit_bound", ROOT / "benchmarks" / "fit_bound.py")
-    assert spec is not None and spec.loader is not None
-    fit_bound = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(fit_bound)
+    fit_bound = _benchmark(monkeypatch, "fit_bound.py", "fit_bound")
     task = task_of("shapesort/ShapeSortQueue-v0")
     queues = fit_bound.random_queues(task, 5_000, np.random.default_rng(0)).reshape(5_000, task.queue, task.block)
     assert set(queues.sum(axis=2).sum(axis=1).tolist()) == {0.0, 2.0, 4.0}  # 0, 1 or 2 objects queued
@@ -219,11 +220,7 @@ def test_the_curriculum_sweep_counts_an_unsolved_seed_at_its_cap_and_reads_the_t
 ) -> None:
     """benchmarks/curriculum.py: the IQM env steps to the stop, against the default's, with
     an unsolved seed at its cap; and what a level-up keeps, from the exact values."""
-    monkeypatch.syspath_prepend(str(ROOT / "benchmarks"))
-    spec = importlib.util.spec_from_file_location("curriculum_sweep", ROOT / "benchmarks" / "curriculum.py")
-    assert spec is not None and spec.loader is not None
-    sweep = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(sweep)
+    sweep = _benchmark(monkeypatch, "curriculum.py", "curriculum_sweep")
 
     def row(learner: str, seed: int, steps: int, solved: bool = True) -> dict:
         return {"variant": "ShapeSortTexture-v0", "learner": learner, "seed": seed, "env_steps": steps,
@@ -255,11 +252,7 @@ def test_the_continuous_path_bound_is_the_grid_s_at_full_moves_and_grows_as_move
     rules' own shortest trial for every object; shorter largest moves never take fewer."""
     from shapesort.rules.task import task_of
 
-    monkeypatch.syspath_prepend(str(ROOT / "benchmarks"))
-    spec = importlib.util.spec_from_file_location("continuous_paths", ROOT / "benchmarks" / "continuous_paths.py")
-    assert spec is not None and spec.loader is not None
-    paths = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(paths)
+    paths = _benchmark(monkeypatch, "continuous_paths.py", "continuous_paths")
     task = task_of("shapesort/ShapeSortContinuous-v0")
     for values in task.objects():
         full = paths.shortest_trial(values, 1.0)
