@@ -41,13 +41,19 @@ def steps_to_stop(row: dict) -> int:
     return int(row["env_steps"]) if row["stopped_by"] == "target" else int(row["cap"])
 
 
-def arm_line(variant: str, learner: str, runs: list[dict], base_iqm: float | None) -> list:
-    from shapesort.sweep.summary import iqm, iqm_interval
+def steps_iqm(runs: list[dict]) -> tuple[float, int]:
+    """The IQM env steps to the stop of ``runs`` (an unsolved seed at its cap), and the seeds solved."""
+    from shapesort.sweep.summary import iqm
 
-    steps = np.array([steps_to_stop(r) for r in runs])
-    solved = sum(r["stopped_by"] == "target" for r in runs)
-    centre, (low, high) = iqm(steps), iqm_interval(steps)
-    stages = {"ShapeSortSize-v0": 3, "ShapeSortTexture-v0": 4}[variant]
+    return iqm(np.array([steps_to_stop(r) for r in runs])), sum(r["stopped_by"] == "target" for r in runs)
+
+
+def arm_line(variant: str, learner: str, runs: list[dict], base_iqm: float | None) -> list:
+    from shapesort.rules.task import task_of
+    from shapesort.sweep.summary import iqm_interval
+
+    (centre, solved), (low, high) = steps_iqm(runs), iqm_interval(np.array([steps_to_stop(r) for r in runs]))
+    stages = task_of(f"shapesort/{variant}").stages
     starts = [r["level_starts"] for r in runs if len(r.get("level_starts") or ()) == stages - 1]  # reached the top
     top_at, rate = "-", "-"
     if starts:
@@ -73,14 +79,12 @@ def arm_line(variant: str, learner: str, runs: list[dict], base_iqm: float | Non
 
 
 def sweep_table(rows: list[dict]) -> tuple[list[list], list[str]]:
-    from shapesort.sweep.summary import iqm
-
     table, lines = [], []
     for variant in VARIANTS:
         base = [r for r in rows if r["variant"] == variant and r["learner"] == "default"]
         if not base:
             continue
-        base_iqm = iqm(np.array([steps_to_stop(r) for r in base]))
+        base_iqm, _ = steps_iqm(base)
         table.append(arm_line(variant, "default", base, None))
         caps = {r["cap"] for r in rows if r["variant"] == variant and r["learner"] in LEARNERS}
         for cap in sorted(c for c in caps if c < base[0]["cap"]):  # the default's runs had room to run on
@@ -93,8 +97,8 @@ def sweep_table(rows: list[dict]) -> tuple[list[list], list[str]]:
             if runs:
                 table.append(arm_line(variant, learner, runs, base_iqm))
                 if variant == "ShapeSortTexture-v0" and learner == "curriculum":
-                    ratio = iqm(np.array([steps_to_stop(r) for r in runs])) / base_iqm
-                    solved = sum(r["stopped_by"] == "target" for r in runs)
+                    centre, solved = steps_iqm(runs)
+                    ratio = centre / base_iqm
                     # an unsolved seed counts at its cap, so its ratio is a lower bound: met needs every seed
                     met = "met" if ratio <= TARGET_RATIO and solved == len(runs) >= 5 else "not met"
                     lines.append(

@@ -199,17 +199,20 @@ def table(rows: list[dict]) -> list[list]:
     return out
 
 
-def best_reached(folder: Path, episodes: int, best: float) -> dict:
-    """The env steps of the first greedy evaluation at ``best``, how many reached it, and the
-    shortest greedy steps a trial among them (benchmarks/continuous_paths.py tables them)."""
+def _greedy_rows(folder: Path, episodes: int):
+    """The first ``episodes`` metrics rows of the run in ``folder`` that carry a greedy return."""
     import csv
     import itertools
 
-    at = []
     with open(folder / "metrics.csv", newline="") as fh:
-        for metrics in itertools.islice(csv.DictReader(fh), episodes):
-            if metrics["greedy_return"] and float(metrics["greedy_return"]) >= best:
-                at.append((int(metrics["env_steps"]), float(metrics["greedy_steps"])))
+        yield from (m for m in itertools.islice(csv.DictReader(fh), episodes) if m["greedy_return"])
+
+
+def best_reached(folder: Path, episodes: int, best: float) -> dict:
+    """The env steps of the first greedy evaluation at ``best``, how many reached it, and the
+    shortest greedy steps a trial among them (benchmarks/continuous_paths.py tables them)."""
+    at = [(int(m["env_steps"]), float(m["greedy_steps"])) for m in _greedy_rows(folder, episodes)
+          if float(m["greedy_return"]) >= best]  # fmt: skip
     if not at:
         return {}
     return {"env_steps_to_best": at[0][0], "evaluations_at_best": len(at), "best_paths": min(s for _, s in at)}
@@ -218,14 +221,7 @@ def best_reached(folder: Path, episodes: int, best: float) -> dict:
 def level_starts(folder: Path, episodes: int) -> list[int]:
     """The env steps at which a curriculum run in ``folder`` moved up to each level past the
     first: those of the last greedy evaluation at the level below (the one that moved it)."""
-    import csv
-    import itertools
-
-    last_at: dict[int, int] = {}
-    with open(folder / "metrics.csv", newline="") as fh:
-        for metrics in itertools.islice(csv.DictReader(fh), episodes):
-            if metrics["greedy_return"] and metrics.get("level"):
-                last_at[int(metrics["level"])] = int(metrics["env_steps"])
+    last_at = {int(m["level"]): int(m["env_steps"]) for m in _greedy_rows(folder, episodes) if m.get("level")}
     return [last_at[level] for level in sorted(last_at)[:-1]]
 
 
