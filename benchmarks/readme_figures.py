@@ -22,15 +22,6 @@ DATA = ROOT / "docs" / "data"
 README = ROOT / "README.md"
 START = "<!-- figures: written by benchmarks/readme_figures.py from docs/data; do not edit by hand -->"
 END = "<!-- end of figures -->"
-#: The ladder's rows, in the README's order: the registered ids that the default learner trains on.
-LADDER_IDS = (
-    "ShapeSort-v0",
-    "ShapeSort6-v0",
-    "ShapeSortSize-v0",
-    "ShapeSortTexture-v0",
-    "ShapeSortPixels-v0",
-    "ShapeSortQueue-v0",
-)
 #: The rung of continuous actions, which the in-package SAC learns (the ladder's ``sac`` arm).
 CONTINUOUS = "ShapeSortContinuous-v0"
 
@@ -66,20 +57,22 @@ def speed(data: Path) -> str:
 
 
 def ladder(data: Path) -> list[str]:
-    """The default learner on each variant: seeds solved, env steps, held-out all-correct rate."""
+    """Every rung with the learner the plain command picks, then SAC's and SB3's baselines: seeds
+    solved, the IQM env steps and seconds to the stop with 95% intervals, the held-out all-correct
+    rate (benchmarks/whole_ladder.py)."""
+    from whole_ladder import rungs  # noqa: E402  (run as a script folder)
+
     rows = json.loads((data / "ladder.json").read_text())
-    lines = ["| id | seeds solved | median env steps to solve | held-out all-correct |", "|---|---|---|---|"]
-    for variant, learner in [*((v, "default") for v in LADDER_IDS), (CONTINUOUS, "sac")]:
-        arm = [r for r in rows if r["variant"] == variant and r["learner"] == learner]
-        if not arm:
-            continue
-        solved = [r for r in arm if r["stopped_by"] == "target"]
-        steps = f"{statistics.median(r['env_steps'] for r in solved):,.0f}" if solved else "not solved"
-        correct = statistics.median(r["heldout_all_correct"] for r in arm)
-        name = f"`shapesort/{variant}`" + (" (SAC)" if learner == "sac" else "")
-        lines.append(f"| {name} | {len(solved)}/{len(arm)} | {steps} | {correct:.2f} |")
+    lines = [
+        "| id | learner | seeds solved | IQM env steps to the stop [95%] | IQM seconds to the stop [95%] "
+        "| held-out all-correct |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in rungs(rows, json.loads((data / "sb3_baselines.json").read_text())):
+        cells = [f"`{r['id']}`", r["learner"], r["solved"], r["env_steps"], r["seconds"], r["heldout"]]
+        lines.append(f"| {' | '.join(cells)} |")
     if not any(r["variant"] == CONTINUOUS for r in rows):
-        lines.append(f"| `shapesort/{CONTINUOUS}` | SAC, not yet on the ladder | - | - |")
+        lines.append(f"| `shapesort/{CONTINUOUS}` | SAC, not yet on the ladder | - | - | - | - |")
     return lines
 
 

@@ -57,6 +57,8 @@ BENCHMARKS = {
     # are re-tabled from their saved rows; `python benchmarks/ladder.py --seeds 5 --cap 150000 --save FILE`
     # and `python benchmarks/actor_critic.py --save FILE` run them again
     "ladder": ["ladder.py", "--from-json", str(DATA / "ladder.json")],
+    # every rung with the learner the plain command picks, beside SB3's baselines: from saved rows
+    "whole_ladder": ["whole_ladder.py"],
     # the curriculum's rows of the ladder, against the default's, and what a level-up keeps (exact, from the rules)
     "curriculum": ["curriculum.py", "--from-json", str(DATA / "ladder.json")],
     # exact, from the rules, and SAC's rows of the ladder: seconds

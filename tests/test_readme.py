@@ -4,6 +4,7 @@ import importlib.util
 import json
 import re
 import shutil
+import sys
 from pathlib import Path
 
 import pytest
@@ -13,6 +14,8 @@ README = ROOT / "README.md"
 
 
 def _figures_module():
+    if str(ROOT / "benchmarks") not in sys.path:  # the generator imports its sibling scripts
+        sys.path.insert(0, str(ROOT / "benchmarks"))
     spec = importlib.util.spec_from_file_location("readme_figures", ROOT / "benchmarks" / "readme_figures.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
@@ -50,16 +53,21 @@ def test_the_block_follows_the_data(tmp_path):
         if row["variant"] == "ShapeSort-v0" and row["learner"] == "default":
             row["stopped_by"] = "max_env_steps"
     (data / "ladder.json").write_text(json.dumps(rows))
-    assert "| `shapesort/ShapeSort-v0` | 0/5 | not solved |" in figures.block(data)
+    # an unsolved seed counts at its cap, and the cell says it is a lower bound
+    unsolved = "| `shapesort/ShapeSort-v0` | DQN (default) | 0/5 | 150,000 [150,000, 150,000] (at least) |"
+    assert unsolved in figures.block(data)
     assert figures.block(data) != figures.block(ROOT / "docs" / "data")
     # the continuous rung: SAC's rows once the ladder has them, a line saying so until then
     rows = [r for r in rows if r["variant"] != "ShapeSortContinuous-v0"]
     (data / "ladder.json").write_text(json.dumps(rows))
-    assert "| `shapesort/ShapeSortContinuous-v0` | SAC, not yet on the ladder |" in figures.block(data)
+    assert "| `shapesort/ShapeSortContinuous-v0` | SAC, not yet on the ladder | - |" in figures.block(data)
     sac = {**rows[0], "variant": "ShapeSortContinuous-v0", "learner": "sac", "seed": 0}
-    sac.update(stopped_by="target", env_steps=12_345, heldout_all_correct=1.0)
+    sac.update(stopped_by="target", env_steps=12_345, train_seconds=67.0, heldout_all_correct=1.0)
     (data / "ladder.json").write_text(json.dumps([*rows, sac]))
-    assert "| `shapesort/ShapeSortContinuous-v0` (SAC) | 1/1 | 12,345 | 1.00 |" in figures.block(data)
+    solved = "| `shapesort/ShapeSortContinuous-v0` | SAC (default) | 1/1 | 12,345 [12,345, 12,345] | 67 [67, 67] | 1.00"
+    assert solved in figures.block(data)
+    # the baselines sit beside the rungs: SB3's PPO, which sorted no held-out set all right
+    assert "| `shapesort/ShapeSort-v0` | PPO (SB3 baseline) | 0/5 |" in figures.block(data)
 
 
 def test_readme_commands_are_what_ci_runs():
