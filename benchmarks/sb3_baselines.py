@@ -11,8 +11,10 @@ SB3's own algorithms, with values that suit the task.
 - PPO takes rl-zoo3's layout for small discrete tasks: 8 envs (``make_vec_env``) of 256 steps a
   rollout, minibatches of 256, 10 epochs, SB3's 64x64 networks and one torch thread
   (benchmarks/ppo_speed.py measured each of these against the setting of actor_critic.py), with
-  an entropy bonus of 0.01 and the task's ``--gamma auto`` (0.9 on v0, 0.95 on Size: SB3's 0.99
-  lets move loops outvalue drops, as in the paper's runs).
+  an entropy bonus of 0.01 and the task's ``--gamma auto`` (0.9 on v0, 0.95 on Size: the shortest
+  horizon whose optimum sorts every object right, the DQN's default). The ``gamma 0.99`` arms
+  take SB3's own discount instead: PPO's greedy policy at the task's discount never finishes a
+  held-out episode, and the longer horizon is the probe of why.
 - SAC takes SB3's defaults but the discount (0.9, v0's) and the same 20,000 env steps of uniform
   random actions before it learns as the in-package SAC (``learning_starts``; SB3 holds none).
 
@@ -39,7 +41,11 @@ ARMS = {
     "PPO on v0": ("shapesort/ShapeSort-v0", "PPO", 1_000_000, 50_000),
     "PPO on Size": ("shapesort/ShapeSortSize-v0", "PPO", 1_000_000, 50_000),
     "SAC on Continuous": ("shapesort/ShapeSortContinuous-v0", "SAC", 300_000, 20_000),
+    "PPO on v0, gamma 0.99": ("shapesort/ShapeSort-v0", "PPO", 1_000_000, 50_000),
+    "PPO on Size, gamma 0.99": ("shapesort/ShapeSortSize-v0", "PPO", 1_000_000, 50_000),
 }
+#: An arm's values over its algorithm's: SB3's default discount, where the others take the task's
+ARM_VALUES = {arm: {"gamma": 0.99} for arm in ARMS if arm.endswith(", gamma 0.99")}
 PPO_ENVS = 8
 PPO_VALUES = {"n_steps": 256, "batch_size": 256, "n_epochs": 10, "ent_coef": 0.01}
 SAC_RANDOM_STEPS = 20_000
@@ -47,7 +53,7 @@ CURVE_EPISODES, HELDOUT_EPISODES = 20, 100
 CURVE_SEED = 1_000_003  # the curve's episodes: others than the held-out evaluation's
 
 
-def sb3_model(algorithm: str, env_id: str, seed: int):
+def sb3_model(algorithm: str, env_id: str, seed: int, values: dict | None = None):
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.env_util import make_vec_env
 
@@ -55,12 +61,12 @@ def sb3_model(algorithm: str, env_id: str, seed: int):
     from shapesort.rules.discounting import sorting_gamma
     from shapesort.rules.task import task_of
 
-    gamma = sorting_gamma(task_of(env_id))
+    values = {"gamma": sorting_gamma(task_of(env_id)), **(values or {})}
     if algorithm == "PPO":
         envs = make_vec_env(env_id, n_envs=PPO_ENVS, seed=seed)
-        return PPO("MlpPolicy", envs, gamma=gamma, seed=seed, device="cpu", verbose=0, **PPO_VALUES)
+        return PPO("MlpPolicy", envs, seed=seed, device="cpu", verbose=0, **{**PPO_VALUES, **values})
     env = shapesort.make_env(env_id)
-    return SAC("MlpPolicy", env, gamma=gamma, learning_starts=SAC_RANDOM_STEPS, seed=seed, device="cpu", verbose=0)
+    return SAC("MlpPolicy", env, learning_starts=SAC_RANDOM_STEPS, seed=seed, device="cpu", verbose=0, **values)
 
 
 def deterministic(model):
@@ -82,7 +88,7 @@ def measure(arm: str, seed: int, scale: float) -> dict:
     env_id, algorithm, steps, every = ARMS[arm]
     steps, every = int(steps * scale), max(int(every * scale), 1)
     torch.set_num_threads(1)
-    model = sb3_model(algorithm, env_id, seed)
+    model = sb3_model(algorithm, env_id, seed, ARM_VALUES.get(arm))
     curve: list[list[float]] = []
     scoring = {"seconds": 0.0}
 
