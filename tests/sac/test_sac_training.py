@@ -136,7 +136,7 @@ def test_target_entropy_reaches_the_temperatures_tuning(tmp_path, tiny):
     def built(config):
         return _learner(config, config.task, (10,), (2,), torch.device("cpu"), 0)
 
-    assert built(sac(tiny, tmp_path)).target_entropy == -2.0  # auto: minus the actions' dimension
+    assert built(sac(tiny, tmp_path)).target_entropy == -4.0  # auto: twice minus the actions' dimension
     assert built(sac(tiny, tmp_path, target_entropy=-0.5)).target_entropy == -0.5
 
 

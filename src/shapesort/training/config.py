@@ -46,6 +46,7 @@ AUTO_VECTOR_BUFFER, AUTO_FRAME_BUFFER = 200_000, 50_000
 #: exact optimal values (benchmarks/fit_bound.py), 4 hold v0's and Size's (three stages) within
 #: 30k updates, but 255 of Texture's 256 objects after 40k; 8 hold all of Texture's after 30k.
 AUTO_FOURIER: tuple[int, int] = (4, 8)
+AUTO_ENTROPY_PER_ACTION = -2.0  # target_entropy='auto': twice Haarnoja et al.'s -1 (docs: the SAC rows)
 #: ``values_every='auto'``: states per env step between measurements (batch-64 updates pass ~160 rows an env step).
 VALUE_STATES_PER_ENV_STEP = 16
 #: ``episodes='auto'``: twice the episodes of the ladder's slowest default seed to the stop
@@ -153,8 +154,8 @@ class TrainConfig:
     tau: float = setting(0.005, float, between(0, 1, open_low=True), fixed=True)
     """SAC: the target critics' Polyak step toward the critics after every update"""
     target_entropy: float | str = setting("auto", float, words=("auto",), metavar="H", fixed=True)
-    """SAC: the policy entropy that its temperature's tuning holds ('auto': -2, minus the actions'
-    dimension, Haarnoja et al.'s choice); higher keeps exploring longer"""
+    """SAC: the policy entropy that its temperature's tuning holds ('auto': -4, twice minus the
+    actions' dimension: at Haarnoja et al.'s -2 paths ran long); higher keeps exploring longer"""
     random_steps: int = setting(20_000, int, at_least(0), metavar="N", fixed=True)
     """SAC: the first N env steps play uniform random actions, each held for a zeta-drawn number
     of steps (Dabney et al., 2021), so that the replay holds trips to the far bins before the
@@ -330,10 +331,9 @@ class TrainConfig:
         """The env's keyword arguments (:func:`env_settings` of ``env`` and ``env_kwargs``)."""
         return env_settings(self.env, self.env_kwargs)
 
-    @property
-    def sac_target_entropy(self) -> float | None:
-        """SAC's target entropy: ``target_entropy``, with 'auto' None (the agent's -action_dim)."""
-        return None if self.target_entropy == "auto" else float(self.target_entropy)
+    def sac_target_entropy(self, action_dim: int) -> float:
+        """SAC's target entropy: ``target_entropy``, with 'auto' ``AUTO_ENTROPY_PER_ACTION`` a dimension."""
+        return AUTO_ENTROPY_PER_ACTION * action_dim if self.target_entropy == "auto" else float(self.target_entropy)
 
     @property
     def discount(self) -> float:

@@ -62,8 +62,9 @@ def _learner(config: TrainConfig, task: SortTask, obs_shape: tuple[int, ...], ac
     """The run's learner: SAC for continuous actions, else the Double DQN."""
     if config.learner == "sac":
         return SACAgent(obs_shape[0], action_shape[0], hidden=config.hidden, lr=config.lr, tau=config.tau, seed=seed,
-                        target_entropy=config.sac_target_entropy, device=device, random_steps=config.random_steps,
-                        fourier=config.fourier_frequencies, fourier_inputs=task.scalar_inputs)  # fmt: skip
+                        target_entropy=config.sac_target_entropy(action_shape[0]), device=device,
+                        random_steps=config.random_steps, fourier=config.fourier_frequencies,
+                        fourier_inputs=task.scalar_inputs)  # fmt: skip
     return DoubleDQNAgent(
         **{name: getattr(config, name) for name in AGENT_SETTINGS}, gamma=config.discount, hidden=config.hidden,
         obs_shape=obs_shape, dueling=config.dueling, fourier_inputs=task.scalar_inputs, device=device, seed=seed,
