@@ -8,8 +8,8 @@ grows without bound (in float32, past about 9), which the entropy term resists. 
 moves are a fraction ``m`` of the box, a trip of ``d`` px takes ``ceil(d / (20 m))`` moves at
 best, and bins are half-open (``x`` in ``[200 b, 200 b + 200)``, the last one closed), so the
 fewest steps of a trial grow above the grid's 14.375 as ``m`` falls. The table gives them for a
-few ``m``, against the stop's bound of 1.05x the shortest; then, from the ladder's ``sac`` rows,
-the shortest greedy paths each seed had while its greedy return was the best.
+few ``m``, against the stop's bound of 1.05x the shortest; then, from the ladder's SAC rows (each
+target entropy's), the shortest greedy paths each seed had while its greedy return was the best.
 """
 
 from __future__ import annotations
@@ -89,14 +89,17 @@ def main() -> None:
         if a[3] == "yes" and b[3] == "no":
             print(f"A largest move of {a[0]} of the box meets the stop's bound, {b[0]} does not.")
     rows = [r for r in json.loads(args.from_json.read_text()) if r["variant"] == "ShapeSortContinuous-v0"]
-    sac = sorted((r for r in rows if r["learner"] == "sac" and "best_paths" in r), key=lambda r: r["seed"])
+    # every SAC arm's seeds, the default's first: they differ in the target entropy alone
+    order = {learner: i for i, learner in enumerate(dict.fromkeys(["sac", *(r["learner"] for r in rows)]))}
+    sac = sorted((r for r in rows if "best_paths" in r), key=lambda r: (order[r["learner"]], r["seed"]))
     if sac:
         from shapesort.rules.task import task_of
 
         grid = task_of(ENV).optimal_steps_per_trial()
         print_table(
             [
-                "sac seed",
+                "learner",
+                "seed",
                 "stop",
                 "env steps to the best greedy return",
                 "greedy evaluations at the best",
@@ -105,6 +108,7 @@ def main() -> None:
             ],  # fmt: skip
             [
                 [
+                    r["learner"],
                     r["seed"],
                     r["stopped_by"],
                     f"{r['env_steps_to_best']:,}",

@@ -91,11 +91,11 @@ CURRICULUM_SCHEDULES = [
     ("curriculum-budget-20k-mix-0.25", {"curriculum": True, "curriculum_level_steps": 20_000, "curriculum_mix": 0.25}),
 ]
 ARMS += [(v, name, x) for v in ("ShapeSortSize-v0", "ShapeSortTexture-v0") for name, x in CURRICULUM_SCHEDULES]
-#: Continuous actions: the in-package SAC, with the paper's target entropy (auto: -2), a lower
-#: one (its mean actions nearer the box's edge: full moves) and two higher ones, which keep it
-#: exploring longer; the issue's budget for it is 300k env steps.
+#: Continuous actions: the in-package SAC, with its default target entropy (auto: -4, whose
+#: mean actions come nearer the box's edge: full moves), the paper's -2 (the default before) and
+#: two higher ones, which keep it exploring longer; the issue's budget for it is 300k env steps.
 CONTINUOUS = "ShapeSortContinuous-v0"
-SAC_ENTROPIES = (-4.0, -1.0, 0.0)
+SAC_ENTROPIES = (-2.0, -1.0, 0.0)
 ARMS += [(CONTINUOUS, "sac", {}), *((CONTINUOUS, f"sac-entropy{h:+g}", {"target_entropy": h}) for h in SAC_ENTROPIES)]
 #: Rows kept from before a change that no flag undoes: tabled beside today's, never run again.
 #: ``*-bonus-hidden``: the queue before its observation showed whether the trial's drops were all
@@ -156,6 +156,7 @@ def measure(variant: str, learner: str, extra: dict, seeds: list[int], cap: int,
             heldout_return=evaluation["mean_return"],
             heldout_all_correct=evaluation["all_correct_rate"],
         )
+        row["episodes_played"] = episodes_played(folder)  # to the stop or the cap: --episodes auto's measure
         if variant == CONTINUOUS:  # how soon SAC's greedy return was the best, and its paths then
             row.update(best_reached(folder, row["episodes"], evaluation["best_return"]))
         if extra.get("curriculum"):  # kept with the row: the run folder may not travel with it
@@ -206,6 +207,12 @@ def _greedy_rows(folder: Path, episodes: int):
 
     with open(folder / "metrics.csv", newline="") as fh:
         yield from (m for m in itertools.islice(csv.DictReader(fh), episodes) if m["greedy_return"])
+
+
+def episodes_played(folder: Path) -> int:
+    """The episodes the run in ``folder`` played: its metrics rows."""
+    with open(folder / "metrics.csv", newline="") as fh:
+        return sum(1 for _ in fh) - 1  # the header
 
 
 def best_reached(folder: Path, episodes: int, best: float) -> dict:

@@ -69,9 +69,10 @@ def rung(variant: str, learner: str, runs: list[dict]) -> dict:
 def baseline(arm: str, runs: list[dict]) -> dict:
     """An SB3 arm's figures: solved where every held-out object was sorted right."""
     reached = [r["first_best_env_steps"] for r in runs]
+    values = arm.partition(", ")[2]  # what the arm changes: "gamma 0.99"
     return {
         "id": runs[0]["env"],
-        "learner": f"{runs[0]['algorithm']} (SB3 baseline)",
+        "learner": f"{runs[0]['algorithm']} (SB3 baseline{', ' + values if values else ''})",
         "solved": f"{sum(r['all_correct_rate'] == 1.0 for r in runs)}/{len(runs)}",
         "env_steps": _cell([s if s is not None else r["env_steps"] for s, r in zip(reached, runs)], None in reached),
         "seconds": _cell([r["train_seconds"] for r in runs], None in reached),

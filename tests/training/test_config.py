@@ -270,13 +270,16 @@ def test_a_file_says_none_as_the_string_none_and_refuses_numbers_that_are_not_fi
 
 def test_episodes_auto_follows_the_ladders_runs():
     """Twice the episodes of the slowest default seed to the stop, rounded up to 500s; for an
-    unsolved rung, twice its cap's episodes at the shortest paths."""
+    unsolved rung, twice its cap's episodes at the shortest paths. A row that counted the episodes
+    it played gives them (SAC's do: its paths settle long after its return is the best); older rows
+    give the first episode at the best greedy return, at or before their stop."""
     rows = json.loads((Path(__file__).parents[2] / "docs" / "data" / "ladder.json").read_text())
     for env, budget in AUTO_EPISODES.items():
         learner = "sac" if env == "shapesort/ShapeSortContinuous-v0" else "default"  # the ladder's arm for the rung
         runs = [r for r in rows if r["env"] == env and r["learner"] == learner]
         assert len(runs) == 5, env
-        solved = [r["solved_episode"] for r in runs if r["solved_episode"]]
+        stops = [r.get("episodes_played", r["solved_episode"]) for r in runs if r["stopped_by"] == "target"]
+        solved = stops or [r["solved_episode"] for r in runs if r["solved_episode"]]
         need = 2 * max(solved) if solved else 2 * runs[0]["cap"] / (5 * task_of(env).optimal_steps_per_trial())
         assert budget == max(500, math.ceil(need / 500) * 500), env
     assert TrainConfig().episode_budget == 500  # v0's: the README's command is unchanged

@@ -55,7 +55,7 @@ VALUE_STATES_PER_ENV_STEP = 16
 AUTO_EPISODES: dict[str, int] = {
     "shapesort/ShapeSort-v0": 500, "shapesort/ShapeSort6-v0": 1_000, "shapesort/ShapeSortSize-v0": 1_000,
     "shapesort/ShapeSortTexture-v0": 4_000, "shapesort/ShapeSortQueue-v0": 1_500, "shapesort/ShapeSortPixels-v0": 500,
-    "shapesort/ShapeSortContinuous-v0": 3_500,  # from SAC's rows: it learns this rung
+    "shapesort/ShapeSortContinuous-v0": 4_000,  # from SAC's rows: it learns this rung
 }  # fmt: skip
 
 
