@@ -34,7 +34,7 @@ from _runs import print_sgemm  # noqa: E402  (run as a script folder)
 from throughput import filled_buffer, loop_config, timing_args  # noqa: E402  (run as a script folder)
 
 from shapesort.agent import DoubleDQNAgent
-from shapesort.dqn import replay
+from shapesort.common import replay
 from shapesort.env import ShapeSortEnv
 from shapesort.rules.spec import LEFT, RIGHT
 from shapesort.rules.task import task_of

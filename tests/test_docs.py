@@ -262,3 +262,20 @@ def test_the_continuous_path_bound_is_the_grid_s_at_full_moves_and_grows_as_move
     assert paths.shortest_trial((2, 2), 0.5) == 2
     # 200 px to the next bin's edge: 10 full moves, 11 of 0.99 of the box
     assert paths.shortest_trial((3, 3), 1.0) == 12 and paths.shortest_trial((3, 3), 0.99) == 13
+
+
+@pytest.mark.parametrize("script", sorted(p.name for p in (ROOT / "benchmarks").glob("*.py")))
+def test_every_benchmark_names_what_the_package_has(script: str) -> None:
+    """Every ``from shapesort... import name`` in a benchmark, a function's lazy ones included,
+    resolves: results.py regenerates docs/results.md from these scripts, and a module that moved
+    breaks one only when its benchmark next runs."""
+    import ast
+    import importlib
+
+    tree = ast.parse((ROOT / "benchmarks" / script).read_text())
+    found = [n for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and (n.module or "").startswith("shapesort")]
+    for node in found:
+        module = importlib.import_module(node.module)
+        for alias in node.names:
+            name = f"{node.module}.{alias.name}"
+            assert hasattr(module, alias.name) or importlib.util.find_spec(name) is not None, f"{script}: {name}"
