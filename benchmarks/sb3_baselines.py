@@ -178,6 +178,13 @@ def main() -> None:
     headers = ["arm", "seeds", "env steps", "seeds sorting all right", "IQM final held-out return [95%]",
                "median all-correct rate", "IQM env steps to the best", "median truncated episodes"]  # fmt: skip
     print_table(headers, table(rows))
+    for arm in ARMS:  # seed by seed: an IQM over 5 seeds can hide two kinds of run
+        runs = sorted((r for r in rows if r["arm"] == arm), key=lambda r: r["seed"])
+        if runs:
+            finals = ", ".join(f"{r['mean_return']:.1f}" for r in runs)
+            rates = ", ".join(f"{r['all_correct_rate']:.2f}" for r in runs)
+            print(f"{arm}, seeds {runs[0]['seed']}-{runs[-1]['seed']}: final held-out returns {finals}; "
+                  f"all-correct rates {rates}")  # fmt: skip
 
 
 if __name__ == "__main__":
