@@ -103,6 +103,11 @@ def seed_list(text: str) -> list[int]:
     return [int(x) for x in text.split(",")]
 
 
+def steps_to_stop(row: dict) -> int:
+    """The env steps a ladder run took to its stop, or its cap where it did not reach it."""
+    return int(row["env_steps"]) if row["stopped_by"] == "target" else int(row["cap"])
+
+
 def save_rows(path: Path | None, rows: list[dict]) -> None:
     """Keep the per-run rows as JSON, for tables and plots made later without rerunning."""
     if path is not None:

@@ -90,8 +90,7 @@ def main() -> None:
             print(f"A largest move of {a[0]} of the box meets the stop's bound, {b[0]} does not.")
     rows = [r for r in json.loads(args.from_json.read_text()) if r["variant"] == "ShapeSortContinuous-v0"]
     # every SAC arm's seeds, the default's first: they differ in the target entropy alone
-    order = {learner: i for i, learner in enumerate(dict.fromkeys(["sac", *(r["learner"] for r in rows)]))}
-    sac = sorted((r for r in rows if "best_paths" in r), key=lambda r: (order[r["learner"]], r["seed"]))
+    sac = sorted((r for r in rows if "best_paths" in r), key=lambda r: (r["learner"] != "sac", r["learner"], r["seed"]))
     if sac:
         from shapesort.rules.task import task_of
 

@@ -23,7 +23,7 @@ import statistics
 from pathlib import Path
 
 import numpy as np
-from _runs import print_table  # noqa: E402  (run as a script folder)
+from _runs import print_table, steps_to_stop  # noqa: E402  (run as a script folder)
 from ladder import CURRICULUM_SCHEDULES, RECORDED
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -34,11 +34,6 @@ LEARNERS = [
     *dict.fromkeys(name for _, name in RECORDED if name.startswith("curriculum") and name.endswith("-replay-kept")),
 ]
 TARGET_RATIO = 0.7
-
-
-def steps_to_stop(row: dict) -> int:
-    """The env steps a run took to its stop, or its cap where it did not reach it."""
-    return int(row["env_steps"]) if row["stopped_by"] == "target" else int(row["cap"])
 
 
 def steps_iqm(runs: list[dict]) -> tuple[float, int]:

@@ -45,7 +45,7 @@ ARMS = {
     "PPO on Size, gamma 0.99": ("shapesort/ShapeSortSize-v0", "PPO", 1_000_000, 50_000),
 }
 #: An arm's values over its algorithm's: SB3's default discount, where the others take the task's
-ARM_VALUES = {arm: {"gamma": 0.99} for arm in ARMS if arm.endswith(", gamma 0.99")}
+ARM_VALUES = {"PPO on v0, gamma 0.99": {"gamma": 0.99}, "PPO on Size, gamma 0.99": {"gamma": 0.99}}
 PPO_ENVS = 8
 PPO_VALUES = {"n_steps": 256, "batch_size": 256, "n_epochs": 10, "ent_coef": 0.01}
 SAC_RANDOM_STEPS = 20_000

@@ -23,7 +23,7 @@ import statistics
 from pathlib import Path
 
 import numpy as np
-from _runs import print_table  # noqa: E402  (run as a script folder)
+from _runs import print_table, steps_to_stop  # noqa: E402  (run as a script folder)
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "docs" / "data"
@@ -55,13 +55,13 @@ def _cell(values: list[float], bound: bool, digits: int = 0) -> str:
 
 def rung(variant: str, learner: str, runs: list[dict]) -> dict:
     """One rung's figures from its ladder rows (an unsolved seed at its cap)."""
-    solved = [r["stopped_by"] == "target" for r in runs]
+    solved = sum(r["stopped_by"] == "target" for r in runs)
     return {
         "id": f"shapesort/{variant}",
         "learner": LEARNER_NAMES.get(learner, learner),
-        "solved": f"{sum(solved)}/{len(runs)}",
-        "env_steps": _cell([r["env_steps"] if s else r["cap"] for r, s in zip(runs, solved)], not all(solved)),
-        "seconds": _cell([r["train_seconds"] for r in runs], not all(solved)),
+        "solved": f"{solved}/{len(runs)}",
+        "env_steps": _cell([steps_to_stop(r) for r in runs], solved < len(runs)),
+        "seconds": _cell([r["train_seconds"] for r in runs], solved < len(runs)),
         "heldout": f"{statistics.median(r['heldout_all_correct'] for r in runs):.2f}",
     }
 
