@@ -69,11 +69,12 @@ def test_the_target_critics_follow_by_polyak_steps():
 
 
 def test_a_state_dict_resumes_the_same_updates_and_actions(tmp_path):
-    a, b = SACAgent(3, 2, hidden=32, seed=1), SACAgent(3, 2, hidden=32, seed=2)
+    a, b = SACAgent(3, 2, hidden=32, seed=1, target_entropy=-3.0), SACAgent(3, 2, hidden=32, seed=2)
     for _ in range(5):
         a.update(_batch())
     torch.save(a.state_dict(), tmp_path / "sac.pt")
     b.load_state_dict(torch.load(tmp_path / "sac.pt", weights_only=True))
+    assert b.target_entropy == -3.0  # the target it was tuned to, whatever the new agent's
     for agent in (a, b):
         agent.update(_batch(seed=3))
     obs = np.random.default_rng(0).normal(size=(4, 3))

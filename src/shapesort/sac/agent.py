@@ -227,6 +227,7 @@ class SACAgent:
                 "critic": self.critic.state_dict(),
                 "critic_target": self.critic_target.state_dict(),
                 "log_alpha": self.log_alpha.detach().clone(),
+                "target_entropy": float(self.target_entropy),
                 "actor_optimizer": self.actor_optimizer.state_dict(),
                 "critic_optimizer": self.critic_optimizer.state_dict(),
                 "alpha_optimizer": self.alpha_optimizer.state_dict(),
@@ -250,6 +251,8 @@ class SACAgent:
         self.alpha_optimizer.load_state_dict(copy.deepcopy(state["alpha_optimizer"]))
         self.generator.set_state(state["generator"])
         self.updates = int(state["updates"])
+        # the target the temperature was tuned to: a config's 'auto' may resolve otherwise later
+        self.target_entropy = float(state.get("target_entropy", self.target_entropy))
         # a checkpoint from before the warm-up existed ran without one
         self.random_acted = int(state.get("random_acted", self.random_steps))
         held, left = state.get("held", self.held[:0]), state.get("hold_left", self.hold_left[:0])
