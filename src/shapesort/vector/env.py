@@ -18,7 +18,17 @@ from gymnasium.vector.utils import batch_space
 from shapesort.env import ShapeSortEnv
 from shapesort.errors import EnvOptionError, InvalidAction
 from shapesort.rules.inputs import parse_options
-from shapesort.rules.spec import BOTH_CORRECT_BONUS, CORRECT_REWARD, DROP, MOVE_PX, START_X, WIDTH, WRONG_REWARD
+from shapesort.rules.spec import (
+    BOTH_CORRECT_BONUS,
+    CORRECT_REWARD,
+    DROP,
+    LEFT,
+    MOVE_PX,
+    RIGHT,
+    START_X,
+    WIDTH,
+    WRONG_REWARD,
+)
 from shapesort.rules.task import check_int
 from shapesort.vector.frames import PixelObservations, VectorObservations
 from shapesort.vector.streams import DrawStreams
@@ -101,7 +111,7 @@ class ShapeSortVectorEnv(VectorEnv):
         # each env's attribute names, kept as its objects change: gathering strings is slow
         self._shown = [np.full(self.num_envs, names[0], dtype=object) for names in self._names]
         n, stages = self.num_envs, task.stages
-        # The integer state, a row each, the info's first: one copy a step gives all their info arrays.
+        # The integer state, a row each, the info's first: one block, so that a reset zeroes them at once.
         self._ints = np.zeros((stages + 7, n), dtype=np.int64)
         self.stage, self.trial = self._ints[0], self._ints[1]
         self.correct = self._ints[2 : 2 + stages]  # [stage, env]: the right drops so far
@@ -111,6 +121,8 @@ class ShapeSortVectorEnv(VectorEnv):
         self.x = np.full(n, START_X, dtype=np.float64 if self.continuous else np.int64)
         self.score = np.zeros(n, dtype=np.float64)
         self.trial_right = np.ones(n, dtype=bool)
+        self._move_px = np.zeros(3, dtype=np.int64)  # an action's move in pixels: none for a drop
+        self._move_px[LEFT], self._move_px[RIGHT] = -MOVE_PX, MOVE_PX
         # x -> its bin, on the 20 px grid of discrete moves (a lookup beats a floor division)
         self._bin_of_x = np.minimum(np.arange(WIDTH + 1) * task.n_bins // WIDTH, task.n_bins - 1)
         self.queued = np.full((n, task.queue), -1, dtype=np.int64)  # upcoming object indices, -1 past the end
@@ -221,12 +233,12 @@ class ShapeSortVectorEnv(VectorEnv):
         self.steps_in_trial += stepping
         self.elapsed += stepping
         drop &= stepping
-        moving = stepping & ~drop
         if self.continuous:
             moved = np.minimum(float(WIDTH), np.maximum(0.0, self.x + move * MOVE_PX))
-        else:
-            moved = np.clip(self.x + np.where(move < 0, -MOVE_PX, MOVE_PX), 0, WIDTH)
-        np.copyto(self.x, moved, where=moving)
+            np.copyto(self.x, moved, where=stepping & ~drop)
+        else:  # move is in pixels, 0 for a drop
+            moved = self.x + move
+            np.copyto(self.x, np.clip(moved, 0, WIDTH, out=moved), where=stepping)
         rewards, terminated, drops = self._drops(drop)
         truncated = stepping & (self.elapsed >= self.max_episode_steps)
         ended = terminated | truncated
@@ -246,7 +258,8 @@ class ShapeSortVectorEnv(VectorEnv):
         return self._observe(), rewards, terminated, truncated, infos
 
     def _parse(self, actions: Any, checked: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(move, drop) for every env from a batch of actions; ``checked`` are the envs that act."""
+        """(move, drop) for every env from a batch of actions; ``checked`` are the envs that act.
+        A discrete move is in pixels (0 for a drop), a continuous one in [-1, 1]."""
         n = self.num_envs
         if self.continuous:
             try:
@@ -267,7 +280,8 @@ class ShapeSortVectorEnv(VectorEnv):
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
             raise InvalidAction(f"actions[{i}] must be 0 (left), 1 (right) or 2 (drop), got {int(value[i])}")
-        return np.where(value == 0, -1.0, 1.0), value == DROP
+        # an ignored env's action may be anything: clipped, it indexes the table all the same
+        return self._move_px.take(value, mode="clip"), value == DROP
 
     def _drops(self, drop: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
         """``ShapeSortEnv._drop`` for the envs in ``drop``: the rewards, terminations and what each
@@ -294,14 +308,14 @@ class ShapeSortVectorEnv(VectorEnv):
         terminated = last & (self.trial >= self.max_trials)
         self._next_objects(np.flatnonzero(last & ~terminated))
         self.score += rewards
-        # what the info says of the drop: -1 where none
-        ints = np.full((2 + task.stages, self.num_envs), -1, dtype=np.int64)
-        np.copyto(ints[0], stage, where=drop)
-        np.copyto(ints[1], bins, where=drop)
-        for row, values in zip(ints[2:], self._stage_values):
-            np.copyto(row, values.take(obj), where=drop)
-        drops = {"dropped": drop, "drop_stage": ints[0], "drop_bin": ints[1], "correct": correct}
-        drops.update((f"sorted_{name}", row) for name, row in zip(task.attributes, ints[2:]))
+        # what the info says of the drop: -1 where none; an array each, as small as the state's rows
+        # (one block for them all was slower at thousands of envs: under glibc's malloc a block that
+        # size came as fresh pages from the OS each step, where row-sized ones reuse freed memory)
+        none = np.int64(-1)
+        drops = {"dropped": drop, "drop_stage": np.where(drop, stage, none), "drop_bin": np.where(drop, bins, none),
+                 "correct": correct}  # fmt: skip
+        drops.update((f"sorted_{name}", np.where(drop, values.take(obj), none))
+                     for name, values in zip(task.attributes, self._stage_values))  # fmt: skip
         drops["trial_end"] = last
         return rewards, terminated, drops
 
@@ -313,12 +327,14 @@ class ShapeSortVectorEnv(VectorEnv):
     def _infos(self, mask: np.ndarray, drops: dict[str, np.ndarray]) -> dict[str, Any]:
         """The single env's info of each env in ``mask``, as arrays with ``_key`` masks (zeros, or
         None, where the mask is off), keys in its order. Each array is the caller's own: the
-        integer ones are rows of one copy of the state."""
+        integer ones are copies of the state's rows, one by one (as in ``_drops``)."""
         stages, every = self.task.stages, mask.all()
-        ints, x, score = self._ints[: 4 + stages].copy(), self.x.copy(), self.score.copy()
+        ints, x, score = [row.copy() for row in self._ints[: 4 + stages]], self.x.copy(), self.score.copy()
         shown = [names.copy() for names in self._shown]
         if not every:
-            ints[:, ~mask], x[~mask], score[~mask] = 0, 0, 0.0
+            for row in ints:
+                row[~mask] = 0
+            x[~mask], score[~mask] = 0, 0.0
             for names in shown:
                 names[~mask] = None
         values: dict[str, np.ndarray] = {"stage": ints[0], "trial": ints[1], **dict(zip(self.task.attributes, shown))}
