@@ -150,3 +150,16 @@ def test_a_stream_restored_from_a_single_envs_state_draws_on_as_it_does() -> Non
     assert np.array_equal(obs[1], single.reset()[0])
     assert np.array_equal(native.step(np.zeros(3, dtype=np.int64))[0][1], single.step(0)[0])
     assert native.get_rng_state(1) == single.unwrapped.get_rng_state()
+
+
+def test_pixel_frames_are_painted_from_prebuilt_bands_or_scattered_and_both_match_sync() -> None:
+    """Frames come from prebuilt sprite bands where they fit in ``BAND_TABLE_BYTES``, and are
+    scattered pixel by pixel where they do not (four attributes' objects): both paint what the
+    single env paints."""
+    from shapesort.vector.frames import BAND_TABLE_BYTES
+
+    pixels, four = "shapesort/ShapeSortPixels-v0", {"attributes": ["shape", "color", "size", "texture"]}
+    banded, scattered = make_vec(pixels, 2)._frames, make_vec(pixels, 2, **four)._frames
+    assert banded.bands is not None and banded.bands.nbytes <= BAND_TABLE_BYTES and scattered.bands is None
+    play_both(pixels, n=3, steps=300)
+    play_both(pixels, n=3, steps=300, **four)

@@ -271,17 +271,17 @@ class ShapeSortVectorEnv(VectorEnv):
             if not np.isfinite(value[checked]).all():
                 raise InvalidAction("actions must be finite")
             return np.clip(value[:, 0], -1.0, 1.0), value[:, 1] > 0
-        value = np.asarray(actions)
-        if value.shape != (n,) or not (np.issubdtype(value.dtype, np.integer) and value.dtype != np.bool_):
+        chosen = np.asarray(actions)
+        if chosen.shape != (n,) or not (np.issubdtype(chosen.dtype, np.integer) and chosen.dtype != np.bool_):
             raise InvalidAction(
-                f"actions must be {n} integers in {{0, 1, 2}}, got {value.dtype} of shape {value.shape}"
+                f"actions must be {n} integers in {{0, 1, 2}}, got {chosen.dtype} of shape {chosen.shape}"
             )
-        bad = checked & ((value < 0) | (value > 2))
+        bad = checked & ((chosen < 0) | (chosen > 2))
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
-            raise InvalidAction(f"actions[{i}] must be 0 (left), 1 (right) or 2 (drop), got {int(value[i])}")
+            raise InvalidAction(f"actions[{i}] must be 0 (left), 1 (right) or 2 (drop), got {int(chosen[i])}")
         # an ignored env's action may be anything: clipped, it indexes the table all the same
-        return self._move_px.take(value, mode="clip"), value == DROP
+        return self._move_px.take(chosen, mode="clip"), chosen == DROP
 
     def _drops(self, drop: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
         """``ShapeSortEnv._drop`` for the envs in ``drop``: the rewards, terminations and what each

@@ -31,6 +31,10 @@ class VectorObservations:
         return obs
 
 
+#: The most memory the prebuilt sprite bands may take (v0's frames: 4 MB; 101 px frames: 16 MB).
+BAND_TABLE_BYTES = 32 << 20
+
+
 class PixelObservations:
     """``observe(stage, obj, x)`` -> ``(N, size, size, 3)`` uint8, as ``PixelPainter.paint``: each
     env's background, with its sprite copied in where the sprite's mask is set."""
@@ -54,6 +58,26 @@ class PixelObservations:
             self.values[o] = np.resize(image.reshape(-1)[on], k)
         self.frame_len = size * size * 3
         self.scale = size - 1 - 2 * r
+        self.bands = self._bands()
+
+    def _bands(self) -> np.ndarray | None:
+        """Every band of rows a sprite can cross, prebuilt: ``[(stage * objects + object) * columns
+        + column - r]`` is the background's rows ``center_y - r .. center_y + r`` of that stage with
+        that object's sprite at that column. Painting is then two block copies a frame, where
+        scattering a sprite's pixels takes one indexed write per pixel. None past
+        ``BAND_TABLE_BYTES`` (four attributes' objects, say): those frames are scattered."""
+        painter, r = self.painter, self.painter.radius
+        stages, objects, columns = len(painter.backgrounds), len(painter.sprites), self.scale + 1
+        rows = painter.backgrounds[:, painter.center_y - r : painter.center_y + r + 1]  # (stages, 2r + 1, size, 3)
+        if stages * objects * columns * rows[0].nbytes > BAND_TABLE_BYTES:
+            return None
+        bands = np.repeat(rows[:, None, None], objects * columns, axis=1).reshape(
+            stages, objects, columns, *rows.shape[1:]
+        )
+        for o, (mask, image) in enumerate(painter.sprites):
+            for c in range(columns):  # the sprite's square, its left edge at column c
+                np.copyto(bands[:, o, c, :, c : c + 2 * r + 1], image, where=mask[:, :, None])
+        return bands.reshape(-1, *rows.shape[1:])
 
     def columns(self, x: np.ndarray) -> np.ndarray:
         """``PixelPainter.column`` for each x: the same float64 arithmetic, rounding half to even
@@ -70,6 +94,11 @@ class PixelObservations:
     ) -> np.ndarray:
         """The frames; a frame shows neither the queue nor whether the trial's drops were right."""
         frames = self.painter.backgrounds.take(stage, axis=0)  # a fresh (N, size, size, 3) array
+        if self.bands is not None:
+            r, center = self.painter.radius, self.painter.center_y
+            band = (stage * len(self.places) + obj) * (self.scale + 1) + self.columns(x) - r
+            frames[:, center - r : center + r + 1] = self.bands.take(band, axis=0)
+            return frames
         start = np.arange(len(frames)) * self.frame_len + self.columns(x) * 3
         frames.reshape(-1)[start[:, None] + self.places.take(obj, axis=0)] = self.values.take(obj, axis=0)
         return frames
