@@ -92,10 +92,11 @@ CURRICULUM_SCHEDULES = [
 ]
 ARMS += [(v, name, x) for v in ("ShapeSortSize-v0", "ShapeSortTexture-v0") for name, x in CURRICULUM_SCHEDULES]
 #: Continuous actions: the in-package SAC, with its default target entropy (auto: -4, whose
-#: mean actions come nearer the box's edge: full moves), the paper's -2 (the default before) and
-#: two higher ones, which keep it exploring longer; the issue's budget for it is 300k env steps.
+#: mean actions come nearer the box's edge: full moves), -3 between it and the paper's -2 (the
+#: default before), and two higher ones, which keep it exploring longer; the issue's budget for
+#: it is 300k env steps.
 CONTINUOUS = "ShapeSortContinuous-v0"
-SAC_ENTROPIES = (-2.0, -1.0, 0.0)
+SAC_ENTROPIES = (-3.0, -2.0, -1.0, 0.0)
 ARMS += [(CONTINUOUS, "sac", {}), *((CONTINUOUS, f"sac-entropy{h:+g}", {"target_entropy": h}) for h in SAC_ENTROPIES)]
 #: Rows kept from before a change that no flag undoes: tabled beside today's, never run again.
 #: ``*-bonus-hidden``: the queue before its observation showed whether the trial's drops were all
