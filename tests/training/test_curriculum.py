@@ -102,6 +102,22 @@ def test_a_run_with_mixed_levels_plays_earlier_levels_and_resumes_exactly(tmp_pa
     assert started[0] == started[1] > 0
     at_top = played_levels[2:12]  # the straight run's episodes after it reached level 3
     assert 3 in at_top and {1, 2} & set(at_top)
+    with open(straight / "metrics.csv", newline="") as fh:  # each row names the level it was played at
+        assert [int(row["episode_level"]) for row in csv.DictReader(fh)] == played_levels[:12]
+
+
+def test_a_curriculum_run_begun_before_the_episode_level_column_resumes_without_it(tmp_path, tiny):
+    held = dict(env=SIZE, curriculum=True, curriculum_threshold=1.0)
+    train(tiny(tmp_path, episodes=3, **held))
+    lines = (tmp_path / "metrics.csv").read_text().splitlines()
+    drop = lines[0].split(",").index("episode_level")
+    old = [",".join(c for i, c in enumerate(line.split(",")) if i != drop) for line in lines]
+    (tmp_path / "metrics.csv").write_text("\r\n".join(old) + "\r\n")
+    train(tiny(tmp_path, episodes=5, **held), explicit={"episodes"})
+    with open(tmp_path / "metrics.csv", newline="") as fh:
+        table = list(csv.reader(fh))
+    assert table[0] == old[0].split(",") and "level" in table[0] and len(table) == 6
+    assert all(len(row) == len(table[0]) for row in table)
 
 
 def _staged_buffer(buffer_class=None, **kwargs):

@@ -28,8 +28,10 @@ METRICS_NAME = "metrics.csv"
 #: env, a round is one episode. ``both_correct_rate`` is the share of trials with every stage
 #: right, in every variant (v0's name). A variant that sorts by more attributes than shape and
 #: color adds one ``<attribute>_accuracy`` column for each, after ``color_accuracy``. A
-#: curriculum run adds ``level``, after ``greedy_steps``: the level its greedy evaluation was
-#: played at. Only rows at the top level measure the whole task (:func:`first_reaching`).
+#: curriculum run adds ``episode_level``, after ``epsilon``: the level the episode was played at
+#: (a lower one for ``--curriculum-mix``'s share), and ``level``, after ``greedy_steps``: the level
+#: its greedy evaluation was played at. Only rows at the top level measure the whole task
+#: (:func:`first_reaching`).
 #: ``q_bias``, ``q_abs_error`` and ``argmax_agreement`` come next: the greedy evaluation's
 #: network against the exact optimal values (:class:`~shapesort.training.trial_table.ValueAccuracy`),
 #: blank where none is exact (a queue, or a run without the trial cut).
@@ -59,12 +61,18 @@ def print_to_stderr(message: str) -> None:
 VALUE_COLUMNS = ("q_bias", "q_abs_error", "argmax_agreement")
 
 
-def metrics_columns(extra_attributes: Sequence[str], *, level: bool = False, values: bool = True) -> tuple[str, ...]:
+def metrics_columns(
+    extra_attributes: Sequence[str], *, level: bool = False, values: bool = True, episode_level: bool | None = None
+) -> tuple[str, ...]:
     """metrics.csv's header: v0's columns, an accuracy for each attribute sorted by beyond
-    shape and color, with ``level`` (a curriculum run) the greedy evaluation's level, and with
-    ``values`` its value error (a run begun before those columns goes on without them)."""
+    shape and color, with ``level`` (a curriculum run) each episode's level and the greedy
+    evaluation's, and with ``values`` its value error. A run begun before a column existed goes
+    on without it (``values=False``, or ``episode_level=False`` for a curriculum's)."""
     at = METRICS_COLUMNS.index("color_accuracy") + 1
     columns = METRICS_COLUMNS[:at] + tuple(f"{a}_accuracy" for a in extra_attributes) + METRICS_COLUMNS[at:]
+    played = level if episode_level is None else episode_level
+    at = columns.index("epsilon") + 1
+    columns = (*columns[:at], *(["episode_level"] if played else []), *columns[at:])
     at = columns.index("greedy_steps") + 1
     return (*columns[:at], *(["level"] if level else []), *(VALUE_COLUMNS if values else ()), *columns[at:])
 
@@ -78,6 +86,7 @@ class EpisodeRecord(NamedTuple):
     truncated: bool  # cut by the time limit (an episode that ended with its last drop is not)
     epsilon: float  # the exploration rate the episode was played with
     info: dict[str, Any]  # the env's info after the episode's last step
+    level: int | None = None  # the curriculum level it was played at (None without a curriculum)
 
 
 class RoundSummary(NamedTuple):
@@ -125,9 +134,12 @@ class RunLog:
             # a run begun before the per-attribute columns existed goes on in its own layout
             self.columns, self.extra_attributes = METRICS_COLUMNS, []
         elif header is not None and header in [
-            metrics_columns(self.extra_attributes, level=lv, values=False) for lv in (False, True)
+            metrics_columns(self.extra_attributes, level=lv, values=v, episode_level=False)
+            for lv in (False, True)
+            for v in (False, True)
         ]:
-            self.columns = header  # so does one begun before the value columns, or the level column
+            # so does one begun before the value columns, the level column or the episode's level
+            self.columns = header
         if metrics_rows is None:
             path.unlink(missing_ok=True)
         else:
@@ -167,6 +179,7 @@ class RunLog:
                 "steps": ep.steps,
                 "truncated": int(ep.truncated),
                 "epsilon": round(ep.epsilon, 6),
+                "episode_level": "" if ep.level is None else ep.level,
             }
             self._writer.writerow([row[name] for name in self.columns])
         self._file.flush()

@@ -319,7 +319,8 @@ class TrainingRun:
             if n > 1:  # several envs: updates per vector step (as SB3)
                 self._learn(losses, len(actions))
         records = [
-            EpisodeRecord(self.episode + i + 1, ep_return[i], ep_steps[i], final_truncated[i], epsilon, final_info[i])
+            EpisodeRecord(self.episode + i + 1, ep_return[i], ep_steps[i], final_truncated[i], epsilon, final_info[i],
+                          (options[i] or {}).get("level"))  # fmt: skip
             for i in range(n)
         ]
         return records, losses, time.perf_counter() - round_start
