@@ -318,11 +318,9 @@ class TrainingRun:
                     agent.sync_target()
             if n > 1:  # several envs: updates per vector step (as SB3)
                 self._learn(losses, len(actions))
-        records = [
-            EpisodeRecord(self.episode + i + 1, ep_return[i], ep_steps[i], final_truncated[i], epsilon, final_info[i],
-                          (options[i] or {}).get("level"))  # fmt: skip
-            for i in range(n)
-        ]
+        played = zip(ep_return, ep_steps, final_truncated, final_info, options)
+        records = [EpisodeRecord(self.episode + i + 1, r, steps, cut, epsilon, info, (opts or {}).get("level"))
+                   for i, (r, steps, cut, info, opts) in enumerate(played)]  # fmt: skip
         return records, losses, time.perf_counter() - round_start
 
     def _learn(self, losses: list[float], stepped: int) -> None:
