@@ -152,14 +152,44 @@ def test_a_stream_restored_from_a_single_envs_state_draws_on_as_it_does() -> Non
     assert native.get_rng_state(1) == single.unwrapped.get_rng_state()
 
 
-def test_pixel_frames_are_painted_from_prebuilt_bands_or_scattered_and_both_match_sync() -> None:
-    """Frames come from prebuilt sprite bands where they fit in ``BAND_TABLE_BYTES``, and are
-    scattered pixel by pixel where they do not (four attributes' objects): both paint what the
-    single env paints."""
-    from shapesort.vector.frames import BAND_TABLE_BYTES
+def _walk_to_the_walls(envs, left: int, right: int, drop: int, continuous: bool) -> list:
+    """Every env moves ``left`` steps left, ``right`` steps right, then drops: from x = 400 past
+    both walls, so the sprite is drawn at the first and the last column."""
+    moves = [0] * left + [1] * right + [2]
+    if continuous:
+        return [np.tile([[-1.0, -1.0], [1.0, -1.0], [0.0, 1.0]][m], (envs, 1)) for m in moves]
+    return [np.full(envs, m) for m in moves]
 
-    pixels, four = "shapesort/ShapeSortPixels-v0", {"attributes": ["shape", "color", "size", "texture"]}
-    banded, scattered = make_vec(pixels, 2)._frames, make_vec(pixels, 2, **four)._frames
-    assert banded.bands is not None and banded.bands.nbytes <= BAND_TABLE_BYTES and scattered.bands is None
-    play_both(pixels, n=3, steps=300)
-    play_both(pixels, n=3, steps=300, **four)
+
+@pytest.mark.parametrize("kwargs", [{}, {"continuous": True}, {"frame_size": 97, "n_bins": 6}])
+def test_pixel_frames_from_prebuilt_bands_match_sync_out_to_both_walls(kwargs: dict) -> None:
+    """The frames come from prebuilt sprite bands (``PixelObservations.bands``) where they fit in
+    ``BAND_TABLE_BYTES``, and are scattered where they do not (four attributes' objects): both
+    paint what the single env paints, at every column the sprite can reach."""
+    pixels = "shapesort/ShapeSortPixels-v0"
+    assert make_vec(pixels, 1, **kwargs)._frames.bands is not None
+    assert make_vec(pixels, 1, attributes=["shape", "color", "size", "texture"])._frames.bands is None
+    sync = gym.make_vec(pixels, 2, vectorization_mode="sync", **kwargs)
+    native = make_vec(pixels, 2, **kwargs)
+    assert_same(sync.reset(seed=1)[0], native.reset(seed=1)[0], "reset frames")
+    for t, actions in enumerate(_walk_to_the_walls(2, 25, 45, 1, "continuous" in kwargs)):
+        ref, got = sync.step(actions), native.step(actions)
+        assert_same(ref[0], got[0], f"frames at step {t}")
+        assert_same(ref[4]["x"], got[4]["x"].astype(ref[4]["x"].dtype), f"x at step {t}")
+    assert set(native.step(actions)[4]["x"].tolist()) == {400}  # a second drop ends both trials: x is back at 400
+
+
+def test_an_autoresetting_sub_envs_action_is_ignored_whatever_it_is() -> None:
+    """In NEXT_STEP mode the step that resets an ended sub-env ignores its action, as
+    SyncVectorEnv does: even one out of range is no error there."""
+    sync = gym.make_vec("shapesort/ShapeSort-v0", 2, vectorization_mode="sync", max_episode_steps=1)
+    native = make_vec("shapesort/ShapeSort-v0", 2, max_episode_steps=1)
+    sync.reset(seed=0), native.reset(seed=0)
+    ref, got = sync.step(np.array([0, 1])), native.step(np.array([0, 1]))
+    assert ref[3].all() and got[3].all()  # both truncated at once
+    for bad in (np.array([7, -5]), np.array([3, 2**40])):
+        ref, got = sync.step(bad), native.step(bad)
+        for k, name in enumerate(("obs", "reward", "terminated", "truncated")):
+            assert_same(ref[k], got[k], name)
+        assert_same_infos(ref[4], got[4], "info")
+        sync.step(np.array([0, 0])), native.step(np.array([0, 0]))  # truncated again: the next step resets

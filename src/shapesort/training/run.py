@@ -319,8 +319,8 @@ class TrainingRun:
             if n > 1:  # several envs: updates per vector step (as SB3)
                 self._learn(losses, len(actions))
         played = zip(ep_return, ep_steps, final_truncated, final_info, options)
-        records = [EpisodeRecord(self.episode + i + 1, r, steps, cut, epsilon, info, (opts or {}).get("level"))
-                   for i, (r, steps, cut, info, opts) in enumerate(played)]  # fmt: skip
+        records = [EpisodeRecord(self.episode + i + 1, r, steps, trunc, epsilon, info, (opts or {}).get("level"))
+                   for i, (r, steps, trunc, info, opts) in enumerate(played)]  # fmt: skip
         return records, losses, time.perf_counter() - round_start
 
     def _learn(self, losses: list[float], stepped: int) -> None:

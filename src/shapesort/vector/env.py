@@ -308,9 +308,8 @@ class ShapeSortVectorEnv(VectorEnv):
         terminated = last & (self.trial >= self.max_trials)
         self._next_objects(np.flatnonzero(last & ~terminated))
         self.score += rewards
-        # what the info says of the drop: -1 where none; an array each, as small as the state's rows
-        # (one block for them all was slower at thousands of envs: under glibc's malloc a block that
-        # size came as fresh pages from the OS each step, where row-sized ones reuse freed memory)
+        # what the info says of the drop: -1 where none; an array each, not rows of one block (why:
+        # docs/results.md, the native vector env)
         none = np.int64(-1)
         drops = {"dropped": drop, "drop_stage": np.where(drop, stage, none), "drop_bin": np.where(drop, bins, none),
                  "correct": correct}  # fmt: skip
@@ -327,7 +326,7 @@ class ShapeSortVectorEnv(VectorEnv):
     def _infos(self, mask: np.ndarray, drops: dict[str, np.ndarray]) -> dict[str, Any]:
         """The single env's info of each env in ``mask``, as arrays with ``_key`` masks (zeros, or
         None, where the mask is off), keys in its order. Each array is the caller's own: the
-        integer ones are copies of the state's rows, one by one (as in ``_drops``)."""
+        integer ones are copies of the state's rows, each its own array."""
         stages, every = self.task.stages, mask.all()
         ints, x, score = [row.copy() for row in self._ints[: 4 + stages]], self.x.copy(), self.score.copy()
         shown = [names.copy() for names in self._shown]

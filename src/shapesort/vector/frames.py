@@ -31,7 +31,8 @@ class VectorObservations:
         return obs
 
 
-#: The most memory the prebuilt sprite bands may take (v0's frames: 4 MB; 101 px frames: 16 MB).
+#: The most memory the prebuilt sprite bands may take, whatever the number of envs (the pixel
+#: id's 16 objects: 4 MB at 64 px, 16 MB at 101 px).
 BAND_TABLE_BYTES = 32 << 20
 
 
@@ -63,9 +64,9 @@ class PixelObservations:
     def _bands(self) -> np.ndarray | None:
         """Every band of rows a sprite can cross, prebuilt: ``[(stage * objects + object) * columns
         + column - r]`` is the background's rows ``center_y - r .. center_y + r`` of that stage with
-        that object's sprite at that column. Painting is then two block copies a frame, where
-        scattering a sprite's pixels takes one indexed write per pixel. None past
-        ``BAND_TABLE_BYTES`` (four attributes' objects, say): those frames are scattered."""
+        that object's sprite at that column. Painting is then a copy of the background and one of
+        the band, where scattering a sprite's pixels takes one indexed write per pixel. None past
+        ``BAND_TABLE_BYTES`` (four attributes' objects, or large frames): those are scattered."""
         painter, r = self.painter, self.painter.radius
         stages, objects, columns = len(painter.backgrounds), len(painter.sprites), self.scale + 1
         rows = painter.backgrounds[:, painter.center_y - r : painter.center_y + r + 1]  # (stages, 2r + 1, size, 3)
