@@ -46,7 +46,8 @@ def run_training(folder: Path, preset: str = "default", **overrides) -> dict:
         raise RuntimeError(f"training failed ({settings}):\n{out.stderr[-2000:]}")
     result = json.loads(lines[-2])
     result["train_seconds"] = result.pop("wall_seconds")
-    return {**result, **json.loads(lines[-1]), "process_seconds": seconds, "folder": str(folder), **overrides}
+    row = {**result, **json.loads(lines[-1]), "process_seconds": seconds, "folder": str(folder), **overrides}
+    return {**row, "sgemm_gflops": sgemm_gflops()}  # the machine's pace as the run ended: see sgemm_line
 
 
 def sgemm_gflops() -> float:
@@ -70,6 +71,20 @@ def sgemm_gflops() -> float:
         return statistics.median(rates)
     finally:
         torch.set_num_threads(threads)
+
+
+def sgemm_line(rows: list[dict]) -> str:
+    """The machine's pace beside a table of saved runs: the median single-thread sgemm that the
+    rows recorded as they ran. Rows from before it was recorded are counted apart."""
+    import statistics
+
+    paces = [r["sgemm_gflops"] for r in rows if r.get("sgemm_gflops")]
+    if not paces:
+        return "single-thread sgemm as these runs ran: not recorded (they ran before it was)"
+    older = len(rows) - len(paces)
+    rest = f"; the other {older} of {len(rows)} ran before it was recorded" if older else ""
+    median = statistics.median(paces)
+    return f"single-thread sgemm as these runs ran: median {median:.0f} GFLOP/s over {len(paces)} runs{rest}"
 
 
 def print_sgemm() -> None:

@@ -20,7 +20,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from _runs import print_table, run_training, save_rows, seed_list  # noqa: E402  (run as a script folder)
+from _runs import print_table, run_training, save_rows, seed_list, sgemm_line  # noqa: E402  (run as a script folder)
 
 ROOT = Path(__file__).resolve().parents[1]
 RUNS = ROOT / "runs" / "ladder"
@@ -334,7 +334,7 @@ def main() -> None:
     headers = ["variant", "learner", "solved", "median env steps to solve", "median seconds to solve",
                "median final greedy return", "median held-out all-correct rate", "cap (env steps)"]  # fmt: skip
     print_table(headers, table(rows))
-    for line in [*curriculum_effect(rows), *arm_effects(rows)]:
+    for line in [*curriculum_effect(rows), *arm_effects(rows), sgemm_line(rows)]:
         print(line)
     save_rows(args.save, rows)
 

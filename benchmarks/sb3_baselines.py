@@ -34,7 +34,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from _runs import print_sgemm, print_table, save_rows, seed_list  # noqa: E402  (run as a script folder)
+from _runs import print_sgemm, print_table, save_rows, seed_list, sgemm_gflops, sgemm_line  # noqa: E402  (run as a script folder)
 
 #: name -> (env id, SB3 algorithm, env steps, env steps between curve points)
 ARMS = {
@@ -120,6 +120,7 @@ def measure(arm: str, seed: int, scale: float) -> dict:
         "all_correct_rate": final.all_correct_rate,
         "steps_per_trial": final.mean_steps_per_trial,
         "truncated_episodes": final.truncated_episodes,
+        "sgemm_gflops": sgemm_gflops(),  # the machine's pace as the run ended
     }
 
 
@@ -185,6 +186,7 @@ def main() -> None:
             rates = ", ".join(f"{r['all_correct_rate']:.2f}" for r in runs)
             print(f"{arm}, seeds {runs[0]['seed']}-{runs[-1]['seed']}: final held-out returns {finals}; "
                   f"all-correct rates {rates}")  # fmt: skip
+    print(sgemm_line(rows))
 
 
 if __name__ == "__main__":

@@ -19,7 +19,7 @@ import json
 import statistics
 from pathlib import Path
 
-from _runs import print_table, run_training, save_rows
+from _runs import print_table, run_training, save_rows, sgemm_line
 
 RUNS = Path(__file__).resolve().parents[1] / "runs" / "tune_default"
 
@@ -97,6 +97,7 @@ def main() -> None:
                "slowest seed's train s", "median steps a trial"]  # fmt: skip
     print_table(headers, table)
     print(fastest(rows))
+    print(sgemm_line(rows))
     save_rows(args.save, rows)
 
 

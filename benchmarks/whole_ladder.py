@@ -23,7 +23,7 @@ import statistics
 from pathlib import Path
 
 import numpy as np
-from _runs import print_table, steps_to_stop  # noqa: E402  (run as a script folder)
+from _runs import print_table, sgemm_line, steps_to_stop  # noqa: E402  (run as a script folder)
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "docs" / "data"
@@ -98,10 +98,13 @@ def main() -> None:
     p.add_argument("--baselines", type=Path, default=DATA / "sb3_baselines.json",
                    help="benchmarks/sb3_baselines.py's saved rows")  # fmt: skip
     args = p.parse_args()
-    rows = rungs(json.loads(args.ladder.read_text()), json.loads(args.baselines.read_text()))
+    ladder_rows, baseline_rows = json.loads(args.ladder.read_text()), json.loads(args.baselines.read_text())
+    rows = rungs(ladder_rows, baseline_rows)
     headers = ["id", "learner", "seeds solved", "IQM env steps to the stop [95%]", "IQM seconds to the stop [95%]",
                "median held-out all-correct"]  # fmt: skip
     print_table(headers, [list(r.values()) for r in rows])
+    tabled = {(v, learner) for v, learner in RUNGS}
+    print(sgemm_line([r for r in ladder_rows if (r["variant"], r["learner"]) in tabled] + baseline_rows))
 
 
 if __name__ == "__main__":

@@ -279,3 +279,12 @@ def test_every_benchmark_names_what_the_package_has(script: str) -> None:
         for alias in node.names:
             name = f"{node.module}.{alias.name}"
             assert hasattr(module, alias.name) or importlib.util.find_spec(name) is not None, f"{script}: {name}"
+
+
+def test_a_table_of_saved_runs_gives_the_machines_pace_that_its_runs_recorded(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Timings from machines that differ compare through the sgemm each run recorded as it ran;
+    rows from before it was recorded are counted apart, and never guessed."""
+    runs = _benchmark(monkeypatch, "_runs.py", "benchmark_runs")
+    assert runs.sgemm_line([{}, {"sgemm_gflops": None}]).endswith("not recorded (they ran before it was)")
+    line = runs.sgemm_line([{"sgemm_gflops": 80.0}, {"sgemm_gflops": 100.0}, {"sgemm_gflops": 170.0}, {}])
+    assert "median 100 GFLOP/s over 3 runs; the other 1 of 4 ran before it was recorded" in line
