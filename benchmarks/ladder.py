@@ -97,7 +97,15 @@ ARMS += [(v, name, x) for v in ("ShapeSortSize-v0", "ShapeSortTexture-v0") for n
 #: it is 300k env steps.
 CONTINUOUS = "ShapeSortContinuous-v0"
 SAC_ENTROPIES = (-3.0, -2.0, -1.0, 0.0)
-ARMS += [(CONTINUOUS, "sac", {}), *((CONTINUOUS, f"sac-entropy{h:+g}", {"target_entropy": h}) for h in SAC_ENTROPIES)]
+#: The target-entropy arms ran with the warm-up before it doubled (20k env steps of held random
+#: actions), and ``sac-random-20k`` is the default before: its failed seed stalled on objects whose
+#: far bin the warm-up's trips left unvalued (moves there worth about 0 to the critic, a drop a wrong one).
+WARM_UP_BEFORE = {"random_steps": 20_000}
+ARMS += [
+    (CONTINUOUS, "sac", {}),
+    (CONTINUOUS, "sac-random-20k", WARM_UP_BEFORE),
+    *((CONTINUOUS, f"sac-entropy{h:+g}", {"target_entropy": h, **WARM_UP_BEFORE}) for h in SAC_ENTROPIES),
+]
 #: Rows kept from before a change that no flag undoes: tabled beside today's, never run again.
 #: ``*-bonus-hidden``: the queue before its observation showed whether the trial's drops were all
 #: right (ShapeSortEnv's docstring says why it does); ``sac-holds-across-trials``: SAC before its

@@ -15,8 +15,9 @@ SB3's own algorithms, with values that suit the task.
   horizon whose optimum sorts every object right, the DQN's default). The ``gamma 0.99`` arms
   take SB3's own discount instead: PPO's greedy policy at the task's discount never finishes a
   held-out episode, and the longer horizon is the probe of why.
-- SAC takes SB3's defaults but the discount (0.9, v0's) and the same 20,000 env steps of uniform
-  random actions before it learns as the in-package SAC (``learning_starts``; SB3 holds none).
+- SAC takes SB3's defaults but the discount (0.9, v0's) and 20,000 env steps of uniform random
+  actions before it learns (``learning_starts``; SB3 holds none), the in-package SAC's warm-up
+  when its seed ran (it is 40,000 now).
 
 Every ``--eval-every`` env steps, 20 greedy (deterministic) episodes give the curve; the final
 policy plays 100 held-out episodes through ``shapesort.evaluate``. The table gives, per arm, the

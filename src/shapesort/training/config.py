@@ -55,7 +55,7 @@ VALUE_STATES_PER_ENV_STEP = 16
 AUTO_EPISODES: dict[str, int] = {
     "shapesort/ShapeSort-v0": 500, "shapesort/ShapeSort6-v0": 1_000, "shapesort/ShapeSortSize-v0": 1_000,
     "shapesort/ShapeSortTexture-v0": 4_000, "shapesort/ShapeSortQueue-v0": 1_500, "shapesort/ShapeSortPixels-v0": 500,
-    "shapesort/ShapeSortContinuous-v0": 4_000,  # from SAC's rows: it learns this rung
+    "shapesort/ShapeSortContinuous-v0": 5_000,  # from SAC's rows: it learns this rung
 }  # fmt: skip
 
 
@@ -156,10 +156,10 @@ class TrainConfig:
     target_entropy: float | str = setting("auto", float, words=("auto",), metavar="H", fixed=True)
     """SAC: the policy entropy that its temperature's tuning holds ('auto': -4, twice minus the
     actions' dimension: at Haarnoja et al.'s -2 paths ran long); higher keeps exploring longer"""
-    random_steps: int = setting(20_000, int, at_least(0), metavar="N", fixed=True)
+    random_steps: int = setting(40_000, int, at_least(0), metavar="N", fixed=True)
     """SAC: the first N env steps play uniform random actions, each held for a zeta-drawn number
     of steps (Dabney et al., 2021), so that the replay holds trips to the far bins before the
-    policy acts (0: the policy from the first step)"""
+    policy acts (0: the policy from the first step; at 20,000 some far bins stayed unvalued)"""
     lr: float = setting(2e-3, float, above(0), fixed=True)
     """Adam learning rate; higher learns faster, lower is steadier (the paper: 1e-3)"""
     lr_end_factor: float = setting(0.1, float, between(0, 1, open_low=True), fixed=True)
