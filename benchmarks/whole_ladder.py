@@ -103,7 +103,7 @@ def main() -> None:
     headers = ["id", "learner", "seeds solved", "IQM env steps to the stop [95%]", "IQM seconds to the stop [95%]",
                "median held-out all-correct"]  # fmt: skip
     print_table(headers, [list(r.values()) for r in rows])
-    tabled = {(v, learner) for v, learner in RUNGS}
+    tabled = set(RUNGS)
     print(sgemm_line([r for r in ladder_rows if (r["variant"], r["learner"]) in tabled] + baseline_rows))
 
 

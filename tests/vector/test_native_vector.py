@@ -152,7 +152,7 @@ def test_a_stream_restored_from_a_single_envs_state_draws_on_as_it_does() -> Non
     assert native.get_rng_state(1) == single.unwrapped.get_rng_state()
 
 
-def _walk_to_the_walls(envs, left: int, right: int, drop: int, continuous: bool) -> list:
+def _walk_to_the_walls(envs: int, left: int, right: int, continuous: bool) -> list:
     """Every env moves ``left`` steps left, ``right`` steps right, then drops: from x = 400 past
     both walls, so the sprite is drawn at the first and the last column."""
     moves = [0] * left + [1] * right + [2]
@@ -172,7 +172,7 @@ def test_pixel_frames_from_prebuilt_bands_match_sync_out_to_both_walls(kwargs: d
     sync = gym.make_vec(pixels, 2, vectorization_mode="sync", **kwargs)
     native = make_vec(pixels, 2, **kwargs)
     assert_same(sync.reset(seed=1)[0], native.reset(seed=1)[0], "reset frames")
-    for t, actions in enumerate(_walk_to_the_walls(2, 25, 45, 1, "continuous" in kwargs)):
+    for t, actions in enumerate(_walk_to_the_walls(2, 25, 45, "continuous" in kwargs)):
         ref, got = sync.step(actions), native.step(actions)
         assert_same(ref[0], got[0], f"frames at step {t}")
         assert_same(ref[4]["x"], got[4]["x"].astype(ref[4]["x"].dtype), f"x at step {t}")

@@ -97,7 +97,7 @@ class PixelObservations:
         frames = self.painter.backgrounds.take(stage, axis=0)  # a fresh (N, size, size, 3) array
         if self.bands is not None:
             r, center = self.painter.radius, self.painter.center_y
-            band = (stage * len(self.places) + obj) * (self.scale + 1) + self.columns(x) - r
+            band = (stage * len(self.painter.sprites) + obj) * (self.scale + 1) + self.columns(x) - r
             frames[:, center - r : center + r + 1] = self.bands.take(band, axis=0)
             return frames
         start = np.arange(len(frames)) * self.frame_len + self.columns(x) * 3
