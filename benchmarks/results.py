@@ -6,8 +6,8 @@
 Runs, one after another so that timings do not compete: time_to_solve.py (10 seeds of each
 preset), ablation.py, vector_envs.py, throughput.py, env_speed.py, native_vector.py, soak.py
 and the others listed below. Each one's printed output is kept in docs/data/<name>.txt; the
-curves come from the runs' metrics.csv files under runs/time_to_solve/. Run it from the
-repository root.
+curves come from the runs' metrics.csv files under runs/, and a figure is kept as it is where
+runs/ lacks any of the seeds its saved rows count. Run it from the repository root.
 """
 
 from __future__ import annotations
@@ -207,16 +207,35 @@ def heldout() -> str:
     return text
 
 
+def saved_rows(name: str) -> list[dict]:
+    path = DATA / f"{name}.json"
+    return json.loads(path.read_text()) if path.exists() else []
+
+
+def every_seed_here(groups: dict[str, list[Path]], expected: dict[str, int], figure: str = "the figure") -> bool:
+    """Whether the runs under runs/ hold every seed that the saved rows count for each group a
+    figure shows. A checkout that holds only some of them (runs/ is not committed) keeps the
+    figure made from all of them, rather than redraw it from the few it has."""
+    missing = [
+        label
+        for label, n in expected.items()
+        if n and sum((f / "metrics.csv").exists() for f in groups.get(label, [])) < n
+    ]
+    if missing:
+        print(f"results.py: kept {figure}: runs/ lacks seeds of {'; '.join(missing)}", file=sys.stderr)
+    return not missing
+
+
 def curves() -> Path:
     sys.path.insert(0, str(ROOT / "src"))
     from shapesort.tools.plot import plot_greedy_curves
 
     groups = {}
+    expected = {}
     for preset in ("default", "paper"):
-        folders = sorted((ROOT / "runs" / "time_to_solve" / preset).glob("seed*"))
-        if folders:
-            groups[f"--preset {preset}"] = folders
-    if not groups:  # --reuse in a checkout without the runs: keep the figure made with them
+        groups[f"--preset {preset}"] = sorted((ROOT / "runs" / "time_to_solve" / preset).glob("seed*"))
+        expected[f"--preset {preset}"] = sum(r.get("preset") == preset for r in saved_rows("time_to_solve"))
+    if not every_seed_here(groups, expected, "docs/learning_curves.png"):
         return ROOT / "docs" / "learning_curves.png"
     return plot_greedy_curves(groups, ROOT / "docs" / "learning_curves.png")
 
@@ -230,13 +249,16 @@ def ladder_curves() -> Path | None:
     sys.path.insert(0, str(HERE))
     from ladder import ARMS
 
-    groups = {}
+    groups, expected = {}, {}
+    rows = saved_rows("ladder")
     for variant, learner, _ in ARMS:
-        seeds = sorted((ROOT / "runs" / "ladder" / variant / learner).glob("seed*"))
-        if variant != "ShapeSort-v0" and learner in ("default", "raw-inputs") and seeds:
-            groups[f"{variant}, {learner}"] = seeds
-    if not groups:  # the runs are not in this checkout: keep the figure made with them
+        if variant != "ShapeSort-v0" and learner in ("default", "raw-inputs"):
+            label = f"{variant}, {learner}"
+            groups[label] = sorted((ROOT / "runs" / "ladder" / variant / learner).glob("seed*"))
+            expected[label] = sum(r["variant"] == variant and r["learner"] == learner for r in rows)
+    if not any(expected.values()) or not every_seed_here(groups, expected, "docs/ladder_curves.png"):
         return None
+    groups = {label: folders for label, folders in groups.items() if expected[label]}
     title = "the ladder: greedy return / best (mean and 95% bootstrap interval over seeds)"
     return plot_greedy_curves(groups, ROOT / "docs" / "ladder_curves.png", title=title, normalize=True)
 
@@ -251,13 +273,14 @@ def learner_curves() -> None:
     sys.path.insert(0, str(ROOT / "src"))
     from shapesort.tools.plot import plot_greedy_curves
 
+    rows = saved_rows("learners")
     for short, variant in HARDEST.items():
-        groups = {}
+        groups, expected = {}, {}
         for arm in ("default", "dueling", "per", "nstep3", "all"):
-            seeds = sorted((ROOT / "runs" / "learners" / arm / "trials").glob(f"env-shapesort~{variant}*/seed*"))
-            if seeds:
-                groups[arm] = seeds
-        if groups:
+            groups[arm] = sorted((ROOT / "runs" / "learners" / arm / "trials").glob(f"env-shapesort~{variant}*/seed*"))
+            expected[arm] = sum(r["arm"] == arm and r["env"] == f"shapesort/{variant}" for r in rows)
+        if any(expected.values()) and every_seed_here(groups, expected, f"docs/learners_{short}.png"):
+            groups = {arm: folders for arm, folders in groups.items() if expected[arm]}
             title = f"{variant}: greedy return / best, per learner (mean and 95% bootstrap interval)"
             plot_greedy_curves(groups, ROOT / "docs" / f"learners_{short}.png", title=title, normalize=True)
 

@@ -288,3 +288,24 @@ def test_a_table_of_saved_runs_gives_the_machines_pace_that_its_runs_recorded(mo
     assert runs.sgemm_line([{}, {"sgemm_gflops": None}]).endswith("not recorded (they ran before it was)")
     line = runs.sgemm_line([{"sgemm_gflops": 80.0}, {"sgemm_gflops": 100.0}, {"sgemm_gflops": 170.0}, {}])
     assert "median 100 GFLOP/s over 3 runs; the other 1 of 4 ran before it was recorded" in line
+
+
+def test_a_figure_is_redrawn_only_from_every_seed_its_saved_rows_count(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    """runs/ is not committed: a checkout holding two of a group's five seeds keeps the figure
+    drawn from all five instead of redrawing it from two."""
+    results = _benchmark(monkeypatch, "results.py", "benchmark_results")
+    folders = []
+    for seed in range(5):
+        folder = tmp_path / f"seed{seed}"
+        folder.mkdir()
+        folders.append(folder)
+    for folder in folders[:2]:
+        (folder / "metrics.csv").write_text("episode\n")
+    assert not results.every_seed_here({"a": folders}, {"a": 5})
+    assert not results.every_seed_here({}, {"a": 5})
+    assert results.every_seed_here({"a": folders[:2]}, {"a": 2, "b": 0})  # a group no row counts is no gap
+    for folder in folders[2:]:
+        (folder / "metrics.csv").write_text("episode\n")
+    assert results.every_seed_here({"a": folders}, {"a": 5})
