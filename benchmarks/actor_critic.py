@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from _runs import print_table, run_training, save_rows  # noqa: E402  (run as a script folder)
+from _runs import print_table, run_training, save_rows, sgemm_gflops, sgemm_line  # noqa: E402  (run as a script folder)
 
 #: (env id, learner, env steps)
 ARMS = [
@@ -66,11 +66,12 @@ def measure(env_id: str, learner: str, steps: int, seed: int) -> dict:
         folder = Path(tempfile.mkdtemp(prefix="actor_critic_dqn_"))
         run = run_training(folder, env=env_id, seed=seed, episodes=100_000, max_env_steps=steps)
         policy, _ = load_policy(Path(run["model_path"]))
-        used, seconds = run["env_steps"], run["train_seconds"]
+        used, seconds, pace = run["env_steps"], run["train_seconds"], run.get("sgemm_gflops")
     else:
         model = sb3_model(learner, shapesort.make_env(env_id), seed)
         model.learn(total_timesteps=steps)
         policy, used, seconds = deterministic(model), steps, time.perf_counter() - start
+        pace = sgemm_gflops()  # the machine's pace as the run ended, as run_training records it
     metrics = evaluate(policy, env_id=env_id, episodes=100)
     return {
         "env": env_id,
@@ -83,6 +84,7 @@ def measure(env_id: str, learner: str, steps: int, seed: int) -> dict:
         "all_correct_rate": metrics.all_correct_rate,
         "steps_per_trial": metrics.mean_steps_per_trial,
         "truncated_episodes": metrics.truncated_episodes,
+        "sgemm_gflops": pace,
     }
 
 
@@ -128,6 +130,7 @@ def main() -> None:
     headers = ["env", "learner", "env steps", "train s", "held-out return (100 episodes)", "all-correct rate",
                "steps per trial", "truncated episodes"]  # fmt: skip
     print_table(headers, table)
+    print(sgemm_line(rows))
     save_rows(args.save, rows)
 
 

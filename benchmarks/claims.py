@@ -29,7 +29,7 @@ import warnings
 from pathlib import Path
 
 import numpy as np
-from _runs import print_table, run_training, seed_list
+from _runs import print_table, run_training, seed_list, sgemm_line
 from _verdicts import claim_a, claim_b, claim_d, claim_e, drops_after_best
 
 from shapesort.sweep.summary import iqm, iqm_interval
@@ -99,7 +99,7 @@ def render_rows(seeds: int) -> list[dict]:
                                   max_env_steps=RENDER_STEPS, render=render, stop_at_return=None)  # fmt: skip
             rows.append({"claim": "e", "env": "v0", "arm": render, "seed": seed, "cap": RENDER_STEPS,
                          "env_steps": result["env_steps"], "seconds": result["train_seconds"],
-                         "display": display})  # fmt: skip
+                         "display": display, "sgemm_gflops": result.get("sgemm_gflops")})  # fmt: skip
     return rows
 
 
@@ -343,7 +343,8 @@ def render_section(rows: list[dict]) -> list[str]:
     quote = "running the agent with GUI rendering enabled during training significantly slowed down performance"
     body = render_table(rows)
     ratio = float(body[1][3]) if body else None
-    return section("e", "Rendering", quote, text, RENDER_HEADERS, body, claim_e(ratio))
+    pace = sgemm_line([r for r in rows if r["claim"] == "e"])
+    return section("e", "Rendering", quote, text, RENDER_HEADERS, body, [f"{pace}.", "", *claim_e(ratio)])
 
 
 def md_table(headers: list[str], rows: list[list]) -> list[str]:
@@ -405,6 +406,7 @@ def main() -> int:
             print_table(DECAY_HEADERS, decay_table(rows))
         else:
             print_table(RENDER_HEADERS, render_table(rows))
+            print(sgemm_line([r for r in rows if r["claim"] == "e"]))
     plot(rows, PNG)
     DOC.write_text(claims_doc(rows))
     return 0
