@@ -209,6 +209,29 @@ def table(rows: list[dict]) -> list[list]:
     return out
 
 
+def figures(rows: list[dict]) -> dict[str, str]:
+    """The table's cells by name, for prose that quotes them (docs/results.md's template):
+    ``"<short> <learner> <what>"``, where short is the variant without ``ShapeSort`` and ``-v0``
+    (``v0`` for ShapeSort-v0) and what is ``solved``, ``steps``, ``greedy`` or ``heldout``, as the
+    table gives them; and ``"<short> <learner> seed<S> greedy"`` and ``heldout`` for one run."""
+    out = {}
+    for variant, learner, _ in ARMS:
+        arm = [r for r in rows if r["variant"] == variant and r["learner"] == learner]
+        if not arm:
+            continue
+        key = f"{variant.removeprefix('ShapeSort').removesuffix('-v0') or 'v0'} {learner}"
+        solved = [r for r in arm if r["stopped_by"] == "target"]
+        out[f"{key} solved"] = f"{len(solved)} of {len(arm)}"
+        if solved:
+            out[f"{key} steps"] = f"{statistics.median(r['env_steps'] for r in solved):,.0f}"
+        out[f"{key} greedy"] = f"{statistics.median(r['greedy_return'] for r in arm):.1f}"
+        out[f"{key} heldout"] = f"{statistics.median(r['heldout_all_correct'] for r in arm):.2f}"
+        for r in arm:
+            out[f"{key} seed{r['seed']} greedy"] = f"{r['greedy_return']:.1f}"
+            out[f"{key} seed{r['seed']} heldout"] = f"{r['heldout_all_correct']:.2f}"
+    return out
+
+
 def _greedy_rows(folder: Path, episodes: int):
     """The first ``episodes`` metrics rows of the run in ``folder`` that carry a greedy return."""
     import csv

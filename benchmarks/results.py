@@ -226,6 +226,14 @@ def every_seed_here(groups: dict[str, list[Path]], expected: dict[str, int], fig
     return not missing
 
 
+def ladder_figures() -> dict[str, str]:
+    """The ladder table's cells by name, for the template's prose (ladder.figures)."""
+    sys.path.insert(0, str(HERE))
+    from ladder import figures
+
+    return figures(saved_rows("ladder"))
+
+
 def curves() -> Path:
     sys.path.insert(0, str(ROOT / "src"))
     from shapesort.tools.plot import plot_greedy_curves
@@ -325,6 +333,7 @@ def main() -> None:
         png=png.name,
         targets=targets(outputs),
         before_after=before_after(outputs),
+        L=ladder_figures(),
         **{name: tables(text) for name, text in outputs.items()},
     )
     (ROOT / "docs" / "results.md").write_text(doc)
