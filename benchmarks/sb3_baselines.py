@@ -151,6 +151,20 @@ def table(rows: list[dict]) -> list[list]:
     return out
 
 
+def curve_line(arm: str, runs: list[dict]) -> str | None:
+    """Where an arm's curves went: the highest greedy mean any seed's curve reached, and on how
+    many seeds the curve ends at its highest, above where it began (still rising at the budget)."""
+    curves = [(r["seed"], r["curve"]) for r in runs if r.get("curve")]
+    if not curves:
+        return None
+    seed, (steps, top) = max(((seed, point) for seed, curve in curves for point in curve), key=lambda p: p[1][1])
+    rising = sum(curve[-1][1] >= max(v for _, v in curve) and curve[-1][1] > curve[0][1] for _, curve in curves)
+    return (
+        f"{arm}, the curves (greedy mean return): at most {top:.1f} of {runs[0]['best_return']:g} (seed {seed}, "
+        f"at {steps:,} env steps); on {rising} of {len(curves)} seeds the curve ends at its highest, above its start"
+    )
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=seed_list, default=[0, 1, 2, 3, 4], metavar="LIST")
@@ -187,6 +201,10 @@ def main() -> None:
             rates = ", ".join(f"{r['all_correct_rate']:.2f}" for r in runs)
             print(f"{arm}, seeds {runs[0]['seed']}-{runs[-1]['seed']}: final held-out returns {finals}; "
                   f"all-correct rates {rates}")  # fmt: skip
+    for arm in ARMS:
+        line = curve_line(arm, [r for r in rows if r["arm"] == arm])
+        if line:
+            print(line)
     print(sgemm_line(rows))
 
 
