@@ -114,6 +114,15 @@ def _grab(text: str, pattern: str) -> float:
     return float(re.search(pattern, text).group(1).replace(",", ""))
 
 
+def shortest_v0() -> float:
+    """v0's mean shortest trial from x = 400, from the rules."""
+    sys.path.insert(0, str(ROOT / "src"))
+    from shapesort.rules.spec import ENV_ID
+    from shapesort.rules.task import task_of
+
+    return task_of(ENV_ID).optimal_steps_per_trial()
+
+
 def before_after(outputs: dict[str, str]) -> str:
     """The speed and path-quality targets: 0.1.0's figures, today's, and the target."""
     old = [r for r in json.loads((BEFORE / "time_to_solve.json").read_text()) if r["preset"] == "default"]
@@ -121,6 +130,7 @@ def before_after(outputs: dict[str, str]) -> str:
     med = lambda rows, key: statistics.median(r[key] for r in rows)  # noqa: E731
     old_tp, tp = (BEFORE / "throughput.txt").read_text(), outputs["throughput"]
     steps = [r["greedy_steps"] for r in new if r["greedy_steps"] is not None]
+    shortest = shortest_v0()
     long_run = outputs["long_run"]
     help_s = _grab(outputs["startup"], r"answered \| ([0-9.]+)")
     first_s = _grab(outputs["startup"], r"episode starts \| ([0-9.]+)")
@@ -132,8 +142,8 @@ def before_after(outputs: dict[str, str]) -> str:
         ("env steps to that stop, median", "", f"{med(old, 'env_steps'):,.0f}", f"{med(new, 'env_steps'):,.0f}"),
         ("seeds that stop there, of 10", "10", f"{sum(r['solved_env_steps'] is not None for r in old)}",
          f"{sum(r['stopped_by'] == 'target' for r in new)}"),
-        ("greedy steps per trial / shortest (14.375), median", "<= 1.05", "not measured",
-         f"{statistics.median(steps) / 14.375:.3f}" if steps else "-"),
+        (f"greedy steps per trial / shortest ({shortest:g}), median", "<= 1.05", "not measured",
+         f"{statistics.median(steps) / shortest:.3f}" if steps else "-"),
         ("the update vs 0.1.0's autograd update, same run", ">= 1.5x", "1.00x",
          f"{_grab(tp, r'autograd update: ([0-9.]+)x'):.2f}x"),
         ("training loop vs SB3's DQN, same run", ">= 2.0x", f"{_grab(old_tp, r'SB3: ([0-9.]+)x'):.2f}x",
@@ -333,6 +343,7 @@ def main() -> None:
         png=png.name,
         targets=targets(outputs),
         before_after=before_after(outputs),
+        shortest=f"{shortest_v0():g}",
         L=ladder_figures(),
         **{name: tables(text) for name, text in outputs.items()},
     )
