@@ -81,15 +81,24 @@ def deterministic(model):
 
 
 def measure(arm: str, seed: int, scale: float) -> dict:
+    env_id, algorithm, steps, every = ARMS[arm]
+    row = train_and_score(env_id, algorithm, int(steps * scale), max(int(every * scale), 1), seed, ARM_VALUES.get(arm))
+    return {"arm": arm, **row}
+
+
+def train_and_score(
+    env_id: str, algorithm: str, steps: int, every: int, seed: int, values: dict | None = None, report=None
+) -> dict:
+    """One SB3 run of ``steps`` env steps with ``values`` over the algorithm's (as ``sb3_model``),
+    its curve every ``every`` env steps and its final held-out scores, as a row. ``report``, if
+    given, is called with each curve point (``env_steps``, ``greedy_return``): Ray Tune's."""
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
 
     from shapesort.evaluate import evaluate
 
-    env_id, algorithm, steps, every = ARMS[arm]
-    steps, every = int(steps * scale), max(int(every * scale), 1)
     torch.set_num_threads(1)
-    model = sb3_model(algorithm, env_id, seed, ARM_VALUES.get(arm))
+    model = sb3_model(algorithm, env_id, seed, values)
     curve: list[list[float]] = []
     scoring = {"seconds": 0.0}
 
@@ -100,6 +109,8 @@ def measure(arm: str, seed: int, scale: float) -> dict:
                 score = evaluate(deterministic(self.model), env_id=env_id, episodes=CURVE_EPISODES, seed=CURVE_SEED)
                 curve.append([self.num_timesteps, score.mean_return])
                 scoring["seconds"] += time.perf_counter() - start
+                if report is not None:
+                    report({"env_steps": self.num_timesteps, "greedy_return": score.mean_return})
             return True
 
     start = time.perf_counter()
@@ -108,7 +119,6 @@ def measure(arm: str, seed: int, scale: float) -> dict:
     final = evaluate(deterministic(model), env_id=env_id, episodes=HELDOUT_EPISODES)
     reached = next((s for s, r in curve if r >= final.best_return), None)
     return {
-        "arm": arm,
         "env": env_id,
         "algorithm": algorithm,
         "seed": seed,

@@ -309,3 +309,31 @@ def test_a_figure_is_redrawn_only_from_every_seed_its_saved_rows_count(
     for folder in folders[2:]:
         (folder / "metrics.csv").write_text("episode\n")
     assert results.every_seed_here({"a": folders}, {"a": 5})
+
+
+def test_the_ppo_grid_reads_its_params_as_shapesort_sweep_does_and_names_each_trial(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """benchmarks/ppo_tune.py: NAME=V1,V2 values, every combination once in the grid's order, a
+    trial file per (env, values, seed), and a table row per setting from the saved rows."""
+    import argparse
+
+    grid = _benchmark(monkeypatch, "ppo_tune.py", "benchmark_ppo_tune")
+    assert grid.parse_param("gae_lambda=0.95,1") == ("gae_lambda", [0.95, 1.0])
+    for bad in ("gamma", "gamma=", "=0.9", "gamma=high"):
+        with pytest.raises(argparse.ArgumentTypeError):
+            grid.parse_param(bad)
+    combos = grid.settings({"gamma": [0.99, 0.995], "ent_coef": [0.0, 0.01]})
+    assert combos[0] == {"gamma": 0.99, "ent_coef": 0.0} and combos[-1] == {"gamma": 0.995, "ent_coef": 0.01}
+    assert len(combos) == 4
+    names = {grid.trial_name("shapesort/ShapeSort-v0", v, s) for v in combos for s in (0, 1)}
+    assert len(names) == 8 and "ShapeSort-v0_gamma-0.99_ent_coef-0_seed1.json" in names
+
+    def row(values: dict, seed: int, final: float, rate: float) -> dict:
+        return {"values": values, "seed": seed, "mean_return": final, "best_return": 150.0, "all_correct_rate": rate,
+                "truncated_episodes": 0, "curve": [[50_000, final / 2], [100_000, final]]}  # fmt: skip
+
+    rows = [row(combos[0], 0, 150.0, 1.0), row(combos[0], 1, 100.0, 0.5), row(combos[1], 0, 10.0, 0.0)]
+    table = grid.table(rows)
+    assert [r[0] for r in table] == ["gamma 0.99, ent_coef 0", "gamma 0.99, ent_coef 0.01"]
+    assert table[0][1:3] == [2, "1/2"] and table[0][5] == "150.0" and table[1][1:3] == [1, "0/1"]
