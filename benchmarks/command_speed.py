@@ -1,0 +1,124 @@
+"""The README's first command, whole, against shapesort 0.1.0's, on the same machine and seeds.
+
+    python benchmarks/command_speed.py [--seeds 11,12,13] [--repeats 3] [--save FILE]
+
+Times ``shapesort-train --seed S`` from launch to exit (imports, training to its stop, the closing
+plot and the interpreter's exit), each run in a fresh process and a fresh working folder, as a
+user runs it. 0.1.0 is commit d6d4dc0: its ``src/`` is exported with ``git archive`` and run
+through the same interpreter (the same torch), so the two differ only in shapesort's code. The
+runs alternate, today's first on even repeats and 0.1.0's first on odd ones, so that a machine
+that drifts within minutes weighs on both alike; each seed's ratio is the median of its paired
+ratios, and the figure is the median over seeds. The target: at most 0.30x. Each run's last
+line says where it stopped, as the command printed it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from _runs import print_sgemm, print_table, save_rows, seed_list  # noqa: E402  (run as a script folder)
+
+ROOT = Path(__file__).resolve().parents[1]
+RELEASE = "d6d4dc0"  # shapesort 0.1.0
+TARGET = 0.30
+#: 0.1.0's console script, ``shapesort-train = "shapesort.train:main"``, as its pyproject names it
+OLD_ENTRY = "import sys; from shapesort.train import main; sys.argv[0] = 'shapesort-train'; sys.exit(main())"
+
+
+def export_release(into: Path) -> Path:
+    """0.1.0's ``src/`` under ``into``, from this repository's history; its import path."""
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", RELEASE, "src"], capture_output=True, check=True)
+    subprocess.run(["tar", "-x", "-C", str(into)], input=archive.stdout, check=True)
+    return into / "src"
+
+
+def commands(old_src: Path, seed: int, extra: tuple[str, ...] = ()) -> dict[str, tuple[list[str], dict[str, str]]]:
+    """Each version's command for ``seed`` (and ``extra`` flags) and its environment: today's
+    console script, and 0.1.0's entry point with its ``src/`` first on the import path."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    script = shutil.which("shapesort-train", path=str(Path(sys.executable).parent)) or "shapesort-train"
+    return {
+        "now": ([script, "--seed", str(seed), *extra], env),
+        "0.1.0": ([sys.executable, "-c", OLD_ENTRY, "--seed", str(seed), *extra], {**env, "PYTHONPATH": str(old_src)}),
+    }
+
+
+def imported_from(command_env: dict[str, str]) -> str:
+    """Where ``import shapesort`` resolves under an environment: the check that 0.1.0 runs as itself."""
+    probe = [sys.executable, "-c", "import shapesort; print(shapesort.__file__)"]
+    return subprocess.run(probe, env=command_env, capture_output=True, text=True, check=True).stdout.strip()
+
+
+def timed(command: list[str], env: dict[str, str]) -> tuple[float, int, str]:
+    """(wall seconds, exit code, last line of output) of one run in a fresh working folder."""
+    with tempfile.TemporaryDirectory(prefix="command_speed_") as folder:
+        start = time.perf_counter()
+        done = subprocess.run(command, cwd=folder, env=env, capture_output=True, text=True)
+        seconds = time.perf_counter() - start
+    lines = (done.stdout + done.stderr).strip().splitlines()
+    return seconds, done.returncode, lines[-1][-160:] if lines else ""
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--seeds", type=seed_list, default=[11, 12, 13], metavar="LIST")
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument(
+        "--episodes", type=int, default=None, help="a budget for both (a quick look; not the README's command)"
+    )
+    p.add_argument("--save", type=Path, default=None, metavar="FILE", help="also save the rows as JSON to FILE")
+    args = p.parse_args()
+    extra = () if args.episodes is None else ("--episodes", str(args.episodes))
+    if args.repeats < 1:
+        p.error("--repeats must be at least 1")
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="shapesort_0.1.0_") as folder:
+        old_src = export_release(Path(folder))
+        where = imported_from(commands(old_src, 0)["0.1.0"][1])
+        if not where.startswith(str(old_src)):
+            sys.exit(f"command_speed.py: 0.1.0's run would import shapesort from {where}, not from {old_src}")
+        for repeat in range(args.repeats):
+            for seed in args.seeds:
+                order = ["now", "0.1.0"] if repeat % 2 == 0 else ["0.1.0", "now"]
+                versions = commands(old_src, seed, extra)
+                for version in order:
+                    seconds, code, last = timed(*versions[version])
+                    rows.append({"version": version, "seed": seed, "repeat": repeat, "seconds": seconds,
+                                 "exit_code": code, "last_line": last})  # fmt: skip
+                    print(f"{version:6} seed {seed} repeat {repeat}: {seconds:.1f} s, exit {code}: {last}", flush=True)
+    save_rows(args.save, rows)
+    print_table(*ratio_table(rows, args.seeds))
+    print_sgemm()
+
+
+def ratio_table(rows: list[dict], seeds: list[int]) -> tuple[list[str], list[list]]:
+    """Per seed: each version's median seconds and the median of the paired ratios; then the
+    median ratio over seeds against the target."""
+    table, ratios = [], []
+    for seed in seeds:
+        runs = {v: {r["repeat"]: r["seconds"] for r in rows if r["seed"] == seed and r["version"] == v}
+                for v in ("now", "0.1.0")}  # fmt: skip
+        paired = [runs["now"][k] / runs["0.1.0"][k] for k in sorted(set(runs["now"]) & set(runs["0.1.0"]))]
+        if not paired:
+            continue
+        ratios.append(statistics.median(paired))
+        table.append([seed, f"{statistics.median(runs['0.1.0'].values()):.1f}",
+                      f"{statistics.median(runs['now'].values()):.1f}", f"{ratios[-1]:.2f}x", len(paired)])  # fmt: skip
+    if ratios:
+        median = statistics.median(ratios)
+        verdict = "met" if median <= TARGET else "missed"
+        table.append(["median", "", "", f"{median:.2f}x (target <= {TARGET:.2f}x: {verdict})", ""])
+    headers = ["seed", "0.1.0 s (median)", "now s (median)", "now / 0.1.0 (median of paired)", "pairs"]
+    return headers, table
+
+
+if __name__ == "__main__":
+    main()
