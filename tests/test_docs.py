@@ -337,3 +337,24 @@ def test_the_ppo_grid_reads_its_params_as_shapesort_sweep_does_and_names_each_tr
     table = grid.table(rows)
     assert [r[0] for r in table] == ["gamma 0.99, ent_coef 0", "gamma 0.99, ent_coef 0.01"]
     assert table[0][1:3] == [2, "1/2"] and table[0][5] == "150.0" and table[1][1:3] == [1, "0/1"]
+
+
+def test_the_ladders_prose_figures_are_its_table_cells_by_name(monkeypatch: pytest.MonkeyPatch) -> None:
+    """docs/results.md's prose quotes ladder.figures(): the same medians the table prints, under
+    names that say the rung, the learner and the cell."""
+    ladder = _benchmark(monkeypatch, "ladder.py", "benchmark_ladder")
+
+    def row(seed: int, steps: int, stopped_by: str, greedy: float, heldout: float) -> dict:
+        return {"variant": "ShapeSortSize-v0", "learner": "default", "seed": seed, "env_steps": steps,
+                "stopped_by": stopped_by, "greedy_return": greedy, "heldout_all_correct": heldout}  # fmt: skip
+
+    rows = [row(0, 50_000, "target", 200.0, 1.0), row(1, 70_000, "target", 200.0, 0.98),
+            row(2, 150_000, "budget", 180.5, 0.9)]  # fmt: skip
+    figures = ladder.figures(rows)
+    assert figures["Size default solved"] == "2 of 3"
+    assert figures["Size default steps"] == "60,000"  # the median over the seeds that solved
+    assert figures["Size default greedy"] == "200.0" and figures["Size default heldout"] == "0.98"
+    assert figures["Size default seed2 greedy"] == "180.5" and figures["Size default seed2 heldout"] == "0.90"
+    assert not any(key.startswith("v0 ") for key in figures)
+    v0 = ladder.figures([{**r, "variant": "ShapeSort-v0"} for r in rows])
+    assert v0["v0 default solved"] == "2 of 3"
