@@ -217,6 +217,17 @@ def heldout() -> str:
     return text
 
 
+#: Timing benchmarks whose saved output may predate the pace line that they print now
+PACE_FROM_ROWS = ("time_to_solve", "vector_envs")
+
+
+def sgemm_line(rows: list[dict]) -> str:
+    sys.path.insert(0, str(HERE))
+    from _runs import sgemm_line as line
+
+    return line(rows)
+
+
 def saved_rows(name: str) -> list[dict]:
     path = DATA / f"{name}.json"
     return json.loads(path.read_text()) if path.exists() else []
@@ -328,6 +339,9 @@ def main() -> None:
         saved = DATA / f"{name}.txt"
         rerun = not args.reuse and (args.only is None or name in args.only)
         outputs[name] = run(name) if rerun or not saved.exists() else saved.read_text()
+    for name in PACE_FROM_ROWS:  # saved before their scripts printed the pace: the rows' own
+        if "sgemm" not in outputs[name]:
+            outputs[name] = outputs[name].rstrip() + "\n" + sgemm_line(saved_rows(name))
     outputs["heldout"] = heldout()
     png = curves()
     ladder_curves()

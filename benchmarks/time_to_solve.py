@@ -19,7 +19,7 @@ import json
 import statistics
 from pathlib import Path
 
-from _runs import print_sgemm, print_table, run_training, save_rows  # noqa: E402  (run as a script folder)
+from _runs import print_table, run_training, save_rows, sgemm_line  # noqa: E402  (run as a script folder)
 
 RUNS = Path(__file__).resolve().parents[1] / "runs" / "time_to_solve"
 
@@ -104,9 +104,9 @@ def main() -> None:
     headers = ["preset", "stopped at target", "median train s", "median command s", "median env steps",
                "median final greedy", "median greedy steps a trial", "peak RSS"]  # fmt: skip
     print_table(headers, table)
+    print(sgemm_line(all_rows))  # the pace each run recorded as it ended
     save_rows(args.save, all_rows)
 
 
 if __name__ == "__main__":
     main()
-    print_sgemm()

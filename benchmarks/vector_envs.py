@@ -14,7 +14,7 @@ import argparse
 import statistics
 from pathlib import Path
 
-from _runs import print_sgemm, print_table, run_training, save_rows
+from _runs import print_table, run_training, save_rows, sgemm_line
 
 RUNS = Path(__file__).resolve().parents[1] / "runs" / "vector_envs"
 
@@ -52,9 +52,9 @@ def main() -> None:
     print_table(
         ["--num-envs", f"solved (of {args.seeds})", "median s to 150", "median env steps", "median updates"], table
     )
+    print(sgemm_line(rows))  # the pace each run recorded as it ended
     save_rows(args.save, rows)
 
 
 if __name__ == "__main__":
     main()
-    print_sgemm()
