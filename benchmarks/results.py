@@ -255,6 +255,15 @@ def ladder_figures() -> dict[str, str]:
     return figures(saved_rows("ladder"))
 
 
+def sb3_figures() -> dict[str, str]:
+    """SB3's baselines' cells by name, for the template's prose (sb3_baselines.figures)."""
+    sys.path.insert(0, str(ROOT / "src"))
+    sys.path.insert(0, str(HERE))
+    from sb3_baselines import figures
+
+    return figures(saved_rows("sb3_baselines"))
+
+
 def curves() -> Path:
     sys.path.insert(0, str(ROOT / "src"))
     from shapesort.tools.plot import plot_greedy_curves
@@ -359,6 +368,7 @@ def main() -> None:
         before_after=before_after(outputs),
         shortest=f"{shortest_v0():g}",
         L=ladder_figures(),
+        S=sb3_figures(),
         **{name: tables(text) for name, text in outputs.items()},
     )
     (ROOT / "docs" / "results.md").write_text(doc)

@@ -161,6 +161,21 @@ def table(rows: list[dict]) -> list[list]:
     return out
 
 
+def figures(rows: list[dict]) -> dict[str, str]:
+    """The table's cells by name, for prose that quotes them: ``"<arm> solved"`` (seeds whose
+    final policy sorts every held-out object right, "k of n") and ``"<arm> iqm"`` (the IQM of
+    the final held-out return)."""
+    from shapesort.sweep.summary import iqm
+
+    out = {}
+    for arm in ARMS:
+        runs = [r for r in rows if r["arm"] == arm]
+        if runs:
+            out[f"{arm} solved"] = f"{sum(r['all_correct_rate'] == 1.0 for r in runs)} of {len(runs)}"
+            out[f"{arm} iqm"] = f"{iqm([r['mean_return'] for r in runs]):.1f}"
+    return out
+
+
 def curve_line(arm: str, runs: list[dict]) -> str | None:
     """Where an arm's curves went: the highest greedy mean any seed's curve reached, and on how
     many seeds the curve ends at its highest, above where it began (still rising at the budget)."""

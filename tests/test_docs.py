@@ -358,3 +358,22 @@ def test_the_ladders_prose_figures_are_its_table_cells_by_name(monkeypatch: pyte
     assert not any(key.startswith("v0 ") for key in figures)
     v0 = ladder.figures([{**r, "variant": "ShapeSort-v0"} for r in rows])
     assert v0["v0 default solved"] == "2 of 3"
+
+
+def test_sb3s_prose_figures_and_curve_lines_come_from_its_rows(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A seed counts as solved only when its final policy sorts every held-out object right; a
+    curve counts as still rising only when it ends at its highest and above where it began."""
+    sb3 = _benchmark(monkeypatch, "sb3_baselines.py", "benchmark_sb3_baselines")
+    arm = "SAC on Continuous"
+
+    def row(seed: int, final: float, rate: float, curve: list) -> dict:
+        return {"arm": arm, "seed": seed, "mean_return": final, "all_correct_rate": rate, "best_return": 150.0,
+                "curve": curve}  # fmt: skip
+
+    rows = [row(0, 150.0, 1.0, [[1, 10.0], [2, 150.0]]), row(1, 40.0, 0.2, [[1, 50.0], [2, 40.0]]),
+            row(2, 0.0, 0.0, [[1, 0.0], [2, 0.0]])]  # fmt: skip
+    figures = sb3.figures(rows)
+    assert figures[f"{arm} solved"] == "1 of 3" and "PPO on v0 solved" not in figures
+    line = sb3.curve_line(arm, rows)
+    assert "at most 150.0 of 150 (seed 0, at 2 env steps)" in line
+    assert "on 1 of 3 seeds the curve ends at its highest" in line
