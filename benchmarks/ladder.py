@@ -182,24 +182,35 @@ def measure(variant: str, learner: str, extra: dict, seeds: list[int], cap: int,
         )
 
 
+def arm_cells(arm: list[dict]) -> dict:
+    """An arm's cells as the table prints them: the runs that reached the stop, their median env
+    steps to it (None if none did), and the median final greedy return and held-out all-correct
+    rate over every seed."""
+    solved = [r for r in arm if r["stopped_by"] == "target"]
+    return {
+        "solved": solved,
+        "steps": f"{statistics.median(r['env_steps'] for r in solved):,.0f}" if solved else None,
+        "greedy": f"{statistics.median(r['greedy_return'] for r in arm):.1f}",
+        "heldout": f"{statistics.median(r['heldout_all_correct'] for r in arm):.2f}",
+    }
+
+
 def table(rows: list[dict]) -> list[list]:
     out = []
     for variant, learner, _ in ARMS:
         arm = [r for r in rows if r["variant"] == variant and r["learner"] == learner]
         if not arm:
             continue
-        solved = [r for r in arm if r["stopped_by"] == "target"]
-        steps = statistics.median(r["env_steps"] for r in solved) if solved else None
-        seconds = statistics.median(r["train_seconds"] for r in solved) if solved else None
+        cells = arm_cells(arm)
         out.append(
             [
                 variant,
                 learner,
-                f"{len(solved)}/{len(arm)}",
-                f"{steps:,.0f}" if steps is not None else "-",
-                f"{seconds:.0f}" if seconds is not None else "-",
-                f"{statistics.median(r['greedy_return'] for r in arm):.1f} of {arm[0]['best_possible']:g}",
-                f"{statistics.median(r['heldout_all_correct'] for r in arm):.2f}",
+                f"{len(cells['solved'])}/{len(arm)}",
+                cells["steps"] or "-",
+                f"{statistics.median(r['train_seconds'] for r in cells['solved']):.0f}" if cells["solved"] else "-",
+                f"{cells['greedy']} of {arm[0]['best_possible']:g}",
+                cells["heldout"],
                 f"{arm[0]['cap']:,}",
             ]
         )
@@ -220,12 +231,11 @@ def figures(rows: list[dict]) -> dict[str, str]:
         if not arm:
             continue
         key = f"{variant.removeprefix('ShapeSort').removesuffix('-v0') or 'v0'} {learner}"
-        solved = [r for r in arm if r["stopped_by"] == "target"]
-        out[f"{key} solved"] = f"{len(solved)} of {len(arm)}"
-        if solved:
-            out[f"{key} steps"] = f"{statistics.median(r['env_steps'] for r in solved):,.0f}"
-        out[f"{key} greedy"] = f"{statistics.median(r['greedy_return'] for r in arm):.1f}"
-        out[f"{key} heldout"] = f"{statistics.median(r['heldout_all_correct'] for r in arm):.2f}"
+        cells = arm_cells(arm)
+        out[f"{key} solved"] = f"{len(cells['solved'])} of {len(arm)}"
+        if cells["steps"] is not None:
+            out[f"{key} steps"] = cells["steps"]
+        out[f"{key} greedy"], out[f"{key} heldout"] = cells["greedy"], cells["heldout"]
         for r in arm:
             out[f"{key} seed{r['seed']} greedy"] = f"{r['greedy_return']:.1f}"
             out[f"{key} seed{r['seed']} heldout"] = f"{r['heldout_all_correct']:.2f}"

@@ -26,7 +26,6 @@ import argparse
 import itertools
 import json
 import os
-import statistics
 import sys
 from pathlib import Path
 
@@ -112,20 +111,17 @@ def run_grid(env_id: str, todo: list[tuple[dict, int]], steps: int, every: int, 
 
 
 def table(rows: list[dict]) -> list[list]:
-    from shapesort.sweep.summary import iqm, iqm_interval
+    from sb3_baselines import held_out
 
     out = []
     for values in dict.fromkeys(json.dumps(r["values"]) for r in rows):
         runs = [r for r in rows if json.dumps(r["values"]) == values]
-        finals = [r["mean_return"] for r in runs]
-        low, high = iqm_interval(finals)
+        scores = held_out(runs)
         top = max((v for r in runs for _, v in r["curve"]), default=float("nan"))
         out.append([
             ", ".join(f"{k} {v:g}" for k, v in json.loads(values).items()), len(runs),
-            f"{sum(r['all_correct_rate'] == 1.0 for r in runs)}/{len(runs)}",
-            f"{iqm(finals):.1f} [{low:.1f}, {high:.1f}] of {runs[0]['best_return']:g}",
-            f"{statistics.median(r['all_correct_rate'] for r in runs):.2f}", f"{top:.1f}",
-            f"{statistics.median(r['truncated_episodes'] for r in runs):.0f}",
+            f"{scores['solved']}/{len(runs)}", scores["interval"], f"{scores['rate']:.2f}", f"{top:.1f}",
+            f"{scores['truncated']:.0f}",
         ])  # fmt: skip
     return out
 

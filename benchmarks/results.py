@@ -23,6 +23,7 @@ import sys
 from pathlib import Path
 
 import readme_figures  # noqa: E402  (run as a script folder)
+from _runs import sgemm_line  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -221,13 +222,6 @@ def heldout() -> str:
 PACE_FROM_ROWS = ("time_to_solve", "vector_envs")
 
 
-def sgemm_line(rows: list[dict]) -> str:
-    sys.path.insert(0, str(HERE))
-    from _runs import sgemm_line as line
-
-    return line(rows)
-
-
 def saved_rows(name: str) -> list[dict]:
     path = DATA / f"{name}.json"
     return json.loads(path.read_text()) if path.exists() else []
@@ -249,7 +243,6 @@ def every_seed_here(groups: dict[str, list[Path]], expected: dict[str, int], fig
 
 def ladder_figures() -> dict[str, str]:
     """The ladder table's cells by name, for the template's prose (ladder.figures)."""
-    sys.path.insert(0, str(HERE))
     from ladder import figures
 
     return figures(saved_rows("ladder"))
@@ -258,7 +251,6 @@ def ladder_figures() -> dict[str, str]:
 def sb3_figures() -> dict[str, str]:
     """SB3's baselines' cells by name, for the template's prose (sb3_baselines.figures)."""
     sys.path.insert(0, str(ROOT / "src"))
-    sys.path.insert(0, str(HERE))
     from sb3_baselines import figures
 
     return figures(saved_rows("sb3_baselines"))
@@ -268,11 +260,11 @@ def curves() -> Path:
     sys.path.insert(0, str(ROOT / "src"))
     from shapesort.tools.plot import plot_greedy_curves
 
-    groups = {}
-    expected = {}
+    groups, expected = {}, {}
+    rows = saved_rows("time_to_solve")
     for preset in ("default", "paper"):
         groups[f"--preset {preset}"] = sorted((ROOT / "runs" / "time_to_solve" / preset).glob("seed*"))
-        expected[f"--preset {preset}"] = sum(r.get("preset") == preset for r in saved_rows("time_to_solve"))
+        expected[f"--preset {preset}"] = sum(r.get("preset") == preset for r in rows)
     if not every_seed_here(groups, expected, "docs/learning_curves.png"):
         return ROOT / "docs" / "learning_curves.png"
     return plot_greedy_curves(groups, ROOT / "docs" / "learning_curves.png")

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import time
 from pathlib import Path
 
@@ -135,27 +136,42 @@ def train_and_score(
     }
 
 
-def table(rows: list[dict]) -> list[list]:
+def held_out(runs: list[dict]) -> dict:
+    """What the final policies of ``runs`` scored on their held-out episodes, over seeds: the
+    seeds sorting every object right, the IQM of the return with its 95% bootstrap interval, the
+    median all-correct rate and the median count of truncated episodes."""
     from shapesort.sweep.summary import iqm, iqm_interval
+
+    finals = [r["mean_return"] for r in runs]
+    low, high = iqm_interval(finals)
+    return {
+        "solved": sum(r["all_correct_rate"] == 1.0 for r in runs),
+        "interval": f"{iqm(finals):.1f} [{low:.1f}, {high:.1f}] of {runs[0]['best_return']:g}",
+        "rate": statistics.median(r["all_correct_rate"] for r in runs),
+        "truncated": statistics.median(r["truncated_episodes"] for r in runs),
+    }
+
+
+def table(rows: list[dict]) -> list[list]:
+    from shapesort.sweep.summary import iqm
 
     out = []
     for arm in ARMS:
         runs = [r for r in rows if r["arm"] == arm]
         if not runs:
             continue
-        finals = [r["mean_return"] for r in runs]
-        low, high = iqm_interval(finals)
+        scores = held_out(runs)
         reached = [r["first_best_env_steps"] for r in runs if r["first_best_env_steps"] is not None]
         out.append(
             [
                 arm,
                 len(runs),
                 f"{runs[0]['env_steps']:,}",
-                f"{sum(r['all_correct_rate'] == 1.0 for r in runs)}/{len(runs)}",
-                f"{iqm(finals):.1f} [{low:.1f}, {high:.1f}] of {runs[0]['best_return']:g}",
-                f"{np.median([r['all_correct_rate'] for r in runs]):.2f}",
+                f"{scores['solved']}/{len(runs)}",
+                scores["interval"],
+                f"{scores['rate']:.2f}",
                 f"{iqm(reached):,.0f} ({len(reached)} seeds)" if reached else "-",
-                f"{np.median([r['truncated_episodes'] for r in runs]):.0f} of {HELDOUT_EPISODES}",
+                f"{scores['truncated']:.0f} of {HELDOUT_EPISODES}",
             ]
         )
     return out
