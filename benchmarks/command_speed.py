@@ -1,6 +1,7 @@
 """The README's first command, whole, against shapesort 0.1.0's, on the same machine and seeds.
 
     python benchmarks/command_speed.py [--seeds 11,12,13] [--repeats 3] [--save FILE]
+    python benchmarks/command_speed.py --from-json FILE      # table saved rows
 
 Times ``shapesort-train --seed S`` from launch to exit (imports, training to its stop, the closing
 plot and the interpreter's exit), each run in a fresh process and a fresh working folder, as a
@@ -15,6 +16,7 @@ line says where it stopped, as the command printed it.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import shutil
 import statistics
@@ -24,7 +26,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from _runs import print_sgemm, print_table, save_rows, seed_list  # noqa: E402  (run as a script folder)
+from _runs import print_table, save_rows, seed_list, sgemm_gflops, sgemm_line  # noqa: E402  (run as a script folder)
 
 ROOT = Path(__file__).resolve().parents[1]
 RELEASE = "d6d4dc0"  # shapesort 0.1.0
@@ -75,7 +77,13 @@ def main() -> None:
         "--episodes", type=int, default=None, help="a budget for both (a quick look; not the README's command)"
     )
     p.add_argument("--save", type=Path, default=None, metavar="FILE", help="also save the rows as JSON to FILE")
+    p.add_argument("--from-json", type=Path, default=None, help="table the rows of an earlier --save instead")
     args = p.parse_args()
+    if args.from_json:
+        rows = json.loads(args.from_json.read_text())
+        print_table(*ratio_table(rows, list(dict.fromkeys(r["seed"] for r in rows))))
+        print(sgemm_line(rows))
+        return
     extra = () if args.episodes is None else ("--episodes", str(args.episodes))
     if args.repeats < 1:
         p.error("--repeats must be at least 1")
@@ -92,11 +100,11 @@ def main() -> None:
                 for version in order:
                     seconds, code, last = timed(*versions[version])
                     rows.append({"version": version, "seed": seed, "repeat": repeat, "seconds": seconds,
-                                 "exit_code": code, "last_line": last})  # fmt: skip
+                                 "exit_code": code, "last_line": last, "sgemm_gflops": sgemm_gflops()})  # fmt: skip
                     print(f"{version:6} seed {seed} repeat {repeat}: {seconds:.1f} s, exit {code}: {last}", flush=True)
     save_rows(args.save, rows)
     print_table(*ratio_table(rows, args.seeds))
-    print_sgemm()
+    print(sgemm_line(rows))
 
 
 def ratio_table(rows: list[dict], seeds: list[int]) -> tuple[list[str], list[list]]:

@@ -67,6 +67,9 @@ BENCHMARKS = {
     "actor_critic": ["actor_critic.py", "--from-json", str(DATA / "actor_critic.json")],
     # SB3's baselines run long, about 3 minutes a PPO seed: `python benchmarks/sb3_baselines.py --save FILE`
     "sb3_baselines": ["sb3_baselines.py", "--from-json", str(DATA / "sb3_baselines.json")],
+    # a Ray Tune grid of 16 PPO runs of 1M env steps, about 25 minutes on 2 cores: `python
+    # benchmarks/ppo_tune.py --save FILE` (inside `unshare -n` where runs may only talk to loopback)
+    "ppo_tune": ["ppo_tune.py", "--from-json", str(DATA / "ppo_tune.json")],
     # about 4 minutes
     "ppo_speed": ["ppo_speed.py"],
     "pixel_learner": ["pixel_learner.py", "--save", str(DATA / "pixel_learner.json")],

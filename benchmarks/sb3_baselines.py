@@ -71,11 +71,12 @@ def sb3_model(algorithm: str, env_id: str, seed: int, values: dict | None = None
     return SAC("MlpPolicy", env, learning_starts=SAC_RANDOM_STEPS, seed=seed, device="cpu", verbose=0, **values)
 
 
-def deterministic(model):
-    """An SB3 model as the evaluator's policy: a batch of observations -> a batch of actions."""
+def sb3_policy(model, deterministic: bool = True):
+    """An SB3 model as the evaluator's policy: a batch of observations -> a batch of actions, the
+    most likely (``deterministic``, the greedy policy) or drawn from the model's distribution."""
 
     def policy(obs: np.ndarray) -> np.ndarray:
-        actions = np.asarray(model.predict(obs, deterministic=True)[0])
+        actions = np.asarray(model.predict(obs, deterministic=deterministic)[0])
         return actions if actions.ndim == 2 else actions.reshape(len(obs))  # (B, 2) for SAC, (B,) for PPO
 
     return policy
@@ -107,7 +108,7 @@ def train_and_score(
         def _on_step(self) -> bool:
             if self.num_timesteps >= (len(curve) + 1) * every:
                 start = time.perf_counter()
-                score = evaluate(deterministic(self.model), env_id=env_id, episodes=CURVE_EPISODES, seed=CURVE_SEED)
+                score = evaluate(sb3_policy(self.model), env_id=env_id, episodes=CURVE_EPISODES, seed=CURVE_SEED)
                 curve.append([self.num_timesteps, score.mean_return])
                 scoring["seconds"] += time.perf_counter() - start
                 if report is not None:
@@ -117,7 +118,10 @@ def train_and_score(
     start = time.perf_counter()
     model.learn(total_timesteps=steps, callback=Curve())
     seconds = time.perf_counter() - start - scoring["seconds"]
-    final = evaluate(deterministic(model), env_id=env_id, episodes=HELDOUT_EPISODES)
+    final = evaluate(sb3_policy(model), env_id=env_id, episodes=HELDOUT_EPISODES)
+    # the same episodes with the actions drawn from the policy, as PPO acts while it learns: a
+    # greedy policy can loop where the distribution it came from does not
+    sampled = evaluate(sb3_policy(model, deterministic=False), env_id=env_id, episodes=HELDOUT_EPISODES)
     reached = next((s for s, r in curve if r >= final.best_return), None)
     return {
         "env": env_id,
@@ -132,6 +136,9 @@ def train_and_score(
         "all_correct_rate": final.all_correct_rate,
         "steps_per_trial": final.mean_steps_per_trial,
         "truncated_episodes": final.truncated_episodes,
+        "sampled_return": sampled.mean_return,
+        "sampled_all_correct_rate": sampled.all_correct_rate,
+        "sampled_truncated_episodes": sampled.truncated_episodes,
         "sgemm_gflops": sgemm_gflops(),  # the machine's pace as the run ended
     }
 
@@ -206,6 +213,21 @@ def curve_line(arm: str, runs: list[dict]) -> str | None:
     )
 
 
+def sampled_line(arm: str, runs: list[dict]) -> str | None:
+    """Each seed's final policy on the held-out episodes with its actions drawn from the policy
+    rather than its most likely ones, where the rows hold it (runs since it was measured)."""
+    runs = [r for r in runs if "sampled_return" in r]
+    if not runs:
+        return None
+    finals = ", ".join(f"{r['sampled_return']:.1f}" for r in runs)
+    rates = ", ".join(f"{r['sampled_all_correct_rate']:.2f}" for r in runs)
+    cut = ", ".join(f"{r['sampled_truncated_episodes']}" for r in runs)
+    return (
+        f"{arm}, the same policies with their actions sampled: held-out returns {finals}; all-correct rates "
+        f"{rates}; episodes cut by the time limit {cut} of {HELDOUT_EPISODES}"
+    )
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=seed_list, default=[0, 1, 2, 3, 4], metavar="LIST")
@@ -242,6 +264,9 @@ def main() -> None:
             rates = ", ".join(f"{r['all_correct_rate']:.2f}" for r in runs)
             print(f"{arm}, seeds {runs[0]['seed']}-{runs[-1]['seed']}: final held-out returns {finals}; "
                   f"all-correct rates {rates}")  # fmt: skip
+            line = sampled_line(arm, runs)
+            if line:
+                print(line)
     for arm in ARMS:
         line = curve_line(arm, [r for r in rows if r["arm"] == arm])
         if line:

@@ -377,3 +377,30 @@ def test_sb3s_prose_figures_and_curve_lines_come_from_its_rows(monkeypatch: pyte
     line = sb3.curve_line(arm, rows)
     assert "at most 150.0 of 150 (seed 0, at 2 env steps)" in line
     assert "on 1 of 3 seeds the curve ends at its highest" in line
+    assert sb3.sampled_line(arm, rows) is None  # rows from before the sampled policy was scored
+
+
+def test_sb3s_sampled_policy_line_gives_each_seed_that_holds_it(monkeypatch: pytest.MonkeyPatch) -> None:
+    sb3 = _benchmark(monkeypatch, "sb3_baselines.py", "benchmark_sb3_baselines")
+    rows = [{"seed": 0, "sampled_return": 12.5, "sampled_all_correct_rate": 0.25, "sampled_truncated_episodes": 3},
+            {"seed": 1}]  # fmt: skip
+    line = sb3.sampled_line("PPO on v0", rows)
+    assert "held-out returns 12.5;" in line and "all-correct rates 0.25;" in line
+    assert "time limit 3 of 100" in line
+
+
+def test_the_command_speed_ratio_is_the_median_over_seeds_of_each_seeds_paired_ratios(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    speed = _benchmark(monkeypatch, "command_speed.py", "benchmark_command_speed")
+
+    def row(version: str, seed: int, repeat: int, seconds: float) -> dict:
+        return {"version": version, "seed": seed, "repeat": repeat, "seconds": seconds}
+
+    # seed 1's pairs: 0.2, 0.5, 0.3 (median 0.3); seed 2's: 0.25 (the unpaired run counts in no ratio)
+    rows = [row("now", 1, 0, 2.0), row("0.1.0", 1, 0, 10.0), row("now", 1, 1, 5.0), row("0.1.0", 1, 1, 10.0),
+            row("now", 1, 2, 3.0), row("0.1.0", 1, 2, 10.0), row("now", 2, 0, 5.0), row("0.1.0", 2, 0, 20.0),
+            row("now", 2, 1, 1.0)]  # fmt: skip
+    _, table = speed.ratio_table(rows, [1, 2])
+    assert table[0][3] == "0.30x" and table[1][3] == "0.25x" and table[1][4] == 1
+    assert table[-1][3] == "0.28x (target <= 0.30x: met)"
