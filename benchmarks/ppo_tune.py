@@ -14,8 +14,9 @@ the rest as in sb3_baselines.py's arms. Each (setting, seed) is one Tune trial o
 reports its curve (20 greedy episodes every ``--eval-every`` env steps) and ends with 100
 held-out episodes; the table gives, per setting, the seeds whose final policy sorts every
 held-out object right, the IQM of the final held-out return with a 95% bootstrap interval, and
-the highest curve point. Rows are saved as each trial ends (``--save``), and a rerun skips the
-(setting, seed) pairs already saved. Needs the ``sb3`` and ``sweep`` extras. Ray binds to the
+the highest curve point, and a line names the best setting. Rows are saved as each trial ends
+(``--save``), and a rerun skips the (setting, seed) pairs already saved; a grid saved to a file
+that holds another's rows adds its own to them. Needs the ``sb3`` and ``sweep`` extras. Ray binds to the
 machine's interface address: on a machine whose runs may only talk to loopback, run it inside
 ``unshare -n`` (docs: sweeps).
 """
@@ -126,6 +127,18 @@ def table(rows: list[dict]) -> list[list]:
     return out
 
 
+def best(rows: list[dict]) -> tuple[dict, float]:
+    """The setting whose final held-out returns have the highest IQM over its seeds, and that IQM
+    (the first in the grid's order on a tie)."""
+    from shapesort.sweep.summary import iqm
+
+    scored = {}
+    for values in dict.fromkeys(json.dumps(r["values"]) for r in rows):
+        scored[values] = iqm([r["mean_return"] for r in rows if json.dumps(r["values"]) == values])
+    top = max(scored, key=lambda v: scored[v])
+    return json.loads(top), scored[top]
+
+
 HEADERS = ["setting", "seeds", "seeds sorting all right", "IQM final held-out return [95%]",
            "median all-correct rate", "highest curve point", "median truncated episodes"]  # fmt: skip
 
@@ -155,8 +168,15 @@ def main() -> None:
         if left:
             run_grid(args.env, left, args.steps, args.eval_every, args.cpus, args.out)
         rows = finished(args.env, todo, args.out)
+        if args.save is not None and args.save.exists():  # a grid run after another: keep the other's rows
+            kept = [r for r in json.loads(args.save.read_text()) if (r["values"], r["seed"]) not in todo]
+            rows = kept + rows
         save_rows(args.save, rows)
     print_table(HEADERS, table(rows))
+    if rows:
+        values, score = best(rows)
+        setting = ", ".join(f"{k} {v:g}" for k, v in values.items())
+        print(f"the best setting by the IQM of its final held-out returns: {setting} ({score:.1f})")
     print(sgemm_line(rows))
 
 

@@ -337,6 +337,8 @@ def test_the_ppo_grid_reads_its_params_as_shapesort_sweep_does_and_names_each_tr
     table = grid.table(rows)
     assert [r[0] for r in table] == ["gamma 0.99, ent_coef 0", "gamma 0.99, ent_coef 0.01"]
     assert table[0][1:3] == [2, "1/2"] and table[0][5] == "150.0" and table[1][1:3] == [1, "0/1"]
+    rows.append(row(combos[1], 1, 200.0, 1.0))  # an IQM of 105 over two seeds, against 125
+    assert grid.best(rows) == (combos[0], 125.0)
 
 
 def test_the_ladders_prose_figures_are_its_table_cells_by_name(monkeypatch: pytest.MonkeyPatch) -> None:
