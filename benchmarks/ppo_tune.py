@@ -115,7 +115,10 @@ def table(rows: list[dict]) -> list[list]:
     from sb3_baselines import held_out
 
     out = []
-    for values in dict.fromkeys(json.dumps(r["values"]) for r in rows):
+    # in the order of the values, whichever grid each setting was run in
+    for values in sorted(
+        dict.fromkeys(json.dumps(r["values"]) for r in rows), key=lambda v: tuple(json.loads(v).values())
+    ):
         runs = [r for r in rows if json.dumps(r["values"]) == values]
         scores = held_out(runs)
         top = max((v for r in runs for _, v in r["curve"]), default=float("nan"))

@@ -14,7 +14,9 @@ SB3's own algorithms, with values that suit the task.
   an entropy bonus of 0.01 and the task's ``--gamma auto`` (0.9 on v0, 0.95 on Size: the shortest
   horizon whose optimum sorts every object right, the DQN's default). The ``gamma 0.99`` arms
   take SB3's own discount instead: PPO's greedy policy at the task's discount never finishes a
-  held-out episode, and the longer horizon is the probe of why.
+  held-out episode, and the longer horizon is the probe of why. The ``tuned`` arms take the
+  values that scored best in benchmarks/ppo_tune.py's Ray Tune grid on v0 (``PPO_TUNED``), on
+  v0 and on Size.
 - SAC takes SB3's defaults but the discount (0.9, v0's) and 20,000 env steps of uniform random
   actions before it learns (``learning_starts``; SB3 holds none), the in-package SAC's warm-up
   when its seed ran (it is 40,000 now).
@@ -45,9 +47,19 @@ ARMS = {
     "SAC on Continuous": ("shapesort/ShapeSortContinuous-v0", "SAC", 300_000, 20_000),
     "PPO on v0, gamma 0.99": ("shapesort/ShapeSort-v0", "PPO", 1_000_000, 50_000),
     "PPO on Size, gamma 0.99": ("shapesort/ShapeSortSize-v0", "PPO", 1_000_000, 50_000),
+    "PPO on v0, tuned": ("shapesort/ShapeSort-v0", "PPO", 1_000_000, 50_000),
+    "PPO on Size, tuned": ("shapesort/ShapeSortSize-v0", "PPO", 1_000_000, 50_000),
 }
-#: An arm's values over its algorithm's: SB3's default discount, where the others take the task's
-ARM_VALUES = {"PPO on v0, gamma 0.99": {"gamma": 0.99}, "PPO on Size, gamma 0.99": {"gamma": 0.99}}
+#: PPO's values that scored best in benchmarks/ppo_tune.py's grid on v0 (docs/data/ppo_tune.json)
+PPO_TUNED = {"gamma": 0.99, "gae_lambda": 1.0, "ent_coef": 0.03}
+#: An arm's values over its algorithm's: SB3's default discount, where the others take the task's,
+#: and the grid's best
+ARM_VALUES = {
+    "PPO on v0, gamma 0.99": {"gamma": 0.99},
+    "PPO on Size, gamma 0.99": {"gamma": 0.99},
+    "PPO on v0, tuned": PPO_TUNED,
+    "PPO on Size, tuned": PPO_TUNED,
+}
 PPO_ENVS = 8
 PPO_VALUES = {"n_steps": 256, "batch_size": 256, "n_epochs": 10, "ent_coef": 0.01}
 SAC_RANDOM_STEPS = 20_000

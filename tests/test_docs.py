@@ -7,6 +7,7 @@ into a temporary folder; nothing is written under docs/.
 from __future__ import annotations
 
 import importlib.util
+import json
 import os
 import re
 import shutil
@@ -406,3 +407,25 @@ def test_the_command_speed_ratio_is_the_median_over_seeds_of_each_seeds_paired_r
     _, table = speed.ratio_table(rows, [1, 2])
     assert table[0][3] == "0.30x" and table[1][3] == "0.25x" and table[1][4] == 1
     assert table[-1][3] == "0.28x (target <= 0.30x: met)"
+
+
+def test_the_ppo_grids_run_of_the_long_runs_setting_is_the_long_runs_run() -> None:
+    """The grid's gamma 0.99, lambda 0.95, entropy 0.01 trials are sb3_baselines.py's ``PPO on
+    v0, gamma 0.99`` arm on the same seeds: the saved rows must agree, or one of the two scripts
+    no longer runs what the docs say it does."""
+    grid = json.loads((DOCS / "data" / "ppo_tune.json").read_text())
+    arm = {r["seed"]: r for r in json.loads((DOCS / "data" / "sb3_baselines.json").read_text())
+           if r["arm"] == "PPO on v0, gamma 0.99"}  # fmt: skip
+    same = [r for r in grid if r["values"] == {"gamma": 0.99, "gae_lambda": 0.95, "ent_coef": 0.01}]
+    assert same
+    for row in same:
+        for key in ("mean_return", "all_correct_rate", "truncated_episodes", "curve"):
+            assert row[key] == arm[row["seed"]][key], key
+
+
+def test_the_tuned_ppo_arms_run_the_grids_best_setting(monkeypatch: pytest.MonkeyPatch) -> None:
+    grid = _benchmark(monkeypatch, "ppo_tune.py", "benchmark_ppo_tune")
+    sb3 = _benchmark(monkeypatch, "sb3_baselines.py", "benchmark_sb3_baselines")
+    best, _ = grid.best(json.loads((DOCS / "data" / "ppo_tune.json").read_text()))
+    assert best == sb3.PPO_TUNED
+    assert sb3.ARM_VALUES["PPO on v0, tuned"] == sb3.ARM_VALUES["PPO on Size, tuned"] == best
