@@ -70,6 +70,9 @@ BENCHMARKS = {
     # a Ray Tune grid of 16 PPO runs of 1M env steps, about 25 minutes on 2 cores: `python
     # benchmarks/ppo_tune.py --save FILE` (inside `unshare -n` where runs may only talk to loopback)
     "ppo_tune": ["ppo_tune.py", "--from-json", str(DATA / "ppo_tune.json")],
+    # the README's first command against 0.1.0's, 18 runs, about 12 minutes: `python
+    # benchmarks/command_speed.py --save FILE` on a machine doing nothing else
+    "command_speed": ["command_speed.py", "--from-json", str(DATA / "command_speed.json")],
     # about 4 minutes
     "ppo_speed": ["ppo_speed.py"],
     "pixel_learner": ["pixel_learner.py", "--save", str(DATA / "pixel_learner.json")],
@@ -142,6 +145,8 @@ def before_after(outputs: dict[str, str]) -> str:
     rows = [
         ("a whole `shapesort-train --seed S` command, median of 10 seeds", "<= 14 s",
          f"{med(old, 'process_seconds'):.1f} s (`train()` in a process)", f"{med(new, 'process_seconds'):.1f} s"),
+        ("the same command against 0.1.0's, same machine and seeds (11-13), interleaved", "<= 0.30x", "1.00x",
+         f"{_grab(outputs['command_speed'], r'[|] median [|][^0-9]*([0-9.]+)x'):.2f}x"),
         ("what it stops on", "", "greedy return 150", "150, and paths <= 1.05x the shortest"),
         ("env steps to that stop, median", "", f"{med(old, 'env_steps'):,.0f}", f"{med(new, 'env_steps'):,.0f}"),
         ("seeds that stop there, of 10", "10", f"{sum(r['solved_env_steps'] is not None for r in old)}",
@@ -296,6 +301,43 @@ def ladder_curves() -> Path | None:
     return plot_greedy_curves(groups, ROOT / "docs" / "ladder_curves.png", title=title, normalize=True)
 
 
+def baseline_curves() -> Path:
+    """SB3's baselines' greedy curves (the 20-episode points their saved rows hold) over the
+    best return, one line per arm with a 95% bootstrap band over seeds: drawn from the rows
+    alone, so any checkout redraws it."""
+    import matplotlib
+    import numpy as np
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    sys.path.insert(0, str(ROOT / "src"))
+    from shapesort.tools.plot import bootstrap_ci
+
+    rows = saved_rows("sb3_baselines")
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), sharey=True)
+    for i, arm in enumerate(dict.fromkeys(r["arm"] for r in rows)):
+        runs = [r for r in rows if r["arm"] == arm]
+        points = min(len(r["curve"]) for r in runs)
+        steps = np.array([s for s, _ in runs[0]["curve"][:points]])
+        values = np.array([[v / r["best_return"] for _, v in r["curve"][:points]] for r in runs])
+        low, high = bootstrap_ci(values)
+        ax = axes[0] if runs[0]["algorithm"] == "PPO" else axes[1]
+        ax.plot(steps, values.mean(axis=0), color=f"C{i}", lw=2, label=f"{arm} ({len(runs)} seeds)")
+        ax.fill_between(steps, low, high, color=f"C{i}", alpha=0.25)
+    for ax, title in zip(axes, ("SB3's PPO", "SB3's SAC")):
+        ax.axhline(1.0, color="black", lw=0.8, ls="--")
+        ax.set_xlabel("env steps")
+        ax.set_title(f"{title}: greedy return / best (mean, 95% bootstrap band)", fontsize=10)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper left", fontsize=8)
+    axes[0].set_ylabel("greedy return / the best possible")
+    out = ROOT / "docs" / "baseline_curves.png"
+    fig.savefig(out, dpi=100, bbox_inches="tight")
+    plt.close(fig)
+    return out
+
+
 #: The variants whose learner curves docs/results.md shows: the hardest that the DQN trains.
 HARDEST = {"size": "ShapeSortSize-v0", "texture": "ShapeSortTexture-v0"}
 
@@ -350,6 +392,7 @@ def main() -> None:
     png = curves()
     ladder_curves()
     learner_curves()
+    baseline_curves()
     gif()
     import torch
 

@@ -22,10 +22,11 @@ SB3's own algorithms, with values that suit the task.
   when its seed ran (it is 40,000 now).
 
 Every ``--eval-every`` env steps, 20 greedy (deterministic) episodes give the curve; the final
-policy plays 100 held-out episodes through ``shapesort.evaluate``. The table gives, per arm, the
-seeds whose final policy sorts every held-out object right, the IQM of the final held-out return
-over seeds with a 95% bootstrap interval, and the IQM env steps at which the curve first reached
-the best return. Each seed's row is saved as it ends (``--save``), and the seeds already saved are
+policy plays 100 held-out episodes through ``shapesort.evaluate``, greedy, then again with its
+actions sampled from its distribution (the rows since that was measured). The table gives, per
+arm, the seeds whose final policy sorts every held-out object right, the IQM of the final
+held-out return over seeds with a 95% bootstrap interval, and the IQM env steps at which the
+curve first reached the best return. Each seed's row is saved as it ends (``--save``), and the seeds already saved are
 not run again. Needs ``pip install -e ".[sb3]"``.
 """
 
@@ -274,8 +275,9 @@ def main() -> None:
         if runs:
             finals = ", ".join(f"{r['mean_return']:.1f}" for r in runs)
             rates = ", ".join(f"{r['all_correct_rate']:.2f}" for r in runs)
+            paths = ", ".join(f"{r['steps_per_trial']:.1f}" for r in runs)
             print(f"{arm}, seeds {runs[0]['seed']}-{runs[-1]['seed']}: final held-out returns {finals}; "
-                  f"all-correct rates {rates}")  # fmt: skip
+                  f"all-correct rates {rates}; env steps a trial {paths}")  # fmt: skip
             line = sampled_line(arm, runs)
             if line:
                 print(line)
