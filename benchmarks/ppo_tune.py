@@ -16,9 +16,9 @@ held-out episodes; the table gives, per setting, the seeds whose final policy so
 held-out object right, the IQM of the final held-out return with a 95% bootstrap interval, and
 the highest curve point, and a line names the best setting. Rows are saved as each trial ends
 (``--save``), and a rerun skips the (setting, seed) pairs already saved; a grid saved to a file
-that holds another's rows adds its own to them. Needs the ``sb3`` and ``sweep`` extras. Ray binds to the
-machine's interface address: on a machine whose runs may only talk to loopback, run it inside
-``unshare -n`` (docs: sweeps).
+that holds another's rows adds its own to them. Needs the ``sb3`` and ``sweep`` extras. Ray
+binds to the machine's interface address: on a machine whose runs may only talk to loopback,
+run it inside ``unshare -n`` (docs: sweeps).
 """
 
 from __future__ import annotations
@@ -132,7 +132,7 @@ def table(rows: list[dict]) -> list[list]:
 
 def best(rows: list[dict]) -> tuple[dict, float]:
     """The setting whose final held-out returns have the highest IQM over its seeds, and that IQM
-    (the first in the grid's order on a tie)."""
+    (the first in the rows' order on a tie)."""
     from shapesort.sweep.summary import iqm
 
     scored = {}

@@ -67,8 +67,10 @@ BENCHMARKS = {
     "actor_critic": ["actor_critic.py", "--from-json", str(DATA / "actor_critic.json")],
     # SB3's baselines run long, about 3 minutes a PPO seed: `python benchmarks/sb3_baselines.py --save FILE`
     "sb3_baselines": ["sb3_baselines.py", "--from-json", str(DATA / "sb3_baselines.json")],
-    # a Ray Tune grid of 16 PPO runs of 1M env steps, about 25 minutes on 2 cores: `python
-    # benchmarks/ppo_tune.py --save FILE` (inside `unshare -n` where runs may only talk to loopback)
+    # a Ray Tune grid of 16 PPO runs of 1M env steps (36 minutes on 2 cores), then 4 more past its
+    # edge: `python benchmarks/ppo_tune.py --save FILE`, then the same with `--param gamma=0.99
+    # --param gae_lambda=1 --param ent_coef=0,0.01,0.03,0.1` (inside `unshare -n` where runs may
+    # only talk to loopback)
     "ppo_tune": ["ppo_tune.py", "--from-json", str(DATA / "ppo_tune.json")],
     # the README's first command against 0.1.0's, 18 runs, about 12 minutes: `python
     # benchmarks/command_speed.py --save FILE` on a machine doing nothing else

@@ -26,8 +26,8 @@ policy plays 100 held-out episodes through ``shapesort.evaluate``, greedy, then 
 actions sampled from its distribution (the rows since that was measured). The table gives, per
 arm, the seeds whose final policy sorts every held-out object right, the IQM of the final
 held-out return over seeds with a 95% bootstrap interval, and the IQM env steps at which the
-curve first reached the best return. Each seed's row is saved as it ends (``--save``), and the seeds already saved are
-not run again. Needs ``pip install -e ".[sb3]"``.
+curve first reached the best return. Each seed's row is saved as it ends (``--save``), and the
+seeds already saved are not run again. Needs ``pip install -e ".[sb3]"``.
 """
 
 from __future__ import annotations
