@@ -111,15 +111,22 @@ def run_grid(env_id: str, todo: list[tuple[dict, int]], steps: int, every: int, 
         ray.shutdown()
 
 
+def by_setting(rows: list[dict]) -> dict[str, list[dict]]:
+    """The rows grouped by their values (as JSON, in the rows' order of first appearance)."""
+    groups: dict[str, list[dict]] = {}
+    for r in rows:
+        groups.setdefault(json.dumps(r["values"]), []).append(r)
+    return groups
+
+
 def table(rows: list[dict]) -> list[list]:
     from sb3_baselines import held_out
 
     out = []
+    groups = by_setting(rows)
     # in the order of the values, whichever grid each setting was run in
-    for values in sorted(
-        dict.fromkeys(json.dumps(r["values"]) for r in rows), key=lambda v: tuple(json.loads(v).values())
-    ):
-        runs = [r for r in rows if json.dumps(r["values"]) == values]
+    for values in sorted(groups, key=lambda v: tuple(json.loads(v).values())):
+        runs = groups[values]
         scores = held_out(runs)
         top = max((v for r in runs for _, v in r["curve"]), default=float("nan"))
         out.append([
@@ -135,9 +142,7 @@ def best(rows: list[dict]) -> tuple[dict, float]:
     (the first in the rows' order on a tie)."""
     from shapesort.sweep.summary import iqm
 
-    scored = {}
-    for values in dict.fromkeys(json.dumps(r["values"]) for r in rows):
-        scored[values] = iqm([r["mean_return"] for r in rows if json.dumps(r["values"]) == values])
+    scored = {values: iqm([r["mean_return"] for r in runs]) for values, runs in by_setting(rows).items()}
     top = max(scored, key=lambda v: scored[v])
     return json.loads(top), scored[top]
 

@@ -28,6 +28,8 @@ from _runs import sgemm_line  # noqa: E402
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 DATA = ROOT / "docs" / "data"
+# the package from this checkout, for the rules, the plots and the benchmarks this imports
+sys.path.insert(0, str(ROOT / "src"))
 
 BENCHMARKS = {
     "time_to_solve": [
@@ -125,7 +127,6 @@ def _grab(text: str, pattern: str) -> float:
 
 def shortest_v0() -> float:
     """v0's mean shortest trial from x = 400, from the rules."""
-    sys.path.insert(0, str(ROOT / "src"))
     from shapesort.rules.spec import ENV_ID
     from shapesort.rules.task import task_of
 
@@ -260,14 +261,12 @@ def ladder_figures() -> dict[str, str]:
 
 def sb3_figures() -> dict[str, str]:
     """SB3's baselines' cells by name, for the template's prose (sb3_baselines.figures)."""
-    sys.path.insert(0, str(ROOT / "src"))
     from sb3_baselines import figures
 
     return figures(saved_rows("sb3_baselines"))
 
 
 def curves() -> Path:
-    sys.path.insert(0, str(ROOT / "src"))
     from shapesort.tools.plot import plot_greedy_curves
 
     groups, expected = {}, {}
@@ -283,11 +282,9 @@ def curves() -> Path:
 def ladder_curves() -> Path | None:
     """Greedy return over the best possible against env steps, for the variants that need more
     than v0, for the default and for the default on raw inputs (the runs of benchmarks/ladder.py)."""
-    sys.path.insert(0, str(ROOT / "src"))
-    from shapesort.tools.plot import plot_greedy_curves
-
-    sys.path.insert(0, str(HERE))
     from ladder import ARMS
+
+    from shapesort.tools.plot import plot_greedy_curves
 
     groups, expected = {}, {}
     rows = saved_rows("ladder")
@@ -313,8 +310,7 @@ def baseline_curves() -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    sys.path.insert(0, str(ROOT / "src"))
-    from shapesort.tools.plot import bootstrap_ci
+    from shapesort.tools.plot import draw_band
 
     rows = saved_rows("sb3_baselines")
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), sharey=True)
@@ -323,10 +319,8 @@ def baseline_curves() -> Path:
         points = min(len(r["curve"]) for r in runs)
         steps = np.array([s for s, _ in runs[0]["curve"][:points]])
         values = np.array([[v / r["best_return"] for _, v in r["curve"][:points]] for r in runs])
-        low, high = bootstrap_ci(values)
         ax = axes[0] if runs[0]["algorithm"] == "PPO" else axes[1]
-        ax.plot(steps, values.mean(axis=0), color=f"C{i}", lw=2, label=f"{arm} ({len(runs)} seeds)")
-        ax.fill_between(steps, low, high, color=f"C{i}", alpha=0.25)
+        draw_band(ax, steps, values, color=f"C{i}", label=f"{arm} ({len(runs)} seeds)")
     for ax, title in zip(axes, ("SB3's PPO", "SB3's SAC")):
         ax.axhline(1.0, color="black", lw=0.8, ls="--")
         ax.set_xlabel("env steps")
@@ -347,7 +341,6 @@ HARDEST = {"size": "ShapeSortSize-v0", "texture": "ShapeSortTexture-v0"}
 def learner_curves() -> None:
     """Greedy return over the best against env steps, one line per learner, for each of the
     hardest variants (the runs of benchmarks/learners.py); kept as they are without the runs."""
-    sys.path.insert(0, str(ROOT / "src"))
     from shapesort.tools.plot import plot_greedy_curves
 
     rows = saved_rows("learners")

@@ -79,6 +79,14 @@ def on_grid(runs: list[dict[str, np.ndarray]], x: str, y: str, points: int = 200
     return grid, np.array(values)
 
 
+def draw_band(ax: Any, x: np.ndarray, values: np.ndarray, *, color: str, label: str) -> None:
+    """The mean over runs of ``values`` (runs x points) against ``x`` on ``ax``, with its 95%
+    bootstrap band."""
+    lo, hi = bootstrap_ci(values)
+    ax.plot(x, values.mean(axis=0), color=color, lw=2, label=label)
+    ax.fill_between(x, lo, hi, color=color, alpha=0.25)
+
+
 def _smooth(y: np.ndarray, window: int) -> np.ndarray:
     if window <= 1 or len(y) < window:
         return y
@@ -170,9 +178,7 @@ def plot_greedy_curves(
                 run["greedy_return"] = run["greedy_return"] / run_best_return(folder)
         grid, values = on_grid(runs, x, "greedy_return")
         ok = ~np.isnan(values).any(axis=0)
-        lo, hi = bootstrap_ci(values[:, ok])
-        ax.plot(grid[ok], values[:, ok].mean(axis=0), color=f"C{i}", lw=2, label=f"{label} ({len(runs)} seeds)")
-        ax.fill_between(grid[ok], lo, hi, color=f"C{i}", alpha=0.25)
+        draw_band(ax, grid[ok], values[:, ok], color=f"C{i}", label=f"{label} ({len(runs)} seeds)")
     best = 1.0 if normalize else max(run_best_return(f) for folders in groups.values() for f in folders)
     ax.axhline(best, color="black", lw=0.8, ls="--")
     ax.set_xlabel(x.replace("_", " "))
