@@ -75,8 +75,13 @@ PIXELS = "ShapeSortPixels-v0"
 ARMS = [
     *((v, "default", {}) for v in (*VARIANTS, PIXELS)),
     *((v, name, {**EVERY_STEP, **x}) for v, name, x in _AT_EVERY_STEP),
-    # the default's CNN before the patch encoder: the pixel learner's steps-to-solve baseline
+    # the default's CNNs before the sprite encoder: the atari encoder is the pixel learner's
+    # steps-to-solve baseline. The default's pixel rows ran as --frame-encoder sprite
+    # --hidden 256 before the sprite encoder became the default: the same run, weights and
+    # config bit for bit. The hidden layers at half width cost less an update, and more env steps.
     (PIXELS, "atari-encoder", {"frame_encoder": "atari"}),
+    (PIXELS, "patch-encoder", {"frame_encoder": "patch"}),
+    (PIXELS, "sprite-encoder-hidden-128", {"hidden": 128}),
     # the queue's objects start where the last was dropped, so the trial cut's reason (the next
     # object does not depend on anything the agent did) does not hold there
     (QUEUE, "no-trial-cut", {"trial_end_terminal": False}),

@@ -3,17 +3,19 @@
     python benchmarks/pixel_learner.py [--ladder FILE] [--save FILE]
 
 Measures, on ShapeSortPixels-v0's 64x64 RGB frames: the Double DQN update at batch 64 of the CNN
-with each frame encoder (``patch``, the default, and ``atari``) and of the MLP on vector
-observations, in the same process, interleaved (the median of 5 rounds of 30 updates each); the
-FLOPs of one update (torch's FlopCounterMode: the convolutions and matrix products, forward and
-backward) and the share of this machine's single-thread sgemm speed that reaches; the bytes a
-transition takes in the buffer; and the size and write time of the first checkpoint of a buffer
-that holds 10k and 50k frame transitions (random bytes: the worst case). Then it tables the
-difficulty ladder's pixel rows, trained by ``benchmarks/ladder.py`` (``--ladder``: the ladder's
-saved rows, docs/data/ladder.json by default), against the speed issue's targets: the default's
-update at most 7x the MLP's, and Pixels solved on 5 of 5 seeds in at most 1.2x the median env
-steps of the ``atari`` encoder's runs, and against the learner issue's, at least 3 of 5 seeds at
-90% of the best return within 300k env steps.
+with each frame encoder (``sprite``, the default, also with hidden layers half as wide, then
+``patch`` and ``atari``) and of the MLP on vector observations, in the same process, interleaved
+(the median of 5 rounds of 30 updates each); the FLOPs of one update (torch's FlopCounterMode: the
+convolutions and matrix products, forward and backward) and the share of this machine's
+single-thread sgemm speed that reaches; the bytes a transition takes in the buffer; and the size
+and write time of the first checkpoint of a buffer that holds 10k and 50k frame transitions (random
+bytes: the worst case). Then it tables the difficulty ladder's pixel rows, trained by
+``benchmarks/ladder.py`` (``--ladder``: the ladder's saved rows, docs/data/ladder.json by default),
+against the speed issue's targets: the default's update at most 7x the MLP's, and Pixels solved on
+5 of 5 seeds in at most 1.2x the median env steps of the ``atari`` encoder's runs, and against the
+learner issue's, at least 3 of 5 seeds at 90% of the best return within 300k env steps. Last, what
+a solve costs in updates: each pixel arm's median env steps to the stop at this machine's update
+cost, against the atari encoder's.
 """
 
 from __future__ import annotations
@@ -38,8 +40,16 @@ TARGET_UPDATE_RATIO = 7.0  # the default CNN's update against the MLP's, at most
 TARGET_STEPS_RATIO = 1.2  # the default's median env steps to solve against the atari encoder's, at most
 ARMS_COMPARED = ("default", "atari-encoder")  # the ladder's pixel arms
 #: The learners timed: (name, observation shape, the agent's network keywords).
-LEARNERS = [("CNN, patch encoder", FRAME, {"frame_encoder": "patch"}),
+LEARNERS = [("CNN, sprite encoder", FRAME, {"frame_encoder": "sprite"}),
+            ("CNN, sprite encoder, hidden 128", FRAME, {"frame_encoder": "sprite", "hidden": 128}),
+            ("CNN, patch encoder", FRAME, {"frame_encoder": "patch"}),
             ("CNN, atari encoder", FRAME, {"frame_encoder": "atari"}), ("MLP on vectors", (10,), {})]  # fmt: skip
+DEFAULT_LEARNER = LEARNERS[0][0]
+#: The ladder's pixel arms, each run at the default's update every second env step, and the
+#: learner above that each trained: what a solve costs in updates, against the last's.
+SOLVE_COSTS = [("default", DEFAULT_LEARNER), ("sprite-encoder-hidden-128", "CNN, sprite encoder, hidden 128"),
+               ("patch-encoder", "CNN, patch encoder"), ("atari-encoder", "CNN, atari encoder")]  # fmt: skip
+UPDATE_EVERY = 2
 
 
 def _agent_and_buffer(obs_shape: tuple[int, ...], network: dict):
@@ -121,6 +131,18 @@ def solve_steps_ratio(default: list[dict], atari: list[dict]) -> float | None:
     return statistics.median(solved[0]) / statistics.median(solved[1])
 
 
+def solve_costs(saved: list[dict], costs: dict[str, tuple[float, float]]) -> dict[str, tuple[int, float, float]]:
+    """Per arm of ``SOLVE_COSTS`` that solved every seed: (its seeds, median env steps to the
+    stop, the seconds of the updates those take at this machine's update cost)."""
+    out = {}
+    for arm, learner in SOLVE_COSTS:
+        runs = [r for r in saved if r["variant"] == PIXELS and r["learner"] == arm]
+        if runs and all(r["stopped_by"] == "target" for r in runs):
+            steps = statistics.median(r["env_steps"] for r in runs)
+            out[arm] = (len(runs), steps, steps / UPDATE_EVERY * costs[learner][0] / 1e3)
+    return out
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--ladder", type=Path, default=ROOT / "docs" / "data" / "ladder.json", metavar="FILE",
@@ -139,7 +161,7 @@ def main() -> None:
     headers = ["update at batch 64", "median of 5 rounds", "against the MLP's", "MFLOP an update",
                "share of sgemm speed", "300k env steps at an update every 2: updates alone"]  # fmt: skip
     print_table(headers, update_rows, blank=False)  # one block, from the sgemm line on: results.md shows it
-    default_ratio = costs["CNN, patch encoder"][0] / mlp_ms
+    default_ratio = costs[DEFAULT_LEARNER][0] / mlp_ms
     print(f"the default CNN's update: {default_ratio:.1f}x the MLP's (the target: at most {TARGET_UPDATE_RATIO:g}x)")
     per_transition = 2 * int(np.prod(FRAME)) + 8 + 4 * 4  # obs and next_obs uint8, then the scalars
     checkpoints = {n: checkpoint_cost(n) for n in (10_000, 50_000)}
@@ -164,9 +186,21 @@ def main() -> None:
     if steps_ratio is not None:
         print(f"the default's median env steps to solve: {steps_ratio:.2f}x the atari encoder's "
               f"(the target: 5 of 5 solved, at most {TARGET_STEPS_RATIO:g}x)")  # fmt: skip
+    print(f"What a solve costs in updates (the median env steps to the stop, an update every {UPDATE_EVERY}):")
+    solves = solve_costs(saved, costs)
+    base = solves.get(SOLVE_COSTS[-1][0], (0, 0.0, float("nan")))[2]
+    rows = []
+    for arm, learner in SOLVE_COSTS:
+        if arm in solves:
+            n, steps, seconds = solves[arm]
+            rows.append([arm, f"{n}/{n}", f"{steps:,.0f}", f"{costs[learner][0]:.2f} ms", f"{seconds:.0f} s",
+                         f"{seconds / base:.2f}x"])  # fmt: skip
+    print_table(["ladder arm", "solved", "median env steps to the stop", "update at batch 64", "updates' seconds",
+                 "against the atari encoder's"], rows, blank=False)  # fmt: skip
     figures = {"sgemm_gflops": sgemm, "updates": {name: {"ms": ms, "flops": f} for name, (ms, f) in costs.items()},
                "bytes_per_transition": per_transition, "checkpoints": {str(n): c for n, c in checkpoints.items()},
-               "seeds_near_best": reached, "steps_ratio": steps_ratio}  # fmt: skip
+               "seeds_near_best": reached, "steps_ratio": steps_ratio,
+               "solve_seconds": {arm: seconds for arm, (_, _, seconds) in solves.items()}}  # fmt: skip
     save_rows(args.save, [figures])
 
 

@@ -294,7 +294,7 @@ def test_a_pixel_run_trains_a_cnn_resumes_exactly_and_evaluates(tmp_path, tiny):
     assert_same_run(straight, split)
     policy, model = load_policy(split / "model.pt")
     assert model.architecture["height"] == 64 and model.architecture["channels"] == 3
-    assert model.architecture["frame_encoder"] == 1  # the default, patch
+    assert model.architecture["frame_encoder"] == 2  # the default, sprite
     assert "fourier" not in model.architecture  # the default's Fourier features are for vectors
     from shapesort.evaluate import evaluate
 
@@ -306,7 +306,7 @@ def test_a_pixel_run_trains_a_cnn_resumes_exactly_and_evaluates(tmp_path, tiny):
     assert rows["obs"].dtype == np.uint8 and rows["obs"].shape[1:] == (64, 64, 3)
 
 
-@pytest.mark.parametrize("encoder", ["patch", "atari"])
+@pytest.mark.parametrize("encoder", ["sprite", "patch", "atari"])
 def test_each_frame_encoder_round_trips_through_its_architecture(encoder):
     from shapesort.dqn.networks import ConvQNetwork, build_network
 
@@ -317,7 +317,8 @@ def test_each_frame_encoder_round_trips_through_its_architecture(encoder):
     frame = torch.randint(0, 256, (2, 64, 64, 3), dtype=torch.uint8)
     assert torch.equal(rebuilt(frame), net(frame))
     convs = [m for m in net.encoder if isinstance(m, torch.nn.Conv2d)]
-    assert [c.kernel_size[0] for c in convs] == ([4, 3] if encoder == "patch" else [8, 4, 3])
+    kernels = {"sprite": [(4, 8), (3, 8)], "patch": [(4, 16), (3, 16)], "atari": [(8, 16), (4, 32), (3, 32)]}
+    assert [(c.kernel_size[0], c.out_channels) for c in convs] == kernels[encoder]
 
 
 def test_a_frame_architecture_from_before_the_choice_is_the_atari_encoder_and_a_bad_code_is_refused():
@@ -326,7 +327,7 @@ def test_a_frame_architecture_from_before_the_choice_is_the_atari_encoder_and_a_
     old = {k: v for k, v in ConvQNetwork(64, 64, 3, encoder="atari").architecture().items()}
     assert "frame_encoder" not in old  # what files written before the choice hold
     assert build_network(old).encoder_name == "atari"
-    with pytest.raises(ValueError, match="frame_encoder must be 0..1, got 5"):
+    with pytest.raises(ValueError, match="frame_encoder must be 0..2, got 5"):
         build_network({**old, "frame_encoder": 5})
 
 

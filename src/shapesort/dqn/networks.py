@@ -89,7 +89,7 @@ class QNetwork(nn.Module):
 
 #: The CNN's frame encoders, by the code a model file keeps as ``frame_encoder`` (a file without
 #: it predates the choice, and holds the first).
-FRAME_ENCODERS = ("atari", "patch")
+FRAME_ENCODERS = ("atari", "patch", "sprite")
 
 
 def frame_encoder(name: str, channels: int) -> nn.Sequential:
@@ -104,12 +104,17 @@ def frame_encoder(name: str, channels: int) -> nn.Sequential:
       flat-colored sprites on a plain ground: a 3x3 window of patches spans a sprite, which is
       all that the second layer must tell apart, and no layer pools, so x survives as where a
       feature fires.
+    - ``sprite``: ``patch`` at half its filters, 8 on each 4x4 patch and 8 on each 3x3 window of
+      patches; a 64x64 frame becomes 7x7x8, which the hidden layer reads at half the patch
+      encoder's cost. About 0.6 MFLOP a frame, the hidden layers included.
     """
     if name == "atari":
         layers = [nn.Conv2d(channels, 16, 8, stride=4), nn.ReLU(), nn.Conv2d(16, 32, 4, stride=2), nn.ReLU(),
                   nn.Conv2d(32, 32, 3, stride=1), nn.ReLU()]  # fmt: skip
     elif name == "patch":
         layers = [nn.Conv2d(channels, 16, 4, stride=4), nn.ReLU(), nn.Conv2d(16, 16, 3, stride=2), nn.ReLU()]
+    elif name == "sprite":
+        layers = [nn.Conv2d(channels, 8, 4, stride=4), nn.ReLU(), nn.Conv2d(8, 8, 3, stride=2), nn.ReLU()]
     else:
         raise ValueError(f"frame_encoder must be one of {', '.join(FRAME_ENCODERS)}, got {name!r}")
     return nn.Sequential(*layers, nn.Flatten())
@@ -138,7 +143,7 @@ class ConvQNetwork(nn.Module):
         n_actions: int = 3,
         hidden: int = 256,
         dueling: bool = False,
-        encoder: str = "patch",
+        encoder: str = "sprite",
     ):
         super().__init__()
         self.obs_shape = (height, width, channels)
@@ -151,11 +156,11 @@ class ConvQNetwork(nn.Module):
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         # pixel values 0..255, as uint8 (the buffer's) or float; (B, H, W, C) -> (B, C, H, W).
         # The permuted view of a (B, H, W, C) frame is already laid out channels-last, which the
-        # patch encoder's convolutions take as it is, with no transposing copy, and with the same
-        # values as from a contiguous copy. The atari encoder's first convolution took the
-        # permuted strides' slow path (~1.7x), so it transposes the uint8 frame (a quarter of the
-        # float's bytes) first, as runs from before the patch encoder did. The scaling works in
-        # place, on a copy: never the caller's tensor.
+        # patch and sprite encoders' convolutions take as it is, with no transposing copy, and
+        # with the same values as from a contiguous copy. The atari encoder's first convolution
+        # took the permuted strides' slow path (~1.7x), so it transposes the uint8 frame (a
+        # quarter of the float's bytes) first, as runs from before the patch encoder did. The
+        # scaling works in place, on a copy: never the caller's tensor.
         x = obs.permute(0, 3, 1, 2)
         x = x.contiguous() if self.encoder_name == "atari" else x
         return self.body(self.encoder(x.to(torch.float32, copy=True).div_(255.0)))
@@ -202,7 +207,7 @@ def architecture(**shape: Unpack[NetworkShape]) -> dict[str, int]:
         arch["obs_dim"] = int(obs_shape[0])
     else:
         arch.update(zip(("height", "width", "channels"), map(int, obs_shape)))
-        arch.update(_encoder_entry(shape.get("frame_encoder", "patch")))
+        arch.update(_encoder_entry(shape.get("frame_encoder", "sprite")))
     return arch
 
 

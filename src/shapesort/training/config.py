@@ -54,7 +54,7 @@ VALUE_STATES_PER_ENV_STEP = 16
 #: episodes at the shortest paths. Other ids, and an id with kwargs, take 500.
 AUTO_EPISODES: dict[str, int] = {
     "shapesort/ShapeSort-v0": 500, "shapesort/ShapeSort6-v0": 1_000, "shapesort/ShapeSortSize-v0": 1_000,
-    "shapesort/ShapeSortTexture-v0": 4_000, "shapesort/ShapeSortQueue-v0": 1_500, "shapesort/ShapeSortPixels-v0": 500,
+    "shapesort/ShapeSortTexture-v0": 4_000, "shapesort/ShapeSortQueue-v0": 1_500, "shapesort/ShapeSortPixels-v0": 1_000,
     "shapesort/ShapeSortContinuous-v0": 5_000,  # from SAC's rows: it learns this rung
 }  # fmt: skip
 
@@ -231,10 +231,10 @@ class TrainConfig:
     ReLU MLP fed x / 800 alone learns slowly; N = 4 costs about 10 percent more per update, and
     more frequencies hold the values of more objects, at a little more cost again. Frames go to
     the CNN as they are, whatever N"""
-    frame_encoder: str = setting("patch", str, choices=("patch", "atari"), fixed=True)
-    """pixels: the CNN's convolutions, 'patch' (16 filters on each 4x4 patch, then 16 on 3x3 windows
-    of patches: about 1.2 MFLOP a 64x64 frame) or 'atari' (the Atari DQN's, Mnih et al., 2015, at
-    half width: about 2.7 MFLOP)"""
+    frame_encoder: str = setting("sprite", str, choices=("sprite", "patch", "atari"), fixed=True)
+    """pixels: the CNN's convolutions, 'sprite' (8 filters on each 4x4 patch, then 8 on 3x3 windows of
+    patches: about 0.6 MFLOP a 64x64 frame), 'patch' (16 and 16: 1.2 MFLOP, the default before) or
+    'atari' (the Atari DQN's, Mnih et al., 2015, at half width: 2.7 MFLOP)"""
     dueling: bool = setting(False, bool, fixed=True)
     """a dueling head (value and mean-subtracted advantage streams on the same trunk): learns the
     state's value from every action's update, for a few more weights to update"""
