@@ -52,6 +52,9 @@ BENCHMARKS = {
     # the sweep behind the default takes about 40 minutes: its saved rows are re-tabled here, and
     # `python benchmarks/tune_default.py --seeds 3 --save FILE` runs it again
     "tune_default": ["tune_default.py", "--from-json", str(DATA / "tune_default.json")],
+    # its second round, about 8 minutes: `python benchmarks/tune_default.py --seeds 10 --arms "update
+    # every 2" "update every 4" "sync 50, update every 2" "sync 50, update every 4" --save FILE`
+    "tune_default_round2": ["tune_default.py", "--from-json", str(DATA / "tune_default_round2.json")],
     "long_run": ["long_run.py"],
     "checkpoint_memory": ["checkpoint_memory.py"],
     # about 30 minutes on 2 cores

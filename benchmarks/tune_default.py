@@ -41,6 +41,11 @@ ARMS: dict[str, dict] = {
     "update every 2": {"update_every": 2},
     "lr 3e-3, update every 2": {"lr": 3e-3, "update_every": 2},
     "eps x0.9, update every 2": {"eps_decay": 0.9, "update_every": 2},
+    # a second round, from the default with an update every 2: fewer updates still, and the
+    # fastest sync of the first round beside it
+    "update every 4": {"update_every": 4},
+    "sync 50, update every 2": {"target_sync_steps": 50, "update_every": 2},
+    "sync 50, update every 4": {"target_sync_steps": 50, "update_every": 4},
 }
 BASE_ARM = "update every step"
 
