@@ -429,3 +429,24 @@ def test_the_tuned_ppo_arms_run_the_grids_best_setting(monkeypatch: pytest.Monke
     best, _ = grid.best(json.loads((DOCS / "data" / "ppo_tune.json").read_text()))
     assert best == sb3.PPO_TUNED
     assert sb3.ARM_VALUES["PPO on v0, tuned"] == sb3.ARM_VALUES["PPO on Size, tuned"] == best
+
+
+def test_a_pixel_solve_is_priced_in_updates_from_the_ladders_rows_and_an_unsolved_arm_is_left_out(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    pixel_learner = _benchmark(monkeypatch, "pixel_learner.py", "pixel_learner")
+    pixels = pixel_learner.PIXELS
+
+    def run(arm: str, steps: int, stopped_by: str = "target") -> dict:
+        return {"variant": pixels, "learner": arm, "env_steps": steps, "stopped_by": stopped_by}
+
+    rows = [run("default", 10_000), run("default", 30_000), run("default", 20_000),
+            run("patch-encoder", 40_000), run("patch-encoder", 300_000, "max_env_steps"),
+            run("atari-encoder", 8_000), {**run("default", 1), "variant": "ShapeSort-v0"}]  # fmt: skip
+    costs = {learner: (2.0, 0.0) for _, learner in pixel_learner.SOLVE_COSTS}
+    costs[pixel_learner.DEFAULT_LEARNER] = (4.0, 0.0)
+    solves = pixel_learner.solve_costs(rows, costs)
+    # 20,000 env steps at an update every 2 env steps, 4 ms an update; another rung's row is not a pixel arm's
+    assert solves["default"] == (3, 20_000, 40.0)
+    assert solves["atari-encoder"] == (1, 8_000, 8.0)
+    assert "patch-encoder" not in solves and "sprite-encoder-hidden-128" not in solves  # a seed unsolved; no rows
