@@ -85,6 +85,9 @@ ARMS = [
     # the queue's objects start where the last was dropped, so the trial cut's reason (the next
     # object does not depend on anything the agent did) does not hold there
     (QUEUE, "no-trial-cut", {"trial_end_terminal": False}),
+    # half the default's updates again: what an update every 4 env steps, which cuts v0's median
+    # seconds to the stop (the tuning section's second round), costs the larger rungs in env steps
+    *((v, "update-every-4", {"update_every": 4}) for v in VARIANTS[1:]),
 ]
 #: The curriculum's schedule on the default learner, one lever at a time from its default (a
 #: level's greedy return at 0.9 of its best moves it up): a lower threshold, a budget of 20k env
@@ -328,6 +331,7 @@ COMPARISONS = [
     ("ShapeSortTexture-v0", "fourier-8", "fourier-4-no-tail"),
     ("ShapeSortTexture-v0", "lr-2e-5-at-300k", "fourier-4-no-tail"),
     ("ShapeSortTexture-v0", "dueling", "every-step"),
+    *((v, "update-every-4", "default") for v in VARIANTS[1:]),
 ]
 
 
