@@ -75,10 +75,10 @@ PIXELS = "ShapeSortPixels-v0"
 ARMS = [
     *((v, "default", {}) for v in (*VARIANTS, PIXELS)),
     *((v, name, {**EVERY_STEP, **x}) for v, name, x in _AT_EVERY_STEP),
-    # the default's CNNs before the sprite encoder: the atari encoder is the pixel learner's
-    # steps-to-solve baseline. The default's pixel rows ran as --frame-encoder sprite
-    # --hidden 256 before the sprite encoder became the default: the same run, weights and
-    # config bit for bit. The hidden layers at half width cost less an update, and more env steps.
+    # the default's CNNs before the sprite encoder (the atari encoder is the pixel learner's
+    # steps-to-solve baseline), and the sprite encoder with the hidden layers at half width too.
+    # The default's pixel rows ran as --frame-encoder sprite --hidden 256 before the sprite
+    # encoder became the default: the same run, weights and config bit for bit.
     (PIXELS, "atari-encoder", {"frame_encoder": "atari"}),
     (PIXELS, "patch-encoder", {"frame_encoder": "patch"}),
     (PIXELS, "sprite-encoder-hidden-128", {"hidden": 128}),

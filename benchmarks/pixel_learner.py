@@ -38,7 +38,6 @@ TARGET_STEPS = 300_000
 TARGET_SEEDS = 3  # of 5
 TARGET_UPDATE_RATIO = 7.0  # the default CNN's update against the MLP's, at most
 TARGET_STEPS_RATIO = 1.2  # the default's median env steps to solve against the atari encoder's, at most
-ARMS_COMPARED = ("default", "atari-encoder")  # the ladder's pixel arms
 #: The learners timed: (name, observation shape, the agent's network keywords).
 LEARNERS = [("CNN, sprite encoder", FRAME, {"frame_encoder": "sprite"}),
             ("CNN, sprite encoder, hidden 128", FRAME, {"frame_encoder": "sprite", "hidden": 128}),
@@ -123,14 +122,6 @@ def seed_rows(rows: list[dict]) -> tuple[list[list], int]:
     return out, reached
 
 
-def solve_steps_ratio(default: list[dict], atari: list[dict]) -> float | None:
-    """The default's median env steps to solve over the atari encoder's, when both solved every seed."""
-    solved = [[r["env_steps"] for r in arm if r["stopped_by"] == "target"] for arm in (default, atari)]
-    if not all(solved) or len(solved[0]) < len(default) or len(solved[1]) < len(atari):
-        return None
-    return statistics.median(solved[0]) / statistics.median(solved[1])
-
-
 def solve_costs(saved: list[dict], costs: dict[str, tuple[float, float]]) -> dict[str, tuple[int, float, float]]:
     """Per arm of ``SOLVE_COSTS`` that solved every seed: (its seeds, median env steps to the
     stop, the seconds of the updates those take at this machine's update cost)."""
@@ -155,11 +146,11 @@ def main() -> None:
     print(f"this machine's single-thread sgemm: {sgemm:.0f} GFLOP/s")
     update_rows = [
         [name, f"{ms:.2f} ms", f"{ms / mlp_ms:.1f}x", f"{flops / 1e6:,.0f}",
-         f"{flops / (ms / 1e3) / (sgemm * 1e9):.0%}", f"{TARGET_STEPS / 2 * ms / 1e3 / 60:.0f} min"]
+         f"{flops / (ms / 1e3) / (sgemm * 1e9):.0%}", f"{TARGET_STEPS / UPDATE_EVERY * ms / 1e3 / 60:.0f} min"]
         for name, (ms, flops) in costs.items()
     ]  # fmt: skip
     headers = ["update at batch 64", "median of 5 rounds", "against the MLP's", "MFLOP an update",
-               "share of sgemm speed", "300k env steps at an update every 2: updates alone"]  # fmt: skip
+               "share of sgemm speed", f"300k env steps at an update every {UPDATE_EVERY}: updates alone"]  # fmt: skip
     print_table(headers, update_rows, blank=False)  # one block, from the sgemm line on: results.md shows it
     default_ratio = costs[DEFAULT_LEARNER][0] / mlp_ms
     print(f"the default CNN's update: {default_ratio:.1f}x the MLP's (the target: at most {TARGET_UPDATE_RATIO:g}x)")
@@ -172,8 +163,11 @@ def main() -> None:
     ]  # fmt: skip
     print_table(["figure", "measured"], rows, blank=False)
     saved = json.loads(args.ladder.read_text())
-    ladder, atari = ([r for r in saved if r["variant"] == PIXELS and r["learner"] == arm] for arm in ARMS_COMPARED)
-    steps_ratio = solve_steps_ratio(ladder, atari)
+    ladder = [r for r in saved if r["variant"] == PIXELS and r["learner"] == "default"]
+    # the median env steps to the stop of the default's and the atari encoder's, when both solved every seed
+    solves = solve_costs(saved, costs)
+    both = "default" in solves and "atari-encoder" in solves
+    steps_ratio = solves["default"][1] / solves["atari-encoder"][1] if both else None
     runs, reached = seed_rows(ladder)
     headers = ["seed", f"env steps to {NEAR_BEST:.0%} of the best", "env steps to solve", "env steps to the stop",
                "seconds", "final greedy return", "held-out all-correct rate", "peak RSS (MB)"]  # fmt: skip
@@ -187,7 +181,6 @@ def main() -> None:
         print(f"the default's median env steps to solve: {steps_ratio:.2f}x the atari encoder's "
               f"(the target: 5 of 5 solved, at most {TARGET_STEPS_RATIO:g}x)")  # fmt: skip
     print(f"What a solve costs in updates (the median env steps to the stop, an update every {UPDATE_EVERY}):")
-    solves = solve_costs(saved, costs)
     base = solves.get(SOLVE_COSTS[-1][0], (0, 0.0, float("nan")))[2]
     rows = []
     for arm, learner in SOLVE_COSTS:

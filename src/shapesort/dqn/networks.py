@@ -90,6 +90,7 @@ class QNetwork(nn.Module):
 #: The CNN's frame encoders, by the code a model file keeps as ``frame_encoder`` (a file without
 #: it predates the choice, and holds the first).
 FRAME_ENCODERS = ("atari", "patch", "sprite")
+DEFAULT_FRAME_ENCODER = "sprite"
 
 
 def frame_encoder(name: str, channels: int) -> nn.Sequential:
@@ -143,7 +144,7 @@ class ConvQNetwork(nn.Module):
         n_actions: int = 3,
         hidden: int = 256,
         dueling: bool = False,
-        encoder: str = "sprite",
+        encoder: str = DEFAULT_FRAME_ENCODER,
     ):
         super().__init__()
         self.obs_shape = (height, width, channels)
@@ -207,7 +208,7 @@ def architecture(**shape: Unpack[NetworkShape]) -> dict[str, int]:
         arch["obs_dim"] = int(obs_shape[0])
     else:
         arch.update(zip(("height", "width", "channels"), map(int, obs_shape)))
-        arch.update(_encoder_entry(shape.get("frame_encoder", "sprite")))
+        arch.update(_encoder_entry(shape.get("frame_encoder", DEFAULT_FRAME_ENCODER)))
     return arch
 
 
