@@ -7,6 +7,7 @@ whole command as a user runs it, and lets the peak resident memory be read from 
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import time
@@ -32,14 +33,16 @@ def to_flags(settings: dict) -> list[str]:
     return flags
 
 
-def run_training(folder: Path, preset: str = "default", **overrides) -> dict:
+def run_training(folder: Path, preset: str = "default", source: Path | None = None, **overrides) -> dict:
     """``shapesort-train --json`` with ``preset`` and ``overrides`` into ``folder`` (fresh), in a fresh
     process: the whole command, start-up and the final plot included. Returns its JSON summary
-    with ``process_seconds`` (launch to exit) and ``peak_rss_mb``."""
+    with ``process_seconds`` (launch to exit) and ``peak_rss_mb``. With ``source`` (an exported
+    ``src/``, see export_src) that version of shapesort runs instead of the installed one."""
     settings = {"preset": preset, "checkpoint_dir": str(folder), "fresh": True, "progress": False, "device": "cpu",
                 **overrides}  # fmt: skip
     start = time.perf_counter()
-    out = subprocess.run([sys.executable, "-c", _CHILD, *to_flags(settings), "--json"], capture_output=True, text=True)
+    command = [sys.executable, "-c", _CHILD, *to_flags(settings), "--json"]
+    out = subprocess.run(command, capture_output=True, text=True, env=source_env(source))
     seconds = time.perf_counter() - start
     lines = out.stdout.strip().splitlines()
     if out.returncode != 0 or len(lines) < 2 or json.loads(lines[-1])["exit_code"] != 0:
@@ -48,6 +51,29 @@ def run_training(folder: Path, preset: str = "default", **overrides) -> dict:
     result["train_seconds"] = result.pop("wall_seconds")
     row = {**result, **json.loads(lines[-1]), "process_seconds": seconds, "folder": str(folder), **overrides}
     return {**row, "sgemm_gflops": sgemm_gflops()}  # the machine's pace as the run ended: see sgemm_line
+
+
+def export_src(commit: str, into: Path) -> Path:
+    """``commit``'s ``src/`` under ``into``, from this repository's history: its import path."""
+    root = Path(__file__).resolve().parents[1]
+    archive = subprocess.run(["git", "-C", str(root), "archive", commit, "src"], capture_output=True, check=True)
+    subprocess.run(["tar", "-x", "-C", str(into)], input=archive.stdout, check=True)
+    return into / "src"
+
+
+def source_env(source: Path | None) -> dict[str, str] | None:
+    """The environment in which a child imports shapesort from ``source`` first (None: this one's).
+    The same interpreter and torch run it, so two versions differ only in shapesort's code."""
+    if source is None:
+        return None
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    return {**env, "PYTHONPATH": str(source)}
+
+
+def imported_from(env: dict[str, str] | None) -> str:
+    """Where ``import shapesort`` resolves under ``env``: the check that an exported version runs as itself."""
+    probe = [sys.executable, "-c", "import shapesort; print(shapesort.__file__)"]
+    return subprocess.run(probe, env=env, capture_output=True, text=True, check=True).stdout.strip()
 
 
 def sgemm_gflops() -> float:

@@ -26,20 +26,13 @@ import tempfile
 import time
 from pathlib import Path
 
-from _runs import print_table, save_rows, seed_list, sgemm_gflops, sgemm_line  # noqa: E402  (run as a script folder)
+from _runs import export_src, imported_from, print_table, save_rows, seed_list, sgemm_gflops, sgemm_line, source_env  # noqa: E402  (run as a script folder)
 
 ROOT = Path(__file__).resolve().parents[1]
 RELEASE = "d6d4dc0"  # shapesort 0.1.0
 TARGET = 0.30
 #: 0.1.0's console script, ``shapesort-train = "shapesort.train:main"``, as its pyproject names it
 OLD_ENTRY = "import sys; from shapesort.train import main; sys.argv[0] = 'shapesort-train'; sys.exit(main())"
-
-
-def export_release(into: Path) -> Path:
-    """0.1.0's ``src/`` under ``into``, from this repository's history; its import path."""
-    archive = subprocess.run(["git", "-C", str(ROOT), "archive", RELEASE, "src"], capture_output=True, check=True)
-    subprocess.run(["tar", "-x", "-C", str(into)], input=archive.stdout, check=True)
-    return into / "src"
 
 
 def commands(old_src: Path, seed: int, extra: tuple[str, ...] = ()) -> dict[str, tuple[list[str], dict[str, str]]]:
@@ -49,14 +42,8 @@ def commands(old_src: Path, seed: int, extra: tuple[str, ...] = ()) -> dict[str,
     script = shutil.which("shapesort-train", path=str(Path(sys.executable).parent)) or "shapesort-train"
     return {
         "now": ([script, "--seed", str(seed), *extra], env),
-        "0.1.0": ([sys.executable, "-c", OLD_ENTRY, "--seed", str(seed), *extra], {**env, "PYTHONPATH": str(old_src)}),
+        "0.1.0": ([sys.executable, "-c", OLD_ENTRY, "--seed", str(seed), *extra], source_env(old_src) or env),
     }
-
-
-def imported_from(command_env: dict[str, str]) -> str:
-    """Where ``import shapesort`` resolves under an environment: the check that 0.1.0 runs as itself."""
-    probe = [sys.executable, "-c", "import shapesort; print(shapesort.__file__)"]
-    return subprocess.run(probe, env=command_env, capture_output=True, text=True, check=True).stdout.strip()
 
 
 def timed(command: list[str], env: dict[str, str]) -> tuple[float, int, str]:
@@ -89,7 +76,7 @@ def main() -> None:
         p.error("--repeats must be at least 1")
     rows = []
     with tempfile.TemporaryDirectory(prefix="shapesort_0.1.0_") as folder:
-        old_src = export_release(Path(folder))
+        old_src = export_src(RELEASE, Path(folder))
         where = imported_from(commands(old_src, 0)["0.1.0"][1])
         if not where.startswith(str(old_src)):
             sys.exit(f"command_speed.py: 0.1.0's run would import shapesort from {where}, not from {old_src}")

@@ -409,6 +409,36 @@ def test_the_command_speed_ratio_is_the_median_over_seeds_of_each_seeds_paired_r
     assert table[-1][3] == "0.28x (target <= 0.30x: met)"
 
 
+def test_the_ladders_speed_ratio_is_the_sum_of_the_rungs_median_seconds_split_into_steps_and_pace(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    speed = _benchmark(monkeypatch, "ladder_speed.py", "benchmark_ladder_speed")
+
+    def row(variant: str, version: str, steps: int, seconds: float, stop: str = "target") -> dict:
+        return {
+            "variant": variant,
+            "version": version,
+            "env_steps": steps,
+            "train_seconds": seconds,
+            "stopped_by": stop,
+        }
+
+    # v0: before's medians 1,000 steps and 10 s, now's 500 steps and 4 s; Size: 30 s against 30 s,
+    # with one of now's two seeds at its cap. A rung that one version lacks joins no sum.
+    rows = [row("ShapeSort-v0", "before", 1000, 10.0), row("ShapeSort-v0", "now", 400, 3.0),
+            row("ShapeSort-v0", "now", 600, 5.0), row("ShapeSortSize-v0", "before", 3000, 30.0),
+            row("ShapeSortSize-v0", "now", 2000, 20.0), row("ShapeSortSize-v0", "now", 4000, 40.0, "max_env_steps"),
+            row("ShapeSortTexture-v0", "now", 100, 1.0)]  # fmt: skip
+    headers, table, lines = speed.table(rows)
+    assert [r[0] for r in table] == ["ShapeSort-v0", "ShapeSortSize-v0"]
+    v0 = dict(zip(headers, table[0]))
+    assert v0["now: median s"] == "4.0" and v0["env steps now/before"] == "0.50x"
+    assert v0["s per env step now/before"] == "0.80x" and v0["s now/before"] == "0.40x"
+    assert dict(zip(headers, table[1]))["now: solved"] == "1/2"
+    assert lines == ["sum of the rungs' median seconds to the stop: now 34 s, before 40 s (83db354): 0.85x "
+                     "(target <= 0.50x: missed)"]  # fmt: skip
+
+
 def test_the_ppo_grids_run_of_the_long_runs_setting_is_the_long_runs_run() -> None:
     """The grid's gamma 0.99, lambda 0.95, entropy 0.01 trials are sb3_baselines.py's ``PPO on
     v0, gamma 0.99`` arm on the same seeds: the saved rows must agree, or one of the two scripts

@@ -1,0 +1,141 @@
+"""The ladder's time to solve against the learner as the speed round began, in one run on one machine.
+
+    python benchmarks/ladder_speed.py [--seeds 5] [--jobs 2] [--save FILE]
+    python benchmarks/ladder_speed.py --from-json FILE      # table saved rows
+
+Trains the plain command's learner (``shapesort-train --env ID`` with no other flag) on v0, 6,
+Size, Texture and Pixels, seed by seed, with two versions of shapesort: this checkout's and the one
+before the speed round's first change (commit 83db354; its ``src/`` is exported with ``git
+archive`` and run through the same interpreter, so the two differ only in shapesort's code). A run
+stops at the rung's best greedy return with paths within 1.05x the shortest, or at the rung's cap.
+The two versions' runs of one (rung, seed) start side by side, ``--jobs`` processes at a time with
+one torch thread each, so that a machine whose pace drifts weighs on both alike.
+
+Per rung it gives each version's seeds solved, median env steps and median train seconds to the
+stop, and splits the seconds' ratio into what sample efficiency bought (the env steps' ratio) and
+what speed bought (the seconds per env step's ratio). The figure is the sum over rungs of the
+median seconds, today's over the earlier version's; the target is at most 0.5x. The queue and
+continuous actions join no ratio: the earlier version solved neither (its ladder rows), so there
+is no time of its to divide by; ``benchmarks/whole_ladder.py`` tables today's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+from _runs import export_src, imported_from, print_table, run_training, save_rows, sgemm_line, source_env  # noqa: E402  (run as a script folder)
+
+ROOT = Path(__file__).resolve().parents[1]
+RUNS = ROOT / "runs" / "ladder_speed"
+#: the last commit before the speed round's first change (the native vector env)
+BEFORE = "83db354"
+VERSIONS = ("before", "now")
+#: (variant, cap in env steps): the ladder's caps for these rungs
+RUNGS = [
+    ("ShapeSort-v0", 150_000),
+    ("ShapeSort6-v0", 150_000),
+    ("ShapeSortSize-v0", 150_000),
+    ("ShapeSortTexture-v0", 400_000),
+    ("ShapeSortPixels-v0", 300_000),
+]
+TARGET = 0.5
+
+
+def heldout(model: Path, source: Path | None) -> float:
+    """The all-correct rate of 100 held-out episodes, scored by the version that trained ``model``."""
+    command = [sys.executable, "-m", "shapesort", "eval", "--model", str(model), "--episodes", "100", "--json"]
+    out = subprocess.run(command, capture_output=True, text=True, check=True, env=source_env(source))
+    return json.loads(out.stdout)["all_correct_rate"]
+
+
+def train(variant: str, cap: int, seed: int, version: str, source: Path | None) -> dict:
+    """One run of ``version`` (``source`` its exported ``src/``, None for this checkout's)."""
+    folder = RUNS / version / variant / f"seed{seed}"
+    row = run_training(folder, source=source, env=f"shapesort/{variant}", seed=seed, episodes=100_000,
+                       max_env_steps=cap)  # fmt: skip
+    row.update(variant=variant, version=version, seed=seed, cap=cap,
+               heldout_all_correct=heldout(Path(row["model_path"]), source))  # fmt: skip
+    print(f"{variant:20} {version:6} seed {seed}: {row['stopped_by']} at {row['env_steps']} env steps, "
+          f"{row['train_seconds']:.1f} s, held-out all-correct {row['heldout_all_correct']:.2f}",
+          flush=True)  # fmt: skip
+    return row
+
+
+def measure(seeds: int, jobs: int, rows: list[dict], save: Path | None) -> None:
+    """Every (rung, seed, version) not yet in ``rows``, both versions of a (rung, seed) in turn."""
+    done = {(r["variant"], r["seed"], r["version"]) for r in rows}
+    todo = [(v, cap, s, version) for s in range(seeds) for v, cap in RUNGS for version in VERSIONS
+            if (v, s, version) not in done]  # fmt: skip
+    with tempfile.TemporaryDirectory(prefix="shapesort_before_") as folder:
+        sources = {"before": export_src(BEFORE, Path(folder)), "now": None}
+        where = imported_from(source_env(sources["before"]))
+        if not where.startswith(folder):
+            sys.exit(f"ladder_speed.py: {BEFORE}'s runs would import shapesort from {where}, not from {folder}")
+        with ThreadPoolExecutor(max_workers=jobs) as pool:
+            futures = [pool.submit(train, v, cap, s, version, sources[version]) for v, cap, s, version in todo]
+            for future in futures:
+                rows.append(future.result())
+                save_rows(save, rows)
+
+
+def table(rows: list[dict]) -> tuple[list[str], list[list], list[str]]:
+    """Per rung: each version's seeds solved, median env steps and seconds to the stop, and the
+    ratios; then the sums of the medians against the target."""
+    out, sums = [], dict.fromkeys(VERSIONS, 0.0)
+    for variant, _ in RUNGS:
+        arm = {v: [r for r in rows if r["variant"] == variant and r["version"] == v] for v in VERSIONS}
+        if not all(arm.values()):
+            continue
+        steps = {v: statistics.median(r["env_steps"] for r in arm[v]) for v in VERSIONS}
+        seconds = {v: statistics.median(r["train_seconds"] for r in arm[v]) for v in VERSIONS}
+        solved = {v: f"{sum(r['stopped_by'] == 'target' for r in arm[v])}/{len(arm[v])}" for v in VERSIONS}
+        for v in VERSIONS:
+            sums[v] += seconds[v]
+        steps_ratio = steps["now"] / steps["before"]
+        seconds_ratio = seconds["now"] / seconds["before"]
+        out.append([variant, solved["before"], f"{steps['before']:,.0f}", f"{seconds['before']:.1f}", solved["now"],
+                    f"{steps['now']:,.0f}", f"{seconds['now']:.1f}", f"{steps_ratio:.2f}x",
+                    f"{seconds_ratio / steps_ratio:.2f}x", f"{seconds_ratio:.2f}x"])  # fmt: skip
+    headers = ["rung", "before: solved", "before: median env steps", "before: median s", "now: solved",
+               "now: median env steps", "now: median s", "env steps now/before", "s per env step now/before",
+               "s now/before"]  # fmt: skip
+    lines = []
+    if out:
+        ratio = sums["now"] / sums["before"]
+        verdict = "met" if ratio <= TARGET else "missed"
+        lines.append(f"sum of the rungs' median seconds to the stop: now {sums['now']:.0f} s, before "
+                     f"{sums['before']:.0f} s ({BEFORE}): {ratio:.2f}x "
+                     f"(target <= {TARGET:.2f}x: {verdict})")  # fmt: skip
+    return headers, out, lines
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--seeds", type=int, default=5)
+    p.add_argument("--jobs", type=int, default=2, help="runs at a time, one torch thread each")
+    p.add_argument("--save", type=Path, default=None, metavar="FILE", help="also save the rows as JSON to FILE")
+    p.add_argument("--from-json", type=Path, default=None, help="table the rows of an earlier --save instead")
+    args = p.parse_args()
+    if args.from_json:
+        rows = json.loads(args.from_json.read_text())
+    else:
+        if args.seeds < 1 or args.jobs < 1:
+            p.error("--seeds and --jobs must be at least 1")
+        # with --save, the runs already in FILE are kept: an interrupted comparison continues
+        rows = json.loads(args.save.read_text()) if args.save is not None and args.save.exists() else []
+        measure(args.seeds, args.jobs, rows, args.save)
+    headers, out, lines = table(rows)
+    print_table(headers, out)
+    for line in [*lines, sgemm_line(rows)]:
+        print(line)
+
+
+if __name__ == "__main__":
+    main()
