@@ -134,14 +134,8 @@ def solve_costs(saved: list[dict], costs: dict[str, tuple[float, float]]) -> dic
     return out
 
 
-def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--ladder", type=Path, default=ROOT / "docs" / "data" / "ladder.json", metavar="FILE",
-                   help="the ladder's saved rows, whose pixel runs are tabled")  # fmt: skip
-    p.add_argument("--save", type=Path, default=None, metavar="FILE", help="also save the figures as JSON to FILE")
-    args = p.parse_args()
-    sgemm = sgemm_gflops()
-    costs = update_costs()
+def print_updates(costs: dict[str, tuple[float, float]], sgemm: float) -> None:
+    """Each learner's update against the MLP's, with its FLOPs and share of this CPU's matrix speed."""
     mlp_ms = costs["MLP on vectors"][0]
     print(f"this machine's single-thread sgemm: {sgemm:.0f} GFLOP/s")
     update_rows = [
@@ -154,6 +148,10 @@ def main() -> None:
     print_table(headers, update_rows, blank=False)  # one block, from the sgemm line on: results.md shows it
     default_ratio = costs[DEFAULT_LEARNER][0] / mlp_ms
     print(f"the default CNN's update: {default_ratio:.1f}x the MLP's (the target: at most {TARGET_UPDATE_RATIO:g}x)")
+
+
+def print_memory() -> tuple[int, dict[int, tuple[float, float]]]:
+    """A frame transition's bytes and the first checkpoints' sizes and times; returns them."""
     per_transition = 2 * int(np.prod(FRAME)) + 8 + 4 * 4  # obs and next_obs uint8, then the scalars
     checkpoints = {n: checkpoint_cost(n) for n in (10_000, 50_000)}
     rows = [
@@ -162,10 +160,14 @@ def main() -> None:
           for n, (mb, s) in checkpoints.items()),
     ]  # fmt: skip
     print_table(["figure", "measured"], rows, blank=False)
-    saved = json.loads(args.ladder.read_text())
+    return per_transition, checkpoints
+
+
+def print_ladder_runs(saved: list[dict], solves: dict[str, tuple[int, float, float]]) -> tuple[int, float | None]:
+    """The default's pixel runs seed by seed, against the targets; returns the seeds that reached
+    near the best and the default's env steps to solve over the atari encoder's (None unless
+    both solved every seed)."""
     ladder = [r for r in saved if r["variant"] == PIXELS and r["learner"] == "default"]
-    # the median env steps to the stop of the default's and the atari encoder's, when both solved every seed
-    solves = solve_costs(saved, costs)
     both = "default" in solves and "atari-encoder" in solves
     steps_ratio = solves["default"][1] / solves["atari-encoder"][1] if both else None
     runs, reached = seed_rows(ladder)
@@ -180,6 +182,11 @@ def main() -> None:
     if steps_ratio is not None:
         print(f"the default's median env steps to solve: {steps_ratio:.2f}x the atari encoder's "
               f"(the target: 5 of 5 solved, at most {TARGET_STEPS_RATIO:g}x)")  # fmt: skip
+    return reached, steps_ratio
+
+
+def print_solve_costs(costs: dict[str, tuple[float, float]], solves: dict[str, tuple[int, float, float]]) -> None:
+    """What each ladder arm's solve costs in updates, against the atari encoder's."""
     print(f"What a solve costs in updates (the median env steps to the stop, an update every {UPDATE_EVERY}):")
     base = solves.get(SOLVE_COSTS[-1][0], (0, 0.0, float("nan")))[2]
     rows = []
@@ -190,6 +197,22 @@ def main() -> None:
                          f"{seconds / base:.2f}x"])  # fmt: skip
     print_table(["ladder arm", "solved", "median env steps to the stop", "update at batch 64", "updates' seconds",
                  "against the atari encoder's"], rows, blank=False)  # fmt: skip
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--ladder", type=Path, default=ROOT / "docs" / "data" / "ladder.json", metavar="FILE",
+                   help="the ladder's saved rows, whose pixel runs are tabled")  # fmt: skip
+    p.add_argument("--save", type=Path, default=None, metavar="FILE", help="also save the figures as JSON to FILE")
+    args = p.parse_args()
+    sgemm = sgemm_gflops()
+    costs = update_costs()
+    print_updates(costs, sgemm)
+    per_transition, checkpoints = print_memory()
+    saved = json.loads(args.ladder.read_text())
+    solves = solve_costs(saved, costs)
+    reached, steps_ratio = print_ladder_runs(saved, solves)
+    print_solve_costs(costs, solves)
     figures = {"sgemm_gflops": sgemm, "updates": {name: {"ms": ms, "flops": f} for name, (ms, f) in costs.items()},
                "bytes_per_transition": per_transition, "checkpoints": {str(n): c for n, c in checkpoints.items()},
                "seeds_near_best": reached, "steps_ratio": steps_ratio,
