@@ -166,6 +166,7 @@ def held_out(runs: list[dict]) -> dict:
     low, high = iqm_interval(finals)
     return {
         "solved": sum(r["all_correct_rate"] == 1.0 for r in runs),
+        "iqm": iqm(finals),
         "interval": f"{iqm(finals):.1f} [{low:.1f}, {high:.1f}] of {runs[0]['best_return']:g}",
         "rate": statistics.median(r["all_correct_rate"] for r in runs),
         "truncated": statistics.median(r["truncated_episodes"] for r in runs),
@@ -201,14 +202,13 @@ def figures(rows: list[dict]) -> dict[str, str]:
     """The table's cells by name, for prose that quotes them: ``"<arm> solved"`` (seeds whose
     final policy sorts every held-out object right, "k of n") and ``"<arm> iqm"`` (the IQM of
     the final held-out return)."""
-    from shapesort.sweep.summary import iqm
-
     out = {}
     for arm in ARMS:
         runs = [r for r in rows if r["arm"] == arm]
         if runs:
-            out[f"{arm} solved"] = f"{sum(r['all_correct_rate'] == 1.0 for r in runs)} of {len(runs)}"
-            out[f"{arm} iqm"] = f"{iqm([r['mean_return'] for r in runs]):.1f}"
+            scores = held_out(runs)
+            out[f"{arm} solved"] = f"{scores['solved']} of {len(runs)}"
+            out[f"{arm} iqm"] = f"{scores['iqm']:.1f}"
     return out
 
 
