@@ -20,7 +20,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from _runs import print_table, run_training, save_rows, seed_list, sgemm_line  # noqa: E402  (run as a script folder)
+from _runs import print_table, run_training, save_rows, seed_list, sgemm_line, steps_to_stop  # noqa: E402  (run as a script folder)
 
 ROOT = Path(__file__).resolve().parents[1]
 RUNS = ROOT / "runs" / "ladder"
@@ -88,6 +88,13 @@ ARMS = [
     # half the default's updates again: what an update every 4 env steps, which cuts v0's median
     # seconds to the stop (the tuning section's second round), costs the larger rungs in env steps
     *((v, "update-every-4", {"update_every": 4}) for v in VARIANTS[1:]),
+    # the MLP's hidden layers at half width: the update's 256x256 layer is most of its FLOPs, so
+    # an update costs about a third as much; what it costs in env steps to the stop
+    *((v, "hidden-128", {"hidden": 128}) for v in VARIANTS),
+    # prioritized replay (Schaul et al., 2016): Texture's runs reach 0.9 of the best return about
+    # halfway to their stop, and the rest goes to the few objects they still sort wrong, whose
+    # transitions uniform replay draws as rarely as any other
+    *((v, "per", {"per": True}) for v in ("ShapeSortTexture-v0", PIXELS)),
 ]
 #: The curriculum's schedule on the default learner, one lever at a time from its default (a
 #: level's greedy return at 0.9 of its best moves it up): a lower threshold, a budget of 20k env
@@ -332,7 +339,11 @@ COMPARISONS = [
     ("ShapeSortTexture-v0", "lr-2e-5-at-300k", "fourier-4-no-tail"),
     ("ShapeSortTexture-v0", "dueling", "every-step"),
     *((v, "update-every-4", "default") for v in VARIANTS[1:]),
+    ("ShapeSortTexture-v0", "hidden-128", "default"),
+    ("ShapeSortTexture-v0", "per", "default"),
 ]
+#: (variant, arm, base): arms that solve where the default does, seed against seed in env steps
+STEP_COMPARISONS = [*((v, "hidden-128", "default") for v in VARIANTS[:4]), (PIXELS, "per", "default")]
 
 
 def arm_effects(rows: list[dict]) -> list[str]:
@@ -349,6 +360,24 @@ def arm_effects(rows: list[dict]) -> list[str]:
             f"{variant}: {arm} {_summary(list(runs[arm].values()))}; {base} {_summary(list(runs[base].values()))}; "
             f"{arm} ended higher on {higher} of the {len(both)} seeds both ran."
         )
+    return lines
+
+
+def step_effects(rows: list[dict]) -> list[str]:
+    """A line per step comparison: on how many of the seeds both ran the arm reached the stop in
+    fewer env steps, and its median env steps to the stop over the base's."""
+    lines = []
+    for variant, arm, base in STEP_COMPARISONS:
+        runs = {a: {r["seed"]: r for r in rows if r["variant"] == variant and r["learner"] == a} for a in (arm, base)}
+        both = sorted(set(runs[arm]) & set(runs[base]))
+        if not both:
+            continue
+        fewer = sum(steps_to_stop(runs[arm][s]) < steps_to_stop(runs[base][s]) for s in both)
+        ratio = statistics.median(steps_to_stop(runs[arm][s]) for s in both) / statistics.median(
+            steps_to_stop(runs[base][s]) for s in both
+        )
+        lines.append(f"{variant}: {arm} reached the stop in fewer env steps than {base} on {fewer} of the "
+                     f"{len(both)} seeds both ran; median env steps to the stop {ratio:.2f}x {base}'s.")  # fmt: skip
     return lines
 
 
@@ -384,7 +413,7 @@ def main() -> None:
     headers = ["variant", "learner", "solved", "median env steps to solve", "median seconds to solve",
                "median final greedy return", "median held-out all-correct rate", "cap (env steps)"]  # fmt: skip
     print_table(headers, table(rows))
-    for line in [*curriculum_effect(rows), *arm_effects(rows), sgemm_line(rows)]:
+    for line in [*curriculum_effect(rows), *arm_effects(rows), *step_effects(rows), sgemm_line(rows)]:
         print(line)
     save_rows(args.save, rows)
 

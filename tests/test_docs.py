@@ -342,6 +342,23 @@ def test_the_ppo_grid_reads_its_params_as_shapesort_sweep_does_and_names_each_tr
     assert grid.best(rows) == (combos[0], 125.0)
 
 
+def test_the_ladders_step_comparisons_count_seeds_both_ran_and_an_unsolved_seed_at_its_cap(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    ladder = _benchmark(monkeypatch, "ladder.py", "benchmark_ladder")
+
+    def row(learner: str, seed: int, steps: int, stopped_by: str = "target") -> dict:
+        return {"variant": "ShapeSort-v0", "learner": learner, "seed": seed, "env_steps": steps,
+                "stopped_by": stopped_by, "cap": 150_000}  # fmt: skip
+
+    # seed 2 ran only with the default; the arm's seed 1 missed the stop (it counts at its cap)
+    rows = [row("default", 0, 20_000), row("default", 1, 30_000), row("default", 2, 10_000),
+            row("hidden-128", 0, 10_000), row("hidden-128", 1, 90_000, "max_env_steps")]  # fmt: skip
+    (line,) = ladder.step_effects(rows)
+    assert "fewer env steps than default on 1 of the 2 seeds both ran" in line
+    assert "median env steps to the stop 3.20x default's" in line  # 80,000 against 25,000
+
+
 def test_the_ladders_prose_figures_are_its_table_cells_by_name(monkeypatch: pytest.MonkeyPatch) -> None:
     """docs/results.md's prose quotes ladder.figures(): the same medians the table prints, under
     names that say the rung, the learner and the cell."""
