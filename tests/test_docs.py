@@ -388,7 +388,7 @@ def test_sb3s_prose_figures_and_curve_lines_come_from_its_rows(monkeypatch: pyte
 
     def row(seed: int, final: float, rate: float, curve: list) -> dict:
         return {"arm": arm, "seed": seed, "mean_return": final, "all_correct_rate": rate, "best_return": 150.0,
-                "curve": curve}  # fmt: skip
+                "truncated_episodes": 0, "curve": curve}  # fmt: skip
 
     rows = [row(0, 150.0, 1.0, [[1, 10.0], [2, 150.0]]), row(1, 40.0, 0.2, [[1, 50.0], [2, 40.0]]),
             row(2, 0.0, 0.0, [[1, 0.0], [2, 0.0]])]  # fmt: skip
