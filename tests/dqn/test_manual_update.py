@@ -11,6 +11,17 @@ from shapesort.common.replay import Batch
 from shapesort.dqn.manual_update import ManualUpdate, supports
 
 
+@pytest.fixture(autouse=True)
+def one_thread():
+    """One torch thread, as the trainer runs: a matrix product's rounding depends on how its
+    threads split it (on a busy machine the math library may use fewer), and Adam's first steps
+    turn the rounding of a near-zero gradient into a weight step of up to the learning rate."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
 def random_batch(generator: torch.Generator, size: int) -> Batch:
     return Batch(
         obs=torch.rand(size, 10, generator=generator),
