@@ -98,6 +98,14 @@ def test_train_n_then_resume_m_equals_one_run_of_n_plus_m(straight_and_split):
     assert drop_time(rows(straight)) == drop_time(rows(split))
 
 
+def test_advantage_learning_resumes_bit_for_bit_and_learns_other_weights(straight_and_split, tmp_path, tiny):
+    straight, split = straight_and_split(2, 5, seed=4, advantage_learning=0.9)
+    assert_same(state(straight), state(split), ignore=("elapsed", "checkpoint_dir"))
+    plain = train(tiny(tmp_path / "plain", episodes=5, seed=4))
+    gapped, base = read_model(straight / "model.pt").policy_net, read_model(plain.model_path).policy_net
+    assert not all(torch.equal(gapped[k], base[k]) for k in base)  # the same seed, other targets
+
+
 def test_same_seed_same_run_and_other_seed_differs(tmp_path, tiny):
     a, b, c = (train(tiny(tmp_path / n, episodes=3, seed=s)) for n, s in (("a", 5), ("b", 5), ("c", 6)))
     wa, wb, wc = (read_model(r.model_path).policy_net for r in (a, b, c))

@@ -124,6 +124,12 @@ class DoubleDQNAgent:
         double: Double DQN targets, in which the policy net picks the next action and the
             target net values it (the paper; van Hasselt, Guez and Silver, 2016). ``False``
             bootstraps from the target net's own max, as DQN does (Mnih et al., 2015).
+        advantage_learning: ``alpha`` of Bellemare et al.'s advantage learning (2016, eq. 4):
+            each target less ``alpha`` times the target net's gap between the best action's
+            value and the taken one's at the state acted in. It widens the gap between the
+            best action and the rest, so that small errors of the network flip fewer greedy
+            choices; the greedy policy is still optimal, but the values of the other actions
+            are no longer Q* (0, the default: plain targets).
         device: ``torch.device`` for both networks.
         seed: seeds the exploration Generator (the networks draw from torch's global
             generator, which the trainer seeds once).
@@ -144,6 +150,7 @@ class DoubleDQNAgent:
         eps_min: float = 0.05,
         grad_clip: float | None = None,
         double: bool = True,
+        advantage_learning: float = 0.0,
         device: torch.device | str = "cpu",
         seed: int | None = None,
         autograd: bool = False,
@@ -151,6 +158,9 @@ class DoubleDQNAgent:
     ):
         if loss not in ("mse", "huber"):
             raise ValueError(f"loss must be 'mse' or 'huber', got {loss!r}")
+        if not 0.0 <= advantage_learning < 1.0:
+            raise ValueError(f"advantage_learning must be in [0, 1), got {advantage_learning!r}")
+        self.advantage_learning = float(advantage_learning)
         self.device = torch.device(device)
         self.gamma = gamma
         self.loss_name = loss
@@ -167,7 +177,10 @@ class DoubleDQNAgent:
         self.optimizer = _adam(self.policy_net.parameters(), lr)
         self.manual_update: ManualUpdate | None = None
         if not autograd and supports(self.policy_net, self.optimizer, grad_clip):
-            self.manual_update = ManualUpdate(self.policy_net, self.target_net, self.optimizer, loss, double=double)
+            self.manual_update = ManualUpdate(
+                self.policy_net, self.target_net, self.optimizer, loss, double=double,
+                advantage_learning=self.advantage_learning,
+            )  # fmt: skip
         self.rng = np.random.default_rng(seed)
         self.updates = 0
         self.last_td_errors = np.zeros(0, dtype=np.float32)  # of the last weighted update
@@ -238,6 +251,7 @@ class DoubleDQNAgent:
         """Double DQN targets ``r + discount * (1 - terminated) * Q_target(s', argmax_a Q_policy(s', a))``;
         without ``double``, DQN's ``r + discount * (1 - terminated) * max_a Q_target(s', a)``.
 
+        With ``advantage_learning`` alpha, each less ``alpha * (max_b Q_target(s, b) - Q_target(s, a))``.
         ``truncated`` plays no part: a time-limit cut is bootstrapped through.
         """
         with torch.no_grad():
@@ -247,7 +261,12 @@ class DoubleDQNAgent:
                 next_q = target_q.gather(1, next_actions).squeeze(1)
             else:
                 next_q = target_q.max(dim=1).values
-            return batch.rewards + batch.discounts * (1.0 - batch.terminated) * next_q
+            targets = batch.rewards + batch.discounts * (1.0 - batch.terminated) * next_q
+            if self.advantage_learning:
+                here = self.target_net(batch.obs)
+                gap = here.max(dim=1).values - here.gather(1, batch.actions.unsqueeze(1)).squeeze(1)
+                targets = targets - self.advantage_learning * gap
+            return targets
 
     def update(self, batch: Batch, weights: torch.Tensor | None = None) -> float:
         """One gradient step on a minibatch; returns the loss.

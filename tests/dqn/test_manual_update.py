@@ -34,17 +34,23 @@ def random_batch(generator: torch.Generator, size: int) -> Batch:
 
 
 def twin_agents(
-    loss: str, hidden: int = 256, dueling: bool = False, fourier: int = 0, double: bool = True
+    loss: str,
+    hidden: int = 256,
+    dueling: bool = False,
+    fourier: int = 0,
+    double: bool = True,
+    advantage_learning: float = 0.0,
 ) -> tuple[DoubleDQNAgent, DoubleDQNAgent]:
     """An autograd agent and a manual-update agent with the same nets (the target net apart)."""
     torch.manual_seed(0)
     # with Fourier features, of two inputs as the trainer encodes a task's scalars
     nets = {"hidden": hidden, "dueling": dueling, "fourier": fourier, "fourier_inputs": (0, 9) if fourier else None}
-    reference = DoubleDQNAgent(loss=loss, gamma=0.9, **nets, seed=0, autograd=True, double=double)
+    learner = {"loss": loss, "gamma": 0.9, "double": double, "advantage_learning": advantage_learning}
+    reference = DoubleDQNAgent(**learner, **nets, seed=0, autograd=True)
     with torch.no_grad():
         for p in reference.target_net.parameters():
             p.add_(torch.randn_like(p) * 0.05)
-    manual = DoubleDQNAgent(loss=loss, gamma=0.9, **nets, seed=0, double=double)
+    manual = DoubleDQNAgent(**learner, **nets, seed=0)
     manual.policy_net.load_state_dict(reference.policy_net.state_dict())
     manual.target_net.load_state_dict(reference.target_net.state_dict())
     return reference, manual
@@ -85,6 +91,32 @@ def test_dqns_target_matches_autograd_and_differs_from_double_dqns(dueling):
     assert manual.update(batch) == pytest.approx(reference.update(batch), rel=1e-5)
     for param, grad in zip(reference.policy_net.parameters(), manual.manual_update.grads):
         torch.testing.assert_close(grad, param.grad, rtol=1e-4, atol=1e-6)
+
+
+@pytest.mark.parametrize("dueling", [False, True])
+@pytest.mark.parametrize("double", [False, True])
+def test_advantage_learnings_targets_lose_alpha_times_the_action_gap_and_both_paths_agree(dueling, double):
+    (reference, manual), (plain, _) = (
+        twin_agents("mse", dueling=dueling, double=double, advantage_learning=0.9),
+        twin_agents("mse", dueling=dueling, double=double),
+    )
+    generator = torch.Generator().manual_seed(5)
+    batch = random_batch(generator, 64)
+    with torch.no_grad():
+        here = reference.target_net(batch.obs)
+    gap = here.max(dim=1).values - here.gather(1, batch.actions.unsqueeze(1)).squeeze(1)
+    assert (gap > 0).sum() > 32  # most taken actions are not the target net's best
+    torch.testing.assert_close(reference.td_targets(batch), plain.td_targets(batch) - 0.9 * gap)
+    for _ in range(3):
+        assert manual.update(batch) == pytest.approx(reference.update(batch), rel=1e-5)
+        for param, grad in zip(reference.policy_net.parameters(), manual.manual_update.grads):
+            torch.testing.assert_close(grad, param.grad, rtol=1e-4, atol=1e-6)
+
+
+@pytest.mark.parametrize("alpha", [-0.1, 1.0, float("nan")])
+def test_advantage_learnings_alpha_outside_0_to_1_is_refused(alpha):
+    with pytest.raises(ValueError, match="advantage_learning must be in"):
+        DoubleDQNAgent(advantage_learning=alpha)
 
 
 def test_the_optimizer_state_is_adams_own_and_loads_either_way():

@@ -18,7 +18,8 @@ LEARNER = {
     "lr_decay_steps", "lr_tail_factor",
     "lr_tail_steps", "gamma", "hidden",
     "batch_size", "buffer_size", "eps_start",
-    "eps_decay", "eps_min", "target_sync_episodes", "target_sync_steps", "double", "n_step", "updates_per_step",
+    "eps_decay", "eps_min", "target_sync_episodes", "target_sync_steps", "double", "advantage_learning", "n_step",
+    "updates_per_step",
     "learning_starts", "loss", "trial_end_terminal", "update_every",
     "fourier", "frame_encoder", "dueling", "per", "per_alpha", "per_beta_start", "per_beta_steps", "per_eps",
 }  # fmt: skip

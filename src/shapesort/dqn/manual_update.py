@@ -18,6 +18,10 @@ The dueling head, ``q = v(h2) + a(h2) - mean_a a(h2)``, is linear in ``h2``: one
 weight is ``Wa - mean_rows(Wa) + Wv`` (and bias likewise). The update builds that layer from
 the two heads, runs the MLP's passes through it, and splits its gradient back: ``dWa`` is the
 layer's gradient minus its mean over actions, ``dWv`` its sum over actions.
+
+Advantage learning (Bellemare et al., 2016) changes the targets alone: the target net then
+runs over ``[obs; next_obs]`` too, and each target loses ``alpha`` times the target net's gap
+at ``obs`` between the best action's value and the taken one's. The backward pass is the same.
 """
 
 from __future__ import annotations
@@ -64,8 +68,11 @@ class ManualUpdate:
         loss: str,
         *,
         double: bool = True,
+        advantage_learning: float = 0.0,
     ):
         self.double = double  # False: DQN's target, the target net's own max
+        # alpha of advantage learning: the target net then runs over obs too (DoubleDQNAgent's docs)
+        self.advantage_learning = advantage_learning
         self.loss = loss
         self.optimizer = optimizer
         # a fixed input encoding (FourierFeatures) runs before the first layer, outside the backward
@@ -127,9 +134,10 @@ class ManualUpdate:
             "h1": new(2 * batch, hidden1),
             "h2": new(2 * batch, hidden2),
             "q": new(2 * batch, n_actions),
-            "t1": new(batch, hidden1),
-            "t2": new(batch, hidden2),
-            "tq": new(batch, n_actions),
+            # the target net's passes: over next_obs, or over [obs; next_obs] with advantage learning
+            "t1": new(2 * batch, hidden1),
+            "t2": new(2 * batch, hidden2),
+            "tq": new(2 * batch, n_actions),
             "dq": new(batch, n_actions),
             "dh2": new(batch, hidden2),
             "dh1": new(batch, hidden1),
@@ -181,18 +189,8 @@ class ManualUpdate:
         torch.relu_(torch.addmm(b1, x, w1t, out=h1))
         torch.relu_(torch.addmm(b2, h1, w2t, out=h2))
         torch.addmm(b3, h2, w3t, out=q)
-        v1t, v2t = self.target_t[:2]
-        c1, c2 = self.target[0].bias, self.target[1].bias
-        v3, c3 = self._target_head(ws)
-        v3t = v3.t()
-        t1, t2, tq = ws["t1"], ws["t2"], ws["tq"]
-        torch.relu_(torch.addmm(c1, ws["x_next"], v1t, out=t1))
-        torch.relu_(torch.addmm(c2, t1, v2t, out=t2))
-        torch.addmm(c3, t2, v3t, out=tq)
-        # ---- Double DQN target: the policy net picks the next action, the target net values it
-        next_q = tq.gather(1, ws["q_next"].argmax(dim=1, keepdim=True)).squeeze(1) if self.double else tq.amax(dim=1)
-        targets = torch.addcmul(rewards, discounts.masked_fill(terminated.bool(), 0.0), next_q)
         taken = actions.unsqueeze(1)
+        targets = self._targets(ws, b, taken, rewards, terminated, discounts)
         error = ws["q_obs"].gather(1, taken).squeeze(1).sub_(targets)
         if weights is not None:
             self.td_errors = error.clone()
@@ -225,6 +223,37 @@ class ManualUpdate:
         torch.sum(dh1, dim=0, out=gb1)
         self._adam_step()
         return float(loss)
+
+    def _targets(
+        self,
+        ws: dict[str, torch.Tensor],
+        b: int,
+        taken: torch.Tensor,
+        rewards: torch.Tensor,
+        terminated: torch.Tensor,
+        discounts: torch.Tensor,
+    ) -> torch.Tensor:
+        """The TD targets, after the policy net's forward pass over ``[obs; next_obs]`` in ``ws``:
+        the target net runs over next_obs (and over obs too with advantage learning)."""
+        v1t, v2t = self.target_t[:2]
+        c1, c2 = self.target[0].bias, self.target[1].bias
+        v3, c3 = self._target_head(ws)
+        rows, t_in = (2 * b, ws["x"]) if self.advantage_learning else (b, ws["x_next"])
+        t1, t2, tq = ws["t1"][:rows], ws["t2"][:rows], ws["tq"][:rows]
+        torch.relu_(torch.addmm(c1, t_in, v1t, out=t1))
+        torch.relu_(torch.addmm(c2, t1, v2t, out=t2))
+        torch.addmm(c3, t2, v3.t(), out=tq)
+        tq_next = tq[rows - b :]
+        # Double DQN: the policy net picks the next action, the target net values it
+        if self.double:
+            next_q = tq_next.gather(1, ws["q_next"].argmax(dim=1, keepdim=True)).squeeze(1)
+        else:
+            next_q = tq_next.amax(dim=1)
+        targets = torch.addcmul(rewards, discounts.masked_fill(terminated.bool(), 0.0), next_q)
+        if self.advantage_learning:  # less alpha times the target net's action gap at obs
+            here = tq[:b]
+            targets.sub_(here.amax(dim=1).sub_(here.gather(1, taken).squeeze(1)), alpha=self.advantage_learning)
+        return targets
 
     def _join_heads(
         self, layers: list[nn.Linear], weight: torch.Tensor, bias: torch.Tensor, ws: dict[str, torch.Tensor]

@@ -137,8 +137,7 @@ class TrainConfig:
     """keep the replay buffer beside checkpoint.pt, in DIR/buffer/ (needed for an exact resume;
     without it a resume starts with an empty buffer)"""
     tensorboard: bool = setting(False, bool)
-    """log return, accuracy, loss, epsilon, greedy return and steps/s to DIR/tensorboard
-    (needs pip install tensorboard)"""
+    """log return, accuracy, loss, epsilon, greedy return and steps/s to DIR/tensorboard (pip install tensorboard)"""
     num_envs: int = setting(1, int, at_least(1), fixed=True)
     """envs stepped in lockstep with one batched forward pass; with more than one,
     updates_per_step counts vector steps (as SB3 does)"""
@@ -170,11 +169,10 @@ class TrainConfig:
     lr_decay_steps: int = setting(150_000, int, at_least(1), fixed=True)
     """env steps over which the learning rate anneals from --lr to --lr-end-factor x --lr"""
     lr_tail_factor: float = setting(0.1, float, between(0, 1, open_low=True), fixed=True)
-    """after --lr-decay-steps, anneal the learning rate on, linearly, to this fraction of where the
-    first anneal ended, over --lr-tail-steps more env steps, then hold it (1: hold from the end of
-    the first anneal; a constant rate, --lr-end-factor 1, stays constant). Only a run longer than
-    --lr-decay-steps meets it, such as Texture's, whose greedy policy keeps swinging at the first
-    anneal's floor"""
+    """after --lr-decay-steps, anneal the learning rate on, linearly, to this fraction of where the first
+    anneal ended, over --lr-tail-steps more env steps, then hold it (1: hold from the end of the first
+    anneal; a constant rate stays constant). Only a run longer than --lr-decay-steps meets it, such as
+    Texture's, whose greedy policy keeps swinging at the first anneal's floor"""
     lr_tail_steps: int = setting(150_000, int, at_least(1), fixed=True)
     """env steps over which the learning rate's tail anneals, after --lr-decay-steps"""
     gamma: float | str = setting("auto", float, between(0, 1, open_low=True), words=("auto",), metavar="G", fixed=True)
@@ -209,6 +207,9 @@ class TrainConfig:
     double: bool = setting(True, bool, fixed=True)
     """Double DQN targets, the policy net's next action valued by the target net (the paper; van
     Hasselt et al., 2016); --no-double: the target net's own max, as DQN (Mnih et al., 2015)"""
+    advantage_learning: float = setting(0.0, float, between(0, 1, open_high=True), metavar="A", fixed=True)
+    """each target less A times the target net's gap from the best action to the taken one (Bellemare
+    et al., 2016): wider gaps between the best move and the rest, whose values are then not Q* (0: off)"""
     n_step: int = setting(1, int, at_least(1), fixed=True)
     """steps per bootstrapped return; more spreads rewards back faster but adds bias from
     exploratory moves (no off-policy correction), which lasts as long as the buffer keeps them:
@@ -228,16 +229,14 @@ class TrainConfig:
     """Fourier features of the observation's scalars, the stage and x: sin and cos of pi k x for
     k = 1..N, before the first layer (0: the paper's raw inputs; 'auto': 4, and 8 for a task of
     four stages, such as texture). A task's values turn sharply at every bin edge along x, which a
-    ReLU MLP fed x / 800 alone learns slowly; N = 4 costs about 10 percent more per update, and
-    more frequencies hold the values of more objects, at a little more cost again. Frames go to
-    the CNN as they are, whatever N"""
+    ReLU MLP fed x / 800 alone learns slowly; more frequencies hold the values of more objects, at
+    a little more cost. Frames go to the CNN as they are, whatever N"""
     frame_encoder: str = setting("sprite", str, choices=("sprite", "patch", "atari"), fixed=True)
     """pixels: the CNN's convolutions, 'sprite' (8 filters on each 4x4 patch, then 8 on 3x3 windows of
     patches: about 0.6 MFLOP a 64x64 frame), 'patch' (16 and 16: 1.2 MFLOP, the default before) or
     'atari' (the Atari DQN's, Mnih et al., 2015, at half width: 2.7 MFLOP)"""
     dueling: bool = setting(False, bool, fixed=True)
-    """a dueling head (value and mean-subtracted advantage streams on the same trunk): learns the
-    state's value from every action's update, for a few more weights to update"""
+    """a dueling head (Wang et al., 2016): value and mean-subtracted advantage streams on one trunk"""
     per: bool = setting(False, bool, fixed=True)
     """prioritized replay (proportional, over a sum tree): replays surprising transitions more
     often, at some cost per update and a checkpoint that also holds the priorities"""
@@ -265,6 +264,7 @@ class TrainConfig:
             raise ConfigError(f"algo {self.algo}: env {self.env} takes {takes}")
         flags = {"--per": self.per, "--dueling": self.dueling, "--loss": self.loss != "mse",
                  "--no-double": not self.double, "--n-step": self.n_step > 1,
+                 "--advantage-learning": self.advantage_learning > 0,
                  "--values-every": self.values_every not in ("auto", 0),
                  "--curriculum-epsilon": self.curriculum_epsilon is not None}  # fmt: skip
         pixels = kwargs.get("obs_type") == "pixels"
@@ -382,7 +382,7 @@ def learner_for(settings: dict[str, Any]) -> str:
 #: field was trained with (for most, not the field's default).
 BEFORE_THE_FIELD: dict[str, Any] = dict(
     lr_end_factor=1.0, fourier=0, lr_tail_factor=1.0, update_every=1, double=True, algo="auto", tau=0.005,
-    target_entropy="auto", random_steps=0, frame_encoder="atari",
+    target_entropy="auto", random_steps=0, frame_encoder="atari", advantage_learning=0.0,
 )  # fmt: skip
 
 

@@ -50,10 +50,11 @@ INT_BITS = 64
 SEED_BOUNDS: Bounds = (lambda value: 0 <= value < 2**INT_BITS), "in [0, 2**64 - 1]"
 
 
-def between(low: float, high: float, *, open_low: bool = False) -> Bounds:
-    if open_low:
-        return (lambda value: low < value <= high), f"in ({low:g}, {high:g}]"
-    return (lambda value: low <= value <= high), f"in [{low:g}, {high:g}]"
+def between(low: float, high: float, *, open_low: bool = False, open_high: bool = False) -> Bounds:
+    def check(value: float) -> bool:
+        return (low < value if open_low else low <= value) and (value < high if open_high else value <= high)
+
+    return check, f"in {'(' if open_low else '['}{low:g}, {high:g}{')' if open_high else ']'}"
 
 
 def setting(
