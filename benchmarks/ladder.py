@@ -20,7 +20,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from _runs import print_table, run_training, save_rows, seed_list, sgemm_line, steps_to_stop  # noqa: E402  (run as a script folder)
+from _runs import print_table, run_training, save_rows, seed_list, sgemm_line, source_env, steps_to_stop  # noqa: E402  (run as a script folder)
 
 ROOT = Path(__file__).resolve().parents[1]
 RUNS = ROOT / "runs" / "ladder"
@@ -143,14 +143,22 @@ CAP = 200_000
 NEAR_BEST = 0.9
 
 
-def heldout(model: Path) -> dict:
-    out = subprocess.run(
-        [sys.executable, "-m", "shapesort", "eval", "--model", str(model), "--episodes", "100", "--json"],
-        capture_output=True,
-        text=True,
-        check=True,
-    )
+def heldout(model: Path, source: Path | None = None) -> dict:
+    """``shapesort-eval --episodes 100`` of ``model``, by the version that trained it (``source``:
+    an exported ``src/``; None: this checkout's)."""
+    command = [sys.executable, "-m", "shapesort", "eval", "--model", str(model), "--episodes", "100", "--json"]
+    out = subprocess.run(command, capture_output=True, text=True, check=True, env=source_env(source))
     return json.loads(out.stdout)
+
+
+def checkout_commit() -> str:
+    """This checkout's commit, marked ``+changes`` where its ``src/`` differs from it: what a row ran."""
+
+    def git(*args: str) -> str:
+        return subprocess.run(["git", "-C", str(ROOT), *args], capture_output=True, text=True, check=True).stdout
+
+    changed = git("status", "--porcelain", "--", "src").strip()
+    return git("rev-parse", "--short", "HEAD").strip() + ("+changes" if changed else "")
 
 
 def env_steps_reaching(folder: Path, episodes: int, greedy_return: float) -> int | None:
@@ -162,6 +170,34 @@ def env_steps_reaching(folder: Path, episodes: int, greedy_return: float) -> int
     return None if reached is None else reached[1]
 
 
+def scored(
+    row: dict, variant: str, learner: str, seed: int, cap: int, extra: dict, source: tuple[Path, str] | None = None
+) -> dict:
+    """A run's row as the ladder keeps it: with the held-out evaluation (by the version that
+    trained it: ``source``, an exported ``src/`` and its commit, or this checkout), the env steps
+    to near the best, the episodes played, and the commit it ran."""
+    folder = Path(row["folder"])
+    evaluation = heldout(Path(row["model_path"]), source[0] if source else None)
+    row.update(
+        variant=variant,
+        learner=learner,
+        seed=seed,
+        cap=cap,
+        best_possible=evaluation["best_return"],
+        env_steps_to_near_best=env_steps_reaching(folder, row["episodes"], NEAR_BEST * evaluation["best_return"]),
+        heldout_return=evaluation["mean_return"],
+        heldout_all_correct=evaluation["all_correct_rate"],
+    )
+    row["episodes_played"] = episodes_played(folder)  # to the stop or the cap: --episodes auto's measure
+    if variant == CONTINUOUS:  # how soon SAC's greedy return was the best, and its paths then
+        row.update(best_reached(folder, row["episodes"], evaluation["best_return"]))
+    if extra.get("curriculum"):  # kept with the row: the run folder may not travel with it
+        row["final_level"] = _final_level(variant, learner, seed)
+        row["level_starts"] = level_starts(folder, row["episodes"])
+    row["commit"] = source[1] if source else checkout_commit()
+    return row
+
+
 def measure(variant: str, learner: str, extra: dict, seeds: list[int], cap: int, rows: list[dict], save) -> None:
     """Train and score each seed not yet in ``rows``, saving the rows after every run."""
     for seed in seeds:
@@ -169,24 +205,7 @@ def measure(variant: str, learner: str, extra: dict, seeds: list[int], cap: int,
             continue
         folder = RUNS / variant / learner / f"seed{seed}"
         row = run_training(folder, env=f"shapesort/{variant}", seed=seed, episodes=100_000, max_env_steps=cap, **extra)
-        evaluation = heldout(Path(row["model_path"]))
-        row.update(
-            variant=variant,
-            learner=learner,
-            seed=seed,
-            cap=cap,
-            best_possible=evaluation["best_return"],
-            env_steps_to_near_best=env_steps_reaching(folder, row["episodes"], NEAR_BEST * evaluation["best_return"]),
-            heldout_return=evaluation["mean_return"],
-            heldout_all_correct=evaluation["all_correct_rate"],
-        )
-        row["episodes_played"] = episodes_played(folder)  # to the stop or the cap: --episodes auto's measure
-        if variant == CONTINUOUS:  # how soon SAC's greedy return was the best, and its paths then
-            row.update(best_reached(folder, row["episodes"], evaluation["best_return"]))
-        if extra.get("curriculum"):  # kept with the row: the run folder may not travel with it
-            row["final_level"] = _final_level(variant, learner, seed)
-            row["level_starts"] = level_starts(folder, row["episodes"])
-        rows.append(row)
+        rows.append(scored(row, variant, learner, seed, cap, extra))
         save(rows)
         solved = row["stopped_by"] == "target"
         print(

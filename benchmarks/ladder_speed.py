@@ -24,13 +24,13 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
-import subprocess
 import sys
 import tempfile
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from _runs import export_src, imported_from, print_table, run_training, save_rows, sgemm_line, source_env  # noqa: E402  (run as a script folder)
+from ladder import scored  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 RUNS = ROOT / "runs" / "ladder_speed"
@@ -48,20 +48,14 @@ RUNGS = [
 TARGET = 0.5
 
 
-def heldout(model: Path, source: Path | None) -> float:
-    """The all-correct rate of 100 held-out episodes, scored by the version that trained ``model``."""
-    command = [sys.executable, "-m", "shapesort", "eval", "--model", str(model), "--episodes", "100", "--json"]
-    out = subprocess.run(command, capture_output=True, text=True, check=True, env=source_env(source))
-    return json.loads(out.stdout)["all_correct_rate"]
-
-
 def train(variant: str, cap: int, seed: int, version: str, source: Path | None) -> dict:
-    """One run of ``version`` (``source`` its exported ``src/``, None for this checkout's)."""
+    """One run of ``version`` (``source`` its exported ``src/``, None for this checkout's), as the
+    ladder keeps its default's rows."""
     folder = RUNS / version / variant / f"seed{seed}"
     row = run_training(folder, source=source, env=f"shapesort/{variant}", seed=seed, episodes=100_000,
                        max_env_steps=cap)  # fmt: skip
-    row.update(variant=variant, version=version, seed=seed, cap=cap,
-               heldout_all_correct=heldout(Path(row["model_path"]), source))  # fmt: skip
+    row = scored(row, variant, "default", seed, cap, {}, (source, BEFORE) if source else None)
+    row["version"] = version
     print(f"{variant:20} {version:6} seed {seed}: {row['stopped_by']} at {row['env_steps']} env steps, "
           f"{row['train_seconds']:.1f} s, held-out all-correct {row['heldout_all_correct']:.2f}",
           flush=True)  # fmt: skip
