@@ -6,6 +6,7 @@ whole command as a user runs it, and lets the peak resident memory be read from 
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import subprocess
@@ -54,11 +55,16 @@ def run_training(folder: Path, preset: str = "default", source: Path | None = No
 
 
 def export_src(commit: str, into: Path) -> Path:
-    """``commit``'s ``src/`` under ``into``, from this repository's history: its import path."""
+    """``commit``'s ``src/`` under ``into``, from this repository's history: its import path. Exits
+    where a child given it (source_env) would import shapesort from anywhere else."""
     root = Path(__file__).resolve().parents[1]
     archive = subprocess.run(["git", "-C", str(root), "archive", commit, "src"], capture_output=True, check=True)
     subprocess.run(["tar", "-x", "-C", str(into)], input=archive.stdout, check=True)
-    return into / "src"
+    source = into / "src"
+    where = imported_from(source_env(source))
+    if not where.startswith(str(source)):
+        sys.exit(f"{commit}'s runs would import shapesort from {where}, not from {source}")
+    return source
 
 
 def source_env(source: Path | None) -> dict[str, str] | None:
@@ -147,6 +153,18 @@ def seed_list(text: str) -> list[int]:
 def steps_to_stop(row: dict) -> int:
     """The env steps a ladder run took to its stop, or its cap where it did not reach it."""
     return int(row["env_steps"]) if row["stopped_by"] == "target" else int(row["cap"])
+
+
+def add_rows_arguments(p: argparse.ArgumentParser) -> None:
+    """``--save FILE`` and ``--from-json FILE``, as every benchmark that keeps its runs takes them."""
+    p.add_argument("--save", type=Path, default=None, metavar="FILE", help="also save the rows as JSON to FILE")
+    p.add_argument("--from-json", type=Path, default=None, help="table the rows of an earlier --save instead")
+
+
+def saved_so_far(save: Path | None) -> list[dict]:
+    """The rows already in ``--save``'s file (none where it does not exist): an interrupted run
+    goes on from them, and runs none of them again."""
+    return json.loads(save.read_text()) if save is not None and save.exists() else []
 
 
 def save_rows(path: Path | None, rows: list[dict]) -> None:

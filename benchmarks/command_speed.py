@@ -26,7 +26,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from _runs import export_src, imported_from, print_table, save_rows, seed_list, sgemm_gflops, sgemm_line, source_env  # noqa: E402  (run as a script folder)
+from _runs import export_src, print_table, save_rows, seed_list, sgemm_gflops, sgemm_line, source_env  # noqa: E402  (run as a script folder)
 
 ROOT = Path(__file__).resolve().parents[1]
 RELEASE = "d6d4dc0"  # shapesort 0.1.0
@@ -77,9 +77,6 @@ def main() -> None:
     rows = []
     with tempfile.TemporaryDirectory(prefix="shapesort_0.1.0_") as folder:
         old_src = export_src(RELEASE, Path(folder))
-        where = imported_from(commands(old_src, 0)["0.1.0"][1])
-        if not where.startswith(str(old_src)):
-            sys.exit(f"command_speed.py: 0.1.0's run would import shapesort from {where}, not from {old_src}")
         for repeat in range(args.repeats):
             for seed in args.seeds:
                 order = ["now", "0.1.0"] if repeat % 2 == 0 else ["0.1.0", "now"]

@@ -20,7 +20,17 @@ import subprocess
 import sys
 from pathlib import Path
 
-from _runs import print_table, run_training, save_rows, seed_list, sgemm_line, source_env, steps_to_stop  # noqa: E402  (run as a script folder)
+from _runs import (  # noqa: E402  (run as a script folder)
+    add_rows_arguments,
+    print_table,
+    run_training,
+    save_rows,
+    saved_so_far,
+    seed_list,
+    sgemm_line,
+    source_env,
+    steps_to_stop,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 RUNS = ROOT / "runs" / "ladder"
@@ -95,6 +105,9 @@ ARMS = [
     # halfway to their stop, and the rest goes to the few objects they still sort wrong, whose
     # transitions uniform replay draws as rarely as any other
     *((v, "per", {"per": True}) for v in ("ShapeSortTexture-v0", PIXELS)),
+    # advantage learning (Bellemare et al., 2016, at their alpha): widens the gaps between the best
+    # move and the rest, where Texture's late misses are moves whose values nearly tie
+    ("ShapeSortTexture-v0", "advantage-learning-0.9", {"advantage_learning": 0.9}),
 ]
 #: The curriculum's schedule on the default learner, one lever at a time from its default (a
 #: level's greedy return at 0.9 of its best moves it up): a lower threshold, a budget of 20k env
@@ -413,8 +426,7 @@ def main() -> None:
     p.add_argument(
         "--cap", type=int, default=None, help="env steps a run may take (default: 200,000; Continuous 300,000)"
     )
-    p.add_argument("--save", type=Path, default=None, metavar="FILE", help="also save the rows as JSON to FILE")
-    p.add_argument("--from-json", type=Path, default=None, help="table the rows of an earlier --save instead")
+    add_rows_arguments(p)
     p.add_argument("--arms", nargs="*", default=None, metavar="VARIANT:LEARNER", help="run only these arms")
     p.add_argument("--only-seeds", type=seed_list, default=None, metavar="LIST",
                    help="run only these seeds (comma-separated), so that processes can split an arm")  # fmt: skip
@@ -423,7 +435,7 @@ def main() -> None:
         rows = json.loads(args.from_json.read_text())
     else:
         # with --save, the runs already in FILE are kept: an interrupted ladder continues
-        rows = json.loads(args.save.read_text()) if args.save is not None and args.save.exists() else []
+        rows = saved_so_far(args.save)
         for variant, learner, extra in ARMS:
             if extra is not None and (args.arms is None or f"{variant}:{learner}" in args.arms):
                 cap = args.cap or CAPS.get(variant, CAP)

@@ -24,12 +24,11 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
-import sys
 import tempfile
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from _runs import export_src, imported_from, print_table, run_training, save_rows, sgemm_line, source_env  # noqa: E402  (run as a script folder)
+from _runs import add_rows_arguments, export_src, print_table, run_training, save_rows, saved_so_far, sgemm_line  # noqa: E402  (run as a script folder)
 from ladder import scored  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -62,21 +61,21 @@ def train(variant: str, cap: int, seed: int, version: str, source: Path | None) 
     return row
 
 
-def measure(seeds: int, jobs: int, rows: list[dict], save: Path | None) -> None:
-    """Every (rung, seed, version) not yet in ``rows``, both versions of a (rung, seed) in turn."""
+def measure(seeds: int, jobs: int, save: Path | None) -> list[dict]:
+    """Every (rung, seed, version) not yet in ``save``'s file, both versions of a (rung, seed) in
+    turn; returns all the rows, saved after every run."""
+    rows = saved_so_far(save)  # an interrupted comparison continues
     done = {(r["variant"], r["seed"], r["version"]) for r in rows}
     todo = [(v, cap, s, version) for s in range(seeds) for v, cap in RUNGS for version in VERSIONS
             if (v, s, version) not in done]  # fmt: skip
     with tempfile.TemporaryDirectory(prefix="shapesort_before_") as folder:
         sources = {"before": export_src(BEFORE, Path(folder)), "now": None}
-        where = imported_from(source_env(sources["before"]))
-        if not where.startswith(folder):
-            sys.exit(f"ladder_speed.py: {BEFORE}'s runs would import shapesort from {where}, not from {folder}")
         with ThreadPoolExecutor(max_workers=jobs) as pool:
             futures = [pool.submit(train, v, cap, s, version, sources[version]) for v, cap, s, version in todo]
             for future in futures:
                 rows.append(future.result())
                 save_rows(save, rows)
+    return rows
 
 
 def table(rows: list[dict]) -> tuple[list[str], list[list], list[str]]:
@@ -114,17 +113,11 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=5)
     p.add_argument("--jobs", type=int, default=2, help="runs at a time, one torch thread each")
-    p.add_argument("--save", type=Path, default=None, metavar="FILE", help="also save the rows as JSON to FILE")
-    p.add_argument("--from-json", type=Path, default=None, help="table the rows of an earlier --save instead")
+    add_rows_arguments(p)
     args = p.parse_args()
-    if args.from_json:
-        rows = json.loads(args.from_json.read_text())
-    else:
-        if args.seeds < 1 or args.jobs < 1:
-            p.error("--seeds and --jobs must be at least 1")
-        # with --save, the runs already in FILE are kept: an interrupted comparison continues
-        rows = json.loads(args.save.read_text()) if args.save is not None and args.save.exists() else []
-        measure(args.seeds, args.jobs, rows, args.save)
+    if args.seeds < 1 or args.jobs < 1:
+        p.error("--seeds and --jobs must be at least 1")
+    rows = json.loads(args.from_json.read_text()) if args.from_json else measure(args.seeds, args.jobs, args.save)
     headers, out, lines = table(rows)
     print_table(headers, out)
     for line in [*lines, sgemm_line(rows)]:

@@ -36,10 +36,18 @@ import argparse
 import json
 import statistics
 import time
-from pathlib import Path
 
 import numpy as np
-from _runs import print_sgemm, print_table, save_rows, seed_list, sgemm_gflops, sgemm_line  # noqa: E402  (run as a script folder)
+from _runs import (  # noqa: E402  (run as a script folder)
+    add_rows_arguments,
+    print_sgemm,
+    print_table,
+    save_rows,
+    saved_so_far,
+    seed_list,
+    sgemm_gflops,
+    sgemm_line,
+)
 
 #: name -> (env id, SB3 algorithm, env steps, env steps between curve points)
 ARMS = {
@@ -246,14 +254,13 @@ def main() -> None:
     p.add_argument("--seeds", type=seed_list, default=[0, 1, 2, 3, 4], metavar="LIST")
     p.add_argument("--arms", nargs="+", default=list(ARMS), choices=list(ARMS), metavar="NAME")
     p.add_argument("--scale", type=float, default=1.0, help="multiply every arm's env steps (a quick look)")
-    p.add_argument("--save", type=Path, default=None, metavar="FILE", help="also save the rows as JSON to FILE")
-    p.add_argument("--from-json", type=Path, default=None, help="table the rows of an earlier --save instead")
+    add_rows_arguments(p)
     args = p.parse_args()
     if args.from_json:
         rows = json.loads(args.from_json.read_text())
     else:
         print_sgemm()
-        rows = json.loads(args.save.read_text()) if args.save is not None and args.save.exists() else []
+        rows = saved_so_far(args.save)
         for arm in args.arms:
             for seed in args.seeds:
                 if any((r["arm"], r["seed"]) == (arm, seed) for r in rows):
