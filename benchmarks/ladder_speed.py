@@ -81,7 +81,8 @@ def measure(seeds: int, jobs: int, save: Path | None) -> list[dict]:
 def table(rows: list[dict]) -> tuple[list[str], list[list], list[str]]:
     """Per rung: each version's seeds solved, median env steps and seconds to the stop, and the
     ratios; then the sums of the medians against the target."""
-    out, sums = [], dict.fromkeys(VERSIONS, 0.0)
+    out, sums, short = [], dict.fromkeys(VERSIONS, 0.0), []
+    solved_sums = dict.fromkeys(VERSIONS, 0.0)  # over the rungs that both solved on every seed
     for variant, _ in RUNGS:
         arm = {v: [r for r in rows if r["variant"] == variant and r["version"] == v] for v in VERSIONS}
         if not all(arm.values()):
@@ -89,8 +90,12 @@ def table(rows: list[dict]) -> tuple[list[str], list[list], list[str]]:
         steps = {v: statistics.median(r["env_steps"] for r in arm[v]) for v in VERSIONS}
         seconds = {v: statistics.median(r["train_seconds"] for r in arm[v]) for v in VERSIONS}
         solved = {v: f"{sum(r['stopped_by'] == 'target' for r in arm[v])}/{len(arm[v])}" for v in VERSIONS}
+        unsolved = any(r["stopped_by"] != "target" for v in VERSIONS for r in arm[v])
+        if unsolved:
+            short.append(variant)
         for v in VERSIONS:
             sums[v] += seconds[v]
+            solved_sums[v] += 0.0 if unsolved else seconds[v]
         steps_ratio = steps["now"] / steps["before"]
         seconds_ratio = seconds["now"] / seconds["before"]
         out.append([variant, solved["before"], f"{steps['before']:,.0f}", f"{seconds['before']:.1f}", solved["now"],
@@ -106,6 +111,10 @@ def table(rows: list[dict]) -> tuple[list[str], list[list], list[str]]:
         lines.append(f"sum of the rungs' median seconds to the stop: now {sums['now']:.0f} s, before "
                      f"{sums['before']:.0f} s ({BEFORE}): {ratio:.2f}x "
                      f"(target <= {TARGET:.2f}x: {verdict})")  # fmt: skip
+    if short and solved_sums["before"]:
+        lines.append(f"a seed short of the stop counts at its cap, on {', '.join(short)}; over the rungs that both "
+                     f"versions solved on every seed: now {solved_sums['now']:.0f} s, before "
+                     f"{solved_sums['before']:.0f} s: {solved_sums['now'] / solved_sums['before']:.2f}x")  # fmt: skip
     return headers, out, lines
 
 

@@ -453,7 +453,9 @@ def test_the_ladders_speed_ratio_is_the_sum_of_the_rungs_median_seconds_split_in
     assert v0["s per env step now/before"] == "0.80x" and v0["s now/before"] == "0.40x"
     assert dict(zip(headers, table[1]))["now: solved"] == "1/2"
     assert lines == ["sum of the rungs' median seconds to the stop: now 34 s, before 40 s (83db354): 0.85x "
-                     "(target <= 0.50x: missed)"]  # fmt: skip
+                     "(target <= 0.50x: missed)",
+                     "a seed short of the stop counts at its cap, on ShapeSortSize-v0; over the rungs that both "
+                     "versions solved on every seed: now 4 s, before 10 s: 0.40x"]  # fmt: skip
 
 
 def test_the_ppo_grids_run_of_the_long_runs_setting_is_the_long_runs_run() -> None:
