@@ -140,8 +140,11 @@ ARMS += [
 #: warm-up holds ended with their trial.
 #: ``*-replay-kept``: a curriculum before its replay skipped the transitions with which a lower
 #: level ended its trials (``Curriculum.skip_stale_trial_ends`` says why); the raw one ran at
-#: EVERY_STEP, the others on the default.
+#: EVERY_STEP, the others on the default. ``default-another-machine``: the default's rows before
+#: these rows recorded their commit and pace, from a machine on which the same code takes other
+#: paths (a product's float rounding differs between CPUs, and a run branches on it).
 RECORDED = [
+    *((v, "default-another-machine") for v in VARIANTS if v != QUEUE),
     *((QUEUE, f"{name}-bonus-hidden") for name in ("default", "every-step", "raw-inputs", "buffer-50k")),
     (CONTINUOUS, "sac-holds-across-trials"),
     *((v, "raw-curriculum-replay-kept") for v in ("ShapeSortSize-v0", "ShapeSortTexture-v0")),
@@ -371,6 +374,8 @@ COMPARISONS = [
     ("ShapeSortTexture-v0", "lr-2e-5-at-300k", "fourier-4-no-tail"),
     ("ShapeSortTexture-v0", "dueling", "every-step"),
     *((v, "update-every-4", "default") for v in VARIANTS[1:]),
+    ("ShapeSortTexture-v0", "default", "default-another-machine"),
+    ("ShapeSortTexture-v0", "advantage-learning-0.9", "default"),
     ("ShapeSortTexture-v0", "hidden-128", "default"),
     ("ShapeSortTexture-v0", "per", "default"),
 ]
