@@ -284,6 +284,6 @@ def test_episodes_auto_follows_the_ladders_runs():
         need = 2 * max(solved) if solved else 2 * runs[0]["cap"] / (5 * task_of(env).optimal_steps_per_trial())
         assert budget == max(500, math.ceil(need / 500) * 500), env
     assert TrainConfig().episode_budget == 500  # v0's: the README's command is unchanged
-    assert TrainConfig(env="shapesort/ShapeSortTexture-v0").episode_budget == 4_000
+    assert TrainConfig(env="shapesort/ShapeSortTexture-v0").episode_budget == 5_500
     assert TrainConfig(env="shapesort/ShapeSortTexture-v0", env_kwargs={"n_bins": 3}).episode_budget == 500
     assert TrainConfig(episodes=7).episode_budget == 7

@@ -53,8 +53,8 @@ VALUE_STATES_PER_ENV_STEP = 16
 #: (docs/data/ladder.json), rounded up to 500s; for a rung it did not solve, twice its cap's
 #: episodes at the shortest paths. Other ids, and an id with kwargs, take 500.
 AUTO_EPISODES: dict[str, int] = {
-    "shapesort/ShapeSort-v0": 500, "shapesort/ShapeSort6-v0": 1_000, "shapesort/ShapeSortSize-v0": 1_000,
-    "shapesort/ShapeSortTexture-v0": 4_000, "shapesort/ShapeSortQueue-v0": 1_500, "shapesort/ShapeSortPixels-v0": 1_000,
+    "shapesort/ShapeSort-v0": 500, "shapesort/ShapeSort6-v0": 1_500, "shapesort/ShapeSortSize-v0": 1_500,
+    "shapesort/ShapeSortTexture-v0": 5_500, "shapesort/ShapeSortQueue-v0": 1_500, "shapesort/ShapeSortPixels-v0": 1_000,
     "shapesort/ShapeSortContinuous-v0": 5_000,  # from SAC's rows: it learns this rung
 }  # fmt: skip
 
