@@ -364,8 +364,9 @@ def curriculum_effect(
 
 #: (variant, arm, the arm it is compared with): the lines under the table
 COMPARISONS = [
-    # v0, 6 and Size solve 5/5 either way: the table shows their env steps and seconds
-    ("ShapeSortTexture-v0", "default", "every-step"),
+    # v0, 6 and Size solve 5/5 either way: the table shows their env steps and seconds. The
+    # every-step rows ran on the machine of the default-another-machine rows
+    ("ShapeSortTexture-v0", "default-another-machine", "every-step"),
     ("ShapeSortQueue-v0", "default", "default-bonus-hidden"),
     ("ShapeSortQueue-v0", "no-trial-cut", "default"),
     ("ShapeSortQueue-v0", "default-bonus-hidden", "every-step-bonus-hidden"),
@@ -375,9 +376,7 @@ COMPARISONS = [
     ("ShapeSortTexture-v0", "dueling", "every-step"),
     *((v, "update-every-4", "default") for v in VARIANTS[1:]),
     ("ShapeSortTexture-v0", "default", "default-another-machine"),
-    ("ShapeSortTexture-v0", "advantage-learning-0.9", "default"),
-    ("ShapeSortTexture-v0", "hidden-128", "default"),
-    ("ShapeSortTexture-v0", "per", "default"),
+    *(("ShapeSortTexture-v0", arm, "default") for arm in ("advantage-learning-0.9", "hidden-128", "per")),
 ]
 #: (variant, arm, base): arms that solve where the default does, seed against seed in env steps
 STEP_COMPARISONS = [*((v, "hidden-128", "default") for v in VARIANTS[:4]), (PIXELS, "per", "default")]
