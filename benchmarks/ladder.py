@@ -108,6 +108,9 @@ ARMS = [
     # advantage learning (Bellemare et al., 2016, at their alpha): widens the gaps between the best
     # move and the rest, where Texture's late misses are moves whose values nearly tie
     ("ShapeSortTexture-v0", "advantage-learning-0.9", {"advantage_learning": 0.9}),
+    # the default with half as many env steps again (--cap 600000): its runs are the default's
+    # to 400k, bit for bit, and then go on at the rate's floor
+    ("ShapeSortTexture-v0", "default-600k", {}),
 ]
 #: The curriculum's schedule on the default learner, one lever at a time from its default (a
 #: level's greedy return at 0.9 of its best moves it up): a lower threshold, a budget of 20k env
