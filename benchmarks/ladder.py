@@ -217,22 +217,31 @@ def scored(
     return row
 
 
+def run_seed(
+    variant: str, learner: str, extra: dict, seed: int, cap: int, folder: Path, source: tuple[Path, str] | None = None
+) -> dict:
+    """One ladder run into ``folder``, trained (by ``source``'s version, an exported ``src/`` and
+    its commit, or this checkout's) and scored, with a line saying how it ended."""
+    row = run_training(folder, source=source[0] if source else None, env=f"shapesort/{variant}", seed=seed,
+                       episodes=100_000, max_env_steps=cap, **extra)  # fmt: skip
+    row = scored(row, variant, learner, seed, cap, extra, source)
+    solved = row["stopped_by"] == "target"
+    print(
+        f"{variant:20} {learner:10} seed {seed}: {'solved' if solved else 'NOT solved'} at "
+        f"{row['env_steps']} env steps, {row['train_seconds']:.1f} s, greedy {row['greedy_return']:.1f} "
+        f"of {row['best_possible']:g}, held-out all-correct {row['heldout_all_correct']:.2f} ({row['commit']})",
+        flush=True,
+    )
+    return row
+
+
 def measure(variant: str, learner: str, extra: dict, seeds: list[int], cap: int, rows: list[dict], save) -> None:
     """Train and score each seed not yet in ``rows``, saving the rows after every run."""
     for seed in seeds:
         if any((r["variant"], r["learner"], r["seed"]) == (variant, learner, seed) for r in rows):
             continue
-        folder = RUNS / variant / learner / f"seed{seed}"
-        row = run_training(folder, env=f"shapesort/{variant}", seed=seed, episodes=100_000, max_env_steps=cap, **extra)
-        rows.append(scored(row, variant, learner, seed, cap, extra))
+        rows.append(run_seed(variant, learner, extra, seed, cap, RUNS / variant / learner / f"seed{seed}"))
         save(rows)
-        solved = row["stopped_by"] == "target"
-        print(
-            f"{variant:20} {learner:10} seed {seed}: {'solved' if solved else 'NOT solved'} at "
-            f"{row['env_steps']} env steps, {row['train_seconds']:.1f} s, greedy {row['greedy_return']:.1f} "
-            f"of {row['best_possible']:g}, held-out all-correct {row['heldout_all_correct']:.2f}",
-            flush=True,
-        )
 
 
 def arm_cells(arm: list[dict]) -> dict:

@@ -28,8 +28,8 @@ import tempfile
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from _runs import add_rows_arguments, export_src, print_table, run_training, save_rows, saved_so_far, sgemm_line  # noqa: E402  (run as a script folder)
-from ladder import scored  # noqa: E402
+from _runs import add_rows_arguments, export_src, print_table, save_rows, saved_so_far, sgemm_line  # noqa: E402  (run as a script folder)
+from ladder import run_seed  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 RUNS = ROOT / "runs" / "ladder_speed"
@@ -51,13 +51,8 @@ def train(variant: str, cap: int, seed: int, version: str, source: Path | None) 
     """One run of ``version`` (``source`` its exported ``src/``, None for this checkout's), as the
     ladder keeps its default's rows."""
     folder = RUNS / version / variant / f"seed{seed}"
-    row = run_training(folder, source=source, env=f"shapesort/{variant}", seed=seed, episodes=100_000,
-                       max_env_steps=cap)  # fmt: skip
-    row = scored(row, variant, "default", seed, cap, {}, (source, BEFORE) if source else None)
+    row = run_seed(variant, "default", {}, seed, cap, folder, (source, BEFORE) if source else None)
     row["version"] = version
-    print(f"{variant:20} {version:6} seed {seed}: {row['stopped_by']} at {row['env_steps']} env steps, "
-          f"{row['train_seconds']:.1f} s, held-out all-correct {row['heldout_all_correct']:.2f}",
-          flush=True)  # fmt: skip
     return row
 
 
