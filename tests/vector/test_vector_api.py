@@ -94,10 +94,14 @@ def test_bad_input_is_one_line_errors() -> None:
     with pytest.raises(ResetNeeded, match="before reset"):
         envs.step(np.zeros(3, dtype=np.int64))
     envs.reset(seed=0)
-    for bad in (np.zeros(2, dtype=np.int64), np.zeros(3), np.array([0, 1, 3]), np.array([True, False, True]), "x"):
+    wrong_values = (np.array([0, 1, 3]), np.array([0, -1, 1]), np.array([2, 0, -1], dtype=np.int8),
+                    np.array([0, 3, 1], dtype=np.uint8))  # fmt: skip
+    for bad in (np.zeros(2, dtype=np.int64), np.zeros(3), np.array([True, False, True]), "x", *wrong_values):
         with pytest.raises(InvalidAction) as err:
             envs.step(bad)
         assert "\n" not in str(err.value)
+    for good in (np.array([0, 1, 2], dtype=np.int8), np.array([2, 1, 0], dtype=np.uint16)):
+        assert envs.step(good)[1].shape == (3,)
     continuous = make_vec("shapesort/ShapeSortContinuous-v0", 2)
     continuous.reset(seed=0)
     for bad in (np.zeros(2), np.array([[0.0, np.nan], [0.0, 0.0]]), [["a", "b"], ["c", "d"]]):

@@ -107,22 +107,38 @@ class ShapeSortVectorEnv(VectorEnv):
         self._streams = DrawStreams(self.num_envs, task.n_bins)
         objects = np.array(task.objects(), dtype=np.int64).reshape(task.n_objects, task.stages)
         self._stage_values = np.ascontiguousarray(objects.T)  # [stage, object]: its value there
-        self._names = [np.array(task.values[a], dtype=object) for a in task.attributes]
+        # each object's name of each attribute, by flat index
+        self._object_names = [np.array(task.values[a], dtype=object).take(values)
+                              for a, values in zip(task.attributes, self._stage_values)]  # fmt: skip
         # each env's attribute names, kept as its objects change: gathering strings is slow
-        self._shown = [np.full(self.num_envs, names[0], dtype=object) for names in self._names]
+        self._shown = [np.full(self.num_envs, names[0], dtype=object) for names in self._object_names]
         n, stages = self.num_envs, task.stages
-        # The integer state, a row each, the info's first: one block, so that a reset zeroes them at once.
+        # The integer state, a row each, the info's first: one block, so that a reset zeroes them at
+        # once; steps_in_trial and elapsed are neighbours, so that a step counts both at once.
         self._ints = np.zeros((stages + 7, n), dtype=np.int64)
         self.stage, self.trial = self._ints[0], self._ints[1]
         self.correct = self._ints[2 : 2 + stages]  # [stage, env]: the right drops so far
         self.all_correct, self.steps_in_trial = self._ints[2 + stages], self._ints[3 + stages]
-        self.obj, self.level, self.elapsed = self._ints[4 + stages], self._ints[5 + stages], self._ints[6 + stages]
+        self.elapsed, self.obj, self.level = self._ints[4 + stages], self._ints[5 + stages], self._ints[6 + stages]
+        self._counted = self._ints[3 + stages : 5 + stages]  # steps_in_trial and elapsed
+        self._place_values = task.n_bins ** np.arange(stages - 1, -1, -1)  # an attribute's weight in the flat index
+        self._stage_ids = np.arange(stages)[:, None]  # against stage: which row of correct a drop counts in
+        # the single env's info keys, in its order, each followed by its mask's
+        names = task.attributes
+        keys = ["stage", "trial", *names, "x", "score", "trials_done", *(f"{name}_correct" for name in names),
+                task.success_key, "steps_in_trial", *_no_drops(1, names)]  # fmt: skip
+        self._info_keys = [k for key in keys for k in (key, f"_{key}")]
+        self._sorted_keys = [f"sorted_{name}" for name in names]
+        self._rewards = np.array([0.0, WRONG_REWARD, CORRECT_REWARD, CORRECT_REWARD + BOTH_CORRECT_BONUS])
         self.level[:] = single.level
         self.x = np.full(n, START_X, dtype=np.float64 if self.continuous else np.int64)
         self.score = np.zeros(n, dtype=np.float64)
         self.trial_right = np.ones(n, dtype=bool)
-        self._move_px = np.zeros(3, dtype=np.int64)  # an action's move in pixels: none for a drop
-        self._move_px[LEFT], self._move_px[RIGHT] = -MOVE_PX, MOVE_PX
+        # an action's move in pixels (none for a drop) plus MOVE_PX, and x + that -> the x it leads
+        # to between the walls: a lookup beats np.clip
+        self._move_offset = np.full(3, MOVE_PX, dtype=np.int64)
+        self._move_offset[LEFT], self._move_offset[RIGHT] = 0, 2 * MOVE_PX
+        self._within_walls = np.clip(np.arange(-MOVE_PX, WIDTH + MOVE_PX + 1), 0, WIDTH)
         # x -> its bin, on the 20 px grid of discrete moves (a lookup beats a floor division)
         self._bin_of_x = np.minimum(np.arange(WIDTH + 1) * task.n_bins // WIDTH, task.n_bins - 1)
         self.queued = np.full((n, task.queue), -1, dtype=np.int64)  # upcoming object indices, -1 past the end
@@ -144,6 +160,7 @@ class ShapeSortVectorEnv(VectorEnv):
             self._streams.seed(int(i), seeds[i])
         self._started = True
         self._new_episodes(envs, fixed)
+        self._needs_reset[envs] = False
         return self._observe(), self._infos(mask, _no_drops(self.num_envs, self.task.attributes))
 
     def _seeds(self, seed: Any) -> list[int | None]:
@@ -165,15 +182,19 @@ class ShapeSortVectorEnv(VectorEnv):
             raise ValueError("options['reset_mask'] must reset at least one sub-env")
         return mask.copy()
 
-    def _new_episodes(self, envs: np.ndarray, fixed: dict[str, int] | None = None) -> None:
-        """``ShapeSortEnv.reset`` for ``envs``: a new episode and its first object (and queue)."""
+    def _new_episodes(self, envs: np.ndarray, fixed: dict[str, int] | None = None, *, draw: bool = True) -> None:
+        """``ShapeSortEnv.reset`` for ``envs``: a new episode and its first object (and queue).
+        ``draw=False`` (no queue) leaves the first object to :meth:`_next_objects`, which draws
+        it as it draws a trial's next object."""
         fixed = dict(fixed or {})
         if "level" in fixed:
             self.level[envs] = fixed.pop("level")
-        self._ints[: 4 + self.task.stages, envs] = 0  # stage, trial, the counts, steps_in_trial
-        self.elapsed[envs], self.score[envs] = 0, 0.0
+        self._ints[: 5 + self.task.stages, envs] = 0  # stage, trial, the counts, steps_in_trial, elapsed
+        self.score[envs] = 0.0
         self.trial_right[envs] = True
         self.x[envs] = START_X
+        if not draw:
+            return
         stages, ahead = self.task.stages, min(self.task.queue, self.max_trials - 1)
         drawn = self._streams.take(envs, stages * (1 + ahead)).reshape(len(envs), 1 + ahead, stages)
         values = drawn[:, 0]
@@ -185,7 +206,6 @@ class ShapeSortVectorEnv(VectorEnv):
         if self.task.queue:
             self.queued[envs] = -1
             self.queued[envs, :ahead] = self._index(drawn[:, 1:])
-        self._needs_reset[envs] = False
 
     def _next_objects(self, envs: np.ndarray) -> None:
         """``ShapeSortEnv._new_object`` after a trial: the next object, drawn or from the queue."""
@@ -207,42 +227,41 @@ class ShapeSortVectorEnv(VectorEnv):
 
     def _index(self, values: np.ndarray) -> np.ndarray:
         """Flat object indices of ``(..., stages)`` attribute values (``SortTask.object_index``)."""
-        index = values[..., 0]
-        for k in range(1, self.task.stages):
-            index = index * self.task.n_bins + values[..., k]
-        return index
+        return values @ self._place_values
 
     def _show(self, envs: np.ndarray) -> None:
         obj = self.obj.take(envs)
-        for names, shown, values in zip(self._names, self._shown, self._stage_values):
-            shown[envs] = names.take(values.take(obj))
+        for names, shown in zip(self._object_names, self._shown):
+            shown[envs] = names.take(obj)
 
     # ------------------------------------------------------------------ steps
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if not self._started:
             raise ResetNeeded("step() called before reset(): call envs.reset() first")
         n, mode = self.num_envs, self.autoreset_mode
-        resetting = self._needs_reset.copy()
+        resetting = self._needs_reset  # replaced, not changed, below
+        stepping = ~resetting
         if mode == AutoresetMode.DISABLED and resetting.any():
             which = ", ".join(map(str, np.flatnonzero(resetting)[:8]))
             raise ResetNeeded(f"sub-envs {which} ended: reset them with options={{'reset_mask': mask}} first")
-        move, drop = self._parse(actions, ~resetting)
+        move, drop = self._parse(actions, stepping)
+        starting = None  # the envs whose first object waits for the trials' next objects
         if mode == AutoresetMode.NEXT_STEP and resetting.any():
-            self._new_episodes(np.flatnonzero(resetting))
-        stepping = ~resetting
-        self.steps_in_trial += stepping
-        self.elapsed += stepping
+            # Without a queue, a first object is drawn as a trial's next one is: from the env's
+            # own stream, which nothing else reads in this step, so both go in one draw.
+            starting = None if self.task.queue else resetting
+            self._new_episodes(np.flatnonzero(resetting), draw=starting is None)
+        self._counted += stepping  # steps_in_trial and elapsed
         drop &= stepping
         if self.continuous:
             moved = np.minimum(float(WIDTH), np.maximum(0.0, self.x + move * MOVE_PX))
             np.copyto(self.x, moved, where=stepping & ~drop)
-        else:  # move is in pixels, 0 for a drop
-            moved = self.x + move
-            np.copyto(self.x, np.clip(moved, 0, WIDTH, out=moved), where=stepping)
-        rewards, terminated, drops = self._drops(drop)
+        else:  # move is _move_offset's
+            np.copyto(self.x, self._within_walls.take(self.x + move), where=stepping)
+        rewards, terminated, drops = self._drops(drop, starting)
         truncated = stepping & (self.elapsed >= self.max_episode_steps)
         ended = terminated | truncated
-        self._needs_reset = ended.copy()
+        self._needs_reset = ended  # the step's own array, not handed out
         if mode != AutoresetMode.SAME_STEP or not ended.any():
             return self._observe(), rewards, terminated, truncated, self._infos(np.ones(n, dtype=bool), drops)
         envs = np.flatnonzero(ended)
@@ -251,6 +270,7 @@ class ShapeSortVectorEnv(VectorEnv):
             final_obs[i] = last
         final_info = self._infos(ended, drops)
         self._new_episodes(envs)
+        self._needs_reset = np.zeros(n, dtype=bool)  # every env that ended has started again
         none = _no_drops(self.num_envs, self.task.attributes)  # the reset envs show their reset's info
         drops = {key: np.where(ended, none[key], array) for key, array in drops.items()}
         infos = self._infos(np.ones(n, dtype=bool), drops)
@@ -272,21 +292,27 @@ class ShapeSortVectorEnv(VectorEnv):
                 raise InvalidAction("actions must be finite")
             return np.clip(value[:, 0], -1.0, 1.0), value[:, 1] > 0
         chosen = np.asarray(actions)
-        if chosen.shape != (n,) or not (np.issubdtype(chosen.dtype, np.integer) and chosen.dtype != np.bool_):
+        if chosen.shape != (n,) or chosen.dtype.kind not in "iu":  # signed or unsigned integers (not bool)
             raise InvalidAction(
                 f"actions must be {n} integers in {{0, 1, 2}}, got {chosen.dtype} of shape {chosen.shape}"
             )
-        bad = checked & ((chosen < 0) | (chosen > 2))
-        if bad.any():
+        # seen unsigned, a negative action is above 2 too: one comparison finds both
+        unsigned = chosen.view(f"u{chosen.itemsize}") if chosen.dtype.kind == "i" else chosen
+        bad = unsigned > 2
+        if bad.any() and (bad := bad & checked).any():  # an ignored env's action may be anything
             i = int(np.flatnonzero(bad)[0])
             raise InvalidAction(f"actions[{i}] must be 0 (left), 1 (right) or 2 (drop), got {int(chosen[i])}")
         # an ignored env's action may be anything: clipped, it indexes the table all the same
-        return self._move_px.take(chosen, mode="clip"), chosen == DROP
+        return self._move_offset.take(chosen, mode="clip"), chosen == DROP
 
-    def _drops(self, drop: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+    def _drops(
+        self, drop: np.ndarray, starting: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
         """``ShapeSortEnv._drop`` for the envs in ``drop``: the rewards, terminations and what each
         env's info says of its drop. Computed over every env and kept where ``drop`` holds: at
-        thousands of envs that is cheaper than gathering the few that drop."""
+        thousands of envs that is cheaper than gathering the few that drop. The envs in
+        ``starting`` (a new episode's, none of them dropping) get their first object with the
+        next objects of the trials that end."""
         task, stage, obj = self.task, self.stage.copy(), self.obj.copy()
         if self.continuous:
             bins = np.minimum((self.x * task.n_bins // WIDTH).astype(np.int64), task.n_bins - 1)
@@ -294,27 +320,29 @@ class ShapeSortVectorEnv(VectorEnv):
             bins = self._bin_of_x.take(np.asarray(self.x, dtype=np.intp))  # int64 already: no copy
         hit = bins == self._stage_values.take(stage * task.n_objects + obj)  # take indexes the flat array
         correct = drop & hit
-        rewards = (hit * (CORRECT_REWARD - WRONG_REWARD) + WRONG_REWARD) * drop
-        for s in range(task.stages):
-            self.correct[s] += correct & (stage == s)
+        self.correct += correct & (stage == self._stage_ids)  # each drop in its stage's row
         self.trial_right &= hit | ~drop
         on = stage + 1 < self.level
         self.stage += drop & on  # same object, same x, now on the next conveyor
         last = drop & ~on
-        bonus = last & self.trial_right
-        rewards += bonus * BOTH_CORRECT_BONUS
+        bonus = last & self.trial_right  # only after right drops: bonus implies correct
+        # the reward by what happened: nothing, a wrong drop, a right one, a right one with the bonus
+        rewards = self._rewards.take(drop.view(np.int8) + correct.view(np.int8) + bonus.view(np.int8))
         self.all_correct += bonus
         self.trial += last
         terminated = last & (self.trial >= self.max_trials)
-        self._next_objects(np.flatnonzero(last & ~terminated))
+        next_object = last ^ terminated  # the trials that ended, less the episodes that did
+        if starting is not None:
+            next_object |= starting
+        self._next_objects(np.flatnonzero(next_object))
         self.score += rewards
         # what the info says of the drop: -1 where none; an array each, not rows of one block (why:
         # docs/results.md, the native vector env)
         none = np.int64(-1)
         drops = {"dropped": drop, "drop_stage": np.where(drop, stage, none), "drop_bin": np.where(drop, bins, none),
                  "correct": correct}  # fmt: skip
-        drops.update((f"sorted_{name}", np.where(drop, values.take(obj), none))
-                     for name, values in zip(task.attributes, self._stage_values))  # fmt: skip
+        drops.update((key, np.where(drop, values.take(obj), none))
+                     for key, values in zip(self._sorted_keys, self._stage_values))  # fmt: skip
         drops["trial_end"] = last
         return rewards, terminated, drops
 
@@ -336,18 +364,18 @@ class ShapeSortVectorEnv(VectorEnv):
             x[~mask], score[~mask] = 0, 0.0
             for names in shown:
                 names[~mask] = None
-        values: dict[str, np.ndarray] = {"stage": ints[0], "trial": ints[1], **dict(zip(self.task.attributes, shown))}
-        values.update(x=x, score=score, trials_done=ints[1].copy())
-        values.update((f"{name}_correct", row) for name, row in zip(self.task.attributes, ints[2 : 2 + stages]))
-        values[self.task.success_key], values["steps_in_trial"] = ints[2 + stages], ints[3 + stages]
+        # in the order of _info_keys
+        values = [ints[0], ints[1], *shown, x, score, ints[1].copy(), *ints[2 : 3 + stages], ints[3 + stages]]
         if every:
-            values.update(drops)
+            values += drops.values()
         else:
-            values.update((key, np.where(mask, array, np.zeros_like(array))) for key, array in drops.items())
-        infos: dict[str, Any] = {}
-        for key, array in values.items():  # a mask each, as VectorEnv._add_info makes them: callers write to them
-            infos[key], infos[f"_{key}"] = array, mask.copy()
-        return infos
+            values += (np.where(mask, array, np.zeros_like(array)) for array in drops.values())
+        # a mask each, as VectorEnv._add_info makes them (callers write to them): the rows of one block
+        masks = np.empty((len(values), self.num_envs), dtype=bool)
+        masks[:] = mask
+        items: list[np.ndarray] = [masks[0]] * (2 * len(values))  # each key, then its mask
+        items[::2], items[1::2] = values, masks
+        return dict(zip(self._info_keys, items))
 
     # ------------------------------------------------------------------ RNG state
     def get_rng_state(self, env: int) -> dict[str, Any]:

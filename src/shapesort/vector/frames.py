@@ -60,6 +60,9 @@ class PixelObservations:
         self.frame_len = size * size * 3
         self.scale = size - 1 - 2 * r
         self.bands = self._bands()
+        # a discrete x's band column (its sprite's left edge), looked up: the arithmetic of
+        # columns() is several calls a step
+        self._left_column = self.columns(np.arange(WIDTH + 1)) - r
 
     def _bands(self) -> np.ndarray | None:
         """Every band of rows a sprite can cross, prebuilt: ``[(stage * objects + object) * columns
@@ -97,7 +100,8 @@ class PixelObservations:
         frames = self.painter.backgrounds.take(stage, axis=0)  # a fresh (N, size, size, 3) array
         if self.bands is not None:
             r, center = self.painter.radius, self.painter.center_y
-            band = (stage * len(self.painter.sprites) + obj) * (self.scale + 1) + self.columns(x) - r
+            left = self._left_column.take(x) if x.dtype.kind == "i" else self.columns(x) - r
+            band = (stage * len(self.painter.sprites) + obj) * (self.scale + 1) + left
             frames[:, center - r : center + r + 1] = self.bands.take(band, axis=0)
             return frames
         start = np.arange(len(frames)) * self.frame_len + self.columns(x) * 3

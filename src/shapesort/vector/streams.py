@@ -32,6 +32,7 @@ class DrawStreams:
         self.pos = np.full(num_envs, BLOCK, dtype=np.int64)  # read so far in each block
         # the state each generator had before the first value of its block: get_state replays from it
         self.block_start: list[dict[str, Any] | None] = [None] * num_envs
+        self._offsets: dict[int, np.ndarray] = {}  # np.arange(count), by count: a step draws a few counts
 
     def seed(self, env: int, seed: int | None) -> None:
         """Seed stream ``env`` as ``Env.reset(seed=seed)`` seeds ``np_random``; ``None`` seeds an
@@ -46,11 +47,19 @@ class DrawStreams:
         """The next ``count`` values of each stream in ``envs`` (distinct indices): ``(len(envs), count)``."""
         if len(envs) == 0:
             return np.zeros((0, count), dtype=np.int64)
-        for env in envs[self.pos[envs] + count > BLOCK]:  # the few whose block ran out
-            self._refill(int(env))
-        at = self.pos[envs]
-        values = self.block.ravel().take((envs * BLOCK + at)[:, None] + np.arange(count))
-        self.pos[envs] = at + count
+        at = self.pos.take(envs)
+        ends = at + count
+        if (ends > BLOCK).any():
+            for env in envs[ends > BLOCK]:  # the few whose block ran out
+                self._refill(int(env))
+            at = self.pos.take(envs)
+            ends = at + count
+        offsets = self._offsets.get(count)
+        if offsets is None:
+            offsets = self._offsets[count] = np.arange(count)
+        at += envs * BLOCK  # where each stream's next value sits in the flat blocks
+        values = self.block.reshape(-1).take(at[:, None] + offsets)
+        self.pos[envs] = ends
         return values
 
     def _refill(self, env: int) -> None:
