@@ -45,7 +45,7 @@ BENCHMARKS = {
     "vector_envs": ["vector_envs.py", "--seeds", "3", "--save", str(DATA / "vector_envs.json")],
     "throughput": ["throughput.py", "--steps", "6000", "--repeats", "9"],
     "env_speed": ["env_speed.py"],
-    "native_vector": ["native_vector.py"],
+    "native_vector": ["native_vector.py", "--repeats", "9"],
     "soak": ["soak.py"],
     "startup": ["startup.py", "--repeats", "5"],
     "where_time_goes": ["where_time_goes.py", "--steps", "6000", "--repeats", "3"],

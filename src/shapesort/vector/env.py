@@ -263,7 +263,7 @@ class ShapeSortVectorEnv(VectorEnv):
         ended = terminated | truncated
         self._needs_reset = ended  # the step's own array, not handed out
         if mode != AutoresetMode.SAME_STEP or not ended.any():
-            return self._observe(), rewards, terminated, truncated, self._infos(np.ones(n, dtype=bool), drops)
+            return self._observe(), rewards, terminated, truncated, self._infos(None, drops)
         envs = np.flatnonzero(ended)
         final_obs = np.full(n, None, dtype=object)  # as VectorEnv._add_info keeps them: one array each
         for i, last in zip(envs, self._observe()[envs]):
@@ -273,7 +273,7 @@ class ShapeSortVectorEnv(VectorEnv):
         self._needs_reset = np.zeros(n, dtype=bool)  # every env that ended has started again
         none = _no_drops(self.num_envs, self.task.attributes)  # the reset envs show their reset's info
         drops = {key: np.where(ended, none[key], array) for key, array in drops.items()}
-        infos = self._infos(np.ones(n, dtype=bool), drops)
+        infos = self._infos(None, drops)
         infos.update(final_obs=final_obs, _final_obs=ended.copy(), final_info=final_info, _final_info=ended.copy())
         return self._observe(), rewards, terminated, truncated, infos
 
@@ -313,7 +313,7 @@ class ShapeSortVectorEnv(VectorEnv):
         thousands of envs that is cheaper than gathering the few that drop. The envs in
         ``starting`` (a new episode's, none of them dropping) get their first object with the
         next objects of the trials that end."""
-        task, stage, obj = self.task, self.stage.copy(), self.obj.copy()
+        task, stage, obj = self.task, self.stage, self.obj  # read here before the drops change them
         if self.continuous:
             bins = np.minimum((self.x * task.n_bins // WIDTH).astype(np.int64), task.n_bins - 1)
         else:
@@ -321,9 +321,16 @@ class ShapeSortVectorEnv(VectorEnv):
         hit = bins == self._stage_values.take(stage * task.n_objects + obj)  # take indexes the flat array
         correct = drop & hit
         self.correct += correct & (stage == self._stage_ids)  # each drop in its stage's row
+        # what the info says of the drop: -1 where none; an array each, not rows of one block (why:
+        # docs/results.md, the native vector env)
+        none = np.int64(-1)
+        drops = {"dropped": drop, "drop_stage": np.where(drop, stage, none), "drop_bin": np.where(drop, bins, none),
+                 "correct": correct}  # fmt: skip
+        drops.update((key, np.where(drop, values.take(obj), none))
+                     for key, values in zip(self._sorted_keys, self._stage_values))  # fmt: skip
         self.trial_right &= hit | ~drop
         on = stage + 1 < self.level
-        self.stage += drop & on  # same object, same x, now on the next conveyor
+        self.stage += drop & on  # same object, same x, now on the next conveyor: stage is not read after
         last = drop & ~on
         bonus = last & self.trial_right  # only after right drops: bonus implies correct
         # the reward by what happened: nothing, a wrong drop, a right one, a right one with the bonus
@@ -336,13 +343,6 @@ class ShapeSortVectorEnv(VectorEnv):
             next_object |= starting
         self._next_objects(np.flatnonzero(next_object))
         self.score += rewards
-        # what the info says of the drop: -1 where none; an array each, not rows of one block (why:
-        # docs/results.md, the native vector env)
-        none = np.int64(-1)
-        drops = {"dropped": drop, "drop_stage": np.where(drop, stage, none), "drop_bin": np.where(drop, bins, none),
-                 "correct": correct}  # fmt: skip
-        drops.update((key, np.where(drop, values.take(obj), none))
-                     for key, values in zip(self._sorted_keys, self._stage_values))  # fmt: skip
         drops["trial_end"] = last
         return rewards, terminated, drops
 
@@ -351,28 +351,30 @@ class ShapeSortVectorEnv(VectorEnv):
         queued = self.queued if self.task.queue else None
         return self._frames.observe(self.stage, self.obj, self.x, queued, self.trial_right)
 
-    def _infos(self, mask: np.ndarray, drops: dict[str, np.ndarray]) -> dict[str, Any]:
-        """The single env's info of each env in ``mask``, as arrays with ``_key`` masks (zeros, or
-        None, where the mask is off), keys in its order. Each array is the caller's own: the
-        integer ones are copies of the state's rows, each its own array."""
-        stages, every = self.task.stages, mask.all()
+    def _infos(self, mask: np.ndarray | None, drops: dict[str, np.ndarray]) -> dict[str, Any]:
+        """The single env's info of each env in ``mask`` (None: every env), as arrays with ``_key``
+        masks (zeros, or None, where the mask is off), keys in its order. Each array is the
+        caller's own: the integer ones are copies of the state's rows, each its own array."""
+        stages = self.task.stages
+        off = None if mask is None or mask.all() else ~mask  # the envs whose info is blank
         ints, x, score = [row.copy() for row in self._ints[: 4 + stages]], self.x.copy(), self.score.copy()
         shown = [names.copy() for names in self._shown]
-        if not every:
+        if off is not None:
             for row in ints:
-                row[~mask] = 0
-            x[~mask], score[~mask] = 0, 0.0
+                row[off] = 0
+            x[off], score[off] = 0, 0.0
             for names in shown:
-                names[~mask] = None
+                names[off] = None
         # in the order of _info_keys
         values = [ints[0], ints[1], *shown, x, score, ints[1].copy(), *ints[2 : 3 + stages], ints[3 + stages]]
-        if every:
+        if off is None:
             values += drops.values()
         else:
-            values += (np.where(mask, array, np.zeros_like(array)) for array in drops.values())
+            values += (np.where(off, np.zeros_like(array), array) for array in drops.values())
         # a mask each, as VectorEnv._add_info makes them (callers write to them): the rows of one block
-        masks = np.empty((len(values), self.num_envs), dtype=bool)
-        masks[:] = mask
+        masks = np.ones((len(values), self.num_envs), dtype=bool)
+        if off is not None:
+            masks[:, off] = False
         items: list[np.ndarray] = [masks[0]] * (2 * len(values))  # each key, then its mask
         items[::2], items[1::2] = values, masks
         return dict(zip(self._info_keys, items))
