@@ -96,8 +96,8 @@ ARMS = [
     # object does not depend on anything the agent did) does not hold there
     (QUEUE, "no-trial-cut", {"trial_end_terminal": False}),
     # half the default's updates again: what an update every 4 env steps, which cuts v0's median
-    # seconds to the stop (the tuning section's second round), costs the larger rungs in env steps
-    *((v, "update-every-4", {"update_every": 4}) for v in VARIANTS[1:]),
+    # seconds to the stop (the tuning section's second round), costs every rung in env steps
+    *((v, "update-every-4", {"update_every": 4}) for v in (*VARIANTS, PIXELS)),
     # the MLP's hidden layers at half width: the update's 256x256 layer is most of its FLOPs, so
     # an update costs about a third as much; what it costs in env steps to the stop
     *((v, "hidden-128", {"hidden": 128}) for v in VARIANTS),
@@ -386,12 +386,16 @@ COMPARISONS = [
     ("ShapeSortTexture-v0", "fourier-8", "fourier-4-no-tail"),
     ("ShapeSortTexture-v0", "lr-2e-5-at-300k", "fourier-4-no-tail"),
     ("ShapeSortTexture-v0", "dueling", "every-step"),
-    *((v, "update-every-4", "default") for v in VARIANTS[1:]),
+    *((v, "update-every-4", "default") for v in (*VARIANTS, PIXELS)),
     ("ShapeSortTexture-v0", "default", "default-another-machine"),
     *(("ShapeSortTexture-v0", arm, "default") for arm in ("advantage-learning-0.9", "hidden-128", "per")),
 ]
 #: (variant, arm, base): arms that solve where the default does, seed against seed in env steps
-STEP_COMPARISONS = [*((v, "hidden-128", "default") for v in VARIANTS[:4]), (PIXELS, "per", "default")]
+STEP_COMPARISONS = [
+    *((v, "hidden-128", "default") for v in VARIANTS[:4]),
+    (PIXELS, "per", "default"),
+    *((v, "update-every-4", "default") for v in (*VARIANTS[:4], PIXELS)),
+]
 
 
 def arm_effects(rows: list[dict]) -> list[str]:
