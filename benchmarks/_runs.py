@@ -34,10 +34,31 @@ def to_flags(settings: dict) -> list[str]:
     return flags
 
 
+#: The repository this benchmark runs from: a frozen clone's own, whose runs/ may link to another's.
+ROOT = Path(__file__).resolve().parents[1]
+#: The fields of a run's row that name its files.
+PATH_FIELDS = ("checkpoint_dir", "model_path", "curve", "folder")
+
+
+def from_root(path: str) -> str:
+    """``path`` relative to the repository, where it lies under it (as written, links not
+    followed): a row saved from a frozen clone whose runs/ links here then reads the same here."""
+    try:
+        return str(Path(os.path.abspath(path)).relative_to(ROOT))
+    except ValueError:
+        return path
+
+
+def at_root(path: str) -> Path:
+    """A row's path as a file to open: a relative one is under the repository (from_root)."""
+    return Path(path) if Path(path).is_absolute() else ROOT / path
+
+
 def run_training(folder: Path, preset: str = "default", source: Path | None = None, **overrides) -> dict:
     """``shapesort-train --json`` with ``preset`` and ``overrides`` into ``folder`` (fresh), in a fresh
     process: the whole command, start-up and the final plot included. Returns its JSON summary
-    with ``process_seconds`` (launch to exit) and ``peak_rss_mb``. With ``source`` (an exported
+    with ``process_seconds`` (launch to exit) and ``peak_rss_mb``, its file paths relative to the
+    repository where they lie under it (``at_root`` opens them). With ``source`` (an exported
     ``src/``, see export_src) that version of shapesort runs instead of the installed one."""
     settings = {"preset": preset, "checkpoint_dir": str(folder), "fresh": True, "progress": False, "device": "cpu",
                 **overrides}  # fmt: skip
@@ -51,14 +72,14 @@ def run_training(folder: Path, preset: str = "default", source: Path | None = No
     result = json.loads(lines[-2])
     result["train_seconds"] = result.pop("wall_seconds")
     row = {**result, **json.loads(lines[-1]), "process_seconds": seconds, "folder": str(folder), **overrides}
+    row.update((key, from_root(row[key])) for key in PATH_FIELDS if isinstance(row.get(key), str))
     return {**row, "sgemm_gflops": sgemm_gflops()}  # the machine's pace as the run ended: see sgemm_line
 
 
 def export_src(commit: str, into: Path) -> Path:
     """``commit``'s ``src/`` under ``into``, from this repository's history: its import path. Exits
     where a child given it (source_env) would import shapesort from anywhere else."""
-    root = Path(__file__).resolve().parents[1]
-    archive = subprocess.run(["git", "-C", str(root), "archive", commit, "src"], capture_output=True, check=True)
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", commit, "src"], capture_output=True, check=True)
     subprocess.run(["tar", "-x", "-C", str(into)], input=archive.stdout, check=True)
     source = into / "src"
     where = imported_from(source_env(source))

@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from _runs import print_table, run_training, save_rows, sgemm_gflops, sgemm_line  # noqa: E402  (run as a script folder)
+from _runs import at_root, print_table, run_training, save_rows, sgemm_gflops, sgemm_line  # noqa: E402  (run as a script folder)
 
 #: (env id, learner, env steps)
 ARMS = [
@@ -65,7 +65,7 @@ def measure(env_id: str, learner: str, steps: int, seed: int) -> dict:
     if learner.startswith("DQN"):
         folder = Path(tempfile.mkdtemp(prefix="actor_critic_dqn_"))
         run = run_training(folder, env=env_id, seed=seed, episodes=100_000, max_env_steps=steps)
-        policy, _ = load_policy(Path(run["model_path"]))
+        policy, _ = load_policy(at_root(run["model_path"]))
         used, seconds, pace = run["env_steps"], run["train_seconds"], run.get("sgemm_gflops")
     else:
         model = sb3_model(learner, shapesort.make_env(env_id), seed)

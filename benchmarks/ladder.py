@@ -22,6 +22,7 @@ from pathlib import Path
 
 from _runs import (  # noqa: E402  (run as a script folder)
     add_rows_arguments,
+    at_root,
     print_table,
     run_training,
     save_rows,
@@ -195,8 +196,8 @@ def scored(
     """A run's row as the ladder keeps it: with the held-out evaluation (by the version that
     trained it: ``source``, an exported ``src/`` and its commit, or this checkout), the env steps
     to near the best, the episodes played, and the commit it ran."""
-    folder = Path(row["folder"])
-    evaluation = heldout(Path(row["model_path"]), source[0] if source else None)
+    folder = at_root(row["folder"])
+    evaluation = heldout(at_root(row["model_path"]), source[0] if source else None)
     row.update(
         variant=variant,
         learner=learner,

@@ -291,6 +291,25 @@ def test_a_table_of_saved_runs_gives_the_machines_pace_that_its_runs_recorded(mo
     assert "median 100 GFLOP/s over 3 runs; the other 1 of 4 ran before it was recorded" in line
 
 
+def test_a_run_row_names_its_files_from_the_repository_so_rows_from_a_frozen_clone_read_here(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    """A benchmark run from a clone whose runs/ links to this checkout's records its files as
+    runs/..., not under the clone's own path, and at_root opens them; paths elsewhere stay whole."""
+    runs = _benchmark(monkeypatch, "_runs.py", "benchmark_runs")
+    clone, here = tmp_path / "clone", tmp_path / "here"
+    (here / "runs").mkdir(parents=True)
+    clone.mkdir()
+    (clone / "runs").symlink_to(here / "runs")
+    monkeypatch.setattr(runs, "ROOT", clone)
+    row = runs.run_training(clone / "runs" / "seed0", seed=0, episodes=1)
+    assert row["folder"] == "runs/seed0" and row["model_path"] == "runs/seed0/model.pt"
+    monkeypatch.setattr(runs, "ROOT", here)
+    assert runs.at_root(row["model_path"]) == here / "runs" / "seed0" / "model.pt"
+    assert runs.at_root(row["model_path"]).is_file()
+    assert runs.from_root(str(tmp_path / "elsewhere" / "model.pt")) == str(tmp_path / "elsewhere" / "model.pt")
+
+
 def test_a_figure_is_redrawn_only_from_every_seed_its_saved_rows_count(
     monkeypatch: pytest.MonkeyPatch, tmp_path: Path
 ) -> None:
