@@ -23,7 +23,7 @@ import sys
 from pathlib import Path
 
 import readme_figures  # noqa: E402  (run as a script folder)
-from _runs import sgemm_line  # noqa: E402
+from _runs import at_root, sgemm_line  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -297,8 +297,9 @@ def ladder_curves() -> Path | None:
     for variant, learner, _ in ARMS:
         if variant != "ShapeSort-v0" and learner in ("default", "raw-inputs"):
             label = f"{variant}, {learner}"
-            groups[label] = sorted((ROOT / "runs" / "ladder" / variant / learner).glob("seed*"))
-            expected[label] = sum(r["variant"] == variant and r["learner"] == learner for r in rows)
+            arm = [r for r in rows if r["variant"] == variant and r["learner"] == learner]
+            groups[label] = sorted(at_root(r["folder"]) for r in arm)  # wherever the benchmark ran it
+            expected[label] = len(arm)
     if not any(expected.values()) or not every_seed_here(groups, expected, "docs/ladder_curves.png"):
         return None
     groups = {label: folders for label, folders in groups.items() if expected[label]}

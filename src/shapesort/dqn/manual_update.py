@@ -125,6 +125,7 @@ class ManualUpdate:
             return ws
         hidden1, hidden2 = self.policy[0].out_features, self.policy[1].out_features
         n_actions, obs_dim = self.policy[-1].out_features, self.policy[0].in_features
+        target_rows = 2 * batch if self.advantage_learning else batch
 
         def new(*shape: int) -> torch.Tensor:
             return torch.empty(shape, dtype=torch.float32, device=like.device)
@@ -135,9 +136,9 @@ class ManualUpdate:
             "h2": new(2 * batch, hidden2),
             "q": new(2 * batch, n_actions),
             # the target net's passes: over next_obs, or over [obs; next_obs] with advantage learning
-            "t1": new(2 * batch, hidden1),
-            "t2": new(2 * batch, hidden2),
-            "tq": new(2 * batch, n_actions),
+            "t1": new(target_rows, hidden1),
+            "t2": new(target_rows, hidden2),
+            "tq": new(target_rows, n_actions),
             "dq": new(batch, n_actions),
             "dh2": new(batch, hidden2),
             "dh1": new(batch, hidden1),
