@@ -16,20 +16,11 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from shapesort.env import ShapeSortEnv
-from shapesort.errors import EnvOptionError, InvalidAction
+from shapesort.errors import EnvOptionError
 from shapesort.rules.inputs import parse_options
-from shapesort.rules.spec import (
-    BOTH_CORRECT_BONUS,
-    CORRECT_REWARD,
-    DROP,
-    LEFT,
-    MOVE_PX,
-    RIGHT,
-    START_X,
-    WIDTH,
-    WRONG_REWARD,
-)
+from shapesort.rules.spec import BOTH_CORRECT_BONUS, CORRECT_REWARD, MOVE_PX, START_X, WIDTH, WRONG_REWARD
 from shapesort.rules.task import check_int
+from shapesort.vector.actions import WITHIN_WALLS, parse_actions
 from shapesort.vector.frames import PixelObservations, VectorObservations
 from shapesort.vector.streams import DrawStreams
 
@@ -134,11 +125,6 @@ class ShapeSortVectorEnv(VectorEnv):
         self.x = np.full(n, START_X, dtype=np.float64 if self.continuous else np.int64)
         self.score = np.zeros(n, dtype=np.float64)
         self.trial_right = np.ones(n, dtype=bool)
-        # an action's move in pixels (none for a drop) plus MOVE_PX, and x + that -> the x it leads
-        # to between the walls: a lookup beats np.clip
-        self._move_offset = np.full(3, MOVE_PX, dtype=np.int64)
-        self._move_offset[LEFT], self._move_offset[RIGHT] = 0, 2 * MOVE_PX
-        self._within_walls = np.clip(np.arange(-MOVE_PX, WIDTH + MOVE_PX + 1), 0, WIDTH)
         # x -> its bin, on the 20 px grid of discrete moves (a lookup beats a floor division)
         self._bin_of_x = np.minimum(np.arange(WIDTH + 1) * task.n_bins // WIDTH, task.n_bins - 1)
         self.queued = np.full((n, task.queue), -1, dtype=np.int64)  # upcoming object indices, -1 past the end
@@ -244,7 +230,7 @@ class ShapeSortVectorEnv(VectorEnv):
         if mode == AutoresetMode.DISABLED and resetting.any():
             which = ", ".join(map(str, np.flatnonzero(resetting)[:8]))
             raise ResetNeeded(f"sub-envs {which} ended: reset them with options={{'reset_mask': mask}} first")
-        move, drop = self._parse(actions, stepping)
+        move, drop = parse_actions(actions, stepping, self.continuous)
         starting = None  # the envs whose first object waits for the trials' next objects
         if mode == AutoresetMode.NEXT_STEP and resetting.any():
             # Without a queue, a first object is drawn as a trial's next one is: from the env's
@@ -256,8 +242,8 @@ class ShapeSortVectorEnv(VectorEnv):
         if self.continuous:
             moved = np.minimum(float(WIDTH), np.maximum(0.0, self.x + move * MOVE_PX))
             np.copyto(self.x, moved, where=stepping & ~drop)
-        else:  # move is _move_offset's
-            np.copyto(self.x, self._within_walls.take(self.x + move), where=stepping)
+        else:  # move is a MOVE_OFFSET
+            np.copyto(self.x, WITHIN_WALLS.take(self.x + move), where=stepping)
         rewards, terminated, drops = self._drops(drop, starting)
         truncated = stepping & (self.elapsed >= self.max_episode_steps)
         ended = terminated | truncated
@@ -276,34 +262,6 @@ class ShapeSortVectorEnv(VectorEnv):
         infos = self._infos(None, drops)
         infos.update(final_obs=final_obs, _final_obs=ended.copy(), final_info=final_info, _final_info=ended.copy())
         return self._observe(), rewards, terminated, truncated, infos
-
-    def _parse(self, actions: Any, checked: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(move, drop) for every env from a batch of actions; ``checked`` are the envs that act.
-        A discrete move is in pixels (0 for a drop), a continuous one in [-1, 1]."""
-        n = self.num_envs
-        if self.continuous:
-            try:
-                value = np.asarray(actions, dtype=np.float64)
-            except (TypeError, ValueError, OverflowError):
-                raise InvalidAction(f"actions must be {n} pairs [move, drop] in [-1, 1]") from None
-            if value.shape != (n, 2):
-                raise InvalidAction(f"actions must have shape ({n}, 2), got {value.shape}")
-            if not np.isfinite(value[checked]).all():
-                raise InvalidAction("actions must be finite")
-            return np.clip(value[:, 0], -1.0, 1.0), value[:, 1] > 0
-        chosen = np.asarray(actions)
-        if chosen.shape != (n,) or chosen.dtype.kind not in "iu":  # signed or unsigned integers (not bool)
-            raise InvalidAction(
-                f"actions must be {n} integers in {{0, 1, 2}}, got {chosen.dtype} of shape {chosen.shape}"
-            )
-        # seen unsigned, a negative action is above 2 too: one comparison finds both
-        unsigned = chosen.view(f"u{chosen.itemsize}") if chosen.dtype.kind == "i" else chosen
-        bad = unsigned > 2
-        if bad.any() and (bad := bad & checked).any():  # an ignored env's action may be anything
-            i = int(np.flatnonzero(bad)[0])
-            raise InvalidAction(f"actions[{i}] must be 0 (left), 1 (right) or 2 (drop), got {int(chosen[i])}")
-        # an ignored env's action may be anything: clipped, it indexes the table all the same
-        return self._move_offset.take(chosen, mode="clip"), chosen == DROP
 
     def _drops(
         self, drop: np.ndarray, starting: np.ndarray | None = None
