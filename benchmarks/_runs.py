@@ -30,7 +30,7 @@ def to_flags(settings: dict) -> list[str]:
         if isinstance(value, bool):
             flags.append(flag if value else "--no-" + name.replace("_", "-"))
         else:
-            flags += [flag, "none" if value is None else str(value)]
+            flags += [flag, "none" if value is None else json.dumps(value) if isinstance(value, dict) else str(value)]
     return flags
 
 

@@ -43,6 +43,7 @@ RAW = {"fourier": 0, "buffer_size": 50_000}
 #: and before the learning rate's tail (``--lr-tail-factor``) annealed on after 150k env steps.
 #: Only Texture changed: every other variant keeps 4 frequencies, and its runs end by 150k.
 TEXTURE_BEFORE = {"fourier": 4, "lr_tail_factor": 1.0}
+VARIANTS_WITHOUT_QUEUE = ("ShapeSort-v0", "ShapeSort6-v0", "ShapeSortSize-v0", "ShapeSortTexture-v0")
 VARIANTS_FOR_LR_END = ("ShapeSort-v0", "ShapeSort6-v0", "ShapeSortTexture-v0")
 
 
@@ -112,6 +113,10 @@ ARMS = [
     # the default with half as many env steps again (--cap 600000): its runs are the default's
     # to 400k, bit for bit, and then go on at the rate's floor
     ("ShapeSortTexture-v0", "default-600k", {}),
+    # the observation with the queue's last input, 1 while the trial's drops were all right: without
+    # it the state after a wrong drop reads as the same state reached with every drop right, whose
+    # value counts the bonus, so a wrong drop before a long walk can look worth more than the walk
+    *((v, "trial-right-shown", {"env_kwargs": {"show_trial_right": True}}) for v in VARIANTS_WITHOUT_QUEUE[1:]),
 ]
 #: The curriculum's schedule on the default learner, one lever at a time from its default (a
 #: level's greedy return at 0.9 of its best moves it up): a lower threshold, a budget of 20k env
@@ -390,12 +395,14 @@ COMPARISONS = [
     *((v, "update-every-4", "default") for v in (*VARIANTS, PIXELS)),
     ("ShapeSortTexture-v0", "default", "default-another-machine"),
     *(("ShapeSortTexture-v0", arm, "default") for arm in ("advantage-learning-0.9", "hidden-128", "per")),
+    *((v, "trial-right-shown", "default") for v in VARIANTS_WITHOUT_QUEUE[1:]),
 ]
 #: (variant, arm, base): arms that solve where the default does, seed against seed in env steps
 STEP_COMPARISONS = [
     *((v, "hidden-128", "default") for v in VARIANTS[:4]),
     (PIXELS, "per", "default"),
     *((v, "update-every-4", "default") for v in (*VARIANTS[:4], PIXELS)),
+    *((v, "trial-right-shown", "default") for v in VARIANTS_WITHOUT_QUEUE[1:3]),
 ]
 
 

@@ -201,6 +201,34 @@ def test_a_queue_shows_whether_the_trials_drops_were_all_right_and_the_native_ve
     assert shapesort.ShapeSortEnv().observation_space.shape == (10,)  # no queue: v0's layout
 
 
+def test_show_trial_right_adds_the_queues_last_input_to_any_vector_variant():
+    """``show_trial_right=True``: the observation ends with the bit the queue shows, 1 while the
+    trial's drops were all right. Without it, the state after a wrong drop reads as the one
+    reached by right drops; the default layouts stay as they were."""
+    from shapesort.vector import ShapeSortVectorEnv
+
+    texture = {"attributes": ("shape", "color", "size", "texture")}
+    env = gym.make("shapesort/ShapeSortTexture-v0", show_trial_right=True).unwrapped
+    vec = ShapeSortVectorEnv(1, **texture, show_trial_right=True)
+    assert env.observation_space.shape == (19,) and env.task.trial_right_index == 18
+    assert shapesort.ShapeSortEnv(**texture).observation_space.shape == (18,)
+    obs, _ = env.reset(seed=5, options={"shape": "cross", "color": "red"})  # bins 3 and 0
+    vec_obs, _ = vec.reset(seed=5, options={"shape": "cross", "color": "red"})
+    assert obs[-1] == 1.0 and np.array_equal(vec_obs[0], obs)
+    flags = []
+    for action in (1,) * 10 + (2,) * 4:  # right to x = 600 (bin 3): shape right, then color wrong
+        obs, *_ = env.step(action)
+        vec_obs, *_ = vec.step(np.array([action]))
+        assert np.array_equal(vec_obs[0], obs)
+        flags.append(float(obs[-1]))
+    assert flags[:11] == [1.0] * 11 and flags[11:13] == [0.0] * 2  # the wrong color drop closes the bonus
+    assert flags[13] == 1.0  # the trial ended: the next object starts with its bonus open
+    with pytest.raises(EnvOptionError, match="show_trial_right must be True or False"):
+        shapesort.ShapeSortEnv(show_trial_right="yes")
+    with pytest.raises(EnvOptionError, match="pixel frames do not show it"):
+        gym.make("shapesort/ShapeSortPixels-v0", show_trial_right=True)
+
+
 def test_six_bins_split_the_belt_in_six():
     env = shapesort.ShapeSortEnv(n_bins=6)
     obs, info = env.reset(seed=1, options={"shape": "ring", "color": "orange"})

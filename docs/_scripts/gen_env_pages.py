@@ -68,6 +68,7 @@ ACCEPTS: dict[str, str] = {
     "attributes": f"any of {', '.join(f'`{a}`' for a in ATTRIBUTE_VALUES)}, each once, in sort order",
     "n_bins": f"an integer in 2..{max(len(v) for v in ATTRIBUTE_VALUES.values())}: bins a stage",
     "queue": f"an integer in 0..{MAX_QUEUE}: upcoming objects shown",
+    "show_trial_right": "`True`: the observation ends with 1 while the trial's drops were all right",
     "continuous": "`True` for `Box(-1, 1, (2,))` actions, `False` for `Discrete(3)`",
     "obs_type": " or ".join(f"`{t}`" for t in OBS_TYPES),
     "frame_size": f"an integer in {MIN_FRAME}..{MAX_FRAME}: the side of a pixel observation (pixels only)",

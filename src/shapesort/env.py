@@ -130,7 +130,7 @@ class ShapeSortEnv(gym.Env):
       | 1 .. S n                      | one-hot of each attribute, in stage order      |
       | S n + 1                       | x / 800                                        |
       | S n + 2 .. S n (1 + q) + 1    | one-hot of each queued object, next first      |
-      | S n (1 + q) + 2, with a queue | 1 while the trial's drops were all right, or 0 |
+      | S n (1 + q) + 2, with a queue or ``show_trial_right`` | 1 while the trial's drops were all right, or 0 |
 
       Sizes: small, medium, large, huge. Textures: solid, striped, dotted,
       checkered. With ``n_bins=6`` shapes add diamond and ring, colors purple and orange, and
@@ -143,8 +143,8 @@ class ShapeSortEnv(gym.Env):
     - **Starting state** (queue): the observation also shows the next ``queue`` objects, and
       each object starts where the previous one was dropped, so where inside a bin the agent
       drops matters for the next object. Elsewhere every object starts at ``x = 400``.
-    - **Hidden without a queue**: whether the trial's bonus is still open (a state after a wrong drop
-      looks like one reached by right drops); a queued object starts anywhere, so a queue shows it.
+    - **Hidden** without a queue or ``show_trial_right=True``: whether the trial's bonus is still
+      open (a state after a wrong drop looks like one reached by right drops, worth a bonus more).
     - **Curriculum**: ``level`` (1 to S, default S) sorts only the first ``level`` attributes;
       ``reset(options={"level": k})`` changes it, and it holds until changed. The observation
       keeps the full layout at every level; ``best_return`` follows the level.
@@ -156,13 +156,13 @@ class ShapeSortEnv(gym.Env):
     ## Arguments
 
     ``ShapeSortEnv(render_mode=None, max_trials=5, *, attributes=("shape", "color"), n_bins=4,
-    queue=0, continuous=False, obs_type="vector", frame_size=64, level=None)``; ``max_trials`` is
-    at most 1,000,000, and ``frame_size`` applies to pixels alone (with ``obs_type="vector"``,
-    any but 64 is refused). ``render_mode`` is ``None``, ``"human"`` (a pygame window with the
-    drop animation, at ``metadata["render_fps"]``) or ``"rgb_array"`` (an ``(H, 800, 3)`` uint8
-    frame, drawn off-screen, no window; H is 600 for two stages). ``env.best_return`` is the best
-    episode return at the current level, and ``env.task`` the :class:`SortTask`. A bad argument
-    raises :class:`EnvOptionError` (a ``ValueError``) that names it.
+    queue=0, show_trial_right=False, continuous=False, obs_type="vector", frame_size=64,
+    level=None)``; ``max_trials`` is at most 1,000,000, and ``frame_size`` applies to pixels alone
+    (with ``obs_type="vector"``, any but 64 is refused). ``render_mode`` is ``None``, ``"human"`` (a
+    pygame window with the drop animation, at ``metadata["render_fps"]``) or ``"rgb_array"`` (an
+    ``(H, 800, 3)`` uint8 frame, drawn off-screen, no window; H is 600 for two stages).
+    ``env.best_return`` is the best episode return at the current level, and ``env.task`` the
+    :class:`SortTask`. A bad argument raises :class:`EnvOptionError` (a ``ValueError``) that names it.
 
     ## Example
 
@@ -192,6 +192,7 @@ class ShapeSortEnv(gym.Env):
         attributes: Any = V0_ATTRIBUTES,
         n_bins: int = 4,
         queue: int = 0,
+        show_trial_right: bool = False,
         continuous: bool = False,
         obs_type: str = "vector",
         frame_size: int = MIN_FRAME,
@@ -199,7 +200,8 @@ class ShapeSortEnv(gym.Env):
     ) -> None:
         self.render_mode = inputs.check_choice("render_mode", render_mode, (None, *self.metadata["render_modes"]))
         self.max_trials: int = inputs.check_trials(max_trials)
-        self.task = task = SortTask(tuple(attributes) if isinstance(attributes, list) else attributes, n_bins, queue)
+        attributes = tuple(attributes) if isinstance(attributes, list) else attributes
+        self.task = task = SortTask(attributes, n_bins, queue, show_trial_right)
         self.level: int = task.level(level)
         self.continuous: bool = inputs.check_flag("continuous", continuous)
         self.obs_type: str = inputs.check_choice("obs_type", obs_type, OBS_TYPES)
@@ -210,15 +212,12 @@ class ShapeSortEnv(gym.Env):
             self.observation_space: spaces.Space = self._painter.space
         else:
             self.observation_space = spaces.Box(0.0, 1.0, shape=(task.obs_dim,), dtype=np.float32)
-        if continuous:
-            self.action_space: spaces.Space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
-        else:
-            self.action_space = spaces.Discrete(N_ACTIONS)
+        box = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)  # [move, drop]
+        self.action_space: spaces.Space = box if continuous else spaces.Discrete(N_ACTIONS)
         self._rows = task.stage_rows
         self._x_index = task.x_index  # read on every step
         self._names = [task.values[a] for a in task.attributes]
         self._keys = [(a, f"{a}_correct", f"sorted_{a}") for a in task.attributes]
-
         self.needs_reset: bool = True
         self._view = SceneView()  # its pygame renderer is made on the first frame
         self.last_drop: dict[str, Any] | None = None
@@ -345,6 +344,7 @@ class ShapeSortEnv(gym.Env):
         obs[self._x_index] = self.x / WIDTH
         if self.task.queue:
             obs[self.task.queue_slice] = self._queue_obs
+        if self.task.trial_right_index is not None:
             obs[-1] = float(self.trial_right)
         return obs
 

@@ -92,7 +92,8 @@ def _hashed_policy(salt: int):
 @pytest.mark.parametrize(
     "kwargs, level",
     [({}, None), ({}, 1), ({"n_bins": 6}, None), ({"attributes": ("shape", "color", "size")}, 2),
-     ({"attributes": ("shape", "color", "size", "texture")}, None)],
+     ({"attributes": ("shape", "color", "size", "texture")}, None),
+     ({"attributes": ("shape", "color", "size"), "show_trial_right": True}, None), ({"show_trial_right": True}, 1)],
 )  # fmt: skip
 def test_the_rules_table_shows_the_policy_what_the_envs_would_and_scores_the_same(kwargs, level):
     import shapesort.training.trial_table as tt

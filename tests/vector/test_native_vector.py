@@ -85,6 +85,8 @@ def test_every_id_steps_as_sync_vector_env_does(env_id: str, mode: str) -> None:
         ("shapesort/ShapeSort-v0", {"max_episode_steps": 7}),  # truncations, often
         ("shapesort/ShapeSortSize-v0", {"level": 2}),
         ("shapesort/ShapeSortContinuous-v0", {"max_trials": 1}),
+        ("shapesort/ShapeSortTexture-v0", {"show_trial_right": True}),
+        ("shapesort/ShapeSortContinuous-v0", {"show_trial_right": True, "n_bins": 3}),
     ],
 )
 def test_kwargs_step_as_sync_vector_env_does(env_id: str, kwargs: dict) -> None:

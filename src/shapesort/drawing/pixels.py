@@ -138,6 +138,8 @@ class PixelPainter:
         frame_size = check_frame_size(frame_size)
         if task.queue:
             raise EnvOptionError("queue: pixel frames do not draw queued objects; use obs_type='vector'")
+        if task.show_trial_right:
+            raise EnvOptionError("show_trial_right: pixel frames do not show it; use obs_type='vector'")
         self.task, self.size = task, frame_size
         self.space = spaces.Box(0, 255, (frame_size, frame_size, 3), dtype=np.uint8)
         self.radius = max(3, frame_size // 10)

@@ -43,11 +43,14 @@ class SortTask:
 
     The observation vector is ``[stage, one-hot of each attribute, x / 800, one-hot of each
     attribute of each upcoming object]``; ``stage`` is ``stage / (stages - 1)`` (0 or 1 in v0).
+    With a queue, or ``show_trial_right``, one more input ends it: 1 while every drop of the
+    trial so far was right (:attr:`trial_right_index`).
     """
 
     attributes: tuple[str, ...] = V0_ATTRIBUTES
     n_bins: int = 4
     queue: int = 0
+    show_trial_right: bool = False
     values: dict[str, tuple[str, ...]] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -75,6 +78,9 @@ class SortTask:
                     f"({', '.join(ATTRIBUTE_VALUES[name])})"
                 )
         object.__setattr__(self, "queue", check_int("queue", self.queue, 0, MAX_QUEUE))
+        if not isinstance(self.show_trial_right, (bool, np.bool_)):
+            raise EnvOptionError(f"show_trial_right must be True or False, got {shown(self.show_trial_right)}")
+        object.__setattr__(self, "show_trial_right", bool(self.show_trial_right))
         object.__setattr__(self, "values", {a: ATTRIBUTE_VALUES[a][: self.n_bins] for a in self.attributes})
 
     # ---------------------------------------------------------------- sizes
@@ -85,7 +91,7 @@ class SortTask:
     @property
     def is_v0_layout(self) -> bool:
         """Shape and color into 4 bins with no queue: v0's observation and info layout."""
-        return self.attributes == V0_ATTRIBUTES and self.n_bins == 4 and self.queue == 0
+        return self.attributes == V0_ATTRIBUTES and self.n_bins == 4 and not self.queue and not self.show_trial_right
 
     @property
     def n_objects(self) -> int:
@@ -113,13 +119,15 @@ class SortTask:
 
     @property
     def trial_right_index(self) -> int | None:
-        """With a queue, the observation's last input: 1 while every drop of the trial so far was
-        right (its bonus still open), else 0. None without a queue, whose layout is v0's."""
-        return self.x_index + 1 + self.block * self.queue if self.queue else None
+        """With a queue or ``show_trial_right``, the observation's last input: 1 while every drop of
+        the trial so far was right (its bonus still open), else 0. None otherwise, as in v0. Without
+        it, the state after a wrong drop looks the same as that state reached with every drop
+        right, so a bootstrapped value of a wrong drop counts on a bonus already lost."""
+        return self.x_index + 1 + self.block * self.queue if self.queue or self.show_trial_right else None
 
     @property
     def obs_dim(self) -> int:
-        return 2 + self.block * (1 + self.queue) + (1 if self.queue else 0)
+        return 2 + self.block * (1 + self.queue) + (1 if self.trial_right_index is not None else 0)
 
     @property
     def success_key(self) -> str:
@@ -237,11 +245,12 @@ class SortTask:
         return block
 
     def describe(self) -> dict[str, Any]:
-        return {"attributes": list(self.attributes), "n_bins": self.n_bins, "queue": self.queue}
+        shown = {"show_trial_right": True} if self.show_trial_right else {}  # unwritten when off, as before it
+        return {"attributes": list(self.attributes), "n_bins": self.n_bins, "queue": self.queue, **shown}
 
 
 #: The env kwargs that define the task (the rest choose how it is seen and acted in).
-TASK_KWARGS = ("attributes", "n_bins", "queue")
+TASK_KWARGS = ("attributes", "n_bins", "queue", "show_trial_right")
 
 
 def task_of(env_id: str, env_kwargs: dict[str, Any] | None = None) -> SortTask:

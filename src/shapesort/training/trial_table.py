@@ -137,7 +137,7 @@ def _table_from_rules(policy: Policy, task: SortTask, level: int | None) -> Tria
     per object: Texture's 256 objects took a quarter of its training time in those.
     """
     stages, objects = task.level(level), task.objects()
-    rows, x_index, bins = task.stage_rows, task.x_index, task.grid_bins.tolist()
+    rows, x_index, bins, right_index = task.stage_rows, task.x_index, task.grid_bins.tolist(), task.trial_right_index
     wall = len(bins) - 1  # the task's grid: x = 0, 20, ..., 800
     n, start = len(objects), START_X // MOVE_PX  # positions as grid indices, x / 20
     stage, position, right_so_far = [0] * n, [start] * n, [True] * n
@@ -156,6 +156,8 @@ def _table_from_rules(policy: Policy, task: SortTask, level: int | None) -> Tria
                 correct = bins[p] == objects[i][s]
                 right_so_far[i] = right_so_far[i] and correct
                 reward = CORRECT_REWARD if correct else WRONG_REWARD
+                if right_index is not None:  # the rows show every drop right so far
+                    obs[i, right_index] = float(right_so_far[i])
                 if s + 1 == stages:  # the trial's last drop; its observation stays as it was
                     returns[i] += (reward + BOTH_CORRECT_BONUS) if right_so_far[i] else reward
                     finished[i] = True
@@ -164,7 +166,7 @@ def _table_from_rules(policy: Policy, task: SortTask, level: int | None) -> Tria
                 stage[i] = s = s + 1  # the same x, on the next conveyor
             else:
                 position[i] = p = max(p - 1, 0) if action == LEFT else min(p + 1, wall)
-            obs[i] = rows[s, i]
+            obs[i, :x_index] = rows[s, i, :x_index]  # the stage and the object; the bit stays
             obs[i, x_index] = p * MOVE_PX / WIDTH
             if (s, p) not in visited[i]:  # else back at a (stage, x) it has visited: a loop
                 visited[i].add((s, p))

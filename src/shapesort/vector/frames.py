@@ -27,6 +27,7 @@ class VectorObservations:
         obs[:, self.task.x_index] = x / WIDTH
         if queued is not None:  # (N, queue) object indices, -1 past the end
             obs[:, self.task.queue_slice] = self.slots[queued].reshape(len(obs), -1)
+        if self.task.trial_right_index is not None:
             obs[:, -1] = trial_right
         return obs
 
