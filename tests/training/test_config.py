@@ -286,4 +286,7 @@ def test_episodes_auto_follows_the_ladders_runs():
     assert TrainConfig().episode_budget == 500  # v0's: the README's command is unchanged
     assert TrainConfig(env="shapesort/ShapeSortTexture-v0").episode_budget == 5_500
     assert TrainConfig(env="shapesort/ShapeSortTexture-v0", env_kwargs={"n_bins": 3}).episode_budget == 500
+    # the bit of the trial's drops so far leaves the id's task, which its runs solve sooner with it
+    shown = TrainConfig(env="shapesort/ShapeSortTexture-v0", env_kwargs={"show_trial_right": True})
+    assert shown.episode_budget == TrainConfig(env="shapesort/ShapeSortTexture-v0").episode_budget > 500
     assert TrainConfig(episodes=7).episode_budget == 7

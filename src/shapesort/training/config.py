@@ -318,8 +318,8 @@ class TrainConfig:
     @property
     def episode_budget(self) -> int:
         """The episodes to reach: ``episodes``, with 'auto' the env's budget (``AUTO_EPISODES``)."""
-        auto = AUTO_EPISODES.get(self.env, 500) if not self.env_kwargs else 500
-        return auto if self.episodes == "auto" else int(self.episodes)
+        alike = not set(self.env_kwargs) - {"show_trial_right"}  # the id's own task, one more input at most
+        return (AUTO_EPISODES.get(self.env, 500) if alike else 500) if self.episodes == "auto" else int(self.episodes)
 
     @property
     def learner(self) -> str:
