@@ -116,7 +116,7 @@ ARMS = [
     # the observation with the queue's last input, 1 while the trial's drops were all right: without
     # it the state after a wrong drop reads as the same state reached with every drop right, whose
     # value counts the bonus, so a wrong drop before a long walk can look worth more than the walk
-    *((v, "trial-right-shown", {"env_kwargs": {"show_trial_right": True}}) for v in VARIANTS_WITHOUT_QUEUE[1:]),
+    *((v, "trial-right-shown", {"env_kwargs": {"show_trial_right": True}}) for v in VARIANTS_WITHOUT_QUEUE),
 ]
 #: The curriculum's schedule on the default learner, one lever at a time from its default (a
 #: level's greedy return at 0.9 of its best moves it up): a lower threshold, a budget of 20k env
@@ -395,14 +395,14 @@ COMPARISONS = [
     *((v, "update-every-4", "default") for v in (*VARIANTS, PIXELS)),
     ("ShapeSortTexture-v0", "default", "default-another-machine"),
     *(("ShapeSortTexture-v0", arm, "default") for arm in ("advantage-learning-0.9", "hidden-128", "per")),
-    *((v, "trial-right-shown", "default") for v in VARIANTS_WITHOUT_QUEUE[1:]),
+    *((v, "trial-right-shown", "default") for v in VARIANTS_WITHOUT_QUEUE),
 ]
 #: (variant, arm, base): arms that solve where the default does, seed against seed in env steps
 STEP_COMPARISONS = [
     *((v, "hidden-128", "default") for v in VARIANTS[:4]),
     (PIXELS, "per", "default"),
     *((v, "update-every-4", "default") for v in (*VARIANTS[:4], PIXELS)),
-    *((v, "trial-right-shown", "default") for v in VARIANTS_WITHOUT_QUEUE[1:3]),
+    *((v, "trial-right-shown", "default") for v in VARIANTS_WITHOUT_QUEUE[:3]),
 ]
 
 

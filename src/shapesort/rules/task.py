@@ -90,7 +90,7 @@ class SortTask:
 
     @property
     def is_v0_layout(self) -> bool:
-        """Shape and color into 4 bins with no queue: v0's observation and info layout."""
+        """Shape and color into 4 bins with no queue and no bit: v0's observation and info layout."""
         return self.attributes == V0_ATTRIBUTES and self.n_bins == 4 and not self.queue and not self.show_trial_right
 
     @property

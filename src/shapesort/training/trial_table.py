@@ -156,7 +156,7 @@ def _table_from_rules(policy: Policy, task: SortTask, level: int | None) -> Tria
                 correct = bins[p] == objects[i][s]
                 right_so_far[i] = right_so_far[i] and correct
                 reward = CORRECT_REWARD if correct else WRONG_REWARD
-                if right_index is not None:  # the rows show every drop right so far
+                if right_index is not None:  # the observation's bit: every drop of the trial right so far
                     obs[i, right_index] = float(right_so_far[i])
                 if s + 1 == stages:  # the trial's last drop; its observation stays as it was
                     returns[i] += (reward + BOTH_CORRECT_BONUS) if right_so_far[i] else reward
