@@ -43,7 +43,7 @@ RAW = {"fourier": 0, "buffer_size": 50_000}
 #: and before the learning rate's tail (``--lr-tail-factor``) annealed on after 150k env steps.
 #: Only Texture changed: every other variant keeps 4 frequencies, and its runs end by 150k.
 TEXTURE_BEFORE = {"fourier": 4, "lr_tail_factor": 1.0}
-VARIANTS_WITHOUT_QUEUE = ("ShapeSort-v0", "ShapeSort6-v0", "ShapeSortSize-v0", "ShapeSortTexture-v0")
+VARIANTS_WITHOUT_QUEUE = tuple(v for v in VARIANTS if v != QUEUE)
 VARIANTS_FOR_LR_END = ("ShapeSort-v0", "ShapeSort6-v0", "ShapeSortTexture-v0")
 
 
