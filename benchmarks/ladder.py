@@ -140,6 +140,8 @@ SAC_ENTROPIES = (-3.0, -2.0, -1.0, 0.0)
 WARM_UP_BEFORE = {"random_steps": 20_000}
 ARMS += [
     (CONTINUOUS, "sac", {}),
+    # the bit of the trial's drops so far in the observation, as on the discrete rungs above
+    (CONTINUOUS, "sac-trial-right-shown", {"env_kwargs": {"show_trial_right": True}}),
     (CONTINUOUS, "sac-random-20k", WARM_UP_BEFORE),
     *((CONTINUOUS, f"sac-entropy{h:+g}", {"target_entropy": h, **WARM_UP_BEFORE}) for h in SAC_ENTROPIES),
 ]
@@ -403,6 +405,7 @@ STEP_COMPARISONS = [
     (PIXELS, "per", "default"),
     *((v, "update-every-4", "default") for v in (*VARIANTS[:4], PIXELS)),
     *((v, "trial-right-shown", "default") for v in VARIANTS_WITHOUT_QUEUE[:3]),
+    (CONTINUOUS, "sac-trial-right-shown", "sac"),
 ]
 
 
