@@ -212,17 +212,17 @@ class ShapeSortEnv(gym.Env):
             self.observation_space: spaces.Space = self._painter.space
         else:
             self.observation_space = spaces.Box(0.0, 1.0, shape=(task.obs_dim,), dtype=np.float32)
-        box = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)  # [move, drop]
-        self.action_space: spaces.Space = box if continuous else spaces.Discrete(N_ACTIONS)
+        self.action_space: spaces.Space = (
+            spaces.Box(-1.0, 1.0, (2,), np.float32) if continuous else spaces.Discrete(N_ACTIONS)
+        )
         self._rows = task.stage_rows
-        self._x_index = task.x_index  # read on every step
+        self._x_index, self._right_index = task.x_index, task.trial_right_index  # read on every step
         self._names = [task.values[a] for a in task.attributes]
         self._keys = [(a, f"{a}_correct", f"sorted_{a}") for a in task.attributes]
         self.needs_reset: bool = True
         self._view = SceneView()  # its pygame renderer is made on the first frame
         self.last_drop: dict[str, Any] | None = None
-        # Set once the user closes the human window; eval and play then stop cleanly.
-        self.window_closed: bool = False
+        self.window_closed: bool = False  # set once the user closes the human window: eval and play then stop
         self._new_episode_state()
 
     @property
@@ -344,7 +344,7 @@ class ShapeSortEnv(gym.Env):
         obs[self._x_index] = self.x / WIDTH
         if self.task.queue:
             obs[self.task.queue_slice] = self._queue_obs
-        if self.task.trial_right_index is not None:
+        if self._right_index is not None:
             obs[-1] = float(self.trial_right)
         return obs
 

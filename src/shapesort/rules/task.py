@@ -245,8 +245,8 @@ class SortTask:
         return block
 
     def describe(self) -> dict[str, Any]:
-        shown = {"show_trial_right": True} if self.show_trial_right else {}  # unwritten when off, as before it
-        return {"attributes": list(self.attributes), "n_bins": self.n_bins, "queue": self.queue, **shown}
+        bit = {"show_trial_right": True} if self.show_trial_right else {}  # unwritten when off, as before it
+        return {"attributes": list(self.attributes), "n_bins": self.n_bins, "queue": self.queue, **bit}
 
 
 #: The env kwargs that define the task (the rest choose how it is seen and acted in).

@@ -280,7 +280,7 @@ class ShapeSortVectorEnv(VectorEnv):
         correct = drop & hit
         self.correct += correct & (stage == self._stage_ids)  # each drop in its stage's row
         # what the info says of the drop: -1 where none; an array each, not rows of one block (why:
-        # docs/results.md, the native vector env)
+        # docs/results.md, the native vector env); keys in _no_drops' order, which _info_keys follows
         none = np.int64(-1)
         drops = {"dropped": drop, "drop_stage": np.where(drop, stage, none), "drop_bin": np.where(drop, bins, none),
                  "correct": correct}  # fmt: skip

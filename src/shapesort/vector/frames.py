@@ -15,7 +15,7 @@ class VectorObservations:
     """``observe(stage, obj, x, queued)`` -> ``(N, obs_dim)`` float32, as ``ShapeSortEnv._obs``."""
 
     def __init__(self, task: SortTask) -> None:
-        self.task = task
+        self.task, self.right_index = task, task.trial_right_index  # read on every step
         self.rows = task.stage_rows.reshape(task.stages * task.n_objects, task.obs_dim)  # [stage * n + object]
         # a queue slot past the episode's end is zeros: one-hots of "object -1" are a row of zeros
         self.slots = np.concatenate([task.one_hots, np.zeros((1, task.block), dtype=np.float32)])
@@ -27,7 +27,7 @@ class VectorObservations:
         obs[:, self.task.x_index] = x / WIDTH
         if queued is not None:  # (N, queue) object indices, -1 past the end
             obs[:, self.task.queue_slice] = self.slots[queued].reshape(len(obs), -1)
-        if self.task.trial_right_index is not None:
+        if self.right_index is not None:
             obs[:, -1] = trial_right
         return obs
 

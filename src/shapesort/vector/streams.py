@@ -49,8 +49,9 @@ class DrawStreams:
             return np.zeros((0, count), dtype=np.int64)
         at = self.pos.take(envs)
         ends = at + count
-        if (ends > BLOCK).any():
-            for env in envs[ends > BLOCK]:  # the few whose block ran out
+        late = ends > BLOCK  # the few streams whose block ran out
+        if late.any():
+            for env in envs[late]:
                 self._refill(int(env))
             at = self.pos.take(envs)
             ends = at + count
