@@ -44,6 +44,9 @@ RAW = {"fourier": 0, "buffer_size": 50_000}
 #: Only Texture changed: every other variant keeps 4 frequencies, and its runs end by 150k.
 TEXTURE_BEFORE = {"fourier": 4, "lr_tail_factor": 1.0}
 VARIANTS_WITHOUT_QUEUE = tuple(v for v in VARIANTS if v != QUEUE)
+#: The ids that superseded 6, Size and Texture: each ends its observation with the bit of the
+#: ``trial-right-shown`` arm, on by default. The arms below ran on the -v0 ids they superseded.
+SHOWN = ("ShapeSort6-v1", "ShapeSortSize-v1", "ShapeSortTexture-v1")
 VARIANTS_FOR_LR_END = ("ShapeSort-v0", "ShapeSort6-v0", "ShapeSortTexture-v0")
 
 
@@ -85,7 +88,7 @@ _AT_EVERY_STEP = [
 PIXELS = "ShapeSortPixels-v0"
 #: (variant, learner name, extra training settings): today's default, then the rows at EVERY_STEP
 ARMS = [
-    *((v, "default", {}) for v in (*VARIANTS, PIXELS)),
+    *((v, "default", {}) for v in (*VARIANTS, PIXELS, *SHOWN)),
     *((v, name, {**EVERY_STEP, **x}) for v, name, x in _AT_EVERY_STEP),
     # the default's CNNs before the sprite encoder (the atari encoder is the pixel learner's
     # steps-to-solve baseline), and the sprite encoder with the hidden layers at half width too.
@@ -133,6 +136,7 @@ ARMS += [(v, name, x) for v in ("ShapeSortSize-v0", "ShapeSortTexture-v0") for n
 #: default before), and two higher ones, which keep it exploring longer; the issue's budget for
 #: it is 300k env steps.
 CONTINUOUS = "ShapeSortContinuous-v0"
+CONTINUOUS_SHOWN = "ShapeSortContinuous-v1"  # the id that superseded it, with the bit shown
 SAC_ENTROPIES = (-3.0, -2.0, -1.0, 0.0)
 #: The target-entropy arms ran with the warm-up before it doubled (20k env steps of held random
 #: actions), and ``sac-random-20k`` is the default before: its failed seed stalled on objects whose
@@ -140,6 +144,7 @@ SAC_ENTROPIES = (-3.0, -2.0, -1.0, 0.0)
 WARM_UP_BEFORE = {"random_steps": 20_000}
 ARMS += [
     (CONTINUOUS, "sac", {}),
+    (CONTINUOUS_SHOWN, "sac", {}),
     # the bit of the trial's drops so far in the observation, as on the discrete rungs above
     (CONTINUOUS, "sac-trial-right-shown", {"env_kwargs": {"show_trial_right": True}}),
     (CONTINUOUS, "sac-random-20k", WARM_UP_BEFORE),
@@ -162,7 +167,7 @@ RECORDED = [
     *(("ShapeSortTexture-v0", f"{name}-replay-kept") for name in ("curriculum", "curriculum-budget-20k")),
 ]
 ARMS += [(variant, learner, None) for variant, learner in RECORDED]
-CAPS = {CONTINUOUS: 300_000, PIXELS: 300_000}  # the learner issue's budgets
+CAPS = {CONTINUOUS: 300_000, CONTINUOUS_SHOWN: 300_000, PIXELS: 300_000}  # the learner issue's budgets
 #: Rungs without a run here yet, and why: a row each until their runs are saved.
 PENDING = {CONTINUOUS: "continuous actions: the in-package SAC, not yet run here"}
 CAP = 200_000
@@ -216,7 +221,7 @@ def scored(
         heldout_all_correct=evaluation["all_correct_rate"],
     )
     row["episodes_played"] = episodes_played(folder)  # to the stop or the cap: --episodes auto's measure
-    if variant == CONTINUOUS:  # how soon SAC's greedy return was the best, and its paths then
+    if variant in (CONTINUOUS, CONTINUOUS_SHOWN):  # how soon SAC's greedy return was the best, and its paths then
         row.update(best_reached(folder, row["episodes"], evaluation["best_return"]))
     if extra.get("curriculum"):  # kept with the row: the run folder may not travel with it
         row["final_level"] = _final_level(variant, learner, seed)

@@ -29,6 +29,11 @@ LADDER = {
     "shapesort/ShapeSortQueue-v0": ((27,), 2, 150.0),
     "shapesort/ShapeSortContinuous-v0": ((10,), 2, 150.0),
     "shapesort/ShapeSortPixels-v0": ((64, 64, 3), 2, 150.0),
+    # the -v1 ids end their observation with the bit of the trial's drops so far
+    "shapesort/ShapeSortSize-v1": ((15,), 3, 200.0),
+    "shapesort/ShapeSortTexture-v1": ((19,), 4, 250.0),
+    "shapesort/ShapeSort6-v1": ((15,), 2, 150.0),
+    "shapesort/ShapeSortContinuous-v1": ((11,), 2, 150.0),
 }
 DISCRETE_VECTOR = [i for i in ENV_IDS if not VARIANTS[i].get("continuous") and "obs_type" not in VARIANTS[i]]
 
@@ -44,6 +49,8 @@ def test_every_family_id_is_registered_and_documented():
 def test_gymnasiums_checker_passes_with_warnings_as_errors(env_id):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
+        # gym.make says that a superseded id is out of date, as it should
+        warnings.filterwarnings("ignore", message=".*out of date", category=DeprecationWarning)
         env = gym.make(env_id)  # the passive checker wraps it
         env.reset(seed=0)
         env.step(env.action_space.sample())

@@ -61,17 +61,34 @@ STEPS_PER_TRIAL_LIMIT = STEPS_PER_STAGE_LIMIT * STAGES
 
 # ---- the registered family: one env class behind these ids, as MiniGrid registers its variants
 ENV_ID = "shapesort/ShapeSort-v0"
+_SIZE = {"attributes": ("shape", "color", "size")}
+_TEXTURE = {"attributes": ("shape", "color", "size", "texture")}
+#: The -v1 ids end their observation with the queue's bit, 1 while the trial's drops were all
+#: right: without it a state after a wrong drop reads as one whose bonus is still open
+#: (``ShapeSortEnv``'s docstring). v0 keeps the seed's observation; the queue shows the bit
+#: already, and frames draw no such bit.
+_SHOWN = {"show_trial_right": True}
 #: Each id and the env keyword arguments it fixes (``gym.make`` kwargs override them).
 VARIANTS: dict[str, dict[str, Any]] = {
     ENV_ID: {},
-    "shapesort/ShapeSortSize-v0": {"attributes": ("shape", "color", "size")},
-    "shapesort/ShapeSortTexture-v0": {"attributes": ("shape", "color", "size", "texture")},
-    "shapesort/ShapeSort6-v0": {"n_bins": 6},
+    "shapesort/ShapeSortSize-v1": {**_SIZE, **_SHOWN},
+    "shapesort/ShapeSortTexture-v1": {**_TEXTURE, **_SHOWN},
+    "shapesort/ShapeSort6-v1": {"n_bins": 6, **_SHOWN},
     "shapesort/ShapeSortQueue-v0": {"queue": 2},
-    "shapesort/ShapeSortContinuous-v0": {"continuous": True},
+    "shapesort/ShapeSortContinuous-v1": {"continuous": True, **_SHOWN},
     "shapesort/ShapeSortPixels-v0": {"obs_type": "pixels"},
+    # superseded by the -v1 above, kept so that their runs, checkpoints and figures still load
+    "shapesort/ShapeSortSize-v0": {**_SIZE},
+    "shapesort/ShapeSortTexture-v0": {**_TEXTURE},
+    "shapesort/ShapeSort6-v0": {"n_bins": 6},
+    "shapesort/ShapeSortContinuous-v0": {"continuous": True},
 }
+#: Every registered id, the newest version of each name first.
 ENV_IDS: tuple[str, ...] = tuple(VARIANTS)
+#: Each superseded id and the id that replaced it (the same name, one version up).
+SUPERSEDED: dict[str, str] = {i: f"{i[:-3]}-v1" for i in ENV_IDS if i.endswith("-v0") and f"{i[:-3]}-v1" in VARIANTS}
+#: The newest version of each name: the ids to use, and the ones the docs and the ladder show.
+LATEST_IDS: tuple[str, ...] = tuple(i for i in ENV_IDS if i not in SUPERSEDED)
 
 #: The seed of held-out evaluation: far from the training seeds (0, 1, 2, ...), so that the
 #: evaluator scores a stream of objects that no training run saw first.
