@@ -6,7 +6,11 @@
 Trains the plain command's learner (``shapesort-train --env ID`` with no other flag) on v0, 6,
 Size, Texture and Pixels, seed by seed, with two versions of shapesort: this checkout's and the one
 before the speed round's first change (commit 83db354; its ``src/`` is exported with ``git
-archive`` and run through the same interpreter, so the two differ only in shapesort's code). A run
+archive`` and run through the same interpreter, so the two differ only in shapesort's code). Each
+version runs the id a user of it would pick: 83db354 the -v0 ids, this checkout the -v1 of 6, Size
+and Texture, which superseded them with the bit of the trial's drops so far in the observation.
+The same task, rewards and dynamics; what the -v1 buys shows in the env steps' ratio. Rows saved
+before the -v1 ids, both versions on the -v0 ids, table the same way. A run
 stops at the rung's best greedy return with paths within 1.05x the shortest, or at the rung's cap.
 The two versions' runs of one (rung, seed) start side by side, ``--jobs`` processes at a time with
 one torch thread each, so that a machine whose pace drifts weighs on both alike.
@@ -36,13 +40,13 @@ RUNS = ROOT / "runs" / "ladder_speed"
 #: the last commit before the speed round's first change (the native vector env)
 BEFORE = "83db354"
 VERSIONS = ("before", "now")
-#: (variant, cap in env steps): the ladder's caps for these rungs
+#: (the id before, the id now, cap in env steps): the ladder's caps for these rungs
 RUNGS = [
-    ("ShapeSort-v0", 150_000),
-    ("ShapeSort6-v0", 150_000),
-    ("ShapeSortSize-v0", 150_000),
-    ("ShapeSortTexture-v0", 400_000),
-    ("ShapeSortPixels-v0", 300_000),
+    ("ShapeSort-v0", "ShapeSort-v0", 150_000),
+    ("ShapeSort6-v0", "ShapeSort6-v1", 150_000),
+    ("ShapeSortSize-v0", "ShapeSortSize-v1", 150_000),
+    ("ShapeSortTexture-v0", "ShapeSortTexture-v1", 400_000),
+    ("ShapeSortPixels-v0", "ShapeSortPixels-v0", 300_000),
 ]
 TARGET = 0.5
 
@@ -61,8 +65,8 @@ def measure(seeds: int, jobs: int, save: Path | None) -> list[dict]:
     turn; returns all the rows, saved after every run."""
     rows = saved_so_far(save)  # an interrupted comparison continues
     done = {(r["variant"], r["seed"], r["version"]) for r in rows}
-    todo = [(v, cap, s, version) for s in range(seeds) for v, cap in RUNGS for version in VERSIONS
-            if (v, s, version) not in done]  # fmt: skip
+    todo = [(ids[version == "now"], cap, s, version) for s in range(seeds) for *ids, cap in RUNGS
+            for version in VERSIONS if (ids[version == "now"], s, version) not in done]  # fmt: skip
     with tempfile.TemporaryDirectory(prefix="shapesort_before_") as folder:
         sources = {"before": export_src(BEFORE, Path(folder)), "now": None}
         with ThreadPoolExecutor(max_workers=jobs) as pool:
@@ -78,8 +82,11 @@ def table(rows: list[dict]) -> tuple[list[str], list[list], list[str]]:
     ratios; then the sums of the medians against the target."""
     out, sums, short = [], dict.fromkeys(VERSIONS, 0.0), []
     solved_sums = dict.fromkeys(VERSIONS, 0.0)  # over the rungs that both solved on every seed
-    for variant, _ in RUNGS:
-        arm = {v: [r for r in rows if r["variant"] == variant and r["version"] == v] for v in VERSIONS}
+    for before, now, _ in RUNGS:
+        # the now rows of a comparison saved before the -v1 ids ran on the -v0 ids
+        arm = {v: [r for r in rows if r["variant"] in (before, now) and r["version"] == v] for v in VERSIONS}
+        ran = arm["now"][0]["variant"] if arm["now"] else before
+        variant = before if ran == before else f"{before} / {ran.removeprefix('ShapeSort')}"
         if not all(arm.values()):
             continue
         steps = {v: statistics.median(r["env_steps"] for r in arm[v]) for v in VERSIONS}
