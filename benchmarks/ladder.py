@@ -414,6 +414,31 @@ STEP_COMPARISONS = [
 ]
 
 
+#: ((variant, arm), (variant, arm)): the same runs by two names, a -v1 id's default and its -v0
+#: with the bit asked for, which should take the same path to the stop, seed for seed
+SAME_RUNS = [
+    *(((v1, "default"), (v1.replace("-v1", "-v0"), "trial-right-shown")) for v1 in SHOWN),
+    ((CONTINUOUS_SHOWN, "sac"), (CONTINUOUS, "sac-trial-right-shown")),
+]
+
+
+def same_paths(rows: list[dict]) -> list[str]:
+    """A line per pair of SAME_RUNS that both ran: on how many of the seeds both ran the two
+    stopped at the same env step with the same final greedy return."""
+    lines = []
+    for one, other in SAME_RUNS:
+        runs = [{r["seed"]: r for r in rows if (r["variant"], r["learner"]) == arm} for arm in (one, other)]
+        both = sorted(set(runs[0]) & set(runs[1]))
+        if both:
+            same = sum(
+                (a["env_steps"], a["greedy_return"]) == (b["env_steps"], b["greedy_return"])
+                for a, b in ((runs[0][s], runs[1][s]) for s in both)
+            )
+            lines.append(f"{one[0]} {one[1]} took the path of {other[0]} {other[1]} on {same} of the {len(both)} "
+                         "seeds both ran (the same env step at the stop and final greedy return).")  # fmt: skip
+    return lines
+
+
 def arm_effects(rows: list[dict]) -> list[str]:
     """A line per comparison: each arm's solved seeds, median final greedy return and median
     held-out all-correct rate, and how many of the seeds both ran ended higher than the other's."""
@@ -480,7 +505,13 @@ def main() -> None:
     headers = ["variant", "learner", "solved", "median env steps to solve", "median seconds to solve",
                "median final greedy return", "median held-out all-correct rate", "cap (env steps)"]  # fmt: skip
     print_table(headers, table(rows))
-    for line in [*curriculum_effect(rows), *arm_effects(rows), *step_effects(rows), sgemm_line(rows)]:
+    for line in [
+        *curriculum_effect(rows),
+        *arm_effects(rows),
+        *step_effects(rows),
+        *same_paths(rows),
+        sgemm_line(rows),
+    ]:
         print(line)
     save_rows(args.save, rows)
 

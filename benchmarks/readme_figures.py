@@ -23,7 +23,7 @@ README = ROOT / "README.md"
 START = "<!-- figures: written by benchmarks/readme_figures.py from docs/data; do not edit by hand -->"
 END = "<!-- end of figures -->"
 #: The rung of continuous actions, which the in-package SAC learns (the ladder's ``sac`` arm).
-CONTINUOUS = "ShapeSortContinuous-v0"
+CONTINUOUS = "ShapeSortContinuous-v1"
 
 
 def _grab(text: str, pattern: str) -> float:

@@ -83,6 +83,8 @@ BENCHMARKS = {
     # the ladder's five rungs against the learner as the speed round began, 50 runs, about 50
     # minutes on 2 cores: `python benchmarks/ladder_speed.py --save FILE`
     "ladder_speed": ["ladder_speed.py", "--from-json", str(DATA / "ladder_speed.json")],
+    # the same, saved before the -v1 ids, when both versions ran the -v0 ids
+    "ladder_speed_v0_ids": ["ladder_speed.py", "--from-json", str(DATA / "ladder_speed_v0_ids.json")],
     # about 4 minutes
     "ppo_speed": ["ppo_speed.py"],
     "pixel_learner": ["pixel_learner.py", "--save", str(DATA / "pixel_learner.json")],

@@ -27,20 +27,21 @@ from _runs import print_table, sgemm_line, steps_to_stop  # noqa: E402  (run as 
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "docs" / "data"
-#: (variant, the ladder's learner): the learner that the plain command picks, rung by rung
+#: (variant, the ladder's learner): the learner that the plain command picks, rung by rung, on
+#: the newest version of each id (the -v0 that a -v1 superseded is the ladder's, in docs/results.md)
 RUNGS = [
     *(
         (v, "default")
         for v in (
             "ShapeSort-v0",
-            "ShapeSort6-v0",
-            "ShapeSortSize-v0",
-            "ShapeSortTexture-v0",
+            "ShapeSort6-v1",
+            "ShapeSortSize-v1",
+            "ShapeSortTexture-v1",
             "ShapeSortQueue-v0",
             "ShapeSortPixels-v0",
         )
     ),
-    ("ShapeSortContinuous-v0", "sac"),
+    ("ShapeSortContinuous-v1", "sac"),
 ]
 LEARNER_NAMES = {"default": "DQN (default)", "sac": "SAC (default)"}
 

@@ -18,7 +18,7 @@ from types import ModuleType
 
 import pytest
 
-from shapesort.rules.spec import ENV_IDS
+from shapesort.rules.spec import LATEST_IDS, SUPERSEDED
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
@@ -51,12 +51,12 @@ def test_check_names_a_stale_page(tmp_path: Path) -> None:
     copy = tmp_path / "docs"
     for part in ("_scripts", "envs", "_static/envs"):
         shutil.copytree(DOCS / part, copy / part)
-    page = copy / "envs" / "shapesort6-v0.md"
+    page = copy / "envs" / "shapesort6-v1.md"
     page.write_text(page.read_text(encoding="utf-8") + "\nEdited by hand.\n", encoding="utf-8")
     result = _run(str(copy / "_scripts" / "gen_env_pages.py"), "--check", timeout=60)
     assert result.returncode == 1
-    assert "stale: docs/envs/shapesort6-v0.md" in result.stderr
-    assert "shapesort-v0.md" not in result.stderr.replace("shapesort6-v0.md", "")
+    assert "stale: docs/envs/shapesort6-v1.md" in result.stderr
+    assert "shapesort-v0.md" not in result.stderr
 
 
 @pytest.fixture(scope="module")
@@ -68,11 +68,15 @@ def site(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
-def test_every_registered_id_has_a_page_with_its_gif(site: Path) -> None:
+def test_the_newest_version_of_every_id_has_a_page_with_its_gif(site: Path) -> None:
     common = _common()
     manifest = common.read_manifest()
+    assert set(manifest) == set(LATEST_IDS)  # a superseded id has neither page nor GIF
     index = (site / "envs" / "index.html").read_text(encoding="utf-8")
-    for env_id in ENV_IDS:
+    for old, new in SUPERSEDED.items():  # the index names each superseded id beside its successor
+        assert f"{old}</span></code> by <code" in index and new in index
+        assert not (site / "envs" / f"{common.slug(old)}.html").exists()
+    for env_id in LATEST_IDS:
         page = site / "envs" / f"{common.slug(env_id)}.html"
         assert page.is_file(), f"no page for {env_id}"
         html = page.read_text(encoding="utf-8")
@@ -475,6 +479,12 @@ def test_the_ladders_speed_ratio_is_the_sum_of_the_rungs_median_seconds_split_in
                      "(target <= 0.50x: missed)",
                      "a seed short of the stop counts at its cap, on ShapeSortSize-v0; over the rungs that both "
                      "versions solved on every seed: now 4 s, before 10 s: 0.40x"]  # fmt: skip
+    # this checkout runs the -v1 that superseded Size: a rung, named by both ids
+    rows = [{**r, "variant": "ShapeSortSize-v1"} if r["variant"] == "ShapeSortSize-v0" and r["version"] == "now" else r
+            for r in rows]  # fmt: skip
+    headers, table, lines = speed.table(rows)
+    assert [r[0] for r in table] == ["ShapeSort-v0", "ShapeSortSize-v0 / Size-v1"]
+    assert dict(zip(headers, table[1]))["now: solved"] == "1/2" and lines[0].endswith("0.85x (target <= 0.50x: missed)")
 
 
 def test_the_ppo_grids_run_of_the_long_runs_setting_is_the_long_runs_run() -> None:

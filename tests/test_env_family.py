@@ -16,6 +16,7 @@ from conftest import modules_loaded_by
 from shapesort.errors import EnvOptionError, InvalidAction
 from shapesort.evaluate import evaluate
 from shapesort.registration import ENV_IDS, VARIANTS, task_of
+from shapesort.rules.spec import LATEST_IDS, SUPERSEDED
 from shapesort.rules.baselines import oracle_for
 from shapesort.training.trial_table import greedy_score, greedy_trial_table
 
@@ -41,8 +42,33 @@ DISCRETE_VECTOR = [i for i in ENV_IDS if not VARIANTS[i].get("continuous") and "
 def test_every_family_id_is_registered_and_documented():
     assert set(LADDER) == set(ENV_IDS) and all(i in gym.registry for i in ENV_IDS)
     doc = shapesort.ShapeSortEnv.__doc__
-    for env_id in ENV_IDS:
+    for env_id in LATEST_IDS:
         assert env_id.split("/")[1] in doc  # each has its row in the spec
+    assert "their -v0 ids stay registered" in doc  # and the history says what superseded them
+    assert len(LATEST_IDS) == 7 and set(ENV_IDS) == {*LATEST_IDS, *SUPERSEDED}
+    for old, new in SUPERSEDED.items():  # a -v1 is its -v0 with the bit of the trial's drops so far
+        assert VARIANTS[new] == {**VARIANTS[old], "show_trial_right": True}
+        assert LADDER[new][0][0] == LADDER[old][0][0] + 1 and LADDER[new][1:] == LADDER[old][1:]
+
+
+@pytest.mark.parametrize("old", sorted(SUPERSEDED))
+def test_a_v1_id_steps_as_its_v0_with_the_bit_appended(old):
+    """Same seeds and actions: the same rewards, ends and infos, and the -v0's observation with
+    one more input, 1 until the trial's first wrong drop and again from the next trial on."""
+    envs = [gym.make(i) for i in (old, SUPERSEDED[old])]
+    rng = np.random.default_rng(5)
+    outs = [env.reset(seed=11) for env in envs]
+    flips = 0
+    for _ in range(3000):
+        assert np.array_equal(outs[1][0][:-1], outs[0][0]) and outs[1][1] == outs[0][1]
+        right = outs[1][0][-1]
+        action = rng.uniform(-1, 1, 2).astype(np.float32) if "Continuous" in old else rng.choice(3, p=[0.3, 0.3, 0.4])
+        outs = [env.step(action) for env in envs]
+        assert outs[1][1:4] == outs[0][1:4] and outs[1][4] == outs[0][4]
+        flips += right != outs[1][0][-1]
+        if outs[0][2] or outs[0][3]:
+            outs = [(env.reset()) for env in envs]
+    assert flips > 20  # the bit was both 0 and 1, many times
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)

@@ -58,13 +58,13 @@ def test_the_block_follows_the_data(tmp_path):
     assert unsolved in figures.block(data)
     assert figures.block(data) != figures.block(ROOT / "docs" / "data")
     # the continuous rung: SAC's rows once the ladder has them, a line saying so until then
-    rows = [r for r in rows if r["variant"] != "ShapeSortContinuous-v0"]
+    rows = [r for r in rows if r["variant"] != "ShapeSortContinuous-v1"]
     (data / "ladder.json").write_text(json.dumps(rows))
-    assert "| `shapesort/ShapeSortContinuous-v0` | SAC, not yet on the ladder | - |" in figures.block(data)
-    sac = {**rows[0], "variant": "ShapeSortContinuous-v0", "learner": "sac", "seed": 0}
+    assert "| `shapesort/ShapeSortContinuous-v1` | SAC, not yet on the ladder | - |" in figures.block(data)
+    sac = {**rows[0], "variant": "ShapeSortContinuous-v1", "learner": "sac", "seed": 0}
     sac.update(stopped_by="target", env_steps=12_345, train_seconds=67.0, heldout_all_correct=1.0)
     (data / "ladder.json").write_text(json.dumps([*rows, sac]))
-    solved = "| `shapesort/ShapeSortContinuous-v0` | SAC (default) | 1/1 | 12,345 [12,345, 12,345] | 67 [67, 67] | 1.00"
+    solved = "| `shapesort/ShapeSortContinuous-v1` | SAC (default) | 1/1 | 12,345 [12,345, 12,345] | 67 [67, 67] | 1.00"
     assert solved in figures.block(data)
     # the baselines sit beside the rungs: SB3's PPO, which sorted no held-out set all right
     assert "| `shapesort/ShapeSort-v0` | PPO (SB3 baseline) | 0/5 |" in figures.block(data)

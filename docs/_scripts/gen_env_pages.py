@@ -1,4 +1,4 @@
-"""Write ``docs/envs/<slug>.md`` for every registered id, and ``docs/envs/index.md``, the table of all.
+"""Write ``docs/envs/<slug>.md`` for the newest version of every id, and ``docs/envs/index.md``, their table.
 
 Each page is made from ``ShapeSortEnv``'s class docstring (its sections: description, starting
 state, info, version history, and the notes on each variant) and from the registry itself: the
@@ -34,8 +34,9 @@ from shapesort.rules.spec import (
     CORRECT_REWARD,
     DEFAULT_TRIALS,
     ENV_ID,
-    ENV_IDS,
+    LATEST_IDS,
     STEPS_PER_STAGE_LIMIT,
+    SUPERSEDED,
     VARIANTS,
     WIDTH,
     WRONG_REWARD,
@@ -47,11 +48,11 @@ HEADER = "<!-- Written by docs/_scripts/gen_env_pages.py from ShapeSortEnv's doc
 #: What each id changes from v0, in a line (the rest of each page is worked out from the code).
 SUMMARIES: dict[str, str] = {
     "shapesort/ShapeSort-v0": "The seed paper's game: sort each object by shape, then by color, into 4 bins a stage.",
-    "shapesort/ShapeSortSize-v0": "A third stage sorts by size (small, medium, large, huge).",
-    "shapesort/ShapeSortTexture-v0": "A fourth stage sorts by texture (solid, striped, dotted, checkered).",
-    "shapesort/ShapeSort6-v0": "6 shapes (+ diamond, ring), 6 colors (+ purple, orange), 6 bins a stage.",
+    "shapesort/ShapeSortSize-v1": "A third stage sorts by size (small, medium, large, huge).",
+    "shapesort/ShapeSortTexture-v1": "A fourth stage sorts by texture (solid, striped, dotted, checkered).",
+    "shapesort/ShapeSort6-v1": "6 shapes (+ diamond, ring), 6 colors (+ purple, orange), 6 bins a stage.",
     "shapesort/ShapeSortQueue-v0": "The next two objects are shown, and each starts where the last was dropped.",
-    "shapesort/ShapeSortContinuous-v0": (
+    "shapesort/ShapeSortContinuous-v1": (
         "`Box(-1, 1, (2,))` actions: move × 20 px, and drop when the second value is > 0."
     ),
     "shapesort/ShapeSortPixels-v0": "RGB frames drawn with numpy (no pygame, no display) instead of the vector.",
@@ -286,16 +287,16 @@ def env_page(env_id: str, sections: dict[str, str], entry: dict[str, Any]) -> st
     lines += [*_observation(env, notes, entry), *_actions(env, sections, notes), *_rewards(env, sections)]
     lines += ["## Starting state", "", *starting, *_episode_end(env_id, env), *_info(env, sections, notes)]
     lines += [*_arguments(env_id, task.stages, notes), *_learners(env_id, env)]
-    if base:  # the docstring's history is v0's
+    if base or env_id in SUPERSEDED.values():  # the docstring's history: v0's, and the -v1 ids'
         lines += ["## Version history", "", sections["Version History"], ""]
     env.close()
     return "\n".join(lines).rstrip() + "\n"
 
 
 def index_page(manifest: dict[str, dict[str, Any]]) -> str:
-    """The table of every registered id."""
+    """The table of the newest version of every id."""
     rows = []
-    for env_id in ENV_IDS:
+    for env_id in LATEST_IDS:
         env = shapesort.make_env(env_id)
         inner = env.unwrapped
         rows.append(
@@ -317,8 +318,11 @@ def index_page(manifest: dict[str, dict[str, Any]]) -> str:
             "",
             "# Environments",
             "",
-            f"One env class, {{py:class}}`~shapesort.ShapeSortEnv`, behind {len(ENV_IDS)} registered ids, as "
+            f"One env class, {{py:class}}`~shapesort.ShapeSortEnv`, behind {len(LATEST_IDS)} ids, as "
             "MiniGrid registers its variants. `import shapesort` registers them all, in the `shapesort/` namespace.",
+            "",
+            "Superseded, and still registered so that their runs and checkpoints load (`gym.make` calls them out "
+            "of date): " + "; ".join(f"`{old}` by `{new}`" for old, new in SUPERSEDED.items()) + ".",
             "",
             f"The rules hold stage by stage in every one: {CORRECT_REWARD:+g} or {WRONG_REWARD:+g} a drop, and "
             f"{BOTH_CORRECT_BONUS:+g} more on a trial's last drop when every drop of the trial was right, so a trial "
@@ -332,7 +336,7 @@ def index_page(manifest: dict[str, dict[str, Any]]) -> str:
             "```{toctree}",
             ":hidden:",
             "",
-            *(slug(env_id) for env_id in ENV_IDS),
+            *(slug(env_id) for env_id in LATEST_IDS),
             "```",
             "",
         ]
@@ -347,12 +351,12 @@ def expected_pages() -> dict[Path, str]:
         if not found:
             raise SystemExit(f"ShapeSortEnv's docstring has no {name}, which the env pages are made from")
     manifest = read_manifest()
-    for env_id in ENV_IDS:
+    for env_id in LATEST_IDS:
         if env_id not in SUMMARIES:
             raise SystemExit(f"gen_env_pages.py: SUMMARIES has no line for {env_id}")
         if env_id not in manifest or not (GIFS / manifest[env_id]["file"]).is_file():
             raise SystemExit(f"no GIF for {env_id}: run python docs/_scripts/gen_gifs.py first")
-    pages = {ENV_PAGES / f"{slug(env_id)}.md": env_page(env_id, sections, manifest[env_id]) for env_id in ENV_IDS}
+    pages = {ENV_PAGES / f"{slug(env_id)}.md": env_page(env_id, sections, manifest[env_id]) for env_id in LATEST_IDS}
     pages[ENV_PAGES / "index.md"] = index_page(manifest)
     return pages
 
@@ -379,7 +383,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"wrote {path.relative_to(ENV_PAGES.parent.parent)}")
     for path in extra:
         path.unlink()
-        print(f"removed {path.relative_to(ENV_PAGES.parent.parent)} (no registered id)")
+        print(f"removed {path.relative_to(ENV_PAGES.parent.parent)} (not the newest version of an id)")
     return 0
 
 

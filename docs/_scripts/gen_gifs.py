@@ -1,4 +1,4 @@
-"""Write ``docs/_static/envs/<slug>.gif`` for every registered id, and the manifest of whose they are.
+"""Write ``docs/_static/envs/<slug>.gif`` for the newest version of every id, and the manifest of whose they are.
 
 Each GIF is one short greedy episode, drawn from ``rgb_array`` frames as ``shapesort-eval
 --record`` draws them, on the held-out evaluation seed. An id named with ``--train`` is trained
@@ -7,8 +7,8 @@ and its GIF shows the trained Double DQN; every other id shows the oracle, a scr
 sorter, and its page says so. The manifest keeps each id's entry until that id is recorded again, so one id can be
 redone alone. The committed GIFs were made with::
 
-    python docs/_scripts/gen_gifs.py --train shapesort/ShapeSort-v0 --train shapesort/ShapeSort6-v0 \
-        --train shapesort/ShapeSortSize-v0 --train shapesort/ShapeSortTexture-v0 \
+    python docs/_scripts/gen_gifs.py --train shapesort/ShapeSort-v0 --train shapesort/ShapeSort6-v1 \
+        --train shapesort/ShapeSortSize-v1 --train shapesort/ShapeSortTexture-v1 \
         --train shapesort/ShapeSortPixels-v0
 
 and one id is redone with, say::
@@ -33,7 +33,7 @@ from common import GIFS, read_manifest, slug, write_manifest
 
 import shapesort
 from shapesort.rules.baselines import oracle_for
-from shapesort.rules.spec import DEFAULT_EVAL_SEED, DROP, ENV_IDS, LEFT, VARIANTS
+from shapesort.rules.spec import DEFAULT_EVAL_SEED, DROP, LATEST_IDS, LEFT, VARIANTS
 from shapesort.tools.recording import write_video
 
 #: Trials in a recorded episode: enough to see both kinds of drop a few times, few enough that a
@@ -177,9 +177,9 @@ def write_observations(env_id: str, observations: Frames) -> Path:
 
 
 def _ids(values: Sequence[str] | None, flag: str) -> list[str]:
-    unknown = [v for v in values or () if v not in ENV_IDS]
+    unknown = [v for v in values or () if v not in LATEST_IDS]
     if unknown:
-        raise SystemExit(f"{flag} {unknown[0]}: not a registered id; shapesort registers {', '.join(ENV_IDS)}")
+        raise SystemExit(f"{flag} {unknown[0]}: not the newest version of an id: {', '.join(LATEST_IDS)}")
     return list(values or ())
 
 
@@ -191,12 +191,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     trained, only = _ids(args.train, "--train"), _ids(args.only, "--only")
     if only and set(trained) - set(only):
         raise SystemExit(f"--train {sorted(set(trained) - set(only))[0]}: not among the --only ids, so not recorded")
-    manifest = read_manifest()
+    # a superseded id has no page, so its GIF goes with it
+    manifest = {env_id: entry for env_id, entry in read_manifest().items() if env_id in LATEST_IDS}
 
     def log(line: str) -> None:
         print(line, file=sys.stderr, flush=True)
 
-    for env_id in only or ENV_IDS:
+    for env_id in only or LATEST_IDS:
         if env_id in trained:
             frames, entry = record_trained(env_id, log)
         else:

@@ -1,9 +1,8 @@
 """The sorting environment of the seed paper (sections III-B and IV), and its family of variants.
 
-This module depends on gymnasium and numpy only. pygame is imported lazily by
-:mod:`shapesort.drawing.rendering`, and only when a frame is drawn, so the env trains on a
-machine with no display and no pygame window ever opens outside ``render_mode="human"``.
-Pixel observations are drawn with numpy by :mod:`shapesort.drawing.pixels`.
+It depends on gymnasium and numpy only: :mod:`shapesort.drawing.rendering` imports pygame when a
+frame is drawn, so no window opens outside ``render_mode="human"``, and pixel observations are
+drawn with numpy (:mod:`shapesort.drawing.pixels`).
 """
 
 from __future__ import annotations
@@ -106,7 +105,8 @@ class ShapeSortEnv(gym.Env):
 
     ## Variants
 
-    Each id is this class with the keyword arguments shown; ``gym.make`` kwargs override them.
+    Each id is this class with the keyword arguments shown (and each -v1 ``show_trial_right=True``);
+    ``gym.make`` kwargs override them.
     The rules above hold in every variant, stage by stage: +10 or -10 a drop, and +10 more on a
     trial's last drop when every drop of the trial was right. With ``S`` stages a trial's best
     return is ``10 S + 10`` and the time limit is ``50 S`` steps a trial.
@@ -114,11 +114,11 @@ class ShapeSortEnv(gym.Env):
     | id                      | kwargs                     | stages | obs                 | best return |
     |-------------------------|----------------------------|--------|---------------------|-------------|
     | ShapeSort-v0            | (none)                     | 2      | Box (10,)           | 150         |
-    | ShapeSortSize-v0        | attributes=shape,color,size | 3     | Box (14,)           | 200         |
-    | ShapeSortTexture-v0     | ... + texture              | 4      | Box (18,)           | 250         |
-    | ShapeSort6-v0           | n_bins=6                   | 2      | Box (14,)           | 150         |
+    | ShapeSortSize-v1        | attributes=shape,color,size | 3     | Box (15,)           | 200         |
+    | ShapeSortTexture-v1     | ... + texture              | 4      | Box (19,)           | 250         |
+    | ShapeSort6-v1           | n_bins=6                   | 2      | Box (15,)           | 150         |
     | ShapeSortQueue-v0       | queue=2                    | 2      | Box (27,)           | 150         |
-    | ShapeSortContinuous-v0  | continuous=True            | 2      | Box (10,)           | 150         |
+    | ShapeSortContinuous-v1  | continuous=True            | 2      | Box (11,)           | 150         |
     | ShapeSortPixels-v0      | obs_type="pixels"          | 2      | Box (64, 64, 3) uint8 | 150       |
 
     - **Observation** (vector), with ``n`` bins a stage and ``q`` queued objects; a queue slot
@@ -180,6 +180,8 @@ class ShapeSortEnv(gym.Env):
       the registered limit of 5 trials, whatever ``max_trials`` and ``attributes`` it was given);
       a ``frame_size`` with vector observations is refused, not ignored; and pixel frames draw
       sizes and textures so that no two objects look alike at any ``frame_size``.
+    - v1 of Size, Texture, 6 and Continuous: the observation shows whether the trial's bonus is
+      still open; their -v0 ids stay registered without it (``gym.make`` calls them out of date).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
@@ -376,9 +378,7 @@ class ShapeSortEnv(gym.Env):
     # ----------------------------------------------------------------------- rendering
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
-            gym.logger.warn(
-                'render() called without a render_mode; make the env with render_mode="rgb_array" or "human"'
-            )
+            gym.logger.warn('render() needs a render_mode: make the env with render_mode="rgb_array" or "human"')
             return None
         if self.render_mode == "human" and self.window_closed:
             return None

@@ -276,7 +276,7 @@ def test_episodes_auto_follows_the_ladders_runs():
     give the first episode at the best greedy return, at or before their stop."""
     rows = json.loads((Path(__file__).parents[2] / "docs" / "data" / "ladder.json").read_text())
     for env, budget in AUTO_EPISODES.items():
-        learner = "sac" if env == "shapesort/ShapeSortContinuous-v0" else "default"  # the ladder's arm for the rung
+        learner = "sac" if "Continuous" in env else "default"  # the ladder's arm for the rung
         runs = [r for r in rows if r["env"] == env and r["learner"] == learner]
         assert len(runs) == 5, env
         stops = [r.get("episodes_played", r["solved_episode"]) for r in runs if r["stopped_by"] == "target"]
@@ -285,6 +285,7 @@ def test_episodes_auto_follows_the_ladders_runs():
         assert budget == max(500, math.ceil(need / 500) * 500), env
     assert TrainConfig().episode_budget == 500  # v0's: the README's command is unchanged
     assert TrainConfig(env="shapesort/ShapeSortTexture-v0").episode_budget == 5_500
+    assert TrainConfig(env="shapesort/ShapeSortTexture-v1").episode_budget == 1_000  # it solves, with the bit
     assert TrainConfig(env="shapesort/ShapeSortTexture-v0", env_kwargs={"n_bins": 3}).episode_budget == 500
     # the bit of the trial's drops so far leaves the id's task, which its runs solve sooner with it
     shown = TrainConfig(env="shapesort/ShapeSortTexture-v0", env_kwargs={"show_trial_right": True})

@@ -51,7 +51,7 @@ OUTPUT_NAMES = ("q_values", "action")
 ACTOR_OUTPUT_NAMES = ("action",)
 #: The most an actor's exported action may differ from torch's, per number (float32 rounding).
 ACTION_TOLERANCE = 1e-5
-#: What each number of a continuous action means (ShapeSortContinuous-v0's ``[move, drop]``).
+#: What each number of a continuous action means (ShapeSortContinuous-v1's ``[move, drop]``).
 CONTINUOUS_ACTION_NAMES = ("move (x 20 px, -1 left to 1 right)", "drop (when > 0)")
 #: What the graph's metadata_props hold (each value a string; JSON where it is a list or a dict).
 METADATA_KEYS = (

@@ -55,9 +55,8 @@ VALUE_STATES_PER_ENV_STEP = 16
 AUTO_EPISODES: dict[str, int] = {
     "shapesort/ShapeSort-v0": 500, "shapesort/ShapeSort6-v0": 1_500, "shapesort/ShapeSortSize-v0": 1_500,
     "shapesort/ShapeSortTexture-v0": 5_500, "shapesort/ShapeSortQueue-v0": 1_500, "shapesort/ShapeSortPixels-v0": 1_000,
-    "shapesort/ShapeSortContinuous-v0": 5_000,  # from SAC's rows: it learns this rung
+    "shapesort/ShapeSortContinuous-v0": 5_000, "shapesort/ShapeSortContinuous-v1": 4_000,  # SAC's rows: it learns these
     "shapesort/ShapeSort6-v1": 1_000, "shapesort/ShapeSortSize-v1": 1_000, "shapesort/ShapeSortTexture-v1": 1_000,
-    "shapesort/ShapeSortContinuous-v1": 4_000,
 }  # fmt: skip
 
 
