@@ -16,8 +16,8 @@ from conftest import modules_loaded_by
 from shapesort.errors import EnvOptionError, InvalidAction
 from shapesort.evaluate import evaluate
 from shapesort.registration import ENV_IDS, VARIANTS, task_of
-from shapesort.rules.spec import LATEST_IDS, SUPERSEDED
 from shapesort.rules.baselines import oracle_for
+from shapesort.rules.spec import LATEST_IDS, SUPERSEDED
 from shapesort.training.trial_table import greedy_score, greedy_trial_table
 
 DATA = Path(__file__).parent / "data"
