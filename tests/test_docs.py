@@ -528,3 +528,40 @@ def test_a_pixel_solve_is_priced_in_updates_from_the_ladders_rows_and_an_unsolve
     assert solves["default"] == (3, 20_000, 40.0)
     assert solves["atari-encoder"] == (1, 8_000, 8.0)
     assert "patch-encoder" not in solves and "sprite-encoder-hidden-128" not in solves  # a seed unsolved; no rows
+
+
+def test_missed_trials_names_a_wrong_drop_whose_next_observation_a_perfect_trial_also_sees(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The oracle, except that in Size-v0 it drops a color at once wherever the color's bin is
+    the rightmost: the next observation (the size stage, in the shape's bin) is one the perfect
+    trial passes on its way back from the color's bin, where the size's bin lies on that way."""
+    import numpy as np
+
+    from shapesort.env import ShapeSortEnv
+    from shapesort.rules.baselines import oracle_for
+    from shapesort.rules.spec import DROP, VARIANTS
+
+    missed = _benchmark(monkeypatch, "missed_trials.py", "benchmark_missed_trials")
+    env = ShapeSortEnv(max_trials=1, **VARIANTS["shapesort/ShapeSortSize-v0"])
+    oracle = oracle_for(env.task)
+    assert missed.trial_misses(env, oracle) == []
+
+    def hasty(obs):
+        actions = oracle(obs)
+        hurry = (np.rint(obs[:, 0] * 2) == 1) & (obs[:, 1 + 4 + 3] == 1)  # the color stage, a yellow object
+        return np.where(hurry, DROP, actions)
+
+    misses = missed.trial_misses(env, hasty)
+    yellow = [m for m in misses if m["object"][1] == 3]
+    assert misses == yellow and len(yellow) == 4 * 4 - 4  # every yellow object but those sorted into bin 3
+    assert {(m["stage"], m["right_bin"], m["loops"]) for m in misses} == {(1, 3, False)}
+    for m in misses:
+        # the oracle drops at the first x inside a bin, so the wrong drop leaves x where the shape's
+        # drop was; the perfect trial walks back from 600 to the size's bin, and passes that x when
+        # it is not left of the size bin's last x
+        shape, size = m["object"][0], m["object"][2]
+        x = {0: 180, 1: 380, 2: 400}[shape]
+        assert m["bin"] == shape and m["aliased"] == (size < 3 and x >= 200 * size + 180)
+    shown = ShapeSortEnv(max_trials=1, **VARIANTS["shapesort/ShapeSortSize-v1"])
+    assert missed.trial_misses(shown, hasty) == misses  # aliased in a -v0's inputs, the bit left out
