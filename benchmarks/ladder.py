@@ -168,8 +168,10 @@ RECORDED = [
 ]
 ARMS += [(variant, learner, None) for variant, learner in RECORDED]
 CAPS = {CONTINUOUS: 300_000, CONTINUOUS_SHOWN: 300_000, PIXELS: 300_000}  # the learner issue's budgets
+#: the -v1 defaults at the caps of their -v0's default rows, with which SAME_RUNS lines them up
+CAPS.update({"ShapeSort6-v1": 150_000, "ShapeSortSize-v1": 150_000, "ShapeSortTexture-v1": 400_000})
 #: Rungs without a run here yet, and why: a row each until their runs are saved.
-PENDING = {CONTINUOUS: "continuous actions: the in-package SAC, not yet run here"}
+PENDING = {v: "continuous actions: the in-package SAC, not yet run here" for v in (CONTINUOUS, CONTINUOUS_SHOWN)}
 CAP = 200_000
 #: The share of the best return that the learner issue's pixel target asks a seed to reach.
 NEAR_BEST = 0.9

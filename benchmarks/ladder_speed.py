@@ -65,8 +65,8 @@ def measure(seeds: int, jobs: int, save: Path | None) -> list[dict]:
     turn; returns all the rows, saved after every run."""
     rows = saved_so_far(save)  # an interrupted comparison continues
     done = {(r["variant"], r["seed"], r["version"]) for r in rows}
-    todo = [(ids[version == "now"], cap, s, version) for s in range(seeds) for *ids, cap in RUNGS
-            for version in VERSIONS if (ids[version == "now"], s, version) not in done]  # fmt: skip
+    todo = [(variant, cap, s, version) for s in range(seeds) for before, now, cap in RUNGS
+            for version, variant in zip(VERSIONS, (before, now)) if (variant, s, version) not in done]  # fmt: skip
     with tempfile.TemporaryDirectory(prefix="shapesort_before_") as folder:
         sources = {"before": export_src(BEFORE, Path(folder)), "now": None}
         with ThreadPoolExecutor(max_workers=jobs) as pool:
@@ -85,7 +85,10 @@ def table(rows: list[dict]) -> tuple[list[str], list[list], list[str]]:
     for before, now, _ in RUNGS:
         # the now rows of a comparison saved before the -v1 ids ran on the -v0 ids
         arm = {v: [r for r in rows if r["variant"] in (before, now) and r["version"] == v] for v in VERSIONS}
-        ran = arm["now"][0]["variant"] if arm["now"] else before
+        ids = {r["variant"] for r in arm["now"]}
+        if len(ids) > 1:  # a file of rows from before the -v1 ids, resumed after them
+            raise SystemExit(f"the rows of this checkout on the {before} rung ran {' and '.join(sorted(ids))}")
+        ran = ids.pop() if ids else before
         variant = before if ran == before else f"{before} / {ran.removeprefix('ShapeSort')}"
         if not all(arm.values()):
             continue

@@ -22,8 +22,6 @@ DATA = ROOT / "docs" / "data"
 README = ROOT / "README.md"
 START = "<!-- figures: written by benchmarks/readme_figures.py from docs/data; do not edit by hand -->"
 END = "<!-- end of figures -->"
-#: The rung of continuous actions, which the in-package SAC learns (the ladder's ``sac`` arm).
-CONTINUOUS = "ShapeSortContinuous-v1"
 
 
 def _grab(text: str, pattern: str) -> float:
@@ -60,7 +58,7 @@ def ladder(data: Path) -> list[str]:
     """Every rung with the learner the plain command picks, then SAC's and SB3's baselines: seeds
     solved, the IQM env steps and seconds to the stop with 95% intervals, the held-out all-correct
     rate (benchmarks/whole_ladder.py)."""
-    from whole_ladder import rungs  # noqa: E402  (run as a script folder)
+    from whole_ladder import LEARNER_NAMES, RUNGS, rungs  # noqa: E402  (run as a script folder)
 
     rows = json.loads((data / "ladder.json").read_text())
     lines = [
@@ -71,8 +69,9 @@ def ladder(data: Path) -> list[str]:
     for r in rungs(rows, json.loads((data / "sb3_baselines.json").read_text())):
         cells = [f"`{r['id']}`", r["learner"], r["solved"], r["env_steps"], r["seconds"], r["heldout"]]
         lines.append(f"| {' | '.join(cells)} |")
-    if not any(r["variant"] == CONTINUOUS for r in rows):
-        lines.append(f"| `shapesort/{CONTINUOUS}` | SAC, not yet on the ladder | - | - | - | - |")
+    for variant, learner in RUNGS:  # a rung whose runs are not saved yet says so
+        if not any((r["variant"], r["learner"]) == (variant, learner) for r in rows):
+            lines.append(f"| `shapesort/{variant}` | {LEARNER_NAMES[learner]}, not yet on the ladder | - | - | - | - |")
     return lines
 
 

@@ -60,7 +60,7 @@ def test_the_block_follows_the_data(tmp_path):
     # the continuous rung: SAC's rows once the ladder has them, a line saying so until then
     rows = [r for r in rows if r["variant"] != "ShapeSortContinuous-v1"]
     (data / "ladder.json").write_text(json.dumps(rows))
-    assert "| `shapesort/ShapeSortContinuous-v1` | SAC, not yet on the ladder | - |" in figures.block(data)
+    assert "| `shapesort/ShapeSortContinuous-v1` | SAC (default), not yet on the ladder | - |" in figures.block(data)
     sac = {**rows[0], "variant": "ShapeSortContinuous-v1", "learner": "sac", "seed": 0}
     sac.update(stopped_by="target", env_steps=12_345, train_seconds=67.0, heldout_all_correct=1.0)
     (data / "ladder.json").write_text(json.dumps([*rows, sac]))

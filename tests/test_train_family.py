@@ -182,19 +182,6 @@ def test_a_gamma_too_short_for_the_env_gets_a_warning_and_auto_none(tmp_path, ti
     assert not [line for line in lines if "warning: at gamma" in line]
 
 
-def test_a_run_on_a_superseded_id_names_the_id_that_replaced_it(tmp_path, tiny):
-    lines = []
-    train(tiny(tmp_path / "v0", env=SIZE, episodes=1), log=lines.append)
-    assert [line for line in lines if line.startswith("note:")] == [
-        "note: shapesort/ShapeSortSize-v0 is out of date: shapesort/ShapeSortSize-v1 also shows whether the "
-        "trial's bonus is open"
-    ]
-    lines.clear()  # the -v1 itself, and the -v0 with the bit asked for, get no note
-    train(tiny(tmp_path / "v1", env="shapesort/ShapeSortSize-v1", episodes=1), log=lines.append)
-    train(tiny(tmp_path / "shown", env=SIZE, env_kwargs={"show_trial_right": True}, episodes=1), log=lines.append)
-    assert not [line for line in lines if line.startswith("note:")]
-
-
 def test_metrics_has_an_accuracy_column_for_each_attribute_beyond_shape_and_color(tmp_path, tiny, monkeypatch):
     import csv
 

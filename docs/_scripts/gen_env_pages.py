@@ -319,7 +319,8 @@ def index_page(manifest: dict[str, dict[str, Any]]) -> str:
             "# Environments",
             "",
             f"One env class, {{py:class}}`~shapesort.ShapeSortEnv`, behind {len(LATEST_IDS)} ids, as "
-            "MiniGrid registers its variants. `import shapesort` registers them all, in the `shapesort/` namespace.",
+            "MiniGrid registers its variants, each in its newest version. `import shapesort` registers them, in the "
+            "`shapesort/` namespace.",
             "",
             "Superseded, and still registered so that their runs and checkpoints load (`gym.make` calls them out "
             "of date): " + "; ".join(f"`{old}` by `{new}`" for old, new in SUPERSEDED.items()) + ".",
@@ -367,6 +368,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     pages = expected_pages()
     extra = sorted(set(ENV_PAGES.glob("*.md")) - set(pages))
+    shown = {entry[key] for entry in read_manifest().values() for key in ("file", "observation_file") if key in entry}
+    extra += sorted(path for path in GIFS.glob("*.gif") if path.name not in shown)  # no page shows it
     stale = [path for path, text in pages.items() if not path.is_file() or path.read_text(encoding="utf-8") != text]
     if args.check:
         for path in stale:
@@ -383,7 +386,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"wrote {path.relative_to(ENV_PAGES.parent.parent)}")
     for path in extra:
         path.unlink()
-        print(f"removed {path.relative_to(ENV_PAGES.parent.parent)} (not the newest version of an id)")
+        print(f"removed {path.relative_to(ENV_PAGES.parent.parent)} (no page of the newest ids uses it)")
     return 0
 
 

@@ -191,8 +191,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     trained, only = _ids(args.train, "--train"), _ids(args.only, "--only")
     if only and set(trained) - set(only):
         raise SystemExit(f"--train {sorted(set(trained) - set(only))[0]}: not among the --only ids, so not recorded")
-    # a superseded id has no page, so its GIF goes with it
-    manifest = {env_id: entry for env_id, entry in read_manifest().items() if env_id in LATEST_IDS}
+    manifest = read_manifest()
+    for env_id in set(manifest) - set(LATEST_IDS):  # a superseded id has no page, so its GIFs go with it
+        for key in ("file", "observation_file"):
+            if key in manifest[env_id]:
+                (GIFS / manifest[env_id][key]).unlink(missing_ok=True)
+        del manifest[env_id]
 
     def log(line: str) -> None:
         print(line, file=sys.stderr, flush=True)

@@ -18,7 +18,6 @@ from shapesort.files.run_lock import RunLock, prepare_folder
 from shapesort.files.segments import SEGMENTS_DIR
 from shapesort.registration import shapesort_env
 from shapesort.rules.discounting import sorting_gamma, sorting_share
-from shapesort.rules.spec import SUPERSEDED
 from shapesort.rules.task import SortTask
 from shapesort.training.config import TrainConfig
 from shapesort.training.interrupts import StopFlag
@@ -73,13 +72,6 @@ def _warn_of_a_short_horizon(config: TrainConfig, task: SortTask, log: Callable[
         )
 
 
-def _note_a_superseded_id(config: TrainConfig, log: Callable[[str], None]) -> None:
-    """Name the id that superseded ``config.env``, if one did: gym.make's own word is a
-    DeprecationWarning, which Python hides outside ``__main__``."""
-    if config.env in SUPERSEDED and not config.env_kwargs.get("show_trial_right"):
-        log(f"note: {config.env} is out of date: {SUPERSEDED[config.env]} also shows whether the trial's bonus is open")
-
-
 def train(
     config: TrainConfig,
     *,
@@ -108,7 +100,6 @@ def train(
             config = resumed_config(saved.config, config, set(config.to_dict()) if explicit is None else explicit)
         task = config.task  # resolved once: the run and its log read this one
         _warn_of_a_short_horizon(config, task, log)
-        _note_a_superseded_id(config, log)
         with TrainingRun(config, task, folder, start_time=start_time, log=log) as run:
             if saved is not None:
                 run.restore(saved, from_previous)

@@ -49,7 +49,7 @@ def test_closing_the_window_ends_play():
 def test_every_discrete_variant_plays_with_the_same_keys(capsys):
     from shapesort.cli.play import DISCRETE_IDS
 
-    assert "shapesort/ShapeSortContinuous-v0" not in DISCRETE_IDS and len(DISCRETE_IDS) == 6
+    assert "shapesort/ShapeSortContinuous-v1" not in DISCRETE_IDS and len(DISCRETE_IDS) == 6
     for env_id in DISCRETE_IDS:
         post_keys(pygame.K_SPACE, pygame.K_SPACE, pygame.K_SPACE, pygame.K_SPACE)  # one drop per stage
         returns = play(trials=1, seed=0, max_episodes=1, env_id=env_id)

@@ -287,7 +287,11 @@ def test_episodes_auto_follows_the_ladders_runs():
     assert TrainConfig(env="shapesort/ShapeSortTexture-v0").episode_budget == 5_500
     assert TrainConfig(env="shapesort/ShapeSortTexture-v1").episode_budget == 1_000  # it solves, with the bit
     assert TrainConfig(env="shapesort/ShapeSortTexture-v0", env_kwargs={"n_bins": 3}).episode_budget == 500
-    # the bit of the trial's drops so far leaves the id's task, which its runs solve sooner with it
-    shown = TrainConfig(env="shapesort/ShapeSortTexture-v0", env_kwargs={"show_trial_right": True})
-    assert shown.episode_budget == TrainConfig(env="shapesort/ShapeSortTexture-v0").episode_budget > 500
+    # kwargs that make another id's task take that id's budget: the bit of the trial's drops so
+    # far turns a -v0 into its -v1, and the bit turned off a -v1 into its -v0
+    texture, shown, hidden = "shapesort/ShapeSortTexture-v0", {"show_trial_right": True}, {"show_trial_right": False}
+    assert TrainConfig(env=texture, env_kwargs=shown).episode_budget == 1_000
+    assert TrainConfig(env="shapesort/ShapeSortTexture-v1", env_kwargs=hidden).episode_budget == 5_500
+    assert TrainConfig(env=texture, env_kwargs=hidden).episode_budget == 5_500
+    assert TrainConfig(env="shapesort/ShapeSort-v0", env_kwargs=shown).episode_budget == 500  # no id is v0 with it
     assert TrainConfig(episodes=7).episode_budget == 7

@@ -5,12 +5,13 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from shapesort.cli import collector_paused, parser, print_json, run
-from shapesort.rules.spec import DEFAULT_TRIALS, ENV_ID, ENV_IDS, VARIANTS
+from shapesort.rules.spec import DEFAULT_TRIALS, ENV_ID, LATEST_IDS, VARIANTS
 from shapesort.rules.task import task_of
 from shapesort.training.options import SEED_BOUNDS, add_options, at_least, options, parse_options, setting
 
-#: The ids a keyboard plays: every variant but the continuous one.
-DISCRETE_IDS = tuple(i for i in ENV_IDS if not VARIANTS[i].get("continuous"))
+#: The ids a keyboard plays: every variant but the continuous one, in its newest version (a
+#: superseded -v0 draws the same scene: the bit it lacks is an input, never drawn).
+DISCRETE_IDS = tuple(i for i in LATEST_IDS if not VARIANTS[i].get("continuous"))
 
 PROG = "shapesort-play"
 

@@ -85,10 +85,36 @@ VARIANTS: dict[str, dict[str, Any]] = {
 }
 #: Every registered id, the newest version of each name first.
 ENV_IDS: tuple[str, ...] = tuple(VARIANTS)
-#: Each superseded id and the id that replaced it (the same name, one version up).
-SUPERSEDED: dict[str, str] = {i: f"{i[:-3]}-v1" for i in ENV_IDS if i.endswith("-v0") and f"{i[:-3]}-v1" in VARIANTS}
+
+
+def _name_and_version(env_id: str) -> tuple[str, int]:
+    name, _, version = env_id.rpartition("-v")
+    return name, int(version)
+
+
+def _newest(env_id: str) -> str:
+    """The newest registered version of ``env_id``'s name."""
+    name = _name_and_version(env_id)[0]
+    return max((i for i in ENV_IDS if _name_and_version(i)[0] == name), key=_name_and_version)
+
+
+#: Each superseded id and the newest version of its name, which replaced it.
+SUPERSEDED: dict[str, str] = {i: _newest(i) for i in ENV_IDS if _newest(i) != i}
 #: The newest version of each name: the ids to use, and the ones the docs and the ladder show.
 LATEST_IDS: tuple[str, ...] = tuple(i for i in ENV_IDS if i not in SUPERSEDED)
+
+
+def same_task_id(env_id: str, env_kwargs: dict[str, Any]) -> str | None:
+    """The registered id that ``env_id`` with ``env_kwargs`` is, where those set only
+    ``show_trial_right``: ``env_id`` itself, or the id that superseded it or that it superseded.
+    None for any other kwarg, or where no id shows the task that way."""
+    if env_id not in VARIANTS or set(env_kwargs) - {"show_trial_right"}:
+        return None
+    want = {**VARIANTS[env_id], **env_kwargs}
+    if not want.get("show_trial_right", True):  # the class's default, which no id names
+        del want["show_trial_right"]
+    return next((i for i, kwargs in VARIANTS.items() if kwargs == want), None)
+
 
 #: The seed of held-out evaluation: far from the training seeds (0, 1, 2, ...), so that the
 #: evaluator scores a stream of objects that no training run saw first.

@@ -16,7 +16,7 @@ from typing import Any
 
 from shapesort.errors import ConfigError
 from shapesort.rules.discounting import sorting_gamma
-from shapesort.rules.spec import DEFAULT_TRIALS, ENV_ID, ENV_IDS, VARIANTS
+from shapesort.rules.spec import DEFAULT_TRIALS, ENV_ID, ENV_IDS, VARIANTS, same_task_id
 from shapesort.rules.task import SortTask, task_of
 from shapesort.training.options import SEED_BOUNDS, above, at_least, between, options, setting
 
@@ -51,7 +51,7 @@ AUTO_ENTROPY_PER_ACTION = -2.0  # target_entropy='auto': twice Haarnoja et al.'s
 VALUE_STATES_PER_ENV_STEP = 16
 #: ``episodes='auto'``: twice the episodes of the ladder's slowest default seed to the stop
 #: (docs/data/ladder.json), rounded up to 500s; for a rung it did not solve, twice its cap's
-#: episodes at the shortest paths. Other ids, and an id with kwargs, take 500.
+#: episodes at the shortest paths. Other ids, and kwargs that make a task no id is, take 500.
 AUTO_EPISODES: dict[str, int] = {
     "shapesort/ShapeSort-v0": 500, "shapesort/ShapeSort6-v0": 1_500, "shapesort/ShapeSortSize-v0": 1_500,
     "shapesort/ShapeSortTexture-v0": 5_500, "shapesort/ShapeSortQueue-v0": 1_500, "shapesort/ShapeSortPixels-v0": 1_000,
@@ -319,8 +319,8 @@ class TrainConfig:
     @property
     def episode_budget(self) -> int:
         """The episodes to reach: ``episodes``, with 'auto' the env's budget (``AUTO_EPISODES``)."""
-        alike = not set(self.env_kwargs) - {"show_trial_right"}  # the id's own task, one more input at most
-        return (AUTO_EPISODES.get(self.env, 500) if alike else 500) if self.episodes == "auto" else int(self.episodes)
+        same = same_task_id(self.env, self.env_kwargs)  # None where the kwargs make a task no id is
+        return AUTO_EPISODES.get(same or "", 500) if self.episodes == "auto" else int(self.episodes)
 
     @property
     def learner(self) -> str:
