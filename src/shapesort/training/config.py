@@ -49,9 +49,8 @@ AUTO_FOURIER: tuple[int, int] = (4, 8)
 AUTO_ENTROPY_PER_ACTION = -2.0  # target_entropy='auto': twice Haarnoja et al.'s -1 (docs: the SAC rows)
 #: ``values_every='auto'``: states per env step between measurements (batch-64 updates pass ~160 rows an env step).
 VALUE_STATES_PER_ENV_STEP = 16
-#: ``episodes='auto'``: twice the episodes of the ladder's slowest default seed to the stop
-#: (docs/data/ladder.json), rounded up to 500s; for a rung it did not solve, twice its cap's
-#: episodes at the shortest paths. Other ids, and kwargs that make a task no id is, take 500.
+#: ``episodes='auto'``: twice the episodes of the ladder's slowest default seed to the stop, rounded up to 500s;
+#: for a rung it did not solve, twice its cap's at the shortest paths. Kwargs that make no id's task take 500.
 AUTO_EPISODES: dict[str, int] = {
     "shapesort/ShapeSort-v0": 500, "shapesort/ShapeSort6-v0": 1_500, "shapesort/ShapeSortSize-v0": 1_500,
     "shapesort/ShapeSortTexture-v0": 5_500, "shapesort/ShapeSortQueue-v0": 1_500, "shapesort/ShapeSortPixels-v0": 1_000,
