@@ -85,6 +85,9 @@ BENCHMARKS = {
     "ladder_speed": ["ladder_speed.py", "--from-json", str(DATA / "ladder_speed.json")],
     # the same, saved before the -v1 ids, when both versions ran the -v0 ids
     "ladder_speed_v0_ids": ["ladder_speed.py", "--from-json", str(DATA / "ladder_speed_v0_ids.json")],
+    # the ladder-speed run's Texture models, trial by trial: `python benchmarks/missed_trials.py --model
+    # runs/ladder_speed/before/ShapeSortTexture-v0/seed0/model.pt ... --save FILE`, seconds a model
+    "missed_trials": ["missed_trials.py", "--from-json", str(DATA / "missed_trials.json")],
     # about 4 minutes
     "ppo_speed": ["ppo_speed.py"],
     "pixel_learner": ["pixel_learner.py", "--save", str(DATA / "pixel_learner.json")],

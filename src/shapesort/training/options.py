@@ -16,7 +16,7 @@ import json
 import math
 import sys
 import textwrap
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import Field, dataclass, field, fields
 from pathlib import Path
 from types import MappingProxyType
@@ -57,6 +57,21 @@ def between(low: float, high: float, *, open_low: bool = False, open_high: bool 
     return check, f"in {'(' if open_low else '['}{low:g}, {high:g}{')' if open_high else ']'}"
 
 
+class Choices(tuple):
+    """Choices that list their values and accept ``more`` besides, unlisted: argparse and
+    :func:`expected` iterate the listed ones, and ``in`` takes both (superseded env ids)."""
+
+    more: frozenset[str]
+
+    def __new__(cls, listed: Iterable[str], more: Iterable[str] = ()) -> Choices:
+        choices = super().__new__(cls, listed)
+        choices.more = frozenset(more)
+        return choices
+
+    def __contains__(self, value: object) -> bool:
+        return super().__contains__(value) or value in self.more
+
+
 def setting(
     default: Any,
     type: type,
@@ -77,7 +92,7 @@ def setting(
         default: the default value (a list default is copied per instance).
         type: ``int``, ``float``, ``str``, ``bool`` or ``Path``.
         bounds: a range check, from :func:`at_least`, :func:`above` or :func:`between`.
-        choices: the allowed strings.
+        choices: the allowed strings (a :class:`Choices` accepts some it does not list).
         optional: ``None`` is allowed too (``none`` on the command line).
         fixed: a resumed training run may not change it (the learner's settings).
         positional: a positional argument taking one or more values (a list).
