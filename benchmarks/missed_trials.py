@@ -112,8 +112,10 @@ def main() -> None:
     print_table(headers, out)
     drops = [m for r in rows for m in r["misses"] if "stage" in m]
     aliased = sum(bool(m["aliased"]) for m in drops)
-    print(f"over {len(rows)} models: {len(drops)} missed trials with a wrong drop, {aliased} of them into an "
-          "observation that the perfect trial of the same object also sees with the bonus open")  # fmt: skip
+    missed, loops = sum(len(r["misses"]) for r in rows), sum(m["loops"] for r in rows for m in r["misses"])
+    print(f"over {len(rows)} models: {missed} missed trials, {loops} of them loops (a trial cut by its time limit); "
+          f"{len(drops)} with a wrong drop, {aliased} of them into an observation that the perfect trial of the "
+          "same object also sees with the bonus open")  # fmt: skip
 
 
 if __name__ == "__main__":
