@@ -67,7 +67,7 @@ def test_a_v1_id_steps_as_its_v0_with_the_bit_appended(old):
         assert outs[1][1:4] == outs[0][1:4] and outs[1][4] == outs[0][4]
         flips += right != outs[1][0][-1]
         if outs[0][2] or outs[0][3]:
-            outs = [(env.reset()) for env in envs]
+            outs = [env.reset() for env in envs]
     assert flips > 20  # the bit was both 0 and 1, many times
 
 

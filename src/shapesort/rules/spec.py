@@ -99,7 +99,7 @@ def _newest(env_id: str) -> str:
 
 
 #: Each superseded id and the newest version of its name, which replaced it.
-SUPERSEDED: dict[str, str] = {i: _newest(i) for i in ENV_IDS if _newest(i) != i}
+SUPERSEDED: dict[str, str] = {i: newest for i in ENV_IDS if (newest := _newest(i)) != i}
 #: The newest version of each name: the ids to use, and the ones the docs and the ladder show.
 LATEST_IDS: tuple[str, ...] = tuple(i for i in ENV_IDS if i not in SUPERSEDED)
 
