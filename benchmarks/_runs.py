@@ -1,6 +1,6 @@
 """Run one ``shapesort-train`` in a fresh Python process and return what it did, with its peak memory.
 
-A fresh process per run keeps runs independent (no warm caches, one torch thread), times the
+A fresh process per run keeps runs independent (no warm caches, one torch thread unless asked), times the
 whole command as a user runs it, and lets the peak resident memory be read from the OS.
 """
 
@@ -54,14 +54,18 @@ def at_root(path: str) -> Path:
     return Path(path) if Path(path).is_absolute() else ROOT / path
 
 
-def run_training(folder: Path, preset: str = "default", source: Path | None = None, **overrides) -> dict:
+def run_training(
+    folder: Path, preset: str = "default", source: Path | None = None, threads: int | None = 1, **overrides
+) -> dict:
     """``shapesort-train --json`` with ``preset`` and ``overrides`` into ``folder`` (fresh), in a fresh
     process: the whole command, start-up and the final plot included. Returns its JSON summary
     with ``process_seconds`` (launch to exit) and ``peak_rss_mb``, its file paths relative to the
     repository where they lie under it (``at_root`` opens them). With ``source`` (an exported
-    ``src/``, see export_src) that version of shapesort runs instead of the installed one."""
+    ``src/``, see export_src) that version of shapesort runs instead of the installed one.
+    ``threads``: torch's, one by default, so that runs side by side do not share a core and
+    every version runs as many (None: the command's own default, as a user runs it)."""
     settings = {"preset": preset, "checkpoint_dir": str(folder), "fresh": True, "progress": False, "device": "cpu",
-                **overrides}  # fmt: skip
+                **({} if threads is None else {"threads": threads}), **overrides}  # fmt: skip
     start = time.perf_counter()
     command = [sys.executable, "-c", _CHILD, *to_flags(settings), "--json"]
     out = subprocess.run(command, capture_output=True, text=True, env=source_env(source))

@@ -9,8 +9,10 @@ user runs it. 0.1.0 is commit d6d4dc0: its ``src/`` is exported with ``git archi
 through the same interpreter (the same torch), so the two differ only in shapesort's code. The
 runs alternate, today's first on even repeats and 0.1.0's first on odd ones, so that a machine
 that drifts within minutes weighs on both alike; each seed's ratio is the median of its paired
-ratios, and the figure is the median over seeds. The target: at most 0.30x. Each run's last
-line says where it stopped, as the command printed it.
+ratios, and the figure is the median over seeds. The target: at most 0.30x. Each version runs
+at its own default torch threads, as typed: 0.1.0's 1, today's ``auto`` (2 on a two-core
+machine; the speed issue allows both cores where runs stay repeatable). Each run's last line
+says where it stopped, as the command printed it.
 """
 
 from __future__ import annotations

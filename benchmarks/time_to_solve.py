@@ -3,7 +3,8 @@ return of 150 and paths within 1.05x the shortest).
 
     python benchmarks/time_to_solve.py [--seeds 10] [--presets default paper] [--paper-cap 50000]
 
-Each (preset, seed) trains in a fresh process, one after another, into
+Each (preset, seed) trains in a fresh process, one after another (at the command's own torch
+threads: ``--threads auto``, so 2 on a machine with two cores), into
 ``runs/time_to_solve/<preset>/seed<k>``, and stops at a greedy return of 150 (and, for the
 default, greedy paths within ``--stop-at-steps-ratio`` of the shortest) or at the cap
 (``--paper-cap`` env steps for the paper preset, ``--default-cap`` for the default). Prints
@@ -28,8 +29,14 @@ def measure(preset: str, seeds: list[int], cap: int) -> list[dict]:
     rows = []
     for seed in seeds:
         row = run_training(
-            RUNS / preset / f"seed{seed}", preset, seed=seed, episodes=100_000, stop_at_return=150.0, max_env_steps=cap
-        )
+            RUNS / preset / f"seed{seed}",
+            preset,
+            threads=None,
+            seed=seed,
+            episodes=100_000,
+            stop_at_return=150.0,
+            max_env_steps=cap,
+        )  # threads=None: the command's own count, as a user's run has it
         row.update(preset=preset, seed=seed, cap=cap)
         rows.append(row)
         solved = row["stopped_by"] == "target"

@@ -113,6 +113,21 @@ def test_same_seed_same_run_and_other_seed_differs(tmp_path, tiny):
     assert not all(torch.equal(wa[k], wc[k]) for k in wa)
 
 
+def test_a_run_on_two_threads_repeats_exactly(tmp_path, tiny):
+    """Both cores, at the default batch (its matrix products are large enough to split): the
+    same seed, the same weights."""
+    before = torch.get_num_threads()
+    try:
+        runs = [
+            train(tiny(tmp_path / n, episodes=2, seed=2, threads=2, batch_size=64, learning_starts=64)) for n in "ab"
+        ]
+    finally:
+        torch.set_num_threads(before)
+    wa, wb = (read_model(r.model_path).policy_net for r in runs)
+    assert all(torch.equal(wa[k], wb[k]) for k in wa)
+    assert state(runs[0].checkpoint_dir).config["threads"] == 2
+
+
 def test_epsilon_and_target_sync_schedules_survive_a_resume(tmp_path, tiny):
     kw = dict(target_sync_episodes=2, target_sync_steps=0, eps_decay=0.5, eps_min=0.1)
     train(tiny(tmp_path, episodes=3, **kw))

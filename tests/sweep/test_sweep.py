@@ -90,6 +90,8 @@ def test_a_local_sweep_runs_reuses_finished_trials_and_runs_only_a_new_settings(
     assert "| 0.001 | " in summary and "/2 |" in summary and "IQM" in summary
     assert (out / "sensitivity.png").stat().st_size > 0
     assert "sweep: 4 done (0 reused), 0 running, 0 left" in first.stderr
+    # a trial reserves one CPU (--cpus-per-trial's default), and trains on one torch thread
+    assert [json.loads(p.read_text())["threads"] for p in out.glob("trials/*/*/config.json")] == [1] * 4
 
     # the same command again: every trial is reused, Ray is never started
     metrics = {p: p.read_bytes() for p in out.glob("trials/*/*/metrics.csv")}
@@ -200,6 +202,9 @@ def test_a_finished_trial_is_reused_when_the_config_has_gained_a_field_at_its_de
     data["config"]["hidden"] = 128  # a learner that differs is another trial
     path.write_text(json.dumps(data))
     assert finished_row(plan, trial) is None
+    data["config"]["hidden"], data["config"]["threads"] = 256, 2  # run on two threads: the same trial
+    path.write_text(json.dumps(data))
+    assert finished_row(plan, trial) == {"solved": 1}
     del data["config"]["hidden"], data["config"]["fourier"]  # a trial from before --fourier trained
     path.write_text(json.dumps(data))  # on raw inputs: not today's default, so not reused for it
     assert finished_row(plan, trial) is None
@@ -209,7 +214,7 @@ def test_a_sweep_over_sac_on_continuous_actions_trains_each_trial_with_sac(tmp_p
     """The sweep trains what shapesort-train trains: on the continuous id, SAC, with its own knob."""
     out = tmp_path / "sweep"
     grid = ["--env", "shapesort/ShapeSortContinuous-v0", "--seeds", "0", "--param", "tau=0.005,0.05",
-            "--param", "hidden=32", *TINY, *BUDGET]  # fmt: skip
+            "--param", "hidden=32", "--cpus-per-trial", "2", *TINY, *BUDGET]  # fmt: skip
     done = in_loopback_namespace(sweep_command(out, *grid, "--json"))
     assert done.returncode == 0, done.stderr[-3000:]
     rows = read_results(out)
@@ -218,4 +223,5 @@ def test_a_sweep_over_sac_on_continuous_actions_trains_each_trial_with_sac(tmp_p
         (folder,) = out.glob(f"trials/tau-{row['tau']}_*/seed0")
         config = json.loads((folder / "config.json").read_text())
         assert config["env"].endswith("Continuous-v0") and config["tau"] == float(row["tau"])
+        assert config["threads"] == "auto"  # two CPUs a trial: shapesort-train's own count
         assert "action_dim" in read_model(folder / "model.pt").architecture  # the actor, not a Q-network

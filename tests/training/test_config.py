@@ -5,11 +5,13 @@ import math
 from pathlib import Path
 
 import pytest
+import torch
 
 from shapesort.cli.train import config_from_args, load_config_file, main
 from shapesort.errors import ConfigError, ShapeSortError, TrainingError
 from shapesort.rules.task import task_of
-from shapesort.training.config import AUTO_EPISODES, CURRICULUM_SCHEDULE, FIXED_ON_RESUME, PRESETS, TrainConfig
+from shapesort.training.auto_values import AUTO_EPISODES
+from shapesort.training.config import CURRICULUM_SCHEDULE, FIXED_ON_RESUME, PRESETS, TrainConfig
 from shapesort.training.resume import resumed_config
 
 #: The learner's fields, which a resumed run may not change (the old train.LEARNER_FIELDS).
@@ -103,6 +105,31 @@ def test_a_run_from_before_the_lr_anneal_keeps_its_constant_rate(tmp_path):
     by_hand = tmp_path / "mine.json"
     by_hand.write_text(json.dumps({"lr": 1e-3}))
     assert load_config_file(by_hand) == {"lr": 1e-3}  # a hand-written file takes today's defaults
+
+
+def test_threads_auto_gives_vectors_two_threads_frames_one_and_never_more_than_the_cpus(monkeypatch, tiny, tmp_path):
+    from shapesort.training import auto_values
+    from shapesort.training.run import TrainingRun
+
+    monkeypatch.setattr(auto_values.os, "sched_getaffinity", lambda pid: {0, 1, 2, 3}, raising=False)
+    assert TrainConfig().threads == "auto" and TrainConfig().torch_threads == 2
+    assert TrainConfig(env="shapesort/ShapeSortContinuous-v1").torch_threads == 2
+    assert TrainConfig(env="shapesort/ShapeSortPixels-v0").torch_threads == 1
+    assert (
+        TrainConfig(threads=3).torch_threads == 3
+        and TrainConfig(env="shapesort/ShapeSortPixels-v0", threads=2).torch_threads == 2
+    )
+    monkeypatch.setattr(auto_values.os, "sched_getaffinity", lambda pid: {0}, raising=False)
+    assert TrainConfig().torch_threads == 1  # a process confined to one CPU
+    assert config_from_args(["--threads", "auto"])[0].threads == "auto"
+    assert config_from_args(["--threads", "2"])[0].threads == 2
+    before = torch.get_num_threads()
+    try:
+        config = tiny(tmp_path, threads=3)
+        with TrainingRun(config, config.task, tmp_path, start_time=0.0):
+            assert torch.get_num_threads() == 3  # what the run computes with
+    finally:
+        torch.set_num_threads(before)
 
 
 @pytest.mark.parametrize(

@@ -38,7 +38,7 @@ class SweepOptions:
     address: str | None = setting(None, str, optional=True, metavar="ADDR")
     """a Ray head to join (HOST:PORT, e.g. from ray start --head; auto: RAY_ADDRESS; none: a local Ray)"""
     cpus_per_trial: float = setting(1.0, float, above(0), metavar="N")
-    """CPUs each trial reserves"""
+    """CPUs each trial reserves: under 2, a trial runs one torch thread, else train's 'auto' count"""
     scheduler: str = setting("none", str, choices=("none", "asha"))
     """asha stops weak trials early"""
     json: bool = setting(False, bool)
@@ -111,7 +111,9 @@ def _sweep(opts: SweepOptions, argv: Sequence[str]) -> int:
     params = dict(parse_param(text) for text in opts.param)
     if len(params) != len(opts.param):
         raise ConfigError("--param: a setting is given twice")
-    base: dict[str, Any] = {"preset": opts.preset, "episodes": 100_000}
+    # a trial's torch threads fit the CPUs it reserves, as Ray's OMP_NUM_THREADS does (a grid may vary them)
+    threads = 1 if opts.cpus_per_trial < 2 else "auto"
+    base: dict[str, Any] = {"preset": opts.preset, "episodes": 100_000, "threads": threads}
     if opts.env is not None:
         base["env"] = opts.env
     if opts.max_env_steps is not None:

@@ -41,6 +41,7 @@ RESULTS_COLUMNS = (
 )
 #: Fields a grid may not sweep: where a trial's files go, and what a sweep sets itself.
 NOT_SWEPT = {"checkpoint_dir", "fresh", "progress", "render", "tensorboard"}
+NOT_COMPARED = ("checkpoint_dir", "threads")
 
 
 @dataclass(frozen=True)
@@ -100,11 +101,12 @@ def finished_row(plan: SweepPlan, trial: Trial) -> dict[str, Any] | None:
         saved = json.loads((trial.folder / RESULT_NAME).read_text())
     except (OSError, ValueError):
         return None
-    wanted = {k: v for k, v in plan.config(trial).to_dict().items() if k != "checkpoint_dir"}
+    # where its files went, and how many threads ran it, make no other trial of the setting
+    wanted = {k: v for k, v in plan.config(trial).to_dict().items() if k not in NOT_COMPARED}
     # a field added to TrainConfig after the trial ran counts as checkpoints count it: at the
     # value runs had before it (BEFORE_THE_FIELD), else at its default
     had = {**_FIELD_DEFAULTS, **BEFORE_THE_FIELD, **saved.get("config", {})}
-    if {k: v for k, v in had.items() if k != "checkpoint_dir"} != wanted:
+    if {k: v for k, v in had.items() if k not in NOT_COMPARED} != wanted:
         return None
     return dict(saved["row"])
 

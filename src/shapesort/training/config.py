@@ -10,14 +10,20 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable
 from dataclasses import fields
 from typing import Any
 
 from shapesort.errors import ConfigError
-from shapesort.rules.discounting import sorting_gamma
 from shapesort.rules.spec import DEFAULT_TRIALS, ENV_ID, LATEST_IDS, SUPERSEDED, VARIANTS, same_task_id
 from shapesort.rules.task import SortTask, task_of
+from shapesort.training.auto_values import (
+    AUTO_ENTROPY_PER_ACTION,
+    AUTO_EPISODES,
+    VALUE_STATES_PER_ENV_STEP,
+    auto_buffer_size,
+    auto_threads,
+    resolve_auto,
+)
 from shapesort.training.options import SEED_BOUNDS, Choices, above, at_least, between, options, setting
 
 RENDER_CHOICES = ("none", "human")
@@ -39,34 +45,6 @@ PRESETS: dict[str, dict[str, Any]] = {
     },
 }  # fmt: skip
 PRESET_CHOICES = tuple(PRESETS)
-#: ``buffer_size='auto'``. A frame transition takes 24.6 kB at 64x64, so frames keep the paper's
-#: 50,000 (1.2 GB); a vector one takes about 100 bytes, so 200,000 cost about 20 MB.
-AUTO_VECTOR_BUFFER, AUTO_FRAME_BUFFER = 200_000, 50_000
-#: ``fourier='auto'``: the frequencies for up to three stages, and for four or more. Fitted to the
-#: exact optimal values (benchmarks/fit_bound.py), 4 hold v0's and Size's (three stages) within
-#: 30k updates, but 255 of Texture's 256 objects after 40k; 8 hold all of Texture's after 30k.
-AUTO_FOURIER: tuple[int, int] = (4, 8)
-AUTO_ENTROPY_PER_ACTION = -2.0  # target_entropy='auto': twice Haarnoja et al.'s -1 (docs: the SAC rows)
-#: ``values_every='auto'``: states per env step between measurements (batch-64 updates pass ~160 rows an env step).
-VALUE_STATES_PER_ENV_STEP = 16
-#: ``episodes='auto'``: twice the episodes of the ladder's slowest default seed to the stop, rounded up to 500s;
-#: for a rung it did not solve, twice its cap's at the shortest paths. Kwargs that make no id's task take 500.
-AUTO_EPISODES: dict[str, int] = {
-    "shapesort/ShapeSort-v0": 500, "shapesort/ShapeSort6-v0": 1_500, "shapesort/ShapeSortSize-v0": 1_500,
-    "shapesort/ShapeSortTexture-v0": 5_500, "shapesort/ShapeSortQueue-v0": 1_500, "shapesort/ShapeSortPixels-v0": 1_000,
-    "shapesort/ShapeSortContinuous-v0": 5_000, "shapesort/ShapeSortContinuous-v1": 4_000,  # SAC's rows: it learns these
-    "shapesort/ShapeSort6-v1": 1_000, "shapesort/ShapeSortSize-v1": 1_000, "shapesort/ShapeSortTexture-v1": 1_000,
-}  # fmt: skip
-
-
-def auto_buffer_size(frames: bool) -> int:
-    """The replay capacity that ``buffer_size='auto'`` gives frames, or vectors."""
-    return AUTO_FRAME_BUFFER if frames else AUTO_VECTOR_BUFFER
-
-
-def auto_fourier(task: SortTask) -> int:
-    """The Fourier frequencies that ``fourier='auto'`` gives ``task``."""
-    return AUTO_FOURIER[1] if task.stages >= 4 else AUTO_FOURIER[0]
 
 
 @options
@@ -141,8 +119,9 @@ class TrainConfig:
     num_envs: int = setting(1, int, at_least(1), fixed=True)
     """envs stepped in lockstep with one batched forward pass; with more than one,
     updates_per_step counts vector steps (as SB3 does)"""
-    threads: int = setting(1, int, at_least(1))
-    """torch CPU threads; 1 is fastest for this small net and keeps runs repeatable"""
+    threads: int | str = setting("auto", int, at_least(1), words=("auto",), metavar="N")
+    """torch CPU threads; a run repeats exactly for a fixed count ('auto': 2 where the CPU has them and the
+    net reads vectors, 1 for frames; docs: the README command's speed)"""
     progress: bool = setting(True, bool)
     """show a progress bar (on stderr, when it is a terminal)"""
 
@@ -356,6 +335,12 @@ class TrainConfig:
             return -(-task.stages * task.n_objects * len(task.grid_bins) // VALUE_STATES_PER_ENV_STEP)
         return int(self.values_every)
 
+    @property
+    def torch_threads(self) -> int:
+        """``threads``, with 'auto' ``AUTO_THREADS`` (at most the CPUs this process may use)."""
+        frames = self.env_settings.get("obs_type") == "pixels"
+        return auto_threads(frames) if self.threads == "auto" else int(self.threads)
+
     def replay_capacity(self, obs_shape: tuple[int, ...]) -> int:
         """The replay buffer's capacity: ``buffer_size``, with 'auto' worked out for the observation."""
         return auto_buffer_size(len(obs_shape) == 3) if self.buffer_size == "auto" else int(self.buffer_size)
@@ -384,16 +369,3 @@ BEFORE_THE_FIELD: dict[str, Any] = dict(
     lr_end_factor=1.0, fourier=0, lr_tail_factor=1.0, update_every=1, double=True, algo="auto", tau=0.005,
     target_entropy="auto", random_steps=0, frame_encoder="atari", advantage_learning=0.0,
 )  # fmt: skip
-
-
-#: The learner fields whose 'auto' is worked out from the env: how, and the type of a value.
-RESOLVED: dict[str, tuple[Callable[[SortTask], float], type]] = {
-    "gamma": (sorting_gamma, float),
-    "fourier": (auto_fourier, int),
-}
-
-
-def resolve_auto(name: str, value: Any, task: SortTask) -> Any:
-    """A learner field's value for ``task``: 'auto' worked out from its rules, else the value as its type."""
-    auto, kind = RESOLVED[name]
-    return auto(task) if value == "auto" else kind(value)

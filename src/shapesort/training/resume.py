@@ -11,16 +11,8 @@ from typing import Any
 
 from shapesort.errors import CheckpointError, ConfigError, TrainingError, one_line
 from shapesort.rules.task import task_of
-from shapesort.training.config import (
-    BEFORE_THE_FIELD,
-    FIXED_ON_RESUME,
-    RESOLVED,
-    TrainConfig,
-    auto_buffer_size,
-    env_settings,
-    learner_for,
-    resolve_auto,
-)
+from shapesort.training.auto_values import RESOLVED, auto_buffer_size, resolve_auto
+from shapesort.training.config import BEFORE_THE_FIELD, FIXED_ON_RESUME, TrainConfig, env_settings, learner_for
 
 
 def _same_learner_value(name: str, saved_cfg: dict[str, Any], config: TrainConfig) -> bool:

@@ -94,7 +94,7 @@ class TrainingRun:
             self.device = resolve_device(config.device)
         except ValueError as err:
             raise TrainingError(str(err)) from None
-        torch.set_num_threads(config.threads)
+        torch.set_num_threads(config.torch_threads)
         # Subnormal floats (below 1.2e-38) take a slow path on x86 CPUs; Adam's moments of weights
         # whose gradient is often zero decay into them, which made a run 1.6x slower. Flushing them
         # changes no value that learning sees (torch.set_flush_denormal; a no-op without the mode).
