@@ -12,12 +12,12 @@ import numpy as np
 
 from shapesort.cli import collector_paused, parser, print_json, run
 from shapesort.errors import RecordingError
-from shapesort.training.options import SEED_BOUNDS, Choices, add_options, at_least, options, parse_options, setting
+from shapesort.training.options import ENV_CHOICES, SEED_BOUNDS, add_options, at_least, options, parse_options, setting
 
 if TYPE_CHECKING:
     from shapesort.evaluate import EvalMetrics
 
-from shapesort.rules.spec import ATTRIBUTE_VALUES, DEFAULT_EVAL_SEED, ENV_ID, LATEST_IDS, SUPERSEDED
+from shapesort.rules.spec import ATTRIBUTE_VALUES, DEFAULT_EVAL_SEED, ENV_ID
 
 PROG = "shapesort-eval"
 
@@ -37,7 +37,7 @@ class EvalOptions:
     """seed of the held-out evaluation stream"""
     trials: int | None = setting(None, int, at_least(1), optional=True)
     """trials per episode (none: those of the env the model was trained on)"""
-    env: str | None = setting(None, str, choices=Choices(LATEST_IDS, more=SUPERSEDED), optional=True)
+    env: str | None = setting(None, str, choices=ENV_CHOICES, optional=True)
     """the env to evaluate on (none: the one the model was trained on, with its kwargs)"""
     env_kwargs: dict | None = setting(None, dict, optional=True)
     """env keyword arguments as a JSON object (none: the model's own when --env is not given)"""

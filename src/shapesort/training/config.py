@@ -14,7 +14,7 @@ from dataclasses import fields
 from typing import Any
 
 from shapesort.errors import ConfigError
-from shapesort.rules.spec import DEFAULT_TRIALS, ENV_ID, LATEST_IDS, SUPERSEDED, VARIANTS, same_task_id
+from shapesort.rules.spec import DEFAULT_TRIALS, ENV_ID, VARIANTS, same_task_id
 from shapesort.rules.task import SortTask, task_of
 from shapesort.training.auto_values import (
     AUTO_ENTROPY_PER_ACTION,
@@ -24,7 +24,7 @@ from shapesort.training.auto_values import (
     auto_threads,
     resolve_auto,
 )
-from shapesort.training.options import SEED_BOUNDS, Choices, above, at_least, between, options, setting
+from shapesort.training.options import ENV_CHOICES, SEED_BOUNDS, above, at_least, between, options, setting
 
 RENDER_CHOICES = ("none", "human")
 DEVICE_CHOICES = ("auto", "cpu", "cuda")
@@ -57,7 +57,7 @@ class TrainConfig:
     """
 
     # ---- the task
-    env: str = setting(ENV_ID, str, choices=Choices(LATEST_IDS, more=SUPERSEDED), fixed=True)
+    env: str = setting(ENV_ID, str, choices=ENV_CHOICES, fixed=True)
     """the env to train on: v0, or a harder variant of the family (the docs: the env pages)"""
     env_kwargs: dict = setting({}, dict, fixed=True)
     """env keyword arguments as a JSON object, over the id's own, e.g. '{"n_bins": 5}'"""

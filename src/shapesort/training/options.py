@@ -28,6 +28,7 @@ else:  # a dependency of gymnasium and torch
     from typing_extensions import dataclass_transform
 
 from shapesort.errors import ConfigError
+from shapesort.rules.spec import LATEST_IDS, SUPERSEDED
 from shapesort.rules.task import shown
 
 T = TypeVar("T")
@@ -70,6 +71,10 @@ class Choices(tuple):
 
     def __contains__(self, value: object) -> bool:
         return super().__contains__(value) or value in self.more
+
+
+#: An ``--env`` flag's choices: the newest version of each id, listed; the ones they superseded, taken.
+ENV_CHOICES = Choices(LATEST_IDS, more=SUPERSEDED)
 
 
 def setting(
