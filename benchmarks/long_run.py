@@ -57,7 +57,7 @@ def main() -> None:
     p.add_argument("--episodes", type=int, default=2000)
     args = p.parse_args()
     shutil.rmtree(RUNS, ignore_errors=True)  # a fresh folder: its metrics.csv marks the start of training
-    config = {"episodes": args.episodes, "checkpoint_dir": str(RUNS), "fresh": True, "progress": False}
+    config = {"episodes": args.episodes, "checkpoint_dir": str(RUNS), "fresh": True, "progress": False, "threads": 1}
     proc = subprocess.Popen([sys.executable, "-c", _CHILD, json.dumps(config)], stdout=subprocess.PIPE, text=True)
     samples: list[tuple[float, float]] = []  # (seconds since launch, RSS MB) once training runs
     launched = time.monotonic()

@@ -84,6 +84,7 @@ def loop_config(n: int, folder: str) -> TrainConfig:
         checkpoint_dir=folder,
         progress=False,
         device="cpu",
+        threads=1,  # as SB3 beside it, and the update alone, run
         seed=0,
     )
 
