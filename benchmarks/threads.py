@@ -1,11 +1,12 @@
 """Torch threads: whether a run at 2 takes the path it takes at 1, and in how much time.
 
-    python benchmarks/threads.py [--seeds 0,1] [--steps 4000] [--save FILE] [--from-json FILE]
+    python benchmarks/threads.py [--seeds 0,1] [--steps 12000] [--save FILE] [--from-json FILE]
 
 ``--threads auto`` (shapesort-train's default) gives a vector net 2 threads and frames 1. This
 checks that choice: each id's default learner trains ``--steps`` env steps (a third of them
-for SAC and the pixels, whose steps cost more) at ``--threads 1`` and at ``--threads 2``, one
-run after another in fresh processes, into ``runs/threads/<id>/t<threads>/seed<k>``. A row per
+for SAC, the queue and the pixels, whose steps cost more) at ``--threads 1`` and at
+``--threads 2``, one run after the other in fresh processes (each count first on every other
+seed), into ``runs/threads/<id>/t<threads>/seed<k>``. A row per
 (id, seed) says whether the two runs ended on the same weights (the policy network's tensors,
 bit for bit) and at the same env step, and the ratio of their ``train()`` seconds.
 """
@@ -21,13 +22,13 @@ from pathlib import Path
 from _runs import add_rows_arguments, at_root, print_table, run_training, save_rows, saved_so_far, seed_list, sgemm_line
 
 RUNS = Path(__file__).resolve().parents[1] / "runs" / "threads"
-#: id -> the share of --steps it trains (SAC's and the CNN's env steps cost several of the MLP's)
+#: id -> the share of --steps it trains (SAC's, the CNN's and the queue's env steps cost several of the MLP's)
 IDS = {
     "shapesort/ShapeSort-v0": 1.0,
     "shapesort/ShapeSort6-v1": 1.0,
     "shapesort/ShapeSortSize-v1": 1.0,
     "shapesort/ShapeSortTexture-v1": 1.0,
-    "shapesort/ShapeSortQueue-v0": 1.0,
+    "shapesort/ShapeSortQueue-v0": 1 / 3,
     "shapesort/ShapeSortContinuous-v1": 1 / 3,
     "shapesort/ShapeSortPixels-v0": 1 / 3,
 }
@@ -49,8 +50,8 @@ def measure(seeds: list[int], steps: int, save: Path | None) -> list[dict]:
     rows = saved_so_far(save)
     done = {(r["env"], r["seed"], r["threads"]) for r in rows}
     for env, share in IDS.items():
-        for seed in seeds:
-            for threads in (1, 2):
+        for k, seed in enumerate(seeds):
+            for threads in (1, 2) if k % 2 == 0 else (2, 1):  # in turn first: a drifting machine weighs on both
                 if (env, seed, threads) in done:
                     continue
                 folder = RUNS / env.split("/")[1] / f"t{threads}" / f"seed{seed}"
@@ -92,7 +93,7 @@ def table(rows: list[dict]) -> None:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=seed_list, default=[0, 1], metavar="LIST")
-    p.add_argument("--steps", type=int, default=4000, help="env steps of a vector DQN run (others: a third)")
+    p.add_argument("--steps", type=int, default=12_000, help="env steps of a vector DQN run (others: a third)")
     add_rows_arguments(p)
     args = p.parse_args()
     rows = json.loads(args.from_json.read_text()) if args.from_json else measure(args.seeds, args.steps, args.save)
