@@ -97,6 +97,9 @@ ARMS = [
     (PIXELS, "atari-encoder", {"frame_encoder": "atari"}),
     (PIXELS, "patch-encoder", {"frame_encoder": "patch"}),
     (PIXELS, "sprite-encoder-hidden-128", {"hidden": 128}),
+    # the default on two torch threads: its convolutions sum in another order than at one, so the
+    # runs take other paths; what that costs or saves in env steps to the stop (docs: torch threads)
+    (PIXELS, "two-threads", {"threads": 2}),
     # the queue's objects start where the last was dropped, so the trial cut's reason (the next
     # object does not depend on anything the agent did) does not hold there
     (QUEUE, "no-trial-cut", {"trial_end_terminal": False}),

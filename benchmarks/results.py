@@ -80,6 +80,9 @@ BENCHMARKS = {
     # the README's first command against 0.1.0's, 18 runs, about 12 minutes: `python
     # benchmarks/command_speed.py --save FILE` on a machine doing nothing else
     "command_speed": ["command_speed.py", "--from-json", str(DATA / "command_speed.json")],
+    # each id's default learner at 1 and 2 torch threads, 28 runs, about 5 minutes: `python
+    # benchmarks/threads.py --save FILE` on a machine doing nothing else
+    "threads": ["threads.py", "--from-json", str(DATA / "threads.json")],
     # the ladder's five rungs against the learner as the speed round began, 50 runs, about 50
     # minutes on 2 cores: `python benchmarks/ladder_speed.py --save FILE`
     "ladder_speed": ["ladder_speed.py", "--from-json", str(DATA / "ladder_speed.json")],

@@ -565,3 +565,25 @@ def test_missed_trials_names_a_wrong_drop_whose_next_observation_a_perfect_trial
         assert m["bin"] == shape and m["aliased"] == (size < 3 and x >= 200 * size + 180)
     shown = ShapeSortEnv(max_trials=1, **VARIANTS["shapesort/ShapeSortSize-v1"])
     assert missed.trial_misses(shown, hasty) == misses  # aliased in a -v0's inputs, the bit left out
+
+
+def test_threads_benchmark_tells_a_pair_on_the_same_weights_from_one_that_parted(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], trained_run
+) -> None:
+    threads = _benchmark(monkeypatch, "threads.py", "benchmark_threads")
+    digest = threads.weights_digest(trained_run.folder / "model.pt")
+    assert digest == threads.weights_digest(trained_run.folder / "model.pt") and len(digest) == 16
+
+    def row(env: str, seed: int, count: int, weights: str, seconds: float, steps: int = 4000) -> dict:
+        return {"env": env, "seed": seed, "threads": count, "weights": weights, "train_seconds": seconds,
+                "env_steps": steps, "sgemm_gflops": 80.0}  # fmt: skip
+
+    v0, pixels = "shapesort/ShapeSort-v0", "shapesort/ShapeSortPixels-v0"
+    threads.table([row(v0, 0, 1, "a", 4.0), row(v0, 0, 2, "a", 3.0), row(pixels, 0, 1, "b", 9.0),
+                   row(pixels, 0, 2, "c", 9.0, 4100), row(v0, 1, 1, "d", 4.0)])  # fmt: skip
+    out = capsys.readouterr().out
+    assert "| `shapesort/ShapeSort-v0` | 0 | 4,000 | yes | 4.0 | 3.0 | 0.75x |" in out
+    assert "| `shapesort/ShapeSortPixels-v0` | 0 | 4,000 | no |" in out
+    assert "| 1 |" not in out  # seed 1 ran at one count only: no pair
+    assert "vectors: the same weights on 1 of 1 pairs; 2 threads take a median 0.75x" in out
+    assert "frames: the same weights on 0 of 1 pairs" in out

@@ -20,9 +20,9 @@ AUTO_VECTOR_BUFFER, AUTO_FRAME_BUFFER = 200_000, 50_000
 #: exact optimal values (benchmarks/fit_bound.py), 4 hold v0's and Size's (three stages) within
 #: 30k updates, but 255 of Texture's 256 objects after 40k; 8 hold all of Texture's after 30k.
 AUTO_FOURIER: tuple[int, int] = (4, 8)
-#: ``threads='auto'`` for vectors, and for frames. Measured here, a vector run at 2 threads ended on the
-#: same weights as at 1 (v0 seeds 0-4, Size-v1 seed 0), in about 0.8x the time; a pixel run took another
-#: path (seed 0: 30,628 env steps to the stop against 20,942), so frames keep the 1 their rows were run at.
+#: ``threads='auto'`` for vectors, and for frames. A vector run at 2 threads ends on the weights it
+#: ends on at 1, in less time; a pixel run's convolutions take another path at 2, so frames keep the
+#: 1 that the ladder's pixel rows ran at (docs/results.md, torch threads: benchmarks/threads.py).
 AUTO_THREADS: tuple[int, int] = (2, 1)
 AUTO_ENTROPY_PER_ACTION = -2.0  # target_entropy='auto': twice Haarnoja et al.'s -1 (docs: the SAC rows)
 #: ``values_every='auto'``: states per env step between measurements (batch-64 updates pass ~160 rows an env step).

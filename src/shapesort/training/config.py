@@ -121,7 +121,7 @@ class TrainConfig:
     updates_per_step counts vector steps (as SB3 does)"""
     threads: int | str = setting("auto", int, at_least(1), words=("auto",), metavar="N")
     """torch CPU threads; a run repeats exactly for a fixed count ('auto': 2 where the CPU has them and the
-    net reads vectors, 1 for frames; docs: the README command's speed)"""
+    net reads vectors, 1 for frames; docs: torch threads)"""
     progress: bool = setting(True, bool)
     """show a progress bar (on stderr, when it is a terminal)"""
 
