@@ -413,6 +413,7 @@ COMPARISONS = [
 STEP_COMPARISONS = [
     *((v, "hidden-128", "default") for v in VARIANTS[:4]),
     (PIXELS, "per", "default"),
+    (PIXELS, "two-threads", "default"),
     *((v, "update-every-4", "default") for v in (*VARIANTS[:4], PIXELS)),
     *((v, "trial-right-shown", "default") for v in VARIANTS_WITHOUT_QUEUE[:3]),
     (CONTINUOUS, "sac-trial-right-shown", "sac"),

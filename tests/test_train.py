@@ -113,19 +113,20 @@ def test_same_seed_same_run_and_other_seed_differs(tmp_path, tiny):
     assert not all(torch.equal(wa[k], wc[k]) for k in wa)
 
 
-def test_a_run_on_two_threads_repeats_exactly(tmp_path, tiny):
-    """Both cores, at the default batch (its matrix products are large enough to split): the
-    same seed, the same weights."""
+@pytest.mark.parametrize("env", ["shapesort/ShapeSort-v0", "shapesort/ShapeSortPixels-v0"])
+def test_a_run_on_two_threads_repeats_exactly(tmp_path, tiny, env):
+    """Both cores, at the default batch (its matrix products and convolutions are large enough
+    to split): the same seed, the same weights, frames too."""
     before = torch.get_num_threads()
+    settings = dict(env=env, episodes=1000, max_env_steps=300, seed=2, threads=2, batch_size=64, learning_starts=64)
     try:
-        runs = [
-            train(tiny(tmp_path / n, episodes=2, seed=2, threads=2, batch_size=64, learning_starts=64)) for n in "ab"
-        ]
+        runs = [train(tiny(tmp_path / n, **settings)) for n in "ab"]
     finally:
         torch.set_num_threads(before)
     wa, wb = (read_model(r.model_path).policy_net for r in runs)
     assert all(torch.equal(wa[k], wb[k]) for k in wa)
     assert state(runs[0].checkpoint_dir).config["threads"] == 2
+    assert any(row["loss"] not in ("", "nan") for row in rows(runs[0].checkpoint_dir))  # it updated
 
 
 def test_epsilon_and_target_sync_schedules_survive_a_resume(tmp_path, tiny):
