@@ -333,7 +333,7 @@ def test_a_frame_architecture_from_before_the_choice_is_the_atari_encoder_and_a_
 
 def test_the_frame_encoder_reaches_a_pixel_run_and_a_run_from_before_it_keeps_the_atari_one(tmp_path, tiny):
     from shapesort.errors import ConfigError
-    from shapesort.training.resume import resumed_config
+    from shapesort.train import resumed_config
 
     kw = {"env": PIXELS, "trials": 1, "batch_size": 8, "learning_starts": 8, "buffer_size": 200, "episodes": 1}
     train(tiny(tmp_path / "atari", frame_encoder="atari", **kw))

@@ -225,7 +225,7 @@ def test_tensorboard_shows_the_temperature_and_the_losses_as_sb3_logs_them(tmp_p
 
 def test_naming_the_learner_that_auto_chose_resumes_and_another_is_refused():
     from shapesort.errors import TrainingError
-    from shapesort.training.resume import resumed_config
+    from shapesort.train import resumed_config
 
     old_dqn = {k: v for k, v in TrainConfig().to_dict().items() if k not in ("algo", "tau")}  # before --algo existed
     assert resumed_config(old_dqn, TrainConfig(algo="dqn"), {"algo"}).learner == "dqn"

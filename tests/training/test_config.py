@@ -10,9 +10,9 @@ import torch
 from shapesort.cli.train import config_from_args, load_config_file, main
 from shapesort.errors import ConfigError, ShapeSortError, TrainingError
 from shapesort.rules.task import task_of
+from shapesort.train import resumed_config
 from shapesort.training.auto_values import AUTO_EPISODES
 from shapesort.training.config import CURRICULUM_SCHEDULE, FIXED_ON_RESUME, PRESETS, TrainConfig
-from shapesort.training.resume import resumed_config
 
 #: The learner's fields, which a resumed run may not change (the old train.LEARNER_FIELDS).
 LEARNER = {
