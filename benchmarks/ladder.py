@@ -33,6 +33,8 @@ from _runs import (  # noqa: E402  (run as a script folder)
     steps_to_stop,
 )
 
+from shapesort.rules.spec import SUPERSEDED
+
 ROOT = Path(__file__).resolve().parents[1]
 RUNS = ROOT / "runs" / "ladder"
 VARIANTS = ("ShapeSort-v0", "ShapeSort6-v0", "ShapeSortSize-v0", "ShapeSortQueue-v0", "ShapeSortTexture-v0")
@@ -420,11 +422,13 @@ STEP_COMPARISONS = [
 ]
 
 
+#: each newest variant's earlier version, as the registry has them
+SUPERSEDED_BY = {new.split("/")[1]: old.split("/")[1] for old, new in SUPERSEDED.items()}
 #: ((variant, arm), (variant, arm)): the same runs by two names, a -v1 id's default and its -v0
 #: with the bit asked for, which should take the same path to the stop, seed for seed
 SAME_RUNS = [
-    *(((v1, "default"), (v1.replace("-v1", "-v0"), "trial-right-shown")) for v1 in SHOWN),
-    ((CONTINUOUS_SHOWN, "sac"), (CONTINUOUS, "sac-trial-right-shown")),
+    *(((v1, "default"), (SUPERSEDED_BY[v1], "trial-right-shown")) for v1 in SHOWN),
+    ((CONTINUOUS_SHOWN, "sac"), (SUPERSEDED_BY[CONTINUOUS_SHOWN], "sac-trial-right-shown")),
 ]
 
 

@@ -344,14 +344,13 @@ def index_page(manifest: dict[str, dict[str, Any]]) -> str:
     )
 
 
-def expected_pages() -> dict[Path, str]:
-    """Every page this script writes, by path."""
+def expected_pages(manifest: dict[str, dict[str, Any]]) -> dict[Path, str]:
+    """Every page this script writes, by path, from the GIFs' ``manifest``."""
     sections = docstring_sections(ShapeSortEnv)
     notes = variant_notes(sections.get("Variants", ""))
     for name, found in [*((f"## {s}", s in sections) for s in SECTIONS), *((f"**{n}**", n in notes) for n in NOTES)]:
         if not found:
             raise SystemExit(f"ShapeSortEnv's docstring has no {name}, which the env pages are made from")
-    manifest = read_manifest()
     for env_id in LATEST_IDS:
         if env_id not in SUMMARIES:
             raise SystemExit(f"gen_env_pages.py: SUMMARIES has no line for {env_id}")
@@ -366,9 +365,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--check", action="store_true", help="write nothing; exit 1 if a page is stale or extra")
     args = parser.parse_args(argv)
-    pages = expected_pages()
+    manifest = read_manifest()
+    pages = expected_pages(manifest)
     extra = sorted(set(ENV_PAGES.glob("*.md")) - set(pages))
-    shown = {entry[key] for entry in read_manifest().values() for key in ("file", "observation_file") if key in entry}
+    shown = {entry[key] for entry in manifest.values() for key in ("file", "observation_file") if key in entry}
     extra += sorted(path for path in GIFS.glob("*.gif") if path.name not in shown)  # no page shows it
     stale = [path for path, text in pages.items() if not path.is_file() or path.read_text(encoding="utf-8") != text]
     if args.check:
