@@ -21,6 +21,9 @@ from pathlib import Path
 
 from _runs import add_rows_arguments, at_root, print_table, run_training, save_rows, saved_so_far, seed_list, sgemm_line
 
+from shapesort.rules.spec import VARIANTS
+from shapesort.training.auto_values import observes_frames
+
 RUNS = Path(__file__).resolve().parents[1] / "runs" / "threads"
 #: id -> the share of --steps it trains (SAC's, the CNN's and the queue's env steps cost several of the MLP's)
 IDS = {
@@ -75,7 +78,7 @@ def table(rows: list[dict]) -> None:
             continue
         one, two = by[1], by[2]
         same = one["weights"] == two["weights"] and one["env_steps"] == two["env_steps"]
-        kind = "frames" if env.endswith("Pixels-v0") else "vectors"
+        kind = "frames" if observes_frames(VARIANTS[env]) else "vectors"
         ratio = two["train_seconds"] / one["train_seconds"]
         same_by_kind[kind].append(same)
         ratios[kind].append(ratio)

@@ -26,7 +26,7 @@ from shapesort.files.segments import SEGMENTS_DIR
 from shapesort.registration import shapesort_env
 from shapesort.rules.discounting import sorting_gamma, sorting_share
 from shapesort.rules.task import SortTask, task_of
-from shapesort.training.auto_values import RESOLVED, auto_buffer_size, resolve_auto
+from shapesort.training.auto_values import RESOLVED, buffer_capacity, observes_frames, resolve_auto
 from shapesort.training.config import BEFORE_THE_FIELD, FIXED_ON_RESUME, TrainConfig, env_settings, learner_for
 from shapesort.training.interrupts import StopFlag
 from shapesort.training.log import print_to_stderr, require_tensorboard
@@ -174,16 +174,12 @@ def _same_learner_value(name: str, saved_cfg: dict[str, Any], config: TrainConfi
         if name == "algo":  # 'auto' is the learner that the run's env takes
             return {saved, now} <= {learner_for(kwargs), "auto"}
         if name == "buffer_size":  # 'auto' is a number for the run's observation: a vector's or a frame's
-            frames = kwargs.get("obs_type") == "pixels"
-            return bool(_buffer_size(saved, frames) == _buffer_size(now, frames))
+            frames = observes_frames(kwargs)
+            return bool(buffer_capacity(saved, frames) == buffer_capacity(now, frames))
         task = task_of(env, env_kwargs)
         return bool(resolve_auto(name, saved, task) == resolve_auto(name, now, task))
     except (TypeError, ValueError, ConfigError):  # an old or damaged config: a change, as before
         return False
-
-
-def _buffer_size(value: Any, frames: bool) -> int:
-    return auto_buffer_size(frames) if value == "auto" else int(value)
 
 
 def resumed_config(saved_cfg: dict[str, Any], config: TrainConfig, explicit: set[str]) -> TrainConfig:

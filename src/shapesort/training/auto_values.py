@@ -37,9 +37,16 @@ AUTO_EPISODES: dict[str, int] = {
 }  # fmt: skip
 
 
-def auto_buffer_size(frames: bool) -> int:
-    """The replay capacity that ``buffer_size='auto'`` gives frames, or vectors."""
-    return AUTO_FRAME_BUFFER if frames else AUTO_VECTOR_BUFFER
+def observes_frames(settings: dict[str, Any]) -> bool:
+    """Whether an env of these keyword arguments observes frames, not vectors: what the thread
+    count and the buffer's capacity follow."""
+    return settings.get("obs_type") == "pixels"
+
+
+def buffer_capacity(buffer_size: Any, frames: bool) -> int:
+    """The transitions that a ``buffer_size`` (a number, or 'auto': the one for frames, or vectors)
+    holds; a value that is neither raises TypeError or ValueError, as int() does."""
+    return (AUTO_FRAME_BUFFER if frames else AUTO_VECTOR_BUFFER) if buffer_size == "auto" else int(buffer_size)
 
 
 def auto_fourier(task: SortTask) -> int:

@@ -20,8 +20,9 @@ from shapesort.training.auto_values import (
     AUTO_ENTROPY_PER_ACTION,
     AUTO_EPISODES,
     VALUE_STATES_PER_ENV_STEP,
-    auto_buffer_size,
     auto_threads,
+    buffer_capacity,
+    observes_frames,
     resolve_auto,
 )
 from shapesort.training.options import ENV_CHOICES, SEED_BOUNDS, above, at_least, between, options, setting
@@ -246,7 +247,7 @@ class TrainConfig:
                  "--advantage-learning": self.advantage_learning > 0,
                  "--values-every": self.values_every not in ("auto", 0),
                  "--curriculum-epsilon": self.curriculum_epsilon is not None}  # fmt: skip
-        pixels = kwargs.get("obs_type") == "pixels"
+        pixels = observes_frames(kwargs)
         if not pixels and self.frame_encoder != TrainConfig.frame_encoder:
             raise ConfigError(f"--frame-encoder {self.frame_encoder}: frames' alone (env {self.env} observes vectors)")
         dqn_only = [f for f, on in flags.items() if on] + ["pixels"] * pixels
@@ -338,12 +339,11 @@ class TrainConfig:
     @property
     def torch_threads(self) -> int:
         """``threads``, with 'auto' ``AUTO_THREADS`` (at most the CPUs this process may use)."""
-        frames = self.env_settings.get("obs_type") == "pixels"
-        return auto_threads(frames) if self.threads == "auto" else int(self.threads)
+        return auto_threads(observes_frames(self.env_settings)) if self.threads == "auto" else int(self.threads)
 
     def replay_capacity(self, obs_shape: tuple[int, ...]) -> int:
         """The replay buffer's capacity: ``buffer_size``, with 'auto' worked out for the observation."""
-        return auto_buffer_size(len(obs_shape) == 3) if self.buffer_size == "auto" else int(self.buffer_size)
+        return buffer_capacity(self.buffer_size, len(obs_shape) == 3)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
