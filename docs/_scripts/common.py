@@ -38,6 +38,11 @@ def read_manifest() -> dict[str, dict[str, Any]]:
     return entries
 
 
+def entry_files(entry: dict[str, Any]) -> list[str]:
+    """The files under GIFS that a manifest entry names: its GIF, and its observations' GIF if any."""
+    return [entry[key] for key in ("file", "observation_file") if key in entry]
+
+
 def write_manifest(entries: dict[str, dict[str, Any]]) -> None:
     """Write the manifest, sorted, so that a rerun that changes nothing leaves the file as it was."""
     MANIFEST.parent.mkdir(parents=True, exist_ok=True)

@@ -22,7 +22,7 @@ from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
-from common import ENV_PAGES, GIFS, read_manifest, short_name, slug
+from common import ENV_PAGES, GIFS, entry_files, read_manifest, short_name, slug
 from env_docstring import docstring_sections, variant_notes
 
 import shapesort
@@ -368,7 +368,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     manifest = read_manifest()
     pages = expected_pages(manifest)
     extra = sorted(set(ENV_PAGES.glob("*.md")) - set(pages))
-    shown = {entry[key] for entry in manifest.values() for key in ("file", "observation_file") if key in entry}
+    shown = {name for entry in manifest.values() for name in entry_files(entry)}
     extra += sorted(path for path in GIFS.glob("*.gif") if path.name not in shown)  # no page shows it
     stale = [path for path, text in pages.items() if not path.is_file() or path.read_text(encoding="utf-8") != text]
     if args.check:

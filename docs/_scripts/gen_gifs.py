@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from common import GIFS, read_manifest, slug, write_manifest
+from common import GIFS, entry_files, read_manifest, slug, write_manifest
 
 import shapesort
 from shapesort.rules.baselines import oracle_for
@@ -193,9 +193,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         raise SystemExit(f"--train {sorted(set(trained) - set(only))[0]}: not among the --only ids, so not recorded")
     manifest = read_manifest()
     for env_id in set(manifest) - set(LATEST_IDS):  # a superseded id has no page, so its GIFs go with it
-        for key in ("file", "observation_file"):
-            if key in manifest[env_id]:
-                (GIFS / manifest[env_id][key]).unlink(missing_ok=True)
+        for name in entry_files(manifest[env_id]):
+            (GIFS / name).unlink(missing_ok=True)
         del manifest[env_id]
 
     def log(line: str) -> None:
