@@ -134,9 +134,9 @@ class DoubleDQNAgent:
         seed: seeds the exploration Generator (the networks draw from torch's global
             generator, which the trainer seeds once).
         autograd: ``True`` always updates through autograd. By default the update of this
-            MLP (with or without the dueling head) uses :mod:`shapesort.dqn.manual_update`, the same
-            math with a hand-derived backward pass and less per-op overhead; the CNN, and
-            gradient clipping, use autograd.
+            MLP (with or without the dueling head), alone or behind the CNN's convolutions, uses
+            :mod:`shapesort.dqn.manual_update`, the same math with a hand-derived backward pass
+            and less per-op overhead; gradient clipping uses autograd.
     """
 
     def __init__(

@@ -2,6 +2,7 @@
 
 import copy
 
+import numpy as np
 import pytest
 import torch
 from torch import nn
@@ -9,6 +10,7 @@ from torch import nn
 from shapesort.agent import DoubleDQNAgent, QNetwork
 from shapesort.common.replay import Batch
 from shapesort.dqn.manual_update import ManualUpdate, supports
+from shapesort.dqn.networks import architecture, build_network
 
 
 @pytest.fixture(autouse=True)
@@ -203,3 +205,76 @@ def test_a_dueling_target_head_is_joined_again_after_each_sync():
             for p in agent.policy_net.parameters():
                 p.add_(0.05 * (step + 1))
         agent.sync_target()
+
+
+FRAME = (64, 64, 3)
+
+
+def random_frame_batch(generator: torch.Generator, size: int) -> Batch:
+    """Frames as the buffer keeps them, uint8, with the rest of ``random_batch``."""
+    batch = random_batch(generator, size)
+
+    def frames() -> torch.Tensor:
+        return torch.randint(0, 256, (size, *FRAME), generator=generator, dtype=torch.uint8)
+
+    return batch._replace(obs=frames(), next_obs=frames())
+
+
+@pytest.mark.parametrize("encoder", ["sprite", "patch", "atari"])
+@pytest.mark.parametrize(
+    "learner", [{"loss": "mse"}, {"loss": "huber", "dueling": True}, {"loss": "mse", "advantage_learning": 0.5}],
+    ids=["mse", "huber-dueling", "advantage-learning"],
+)  # fmt: skip
+def test_a_cnns_gradients_and_losses_match_autograd(encoder, learner):
+    torch.manual_seed(0)
+    kwargs = {"obs_shape": FRAME, "frame_encoder": encoder, "gamma": 0.9, "seed": 0, **learner}
+    reference = DoubleDQNAgent(**kwargs, autograd=True)
+    with torch.no_grad():
+        for p in reference.target_net.parameters():
+            p.add_(torch.randn_like(p) * 0.05)
+    manual = DoubleDQNAgent(**kwargs)
+    assert reference.manual_update is None and manual.manual_update is not None
+    manual.policy_net.load_state_dict(reference.policy_net.state_dict())
+    manual.target_net.load_state_dict(reference.target_net.state_dict())
+    generator = torch.Generator().manual_seed(7)
+    for step in range(3):
+        batch = random_frame_batch(generator, 12)
+        # prioritized replay's weights on the last step: each transition's loss scaled
+        weights = torch.rand(12, generator=generator) + 0.5 if step == 2 else None
+        assert manual.update(batch, weights) == pytest.approx(reference.update(batch, weights), rel=1e-5)
+        named = list(reference.policy_net.named_parameters())
+        assert len(named) == len(manual.manual_update.grads)
+        assert any(name.startswith("encoder.") for name, _ in named)  # the convolutions are trained too
+        for (name, param), grad in zip(named, manual.manual_update.grads):
+            torch.testing.assert_close(grad, param.grad, rtol=1e-4, atol=1e-6, msg=name)
+        for a, b in zip(reference.policy_net.parameters(), manual.policy_net.parameters()):
+            torch.testing.assert_close(b, a, rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(manual.last_td_errors, reference.last_td_errors, rtol=1e-4, atol=1e-5)
+
+
+def test_a_cnn_agent_takes_the_hand_derived_update_and_other_encoders_autograd():
+    assert DoubleDQNAgent(obs_shape=FRAME).manual_update is not None
+    assert DoubleDQNAgent(obs_shape=FRAME, autograd=True).manual_update is None
+    net = build_network(architecture(obs_shape=FRAME))
+    assert supports(net, torch.optim.Adam(net.parameters(), fused=True), None)
+    padded = build_network(architecture(obs_shape=FRAME))
+    padded.encoder[0] = nn.Conv2d(3, 8, 4, stride=4, padding=1)  # another convolution: autograd
+    assert not supports(padded, torch.optim.Adam(padded.parameters(), fused=True), None)
+    pooled = build_network(architecture(obs_shape=FRAME))
+    pooled.encoder = nn.Sequential(*pooled.encoder[:-1], nn.MaxPool2d(2), nn.Flatten())
+    assert not supports(pooled, torch.optim.Adam(pooled.parameters(), fused=True), None)
+
+
+def test_a_restored_cnn_agent_continues_bit_for_bit():
+    torch.manual_seed(4)
+    agent = DoubleDQNAgent(obs_shape=FRAME, gamma=0.9, seed=0)
+    generator = torch.Generator().manual_seed(8)
+    batches = [random_frame_batch(generator, 8) for _ in range(4)]
+    for batch in batches[:2]:
+        agent.update(batch)
+    restored = DoubleDQNAgent(obs_shape=FRAME, gamma=0.9, seed=1)
+    restored.load_state_dict(copy.deepcopy(agent.state_dict()))
+    for batch in batches[2:]:
+        assert agent.update(batch) == restored.update(batch)
+    for a, b in zip(agent.policy_net.parameters(), restored.policy_net.parameters()):
+        assert torch.equal(a, b)

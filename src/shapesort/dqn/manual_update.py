@@ -1,4 +1,4 @@
-"""The Double DQN update of the paper's MLP with a hand-derived backward pass.
+"""The Double DQN update of the paper's MLP, alone or behind a CNN, with a hand-derived backward pass.
 
 The same math as :meth:`DoubleDQNAgent.update` through autograd, with less overhead: at batch
 64 the network's matrix products are cheap, and most of autograd's update is per-op overhead
@@ -22,6 +22,12 @@ layer's gradient minus its mean over actions, ``dWv`` its sum over actions.
 Advantage learning (Bellemare et al., 2016) changes the targets alone: the target net then
 runs over ``[obs; next_obs]`` too, and each target loses ``alpha`` times the target net's gap
 at ``obs`` between the best action's value and the taken one's. The backward pass is the same.
+
+A CNN (:class:`~shapesort.dqn.networks.ConvQNetwork`) is its convolutions and then this MLP:
+:class:`~shapesort.dqn.manual_encoder.EncoderPasses` writes their features of ``[obs;
+next_obs]`` where the MLP reads its input, and takes the first layer's ``dx = dh1 W1`` back
+through them. An update of the sprite CNN spends most of its time in kernels either way, so
+the saving is a smaller share than the MLP's (docs/results.md, the DQN on pixels).
 """
 
 from __future__ import annotations
@@ -31,19 +37,25 @@ from typing import Any
 import torch
 from torch import nn
 
+from shapesort.dqn.manual_encoder import EncoderPasses, encoder_supported
+
 
 def supports(net: nn.Module, optimizer: torch.optim.Optimizer, grad_clip: float | None) -> bool:
     """Whether :class:`ManualUpdate` covers this network and optimizer (else use autograd): a
     ``Sequential`` of exactly Linear, ReLU, Linear, ReLU, Linear, or its trunk with linear value
-    and advantage heads; fused Adam; no clipping."""
+    and advantage heads, alone or as the ``body`` behind a CNN's ``encoder`` that
+    :func:`~shapesort.dqn.manual_encoder.encoder_supported` covers; fused Adam; no clipping."""
     group = optimizer.param_groups[0]
-    kinds = [type(m) for m in getattr(net, "net", [])]
-    mlp = kinds == [nn.Linear, nn.ReLU, nn.Linear, nn.ReLU, nn.Linear] and not getattr(net, "dueling", False)
+    if hasattr(net, "encoder") and not encoder_supported(net):
+        return False
+    body = getattr(net, "body", net)
+    kinds = [type(m) for m in getattr(body, "net", [])]
+    mlp = kinds == [nn.Linear, nn.ReLU, nn.Linear, nn.ReLU, nn.Linear] and not getattr(body, "dueling", False)
     dueling = (
         kinds == [nn.Linear, nn.ReLU, nn.Linear, nn.ReLU]
-        and getattr(net, "dueling", False)
-        and isinstance(getattr(net, "value", None), nn.Linear)
-        and isinstance(getattr(net, "advantage", None), nn.Linear)
+        and getattr(body, "dueling", False)
+        and isinstance(getattr(body, "value", None), nn.Linear)
+        and isinstance(getattr(body, "advantage", None), nn.Linear)
     )
     return (
         (mlp or dueling)
@@ -77,6 +89,8 @@ class ManualUpdate:
         self.optimizer = optimizer
         # a fixed input encoding (FourierFeatures) runs before the first layer, outside the backward
         self.features = getattr(policy_net, "features", None)
+        # a CNN's convolutions, whose features the first layer reads (manual_encoder.py)
+        self.encoder = EncoderPasses(policy_net, target_net) if hasattr(policy_net, "encoder") else None
         # modules() order: the trunk's two layers, then the head (value, advantage when dueling)
         self.policy = [m for m in policy_net.modules() if isinstance(m, nn.Linear)]
         self.target = [m for m in target_net.modules() if isinstance(m, nn.Linear)]
@@ -86,8 +100,12 @@ class ManualUpdate:
         self._target_w = torch.empty_like(head.weight)
         self._target_b = torch.empty_like(head.bias)
         self._target_versions: tuple[int, ...] | None = None
+        # the parameters in the policy net's own order: a CNN's convolutions, then the MLP's
+        self.body_grads = [torch.zeros_like(p) for m in self.policy for p in (m.weight, m.bias)]
         self.params = [p for m in self.policy for p in (m.weight, m.bias)]
-        self.grads = [torch.zeros_like(p) for p in self.params]
+        self.grads = list(self.body_grads)
+        if self.encoder is not None:
+            self.params, self.grads = self.encoder.params + self.params, self.encoder.grads + self.grads
         # Views made once: the optimizer and load_state_dict change the weights in place.
         self.policy_t = [m.weight.t() for m in self.policy]
         self.target_t = [m.weight.t() for m in self.target]
@@ -150,6 +168,8 @@ class ManualUpdate:
             "row_mean": new(1, hidden2),
             "mean": new(1),
         }
+        if self.encoder is not None:  # the target net's features, and the gradient of the policy net's
+            ws["tx"], ws["dx"] = new(target_rows, obs_dim), new(batch, obs_dim)
         # the obs half and the next_obs half of each [obs; next_obs] buffer, and the transposes
         for name in ("x", "h1", "h2", "q"):
             ws[name + "_obs"], ws[name + "_next"] = ws[name][:batch], ws[name][batch:]
@@ -182,9 +202,12 @@ class ManualUpdate:
         else:
             (w3, b3), w3t = (self.policy[2].weight, self.policy[2].bias), self.policy_t[2]
         x, h1, h2, q = ws["x"], ws["h1"], ws["h2"], ws["q"]
-        d = obs.shape[1]
-        ws["x_obs"][:, :d].copy_(obs)
-        ws["x_next"][:, :d].copy_(next_obs)
+        if self.encoder is not None:  # the convolutions' features of [obs; next_obs]
+            self.encoder.policy_features(obs, next_obs, out=x)
+        else:
+            d = obs.shape[1]
+            ws["x_obs"][:, :d].copy_(obs)
+            ws["x_next"][:, :d].copy_(next_obs)
         if self.features is not None:  # the features of [obs; next_obs], in one pass
             self.features.encode_into(x)
         torch.relu_(torch.addmm(b1, x, w1t, out=h1))
@@ -208,8 +231,8 @@ class ManualUpdate:
         # ---- backward through the three layers, on the obs half only
         dq, dh2, dh1 = ws["dq"], ws["dh2"], ws["dh1"]
         h1_obs, h2_obs = ws["h1_obs"], ws["h2_obs"]
-        gw1, gb1, gw2, gb2 = self.grads[:4]
-        gw3, gb3 = (ws["head_gw"], ws["head_gb"]) if self.dueling else self.grads[4:]
+        gw1, gb1, gw2, gb2 = self.body_grads[:4]
+        gw3, gb3 = (ws["head_gw"], ws["head_gb"]) if self.dueling else self.body_grads[4:]
         w2 = self.policy[1].weight
         dq.zero_().scatter_(1, taken, d_error.unsqueeze(1))
         torch.mm(ws["dq_t"], h2_obs, out=gw3)
@@ -222,6 +245,8 @@ class ManualUpdate:
         torch.ops.aten.threshold_backward.grad_input(torch.mm(dh2, w2, out=dh1), h1_obs, 0, grad_input=dh1)
         torch.mm(ws["dh1_t"], ws["x_obs"], out=gw1)
         torch.sum(dh1, dim=0, out=gb1)
+        if self.encoder is not None:  # on through the first layer to the convolutions
+            self.encoder.backward(torch.mm(dh1, self.policy[0].weight, out=ws["dx"]), ws["x_obs"])
         self._adam_step()
         return float(loss)
 
@@ -240,6 +265,8 @@ class ManualUpdate:
         c1, c2 = self.target[0].bias, self.target[1].bias
         v3, c3 = self._target_head(ws)
         rows, t_in = (2 * b, ws["x"]) if self.advantage_learning else (b, ws["x_next"])
+        if self.encoder is not None:  # the target net's own convolutions
+            t_in = self.encoder.target_features(rows, ws["tx"][:rows])
         t1, t2, tq = ws["t1"][:rows], ws["t2"][:rows], ws["tq"][:rows]
         torch.relu_(torch.addmm(c1, t_in, v1t, out=t1))
         torch.relu_(torch.addmm(c2, t1, v2t, out=t2))
@@ -280,7 +307,7 @@ class ManualUpdate:
 
     def _split_head_gradient(self, ws: dict[str, torch.Tensor]) -> None:
         """The joined head's gradient, back to the value and advantage heads."""
-        gwv, gbv, gwa, gba = self.grads[4:]
+        gwv, gbv, gwa, gba = self.body_grads[4:]
         gw, gb = ws["head_gw"], ws["head_gb"]
         torch.sum(gw, dim=0, keepdim=True, out=gwv)
         torch.sum(gb, dim=0, keepdim=True, out=gbv)
