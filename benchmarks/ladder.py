@@ -102,6 +102,10 @@ ARMS = [
     # the default on two torch threads: its convolutions sum in another order than at one, so the
     # runs take other paths; what that costs or saves in env steps to the stop (docs: torch threads)
     (PIXELS, "two-threads", {"threads": 2}),
+    # the default through autograd, as its pixel rows ran before the hand-derived update took the
+    # CNN (the same run, bit for bit): the same math to float rounding, so against the default,
+    # what rounding alone does to a path. The pixel arms above ran through autograd too.
+    (PIXELS, "autograd-update", {"autograd": True}),
     # the queue's objects start where the last was dropped, so the trial cut's reason (the next
     # object does not depend on anything the agent did) does not hold there
     (QUEUE, "no-trial-cut", {"trial_end_terminal": False}),
@@ -406,7 +410,8 @@ COMPARISONS = [
     ("ShapeSortTexture-v0", "fourier-8", "fourier-4-no-tail"),
     ("ShapeSortTexture-v0", "lr-2e-5-at-300k", "fourier-4-no-tail"),
     ("ShapeSortTexture-v0", "dueling", "every-step"),
-    *((v, "update-every-4", "default") for v in (*VARIANTS, PIXELS)),
+    *((v, "update-every-4", "default") for v in VARIANTS),
+    (PIXELS, "update-every-4", "autograd-update"),  # the default as the arm ran, through autograd
     ("ShapeSortTexture-v0", "default", "default-another-machine"),
     *(("ShapeSortTexture-v0", arm, "default") for arm in ("advantage-learning-0.9", "hidden-128", "per")),
     *((v, "trial-right-shown", "default") for v in VARIANTS_WITHOUT_QUEUE),
@@ -414,9 +419,10 @@ COMPARISONS = [
 #: (variant, arm, base): arms that solve where the default does, seed against seed in env steps
 STEP_COMPARISONS = [
     *((v, "hidden-128", "default") for v in VARIANTS[:4]),
-    (PIXELS, "per", "default"),
-    (PIXELS, "two-threads", "default"),
-    *((v, "update-every-4", "default") for v in (*VARIANTS[:4], PIXELS)),
+    # the pixel arms ran through autograd, as the default did then
+    *((PIXELS, arm, "autograd-update") for arm in ("per", "two-threads", "update-every-4")),
+    (PIXELS, "autograd-update", "default"),
+    *((v, "update-every-4", "default") for v in VARIANTS[:4]),
     *((v, "trial-right-shown", "default") for v in VARIANTS_WITHOUT_QUEUE[:3]),
     (CONTINUOUS, "sac-trial-right-shown", "sac"),
 ]

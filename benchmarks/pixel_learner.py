@@ -3,8 +3,9 @@
     python benchmarks/pixel_learner.py [--ladder FILE] [--save FILE]
 
 Measures, on ShapeSortPixels-v0's 64x64 RGB frames: the Double DQN update at batch 64 of the CNN
-with each frame encoder (``sprite``, the default, also with hidden layers half as wide, then
-``patch`` and ``atari``) and of the MLP on vector observations, in the same process, interleaved
+with each frame encoder (``sprite``, the default, also through autograd instead of the
+hand-derived update, and with hidden layers half as wide, then ``patch`` and ``atari``) and of
+the MLP on vector observations, in the same process, interleaved
 (the median of 5 rounds of 30 updates each); the FLOPs of one update (torch's FlopCounterMode: the
 convolutions and matrix products, forward and backward) and the share of this machine's
 single-thread sgemm speed that reaches; the bytes a transition takes in the buffer; and the size
@@ -40,13 +41,18 @@ TARGET_UPDATE_RATIO = 7.0  # the default CNN's update against the MLP's, at most
 TARGET_STEPS_RATIO = 1.2  # the default's median env steps to solve against the atari encoder's, at most
 #: The learners timed: (name, observation shape, the agent's network keywords).
 LEARNERS = [("CNN, sprite encoder", FRAME, {"frame_encoder": "sprite"}),
+            ("CNN, sprite encoder, through autograd", FRAME, {"frame_encoder": "sprite", "autograd": True}),
             ("CNN, sprite encoder, hidden 128", FRAME, {"frame_encoder": "sprite", "hidden": 128}),
             ("CNN, patch encoder", FRAME, {"frame_encoder": "patch"}),
             ("CNN, atari encoder", FRAME, {"frame_encoder": "atari"}), ("MLP on vectors", (10,), {})]  # fmt: skip
 DEFAULT_LEARNER = LEARNERS[0][0]
+#: The default's update through autograd, as every CNN updated before the hand-derived update
+#: took convolutions (the ladder's pixel arms but the default ran that way)
+AUTOGRAD_LEARNER = LEARNERS[1][0]
 #: The ladder's pixel arms, each run at the default's update every second env step, and the
 #: learner above that each trained: what a solve costs in updates, against the last's.
-SOLVE_COSTS = [("default", DEFAULT_LEARNER), ("sprite-encoder-hidden-128", "CNN, sprite encoder, hidden 128"),
+SOLVE_COSTS = [("default", DEFAULT_LEARNER), ("autograd-update", AUTOGRAD_LEARNER),
+               ("sprite-encoder-hidden-128", "CNN, sprite encoder, hidden 128"),
                ("patch-encoder", "CNN, patch encoder"), ("atari-encoder", "CNN, atari encoder")]  # fmt: skip
 UPDATE_EVERY = 2
 
@@ -148,6 +154,8 @@ def print_updates(costs: dict[str, tuple[float, float]], sgemm: float) -> None:
     print_table(headers, update_rows, blank=False)  # one block, from the sgemm line on: results.md shows it
     default_ratio = costs[DEFAULT_LEARNER][0] / mlp_ms
     print(f"the default CNN's update: {default_ratio:.1f}x the MLP's (the target: at most {TARGET_UPDATE_RATIO:g}x)")
+    hand_derived = costs[DEFAULT_LEARNER][0] / costs[AUTOGRAD_LEARNER][0]
+    print(f"the default CNN's hand-derived update: {hand_derived:.2f}x the same update through autograd")
 
 
 def print_memory() -> tuple[int, dict[int, tuple[float, float]]]:

@@ -22,7 +22,7 @@ LEARNER = {
     "batch_size", "buffer_size", "eps_start",
     "eps_decay", "eps_min", "target_sync_episodes", "target_sync_steps", "double", "advantage_learning", "n_step",
     "updates_per_step",
-    "learning_starts", "loss", "trial_end_terminal", "update_every",
+    "learning_starts", "loss", "trial_end_terminal", "update_every", "autograd",
     "fourier", "frame_encoder", "dueling", "per", "per_alpha", "per_beta_start", "per_beta_steps", "per_eps",
 }  # fmt: skip
 

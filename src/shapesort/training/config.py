@@ -215,6 +215,9 @@ class TrainConfig:
     """pixels: the CNN's convolutions, 'sprite' (8 filters on each 4x4 patch, then 8 on 3x3 windows of
     patches: about 0.6 MFLOP a 64x64 frame), 'patch' (16 and 16: 1.2 MFLOP, the default before) or
     'atari' (the Atari DQN's, Mnih et al., 2015, at half width: 2.7 MFLOP)"""
+    autograd: bool = setting(False, bool, fixed=True)
+    """update through autograd instead of the hand-derived backward pass: the same math, to float
+    rounding, so the run takes another path; slower on a CPU (for checking the update)"""
     dueling: bool = setting(False, bool, fixed=True)
     """a dueling head (Wang et al., 2016): value and mean-subtracted advantage streams on one trunk"""
     per: bool = setting(False, bool, fixed=True)
@@ -244,7 +247,7 @@ class TrainConfig:
             raise ConfigError(f"algo {self.algo}: env {self.env} takes {takes}")
         flags = {"--per": self.per, "--dueling": self.dueling, "--loss": self.loss != "mse",
                  "--no-double": not self.double, "--n-step": self.n_step > 1,
-                 "--advantage-learning": self.advantage_learning > 0,
+                 "--advantage-learning": self.advantage_learning > 0, "--autograd": self.autograd,
                  "--values-every": self.values_every not in ("auto", 0),
                  "--curriculum-epsilon": self.curriculum_epsilon is not None}  # fmt: skip
         pixels = observes_frames(kwargs)
