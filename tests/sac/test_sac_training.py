@@ -51,6 +51,7 @@ def test_auto_picks_sac_for_continuous_actions_and_the_dqn_elsewhere():
         ({"env": CONTINUOUS, "loss": "huber", "double": False}, "--loss, --no-double: the DQN's alone"),
         ({"env": CONTINUOUS, "n_step": 3}, "--n-step: the DQN's alone"),
         ({"env": CONTINUOUS, "values_every": 100}, "--values-every: the DQN's alone"),
+        ({"env": CONTINUOUS, "autograd": True}, "--autograd: the DQN's alone"),
         ({"env": "shapesort/ShapeSortPixels-v0", "env_kwargs": {"continuous": True}}, "pixels: the DQN's alone"),
         ({"tau": 0.05}, "--tau: SAC's alone"),
         ({"random_steps": 0}, "--random-steps: SAC's alone"),

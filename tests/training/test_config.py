@@ -322,3 +322,13 @@ def test_episodes_auto_follows_the_ladders_runs():
     assert TrainConfig(env=texture, env_kwargs=hidden).episode_budget == 5_500
     assert TrainConfig(env="shapesort/ShapeSort-v0", env_kwargs=shown).episode_budget == 500  # no id is v0 with it
     assert TrainConfig(episodes=7).episode_budget == 7
+
+
+@pytest.mark.parametrize("env", ["shapesort/ShapeSort-v0", "shapesort/ShapeSortPixels-v0"])
+def test_autograd_takes_the_update_off_the_hand_derived_path(tmp_path, tiny, env):
+    from shapesort.training.run import TrainingRun
+
+    for autograd in (False, True):
+        config = tiny(tmp_path / str(autograd), env=env, autograd=autograd)
+        with TrainingRun(config, config.task, tmp_path / str(autograd), start_time=0.0) as run:
+            assert (run.agent.manual_update is None) == autograd
