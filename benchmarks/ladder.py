@@ -88,6 +88,9 @@ _AT_EVERY_STEP = [
 #: Frames: the default's CNN alone, since an update costs over ten times the MLP's here (the
 #: DQN on pixels, in benchmarks/pixel_learner.py, tables these rows against the learner issue's target).
 PIXELS = "ShapeSortPixels-v0"
+#: How every pixel row but the default's ran: through autograd, before the hand-derived update
+#: took the CNN (``--autograd`` runs them again bit for bit, as the default's from then).
+AUTOGRAD = {"autograd": True}
 #: (variant, learner name, extra training settings): today's default, then the rows at EVERY_STEP
 ARMS = [
     *((v, "default", {}) for v in (*VARIANTS, PIXELS, *SHOWN)),
@@ -96,29 +99,30 @@ ARMS = [
     # steps-to-solve baseline), and the sprite encoder with the hidden layers at half width too.
     # The default's pixel rows ran as --frame-encoder sprite --hidden 256 before the sprite
     # encoder became the default: the same run, weights and config bit for bit.
-    (PIXELS, "atari-encoder", {"frame_encoder": "atari"}),
-    (PIXELS, "patch-encoder", {"frame_encoder": "patch"}),
-    (PIXELS, "sprite-encoder-hidden-128", {"hidden": 128}),
+    (PIXELS, "atari-encoder", {"frame_encoder": "atari", **AUTOGRAD}),
+    (PIXELS, "patch-encoder", {"frame_encoder": "patch", **AUTOGRAD}),
+    (PIXELS, "sprite-encoder-hidden-128", {"hidden": 128, **AUTOGRAD}),
     # the default on two torch threads: its convolutions sum in another order than at one, so the
     # runs take other paths; what that costs or saves in env steps to the stop (docs: torch threads)
-    (PIXELS, "two-threads", {"threads": 2}),
+    (PIXELS, "two-threads", {"threads": 2, **AUTOGRAD}),
     # the default through autograd, as its pixel rows ran before the hand-derived update took the
-    # CNN (the same run, bit for bit): the same math to float rounding, so against the default,
-    # what rounding alone does to a path. The pixel arms above ran through autograd too.
-    (PIXELS, "autograd-update", {"autograd": True}),
+    # CNN: the same math to float rounding, so against the default, what rounding alone does to
+    # a path, and the base that the other pixel arms ran beside
+    (PIXELS, "autograd-update", AUTOGRAD),
     # the queue's objects start where the last was dropped, so the trial cut's reason (the next
     # object does not depend on anything the agent did) does not hold there
     (QUEUE, "no-trial-cut", {"trial_end_terminal": False}),
     # half the default's updates again: what an update every 4 env steps, which cuts v0's median
     # seconds to the stop (the tuning section's second round), costs every rung in env steps
-    *((v, "update-every-4", {"update_every": 4}) for v in (*VARIANTS, PIXELS)),
+    *((v, "update-every-4", {"update_every": 4, **(AUTOGRAD if v == PIXELS else {})}) for v in (*VARIANTS, PIXELS)),
     # the MLP's hidden layers at half width: the update's 256x256 layer is most of its FLOPs, so
     # an update costs about a third as much; what it costs in env steps to the stop
     *((v, "hidden-128", {"hidden": 128}) for v in VARIANTS),
     # prioritized replay (Schaul et al., 2016): Texture's runs reach 0.9 of the best return about
     # halfway to their stop, and the rest goes to the few objects they still sort wrong, whose
     # transitions uniform replay draws as rarely as any other
-    *((v, "per", {"per": True}) for v in ("ShapeSortTexture-v0", PIXELS)),
+    ("ShapeSortTexture-v0", "per", {"per": True}),
+    (PIXELS, "per", {"per": True, **AUTOGRAD}),
     # advantage learning (Bellemare et al., 2016, at their alpha): widens the gaps between the best
     # move and the rest, where Texture's late misses are moves whose values nearly tie
     ("ShapeSortTexture-v0", "advantage-learning-0.9", {"advantage_learning": 0.9}),

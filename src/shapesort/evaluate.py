@@ -21,7 +21,7 @@ from shapesort.errors import CheckpointError, ConfigError, one_line
 from shapesort.files.checkpoint import BEST_NAME, CHECKPOINT_NAME, MODEL_NAME, ModelFile, read_model
 from shapesort.registration import PLAY_OWN_ENV_KWARGS, check_env_kwargs, make_env, shapesort_env
 from shapesort.rules.spec import DEFAULT_EVAL_SEED, DEFAULT_TRIALS, ENV_ID, VARIANTS
-from shapesort.training.config import BEFORE_THE_FIELD, TrainConfig
+from shapesort.training.config import TrainConfig, with_fields_before
 from shapesort.training.trial_table import Policy, ValueAccuracy, value_accuracy
 
 if TYPE_CHECKING:
@@ -235,7 +235,7 @@ def model_values(
     or a model trained without the trial cut (its values then bootstrap across trials, which
     an observation cannot tell apart)."""
     try:
-        config = TrainConfig(**{**BEFORE_THE_FIELD, **model.config, "env": env_id, "env_kwargs": env_kwargs})
+        config = TrainConfig(**{**with_fields_before(model.config), "env": env_id, "env_kwargs": env_kwargs})
     except (TypeError, ConfigError):  # an old or foreign config: no gamma to measure against
         return None
     if not config.trial_end_terminal or config.task.queue or {**VARIANTS[env_id], **env_kwargs}.get("continuous"):

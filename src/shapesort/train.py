@@ -27,7 +27,7 @@ from shapesort.registration import shapesort_env
 from shapesort.rules.discounting import sorting_gamma, sorting_share
 from shapesort.rules.task import SortTask, task_of
 from shapesort.training.auto_values import RESOLVED, buffer_capacity, observes_frames, resolve_auto
-from shapesort.training.config import BEFORE_THE_FIELD, FIXED_ON_RESUME, TrainConfig, env_settings, learner_for
+from shapesort.training.config import FIXED_ON_RESUME, TrainConfig, env_settings, learner_for, with_fields_before
 from shapesort.training.interrupts import StopFlag
 from shapesort.training.log import print_to_stderr, require_tensorboard
 from shapesort.training.run import CONFIG_NAME, TrainingRun
@@ -189,7 +189,7 @@ def resumed_config(saved_cfg: dict[str, Any], config: TrainConfig, explicit: set
     one is refused. Every other field comes from the checkpoint too unless the user set it, so
     that a resumed paper-preset run keeps its ``stop_at_return=None`` and ``episodes``.
     """
-    saved_cfg = {**BEFORE_THE_FIELD, **saved_cfg}
+    saved_cfg = with_fields_before(saved_cfg)
     clashes = [
         f"--{name.replace('_', '-')} {getattr(config, name)} (checkpoint: {saved_cfg.get(name)})"
         for name in FIXED_ON_RESUME

@@ -332,3 +332,17 @@ def test_autograd_takes_the_update_off_the_hand_derived_path(tmp_path, tiny, env
         config = tiny(tmp_path / str(autograd), env=env, autograd=autograd)
         with TrainingRun(config, config.task, tmp_path / str(autograd), start_time=0.0) as run:
             assert (run.agent.manual_update is None) == autograd
+
+
+def test_a_config_from_before_the_autograd_field_resumes_on_the_path_it_was_trained_on():
+    pixels = TrainConfig(env="shapesort/ShapeSortPixels-v0").to_dict()
+    vectors = TrainConfig().to_dict()
+    for saved in (pixels, vectors):
+        del saved["autograd"]  # as a run before the field wrote it: the CNN through autograd, the MLP not
+    assert resumed_config(pixels, TrainConfig(env="shapesort/ShapeSortPixels-v0"), explicit=set()).autograd
+    assert not resumed_config(vectors, TrainConfig(), explicit=set()).autograd
+    with pytest.raises(TrainingError, match="--autograd False [(]checkpoint: True[)]"):
+        resumed_config(pixels, TrainConfig(env="shapesort/ShapeSortPixels-v0"), {"autograd"})
+    # a run that wrote the field resumes with it
+    written = TrainConfig(env="shapesort/ShapeSortPixels-v0").to_dict()
+    assert not resumed_config(written, TrainConfig(env="shapesort/ShapeSortPixels-v0"), explicit=set()).autograd

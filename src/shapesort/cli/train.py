@@ -12,7 +12,7 @@ from typing import Any
 
 from shapesort.cli import collector_paused, parser, print_json, run
 from shapesort.errors import ConfigError
-from shapesort.training.config import BEFORE_THE_FIELD, PRESETS, TrainConfig
+from shapesort.training.config import PRESETS, TrainConfig, with_fields_before
 from shapesort.training.options import add_options, check_value
 
 PROG = "shapesort-train"
@@ -81,7 +81,7 @@ def load_config_file(path: Path) -> dict[str, Any]:
     if not isinstance(data, dict):
         raise ConfigError(f"--config {path}: expected an object of config fields")
     if data.pop("shapesort_version", None) is not None:  # a run's own config.json holds every field,
-        data = {**BEFORE_THE_FIELD, **data}  # so one it lacks predates that field
+        data = with_fields_before(data)  # so one it lacks predates that field
     by_name = {f.name: f for f in fields(TrainConfig)}
     unknown = sorted(set(data) - set(by_name))
     if unknown:

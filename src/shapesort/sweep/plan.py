@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from shapesort.errors import ConfigError, SweepError, one_line
-from shapesort.training.config import BEFORE_THE_FIELD, TrainConfig
+from shapesort.training.config import TrainConfig, with_fields_before
 from shapesort.training.options import field_default
 
 RESULT_NAME = "result.json"
@@ -104,8 +104,8 @@ def finished_row(plan: SweepPlan, trial: Trial) -> dict[str, Any] | None:
     # where its files went, and how many threads ran it, make no other trial of the setting
     wanted = {k: v for k, v in plan.config(trial).to_dict().items() if k not in NOT_COMPARED}
     # a field added to TrainConfig after the trial ran counts as checkpoints count it: at the
-    # value runs had before it (BEFORE_THE_FIELD), else at its default
-    had = {**_FIELD_DEFAULTS, **BEFORE_THE_FIELD, **saved.get("config", {})}
+    # value runs had before it (with_fields_before), else at its default
+    had = {**_FIELD_DEFAULTS, **with_fields_before(saved.get("config", {}))}
     if {k: v for k, v in had.items() if k not in NOT_COMPARED} != wanted:
         return None
     return dict(saved["row"])

@@ -372,3 +372,13 @@ BEFORE_THE_FIELD: dict[str, Any] = dict(
     lr_end_factor=1.0, fourier=0, lr_tail_factor=1.0, update_every=1, double=True, algo="auto", tau=0.005,
     target_entropy="auto", random_steps=0, frame_encoder="atari", advantage_learning=0.0,
 )  # fmt: skip
+
+
+def with_fields_before(saved: dict[str, Any]) -> dict[str, Any]:
+    """``saved``, a config that a run wrote, with each learner field it lacks at the value the run
+    was trained with: ``BEFORE_THE_FIELD``'s, and ``autograd`` on where the env observes frames
+    (the hand-derived update took the CNN with the field; the MLP's had it before)."""
+    filled = {**BEFORE_THE_FIELD, **saved}
+    if "autograd" not in saved:
+        filled["autograd"] = observes_frames(env_settings(filled.get("env", ENV_ID), filled.get("env_kwargs") or {}))
+    return filled

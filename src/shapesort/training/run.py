@@ -44,9 +44,8 @@ from shapesort.training.interrupts import checkpoint_due
 from shapesort.training.log import EpisodeRecord, RoundSummary, RunLog, first_reaching, print_to_stderr
 from shapesort.training.trial_table import ValueAccuracy, greedy_score, value_accuracy
 
-AGENT_SETTINGS = (
-    "lr", "loss", "eps_start", "eps_decay", "eps_min", "double", "advantage_learning", "frame_encoder", "autograd",
-)  # fmt: skip
+AGENT_SETTINGS = ("lr", "loss", "eps_start", "eps_decay", "eps_min", "double", "advantage_learning",
+                  "frame_encoder", "autograd")  # fmt: skip
 
 
 def _replay_buffer(config: TrainConfig, obs_shape: tuple, action_shape: tuple, seed: int) -> ReplayBuffer:
