@@ -133,7 +133,8 @@ class ConvQNetwork(nn.Module):
 
     ``encoder`` names the convolutions (:func:`frame_encoder`). Frames are stored as uint8, as
     the Atari DQN stores them, and scaled to [0, 1] here, on the network's device. The Double
-    DQN update above the encoder is unchanged (through autograd).
+    DQN update is the MLP's, carried back through the convolutions
+    (:mod:`shapesort.dqn.manual_encoder`, or autograd).
     """
 
     def __init__(
