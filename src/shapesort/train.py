@@ -182,6 +182,15 @@ def _same_learner_value(name: str, saved_cfg: dict[str, Any], config: TrainConfi
         return False
 
 
+def _as_flag(name: str, value: Any, alone: bool = True) -> str:
+    """A setting as the flag that sets it: ``--dueling`` or ``--no-dueling`` for a bool, else
+    ``--lr 0.001`` (the value alone where not ``alone``)."""
+    flag = name.replace("_", "-")
+    if isinstance(value, bool):
+        return f"--{flag}" if value else f"--no-{flag}"
+    return f"--{flag} {value}" if alone else f"{value}"
+
+
 def resumed_config(saved_cfg: dict[str, Any], config: TrainConfig, explicit: set[str]) -> TrainConfig:
     """The checkpoint's config, with the fields that the user set now on top.
 
@@ -191,7 +200,7 @@ def resumed_config(saved_cfg: dict[str, Any], config: TrainConfig, explicit: set
     """
     saved_cfg = with_fields_before(saved_cfg)
     clashes = [
-        f"--{name.replace('_', '-')} {getattr(config, name)} (checkpoint: {saved_cfg.get(name)})"
+        f"{_as_flag(name, getattr(config, name))} (checkpoint: {_as_flag(name, saved_cfg.get(name), alone=False)})"
         for name in FIXED_ON_RESUME
         if name in explicit and not _same_learner_value(name, saved_cfg, config)
     ]

@@ -341,7 +341,7 @@ def test_a_config_from_before_the_autograd_field_resumes_on_the_path_it_was_trai
         del saved["autograd"]  # as a run before the field wrote it: the CNN through autograd, the MLP not
     assert resumed_config(pixels, TrainConfig(env="shapesort/ShapeSortPixels-v0"), explicit=set()).autograd
     assert not resumed_config(vectors, TrainConfig(), explicit=set()).autograd
-    with pytest.raises(TrainingError, match="--autograd False [(]checkpoint: True[)]"):
+    with pytest.raises(TrainingError, match="--no-autograd [(]checkpoint: --autograd[)]"):
         resumed_config(pixels, TrainConfig(env="shapesort/ShapeSortPixels-v0"), {"autograd"})
     # a run that wrote the field resumes with it
     written = TrainConfig(env="shapesort/ShapeSortPixels-v0").to_dict()
