@@ -114,7 +114,8 @@ ARMS = [
     (QUEUE, "no-trial-cut", {"trial_end_terminal": False}),
     # half the default's updates again: what an update every 4 env steps, which cuts v0's median
     # seconds to the stop (the tuning section's second round), costs every rung in env steps
-    *((v, "update-every-4", {"update_every": 4, **(AUTOGRAD if v == PIXELS else {})}) for v in (*VARIANTS, PIXELS)),
+    *((v, "update-every-4", {"update_every": 4}) for v in VARIANTS),
+    (PIXELS, "update-every-4", {"update_every": 4, **AUTOGRAD}),
     # the MLP's hidden layers at half width: the update's 256x256 layer is most of its FLOPs, so
     # an update costs about a third as much; what it costs in env steps to the stop
     *((v, "hidden-128", {"hidden": 128}) for v in VARIANTS),

@@ -58,9 +58,8 @@ class EncoderPasses:
     def __init__(self, policy_net: nn.Module, target_net: nn.Module):
         self.policy = _convolutions(policy_net)
         self.target = _convolutions(target_net)
-        # As ConvQNetwork.forward: the atari encoder reads a contiguous frame, the others the
-        # channels-last view of the (B, H, W, C) frame as it is.
-        self.contiguous = getattr(policy_net, "encoder_name", "") == "atari"
+        # as ConvQNetwork.forward: a contiguous frame, or the channels-last view of (B, H, W, C) as it is
+        self.contiguous = bool(getattr(policy_net, "reads_contiguous", False))
         self.params = [p for m in self.policy for p in (m.weight, _bias(m))]
         self.grads = [torch.zeros_like(p) for p in self.params]
         self._frames: dict[int, torch.Tensor] = {}

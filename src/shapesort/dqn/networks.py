@@ -151,6 +151,8 @@ class ConvQNetwork(nn.Module):
         self.obs_shape = (height, width, channels)
         self.n_actions, self.hidden, self.dueling, self.encoder_name = n_actions, hidden, bool(dueling), encoder
         self.encoder = frame_encoder(encoder, channels)
+        # the atari encoder's first convolution takes the permuted strides' slow path (forward's comment)
+        self.reads_contiguous = encoder == "atari"
         with torch.no_grad():
             features = self.encoder(torch.zeros(1, channels, height, width)).shape[1]
         self.body = QNetwork(features, n_actions, hidden, dueling)
@@ -164,7 +166,7 @@ class ConvQNetwork(nn.Module):
         # quarter of the float's bytes) first, as runs from before the patch encoder did. The
         # scaling works in place, on a copy: never the caller's tensor.
         x = obs.permute(0, 3, 1, 2)
-        x = x.contiguous() if self.encoder_name == "atari" else x
+        x = x.contiguous() if self.reads_contiguous else x
         return self.body(self.encoder(x.to(torch.float32, copy=True).div_(255.0)))
 
     def architecture(self) -> dict[str, int]:
