@@ -9,8 +9,9 @@ from torch import nn
 
 from shapesort.agent import DoubleDQNAgent, QNetwork
 from shapesort.common.replay import Batch
+from shapesort.dqn.manual_encoder import input_gradient, scatters_input_gradient
 from shapesort.dqn.manual_update import ManualUpdate, supports
-from shapesort.dqn.networks import architecture, build_network
+from shapesort.dqn.networks import FRAME_ENCODERS, architecture, build_network, frame_encoder
 
 
 @pytest.fixture(autouse=True)
@@ -237,6 +238,12 @@ def test_a_cnns_gradients_and_losses_match_autograd(encoder, learner):
     manual.policy_net.load_state_dict(reference.policy_net.state_dict())
     manual.target_net.load_state_dict(reference.target_net.state_dict())
     generator = torch.Generator().manual_seed(7)
+    # Adam's step is lr * m / (sqrt(v) + eps): about lr * sign(g) for any gradient well above
+    # eps. So where a gradient is within rounding of zero but not exactly zero in both (the
+    # frame's scaling sits in the first layer's weights here, which rounds the features
+    # differently), the two steps may differ by up to lr. Those few weights are held to that
+    # bound; all the others match closely.
+    settled = {name: torch.ones_like(p, dtype=torch.bool) for name, p in reference.policy_net.named_parameters()}
     for step in range(3):
         batch = random_frame_batch(generator, 12)
         # prioritized replay's weights on the last step: each transition's loss scaled
@@ -247,8 +254,13 @@ def test_a_cnns_gradients_and_losses_match_autograd(encoder, learner):
         assert any(name.startswith("encoder.") for name, _ in named)  # the convolutions are trained too
         for (name, param), grad in zip(named, manual.manual_update.grads):
             torch.testing.assert_close(grad, param.grad, rtol=1e-4, atol=1e-6, msg=name)
-        for a, b in zip(reference.policy_net.parameters(), manual.policy_net.parameters()):
-            torch.testing.assert_close(b, a, rtol=1e-4, atol=1e-5)
+            near_zero = torch.minimum(grad.abs(), param.grad.abs()) <= 1e-6  # the atol above
+            settled[name] &= ~near_zero | (grad == param.grad)
+        for (name, a), b in zip(named, manual.policy_net.parameters()):
+            torch.testing.assert_close(b[settled[name]], a[settled[name]], rtol=1e-4, atol=1e-5, msg=name)
+            assert (b - a).abs().max() <= 1e-3 * (step + 1), name  # lr, each step
+        # a few: most gradients are far from zero, or exactly zero in both (a unit the batch leaves dark)
+        assert sum(int((~s).sum()) for s in settled.values()) < 0.05 * sum(s.numel() for s in settled.values())
     np.testing.assert_allclose(manual.last_td_errors, reference.last_td_errors, rtol=1e-4, atol=1e-5)
 
 
@@ -278,3 +290,27 @@ def test_a_restored_cnn_agent_continues_bit_for_bit():
         assert agent.update(batch) == restored.update(batch)
     for a, b in zip(agent.policy_net.parameters(), restored.policy_net.parameters()):
         assert torch.equal(a, b)
+
+
+@pytest.mark.parametrize(
+    ("channels", "filters", "kernel", "stride", "size"),
+    [(8, 8, 3, 2, 16), (16, 16, 3, 2, 16), (16, 32, 4, 2, 15), (32, 32, 3, 1, 6), (3, 4, 2, 4, 9), (2, 3, 5, 2, 12)],
+    ids=["sprite-second", "patch-second", "atari-second", "atari-third", "kernel-below-stride", "kernel-5-stride-2"],
+)  # fmt: skip
+def test_the_scattered_input_gradient_is_convolution_backwards(channels, filters, kernel, stride, size):
+    generator = torch.Generator().manual_seed(channels + kernel)
+    below = torch.rand(5, channels, size, size, generator=generator)
+    weight = torch.randn(filters, channels, kernel, kernel, generator=generator)
+    dz = torch.randn_like(torch.nn.functional.conv2d(below, weight, stride=stride))
+    expected = torch.ops.aten.convolution_backward(
+        dz, below, weight, None, [stride, stride], [0, 0], [1, 1], False, [0, 0], 1, [True, False, False]
+    )[0]  # fmt: skip
+    got = input_gradient(dz, weight, stride, size, size)
+    assert got.shape == expected.shape
+    torch.testing.assert_close(got, expected, rtol=1e-5, atol=1e-5)
+
+
+def test_only_the_sprite_encoders_second_layer_scatters_its_input_gradient():
+    chosen = {name: [scatters_input_gradient(m) for m in frame_encoder(name, 3) if isinstance(m, nn.Conv2d)]
+              for name in FRAME_ENCODERS}  # fmt: skip
+    assert chosen == {"atari": [False, False, False], "patch": [False, False], "sprite": [False, True]}
