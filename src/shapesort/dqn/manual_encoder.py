@@ -25,7 +25,7 @@ Three rewrites of the same math, each to float rounding (``tests/dqn/test_manual
   channels times the weight give each output position's kernel-sized patch of gradient; the
   patches are added back where they came from, a few strided adds, since the taps of
   neighbouring positions overlap in one row and column alone. ``convolution_backward`` keeps
-  the other layers (the atari encoder's), where its own pass is the faster.
+  the other layers (the patch and atari encoders'), where its own pass measured faster.
 """
 
 from __future__ import annotations
