@@ -259,8 +259,10 @@ def test_a_cnns_gradients_and_losses_match_autograd(encoder, learner):
         for (name, a), b in zip(named, manual.policy_net.parameters()):
             torch.testing.assert_close(b[settled[name]], a[settled[name]], rtol=1e-4, atol=1e-5, msg=name)
             assert (b - a).abs().max() <= 1e-3 * (step + 1), name  # lr, each step
-        # a few: most gradients are far from zero, or exactly zero in both (a unit the batch leaves dark)
-        assert sum(int((~s).sum()) for s in settled.values()) < 0.05 * sum(s.numel() for s in settled.values())
+        # a few in each tensor: most gradients are far from zero, or exactly zero in both (a unit
+        # the batch leaves dark); measured, at most about 7% of one (the atari encoder's second layer)
+        for name, held in settled.items():
+            assert int((~held).sum()) <= 0.1 * held.numel(), name
     np.testing.assert_allclose(manual.last_td_errors, reference.last_td_errors, rtol=1e-4, atol=1e-5)
 
 
@@ -294,18 +296,20 @@ def test_a_restored_cnn_agent_continues_bit_for_bit():
 
 @pytest.mark.parametrize(
     ("channels", "filters", "kernel", "stride", "size"),
-    [(8, 8, 3, 2, 16), (16, 16, 3, 2, 16), (16, 32, 4, 2, 15), (32, 32, 3, 1, 6), (3, 4, 2, 4, 9), (2, 3, 5, 2, 12)],
-    ids=["sprite-second", "patch-second", "atari-second", "atari-third", "kernel-below-stride", "kernel-5-stride-2"],
+    [(8, 8, 3, 2, (16, 16)), (16, 16, 3, 2, (16, 16)), (16, 32, 4, 2, (15, 15)), (32, 32, 3, 1, (6, 6)),
+     (3, 4, 2, 4, (9, 9)), (2, 3, 5, 2, (12, 12)), (4, 5, 3, 2, (11, 8))],
+    ids=["sprite-second", "patch-second", "atari-second", "atari-third", "kernel-below-stride", "kernel-5-stride-2",
+         "not-square"],
 )  # fmt: skip
 def test_the_scattered_input_gradient_is_convolution_backwards(channels, filters, kernel, stride, size):
     generator = torch.Generator().manual_seed(channels + kernel)
-    below = torch.rand(5, channels, size, size, generator=generator)
+    below = torch.rand(5, channels, *size, generator=generator)
     weight = torch.randn(filters, channels, kernel, kernel, generator=generator)
     dz = torch.randn_like(torch.nn.functional.conv2d(below, weight, stride=stride))
     expected = torch.ops.aten.convolution_backward(
         dz, below, weight, None, [stride, stride], [0, 0], [1, 1], False, [0, 0], 1, [True, False, False]
     )[0]  # fmt: skip
-    got = input_gradient(dz, weight, stride, size, size)
+    got = input_gradient(dz, weight, stride, *size)
     assert got.shape == expected.shape
     torch.testing.assert_close(got, expected, rtol=1e-5, atol=1e-5)
 

@@ -4,7 +4,7 @@
 :class:`~shapesort.dqn.networks.ConvQNetwork` puts convolutions in front of that MLP, whose
 features its first layer reads. Here the convolutions run on torch's own kernels, ``conv2d``
 forward and ``aten.convolution_backward``, the op that autograd's backward of a convolution
-calls, so no graph is built and no optimizer object steps.
+calls (but for one input gradient, below), so no graph is built and no optimizer object steps.
 
 For ``z_k = conv(a_{k-1}, W_k) + b_k`` and ``a_k = relu(z_k)``, with ``a_0`` the frame scaled
 to [0, 1]: the MLP's backward pass gives ``dx``, the gradient of the flattened ``a_K``; then
@@ -21,10 +21,11 @@ Three rewrites of the same math, each to float rounding (``tests/dqn/test_manual
   by side: the first as one convolution with both nets' filters, the others as a convolution
   of two groups, each net's channels its own group. The policy net alone reads obs, whose
   activations the backward pass needs (the target net reads obs too with advantage learning).
-- **The input gradient of a kernel-3, stride-2 layer is a matrix product.** ``dz``'s
-  channels times the weight give each output position's kernel-sized patch of gradient; the
-  patches are added back where they came from, a few strided adds, since the taps of
-  neighbouring positions overlap in one row and column alone. ``convolution_backward`` keeps
+- **The sprite encoder's second layer takes its input gradient as a matrix product** (kernel
+  3, stride 2, 8 filters: :func:`scatters_input_gradient`). ``dz``'s channels times the
+  weight give each output position's kernel-sized patch of gradient; the patches are added
+  back where they came from, a few strided adds, since the taps of neighbouring positions
+  overlap in one row and column alone. ``convolution_backward`` keeps
   the other layers (the patch and atari encoders'), where its own pass measured faster.
 """
 
@@ -109,7 +110,10 @@ def input_gradient(dz: torch.Tensor, weight: torch.Tensor, stride: int, height: 
 
 
 class EncoderPasses:
-    """The convolutions of a policy net and its target net, by hand: see the module's docs."""
+    """The convolutions of a policy net and its target net, by hand: see the module's docs.
+
+    Each update calls :meth:`policy_features` first: :meth:`target_features` and
+    :meth:`backward` read what it kept."""
 
     def __init__(self, policy_net: nn.Module, target_net: nn.Module):
         self.policy = _convolutions(policy_net)
@@ -177,10 +181,12 @@ class EncoderPasses:
         b = self._next.shape[0]
         channels = self._next.shape[1] // 2
         out[rows - b :].view(b, channels, *self._next.shape[2:]).copy_(self._next[:, channels:])
-        if rows > b:  # advantage learning: the target net over obs too
-            target = [(conv.weight, _bias(conv)) for conv in self.target]
-            first = target[0][0].div(255.0)
-            a = self._forward(self._inputs[:b], [(first, target[0][1]), *target[1:]], groups=1)[-1]
+        if rows > b:  # advantage learning: the target net over obs too, its half of the joined layers
+            target = [
+                (w[conv.out_channels :], bias[conv.out_channels :])
+                for (w, bias), conv in zip(self._joined, self.target)
+            ]
+            a = self._forward(self._inputs[:b], target, groups=1)[-1]
             out[:b].view(a.shape).copy_(a)
         return out
 
