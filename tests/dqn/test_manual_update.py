@@ -9,7 +9,7 @@ from torch import nn
 
 from shapesort.agent import DoubleDQNAgent, QNetwork
 from shapesort.common.replay import Batch
-from shapesort.dqn.manual_encoder import input_gradient, scatters_input_gradient
+from shapesort.dqn.manual_encoder import EncoderPasses, input_gradient, scatters_input_gradient
 from shapesort.dqn.manual_update import ManualUpdate, supports
 from shapesort.dqn.networks import FRAME_ENCODERS, architecture, build_network, frame_encoder
 
@@ -318,3 +318,20 @@ def test_only_the_sprite_encoders_second_layer_scatters_its_input_gradient():
     chosen = {name: [scatters_input_gradient(m) for m in frame_encoder(name, 3) if isinstance(m, nn.Conv2d)]
               for name in FRAME_ENCODERS}  # fmt: skip
     assert chosen == {"atari": [False, False, False], "patch": [False, False], "sprite": [False, True]}
+
+
+@pytest.mark.parametrize("encoder", FRAME_ENCODERS)
+def test_the_convolutions_passes_make_every_tensor_on_the_networks_device(encoder):
+    """No GPU here: on torch's meta device (shapes, no data) any tensor made on the CPU by
+    default, beside the networks' own, stops a pass with a device error, as it would on CUDA."""
+    with torch.device("meta"):
+        policy, target = (build_network(architecture(obs_shape=FRAME, frame_encoder=encoder)) for _ in range(2))
+    passes = EncoderPasses(policy, target)
+    features = policy.body.net[0].in_features
+    frames = torch.empty((4, *FRAME), dtype=torch.uint8, device="meta")
+    x = torch.empty(8, features, device="meta")
+    with torch.no_grad():
+        passes.policy_features(frames, frames, out=x)
+        passes.target_features(8, torch.empty(8, features, device="meta"))  # over obs too, as advantage learning asks
+        passes.backward(torch.empty(4, features, device="meta"), x[:4])
+    assert all(grad.device.type == "meta" for grad in passes.grads)
