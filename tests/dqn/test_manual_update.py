@@ -335,3 +335,17 @@ def test_the_convolutions_passes_make_every_tensor_on_the_networks_device(encode
         passes.target_features(8, torch.empty(8, features, device="meta"))  # over obs too, as advantage learning asks
         passes.backward(torch.empty(4, features, device="meta"), x[:4])
     assert all(grad.device.type == "meta" for grad in passes.grads)
+
+
+@pytest.mark.parametrize("learner", [{}, {"dueling": True, "advantage_learning": 0.5}], ids=["default", "dueling-al"])
+def test_a_whole_cnn_update_runs_on_the_networks_device(learner):
+    """The MLP's passes and the Adam step too, on the meta device: the step runs to its end,
+    where reading the loss as a number is the one thing a meta tensor refuses."""
+    agent = DoubleDQNAgent(obs_shape=FRAME, device="meta", **learner)
+    assert agent.manual_update is not None
+    frames = torch.empty((4, *FRAME), dtype=torch.uint8, device="meta")
+    actions = torch.zeros(4, dtype=torch.int64, device="meta")
+    rewards, terminated, discounts = (torch.empty(4, device="meta") for _ in range(3))
+    with pytest.raises(RuntimeError, match=r"item\(\) cannot be called on meta tensors"):
+        agent.manual_update(frames, actions, rewards, frames, terminated, discounts)
+    assert agent.manual_update._steps.device.type == "meta"
