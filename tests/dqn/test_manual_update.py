@@ -338,14 +338,16 @@ def test_the_convolutions_passes_make_every_tensor_on_the_networks_device(encode
 
 
 @pytest.mark.parametrize("learner", [{}, {"dueling": True, "advantage_learning": 0.5}], ids=["default", "dueling-al"])
-def test_a_whole_cnn_update_runs_on_the_networks_device(learner):
-    """The MLP's passes and the Adam step too, on the meta device: the step runs to its end,
-    where reading the loss as a number is the one thing a meta tensor refuses."""
-    agent = DoubleDQNAgent(obs_shape=FRAME, device="meta", **learner)
+@pytest.mark.parametrize("obs_shape", [FRAME, (10,)], ids=["frames", "vectors"])
+def test_a_whole_update_runs_on_the_networks_device(obs_shape, learner):
+    """The MLP's passes, the convolutions' and the Adam step, on the meta device: the step runs
+    to its end, where reading the loss as a number is the one thing a meta tensor refuses."""
+    agent = DoubleDQNAgent(obs_shape=obs_shape, device="meta", **learner)
     assert agent.manual_update is not None
-    frames = torch.empty((4, *FRAME), dtype=torch.uint8, device="meta")
+    dtype = torch.uint8 if len(obs_shape) == 3 else torch.float32
+    obs = torch.empty((4, *obs_shape), dtype=dtype, device="meta")
     actions = torch.zeros(4, dtype=torch.int64, device="meta")
     rewards, terminated, discounts = (torch.empty(4, device="meta") for _ in range(3))
     with pytest.raises(RuntimeError, match=r"item\(\) cannot be called on meta tensors"):
-        agent.manual_update(frames, actions, rewards, frames, terminated, discounts)
+        agent.manual_update(obs, actions, rewards, obs, terminated, discounts)
     assert agent.manual_update._steps.device.type == "meta"
