@@ -42,9 +42,11 @@ def commands(old_src: Path, seed: int, extra: tuple[str, ...] = ()) -> dict[str,
     console script, and 0.1.0's entry point with its ``src/`` first on the import path."""
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     script = shutil.which("shapesort-train", path=str(Path(sys.executable).parent)) or "shapesort-train"
+    old_env = source_env(old_src)
+    assert old_env is not None  # None stands for no source, and old_src is one
     return {
         "now": ([script, "--seed", str(seed), *extra], env),
-        "0.1.0": ([sys.executable, "-c", OLD_ENTRY, "--seed", str(seed), *extra], source_env(old_src) or env),
+        "0.1.0": ([sys.executable, "-c", OLD_ENTRY, "--seed", str(seed), *extra], old_env),
     }
 
 
