@@ -346,3 +346,15 @@ def test_a_config_from_before_the_autograd_field_resumes_on_the_path_it_was_trai
     # a run that wrote the field resumes with it
     written = TrainConfig(env="shapesort/ShapeSortPixels-v0").to_dict()
     assert not resumed_config(written, TrainConfig(env="shapesort/ShapeSortPixels-v0"), explicit=set()).autograd
+
+
+def test_the_frame_encoder_flag_offers_the_networks_encoders_and_their_default():
+    """The config cannot import the networks (torch would load for --help), so it spells the
+    encoders out: they must stay the networks' own."""
+    from dataclasses import fields
+
+    from shapesort.dqn.networks import DEFAULT_FRAME_ENCODER, FRAME_ENCODERS
+
+    field = next(f for f in fields(TrainConfig) if f.name == "frame_encoder")
+    assert set(field.metadata["choices"]) == set(FRAME_ENCODERS)
+    assert field.default == DEFAULT_FRAME_ENCODER
