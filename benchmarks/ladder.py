@@ -97,7 +97,7 @@ ARMS = [
     *((v, name, {**EVERY_STEP, **x}) for v, name, x in _AT_EVERY_STEP),
     # the default's CNNs before the sprite encoder (the atari encoder is the pixel learner's
     # steps-to-solve baseline), and the sprite encoder with the hidden layers at half width too.
-    # The default's pixel rows ran as --frame-encoder sprite --hidden 256 before the sprite
+    # The autograd-update rows below ran as --frame-encoder sprite --hidden 256 before the sprite
     # encoder became the default: the same run, weights and config bit for bit.
     (PIXELS, "atari-encoder", {"frame_encoder": "atari", **AUTOGRAD}),
     (PIXELS, "patch-encoder", {"frame_encoder": "patch", **AUTOGRAD}),

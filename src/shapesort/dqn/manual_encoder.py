@@ -129,6 +129,15 @@ class EncoderPasses:
             (c.weight.new_empty((2 * c.out_channels, *c.weight.shape[1:])), c.weight.new_empty(2 * c.out_channels))
             for c in self.policy
         ]
+        # each net's half of them, views made once: _join_weights writes the buffers in place
+        self._policy_layers = [
+            (w[: c.out_channels], bias[: c.out_channels]) for (w, bias), c in zip(self._joined, self.policy)
+        ]
+        self._target_layers = [
+            (w[c.out_channels :], bias[c.out_channels :]) for (w, bias), c in zip(self._joined, self.policy)
+        ]
+        # the layers whose input gradient input_gradient takes (none for the first: the frame takes none)
+        self._scatters = [k > 0 and scatters_input_gradient(c) for k, c in enumerate(self.policy)]
         self._frames: dict[int, torch.Tensor] = {}
         self._inputs = torch.zeros(0)  # the unscaled [obs; next_obs], as the convolutions read them
         self._activations: list[torch.Tensor] = []  # the policy net's a_1 .. a_K over obs
@@ -166,10 +175,7 @@ class EncoderPasses:
         self._inputs = inputs.contiguous() if self.contiguous else inputs
         self._join_weights()
         # the policy net alone over obs, whose activations the backward pass reads
-        policy = [
-            (w[: conv.out_channels], bias[: conv.out_channels]) for (w, bias), conv in zip(self._joined, self.policy)
-        ]
-        self._activations = self._forward(self._inputs[:b], policy, groups=1)
+        self._activations = self._forward(self._inputs[:b], self._policy_layers, groups=1)
         self._next = self._forward(self._inputs[b:], self._joined, groups=2)[-1]
         channels = self._next.shape[1] // 2
         out[:b].view(self._activations[-1].shape).copy_(self._activations[-1])  # the flatten, in C, H, W order
@@ -182,11 +188,7 @@ class EncoderPasses:
         channels = self._next.shape[1] // 2
         out[rows - b :].view(b, channels, *self._next.shape[2:]).copy_(self._next[:, channels:])
         if rows > b:  # advantage learning: the target net over obs too, its half of the joined layers
-            target = [
-                (w[conv.out_channels :], bias[conv.out_channels :])
-                for (w, bias), conv in zip(self._joined, self.target)
-            ]
-            a = self._forward(self._inputs[:b], target, groups=1)[-1]
+            a = self._forward(self._inputs[:b], self._target_layers, groups=1)[-1]
             out[:b].view(a.shape).copy_(a)
         return out
 
@@ -200,7 +202,7 @@ class EncoderPasses:
         for k in range(len(self.policy) - 1, -1, -1):
             conv = self.policy[k]
             below = self._activations[k - 1] if k else self._inputs[:b]
-            scatter = k > 0 and scatters_input_gradient(conv)
+            scatter = self._scatters[k]
             grad_input, grad_weight, grad_bias = torch.ops.aten.convolution_backward(
                 dz, below, conv.weight, [conv.out_channels], list(conv.stride), [0, 0], [1, 1], False, [0, 0], 1,
                 [k > 0 and not scatter, True, True],
