@@ -13,6 +13,7 @@ from gymnasium.utils.env_checker import check_env
 
 import shapesort
 from conftest import modules_loaded_by
+from shapesort.env import ShapeSortEnv
 from shapesort.errors import EnvOptionError, InvalidAction
 from shapesort.evaluate import evaluate
 from shapesort.registration import ENV_IDS, VARIANTS, task_of
@@ -129,20 +130,36 @@ def test_gym_make_truncates_at_the_time_limit_that_its_kwargs_imply(env_id, kwar
 
 
 @pytest.mark.parametrize("env_id", ["shapesort/ShapeSort-v0", "shapesort/ShapeSortTexture-v0"])
-def test_two_attributes_get_500_steps_and_an_explicit_limit_rules(env_id):
+def test_two_attributes_get_500_steps_and_max_steps_sets_the_limit(env_id):
     env = gym.make(env_id, attributes=["shape", "color"])
     assert env.spec.max_episode_steps == 500 == _steps_to_truncation(env)
-    for steps in (7, 500, 1500):  # an explicit max_episode_steps rules, below or above the family's
-        env = gym.make(env_id, max_trials=1, max_episode_steps=steps)
-        assert env.spec.max_episode_steps == steps == _steps_to_truncation(env)
-    # -1, no TimeLimit from gym.make, leaves the family's: the wrapper cannot tell it from no value
     limit = task_of(env_id).time_limit(1)
+    for steps in (7, limit - 1, limit + 1, 1500):  # max_steps rules, below or above the kwargs' limit
+        env = gym.make(env_id, max_trials=1, max_steps=steps)
+        assert env.spec.max_episode_steps == steps == _steps_to_truncation(env)
+        assert env.unwrapped.max_steps == steps
+    # gym.make's TimeLimit wraps the env, so it can cut an episode short but not make it longer
+    assert _steps_to_truncation(gym.make(env_id, max_trials=1, max_episode_steps=7)) == 7
+    assert _steps_to_truncation(gym.make(env_id, max_trials=1, max_episode_steps=limit + 50)) == limit
     assert gym.make(env_id, max_trials=1, max_episode_steps=-1).spec.max_episode_steps == limit
-    # the stack gym.make builds, and a copy made from the spec, are those of any registered limit
+    # the env itself truncates: gym.make adds no TimeLimit, and a copy made from the spec agrees
     env = gym.make(env_id, max_trials=2)
-    assert str(env).startswith("<TimeLimit<OrderEnforcing<PassiveEnvChecker<ShapeSortEnv")
+    assert str(env).startswith("<OrderEnforcing<PassiveEnvChecker<ShapeSortEnv")
+    assert _steps_to_truncation(ShapeSortEnv(**{**VARIANTS[env_id], "max_trials": 2})) == env.spec.max_episode_steps
     again = gym.make(env.spec)
     assert again.spec.max_episode_steps == env.spec.max_episode_steps == _steps_to_truncation(again)
+    for bad in (0, -1, 1.5, True, "9"):
+        with pytest.raises(EnvOptionError, match="max_steps must be an integer"):
+            gym.make(env_id, max_steps=bad)
+
+
+def test_truncation_is_flagged_on_a_terminal_step_too():
+    """As gymnasium's TimeLimit flags it: the limit's step is truncated whether or not it also
+    ends the episode."""
+    env = ShapeSortEnv(max_trials=1, max_steps=2)
+    env.reset(seed=0)
+    assert env.step(2)[2:4] == (False, False)  # the shape drop
+    assert env.step(2)[2:4] == (True, True)  # the color drop, the last of the episode, at the limit
 
 
 def test_v0_replays_its_recorded_trajectory_bit_for_bit():

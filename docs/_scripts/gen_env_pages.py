@@ -74,6 +74,7 @@ ACCEPTS: dict[str, str] = {
     "obs_type": " or ".join(f"`{t}`" for t in OBS_TYPES),
     "frame_size": f"an integer in {MIN_FRAME}..{MAX_FRAME}: the side of a pixel observation (pixels only)",
     "level": "an integer in 1..{stages}: the stages sorted (curriculum); `None`: all {stages}",
+    "max_steps": f"a positive integer: the time limit in steps; `None`: {STEPS_PER_STAGE_LIMIT} a stage a trial",
 }
 
 
@@ -206,10 +207,11 @@ def _episode_end(env_id: str, env: Any) -> list[str]:
         "",
         f"- **Termination**: after the last drop of trial `max_trials`: that of stage {task.stages - 1}, or of "
         "the last stage that `level` sorts.",
-        f"- **Truncation**: a `TimeLimit` of {STEPS_PER_STAGE_LIMIT} steps a stage a trial, {per_trial} a trial: "
+        f"- **Truncation**: the env's own, {STEPS_PER_STAGE_LIMIT} steps a stage a trial, {per_trial} a trial: "
         f'`gym.make("{env_id}")` truncates at {limit} steps ({DEFAULT_TRIALS} trials), and at {per_trial} T with '
-        "`max_trials=T` (the kwargs that change the stages change it too). `env.spec.max_episode_steps` says "
-        "the limit applied, and `max_episode_steps=N` overrides it.",
+        "`max_trials=T` (the kwargs that change the stages change it too), or at `max_steps=N`. "
+        "`env.spec.max_episode_steps` says the limit, and `gym.make`'s `max_episode_steps=N` adds a `TimeLimit` "
+        "that can cut it shorter.",
         "- A truncation is not a terminal state: learners should bootstrap through it.",
         "",
     ]

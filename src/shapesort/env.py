@@ -7,11 +7,13 @@ drawn with numpy (:mod:`shapesort.drawing.pixels`).
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.envs.registration import EnvSpec
 from gymnasium.error import ResetNeeded
 
 from shapesort.drawing.pixels import MIN_FRAME, PixelPainter, check_frame_size
@@ -30,9 +32,12 @@ from shapesort.rules.spec import (
     WIDTH,
     WRONG_REWARD,
 )
-from shapesort.rules.task import V0_ATTRIBUTES, SortTask
+from shapesort.rules.step_info import StepInfo
+from shapesort.rules.task import V0_ATTRIBUTES, SortTask, check_int
 
 OBS_TYPES = ("vector", "pixels")
+#: The longest time limit: far past any use (a count of steps that an int64 holds).
+MAX_STEPS = 1 << 62
 
 
 class ShapeSortEnv(gym.Env):
@@ -81,12 +86,13 @@ class ShapeSortEnv(gym.Env):
     ## Episode end
 
     - **Termination**: after the color drop of trial ``max_trials``.
-    - **Truncation**: ``gym.make("shapesort/ShapeSort-v0", max_trials=T)`` (or
-      ``shapesort.make_env``) wraps the env in a ``TimeLimit`` of ``100 * T`` steps, 500 by
-      default, and ``env.spec.max_episode_steps`` says so; ``max_episode_steps=N`` truncates at
-      N instead (and ``-1`` keeps the limit: only ``ShapeSortEnv`` itself has none). The seed's
-      game had no limit, so a policy that never dropped never ended. A truncation is not a
-      terminal state: learners should bootstrap through it.
+    - **Truncation**: at step ``max_steps`` of an episode, ``100 * T`` steps for ``max_trials=T``
+      by default (500), whether or not the step also terminates; ``env.spec.max_episode_steps``
+      says it. The env keeps its own limit, as MiniGrid's do, so that ``gym.make_vec`` can build
+      the native vector env: ``gym.make(id, max_episode_steps=N)`` adds a ``TimeLimit`` that can
+      cut an episode shorter, and ``max_steps=N`` sets the limit, above the default too. The
+      seed's game had no limit, so a policy that never dropped never ended. A truncation is not
+      a terminal state: learners should bootstrap through it.
 
     ## Info
 
@@ -149,7 +155,7 @@ class ShapeSortEnv(gym.Env):
       ``reset(options={"level": k})`` changes it, and it holds until changed. The observation
       keeps the full layout at every level; ``best_return`` follows the level.
     - **Episode end**: termination after the last drop of trial ``max_trials`` (the drop of stage
-      ``level``); truncation by ``gym.make``'s ``TimeLimit`` of ``50 S`` steps a trial, at every level.
+      ``level``); truncation after ``50 S`` steps a trial, at every level (or ``max_steps``).
     - **Info**: per attribute ``a``: ``a`` (the value's name), ``a_correct``, ``sorted_a``. The
       count of fully right trials is ``both_correct`` with two stages, ``all_correct`` else.
 
@@ -157,7 +163,7 @@ class ShapeSortEnv(gym.Env):
 
     ``ShapeSortEnv(render_mode=None, max_trials=5, *, attributes=("shape", "color"), n_bins=4,
     queue=0, show_trial_right=False, continuous=False, obs_type="vector", frame_size=64,
-    level=None)``; ``max_trials`` is at most 1,000,000, and ``frame_size`` applies to pixels alone
+    level=None, max_steps=None)``; ``max_trials`` is at most 1,000,000, and ``frame_size`` applies to pixels alone
     (with ``obs_type="vector"``, any but 64 is refused). ``render_mode`` is ``None``, ``"human"`` (a
     pygame window with the drop animation, at ``metadata["render_fps"]``) or ``"rgb_array"`` (an
     ``(H, 800, 3)`` uint8 frame, drawn off-screen, no window; H is 600 for two stages).
@@ -176,15 +182,17 @@ class ShapeSortEnv(gym.Env):
     ## Version History
 
     - v0: the seed paper's game, with a time limit of 100 steps a trial added.
-    - v0, same dynamics: ``gym.make`` applies the time limit its kwargs imply (it used to apply
-      the registered limit of 5 trials, whatever ``max_trials`` and ``attributes`` it was given);
-      a ``frame_size`` with vector observations is refused, not ignored; and pixel frames draw
-      sizes and textures so that no two objects look alike at any ``frame_size``.
+    - v0, same dynamics: the time limit follows the kwargs (it used to be the registered limit of
+      5 trials, whatever ``max_trials`` and ``attributes`` it was given), and is the env's own
+      since ``gym.make_vec`` gives the native vector env; a ``frame_size`` with vector
+      observations is refused, not ignored; and pixel frames draw sizes and textures so that no
+      two objects look alike at any ``frame_size``.
     - v1 of Size, Texture, 6 and Continuous: the observation shows whether the trial's bonus is
       still open; their -v0 ids stay registered without it (``gym.make`` calls them out of date).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
+    _spec: EnvSpec | None = None
 
     def __init__(
         self,
@@ -199,12 +207,15 @@ class ShapeSortEnv(gym.Env):
         obs_type: str = "vector",
         frame_size: int = MIN_FRAME,
         level: int | None = None,
+        max_steps: int | None = None,
     ) -> None:
         self.render_mode = inputs.check_choice("render_mode", render_mode, (None, *self.metadata["render_modes"]))
         self.max_trials: int = inputs.check_trials(max_trials)
         attributes = tuple(attributes) if isinstance(attributes, list) else attributes
         self.task = task = SortTask(attributes, n_bins, queue, show_trial_right)
         self.level: int = task.level(level)
+        limit = task.time_limit(self.max_trials) if max_steps is None else max_steps
+        self.max_steps: int = check_int("max_steps", limit, 1, MAX_STEPS)
         self.continuous: bool = inputs.check_flag("continuous", continuous)
         self.obs_type: str = inputs.check_choice("obs_type", obs_type, OBS_TYPES)
         frame_size = check_frame_size(frame_size, self.obs_type)  # checked whatever the obs_type
@@ -219,8 +230,7 @@ class ShapeSortEnv(gym.Env):
         )
         self._rows = task.stage_rows
         self._x_index, self._right_index = task.x_index, task.trial_right_index  # read on every step
-        self._names = [task.values[a] for a in task.attributes]
-        self._keys = [(a, f"{a}_correct", f"sorted_{a}") for a in task.attributes]
+        self._step_info = StepInfo(task)
         self.needs_reset: bool = True
         self._view = SceneView()  # its pygame renderer is made on the first frame
         self.last_drop: dict[str, Any] | None = None
@@ -230,6 +240,17 @@ class ShapeSortEnv(gym.Env):
     @property
     def best_return(self) -> float:
         return self.task.best_return(self.max_trials, self.level)
+
+    @property
+    def spec(self) -> EnvSpec | None:
+        return self._spec
+
+    @spec.setter
+    def spec(self, spec: EnvSpec | None) -> None:
+        # gym.make gives a spec without a limit where it adds no TimeLimit: the env's own is the limit
+        if spec is not None and spec.max_episode_steps is None:
+            spec = dataclasses.replace(spec, max_episode_steps=self.max_steps)
+        self._spec = spec
 
     # ----------------------------------------------------------------------- dynamics
     def _new_episode_state(self) -> None:
@@ -244,6 +265,7 @@ class ShapeSortEnv(gym.Env):
         self.correct = [0] * self.task.stages
         self.all_correct = 0
         self.steps_in_trial = 0
+        self.elapsed_steps = 0  # this episode's, for the time limit
 
     def _draw(self) -> list[int]:
         # one draw per attribute, in stage order: v0 draws its shape, then its color
@@ -286,7 +308,7 @@ class ShapeSortEnv(gym.Env):
         self.last_drop = None
         if self.render_mode == "human":
             self.render()
-        return self._obs(), self._info(False)
+        return self._obs(), self._step_info(self, False)
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self.needs_reset:
@@ -297,6 +319,7 @@ class ShapeSortEnv(gym.Env):
             action = parse_action(action)
             drop, move = action == DROP, -1.0 if action == LEFT else 1.0
         self.steps_in_trial += 1
+        self.elapsed_steps += 1
         if not drop:  # a move: the common step, kept short (benchmarks/env_speed.py)
             if self.continuous:
                 self.x = min(float(WIDTH), max(0.0, self.x + move * MOVE_PX))
@@ -304,7 +327,7 @@ class ShapeSortEnv(gym.Env):
                 self.x = max(0, self.x - MOVE_PX) if move < 0 else min(WIDTH, self.x + MOVE_PX)
             if self.render_mode == "human":
                 self.render()
-            return self._obs(), 0.0, False, False, self._info(False)
+            return self._obs(), 0.0, False, self.elapsed_steps >= self.max_steps, self._step_info(self, False)
         return self._drop()
 
     def _drop(self) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -336,8 +359,9 @@ class ShapeSortEnv(gym.Env):
             self.last_drop["correct"] = correct
             self.render()
             self.last_drop = None
-        info = self._info(True, drop_stage, drop_bin, correct, dropped_values, trial_end)
-        return self._obs(), reward, terminated, False, info
+        info = self._step_info(self, True, drop_stage, drop_bin, correct, dropped_values, trial_end)
+        # truncated at the limit, terminal or not, as gymnasium's TimeLimit flags it
+        return self._obs(), reward, terminated, self.elapsed_steps >= self.max_steps, info
 
     def _obs(self) -> np.ndarray:
         if self._painter is not None:
@@ -349,31 +373,6 @@ class ShapeSortEnv(gym.Env):
         if self._right_index is not None:
             obs[-1] = float(self.trial_right)
         return obs
-
-    def _info(
-        self,
-        dropped: bool,
-        drop_stage: int = -1,
-        drop_bin: int = -1,
-        correct: bool = False,
-        dropped_values: list[int] | None = None,
-        trial_end: bool = False,
-    ) -> dict[str, Any]:
-        # keys in v0's order, whatever the attributes (this runs on every step)
-        info: dict[str, Any] = {"stage": self.stage, "trial": self.trial}
-        keys, values = self._keys, self.values
-        for i, names in enumerate(self._names):
-            info[keys[i][0]] = names[values[i]]
-        info["x"], info["score"], info["trials_done"] = self.x, self.score, self.trial
-        for i, count in enumerate(self.correct):
-            info[keys[i][1]] = count
-        info[self.task.success_key] = self.all_correct
-        info["steps_in_trial"], info["dropped"], info["drop_stage"] = self.steps_in_trial, dropped, drop_stage
-        info["drop_bin"], info["correct"] = drop_bin, bool(correct)
-        for i in range(len(keys)):
-            info[keys[i][2]] = -1 if dropped_values is None else dropped_values[i]
-        info["trial_end"] = trial_end
-        return info
 
     # ----------------------------------------------------------------------- rendering
     def render(self) -> np.ndarray | None:

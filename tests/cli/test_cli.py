@@ -82,6 +82,7 @@ BAD_INPUT = [
     ("train", ["--env-kwargs", '{"n_bins": 7}'], "n_bins must be an integer in 2..6, got 7"),
     ("train", ["--env-kwargs", '{"weight": 1}'], "unknown keyword 'weight'"),
     ("train", ["--env-kwargs", '{"max_trials": 2}'], "--trials"),
+    ("train", ["--env-kwargs", '{"max_steps": 900}'], "'max_steps' is the family's in training"),
     ("train", ["--env", "shapesort/Nope-v0"], "--env"),
     ("sweep", ["--param", "learning_rate=0.1"], "--param learning_rate: not a training setting"),
     ("sweep", ["--param", "lr=fast"], "--param lr=fast: expected a number > 0, got 'fast'"),

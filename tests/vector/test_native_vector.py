@@ -83,6 +83,8 @@ def test_every_id_steps_as_sync_vector_env_does(env_id: str, mode: str) -> None:
         ("shapesort/ShapeSortPixels-v0", {"frame_size": 101, "attributes": ["shape", "color", "size", "texture"]}),
         ("shapesort/ShapeSortPixels-v0", {"n_bins": 6}),
         ("shapesort/ShapeSort-v0", {"max_episode_steps": 7}),  # truncations, often
+        ("shapesort/ShapeSort-v0", {"max_steps": 5, "max_episode_steps": 8}),  # a TimeLimit past the env's own
+        ("shapesort/ShapeSort-v0", {"max_steps": 8, "max_episode_steps": 5}),  # and one short of it
         ("shapesort/ShapeSortSize-v0", {"level": 2}),
         ("shapesort/ShapeSortContinuous-v0", {"max_trials": 1}),
         ("shapesort/ShapeSortTexture-v0", {"show_trial_right": True}),

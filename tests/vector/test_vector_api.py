@@ -135,21 +135,31 @@ def test_the_vector_env_imports_no_torch() -> None:
     assert shapesort.make_vec is make_vec
 
 
-def test_gymnasium_refuses_a_vector_entry_point_beside_the_familys_time_limit_wrapper() -> None:
-    """Why ``gym.make_vec(id)`` stays SyncVectorEnv: the family's ids need ``additional_wrappers``
-    (gym.make's time limit follows the kwargs), and Gymnasium's make_vec refuses a
-    ``vector_entry_point`` on such a spec. If this starts to pass, make the native env the default."""
-    from gymnasium.envs.registration import register, registry
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_gym_make_vec_builds_the_native_env_for_every_id(env_id: str) -> None:
+    """As for CartPole: an id's ``vector_entry_point`` is the native env, which ``gym.make_vec``
+    builds unless the call names another mode, with the id's kwargs under the call's."""
+    envs = gym.make_vec(env_id, num_envs=3, max_trials=2)
+    assert type(envs) is ShapeSortVectorEnv and envs.num_envs == 3 and envs.max_trials == 2
+    assert envs.spec.id == env_id and envs.spec.kwargs["vectorization_mode"] == "vector_entry_point"
+    assert envs.single_observation_space == gym.make(env_id).observation_space
+    mine = make_vec(env_id, 3, max_trials=2)
+    first, again = envs.reset(seed=5), mine.reset(seed=5)
+    assert np.array_equal(first[0], again[0])
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        actions = envs.action_space.sample() if envs.continuous else rng.integers(0, 3, 3)
+        for got, want in zip(envs.step(actions)[:4], mine.step(actions)[:4]):
+            assert np.array_equal(got, want)
+    for mode, kind in (("sync", gym.vector.SyncVectorEnv), ("async", gym.vector.AsyncVectorEnv)):
+        other = gym.make_vec(env_id, num_envs=2, vectorization_mode=mode)
+        assert type(other) is kind
+        other.close()
 
-    from shapesort.registration import TIME_LIMIT_SPEC
 
-    probe = "shapesort-probe/VectorEntryPoint-v0"
-    vector = "shapesort.vector:ShapeSortVectorEnv"
-    register(id=probe, entry_point="shapesort.env:ShapeSortEnv", vector_entry_point=vector,
-             additional_wrappers=(TIME_LIMIT_SPEC,))  # fmt: skip
-    try:
-        with pytest.raises(gym.error.Error, match="additional_wrappers"):
-            gym.make_vec(probe, 2)
-    finally:
-        del registry[probe]
-    assert gym.spec("shapesort/ShapeSort-v0").additional_wrappers == (TIME_LIMIT_SPEC,)
+def test_gym_make_vec_passes_the_limits_on() -> None:
+    assert gym.make_vec("shapesort/ShapeSort-v0", 2).max_episode_steps == 500
+    assert gym.make_vec("shapesort/ShapeSort-v0", 2, max_steps=900).max_episode_steps == 900
+    assert gym.make_vec("shapesort/ShapeSort-v0", 2, max_episode_steps=9).max_episode_steps == 9
+    # a TimeLimit over a sub-env cannot make its episode longer than the env's own limit
+    assert gym.make_vec("shapesort/ShapeSort-v0", 2, max_episode_steps=900).max_episode_steps == 500

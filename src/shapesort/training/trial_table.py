@@ -227,7 +227,7 @@ def greedy_score(
 def _sampled_score(policy: Policy, kwargs: dict[str, Any], max_trials: int, level: int | None) -> tuple[float, float]:
     envs = [ShapeSortEnv(max_trials=max_trials, **kwargs, level=level) for _ in range(SAMPLED_EPISODES)]
     obs = np.stack([env.reset(seed=SAMPLED_SEED + i)[0] for i, env in enumerate(envs)])
-    limit, n = envs[0].task.time_limit(max_trials), len(envs)
+    limit, n = envs[0].max_steps, len(envs)
     returns, steps, active = np.zeros(n), np.zeros(n, dtype=np.int64), np.ones(n, dtype=bool)
     for _ in range(limit):
         actions = policy(obs)

@@ -15,7 +15,7 @@ from gymnasium.error import ResetNeeded
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from shapesort.env import ShapeSortEnv
+from shapesort.env import MAX_STEPS, ShapeSortEnv
 from shapesort.errors import EnvOptionError
 from shapesort.rules.inputs import parse_options
 from shapesort.rules.spec import BOTH_CORRECT_BONUS, CORRECT_REWARD, MOVE_PX, START_X, WIDTH, WRONG_REWARD
@@ -31,21 +31,24 @@ MAX_ENVS = 1 << 20
 class ShapeSortVectorEnv(VectorEnv):
     """``num_envs`` copies of :class:`~shapesort.env.ShapeSortEnv`, stepped as one.
 
+    Every id registers it as its ``vector_entry_point``: ``gym.make_vec(id, n)`` builds it, and
+    ``vectorization_mode="sync"`` or ``"async"`` Gymnasium's vector envs of single envs.
+
     ## Contract
 
     Given the same seeds, sub-env ``i`` yields exactly the observations, rewards, terminations,
-    truncations and infos of ``gym.make(id, **kwargs)`` stepped alone (with its ``TimeLimit``),
-    and so of ``gym.make_vec(id, n, vectorization_mode="sync")``'s sub-env ``i``: it reads the same
-    random stream, ``np_random`` seeded with ``seed + i`` (or the ``i``-th seed of a list).
+    truncations and infos of ``gym.make(id, **kwargs)`` stepped alone, and so of
+    ``gym.make_vec(id, n, vectorization_mode="sync")``'s sub-env ``i``: it reads the same random
+    stream, ``np_random`` seeded with ``seed + i`` (or the ``i``-th seed of a list).
 
     - **Spaces**: ``single_observation_space`` and ``single_action_space`` are the single env's;
       ``action_space`` is their batch (``MultiDiscrete([3] * n)``, or ``Box(-1, 1, (n, 2))``).
     - **Infos**: every key of the single env's info, as an array over envs, each with its ``_key``
       mask, as ``VectorEnv._add_info`` builds them: names are object arrays, and ``x`` is int64
       (float64 with continuous actions).
-    - **Time limit**: the env's own, ``task.time_limit(max_trials)`` steps (500 for v0), or
-      ``max_episode_steps`` (``-1`` keeps the env's own, as with ``gym.make``). A truncation is
-      not a termination.
+    - **Time limit**: the env's own, ``max_steps`` (by default ``task.time_limit(max_trials)``,
+      500 for v0); ``max_episode_steps=N`` cuts it to N where N is shorter, as the ``TimeLimit``
+      that ``gym.make`` adds over a sub-env (``-1`` adds none). A truncation is not a termination.
     - **Autoreset** (``metadata["autoreset_mode"]``): ``NEXT_STEP`` (the default) resets an ended
       sub-env on the next step, ignoring its action, with reward 0; ``SAME_STEP`` resets it in the
       step that ended it and puts the last observation and info in ``final_obs`` and
@@ -80,10 +83,10 @@ class ShapeSortVectorEnv(VectorEnv):
         single = ShapeSortEnv(**env_kwargs)  # checks the kwargs, and holds the spaces
         self.task = task = single.task
         self.max_trials, self.continuous = single.max_trials, single.continuous
-        # -1 is gym.make's "no TimeLimit of mine", after which the family's own limit applies
-        default = max_episode_steps is None or (isinstance(max_episode_steps, int) and max_episode_steps == -1)
-        limit = task.time_limit(self.max_trials) if default else max_episode_steps
-        self.max_episode_steps = check_int("max_episode_steps", limit, 1, 1 << 62)
+        # -1 is gym.make's "no TimeLimit of mine"; a TimeLimit can only cut the env's own limit
+        own = max_episode_steps is None or (isinstance(max_episode_steps, int) and max_episode_steps == -1)
+        limit = single.max_steps if own else check_int("max_episode_steps", max_episode_steps, 1, MAX_STEPS)
+        self.max_episode_steps = min(limit, single.max_steps)
         self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode}
         self.render_mode = None
         self.single_observation_space = single.observation_space
