@@ -3,7 +3,7 @@
     python benchmarks/native_vector.py [--repeats 5] [--seconds 1.0]
 
 Random actions (a fixed stream), autoresets included, in one process, one after another, each
-measurement repeated and the median kept: ``shapesort.vector.make_vec`` against
+measurement repeated and the median kept: the native env, as ``gym.make_vec(id, n)`` builds it, against
 ``gym.make_vec(..., vectorization_mode="sync")`` of the same id, against as many single envs
 stepped in a Python loop (as ``shapesort-train --num-envs`` steps its envs), and against
 ``CartPole-v1``'s native vector env at the same number of envs; and the pixel id's native vector env against one
@@ -22,9 +22,16 @@ import numpy as np
 from _runs import print_table, sgemm_gflops
 
 import shapesort  # noqa: F401  (registers the ids)
-from shapesort.vector import make_vec
+from shapesort.vector import ShapeSortVectorEnv
 
 V0, PIXELS = "shapesort/ShapeSort-v0", "shapesort/ShapeSortPixels-v0"
+
+
+def native(env_id: str, n: int) -> ShapeSortVectorEnv:
+    """``gym.make_vec``'s default for a shapesort id: the native env (its ``vector_entry_point``)."""
+    envs = gym.make_vec(env_id, n)
+    assert isinstance(envs, ShapeSortVectorEnv), f"gym.make_vec({env_id!r}) built {type(envs).__name__}"
+    return envs
 
 
 def vector_rate(envs: gym.vector.VectorEnv, seconds: float) -> float:
@@ -95,7 +102,7 @@ def main() -> None:
         for n in (16, 256, 4096)
     }
     for n in (16, 256, 4096):
-        cases[(n, "shapesort native")] = lambda n=n: make_vec(V0, n)
+        cases[(n, "shapesort native")] = lambda n=n: native(V0, n)
         cases[(n, "shapesort sync")] = lambda n=n: gym.make_vec(V0, n, vectorization_mode="sync")
         cases[(n, "single envs")] = lambda n=n: SingleEnvLoop(V0, n)
     rates: dict[tuple, list[float]] = {key: [] for key in cases}
@@ -103,7 +110,7 @@ def main() -> None:
     for _ in range(args.repeats):  # interleaved: a slow spell of the machine touches every case alike
         for key, make in cases.items():
             rates[key].append(measured(make(), vector_rate, args.seconds))
-        pixel["native, 256 envs"].append(measured(make_vec(PIXELS, 256), vector_rate, args.seconds))
+        pixel["native, 256 envs"].append(measured(native(PIXELS, 256), vector_rate, args.seconds))
         pixel["one env"].append(measured(gym.make(PIXELS), single_rate, args.seconds))
     median = {key: statistics.median(r) for key, r in rates.items()}
     table = []
