@@ -27,7 +27,7 @@ from shapesort.vector import ShapeSortVectorEnv
 V0, PIXELS = "shapesort/ShapeSort-v0", "shapesort/ShapeSortPixels-v0"
 
 
-def native(env_id: str, n: int) -> ShapeSortVectorEnv:
+def built_by_make_vec(env_id: str, n: int) -> ShapeSortVectorEnv:
     """``gym.make_vec``'s default for a shapesort id: the native env (its ``vector_entry_point``)."""
     envs = gym.make_vec(env_id, n)
     assert isinstance(envs, ShapeSortVectorEnv), f"gym.make_vec({env_id!r}) built {type(envs).__name__}"
@@ -102,7 +102,7 @@ def main() -> None:
         for n in (16, 256, 4096)
     }
     for n in (16, 256, 4096):
-        cases[(n, "shapesort native")] = lambda n=n: native(V0, n)
+        cases[(n, "shapesort native")] = lambda n=n: built_by_make_vec(V0, n)
         cases[(n, "shapesort sync")] = lambda n=n: gym.make_vec(V0, n, vectorization_mode="sync")
         cases[(n, "single envs")] = lambda n=n: SingleEnvLoop(V0, n)
     rates: dict[tuple, list[float]] = {key: [] for key in cases}
@@ -110,7 +110,7 @@ def main() -> None:
     for _ in range(args.repeats):  # interleaved: a slow spell of the machine touches every case alike
         for key, make in cases.items():
             rates[key].append(measured(make(), vector_rate, args.seconds))
-        pixel["native, 256 envs"].append(measured(native(PIXELS, 256), vector_rate, args.seconds))
+        pixel["native, 256 envs"].append(measured(built_by_make_vec(PIXELS, 256), vector_rate, args.seconds))
         pixel["one env"].append(measured(gym.make(PIXELS), single_rate, args.seconds))
     median = {key: statistics.median(r) for key, r in rates.items()}
     table = []
