@@ -2,9 +2,10 @@
 
     python benchmarks/env_speed.py [--steps 200000] [--repeats 5]
 
-Both envs are stepped unwrapped (the class itself, no TimeLimit or checker wrappers) with the
-same pre-drawn random actions, resetting on termination; and then once more through
-``gym.make`` with its default wrappers. The two envs alternate in short blocks, and the ratio
+Both envs are stepped unwrapped (the class itself, no checker wrappers; shapesort's applies its
+own time limit, CartPole's none) with the same pre-drawn random actions, resetting when an
+episode ends; and then once more through ``gym.make`` with its default wrappers (CartPole's
+``TimeLimit`` among them). The two envs alternate in short blocks, and the ratio
 is the median of the per-block ratios, so the machine's drift between blocks cancels. Prints
 medians over the repeats.
 """
