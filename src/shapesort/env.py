@@ -163,7 +163,8 @@ class ShapeSortEnv(gym.Env):
 
     ``ShapeSortEnv(render_mode=None, max_trials=5, *, attributes=("shape", "color"), n_bins=4,
     queue=0, show_trial_right=False, continuous=False, obs_type="vector", frame_size=64,
-    level=None, max_steps=None)``; ``max_trials`` is at most 1,000,000, and ``frame_size`` applies to pixels alone
+    level=None, max_steps=None)``; ``max_trials`` is at most 1,000,000, ``max_steps`` is the time
+    limit (``None``: 50 steps a stage a trial), and ``frame_size`` applies to pixels alone
     (with ``obs_type="vector"``, any but 64 is refused). ``render_mode`` is ``None``, ``"human"`` (a
     pygame window with the drop animation, at ``metadata["render_fps"]``) or ``"rgb_array"`` (an
     ``(H, 800, 3)`` uint8 frame, drawn off-screen, no window; H is 600 for two stages).
