@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import shapesort
-from shapesort.rules.spec import BIN_WIDTH, COLORS, SHAPES
+from shapesort.rules.spec import BIN_WIDTH, COLORS, SHAPES, time_limit
 
 REWARDS = {-10.0, 0.0, 10.0, 20.0}
 
@@ -16,7 +16,7 @@ REWARDS = {-10.0, 0.0, 10.0, 20.0}
     seed=st.integers(0, 2**32 - 1),
     max_trials=st.integers(1, 5),
     actions=st.lists(st.integers(0, 2), min_size=1, max_size=600),
-    limit=st.integers(1, 120),
+    limit=st.integers(1, 600),  # below the env's own limit (100 a trial) and above it
 )
 def test_every_step_keeps_the_invariants(seed, max_trials, actions, limit):
     env = shapesort.make_env(max_trials=max_trials, max_episode_steps=limit)
@@ -58,7 +58,8 @@ def test_every_step_keeps_the_invariants(seed, max_trials, actions, limit):
             assert info["shape"] == SHAPES[obs[1:5].argmax()] and info["color"] == COLORS[obs[5:9].argmax()]
         # termination after exactly max_trials trials; the time limit truncates
         assert terminated == (trials == max_trials)
-        assert truncated == (steps >= limit)  # TimeLimit flags the limit step, terminal or not
+        # the env's own limit, or gym.make's TimeLimit where shorter, flags its step, terminal or not
+        assert truncated == (steps >= min(limit, time_limit(max_trials)))
         if terminated or truncated:
             break
     env.close()

@@ -89,10 +89,11 @@ class ShapeSortEnv(gym.Env):
     - **Truncation**: at step ``max_steps`` of an episode, ``100 * T`` steps for ``max_trials=T``
       by default (500), whether or not the step also terminates; ``env.spec.max_episode_steps``
       says it. The env keeps its own limit, as MiniGrid's do, so that ``gym.make_vec`` can build
-      the native vector env: ``gym.make(id, max_episode_steps=N)`` adds a ``TimeLimit`` that can
-      cut an episode shorter, and ``max_steps=N`` sets the limit, above the default too. The
-      seed's game had no limit, so a policy that never dropped never ended. A truncation is not
-      a terminal state: learners should bootstrap through it.
+      the native vector env: ``max_steps=N`` sets the limit, above the default too, while
+      ``gym.make(id, max_episode_steps=N)`` adds a ``TimeLimit``, which can cut an episode
+      shorter but not lengthen it (its spec says N all the same). The seed's game had no limit,
+      so a policy that never dropped never ended. A truncation is not a terminal state:
+      learners should bootstrap through it.
 
     ## Info
 

@@ -234,6 +234,8 @@ def model_values(
     at the gamma it was trained with; None where no Q* is exact: a queue, continuous actions,
     or a model trained without the trial cut (its values then bootstrap across trials, which
     an observation cannot tell apart)."""
+    # Q* does not depend on the time limit, which training keeps as the family's
+    env_kwargs = {key: value for key, value in env_kwargs.items() if key != "max_steps"}
     try:
         config = TrainConfig(**{**with_fields_before(model.config), "env": env_id, "env_kwargs": env_kwargs})
     except (TypeError, ConfigError):  # an old or foreign config: no gamma to measure against

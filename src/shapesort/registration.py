@@ -10,7 +10,8 @@ the kwargs (50 steps a stage a trial, ``SortTask.time_limit(max_trials)``), and 
 ``max_episode_steps`` is one number fixed at registration; so the env applies its limit itself,
 as MiniGrid's envs do, and the ids register none. (A wrapper in the spec's
 ``additional_wrappers`` could apply it instead, but Gymnasium's ``make_vec`` refuses a vector
-entry point beside one.) ``env.spec.max_episode_steps`` still says the limit.
+entry point beside one.) ``env.spec.max_episode_steps`` still says the limit, unless a
+``max_episode_steps`` past it was given to ``gym.make``, whose ``TimeLimit`` writes its own.
 """
 
 from __future__ import annotations
@@ -89,7 +90,7 @@ def check_env_kwargs(
     values the env refuses, in one line with the env's own words."""
     for key, flag in own.items():
         if key in env_kwargs and flag is None:
-            raise ConfigError(f"env_kwargs: {key!r} is the family's in training: its scores assume that time limit")
+            raise ConfigError(f"env_kwargs: {key!r}: training keeps the family's time limit, which its scores assume")
         if key in env_kwargs and flag is not None:
             raise ConfigError(f"env_kwargs: {key!r} is set by --{flag.replace('_', '-')}, not in env_kwargs")
     known = set(inspect.signature(ShapeSortEnv).parameters) - set(own)

@@ -82,7 +82,7 @@ BAD_INPUT = [
     ("train", ["--env-kwargs", '{"n_bins": 7}'], "n_bins must be an integer in 2..6, got 7"),
     ("train", ["--env-kwargs", '{"weight": 1}'], "unknown keyword 'weight'"),
     ("train", ["--env-kwargs", '{"max_trials": 2}'], "--trials"),
-    ("train", ["--env-kwargs", '{"max_steps": 900}'], "'max_steps' is the family's in training"),
+    ("train", ["--env-kwargs", '{"max_steps": 900}'], "'max_steps': training keeps the family's time limit"),
     ("train", ["--env", "shapesort/Nope-v0"], "--env"),
     ("sweep", ["--param", "learning_rate=0.1"], "--param learning_rate: not a training setting"),
     ("sweep", ["--param", "lr=fast"], "--param lr=fast: expected a number > 0, got 'fast'"),
@@ -227,6 +227,13 @@ def test_eval_json_measures_the_model_against_q_star_where_it_is_exact(run_copy,
     for name in ("q_bias", "q_abs_error", "argmax_agreement"):
         assert data[name] == pytest.approx(float(last[name]), abs=1e-6)
     assert 0 <= data["argmax_agreement"] <= 1 and data["q_abs_error"] > 0
+    # a time limit of the user's (eval takes one) leaves Q*, and so the measures, as they were
+    argv = ["--model", str(run_copy / "model.pt"), "--episodes", "1", "--json", "--env-kwargs", '{"max_steps": 900}']
+    assert eval_cli.main(argv) == 0
+    longer = one_json_object(capfd.readouterr().out)
+    assert [longer[name] for name in ("q_bias", "argmax_agreement")] == [
+        data[name] for name in ("q_bias", "argmax_agreement")
+    ]
     # no exact Q*: a model trained without the trial cut, and a queue's
     uncut = save_model(tmp_path / "uncut.pt", config={"trial_end_terminal": False})
     train(tiny(tmp_path / "queue", env="shapesort/ShapeSortQueue-v0", trials=1, episodes=1))

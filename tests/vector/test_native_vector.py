@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode
 
-from shapesort import make_vec
+from shapesort import ShapeSortVectorEnv, make_vec
 from shapesort.registration import ENV_IDS
 from shapesort.vector.streams import BLOCK
 
@@ -51,7 +51,8 @@ def play_both(env_id: str, n: int, steps: int, mode: str = "NextStep", seed: int
     """Step the sync and the native env side by side; returns how many episodes ended."""
     sync = gym.make_vec(env_id, n, vectorization_mode="sync", vector_kwargs={"autoreset_mode": AutoresetMode(mode)},
                         **kwargs)  # fmt: skip
-    native = make_vec(env_id, n, autoreset_mode=mode, **kwargs)
+    native = gym.make_vec(env_id, n, autoreset_mode=mode, **kwargs)  # the default mode: the native env
+    assert isinstance(native, ShapeSortVectorEnv)
     rng, ended = np.random.default_rng(seed), 0
     ref, got = sync.reset(seed=seed), native.reset(seed=seed)
     assert_same(ref[0], got[0], "reset obs")
@@ -93,6 +94,32 @@ def test_every_id_steps_as_sync_vector_env_does(env_id: str, mode: str) -> None:
 )
 def test_kwargs_step_as_sync_vector_env_does(env_id: str, kwargs: dict) -> None:
     play_both(env_id, n=3, steps=800, **kwargs)
+
+
+@pytest.mark.parametrize("kwargs", [{"max_steps": 4}, {"max_steps": 9, "max_episode_steps": 3}])
+def test_truncations_in_same_step_mode_step_as_sync_vector_env_does(kwargs: dict) -> None:
+    """The final observation and info of an episode that the time limit ends."""
+    assert play_both("shapesort/ShapeSort-v0", n=3, steps=300, mode="SameStep", **kwargs) >= 100
+
+
+def test_async_sub_envs_truncate_where_the_native_env_does() -> None:
+    """Each sub-env of gym.make_vec's "async" mode is gym.make's env in another process."""
+    kwargs = {"max_trials": 1, "max_steps": 6, "max_episode_steps": 4}
+    envs = {mode: gym.make_vec("shapesort/ShapeSort-v0", 2, vectorization_mode=mode, **kwargs)
+            for mode in ("async", "vector_entry_point")}  # fmt: skip
+    try:
+        rng, truncations = np.random.default_rng(0), 0
+        firsts = [env.reset(seed=1)[0] for env in envs.values()]
+        assert np.array_equal(*firsts)
+        for _ in range(60):
+            actions = rng.integers(0, 2, 2)  # moves only: only the limit ends an episode
+            (obs_a, _, _, trunc_a, _), (obs_n, _, _, trunc_n, _) = (env.step(actions) for env in envs.values())
+            assert np.array_equal(obs_a, obs_n) and np.array_equal(trunc_a, trunc_n)
+            truncations += int(trunc_n.sum())
+        assert truncations == 2 * 12  # at every 4th step of the 5 a cycle (the fifth resets)
+    finally:
+        for env in envs.values():
+            env.close()
 
 
 def test_a_stream_past_its_block_draws_on_as_one_env() -> None:

@@ -138,19 +138,15 @@ def test_the_vector_env_imports_no_torch() -> None:
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_gym_make_vec_builds_the_native_env_for_every_id(env_id: str) -> None:
     """As for CartPole: an id's ``vector_entry_point`` is the native env, which ``gym.make_vec``
-    builds unless the call names another mode, with the id's kwargs under the call's."""
+    builds unless the call names another mode, with the id's kwargs under the call's (that it
+    steps as "sync" does: tests/vector/test_native_vector.py)."""
     envs = gym.make_vec(env_id, num_envs=3, max_trials=2)
     assert type(envs) is ShapeSortVectorEnv and envs.num_envs == 3 and envs.max_trials == 2
     assert envs.spec.id == env_id and envs.spec.kwargs["vectorization_mode"] == "vector_entry_point"
+    assert (
+        envs.spec.max_episode_steps == envs.max_episode_steps == gym.make(env_id, max_trials=2).spec.max_episode_steps
+    )
     assert envs.single_observation_space == gym.make(env_id).observation_space
-    mine = make_vec(env_id, 3, max_trials=2)
-    first, again = envs.reset(seed=5), mine.reset(seed=5)
-    assert np.array_equal(first[0], again[0])
-    rng = np.random.default_rng(0)
-    for _ in range(50):
-        actions = envs.action_space.sample() if envs.continuous else rng.integers(0, 3, 3)
-        for got, want in zip(envs.step(actions)[:4], mine.step(actions)[:4]):
-            assert np.array_equal(got, want)
     for mode, kind in (("sync", gym.vector.SyncVectorEnv), ("async", gym.vector.AsyncVectorEnv)):
         other = gym.make_vec(env_id, num_envs=2, vectorization_mode=mode)
         assert type(other) is kind
@@ -163,3 +159,13 @@ def test_gym_make_vec_passes_the_limits_on() -> None:
     assert gym.make_vec("shapesort/ShapeSort-v0", 2, max_episode_steps=9).max_episode_steps == 9
     # a TimeLimit over a sub-env cannot make its episode longer than the env's own limit
     assert gym.make_vec("shapesort/ShapeSort-v0", 2, max_episode_steps=900).max_episode_steps == 500
+
+
+def test_gym_make_vec_refuses_what_only_gymnasiums_vector_envs_take() -> None:
+    with pytest.raises(EnvOptionError, match='does not render.*vectorization_mode="sync"'):
+        gym.make_vec("shapesort/ShapeSort-v0", 2, render_mode="rgb_array")
+    frames = gym.make_vec("shapesort/ShapeSort-v0", 2, vectorization_mode="sync", render_mode="rgb_array")
+    frames.reset(seed=0)
+    assert frames.render()[0].shape == (600, 800, 3)
+    with pytest.raises(gym.error.Error, match="vector_kwargs"):
+        gym.make_vec("shapesort/ShapeSort-v0", 2, vector_kwargs={"autoreset_mode": AutoresetMode.SAME_STEP})

@@ -50,8 +50,9 @@ TRIAL_BEST_RETURN = 2 * CORRECT_REWARD + BOTH_CORRECT_BONUS
 
 # ---- episodes
 DEFAULT_TRIALS = 5
-#: The most trials an episode may have. Far past any use, it keeps every count of an episode in
-#: an int32 (a 4-stage time limit is 200 steps a trial) and the best return an exact float.
+#: The most trials an episode may have. Far past any use, it keeps every count of an episode at
+#: the default time limit in an int32 (a 4-stage limit is 200 steps a trial), and the best
+#: return an exact float; a longer ``max_steps`` counts its steps in Python ints or int64.
 MAX_TRIALS = 1_000_000
 #: Steps per stage that the registered time limit allows. The seed's game had no limit, so a
 #: policy that never drops never ended. An optimal v0 trial needs at most 34 steps (11 moves, a
@@ -127,7 +128,8 @@ def best_return(trials: int = DEFAULT_TRIALS, stages: int = STAGES) -> float:
 
 
 def time_limit(trials: int = DEFAULT_TRIALS, stages: int = STAGES) -> int:
-    """The registered env's step limit for an episode: 50 steps a stage, each trial (500 for v0)."""
+    """An env's own time limit for an episode of ``trials``, unless ``max_steps`` sets one: 50
+    steps a stage, each trial (500 for v0)."""
     return STEPS_PER_STAGE_LIMIT * stages * trials
 
 

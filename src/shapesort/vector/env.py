@@ -8,9 +8,11 @@ few hundred trials a sub-env: :mod:`shapesort.vector.streams`).
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
+from gymnasium.envs.registration import EnvSpec
 from gymnasium.error import ResetNeeded
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
@@ -62,6 +64,7 @@ class ShapeSortVectorEnv(VectorEnv):
     """
 
     metadata = {"render_modes": [], "render_fps": ShapeSortEnv.metadata["render_fps"], "autoreset_mode": None}
+    _spec: EnvSpec | None = None
 
     def __init__(
         self,
@@ -73,7 +76,10 @@ class ShapeSortVectorEnv(VectorEnv):
         **env_kwargs: Any,
     ) -> None:
         if render_mode is not None:
-            raise EnvOptionError(f"render_mode={render_mode!r}: the vector env does not render; watch a single env")
+            raise EnvOptionError(
+                f"render_mode={render_mode!r}: the native vector env does not render; watch a single env, "
+                'or name vectorization_mode="sync" in gym.make_vec'
+            )
         self.num_envs = check_int("num_envs", num_envs, 1, MAX_ENVS)
         try:
             self.autoreset_mode = AutoresetMode(autoreset_mode)
@@ -133,6 +139,17 @@ class ShapeSortVectorEnv(VectorEnv):
         self.queued = np.full((n, task.queue), -1, dtype=np.int64)  # upcoming object indices, -1 past the end
         self._needs_reset = np.ones(n, dtype=bool)  # never reset, or ended (the autoreset's flag)
         self._started = False
+
+    @property
+    def spec(self) -> EnvSpec | None:
+        return self._spec
+
+    @spec.setter
+    def spec(self, spec: EnvSpec | None) -> None:
+        # as a single env's spec: gym.make_vec's copy of the id's has no limit, the env's own is it
+        if spec is not None and spec.max_episode_steps is None:
+            spec = dataclasses.replace(spec, max_episode_steps=self.max_episode_steps)
+        self._spec = spec
 
     # ------------------------------------------------------------------ resets
     def reset(
