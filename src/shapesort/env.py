@@ -36,8 +36,7 @@ from shapesort.rules.step_info import StepInfo
 from shapesort.rules.task import V0_ATTRIBUTES, SortTask, check_int
 
 OBS_TYPES = ("vector", "pixels")
-#: The longest time limit: far past any use (a count of steps that an int64 holds).
-MAX_STEPS = 1 << 62
+MAX_STEPS = 1 << 62  #: the longest time limit: far past any use, a count of steps that an int64 holds
 
 
 class ShapeSortEnv(gym.Env):
