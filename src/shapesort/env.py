@@ -39,6 +39,22 @@ OBS_TYPES = ("vector", "pixels")
 MAX_STEPS = 1 << 62  #: the longest time limit: far past any use, a count of steps that an int64 holds
 
 
+@dataclasses.dataclass(frozen=True)
+class SpecWithOwnLimit:
+    """An env's ``spec``, whose ``max_episode_steps`` is the env's own limit where the spec given
+    has none: ``gym.make`` gives it so when it adds no ``TimeLimit``, and the env's limit rules."""
+
+    limit: str  # the env's attribute that holds its limit
+
+    def __get__(self, env: Any, owner: type | None = None) -> EnvSpec | None:
+        return None if env is None else env.__dict__.get("_spec")
+
+    def __set__(self, env: Any, spec: EnvSpec | None) -> None:
+        if spec is not None and spec.max_episode_steps is None:
+            spec = dataclasses.replace(spec, max_episode_steps=getattr(env, self.limit))
+        env.__dict__["_spec"] = spec
+
+
 class ShapeSortEnv(gym.Env):
     """Sort an object first by shape, then by color (v0); the variants add stages, bins and more.
 
@@ -193,7 +209,7 @@ class ShapeSortEnv(gym.Env):
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
-    _spec: EnvSpec | None = None
+    spec = SpecWithOwnLimit("max_steps")
 
     def __init__(
         self,
@@ -242,30 +258,15 @@ class ShapeSortEnv(gym.Env):
     def best_return(self) -> float:
         return self.task.best_return(self.max_trials, self.level)
 
-    @property
-    def spec(self) -> EnvSpec | None:
-        return self._spec
-
-    @spec.setter
-    def spec(self, spec: EnvSpec | None) -> None:
-        # gym.make gives a spec without a limit where it adds no TimeLimit: the env's own is the limit
-        if spec is not None and spec.max_episode_steps is None:
-            spec = dataclasses.replace(spec, max_episode_steps=self.max_steps)
-        self._spec = spec
-
     # ----------------------------------------------------------------------- dynamics
     def _new_episode_state(self) -> None:
-        self.stage = 0
-        self.trial = 0
+        self.stage, self.trial, self.object = 0, 0, 0
         self.values = [0] * self.task.stages
-        self.object = 0
         self.upcoming: list[list[int]] = []  # the queued objects, next first
         self.x: float = START_X
-        self.score = 0.0
-        self.trial_right = True
+        self.score, self.trial_right = 0.0, True
         self.correct = [0] * self.task.stages
-        self.all_correct = 0
-        self.steps_in_trial = 0
+        self.all_correct, self.steps_in_trial = 0, 0
         self.elapsed_steps = 0  # this episode's, for the time limit
 
     def _draw(self) -> list[int]:
@@ -361,7 +362,6 @@ class ShapeSortEnv(gym.Env):
             self.render()
             self.last_drop = None
         info = self._step_info(self, True, drop_stage, drop_bin, correct, dropped_values, trial_end)
-        # truncated at the limit, terminal or not, as gymnasium's TimeLimit flags it
         return self._obs(), reward, terminated, self.elapsed_steps >= self.max_steps, info
 
     def _obs(self) -> np.ndarray:

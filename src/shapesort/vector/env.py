@@ -8,16 +8,14 @@ few hundred trials a sub-env: :mod:`shapesort.vector.streams`).
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any
 
 import numpy as np
-from gymnasium.envs.registration import EnvSpec
 from gymnasium.error import ResetNeeded
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from shapesort.env import MAX_STEPS, ShapeSortEnv
+from shapesort.env import MAX_STEPS, ShapeSortEnv, SpecWithOwnLimit
 from shapesort.errors import EnvOptionError
 from shapesort.rules.inputs import parse_options
 from shapesort.rules.spec import BOTH_CORRECT_BONUS, CORRECT_REWARD, MOVE_PX, START_X, WIDTH, WRONG_REWARD
@@ -64,7 +62,7 @@ class ShapeSortVectorEnv(VectorEnv):
     """
 
     metadata = {"render_modes": [], "render_fps": ShapeSortEnv.metadata["render_fps"], "autoreset_mode": None}
-    _spec: EnvSpec | None = None
+    spec = SpecWithOwnLimit("max_episode_steps")  # gym.make_vec gives a copy of the id's, which has none
 
     def __init__(
         self,
@@ -139,17 +137,6 @@ class ShapeSortVectorEnv(VectorEnv):
         self.queued = np.full((n, task.queue), -1, dtype=np.int64)  # upcoming object indices, -1 past the end
         self._needs_reset = np.ones(n, dtype=bool)  # never reset, or ended (the autoreset's flag)
         self._started = False
-
-    @property
-    def spec(self) -> EnvSpec | None:
-        return self._spec
-
-    @spec.setter
-    def spec(self, spec: EnvSpec | None) -> None:
-        # as a single env's spec: gym.make_vec's copy of the id's has no limit, the env's own is it
-        if spec is not None and spec.max_episode_steps is None:
-            spec = dataclasses.replace(spec, max_episode_steps=self.max_episode_steps)
-        self._spec = spec
 
     # ------------------------------------------------------------------ resets
     def reset(
