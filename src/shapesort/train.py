@@ -30,6 +30,7 @@ from shapesort.training.auto_values import RESOLVED, buffer_capacity, observes_f
 from shapesort.training.config import FIXED_ON_RESUME, TrainConfig, env_settings, learner_for, with_fields_before
 from shapesort.training.interrupts import StopFlag
 from shapesort.training.log import print_to_stderr, require_tensorboard
+from shapesort.training.options import flag_of
 from shapesort.training.run import CONFIG_NAME, TrainingRun
 
 __all__ = ["CONFIG_NAME", "EARLY_REASONS", "FINISHED_REASONS", "TrainResult", "TrainingRun", "train"]
@@ -185,10 +186,10 @@ def _same_learner_value(name: str, saved_cfg: dict[str, Any], config: TrainConfi
 def _as_flag(name: str, value: Any, alone: bool = True) -> str:
     """A setting as the flag that sets it: ``--dueling`` or ``--no-dueling`` for a bool, else
     ``--lr 0.001`` (the value alone where not ``alone``)."""
-    flag = name.replace("_", "-")
+    flag = flag_of(name)
     if isinstance(value, bool):
-        return f"--{flag}" if value else f"--no-{flag}"
-    return f"--{flag} {value}" if alone else f"{value}"
+        return flag if value else f"--no-{flag[2:]}"
+    return f"{flag} {value}" if alone else f"{value}"
 
 
 def resumed_config(saved_cfg: dict[str, Any], config: TrainConfig, explicit: set[str]) -> TrainConfig:

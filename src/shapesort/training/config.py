@@ -25,7 +25,7 @@ from shapesort.training.auto_values import (
     observes_frames,
     resolve_auto,
 )
-from shapesort.training.options import ENV_CHOICES, SEED_BOUNDS, above, at_least, between, options, setting
+from shapesort.training.options import ENV_CHOICES, SEED_BOUNDS, above, at_least, between, flag_of, options, setting
 
 RENDER_CHOICES = ("none", "human")
 DEVICE_CHOICES = ("auto", "cpu", "cuda")
@@ -256,11 +256,11 @@ class TrainConfig:
         dqn_only = [f for f, on in flags.items() if on] + ["pixels"] * pixels
         if self.learner == "sac" and dqn_only:
             raise ConfigError(f"algo sac: {', '.join(dqn_only)}: the DQN's alone; SAC takes vector observations")
-        sac_only = [f"--{name.replace('_', '-')}" for name in ("tau", "target_entropy", "random_steps")
+        sac_only = [flag_of(name) for name in ("tau", "target_entropy", "random_steps")
                     if getattr(self, name) != getattr(TrainConfig, name)]  # fmt: skip
         if self.learner == "dqn" and sac_only:  # the DQN explores by epsilon, and syncs its target by steps
             raise ConfigError(f"{', '.join(sac_only)}: SAC's alone (the DQN explores by --eps-*)")
-        schedule = [f"--{name.replace('_', '-')}" for name in CURRICULUM_SCHEDULE[1:]  # a threshold alone: as before
+        schedule = [flag_of(name) for name in CURRICULUM_SCHEDULE[1:]  # a threshold alone: as before
                     if getattr(self, name) != getattr(TrainConfig, name)]  # fmt: skip
         if schedule and not self.curriculum:  # the fields that shape a curriculum need one
             raise ConfigError(f"{', '.join(schedule)}: a curriculum's schedule, and --curriculum is off")

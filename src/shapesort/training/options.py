@@ -263,6 +263,11 @@ def field_default(f: Field) -> Any:
 _BOOL_WORDS = {"true": True, "false": False, "1": True, "0": False, "yes": True, "no": False}
 
 
+def flag_of(name: str) -> str:
+    """The command-line flag of a setting: ``--eps-decay`` for ``eps_decay``."""
+    return "--" + name.replace("_", "-")
+
+
 def flag_parser(f: Field) -> Callable[[str], Any]:
     """argparse's ``type=`` for field ``f``: text in, a checked value out."""
     kind = f.metadata["type"]
@@ -304,7 +309,7 @@ def add_options(parser: argparse.ArgumentParser, options: type, *, notes: dict[s
         if m["positional"]:
             parser.add_argument(f.name, nargs="+", type=flag_parser(f), metavar=m["metavar"], help=help_text)
             continue
-        flag = "--" + f.name.replace("_", "-")
+        flag = flag_of(f.name)
         if m.get("required"):
             parser.add_argument(flag, type=flag_parser(f), required=True, metavar=m["metavar"], help=help_text)
             continue
