@@ -165,6 +165,25 @@ def test_the_dueling_head_joins_value_and_mean_subtracted_advantages():
     assert net.architecture() == {"obs_dim": 10, "n_actions": 3, "hidden": 16, "dueling": 1}
 
 
+@pytest.mark.parametrize("fourier", [0, 8])
+def test_a_batch_of_greedy_actions_comes_from_the_nets_own_values_bit_for_bit(fourier):
+    """greedy_actions calls the net's ops without its modules: the same values, to the bit,
+    before and after updates (the trial table, which decides when a run stops, reads them)."""
+    agent = DoubleDQNAgent(fourier=fourier, fourier_inputs=(0, 9), seed=0)
+    generator, rng = torch.Generator().manual_seed(0), np.random.default_rng(0)
+    for round_ in range(3):
+        for rows in (1, 16, 300):
+            obs = rng.random((rows, 10)).astype(np.float32)
+            with torch.no_grad():
+                want = agent.policy_net(torch.from_numpy(obs))
+            assert torch.equal(agent._q_on_layers(obs), want), (round_, rows)
+            np.testing.assert_array_equal(agent.greedy_actions(obs), want.argmax(dim=1).numpy())
+        np.testing.assert_array_equal(agent.greedy_actions(obs[0]), agent.greedy_actions(obs[:1]))
+        for _ in range(20):
+            agent.update(random_batch(generator, 64))
+    assert DoubleDQNAgent(dueling=True, seed=0)._layers is None  # its argmax needs V and the mean of A
+
+
 def test_a_dueling_agent_acts_greedily_through_numpy_as_through_torch():
     agent = DoubleDQNAgent(dueling=True, seed=0)
     assert agent.manual_update is not None  # the hand-derived update joins the two heads into one layer
