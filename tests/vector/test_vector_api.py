@@ -154,6 +154,7 @@ def test_gym_make_vec_builds_the_native_env_for_every_id(env_id: str) -> None:
 
 
 def test_gym_make_vec_passes_the_limits_on() -> None:
+    assert type(gym.make_vec("shapesort/ShapeSort-v0", num_envs=4096)) is ShapeSortVectorEnv  # as the issue asked
     assert gym.make_vec("shapesort/ShapeSort-v0", 2).max_episode_steps == 500
     assert gym.make_vec("shapesort/ShapeSort-v0", 2, max_steps=900).max_episode_steps == 900
     assert gym.make_vec("shapesort/ShapeSort-v0", 2, max_episode_steps=9).max_episode_steps == 9
