@@ -11,6 +11,7 @@ from gymnasium.vector import AutoresetMode
 
 from shapesort import ShapeSortVectorEnv, make_vec
 from shapesort.registration import ENV_IDS
+from shapesort.vector import streams
 from shapesort.vector.streams import BLOCK
 
 
@@ -122,15 +123,19 @@ def test_async_sub_envs_truncate_where_the_native_env_does() -> None:
             env.close()
 
 
-def test_a_stream_past_its_block_draws_on_as_one_env() -> None:
-    """Each sub-env reads its draws ahead in blocks: past the first block it still matches."""
+@pytest.mark.parametrize("block", [BLOCK, 96])
+def test_a_stream_past_its_block_draws_on_as_one_env(block: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Each sub-env reads its draws ahead in blocks: past the first block it still matches. A
+    short block refills every few dozen trials, the real one every few thousand."""
+    monkeypatch.setattr(streams, "BLOCK", block)
     native = make_vec("shapesort/ShapeSort-v0", 2)
-    play_both("shapesort/ShapeSort-v0", n=2, steps=6000)
+    assert native._streams.block.shape == (2, block)
+    play_both("shapesort/ShapeSort-v0", n=2, steps=6000)  # about 2,000 draws a sub-env
     native.reset(seed=0)
     single = gym.make("shapesort/ShapeSort-v0")
     single.reset(seed=0)
     rng = np.random.default_rng(0)
-    for _ in range(4 * BLOCK):  # a drop every other step: many trials, many draws
+    for _ in range(3 * block):  # half the steps drop: a trial in 4 steps, its 2 draws; 1.5 blocks in all
         action = int(rng.choice([1, 2]))
         _, _, terminated, truncated, _ = single.step(action)
         native.step(np.array([action, 0]))

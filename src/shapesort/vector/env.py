@@ -3,7 +3,7 @@
 Modelled on Gymnasium's ``CartPoleVectorEnv`` (``gymnasium/envs/classic_control/cartpole.py``):
 the state of every sub-env lives in arrays, and ``step`` updates them all at once. The one
 loop left is over the few random streams whose block of draws runs out in a step (one every
-few hundred trials a sub-env: :mod:`shapesort.vector.streams`).
+few thousand trials a sub-env: :mod:`shapesort.vector.streams`).
 """
 
 from __future__ import annotations

@@ -17,18 +17,20 @@ from typing import Any
 import numpy as np
 from gymnasium.utils import seeding
 
-#: Values drawn ahead per stream: a refill every few hundred trials.
-BLOCK = 1024
+#: Values drawn ahead per stream: a refill every few thousand trials.
+BLOCK = 8192
 
 
 class DrawStreams:
     """``num_envs`` streams of uniform integers in ``0..n - 1``, each one env's ``np_random``."""
 
     def __init__(self, num_envs: int, n: int) -> None:
+        if not 1 <= n <= 256:
+            raise ValueError(f"n must be in 1..256, the values a uint8 block holds; got {n}")
         self.n = n
         self.generators: list[np.random.Generator | None] = [None] * num_envs
         self.seeds: list[int | None] = [None] * num_envs
-        self.block = np.zeros((num_envs, BLOCK), dtype=np.int64)  # 8 kB a stream; read without a cast
+        self.block = np.zeros((num_envs, BLOCK), dtype=np.uint8)  # 8 kB a stream: values below n <= 256
         self.pos = np.full(num_envs, BLOCK, dtype=np.int64)  # read so far in each block
         # the state each generator had before the first value of its block: get_state replays from it
         self.block_start: list[dict[str, Any] | None] = [None] * num_envs
