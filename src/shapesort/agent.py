@@ -195,30 +195,11 @@ class DoubleDQNAgent:
             self._numpy_layers = [
                 (m.weight.detach().numpy(), m.bias.detach().numpy()) for m in self.policy_net.greedy_layers()
             ]
-        # A batch (the trial table's, every round) goes through the net's own ops, called
-        # directly: the module calls around them were about a third of a 16-row forward.
-        net = self.policy_net
-        self._layers = net.greedy_layers() if isinstance(net, QNetwork) and not net.dueling else None
 
     # ------------------------------------------------------------------ acting
     def greedy_actions(self, obs: np.ndarray) -> np.ndarray:
         """The argmax action for each row of ``obs`` (a (B, obs_dim) or (obs_dim,) array)."""
-        if self._layers is None:
-            return argmax_actions(self.policy_net, obs, self.device)
-        return self._q_on_layers(obs).argmax(dim=1).cpu().numpy()
-
-    @torch.no_grad()
-    def _q_on_layers(self, obs: np.ndarray) -> torch.Tensor:
-        """The policy net's forward on ``obs``, op for op as the modules run it, without them."""
-        assert self._layers is not None and isinstance(self.policy_net, QNetwork)
-        x = torch.as_tensor(np.asarray(obs, dtype=np.float32), device=self.device)
-        h = x.reshape(-1, self.policy_net.obs_dim)
-        features = self.policy_net.features
-        h = h if features is None else features.forward(h)
-        for i, layer in enumerate(self._layers):
-            h = torch.nn.functional.linear(h, layer.weight, layer.bias)
-            h = torch.relu(h) if i + 1 < len(self._layers) else h
-        return h
+        return argmax_actions(self.policy_net, obs, self.device)
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:
         """``(batch, n_actions)``: the policy net's action values for each row of ``obs``."""

@@ -89,10 +89,11 @@ def check_env_kwargs(
     """Refuse kwargs that the env does not take, that a flag of the command sets (``own``), or
     values the env refuses, in one line with the env's own words."""
     for key, flag in own.items():
-        if key in env_kwargs and flag is None:
+        if key not in env_kwargs:
+            continue
+        if flag is None:
             raise ConfigError(f"env_kwargs: {key!r}: training keeps the family's time limit, which its scores assume")
-        if key in env_kwargs and flag is not None:
-            raise ConfigError(f"env_kwargs: {key!r} is set by --{flag.replace('_', '-')}, not in env_kwargs")
+        raise ConfigError(f"env_kwargs: {key!r} is set by --{flag.replace('_', '-')}, not in env_kwargs")
     known = set(inspect.signature(ShapeSortEnv).parameters) - set(own)
     unknown = sorted(set(env_kwargs) - known)
     if unknown:

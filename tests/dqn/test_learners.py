@@ -165,23 +165,34 @@ def test_the_dueling_head_joins_value_and_mean_subtracted_advantages():
     assert net.architecture() == {"obs_dim": 10, "n_actions": 3, "hidden": 16, "dueling": 1}
 
 
+def _through_the_modules(net: QNetwork, x: torch.Tensor) -> torch.Tensor:
+    """``net``'s forward with each layer called as a module, as it ran before its forward
+    called their ops directly."""
+    h = x if net.features is None else net.features(x)
+    if not net.dueling:
+        return net.net(h)
+    h = net.net(h)
+    advantage = net.advantage(h)
+    return net.value(h) + advantage - advantage.mean(dim=1, keepdim=True)
+
+
+@pytest.mark.parametrize("dueling", [False, True])
 @pytest.mark.parametrize("fourier", [0, 8])
-def test_a_batch_of_greedy_actions_comes_from_the_nets_own_values_bit_for_bit(fourier):
-    """greedy_actions calls the net's ops without its modules: the same values, to the bit,
-    before and after updates (the trial table, which decides when a run stops, reads them)."""
-    agent = DoubleDQNAgent(fourier=fourier, fourier_inputs=(0, 9), seed=0)
+def test_a_batch_of_greedy_actions_comes_from_the_nets_own_values_bit_for_bit(fourier, dueling):
+    """QNetwork's forward calls its layers' ops without their modules: the same values, to the
+    bit, before and after updates (the trial table, which decides when a run stops, reads them)."""
+    agent = DoubleDQNAgent(fourier=fourier, fourier_inputs=(0, 9), dueling=dueling, seed=0)
     generator, rng = torch.Generator().manual_seed(0), np.random.default_rng(0)
     for round_ in range(3):
         for rows in (1, 16, 300):
             obs = rng.random((rows, 10)).astype(np.float32)
             with torch.no_grad():
-                want = agent.policy_net(torch.from_numpy(obs))
-            assert torch.equal(agent._q_on_layers(obs), want), (round_, rows)
+                want = _through_the_modules(agent.policy_net, torch.from_numpy(obs))
+                assert torch.equal(agent.policy_net(torch.from_numpy(obs)), want), (round_, rows)
             np.testing.assert_array_equal(agent.greedy_actions(obs), want.argmax(dim=1).numpy())
         np.testing.assert_array_equal(agent.greedy_actions(obs[0]), agent.greedy_actions(obs[:1]))
         for _ in range(20):
             agent.update(random_batch(generator, 64))
-    assert DoubleDQNAgent(dueling=True, seed=0)._layers is None  # its argmax needs V and the mean of A
 
 
 def test_a_dueling_agent_acts_greedily_through_numpy_as_through_torch():

@@ -10,6 +10,7 @@ from collections.abc import Sequence
 from typing import TypedDict
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 if sys.version_info >= (3, 11):
@@ -62,13 +63,15 @@ class QNetwork(nn.Module):
             self.net = nn.Sequential(*trunk, nn.Linear(hidden, n_actions))
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        if self.features is not None:
-            obs = self.features(obs)
+        # The layers' own ops, called without their modules' calls, which were about a third of
+        # a small batch's forward (the greedy trial table's, every round): the same values.
+        h = obs if self.features is None else self.features.forward(obs)
+        for layer in self.net:
+            h = F.linear(h, layer.weight, layer.bias) if isinstance(layer, nn.Linear) else torch.relu(h)
         if not self.dueling:
-            return self.net(obs)
-        h = self.net(obs)
-        advantage = self.advantage(h)
-        return self.value(h) + advantage - advantage.mean(dim=1, keepdim=True)
+            return h
+        advantage = F.linear(h, self.advantage.weight, self.advantage.bias)
+        return F.linear(h, self.value.weight, self.value.bias) + advantage - advantage.mean(dim=1, keepdim=True)
 
     def architecture(self) -> dict[str, int]:
         """The sizes that rebuild this network: ``QNetwork(**net.architecture())``."""

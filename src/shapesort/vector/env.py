@@ -89,8 +89,8 @@ class ShapeSortVectorEnv(VectorEnv):
         self.max_trials, self.continuous = single.max_trials, single.continuous
         # -1 is gym.make's "no TimeLimit of mine"; a TimeLimit can only cut the env's own limit
         own = max_episode_steps is None or (isinstance(max_episode_steps, int) and max_episode_steps == -1)
-        limit = single.max_steps if own else check_int("max_episode_steps", max_episode_steps, 1, MAX_STEPS)
-        self.max_episode_steps = min(limit, single.max_steps)
+        cut = single.max_steps if own else check_int("max_episode_steps", max_episode_steps, 1, MAX_STEPS)
+        self.max_episode_steps = min(cut, single.max_steps)
         self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode}
         self.render_mode = None
         self.single_observation_space = single.observation_space

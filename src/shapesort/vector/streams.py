@@ -48,7 +48,7 @@ class DrawStreams:
     def take(self, envs: np.ndarray, count: int) -> np.ndarray:
         """The next ``count`` values of each stream in ``envs`` (distinct indices): ``(len(envs), count)``."""
         if len(envs) == 0:
-            return np.zeros((0, count), dtype=np.int64)
+            return np.zeros((0, count), dtype=self.block.dtype)
         at = self.pos.take(envs)
         ends = at + count
         late = ends > BLOCK  # the few streams whose block ran out
