@@ -9,6 +9,12 @@ stepped in a Python loop (as ``shapesort-train --num-envs`` steps its envs), and
 ``CartPole-v1``'s native vector env at the same number of envs; and the pixel id's native vector env against one
 pixel env stepped alone (``gym.make``), in frames per second. Ratios are within this run, and
 the machine's single-thread sgemm is printed beside them.
+
+At 4,096 envs it also times what surrounds the target: the arrays a step hands back, copied
+fresh from a real step's without the rules that compute them (what any env with this info dict
+pays), and a policy's forward over the 4,096 observations, as CleanRL's ``ppo.py`` makes one a
+step (its agent's two 64x64 tanh networks, a categorical sample, log-probabilities and
+entropy, at one torch thread): the env step's share of a rollout step.
 """
 
 from __future__ import annotations
@@ -19,6 +25,7 @@ import time
 
 import gymnasium as gym
 import numpy as np
+import torch
 from _runs import print_table, sgemm_gflops
 
 import shapesort  # noqa: F401  (registers the ids)
@@ -85,6 +92,69 @@ class SingleEnvLoop:
             env.close()
 
 
+class ReturnedArraysOnly:
+    """A step that only hands back fresh copies of what a real step of the native env returned
+    (its observations, rewards, flags, and every info array and ``_key`` mask): the cost of the
+    step's contract, with none of the rules that fill it."""
+
+    def __init__(self, env_id: str, n: int) -> None:
+        envs = built_by_make_vec(env_id, n)
+        envs.reset(seed=0)
+        self.returned = envs.step(envs.action_space.sample())
+        self.num_envs, self.action_space = n, envs.action_space
+        envs.close()
+
+    def reset(self, seed: int) -> None:
+        pass
+
+    def step(self, actions: np.ndarray) -> tuple:
+        obs, rewards, terminated, truncated, infos = self.returned
+        return obs.copy(), rewards.copy(), terminated.copy(), truncated.copy(), {k: v.copy() for k, v in infos.items()}
+
+    def close(self) -> None:
+        pass
+
+
+class PPOPolicy(torch.nn.Module):
+    """CleanRL ``ppo.py``'s agent for a discrete action space: an actor and a critic, each two
+    64-unit tanh layers (its orthogonal initialisation left out: it does not change the cost)."""
+
+    def __init__(self, obs_dim: int, actions: int) -> None:
+        super().__init__()
+
+        def net(out: int) -> torch.nn.Sequential:
+            return torch.nn.Sequential(torch.nn.Linear(obs_dim, 64), torch.nn.Tanh(), torch.nn.Linear(64, 64),
+                                       torch.nn.Tanh(), torch.nn.Linear(64, out))  # fmt: skip
+
+        self.critic, self.actor = net(1), net(actions)
+
+    @torch.no_grad()
+    def act(self, obs: np.ndarray) -> tuple[np.ndarray, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """``get_action_and_value``, as a rollout calls it once a vector step."""
+        x = torch.from_numpy(obs)
+        dist = torch.distributions.Categorical(logits=self.actor(x))
+        action = dist.sample()
+        return action.numpy(), dist.log_prob(action), dist.entropy(), self.critic(x)
+
+
+def policy_seconds(n: int, seconds: float) -> float:
+    """Seconds per forward of :class:`PPOPolicy` over ``n`` v0 observations, at one torch thread."""
+    envs = built_by_make_vec(V0, n)
+    obs, _ = envs.reset(seed=0)
+    policy = PPOPolicy(obs.shape[1], int(envs.single_action_space.n))
+    envs.close()
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        calls, start = 0, time.perf_counter()
+        while (elapsed := time.perf_counter() - start) < seconds:
+            policy.act(obs)
+            calls += 1
+    finally:
+        torch.set_num_threads(threads)
+    return elapsed / calls
+
+
 def measured(env, rate, seconds: float) -> float:  # noqa: ANN001  (an env or a vector env)
     try:
         return rate(env, seconds)
@@ -105,13 +175,16 @@ def main() -> None:
         cases[(n, "shapesort native")] = lambda n=n: built_by_make_vec(V0, n)
         cases[(n, "shapesort sync")] = lambda n=n: gym.make_vec(V0, n, vectorization_mode="sync")
         cases[(n, "single envs")] = lambda n=n: SingleEnvLoop(V0, n)
+    cases[(4096, "returned arrays only")] = lambda: ReturnedArraysOnly(V0, 4096)
     rates: dict[tuple, list[float]] = {key: [] for key in cases}
+    policy: list[float] = []
     pixel: dict[str, list[float]] = {"native, 256 envs": [], "one env": []}
     for _ in range(args.repeats):  # interleaved: a slow spell of the machine touches every case alike
         for key, make in cases.items():
             rates[key].append(measured(make(), vector_rate, args.seconds))
         pixel["native, 256 envs"].append(measured(built_by_make_vec(PIXELS, 256), vector_rate, args.seconds))
         pixel["one env"].append(measured(gym.make(PIXELS), single_rate, args.seconds))
+        policy.append(policy_seconds(4096, args.seconds))
     median = {key: statistics.median(r) for key, r in rates.items()}
     table = []
     for n in (16, 256, 4096):
@@ -130,10 +203,32 @@ def main() -> None:
     print(f"pixels ({PIXELS}), frames/s:")
     rows = [[name, f"{rate:,.0f}", f"{rate / px['one env']:.1f}x"] for name, rate in px.items()]
     print_table(["env", "frames/s", "ratio to one env"], rows, blank=False)
+    print_rollout(median, statistics.median(policy))
     cart = median[(4096, "shapesort native")] / median[(4096, "CartPoleVectorEnv")]
     frames = px["native, 256 envs"] / px["one env"]
     print(f"target: v0 at 4,096 envs >= 1.50x CartPoleVectorEnv: {cart:.2f}x ({'met' if cart >= 1.5 else 'missed'}); "
           f"pixels at 256 envs >= 10x one env: {frames:.1f}x ({'met' if frames >= 10 else 'missed'})")  # fmt: skip
+
+
+def print_rollout(median: dict[tuple, float], policy: float) -> None:
+    """At 4,096 envs: microseconds a vector step, and the env's share of a rollout step."""
+    us = {name: 4096 / median[(4096, name)] * 1e6 for name in ("shapesort native", "returned arrays only",
+                                                                   "CartPoleVectorEnv")}  # fmt: skip
+    us["policy"] = policy * 1e6
+    step = us["shapesort native"]
+    print("at 4,096 envs, microseconds a vector step:")
+    rows = [
+        ["shapesort native (v0)", f"{step:,.0f}"],
+        ["its returned arrays alone, copied (no rules)", f"{us['returned arrays only']:,.0f}"],
+        ["CartPoleVectorEnv", f"{us['CartPoleVectorEnv']:,.0f}"],
+        ["1.5x CartPoleVectorEnv's rate (the target)", f"{us['CartPoleVectorEnv'] / 1.5:,.0f}"],
+        ["a PPO policy's forward (CleanRL ppo.py's agent, 1 thread)", f"{us['policy']:,.0f}"],
+    ]
+    print_table(["step", "us"], rows, blank=False)
+    rollout = step + us["policy"]
+    share, saved = step / rollout, (step - us["CartPoleVectorEnv"] / 1.5) / rollout
+    print(f"the env step is {share:.0%} of a rollout step (env step and policy forward, before PPO's update "
+          f"epochs); at the target it would save {saved:.0%} of it")  # fmt: skip
 
 
 if __name__ == "__main__":
