@@ -25,7 +25,6 @@ import time
 
 import gymnasium as gym
 import numpy as np
-import torch
 from _runs import print_table, sgemm_gflops
 
 import shapesort  # noqa: F401  (registers the ids)
@@ -115,44 +114,38 @@ class ReturnedArraysOnly:
         pass
 
 
-class PPOPolicy(torch.nn.Module):
-    """CleanRL ``ppo.py``'s agent for a discrete action space: an actor and a critic, each two
-    64-unit tanh layers (its orthogonal initialisation left out: it does not change the cost)."""
+def policy_seconds(n: int, seconds: float, repeats: int) -> float:
+    """Seconds per rollout forward of CleanRL ``ppo.py``'s agent over ``n`` v0 observations, at one
+    torch thread (the median of ``repeats``): its actor and critic, each two 64-unit tanh layers
+    (their orthogonal initialisation left out: it does not change the cost), then
+    ``get_action_and_value``'s categorical sample, log-probabilities and entropy. Measured after
+    every env case, not among them: the envs' steps are sensitive to the allocator's state (the
+    notes under the table in docs/results.md), which torch's large allocations could change."""
+    import torch
 
-    def __init__(self, obs_dim: int, actions: int) -> None:
-        super().__init__()
-
-        def net(out: int) -> torch.nn.Sequential:
-            return torch.nn.Sequential(torch.nn.Linear(obs_dim, 64), torch.nn.Tanh(), torch.nn.Linear(64, 64),
-                                       torch.nn.Tanh(), torch.nn.Linear(64, out))  # fmt: skip
-
-        self.critic, self.actor = net(1), net(actions)
-
-    @torch.no_grad()
-    def act(self, obs: np.ndarray) -> tuple[np.ndarray, torch.Tensor, torch.Tensor, torch.Tensor]:
-        """``get_action_and_value``, as a rollout calls it once a vector step."""
-        x = torch.from_numpy(obs)
-        dist = torch.distributions.Categorical(logits=self.actor(x))
-        action = dist.sample()
-        return action.numpy(), dist.log_prob(action), dist.entropy(), self.critic(x)
-
-
-def policy_seconds(n: int, seconds: float) -> float:
-    """Seconds per forward of :class:`PPOPolicy` over ``n`` v0 observations, at one torch thread."""
     envs = built_by_make_vec(V0, n)
     obs, _ = envs.reset(seed=0)
-    policy = PPOPolicy(obs.shape[1], int(envs.single_action_space.n))
+    obs_dim, actions = obs.shape[1], int(envs.single_action_space.n)
     envs.close()
-    threads = torch.get_num_threads()
+
+    def net(out: int) -> torch.nn.Sequential:
+        return torch.nn.Sequential(torch.nn.Linear(obs_dim, 64), torch.nn.Tanh(), torch.nn.Linear(64, 64),
+                                   torch.nn.Tanh(), torch.nn.Linear(64, out))  # fmt: skip
+
+    actor, critic = net(actions), net(1)
     torch.set_num_threads(1)
-    try:
-        calls, start = 0, time.perf_counter()
-        while (elapsed := time.perf_counter() - start) < seconds:
-            policy.act(obs)
-            calls += 1
-    finally:
-        torch.set_num_threads(threads)
-    return elapsed / calls
+    rates = []
+    with torch.no_grad():
+        for _ in range(repeats):
+            calls, start = 0, time.perf_counter()
+            while (elapsed := time.perf_counter() - start) < seconds:
+                x = torch.from_numpy(obs)
+                dist = torch.distributions.Categorical(logits=actor(x))
+                action = dist.sample()
+                dist.log_prob(action), dist.entropy(), critic(x)
+                calls += 1
+            rates.append(elapsed / calls)
+    return statistics.median(rates)
 
 
 def measured(env, rate, seconds: float) -> float:  # noqa: ANN001  (an env or a vector env)
@@ -177,14 +170,12 @@ def main() -> None:
         cases[(n, "single envs")] = lambda n=n: SingleEnvLoop(V0, n)
     cases[(4096, "returned arrays only")] = lambda: ReturnedArraysOnly(V0, 4096)
     rates: dict[tuple, list[float]] = {key: [] for key in cases}
-    policy: list[float] = []
     pixel: dict[str, list[float]] = {"native, 256 envs": [], "one env": []}
     for _ in range(args.repeats):  # interleaved: a slow spell of the machine touches every case alike
         for key, make in cases.items():
             rates[key].append(measured(make(), vector_rate, args.seconds))
         pixel["native, 256 envs"].append(measured(built_by_make_vec(PIXELS, 256), vector_rate, args.seconds))
         pixel["one env"].append(measured(gym.make(PIXELS), single_rate, args.seconds))
-        policy.append(policy_seconds(4096, args.seconds))
     median = {key: statistics.median(r) for key, r in rates.items()}
     table = []
     for n in (16, 256, 4096):
@@ -203,7 +194,7 @@ def main() -> None:
     print(f"pixels ({PIXELS}), frames/s:")
     rows = [[name, f"{rate:,.0f}", f"{rate / px['one env']:.1f}x"] for name, rate in px.items()]
     print_table(["env", "frames/s", "ratio to one env"], rows, blank=False)
-    print_rollout(median, statistics.median(policy))
+    print_rollout(median, policy_seconds(4096, args.seconds, args.repeats))
     cart = median[(4096, "shapesort native")] / median[(4096, "CartPoleVectorEnv")]
     frames = px["native, 256 envs"] / px["one env"]
     print(f"target: v0 at 4,096 envs >= 1.50x CartPoleVectorEnv: {cart:.2f}x ({'met' if cart >= 1.5 else 'missed'}); "
