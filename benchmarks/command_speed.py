@@ -106,13 +106,15 @@ def ratio_table(rows: list[dict], seeds: list[int]) -> tuple[list[str], list[lis
         if not paired:
             continue
         ratios.append(statistics.median(paired))
-        table.append([seed, f"{statistics.median(runs['0.1.0'].values()):.1f}",
-                      f"{statistics.median(runs['now'].values()):.1f}", f"{ratios[-1]:.2f}x", len(paired)])  # fmt: skip
+        old, now = runs["0.1.0"].values(), runs["now"].values()
+        table.append([seed, f"{statistics.median(old):.1f}", f"{statistics.median(now):.1f}", f"{ratios[-1]:.2f}x",
+                      len(paired), f"{min(old):.1f}-{max(old):.1f}", f"{min(now):.1f}-{max(now):.1f}"])  # fmt: skip
     if ratios:
         median = statistics.median(ratios)
         verdict = "met" if median <= TARGET else "missed"
-        table.append(["median", "", "", f"{median:.2f}x (target <= {TARGET:.2f}x: {verdict})", ""])
-    headers = ["seed", "0.1.0 s (median)", "now s (median)", "now / 0.1.0 (median of paired)", "pairs"]
+        table.append(["median", "", "", f"{median:.2f}x (target <= {TARGET:.2f}x: {verdict})", "", "", ""])
+    headers = ["seed", "0.1.0 s (median)", "now s (median)", "now / 0.1.0 (median of paired)", "pairs",
+               "0.1.0 s (range)", "now s (range)"]  # fmt: skip
     return headers, table
 
 
