@@ -1,6 +1,7 @@
 """The README's first command, whole, against shapesort 0.1.0's, on the same machine and seeds.
 
     python benchmarks/command_speed.py [--seeds 11,12,13] [--repeats 3] [--save FILE]
+    python benchmarks/command_speed.py --repeats 6 --add-to FILE   # another sitting, added to FILE
     python benchmarks/command_speed.py --from-json FILE      # table saved rows
 
 Times ``shapesort-train --seed S`` from launch to exit (imports, training to its stop, the closing
@@ -12,12 +13,14 @@ that drifts within minutes weighs on both alike; each seed's ratio is the median
 ratios, and the figure is the median over seeds. The target: at most 0.30x. Each version runs
 at its own default torch threads, as typed: 0.1.0's 1, today's ``auto`` (2 on a two-core
 machine; the speed issue allows both cores where runs stay repeatable). Each run's last line
-says where it stopped, as the command printed it.
+says where it stopped, as the command printed it, and each row names its sitting and the last
+commit that changed the ``src/`` it ran (with ``+`` where that tree had uncommitted changes).
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import os
 import shutil
@@ -50,6 +53,20 @@ def commands(old_src: Path, seed: int, extra: tuple[str, ...] = ()) -> dict[str,
     }
 
 
+def src_commit() -> str:
+    """The last commit that changed the ``src/`` that today's console script imports, ``+``
+    where that tree differs from it: what the "now" rows measured."""
+    spec = importlib.util.find_spec("shapesort")
+    assert spec is not None and spec.origin is not None, "shapesort is not installed"
+    src = Path(spec.origin).resolve().parent
+    git = ["git", "-C", str(src)]
+    commit = subprocess.run([*git, "log", "-1", "--format=%h", "--", "."], capture_output=True, text=True)
+    if commit.returncode != 0 or not commit.stdout.strip():
+        return "unknown (not a git checkout)"
+    dirty = subprocess.run([*git, "status", "--porcelain", "--", "."], capture_output=True, text=True).stdout.strip()
+    return commit.stdout.strip() + ("+" if dirty else "")
+
+
 def timed(command: list[str], env: dict[str, str]) -> tuple[float, int, str]:
     """(wall seconds, exit code, last line of output) of one run in a fresh working folder."""
     with tempfile.TemporaryDirectory(prefix="command_speed_") as folder:
@@ -68,31 +85,53 @@ def main() -> None:
         "--episodes", type=int, default=None, help="a budget for both (a quick look; not the README's command)"
     )
     p.add_argument("--save", type=Path, default=None, metavar="FILE", help="also save the rows as JSON to FILE")
+    p.add_argument(
+        "--add-to", type=Path, default=None, metavar="FILE",
+        help="another sitting: its repeats numbered on from an earlier --save's, and its rows added to that FILE",
+    )  # fmt: skip
     p.add_argument("--from-json", type=Path, default=None, help="table the rows of an earlier --save instead")
     args = p.parse_args()
     if args.from_json:
         rows = json.loads(args.from_json.read_text())
         print_table(*ratio_table(rows, list(dict.fromkeys(r["seed"] for r in rows))))
+        print(sittings_line(rows))
         print(sgemm_line(rows))
         return
     extra = () if args.episodes is None else ("--episodes", str(args.episodes))
     if args.repeats < 1:
         p.error("--repeats must be at least 1")
-    rows = []
+    if args.add_to is not None and args.save is not None:
+        p.error("--add-to saves into its own FILE: leave out --save")
+    earlier = json.loads(args.add_to.read_text()) if args.add_to is not None else []
+    first = max((r["repeat"] for r in earlier), default=-1) + 1  # repeats stay distinct: ratio_table pairs by them
+    sitting = max((r.get("sitting", 0) for r in earlier), default=-1) + 1
+    rows, src = [], src_commit()
     with tempfile.TemporaryDirectory(prefix="shapesort_0.1.0_") as folder:
         old_src = export_src(RELEASE, Path(folder))
-        for repeat in range(args.repeats):
+        for repeat in range(first, first + args.repeats):
             for seed in args.seeds:
                 order = ["now", "0.1.0"] if repeat % 2 == 0 else ["0.1.0", "now"]
                 versions = commands(old_src, seed, extra)
                 for version in order:
                     seconds, code, last = timed(*versions[version])
                     rows.append({"version": version, "seed": seed, "repeat": repeat, "seconds": seconds,
-                                 "exit_code": code, "last_line": last, "sgemm_gflops": sgemm_gflops()})  # fmt: skip
+                                 "exit_code": code, "last_line": last, "sgemm_gflops": sgemm_gflops(),
+                                 "sitting": sitting, "src_commit": src})  # fmt: skip
                     print(f"{version:6} seed {seed} repeat {repeat}: {seconds:.1f} s, exit {code}: {last}", flush=True)
-    save_rows(args.save, rows)
-    print_table(*ratio_table(rows, args.seeds))
+    rows = earlier + rows
+    save_rows(args.add_to or args.save, rows)
+    print_table(*ratio_table(rows, list(dict.fromkeys(r["seed"] for r in rows))))
+    print(sittings_line(rows))
     print(sgemm_line(rows))
+
+
+def sittings_line(rows: list[dict]) -> str:
+    """How many sittings the rows come from, and which ``src/`` each measured."""
+    sittings: dict[int, set[str]] = {}
+    for r in rows:
+        sittings.setdefault(r.get("sitting", 0), set()).add(r.get("src_commit", "not recorded"))
+    each = "; ".join(f"{n}: src at {', '.join(sorted(commits))}" for n, commits in sorted(sittings.items()))
+    return f"{len(sittings)} sitting{'s' if len(sittings) > 1 else ''} of alternating pairs ({each})"
 
 
 def ratio_table(rows: list[dict], seeds: list[int]) -> tuple[list[str], list[list]]:

@@ -216,10 +216,11 @@ def print_rollout(median: dict[tuple, float], policy: float) -> None:
         ["a PPO policy's forward (CleanRL ppo.py's agent, 1 thread)", f"{us['policy']:,.0f}"],
     ]
     print_table(["step", "us"], rows, blank=False)
-    rollout = step + us["policy"]
-    share, saved = step / rollout, (step - us["CartPoleVectorEnv"] / 1.5) / rollout
-    print(f"the env step is {share:.0%} of a rollout step (env step and policy forward, before PPO's update "
-          f"epochs); at the target it would save {saved:.0%} of it")  # fmt: skip
+    target, rollout = us["CartPoleVectorEnv"] / 1.5, step + us["policy"]
+    share, saved = step / rollout, (step - target) / rollout
+    print(f"the returned arrays alone take {us['returned arrays only'] / target:.0%} of the target's step time; "
+          f"the env step is {share:.0%} of a rollout step (env step and policy forward, before PPO's update "
+          f"epochs), and at the target it would save {saved:.0%} of it")  # fmt: skip
 
 
 if __name__ == "__main__":
