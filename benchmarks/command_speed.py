@@ -128,9 +128,15 @@ def main() -> None:
 def sittings_line(rows: list[dict]) -> str:
     """How many sittings the rows come from, and which ``src/`` each measured."""
     sittings: dict[int, set[str]] = {}
-    for r in rows:
-        sittings.setdefault(r.get("sitting", 0), set()).add(r.get("src_commit", "not recorded"))
-    each = "; ".join(f"{n}: src at {', '.join(sorted(commits))}" for n, commits in sorted(sittings.items()))
+    for r in rows:  # rows from before the fields were recorded: the first sitting, its src unknown
+        sittings.setdefault(r.get("sitting", 0), set()).add(r.get("src_commit", ""))
+
+    def named(commits: set[str]) -> str:
+        known = sorted(c for c in commits if c)
+        parts = [f"src at {', '.join(known)}"] if known else []
+        return ", ".join(parts + (["src not recorded"] if "" in commits else []))
+
+    each = "; ".join(f"{n}: {named(commits)}" for n, commits in sorted(sittings.items()))
     return f"{len(sittings)} sitting{'s' if len(sittings) > 1 else ''} of alternating pairs ({each})"
 
 

@@ -447,6 +447,17 @@ def test_the_command_speed_ratio_is_the_median_over_seeds_of_each_seeds_paired_r
     _, table = speed.ratio_table(rows, [1, 2])
     assert table[0][3] == "0.30x" and table[1][3] == "0.25x" and table[1][4] == 1
     assert table[-1][3] == "0.28x (target <= 0.30x: met)"
+    assert table[0][5:] == ["10.0-10.0", "2.0-5.0"] and table[1][5:] == ["20.0-20.0", "1.0-5.0"]
+    assert all(len(line) == 7 for line in table)
+
+
+def test_the_command_speed_table_names_each_sitting_and_the_src_it_ran(monkeypatch: pytest.MonkeyPatch) -> None:
+    speed = _benchmark(monkeypatch, "command_speed.py", "benchmark_command_speed")
+    rows = [{"repeat": 0}, {"repeat": 1, "sitting": 0, "src_commit": "abc1234"},
+            {"repeat": 6, "sitting": 1, "src_commit": "abc1234+"}]  # fmt: skip
+    line = speed.sittings_line(rows)
+    assert line == "2 sittings of alternating pairs (0: src at abc1234, src not recorded; 1: src at abc1234+)"
+    assert speed.sittings_line(rows[:1]) == "1 sitting of alternating pairs (0: src not recorded)"
 
 
 def test_the_ladders_speed_ratio_is_the_sum_of_the_rungs_median_seconds_split_into_steps_and_pace(
