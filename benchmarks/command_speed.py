@@ -102,6 +102,8 @@ def main() -> None:
         p.error("--repeats must be at least 1")
     if args.add_to is not None and args.save is not None:
         p.error("--add-to saves into its own FILE: leave out --save")
+    if args.add_to is not None and not args.add_to.is_file():
+        p.error(f"--add-to {args.add_to}: no such file (start one with --save)")
     earlier = json.loads(args.add_to.read_text()) if args.add_to is not None else []
     first = max((r["repeat"] for r in earlier), default=-1) + 1  # repeats stay distinct: ratio_table pairs by them
     sitting = max((r.get("sitting", 0) for r in earlier), default=-1) + 1
