@@ -1,7 +1,6 @@
 """The README's first command, whole, against shapesort 0.1.0's, on the same machine and seeds.
 
     python benchmarks/command_speed.py [--seeds 11,12,13] [--repeats 3] [--save FILE]
-    python benchmarks/command_speed.py --repeats 6 --add-to FILE   # another sitting, added to FILE
     python benchmarks/command_speed.py --from-json FILE      # table saved rows
 
 Times ``shapesort-train --seed S`` from launch to exit (imports, training to its stop, the closing
@@ -14,13 +13,15 @@ ratios, and the figure is the median over seeds. The target: at most 0.30x. Each
 at its own default torch threads, as typed: 0.1.0's 1, today's ``auto`` (2 on a two-core
 machine; the speed issue allows both cores where runs stay repeatable). Each run's last line
 says where it stopped, as the command printed it, and each row names its sitting and the last
-commit that changed the ``src/`` it ran (with ``+`` where that tree had uncommitted changes).
+commit that changed the ``src/`` that the sitting's "now" runs ran (with ``+`` where that tree
+had uncommitted changes).
+``--save`` onto a file that holds rows adds this run to them as another sitting, its repeats
+numbered on from theirs.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import os
 import shutil
@@ -31,7 +32,18 @@ import tempfile
 import time
 from pathlib import Path
 
-from _runs import export_src, print_table, save_rows, seed_list, sgemm_gflops, sgemm_line, source_env  # noqa: E402  (run as a script folder)
+from _runs import (  # noqa: E402  (run as a script folder)
+    add_rows_arguments,
+    export_src,
+    imported_from,
+    print_table,
+    save_rows,
+    saved_so_far,
+    seed_list,
+    sgemm_gflops,
+    sgemm_line,
+    source_env,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 RELEASE = "d6d4dc0"  # shapesort 0.1.0
@@ -53,12 +65,10 @@ def commands(old_src: Path, seed: int, extra: tuple[str, ...] = ()) -> dict[str,
     }
 
 
-def src_commit() -> str:
-    """The last commit that changed the ``src/`` that today's console script imports, ``+``
-    where that tree differs from it: what the "now" rows measured."""
-    spec = importlib.util.find_spec("shapesort")
-    assert spec is not None and spec.origin is not None, "shapesort is not installed"
-    src = Path(spec.origin).resolve().parent
+def src_commit(env: dict[str, str]) -> str:
+    """The last commit that changed the ``src/`` that ``import shapesort`` finds under ``env``
+    (the "now" runs'), ``+`` where that tree differs from it: what the "now" rows measured."""
+    src = Path(imported_from(env)).resolve().parent
     git = ["git", "-C", str(src)]
     commit = subprocess.run([*git, "log", "-1", "--format=%h", "--", "."], capture_output=True, text=True)
     if commit.returncode != 0 or not commit.stdout.strip():
@@ -84,12 +94,7 @@ def main() -> None:
     p.add_argument(
         "--episodes", type=int, default=None, help="a budget for both (a quick look; not the README's command)"
     )
-    p.add_argument("--save", type=Path, default=None, metavar="FILE", help="also save the rows as JSON to FILE")
-    p.add_argument(
-        "--add-to", type=Path, default=None, metavar="FILE",
-        help="another sitting: its repeats numbered on from an earlier --save's, and its rows added to that FILE",
-    )  # fmt: skip
-    p.add_argument("--from-json", type=Path, default=None, help="table the rows of an earlier --save instead")
+    add_rows_arguments(p)
     args = p.parse_args()
     if args.from_json:
         rows = json.loads(args.from_json.read_text())
@@ -100,16 +105,13 @@ def main() -> None:
     extra = () if args.episodes is None else ("--episodes", str(args.episodes))
     if args.repeats < 1:
         p.error("--repeats must be at least 1")
-    if args.add_to is not None and args.save is not None:
-        p.error("--add-to saves into its own FILE: leave out --save")
-    if args.add_to is not None and not args.add_to.is_file():
-        p.error(f"--add-to {args.add_to}: no such file (start one with --save)")
-    earlier = json.loads(args.add_to.read_text()) if args.add_to is not None else []
+    earlier = saved_so_far(args.save)  # another sitting, where the file holds one already
     first = max((r["repeat"] for r in earlier), default=-1) + 1  # repeats stay distinct: ratio_table pairs by them
     sitting = max((r.get("sitting", 0) for r in earlier), default=-1) + 1
-    rows, src = [], src_commit()
+    rows = []
     with tempfile.TemporaryDirectory(prefix="shapesort_0.1.0_") as folder:
         old_src = export_src(RELEASE, Path(folder))
+        src = src_commit(commands(old_src, args.seeds[0])["now"][1])
         for repeat in range(first, first + args.repeats):
             for seed in args.seeds:
                 order = ["now", "0.1.0"] if repeat % 2 == 0 else ["0.1.0", "now"]
@@ -121,7 +123,7 @@ def main() -> None:
                                  "sitting": sitting, "src_commit": src})  # fmt: skip
                     print(f"{version:6} seed {seed} repeat {repeat}: {seconds:.1f} s, exit {code}: {last}", flush=True)
     rows = earlier + rows
-    save_rows(args.add_to or args.save, rows)
+    save_rows(args.save, rows)
     print_table(*ratio_table(rows, list(dict.fromkeys(r["seed"] for r in rows))))
     print(sittings_line(rows))
     print(sgemm_line(rows))

@@ -31,6 +31,8 @@ import shapesort  # noqa: F401  (registers the ids)
 from shapesort.vector import ShapeSortVectorEnv
 
 V0, PIXELS = "shapesort/ShapeSort-v0", "shapesort/ShapeSortPixels-v0"
+#: The envs of the target, and of the table of what bounds a step there.
+TARGET_ENVS = 4096
 
 
 def built_by_make_vec(env_id: str, n: int) -> ShapeSortVectorEnv:
@@ -162,13 +164,13 @@ def main() -> None:
     args = p.parse_args()
     cases = {
         (n, "CartPoleVectorEnv"): lambda n=n: gym.make_vec("CartPole-v1", n, vectorization_mode="vector_entry_point")
-        for n in (16, 256, 4096)
+        for n in (16, 256, TARGET_ENVS)
     }
-    for n in (16, 256, 4096):
+    for n in (16, 256, TARGET_ENVS):
         cases[(n, "shapesort native")] = lambda n=n: built_by_make_vec(V0, n)
         cases[(n, "shapesort sync")] = lambda n=n: gym.make_vec(V0, n, vectorization_mode="sync")
         cases[(n, "single envs")] = lambda n=n: SingleEnvLoop(V0, n)
-    cases[(4096, "returned arrays only")] = lambda: ReturnedArraysOnly(V0, 4096)
+    cases[(TARGET_ENVS, "returned arrays only")] = lambda: ReturnedArraysOnly(V0, TARGET_ENVS)
     rates: dict[tuple, list[float]] = {key: [] for key in cases}
     pixel: dict[str, list[float]] = {"native, 256 envs": [], "one env": []}
     for _ in range(args.repeats):  # interleaved: a slow spell of the machine touches every case alike
@@ -178,7 +180,7 @@ def main() -> None:
         pixel["one env"].append(measured(gym.make(PIXELS), single_rate, args.seconds))
     median = {key: statistics.median(r) for key, r in rates.items()}
     table = []
-    for n in (16, 256, 4096):
+    for n in (16, 256, TARGET_ENVS):
         names = ("CartPoleVectorEnv", "shapesort native", "shapesort sync", "single envs")
         cart, native, sync, loop = (median[(n, name)] for name in names)
         table.append([n, f"{native:,.0f}", f"{sync:,.0f}", f"{loop:,.0f}", f"{cart:,.0f}", f"{native / sync:.1f}x",
@@ -194,8 +196,8 @@ def main() -> None:
     print(f"pixels ({PIXELS}), frames/s:")
     rows = [[name, f"{rate:,.0f}", f"{rate / px['one env']:.1f}x"] for name, rate in px.items()]
     print_table(["env", "frames/s", "ratio to one env"], rows, blank=False)
-    print_rollout(median, policy_seconds(4096, args.seconds, args.repeats))
-    cart = median[(4096, "shapesort native")] / median[(4096, "CartPoleVectorEnv")]
+    print_rollout(median, policy_seconds(TARGET_ENVS, args.seconds, args.repeats))
+    cart = median[(TARGET_ENVS, "shapesort native")] / median[(TARGET_ENVS, "CartPoleVectorEnv")]
     frames = px["native, 256 envs"] / px["one env"]
     print(f"target: v0 at 4,096 envs >= 1.50x CartPoleVectorEnv: {cart:.2f}x ({'met' if cart >= 1.5 else 'missed'}); "
           f"pixels at 256 envs >= 10x one env: {frames:.1f}x ({'met' if frames >= 10 else 'missed'})")  # fmt: skip
@@ -203,8 +205,8 @@ def main() -> None:
 
 def print_rollout(median: dict[tuple, float], policy: float) -> None:
     """At 4,096 envs: microseconds a vector step, and the env's share of a rollout step."""
-    us = {name: 4096 / median[(4096, name)] * 1e6 for name in ("shapesort native", "returned arrays only",
-                                                                   "CartPoleVectorEnv")}  # fmt: skip
+    names = ("shapesort native", "returned arrays only", "CartPoleVectorEnv")
+    us = {name: TARGET_ENVS / median[(TARGET_ENVS, name)] * 1e6 for name in names}
     us["policy"] = policy * 1e6
     step = us["shapesort native"]
     print("at 4,096 envs, microseconds a vector step:")

@@ -78,8 +78,8 @@ BENCHMARKS = {
     # only talk to loopback)
     "ppo_tune": ["ppo_tune.py", "--from-json", str(DATA / "ppo_tune.json")],
     # the README's first command against 0.1.0's, 36 runs a sitting, about 12 minutes: `python
-    # benchmarks/command_speed.py --repeats 6 --save FILE`, and `--add-to FILE` for each further
-    # sitting, on a machine doing nothing else
+    # benchmarks/command_speed.py --repeats 6 --save FILE`, once a sitting (an existing FILE gains
+    # another), on a machine doing nothing else
     "command_speed": ["command_speed.py", "--from-json", str(DATA / "command_speed.json")],
     # each id's default learner at 1 and 2 torch threads, 28 runs, about 5 minutes: `python
     # benchmarks/threads.py --save FILE` on a machine doing nothing else
