@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import subprocess
 import sys
 import time
@@ -36,6 +37,8 @@ def to_flags(settings: dict) -> list[str]:
 
 #: The repository this benchmark runs from: a frozen clone's own, whose runs/ may link to another's.
 ROOT = Path(__file__).resolve().parents[1]
+_NUMBER = r"-?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?"
+_NUMBER_LIST = re.compile(rf"\[\s*{_NUMBER}(?:,\s*{_NUMBER})*\s*\]")
 #: The fields of a run's row that name its files.
 PATH_FIELDS = ("checkpoint_dir", "model_path", "curve", "folder")
 
@@ -196,4 +199,6 @@ def save_rows(path: Path | None, rows: list[dict]) -> None:
     """Keep the per-run rows as JSON, for tables and plots made later without rerunning."""
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(rows, indent=1))
+        text = json.dumps(rows, indent=1)
+        # a list of numbers (a run's curve) on one line: one number a line would triple the file
+        path.write_text(_NUMBER_LIST.sub(lambda m: re.sub(r"\s+", "", m[0]).replace(",", ", "), text))

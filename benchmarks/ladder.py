@@ -237,6 +237,7 @@ def scored(
         heldout_all_correct=evaluation["all_correct_rate"],
     )
     row["episodes_played"] = episodes_played(folder)  # to the stop or the cap: --episodes auto's measure
+    row["greedy_curve"] = greedy_curve(folder, row["episodes"])  # the run folder may not travel with the row
     if variant in (CONTINUOUS, CONTINUOUS_SHOWN):  # how soon SAC's greedy return was the best, and its paths then
         row.update(best_reached(folder, row["episodes"], evaluation["best_return"]))
     if extra.get("curriculum"):  # kept with the row: the run folder may not travel with it
@@ -340,6 +341,16 @@ def _greedy_rows(folder: Path, episodes: int):
 
     with open(folder / "metrics.csv", newline="") as fh:
         yield from (m for m in itertools.islice(csv.DictReader(fh), episodes) if m["greedy_return"])
+
+
+def greedy_curve(folder: Path, episodes: int) -> dict[str, list[float]]:
+    """The env steps and greedy return of each greedy evaluation of the run in ``folder`` (its
+    first ``episodes``), as the columns ``shapesort.tools.plot.load_metrics`` reads: the ladder's
+    figure draws them from the saved rows. Returns are rounded to 3 decimals, far finer than a
+    figure shows."""
+    rows = list(_greedy_rows(folder, episodes))
+    return {"env_steps": [int(m["env_steps"]) for m in rows],
+            "greedy_return": [round(float(m["greedy_return"]), 3) for m in rows]}  # fmt: skip
 
 
 def episodes_played(folder: Path) -> int:

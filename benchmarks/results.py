@@ -23,7 +23,7 @@ import sys
 from pathlib import Path
 
 import readme_figures  # noqa: E402  (run as a script folder)
-from _runs import at_root, sgemm_line  # noqa: E402
+from _runs import sgemm_line  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -294,26 +294,38 @@ def curves() -> Path:
     return plot_greedy_curves(groups, ROOT / "docs" / "learning_curves.png")
 
 
-def ladder_curves() -> Path | None:
-    """Greedy return over the best possible against env steps, for the variants that need more
-    than v0, for the default and for the default on raw inputs (the runs of benchmarks/ladder.py)."""
-    from ladder import ARMS
+#: The rungs past v0 in the ladder's order: a name each id holds
+RUNG_ORDER = ("6", "Size", "Texture", "Queue", "Continuous", "Pixels")
 
-    from shapesort.tools.plot import plot_greedy_curves
 
-    groups, expected = {}, {}
+def ladder_curves() -> str:
+    """The ladder's figure: greedy return over the best against env steps for each rung past
+    v0, by its own learner (SAC where the actions are continuous, the DQN's default elsewhere),
+    drawn from the curves that the saved rows keep (``greedy_curve``), so any checkout redraws
+    it. Returns the sentence that says which rungs it shows, and which it cannot."""
+    import numpy as np
+
+    from shapesort.rules.spec import LATEST_IDS
+    from shapesort.tools.plot import plot_greedy_runs
+
     rows = saved_rows("ladder")
-    for variant, learner, _ in ARMS:
-        if variant != "ShapeSort-v0" and learner in ("default", "raw-inputs"):
-            label = f"{variant}, {learner}"
-            arm = [r for r in rows if r["variant"] == variant and r["learner"] == learner]
-            groups[label] = sorted(at_root(r["folder"]) for r in arm)  # wherever the benchmark ran it
-            expected[label] = len(arm)
-    if not any(expected.values()) or not every_seed_here(groups, expected, "docs/ladder_curves.png"):
-        return None
-    groups = {label: folders for label, folders in groups.items() if expected[label]}
+    groups, without = {}, []
+    variants = [env_id.removeprefix("shapesort/") for env_id in LATEST_IDS[1:]]  # v0: the time-to-solve figure
+    for variant in sorted(variants, key=lambda v: [name in v for name in RUNG_ORDER].index(True)):
+        learner = "sac" if "Continuous" in variant else "default"
+        arm = [r for r in rows if r["variant"] == variant and r["learner"] == learner]
+        if arm and all("greedy_curve" in r for r in arm):
+            runs = [{key: np.array(values, dtype=float) for key, values in r["greedy_curve"].items()} for r in arm]
+            for run, r in zip(runs, arm):
+                run["greedy_return"] /= r["best_possible"]
+            groups[f"{variant}, {learner}"] = runs
+        elif arm:
+            without.append(variant)
     title = "the ladder: greedy return / best (mean and 95% bootstrap interval over seeds)"
-    return plot_greedy_curves(groups, ROOT / "docs" / "ladder_curves.png", title=title, normalize=True)
+    plot_greedy_runs(groups, ROOT / "docs" / "ladder_curves.png", title=title, best=1.0, normalized=True)
+    *most, last = [label.split(",")[0] for label in groups]
+    lacking = "".join(f" {v}'s rows predate the saved curves, and runs/ lacks its runs: not drawn." for v in without)
+    return f"It shows {', '.join(most)} and {last}, each by its own learner.{lacking}"
 
 
 def baseline_curves() -> Path:
@@ -401,7 +413,7 @@ def main() -> None:
             outputs[name] = outputs[name].rstrip() + "\n" + sgemm_line(saved_rows(name))
     outputs["heldout"] = heldout()
     png = curves()
-    ladder_curves()
+    ladder_caption = ladder_curves()
     learner_curves()
     baseline_curves()
     gif()
@@ -417,6 +429,7 @@ def main() -> None:
         before_after=before_after(outputs),
         shortest=f"{shortest_v0():g}",
         L=ladder_figures(),
+        ladder_caption=ladder_caption,
         S=sb3_figures(),
         **{name: tables(text) for name, text in outputs.items()},
     )

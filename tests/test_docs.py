@@ -335,6 +335,66 @@ def test_a_figure_is_redrawn_only_from_every_seed_its_saved_rows_count(
     assert results.every_seed_here({"a": folders}, {"a": 5})
 
 
+def test_a_ladder_row_keeps_its_greedy_curve_and_the_file_keeps_it_on_one_line(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    """A row carries its run's greedy evaluations (the first ``episodes`` metrics rows that have
+    one), so the ladder's figure needs no runs/; save_rows writes a list of numbers on one line
+    and the file reads back as the rows."""
+    ladder = _benchmark(monkeypatch, "ladder.py", "benchmark_ladder")
+    runs = _benchmark(monkeypatch, "_runs.py", "benchmark_runs")
+    (tmp_path / "metrics.csv").write_text(
+        "episode,env_steps,greedy_return\n1,50,-0.0390625\n2,110,\n3,170,12.3456789\n4,230,150.0\n"
+    )
+    curve = ladder.greedy_curve(tmp_path, 3)
+    assert curve == {"env_steps": [50, 170], "greedy_return": [-0.039, 12.346]}
+    rows = [{"variant": "ShapeSortSize-v1", "greedy_curve": curve, "folder": "runs/x", "level_starts": []}]
+    path = tmp_path / "rows.json"
+    runs.save_rows(path, rows)
+    text = path.read_text()
+    assert json.loads(text) == rows
+    assert '"env_steps": [50, 170]' in text and '"greedy_return": [-0.039, 12.346]' in text
+
+
+def test_the_ladder_figure_draws_each_rung_from_its_rows_curves_over_the_best(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    """The figure takes each rung past v0 by its own learner (SAC on continuous actions), each
+    run's greedy return over its best, from the saved rows alone; a rung whose rows keep no
+    curve is named as not drawn."""
+    import shapesort.tools.plot
+
+    results = _benchmark(monkeypatch, "results.py", "benchmark_results")
+
+    def row(variant: str, learner: str, seed: int, curve: list[float] | None, best: float = 200.0) -> dict:
+        kept = {} if curve is None else {"greedy_curve": {"env_steps": [100, 200, 300], "greedy_return": curve}}
+        return {"variant": variant, "learner": learner, "seed": seed, "best_possible": best, **kept}
+
+    rows = [row("ShapeSortSize-v1", "default", s, [20.0, 100.0, 200.0]) for s in range(2)]
+    rows += [row("ShapeSortSize-v1", "hidden-128", 0, [0.0, 0.0, 0.0]),  # not the rung's own learner
+             row("ShapeSortContinuous-v1", "sac", 0, [15.0, 75.0, 150.0], best=150.0),
+             row("ShapeSortContinuous-v1", "default", 0, [0.0, 0.0, 0.0], best=150.0),
+             row("ShapeSortQueue-v0", "default", 0, None)]  # fmt: skip
+    (tmp_path / "ladder.json").write_text(json.dumps(rows))
+    monkeypatch.setattr(results, "DATA", tmp_path)
+    drawn = {}
+
+    def plot(groups: dict, out: Path, **kwargs: object) -> Path:
+        drawn.update(groups=groups, out=out, **kwargs)
+        return out
+
+    monkeypatch.setattr(shapesort.tools.plot, "plot_greedy_runs", plot)
+    caption = results.ladder_curves()
+    assert list(drawn["groups"]) == ["ShapeSortSize-v1, default", "ShapeSortContinuous-v1, sac"]
+    size, continuous = drawn["groups"].values()
+    assert len(size) == 2 and [list(run["greedy_return"]) for run in size] == [[0.1, 0.5, 1.0]] * 2
+    assert list(continuous[0]["greedy_return"]) == [0.1, 0.5, 1.0]
+    assert list(continuous[0]["env_steps"]) == [100, 200, 300]
+    assert drawn["best"] == 1.0 and drawn["normalized"] and drawn["out"].name == "ladder_curves.png"
+    assert "It shows ShapeSortSize-v1 and ShapeSortContinuous-v1" in caption
+    assert "ShapeSortQueue-v0's rows predate the saved curves, and runs/ lacks its runs: not drawn" in caption
+
+
 def test_the_ppo_grid_reads_its_params_as_shapesort_sweep_does_and_names_each_trial(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:

@@ -165,24 +165,40 @@ def plot_greedy_curves(
 ) -> Path:
     """Greedy return against env steps for groups of runs, each with a 95% bootstrap band;
     ``normalize`` divides each run's by its env's best return (for groups of other variants)."""
+    runs = {label: [load_metrics(f) for f in folders] for label, folders in groups.items()}
+    if normalize:
+        for label, folders in groups.items():
+            for folder, run in zip(folders, runs[label]):
+                run["greedy_return"] = run["greedy_return"] / run_best_return(folder)
+    best = 1.0 if normalize else max(run_best_return(f) for folders in groups.values() for f in folders)
+    return plot_greedy_runs(runs, out, x=x, title=title, best=best, normalized=normalize)
+
+
+def plot_greedy_runs(
+    groups: dict[str, list[dict[str, np.ndarray]]],
+    out: Path,
+    *,
+    x: str = "env_steps",
+    title: str,
+    best: float,
+    normalized: bool,
+) -> Path:
+    """Greedy return against ``x`` for groups of runs, each run a dict of columns as
+    :func:`load_metrics` reads them, with a 95% bootstrap band per group and a dashed line at
+    ``best`` (1 where ``normalized``: the returns are over each env's best)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(8, 4.5))
-    for i, (label, folders) in enumerate(groups.items()):
-        runs = [load_metrics(f) for f in folders]
-        if normalize:
-            for folder, run in zip(folders, runs):
-                run["greedy_return"] = run["greedy_return"] / run_best_return(folder)
+    for i, (label, runs) in enumerate(groups.items()):
         grid, values = on_grid(runs, x, "greedy_return")
         ok = ~np.isnan(values).any(axis=0)
         draw_band(ax, grid[ok], values[:, ok], color=f"C{i}", label=f"{label} ({len(runs)} seeds)")
-    best = 1.0 if normalize else max(run_best_return(f) for folders in groups.values() for f in folders)
     ax.axhline(best, color="black", lw=0.8, ls="--")
     ax.set_xlabel(x.replace("_", " "))
-    ax.set_ylabel("greedy return / the best possible" if normalize else f"greedy return (best {best:g})")
+    ax.set_ylabel("greedy return / the best possible" if normalized else f"greedy return (best {best:g})")
     ax.set_title(title)
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right")
