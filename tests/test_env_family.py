@@ -129,6 +129,17 @@ def test_gym_make_truncates_at_the_time_limit_that_its_kwargs_imply(env_id, kwar
     assert shapesort.make_env(env_id, **kwargs).spec.max_episode_steps == limit
 
 
+def test_the_specs_limit_is_the_envs_as_it_is_when_read():
+    """A limit changed after construction is the one the spec says and the env truncates at: the
+    spec reads the env's own limit rather than keep a copy of the first."""
+    env = ShapeSortEnv(max_trials=1)
+    env.spec = gym.spec("shapesort/ShapeSort-v0")  # as gym.make sets it, with no max_episode_steps
+    assert env.spec.max_episode_steps == 100
+    env.max_steps = 40
+    assert env.spec.max_episode_steps == 40 == _steps_to_truncation(env)
+    assert gym.spec("shapesort/ShapeSort-v0").max_episode_steps is None  # the registry's is untouched
+
+
 @pytest.mark.parametrize("env_id", ["shapesort/ShapeSort-v0", "shapesort/ShapeSortTexture-v0"])
 def test_two_attributes_get_500_steps_and_max_steps_sets_the_limit(env_id):
     env = gym.make(env_id, attributes=["shape", "color"])

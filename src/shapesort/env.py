@@ -41,17 +41,18 @@ MAX_STEPS = 1 << 62  #: the longest time limit: far past any use, a count of ste
 
 @dataclasses.dataclass(frozen=True)
 class SpecWithOwnLimit:
-    """An env's ``spec``, whose ``max_episode_steps`` is the env's own limit where the spec given
-    has none: ``gym.make`` gives it so when it adds no ``TimeLimit``, and the env's limit rules."""
+    """An env's ``spec``, whose ``max_episode_steps`` is the env's own limit as read, where the spec
+    given has none: ``gym.make`` gives it so when it adds no ``TimeLimit``, and the env's limit rules."""
 
     limit: str  # the env's attribute that holds its limit
 
     def __get__(self, env: Any, owner: type | None = None) -> EnvSpec | None:
-        return None if env is None else env.__dict__.get("_spec")
+        spec = None if env is None else env.__dict__.get("_spec")
+        if spec is not None and spec.max_episode_steps is None:
+            return dataclasses.replace(spec, max_episode_steps=getattr(env, self.limit))
+        return spec
 
     def __set__(self, env: Any, spec: EnvSpec | None) -> None:
-        if spec is not None and spec.max_episode_steps is None:
-            spec = dataclasses.replace(spec, max_episode_steps=getattr(env, self.limit))
         env.__dict__["_spec"] = spec
 
 
