@@ -321,11 +321,13 @@ def ladder_curves() -> str:
             groups[f"{variant}, {learner}"] = runs
         elif arm:
             without.append(variant)
+    lacking = "".join(f" {v}'s rows predate the saved curves, and runs/ lacks its runs: not drawn." for v in without)
+    if not groups:
+        return f"No rung's rows keep their curves yet, so the figure is kept as it was.{lacking}"
     title = "the ladder: greedy return / best (mean and 95% bootstrap interval over seeds)"
     plot_greedy_runs(groups, ROOT / "docs" / "ladder_curves.png", title=title, best=1.0, normalized=True)
     *most, last = [label.split(",")[0] for label in groups]
-    lacking = "".join(f" {v}'s rows predate the saved curves, and runs/ lacks its runs: not drawn." for v in without)
-    return f"It shows {', '.join(most)} and {last}, each by its own learner.{lacking}"
+    return f"It shows {', '.join(most) + ' and ' if most else ''}{last}, each by its own learner.{lacking}"
 
 
 def baseline_curves() -> Path:

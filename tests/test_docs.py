@@ -393,6 +393,11 @@ def test_the_ladder_figure_draws_each_rung_from_its_rows_curves_over_the_best(
     assert drawn["best"] == 1.0 and drawn["normalized"] and drawn["out"].name == "ladder_curves.png"
     assert "It shows ShapeSortSize-v1 and ShapeSortContinuous-v1" in caption
     assert "ShapeSortQueue-v0's rows predate the saved curves, and runs/ lacks its runs: not drawn" in caption
+    (tmp_path / "ladder.json").write_text(json.dumps(rows[:1]))
+    assert results.ladder_curves().startswith("It shows ShapeSortSize-v1, each")
+    drawn.clear()
+    (tmp_path / "ladder.json").write_text(json.dumps(rows[-1:]))
+    assert results.ladder_curves().startswith("No rung's rows keep their curves yet") and not drawn
 
 
 def test_the_ppo_grid_reads_its_params_as_shapesort_sweep_does_and_names_each_trial(
