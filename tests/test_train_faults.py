@@ -115,6 +115,49 @@ def test_resume_from_a_bad_checkpoint_is_one_line_exit_2_and_changes_nothing(
     assert bad_files.reasons.get(bad_kind, "cannot resume from it") in err
 
 
+@pytest.mark.parametrize(
+    "content, words",
+    [
+        (b"a,b,c\n1,2\n", "row 2 is not a shapesort metrics row"),
+        (b"\xff\xfe\x00\x01", "is not a shapesort metrics file (not text)"),
+    ],
+    ids=["not-its-columns", "binary"],
+)
+def test_a_damaged_metrics_file_stops_a_resume_before_it_trains_and_is_kept_as_it_was(
+    content, words, trained_run, tiny_flags, tmp_path, capsys
+):
+    folder = tmp_path / "ck"
+    shutil.copytree(trained_run.folder, folder)
+    (folder / "metrics.csv").write_bytes(content)
+    before = digest(folder)
+    capsys.readouterr()
+    assert main(["--episodes", "5", "--checkpoint-dir", str(folder), *tiny_flags]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith(f"shapesort-train: error: {folder / 'metrics.csv'}: ") and words in err
+    assert "move it away" in err
+    assert digest(folder) == before  # no episode trained, no row added, no header written
+
+
+@pytest.mark.parametrize("name, kind", [("buffer", "file"), ("metrics.csv", "folder"), ("config.json", "folder"),
+                                        ("checkpoint.pt", "folder"), ("learning_curve.png", "folder")])  # fmt: skip
+def test_a_file_or_folder_of_the_wrong_kind_in_a_run_folder_is_refused_before_the_run_trains(
+    name, kind, trained_run, tiny_flags, tmp_path, capsys
+):
+    folder = tmp_path / "ck"
+    shutil.copytree(trained_run.folder, folder)
+    entry = folder / name
+    shutil.rmtree(entry) if entry.is_dir() else entry.unlink(missing_ok=True)
+    entry.mkdir() if kind == "folder" else entry.write_text("")
+    before = digest(folder)
+    capsys.readouterr()
+    assert main(["--episodes", "5", "--checkpoint-dir", str(folder), *tiny_flags]) == 2
+    err = capsys.readouterr().err.strip()
+    other = "file" if kind == "folder" else "folder"
+    assert err == (f"shapesort-train: error: {entry}: is a {kind} where the run keeps a {other}; "
+                   "move it away, or train into another --checkpoint-dir")  # fmt: skip
+    assert digest(folder) == before
+
+
 def test_an_unreadable_checkpoint_falls_back_to_the_previous_one(tmp_path, tiny_flags, capsys):
     args = ["--checkpoint-dir", str(tmp_path), *tiny_flags]
     assert main(["--episodes", "2", *args]) == 0
@@ -123,6 +166,7 @@ def test_an_unreadable_checkpoint_falls_back_to_the_previous_one(tmp_path, tiny_
     assert main(["--episodes", "3", *args]) == 0
     err = capsys.readouterr().err
     assert "previous checkpoint" in err and "checkpoint.prev.pt" in err
+    assert f"resuming from {tmp_path / 'checkpoint.prev.pt'} at episode 1" in err  # the file it read
     assert read_checkpoint(tmp_path / "checkpoint.pt").episode == 3
     # the good previous checkpoint was not overwritten by the garbage one
     assert read_checkpoint(tmp_path / "checkpoint.prev.pt").episode == 2

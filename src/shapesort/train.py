@@ -21,6 +21,7 @@ from typing import Any
 from shapesort.errors import CheckpointError, ConfigError, TrainingError, one_line
 from shapesort.files.atomic import remove_stale_temp_files
 from shapesort.files.checkpoint import CHECKPOINT_NAME, MODEL_NAME, read_latest_checkpoint, write_model
+from shapesort.files.names import BEST_NAME, CURVE_NAME, PREVIOUS_NAME
 from shapesort.files.run_lock import RunLock, prepare_folder
 from shapesort.files.segments import SEGMENTS_DIR
 from shapesort.registration import shapesort_env
@@ -29,7 +30,7 @@ from shapesort.rules.task import SortTask, task_of
 from shapesort.training.auto_values import RESOLVED, buffer_capacity, observes_frames, resolve_auto
 from shapesort.training.config import FIXED_ON_RESUME, TrainConfig, env_settings, learner_for, with_fields_before
 from shapesort.training.interrupts import StopFlag
-from shapesort.training.log import print_to_stderr, require_tensorboard
+from shapesort.training.log import METRICS_NAME, print_to_stderr, require_tensorboard
 from shapesort.training.options import flag_of
 from shapesort.training.run import CONFIG_NAME, TrainingRun
 
@@ -38,6 +39,8 @@ __all__ = ["CONFIG_NAME", "EARLY_REASONS", "FINISHED_REASONS", "TrainResult", "T
 #: How a run ends as asked (it then writes model.pt), or early.
 FINISHED_REASONS = ("episodes", "target", "max_env_steps")
 EARLY_REASONS = ("interrupt", "sigterm", "window")
+#: The files a run keeps in its folder (its replay buffer's segments go in SEGMENTS_DIR).
+RUN_FILES = (CHECKPOINT_NAME, PREVIOUS_NAME, MODEL_NAME, BEST_NAME, CONFIG_NAME, METRICS_NAME, CURVE_NAME)
 
 
 @dataclass
@@ -97,7 +100,7 @@ def train(
     """
     log = log or print_to_stderr
     start_time = time.perf_counter()
-    folder = prepare_folder(Path(config.checkpoint_dir))
+    folder = prepare_folder(Path(config.checkpoint_dir), files=RUN_FILES, folders=(SEGMENTS_DIR,))
     with RunLock(folder):  # held until model.pt is written
         for stale in remove_stale_temp_files(folder, subfolders=(SEGMENTS_DIR,)):
             log(f"removed a temp file left by an interrupted run: {stale}")
@@ -111,7 +114,8 @@ def train(
         with TrainingRun(config, task, folder, start_time=start_time, log=log) as run:
             if saved is not None:
                 run.restore(saved, from_previous)
-                log(f"resuming from {folder / CHECKPOINT_NAME} at episode {run.episode} ({run.env_steps} env steps)")
+                read = folder / (PREVIOUS_NAME if from_previous else CHECKPOINT_NAME)
+                log(f"resuming from {read} at episode {run.episode} ({run.env_steps} env steps)")
             run.open_log(resumed=saved is not None)
             stopped_by = _run_rounds(run, report)
         model_path, (greedy_return, greedy_steps) = None, (run.greedy_return, run.greedy_steps)

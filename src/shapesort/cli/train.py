@@ -127,6 +127,7 @@ def _resumed_env(values: dict[str, Any]) -> dict[str, Any]:
 def _train(config: TrainConfig, explicit: set[str], as_json: bool) -> int:
     with collector_paused():
         from shapesort.files.checkpoint import BEST_NAME, CHECKPOINT_NAME
+        from shapesort.files.names import CURVE_NAME
         from shapesort.tools.plot import plot_runs
         from shapesort.train import CONFIG_NAME, train
         from shapesort.training.log import METRICS_NAME
@@ -142,7 +143,7 @@ def _train(config: TrainConfig, explicit: set[str], as_json: bool) -> int:
         )
         return {"interrupt": 130, "sigterm": 143, "window": 0}[result.stopped_by]
     with collector_paused():  # matplotlib's import, and a figure that the process outlives by moments
-        curve = plot_runs([folder], folder / "learning_curve.png", title=f"{PROG}, seed {config.seed}")
+        curve = plot_runs([folder], folder / CURVE_NAME, title=f"{PROG}, seed {config.seed}")
     if as_json:
         print_json(_summary(result, curve))
         return 0
@@ -168,11 +169,12 @@ def _train(config: TrainConfig, explicit: set[str], as_json: bool) -> int:
 
 
 def _not_solved(result: Any, folder: Path) -> str:
-    """The last line of a run that ended before its stop: what it reached, and how to go on."""
+    """The last line of a run that ended before its stop: what it reached, and how to go on (twice
+    as far as it got: a run resumed past a smaller budget has got further than the budget)."""
     if result.stopped_by == "max_env_steps":
         budget, more = f"--max-env-steps {result.max_env_steps}", f"--max-env-steps {2 * result.env_steps}"
     else:
-        budget, more = f"episode budget ({result.episode_budget})", f"--episodes {2 * result.episode_budget}"
+        budget, more = f"episode budget ({result.episode_budget})", f"--episodes {2 * result.episodes}"
     ratio = result.stop_steps_ratio
     paths = "" if ratio is None else f" with paths within {ratio:g}x the shortest"
     return (f"not solved: the stop is a greedy return of {result.stop_target:g}{paths}, and this "

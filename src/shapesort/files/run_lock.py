@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import fcntl
 import os
+from collections.abc import Sequence
 from pathlib import Path
 
 from shapesort.errors import TrainingError
@@ -54,8 +55,10 @@ class RunLock:
             self._fd = None
 
 
-def prepare_folder(folder: Path) -> Path:
-    """Create a run folder, or check an existing one: a folder, and writable."""
+def prepare_folder(folder: Path, *, files: Sequence[str] = (), folders: Sequence[str] = ()) -> Path:
+    """Create a run folder, or check an existing one: a folder, writable, and where it holds the
+    run's ``files`` and ``folders`` (names in it), each of its kind. A folder where a file goes
+    would fail the run's first write after it trained a round, so it is refused before."""
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as err:
@@ -64,4 +67,11 @@ def prepare_folder(folder: Path) -> Path:
         raise TrainingError(f"{folder}: is not a folder")
     if not os.access(folder, os.W_OK | os.X_OK):
         raise TrainingError(f"{folder}: the checkpoint folder is not writable")
+    hint = "move it away, or train into another --checkpoint-dir"
+    for name in files:
+        if (folder / name).is_dir():
+            raise TrainingError(f"{folder / name}: is a folder where the run keeps a file; {hint}")
+    for name in folders:
+        if (folder / name).exists() and not (folder / name).is_dir():
+            raise TrainingError(f"{folder / name}: is a file where the run keeps a folder; {hint}")
     return folder

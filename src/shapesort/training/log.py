@@ -14,6 +14,8 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
+from shapesort.errors import TrainingError
+
 if TYPE_CHECKING:
     from shapesort.training.config import TrainConfig
     from shapesort.training.trial_table import ValueAccuracy
@@ -129,7 +131,8 @@ class RunLog:
         self.extra_attributes = [a for a in attributes if a not in ("shape", "color")]
         self.columns = metrics_columns(self.extra_attributes, level=config.curriculum)
         path = Path(folder) / METRICS_NAME
-        header = None if metrics_rows is None else _header(path)
+        lines = None if metrics_rows is None else _read_lines(path)
+        header = tuple(next(csv.reader(lines[:1]), ())) or None if lines else None
         if header == METRICS_COLUMNS:
             # a run begun before the per-attribute columns existed goes on in its own layout
             self.columns, self.extra_attributes = METRICS_COLUMNS, []
@@ -140,10 +143,10 @@ class RunLog:
         ]:
             # so does one begun before the value columns, the level column or the episode's level
             self.columns = header
-        if metrics_rows is None:
+        if lines is None:
             path.unlink(missing_ok=True)
         else:
-            _truncate(path, metrics_rows, self.columns)
+            _truncate(path, lines, metrics_rows or 0, self.columns)
 
         new = not path.exists()
         self._file = open(path, "a", newline="")
@@ -210,29 +213,42 @@ class RunLog:
             self._bar.close()
 
 
-def _header(path: Path) -> tuple[str, ...] | None:
-    """The column names in the first line of ``path``, or None when it is missing or empty."""
+def _read_lines(path: Path) -> list[str]:
+    """The lines of a resumed run's ``metrics.csv`` (none where it is missing)."""
     try:
         with open(path, newline="") as fh:
-            row = next(csv.reader(fh), None)
+            return fh.read().splitlines(keepends=True)
     except FileNotFoundError:
-        return None
-    return tuple(row) if row else None
+        return []
+    except UnicodeDecodeError:
+        raise TrainingError(f"{path}: is not a shapesort metrics file (not text); {_MOVE_IT}") from None
 
 
-def _truncate(path: Path, rows: int, columns: Sequence[str]) -> None:
-    """Keep the header and the first ``rows`` rows (and write the header if it is missing)."""
-    if not path.exists():
-        return
-    with open(path, newline="") as fh:
-        lines = fh.read().splitlines(keepends=True)
+_MOVE_IT = "move it away to resume without its rows"
+
+
+def _truncate(path: Path, lines: list[str], rows: int, columns: Sequence[str]) -> None:
+    """Keep the header and the first ``rows`` rows (and write the header if it is missing).
+    Raises ``TrainingError``, with the file as it was, where a kept row is not one of these
+    columns' numbers: a run must not go on writing after rows that no reader can parse."""
     header = ",".join(columns) + "\r\n"  # csv.writer's line ending
     body = lines[1:] if lines and lines[0].startswith(columns[0] + ",") else lines
     keep = [header, *body[:rows]]
-    if keep != lines:
+    for number, row in enumerate(csv.reader(keep[1:]), start=2):
+        if len(row) != len(columns) or not all(_is_number(cell) for cell in row):
+            raise TrainingError(f"{path}: row {number} is not a shapesort metrics row; {_MOVE_IT}")
+    if lines and keep != lines:
         tmp = path.with_name(path.name + ".tmp")
         tmp.write_text("".join(keep))
         tmp.replace(path)
+
+
+def _is_number(cell: str) -> bool:
+    try:
+        float(cell)
+    except ValueError:
+        return cell == ""  # a blank: no greedy evaluation yet, or no value measured
+    return True
 
 
 def first_reaching(folder: Path, rows: int, target: float, level: int | None = None) -> tuple[int, int] | None:

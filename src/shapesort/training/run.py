@@ -24,6 +24,7 @@ from shapesort.agent import DoubleDQNAgent, resolve_device
 from shapesort.common.replay import NStepCollector, ReplayBuffer
 from shapesort.dqn.prioritized_replay import PrioritizedReplayBuffer
 from shapesort.errors import TrainingError, one_line
+from shapesort.files.atomic import atomic_write
 from shapesort.files.checkpoint import (
     BEST_NAME,
     CHECKPOINT_NAME,
@@ -182,19 +183,18 @@ class TrainingRun:
         self._rotate = not from_previous
 
     def open_log(self, *, resumed: bool) -> None:
-        """Write config.json and open the logs; a fresh run also writes its episode-0 checkpoint."""
-        config = self.config
-        (self.folder / CONFIG_NAME).write_text(
-            json.dumps({**config.to_dict(), "shapesort_version": shapesort.__version__}, indent=2) + "\n"
-        )
+        """Open the logs (a damaged metrics.csv stops a resume with every file as it was), then write
+        config.json; a fresh run also writes its episode-0 checkpoint."""
         self.log = RunLog(
             self.folder,
-            config,
+            self.config,
             self.task.attributes,
             metrics_rows=self._metrics_rows,
             env_steps=self.env_steps,
             episode=self.episode,
         )
+        text = json.dumps({**self.config.to_dict(), "shapesort_version": shapesort.__version__}, indent=2) + "\n"
+        atomic_write(self.folder / CONFIG_NAME, lambda fh: fh.write(text.encode()))
         if not resumed:
             self.checkpoint()  # a resumable state exists from the start
 
