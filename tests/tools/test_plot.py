@@ -33,10 +33,13 @@ def test_blank_cells_are_nan(tmp_path):
         (None, "no such file"),
         ("episode,return\n", "holds no episodes"),
         ("episode,return\n1,lots\n", "not a shapesort"),
+        (b"\xff\xfe\x00\x01", "not a shapesort metrics file"),
     ],
 )
 def test_unusable_metrics_are_one_line_plot_errors(tmp_path, content, message):
-    if content is not None:
+    if isinstance(content, bytes):
+        (tmp_path / "metrics.csv").write_bytes(content)
+    elif content is not None:
         (tmp_path / "metrics.csv").write_text(content)
     with pytest.raises(PlotError, match=message) as err:
         load_metrics(tmp_path)
@@ -50,3 +53,34 @@ def test_plot_runs_writes_a_png_for_one_and_several_runs(trained_run, tmp_path):
     several = plot_runs([trained_run.folder] * 3, tmp_path / "sub" / "three.png", smooth=1, title="three")
     assert several.read_bytes()[:8] == PNG and several.stat().st_size > 10_000
     assert sorted(p.name for p in tmp_path.rglob("*.png")) == ["one.png", "three.png"]
+
+
+@pytest.mark.parametrize("name", ["curve.txt", "curve", "."])
+def test_an_out_that_names_no_image_format_is_refused_and_nothing_is_written(trained_run, tmp_path, name):
+    out = tmp_path / "plots" / name
+    (tmp_path / "plots").mkdir()
+    with pytest.raises(PlotError, match=r"is no image file's name: end it in \.png \(or \.svg, \.pdf\)"):
+        plot_runs([trained_run.folder], out)
+    assert list((tmp_path / "plots").iterdir()) == []
+
+
+def test_a_plot_is_written_whole_or_not_at_all_in_the_format_its_name_says(trained_run, tmp_path, monkeypatch):
+    import matplotlib.figure
+
+    svg = plot_runs([trained_run.folder], tmp_path / "curve.svg")
+    assert svg.read_bytes().lstrip().startswith(b"<?xml")
+
+    def cut_short(fig, fh, **kwargs):
+        fh.write(PNG)
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", cut_short)
+    with pytest.raises(ShapeSortError, match="curve.png: could not be written .No space left on device"):
+        plot_runs([trained_run.folder], tmp_path / "curve.png")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["curve.svg"]  # no half file, no temp file
+
+
+def test_an_out_under_a_file_is_a_one_line_plot_error(trained_run, tmp_path):
+    (tmp_path / "a-file").write_text("")
+    with pytest.raises(PlotError, match="a-file: cannot create the folder"):
+        plot_runs([trained_run.folder], tmp_path / "a-file" / "curve.png")

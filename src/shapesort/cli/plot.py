@@ -6,6 +6,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from shapesort.cli import collector_paused, parser, print_json, run
+from shapesort.files.names import CURVE_NAME
 from shapesort.training.options import add_options, at_least, options, parse_options, setting
 
 PROG = "shapesort-plot"
@@ -18,7 +19,7 @@ class PlotOptions:
     folders: list[Path] = setting([], Path, positional=True, metavar="FOLDER")
     """training folders (each with a metrics.csv)"""
     out: Path | None = setting(None, Path, optional=True, metavar="PNG")
-    """PNG to write (none: FOLDER/learning_curve.png for one folder, curves.png for several)"""
+    """image to write, .png (or .svg, .pdf); none: FOLDER/learning_curve.png for one folder, curves.png for several"""
     smooth: int = setting(10, int, at_least(1))
     """moving-mean window in episodes (1: none)"""
     title: str | None = setting(None, str, optional=True)
@@ -31,7 +32,7 @@ def _plot(opts: PlotOptions) -> int:
     from shapesort.tools.plot import plot_runs
 
     folders = opts.folders
-    out = opts.out or (folders[0] / "learning_curve.png" if len(folders) == 1 else Path("curves.png"))
+    out = opts.out or (folders[0] / CURVE_NAME if len(folders) == 1 else Path("curves.png"))
     with collector_paused():  # matplotlib's import
         written = plot_runs(folders, out, smooth=opts.smooth, title=opts.title)
     if opts.json:

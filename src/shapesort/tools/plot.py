@@ -12,7 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from shapesort.errors import PlotError
+from shapesort.errors import PlotError, one_line
+from shapesort.files.atomic import atomic_write
 from shapesort.rules.spec import DEFAULT_TRIALS, ENV_ID, VARIANTS
 from shapesort.rules.task import task_of
 from shapesort.training.log import METRICS_NAME
@@ -25,8 +26,11 @@ def load_metrics(folder: Path) -> dict[str, np.ndarray]:
         path = path / METRICS_NAME
     if not path.is_file():
         raise PlotError(f"{path}: no such file (train into this folder first)")
-    with open(path, newline="") as fh:
-        rows = list(csv.DictReader(fh))
+    try:
+        with open(path, newline="") as fh:
+            rows = list(csv.DictReader(fh))
+    except (UnicodeDecodeError, csv.Error) as err:
+        raise PlotError(f"{path}: is not a shapesort metrics file ({one_line(err, 60)})") from None
     if not rows:
         raise PlotError(f"{path}: holds no episodes yet")
     try:
@@ -96,13 +100,22 @@ def _smooth(y: np.ndarray, window: int) -> np.ndarray:
 
 
 def _save(fig: Any, out: Path) -> Path:
+    """``fig`` into ``out``, whole or not at all (atomic_write), in the format its suffix names."""
     import matplotlib.pyplot as plt
 
-    fig.tight_layout()
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=100)
-    plt.close(fig)
+    try:
+        image_format = out.suffix.lower().removeprefix(".")
+        if out.is_dir() or image_format not in fig.canvas.get_supported_filetypes():
+            raise PlotError(f"{out}: is no image file's name: end it in .png (or .svg, .pdf)")
+        try:
+            out.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise PlotError(f"{out.parent}: cannot create the folder ({err.strerror or err})") from None
+        fig.tight_layout()
+        atomic_write(out, lambda fh: fig.savefig(fh, format=image_format, dpi=100))
+    finally:
+        plt.close(fig)
     return out
 
 
