@@ -47,10 +47,9 @@ class SpecWithOwnLimit:
     limit: str  # the env's attribute that holds its limit
 
     def __get__(self, env: Any, owner: type | None = None) -> EnvSpec | None:
-        spec = None if env is None else env.__dict__.get("_spec")
-        if spec is not None and spec.max_episode_steps is None:
-            return dataclasses.replace(spec, max_episode_steps=getattr(env, self.limit))
-        return spec
+        spec: Any = None if env is None else env.__dict__.get("_spec")
+        own = spec is not None and spec.max_episode_steps is None  # gym.make added no TimeLimit
+        return dataclasses.replace(spec, max_episode_steps=getattr(env, self.limit)) if own else spec
 
     def __set__(self, env: Any, spec: EnvSpec | None) -> None:
         env.__dict__["_spec"] = spec

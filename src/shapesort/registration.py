@@ -28,6 +28,7 @@ from shapesort.rules.spec import DEFAULT_TRIALS, ENV_ID, ENV_IDS, VARIANTS
 from shapesort.rules.task import task_of
 
 __all__ = [
+    "KEYBOARD_OWN_ENV_KWARGS",
     "PLAY_OWN_ENV_KWARGS",
     "TRAIN_OWN_ENV_KWARGS",
     "check_env_kwargs",
@@ -71,29 +72,29 @@ def shapesort_env(env: gym.Env) -> ShapeSortEnv:
     return inner
 
 
-#: Env kwargs that a training config sets through its own fields (kwarg: flag; None: no flag,
-#: the time limit stays the family's, which the greedy trial table's scores assume).
-TRAIN_OWN_ENV_KWARGS: dict[str, str | None] = {
-    "max_trials": "trials",
-    "render_mode": "render",
-    "level": "curriculum",
-    "max_steps": None,
+#: Env kwargs that a command sets itself, each with why: a training config through its own
+#: fields, and the time limit stays the family's, which the greedy trial table's scores assume.
+TRAIN_OWN_ENV_KWARGS: dict[str, str] = {
+    "max_trials": "is set by --trials, not in env_kwargs",
+    "render_mode": "is set by --render, not in env_kwargs",
+    "level": "is set by --curriculum, not in env_kwargs",
+    "max_steps": "cannot be set: training keeps the family's time limit, which its scores assume",
 }
-#: Those that eval and play set through their own flags; the level is theirs to choose.
-PLAY_OWN_ENV_KWARGS: dict[str, str | None] = {"max_trials": "trials", "render_mode": "render"}
+#: Those that eval sets through its own flags; the level is theirs to choose.
+PLAY_OWN_ENV_KWARGS: dict[str, str] = {
+    "max_trials": "is set by --trials, not in env_kwargs",
+    "render_mode": "is set by --render, not in env_kwargs",
+}
+#: Those of shapesort-play, which always opens a window.
+KEYBOARD_OWN_ENV_KWARGS: dict[str, str] = {**PLAY_OWN_ENV_KWARGS, "render_mode": "is 'human': the game opens a window"}
 
 
-def check_env_kwargs(
-    env_id: str, env_kwargs: dict[str, Any], own: dict[str, str | None] = TRAIN_OWN_ENV_KWARGS
-) -> None:
-    """Refuse kwargs that the env does not take, that a flag of the command sets (``own``), or
-    values the env refuses, in one line with the env's own words."""
-    for key, flag in own.items():
-        if key not in env_kwargs:
-            continue
-        if flag is None:
-            raise ConfigError(f"env_kwargs: {key!r}: training keeps the family's time limit, which its scores assume")
-        raise ConfigError(f"env_kwargs: {key!r} is set by --{flag.replace('_', '-')}, not in env_kwargs")
+def check_env_kwargs(env_id: str, env_kwargs: dict[str, Any], own: dict[str, str] = TRAIN_OWN_ENV_KWARGS) -> None:
+    """Refuse kwargs that the env does not take, that the command sets itself (``own``: each
+    with why), or values the env refuses, in one line with the env's own words."""
+    for key, why in own.items():
+        if key in env_kwargs:
+            raise ConfigError(f"env_kwargs: {key!r} {why}")
     known = set(inspect.signature(ShapeSortEnv).parameters) - set(own)
     unknown = sorted(set(env_kwargs) - known)
     if unknown:

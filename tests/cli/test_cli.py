@@ -82,7 +82,7 @@ BAD_INPUT = [
     ("train", ["--env-kwargs", '{"n_bins": 7}'], "n_bins must be an integer in 2..6, got 7"),
     ("train", ["--env-kwargs", '{"weight": 1}'], "unknown keyword 'weight'"),
     ("train", ["--env-kwargs", '{"max_trials": 2}'], "--trials"),
-    ("train", ["--env-kwargs", '{"max_steps": 900}'], "'max_steps': training keeps the family's time limit"),
+    ("train", ["--env-kwargs", '{"max_steps": 900}'], "'max_steps' cannot be set: training keeps"),
     ("train", ["--env", "shapesort/Nope-v0"], "--env"),
     ("sweep", ["--param", "learning_rate=0.1"], "--param learning_rate: not a training setting"),
     ("sweep", ["--param", "lr=fast"], "--param lr=fast: expected a number > 0, got 'fast'"),
@@ -110,9 +110,10 @@ def _exit_code(main, argv) -> int:
 
 #: (command, arguments, words) for the commands that write nothing but their report.
 BAD_PLAY_INPUT = [
+    ("eval", ["--env-kwargs", '{"render_mode": "human"}'], "'render_mode' is set by --render"),
+    ("play", ["--env-kwargs", '{"render_mode": "rgb_array"}'], "'render_mode' is 'human': the game opens a window"),
     *((command, ["--env-kwargs", kwargs], words) for command in ("eval", "play") for kwargs, words in (
         ('{"max_trials": 3}', "'max_trials' is set by --trials"),
-        ('{"render_mode": "human"}', "'render_mode' is set by --render"),
         ('{"bogus": 1}', "unknown keyword 'bogus'"),
         ('{"attributes": [[1]]}', "env_kwargs for shapesort/ShapeSort-v0:"),
     )),
@@ -423,3 +424,18 @@ def test_collector_paused_leaves_a_disabled_collector_disabled():
         assert not gc.isenabled()
     finally:
         gc.enable()
+
+
+def test_a_run_short_of_its_stop_says_to_go_on_past_where_it_got():
+    """Resumed with a smaller --episodes than it had played, a run stops at once: the hint
+    doubles the episodes it has, not the budget it was given."""
+    from types import SimpleNamespace
+
+    from shapesort.cli.train import _not_solved
+
+    result = SimpleNamespace(stopped_by="episodes", episodes=45, episode_budget=10, stop_target=150.0,
+                             stop_steps_ratio=1.05, max_env_steps=None, env_steps=3044)  # fmt: skip
+    line = _not_solved(result, Path("R"))
+    assert line.endswith("go on with shapesort-train --episodes 90 --checkpoint-dir R")
+    result.stopped_by, result.max_env_steps = "max_env_steps", 3000
+    assert "--max-env-steps 6088 --checkpoint-dir R" in _not_solved(result, Path("R"))

@@ -36,10 +36,10 @@ def _play(opts: PlayOptions) -> int:
     import io
 
     with collector_paused():
-        from shapesort.registration import PLAY_OWN_ENV_KWARGS, check_env_kwargs
+        from shapesort.registration import KEYBOARD_OWN_ENV_KWARGS, check_env_kwargs
         from shapesort.tools.play import play
 
-    check_env_kwargs(opts.env, opts.env_kwargs, PLAY_OWN_ENV_KWARGS)  # as shapesort-train checks them
+    check_env_kwargs(opts.env, opts.env_kwargs, KEYBOARD_OWN_ENV_KWARGS)  # as shapesort-train checks them
     best = task_of(opts.env, opts.env_kwargs).best_return(opts.trials)
     try:
         out = io.StringIO() if opts.json else None

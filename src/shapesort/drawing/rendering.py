@@ -106,9 +106,10 @@ def _draw_texture(
     surface.blit(sprite, (center[0] - radius, center[1] - radius))
 
 
+#: Said to callers of the API and of every command alike: train and play have no rgb_array mode,
+#: so it names no flag.
 _NO_DISPLAY_MESSAGE = (
-    "no display found for render_mode='human': use --render rgb_array (or none), "
-    "or run under a virtual display such as xvfb-run"
+    "no display found for render_mode='human': render without a window, or run under a virtual display such as xvfb-run"
 )
 
 
@@ -156,8 +157,8 @@ class Renderer:
             self.window = pygame.display.set_mode(self._window_size())
         except pygame.error as err:
             raise DisplayUnavailable(
-                f"cannot open a window for render_mode='human' ({err}): use --render "
-                "rgb_array (or none), or run under a virtual display such as xvfb-run"
+                f"cannot open a window for render_mode='human' ({err}): render without a "
+                "window, or run under a virtual display such as xvfb-run"
             ) from None
         pygame.display.set_caption("shapesort")
         self.clock = pygame.time.Clock()
