@@ -249,7 +249,8 @@ def test_human_mode_without_a_display_says_what_to_do():
         "except DisplayUnavailable as e:\n    print('UNAVAILABLE', e)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60)
-    assert "UNAVAILABLE" in out.stdout and "rgb_array" in out.stdout, out.stderr
+    assert "UNAVAILABLE" in out.stdout and "render without a window ('rgb_array' or None)" in out.stdout, out.stderr
+    assert "--render" not in out.stdout  # no flag: train and play have no rgb_array mode
 
 
 def test_env_module_does_not_import_torch_or_pygame():

@@ -109,7 +109,8 @@ def _draw_texture(
 #: Said to callers of the API and of every command alike: train and play have no rgb_array mode,
 #: so it names no flag.
 _NO_DISPLAY_MESSAGE = (
-    "no display found for render_mode='human': render without a window, or run under a virtual display such as xvfb-run"
+    "no display found for render_mode='human': render without a window ('rgb_array' or None), "
+    "or run under a virtual display such as xvfb-run"
 )
 
 
@@ -158,7 +159,7 @@ class Renderer:
         except pygame.error as err:
             raise DisplayUnavailable(
                 f"cannot open a window for render_mode='human' ({err}): render without a "
-                "window, or run under a virtual display such as xvfb-run"
+                "window ('rgb_array' or None), or run under a virtual display such as xvfb-run"
             ) from None
         pygame.display.set_caption("shapesort")
         self.clock = pygame.time.Clock()
