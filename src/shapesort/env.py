@@ -263,11 +263,11 @@ class ShapeSortEnv(gym.Env):
         self.stage, self.trial, self.object = 0, 0, 0
         self.values = [0] * self.task.stages
         self.upcoming: list[list[int]] = []  # the queued objects, next first
-        self.x: float = START_X
+        self._start_x: float = float(START_X) if self.continuous else START_X  # as moves make it: one type
+        self.x = self._start_x
         self.score, self.trial_right = 0.0, True
         self.correct = [0] * self.task.stages
-        self.all_correct, self.steps_in_trial = 0, 0
-        self.elapsed_steps = 0  # this episode's, for the time limit
+        self.all_correct, self.steps_in_trial, self.elapsed_steps = 0, 0, 0  # elapsed: this episode's, for the limit
 
     def _draw(self) -> list[int]:
         # one draw per attribute, in stage order: v0 draws its shape, then its color
@@ -288,7 +288,7 @@ class ShapeSortEnv(gym.Env):
             self.values = self._draw()
         self.object = self.task.object_index(self.values)
         if first or not self.task.queue:  # a queued object starts where the last was dropped
-            self.x = START_X
+            self.x = self._start_x
         self.stage = 0
         self.trial_right = True
         self.steps_in_trial = 0

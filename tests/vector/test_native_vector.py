@@ -28,21 +28,18 @@ def assert_same(ref, got, what: str) -> None:
 
 
 def assert_same_infos(ref: dict, got: dict, what: str, sync=None) -> None:
-    """``got`` equals SyncVectorEnv's ``ref`` key by key, dtypes included. With continuous actions,
-    SyncVectorEnv types x as the first env's x, an int just after a reset, and cuts the others'
-    floats to ints: there x is checked against each single env's own (``sync``), or as sync cut it."""
+    """``got`` equals SyncVectorEnv's ``ref`` key by key, dtypes included. SyncVectorEnv types
+    each key as the first env's value: with continuous actions, x is a float from the reset on
+    (were it an int after a reset, sync would cut every other env's float x to an int)."""
     assert set(ref) == set(got), (what, set(ref) ^ set(got))
-    continuous = got["x"].dtype == np.float64
+    if sync is not None and got["x"].dtype == np.float64:
+        assert all(isinstance(e.unwrapped.x, float) for e in sync.envs), what
     for key in ref:
         if key == "final_info":
             assert_same_infos(ref[key], got[key], f"{what} final_info")
         elif key == "final_obs":
             for i, (a, b) in enumerate(zip(ref[key], got[key])):
                 assert (a is None) == (b is None) and (a is None or np.array_equal(a, b)), (what, key, i)
-        elif key == "x" and continuous:
-            if sync is not None:
-                assert_same([e.unwrapped.x for e in sync.envs], got[key], f"{what} x")
-            assert_same(ref[key], got[key].astype(ref[key].dtype), f"{what} x")
         else:
             assert ref[key].dtype == got[key].dtype, (what, key, ref[key].dtype, got[key].dtype)
             assert_same(ref[key], got[key], f"{what} {key}")
