@@ -167,7 +167,9 @@ class BadFiles:
             load_policy(path)
         message = str(err.value)
         assert message.startswith(f"{path}:") and "\n" not in message
-        assert self.reasons.get(kind, otherwise) in message
+        # a folder is a run folder to load_policy, as to the commands: this one holds no model
+        reason = "a folder with no model.pt, best.pt or checkpoint.pt" if kind == "directory" else None
+        assert (reason or self.reasons.get(kind, otherwise)) in message
         assert not self.marker.exists() and "PWNED" not in "".join(capfd.readouterr())
 
     def make(self, kind: str, good: Path, path: Path) -> Path:

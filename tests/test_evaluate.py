@@ -6,7 +6,7 @@ import torch
 
 from conftest import DEFAULT_V0_ARCHITECTURE
 from shapesort.agent import GreedyPolicy, QNetwork
-from shapesort.errors import CheckpointError
+from shapesort.errors import CheckpointError, EnvOptionError
 from shapesort.evaluate import EvalMetrics, evaluate, find_model, load_policy
 from shapesort.files.checkpoint import ModelFile
 from shapesort.rules.baselines import RandomPolicy, oracle_policy
@@ -119,6 +119,28 @@ def test_load_policy_refuses_a_network_for_another_task(save_model, tmp_path):
         match=r"takes 4 observations and gives 2 actions, but shapesort/ShapeSort-v0 has observations of shape \(10,\)",
     ):
         load_policy(path)
+
+
+@pytest.mark.parametrize(
+    "env_kwargs, words",
+    [({"max_trials": 5, "foo": 1}, "its env_kwargs: unknown keyword 'foo'"),
+     ({"n_bins": 9}, "its env_kwargs for shapesort/ShapeSort-v0: n_bins must be an integer in 2..6, got 9")],
+)  # fmt: skip
+def test_a_model_files_own_env_kwargs_are_checked_and_the_error_names_the_file(save_model, tmp_path, env_kwargs, words):
+    path = save_model(tmp_path / "m.pt", env_kwargs=env_kwargs)
+    with pytest.raises(CheckpointError) as err:
+        load_policy(path)
+    assert str(err.value).startswith(f"{path}: {words}") and "\n" not in str(err.value)
+
+
+def test_a_policy_for_another_env_is_refused_before_it_plays(trained_run):
+    """evaluate() checks a GreedyPolicy's network against the env it is asked to play, where
+    torch would fail mid-episode with a shape error."""
+    policy, _ = load_policy(trained_run.folder)  # a folder, as the commands take it: its model.pt
+    words = r"the policy takes 10 observations .*ShapeSortSize-v1 has observations of shape \(15,\)"
+    with pytest.raises(EnvOptionError, match=words):
+        evaluate(policy, env_id="shapesort/ShapeSortSize-v1", episodes=1)
+    assert evaluate(policy, episodes=1).episodes == 1
 
 
 def test_a_run_folders_model_is_model_then_best_then_checkpoint(tmp_path):

@@ -17,7 +17,7 @@ import gymnasium as gym
 import numpy as np
 
 from shapesort.env import ShapeSortEnv
-from shapesort.errors import CheckpointError, ConfigError, one_line
+from shapesort.errors import CheckpointError, ConfigError, EnvOptionError, one_line
 from shapesort.files.checkpoint import BEST_NAME, CHECKPOINT_NAME, MODEL_NAME, ModelFile, read_model
 from shapesort.registration import PLAY_OWN_ENV_KWARGS, check_env_kwargs, make_env, shapesort_env
 from shapesort.rules.spec import DEFAULT_EVAL_SEED, DEFAULT_TRIALS, ENV_ID, VARIANTS
@@ -108,6 +108,10 @@ def evaluate(
     if episodes < 1:
         raise ValueError(f"episodes must be positive, got {episodes}")
     env = make_env(env_id, max_trials=max_trials, render_mode=render_mode, **(env_kwargs or {}))
+    net = getattr(policy, "net", None)  # a GreedyPolicy's: checked here, not by torch mid-episode
+    if net is not None and (mismatch := _spaces_mismatch(net, shapesort_env(env), env_id)):
+        env.close()
+        raise EnvOptionError(f"env_id {env_id!r}: the policy {mismatch}")
     task = shapesort_env(env).task
     played: list[_Episode] = []
     closed = False
@@ -208,7 +212,8 @@ def _play(
 def load_policy(
     path: Path, device: str = "cpu", *, env_id: str | None = None, env_kwargs: dict[str, Any] | None = None
 ) -> tuple[GreedyPolicy, ModelFile]:
-    """Load a model (``model.pt``/``best.pt``) or a training checkpoint as a greedy policy.
+    """Load a model (``model.pt``/``best.pt``) or a training checkpoint as a greedy policy; a run
+    folder gives the file that :func:`find_model` picks, as the commands do.
 
     The policy is checked against the env it will play: ``env_id`` with ``env_kwargs``, by
     default the model's own. Returns ``(GreedyPolicy, model_file)``; raises
@@ -216,6 +221,7 @@ def load_policy(
     """
     from shapesort.agent import GreedyPolicy, build_policy_network
 
+    path, _ = find_model(path)
     model = read_model(path)
     kind = "actor" if "action_dim" in model.architecture else "Q-network"
     try:
@@ -262,20 +268,30 @@ def _check_spaces(
         raise CheckpointError(f"{path}: made for env {target!r}, which shapesort does not register")
     if env_kwargs is not None:  # the user's, checked as shapesort-train checks them (one line each)
         check_env_kwargs(target, env_kwargs, PLAY_OWN_ENV_KWARGS)
-    env = ShapeSortEnv(**{**VARIANTS[target], **kwargs})
+    elif env_id is None:  # the file's own: a file written by hand, or by another version, may lack them
+        try:
+            check_env_kwargs(target, own_kwargs, PLAY_OWN_ENV_KWARGS)
+        except ConfigError as err:
+            raise CheckpointError(f"{path}: its {err}") from None
+    mismatch = _spaces_mismatch(net, ShapeSortEnv(**{**VARIANTS[target], **kwargs}), target)
+    if mismatch:
+        trained = own_id + (f" {json.dumps(own_kwargs)}" if own_kwargs else "")
+        raise CheckpointError(f"{path}: the model (trained on {trained}) {mismatch}")
+
+
+def _spaces_mismatch(net: Any, env: ShapeSortEnv, env_id: str) -> str | None:
+    """What in ``net``'s inputs and outputs does not fit ``env`` (named ``env_id``), or None."""
     obs_shape, space = env.observation_space.shape, env.action_space
     takes = tuple(getattr(net, "obs_shape", (getattr(net, "obs_dim", 0),)))
     if hasattr(net, "action_dim"):  # an actor: continuous actions of its size
         fits, gives = space.shape == (net.action_dim,) and not hasattr(space, "n"), f"{net.action_dim} numbers as"
     else:
         fits, gives = getattr(space, "n", None) == net.n_actions, str(net.n_actions)
-    if obs_shape != takes or not fits:
-        trained = own_id + (f" {json.dumps(own_kwargs)}" if own_kwargs else "")
-        size = str(takes[0]) if len(takes) == 1 else "x".join(map(str, takes))
-        raise CheckpointError(
-            f"{path}: the model (trained on {trained}) takes {size} observations and gives "
-            f"{gives} actions, but {target} has observations of shape {obs_shape} and {space} actions"
-        )
+    if obs_shape == takes and fits:
+        return None
+    size = str(takes[0]) if len(takes) == 1 else "x".join(map(str, takes))
+    return (f"takes {size} observations and gives {gives} actions, but {env_id} has observations of shape "
+            f"{obs_shape} and {space} actions")  # fmt: skip
 
 
 def find_model(path: Path) -> tuple[Path, str | None]:
