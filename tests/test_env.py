@@ -249,7 +249,7 @@ def test_human_mode_without_a_display_says_what_to_do():
         "except DisplayUnavailable as e:\n    print('UNAVAILABLE', e)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60)
-    assert "UNAVAILABLE" in out.stdout and "render without a window ('rgb_array' or None)" in out.stdout, out.stderr
+    assert "UNAVAILABLE" in out.stdout and "or render without a window" in out.stdout, out.stderr
     assert "--render" not in out.stdout  # no flag: train and play have no rgb_array mode
 
 

@@ -1,6 +1,7 @@
 """Crashes, interrupts, hostile checkpoints and disk trouble lose nothing."""
 
 import hashlib
+import importlib
 import os
 import random
 import shutil
@@ -226,3 +227,36 @@ def test_a_checkpoint_waits_nine_times_its_last_write_so_writes_take_at_most_a_t
     assert not checkpoint_due(10.0, 3.0, 10.0)  # a gigabyte of frames took 3 s: wait 27 s
     assert not checkpoint_due(26.9, 3.0, 10.0) and checkpoint_due(27.0, 3.0, 10.0)
     assert checkpoint_due(0.0, 3.0, 0.0)  # 0 asks for one after every round, whatever it costs
+
+
+def test_a_failed_start_leaves_nothing_behind_and_keeps_what_was_there(tmp_path, tiny_flags, trained_run, capsys,
+                                                                      monkeypatch):  # fmt: skip
+    """A run that fails before it logs an episode removes what it wrote, and the folder it
+    created; a folder's own files, and a run's, stay. An error that is not about memory stays
+    what it is."""
+    train_mod = importlib.import_module("shapesort.train")  # the package's train is the function
+
+    def no_memory(*args, **kwargs):
+        raise MemoryError
+
+    monkeypatch.setattr(train_mod, "TrainingRun", no_memory)
+    new, mine, held = tmp_path / "new", tmp_path / "mine", tmp_path / "held"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("mine")
+    shutil.copytree(trained_run.folder, held)
+    before = digest(held)
+    for folder in (new, mine, held):
+        capsys.readouterr()
+        assert main(["--episodes", "5", "--checkpoint-dir", str(folder), *tiny_flags]) == 2
+        assert "need more memory than this machine can allocate" in capsys.readouterr().err
+    assert not new.exists()
+    assert [p.name for p in mine.iterdir()] == ["notes.txt"]
+    assert digest(held) == before
+
+    def a_bug(*args, **kwargs):
+        raise RuntimeError("a bug")
+
+    monkeypatch.setattr(train_mod, "TrainingRun", a_bug)
+    with pytest.raises(RuntimeError, match="a bug"):
+        main(["--episodes", "1", "--checkpoint-dir", str(new), *tiny_flags])
+    assert not new.exists()

@@ -11,9 +11,11 @@ compares as the value it resolves to for the checkpoint's env.
 
 from __future__ import annotations
 
+import shutil
 import signal
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -100,8 +102,11 @@ def train(
     """
     log = log or print_to_stderr
     start_time = time.perf_counter()
+    created = not Path(config.checkpoint_dir).exists()
     folder = prepare_folder(Path(config.checkpoint_dir), files=RUN_FILES, folders=(SEGMENTS_DIR,))
-    with RunLock(folder):  # held until model.pt is written
+    there = None if created else {p.name for p in folder.iterdir()}
+    # the lock until model.pt is written, and while a failed start's files are removed
+    with RunLock(folder), _removed_if_it_fails_untrained(folder, there):
         for stale in remove_stale_temp_files(folder, subfolders=(SEGMENTS_DIR,)):
             log(f"removed a temp file left by an interrupted run: {stale}")
         if config.tensorboard:
@@ -111,7 +116,7 @@ def train(
             config = resumed_config(saved.config, config, set(config.to_dict()) if explicit is None else explicit)
         task = config.task  # resolved once: the run and its log read this one
         _warn_of_a_short_horizon(config, task, log)
-        with TrainingRun(config, task, folder, start_time=start_time, log=log) as run:
+        with _start_run(config, task, folder, start_time=start_time, log=log) as run:
             if saved is not None:
                 run.restore(saved, from_previous)
                 read = folder / (PREVIOUS_NAME if from_previous else CHECKPOINT_NAME)
@@ -140,6 +145,38 @@ def train(
         shortest_steps_per_trial=run.task.optimal_steps_per_trial(),
         stop_steps_ratio=run.steps_ratio_limit,
     )
+
+
+@contextmanager
+def _removed_if_it_fails_untrained(folder: Path, there: set[str] | None) -> Iterator[None]:
+    """What a run wrote into ``folder`` is removed where it fails with no episode logged (a device,
+    a display or memory it lacks), and the folder too where the run created it (``there`` is
+    None; else the names it held before): nothing is left behind to resume from. A folder that
+    held a run keeps every file, and a run that logged episodes keeps them."""
+    try:
+        yield
+    except BaseException:
+        metrics = folder / METRICS_NAME
+        logged = metrics.is_file() and len(metrics.read_bytes().splitlines()) > 1
+        if not logged and not (there and set(RUN_FILES) & there):
+            for path in [folder] if there is None else [p for p in folder.iterdir() if p.name not in there]:
+                shutil.rmtree(path, ignore_errors=True) if path.is_dir() else path.unlink(missing_ok=True)
+        raise
+
+
+def _start_run(config: TrainConfig, task: SortTask, folder: Path, **kwargs: Any) -> TrainingRun:
+    """The run's envs, learner and replay buffer, or a one-line ``TrainingError`` where the
+    learner's networks and the buffer need more memory than the machine can allocate."""
+    try:
+        return TrainingRun(config, task, folder, **kwargs)
+    except (MemoryError, RuntimeError, ValueError) as err:
+        # torch's allocator says "can't allocate memory", numpy "array is too big"
+        if not isinstance(err, MemoryError) and "allocate" not in str(err) and "too big" not in str(err):
+            raise
+        raise TrainingError(
+            f"--hidden {config.hidden} and --buffer-size {config.buffer_size}: the networks and the replay "
+            "buffer need more memory than this machine can allocate"
+        ) from None
 
 
 def _run_rounds(run: TrainingRun, report: Callable[[dict[str, float]], None] | None = None) -> str:

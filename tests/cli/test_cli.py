@@ -12,6 +12,7 @@ from dataclasses import fields
 from pathlib import Path
 
 import pytest
+import torch
 
 from conftest import modules_loaded_by
 from shapesort.cli import collector_paused
@@ -97,6 +98,12 @@ BAD_INPUT = [
     ("sweep", ["--cpus-per-trial", "nan"], "--cpus-per-trial: expected a number > 0"),
     ("sweep", ["--max-env-steps", "0"], "--max-env-steps: expected a positive integer"),
     ("sweep", ["--scheduler", "hyperband"], "invalid choice"),
+    ("train", ["--num-envs", "100000000"], "--num-envs: expected an integer in [1, 4096]"),
+    ("train", ["--hidden", "100000000"], "--hidden: expected an integer in [1, 16384]"),
+    ("train", ["--buffer-size", str(2**63 - 1)], "buffer need more memory than this machine can allocate"),
+    ("train", ["--trials", str(2**63 - 1)], "max_trials must be an integer in 1..1000000"),
+    # a failed start leaves no folder behind (on a machine with a GPU, cuda trains)
+    *([("train", ["--device", "cuda"], "PyTorch sees no CUDA GPU")] if not torch.cuda.is_available() else []),
 ]
 FOLDER_FLAG = {"train": "--checkpoint-dir", "sweep": "--out"}
 

@@ -109,8 +109,7 @@ def _draw_texture(
 #: Said to callers of the API and of every command alike: train and play have no rgb_array mode,
 #: so it names no flag.
 _NO_DISPLAY_MESSAGE = (
-    "no display found for render_mode='human': render without a window ('rgb_array' or None), "
-    "or run under a virtual display such as xvfb-run"
+    "no display found for render_mode='human': run under a virtual display such as xvfb-run, or render without a window"
 )
 
 
@@ -158,8 +157,8 @@ class Renderer:
             self.window = pygame.display.set_mode(self._window_size())
         except pygame.error as err:
             raise DisplayUnavailable(
-                f"cannot open a window for render_mode='human' ({err}): render without a "
-                "window ('rgb_array' or None), or run under a virtual display such as xvfb-run"
+                f"cannot open a window for render_mode='human' ({err}): run under a virtual "
+                "display such as xvfb-run, or render without a window"
             ) from None
         pygame.display.set_caption("shapesort")
         self.clock = pygame.time.Clock()

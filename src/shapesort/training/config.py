@@ -31,6 +31,9 @@ RENDER_CHOICES = ("none", "human")
 DEVICE_CHOICES = ("auto", "cpu", "cuda")
 LOSS_CHOICES = ("mse", "huber")
 ALGO_CHOICES = ("auto", "dqn", "sac")
+#: Ceilings far past any use of this task, which keep a typo from building a million envs or a
+#: network of terabytes before any error could say so.
+MAX_NUM_ENVS, MAX_HIDDEN = 4096, 1 << 14
 CURRICULUM_SCHEDULE = ("curriculum_threshold", "curriculum_level_steps", "curriculum_mix", "curriculum_epsilon")
 
 #: ``paper``: the seed paper's values exactly (section VI): MSE, Adam 1e-3, gamma 0.99,
@@ -117,9 +120,9 @@ class TrainConfig:
     without it a resume starts with an empty buffer)"""
     tensorboard: bool = setting(False, bool)
     """log return, accuracy, loss, epsilon, greedy return and steps/s to DIR/tensorboard (pip install tensorboard)"""
-    num_envs: int = setting(1, int, at_least(1), fixed=True)
-    """envs stepped in lockstep with one batched forward pass; with more than one,
-    updates_per_step counts vector steps (as SB3 does)"""
+    num_envs: int = setting(1, int, between(1, MAX_NUM_ENVS), fixed=True)
+    """envs stepped in lockstep with one batched forward pass, at most 4,096 (each is built and
+    kept as its own env); with more than one, updates_per_step counts vector steps (as SB3 does)"""
     threads: int | str = setting("auto", int, at_least(1), words=("auto",), metavar="N")
     """torch CPU threads; a run repeats exactly for a fixed count ('auto': 2 where the CPU has them and the
     net reads vectors, 1 for frames; docs: torch threads)"""
@@ -161,10 +164,10 @@ class TrainConfig:
     with texture). Higher looks further ahead but shrinks the value gap between neighbouring
     moves (at 0.99 the paper's agent settles into move loops); lower can make a wrong drop worth
     more than a long walk to the right bin"""
-    hidden: int = setting(256, int, at_least(1), fixed=True)
+    hidden: int = setting(256, int, between(1, MAX_HIDDEN), fixed=True)
     """width of the networks' two hidden layers (the paper: 256; SAC's actor and critics too); wider
     holds the values of a task with more objects more precisely (benchmarks/fit_bound.py), at an
-    update cost that grows with its square"""
+    update cost that grows with its square; at most 16,384"""
     batch_size: int = setting(64, int, at_least(1), fixed=True)
     """minibatch size; larger gives smoother updates that cost more"""
     buffer_size: int | str = setting("auto", int, at_least(1), words=("auto",), metavar="N", fixed=True)
