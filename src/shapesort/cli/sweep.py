@@ -14,7 +14,16 @@ from typing import Any
 
 from shapesort.cli import parser, print_json, run
 from shapesort.errors import ConfigError, one_line
-from shapesort.training.options import above, add_options, at_least, flag_parser, options, parse_options, setting
+from shapesort.training.options import (
+    ENV_CHOICES,
+    above,
+    add_options,
+    at_least,
+    flag_parser,
+    options,
+    parse_options,
+    setting,
+)
 
 PROG = "shapesort-sweep"
 
@@ -33,7 +42,7 @@ class SweepOptions:
     """each trial's env-step budget (none: 100,000 episodes' worth)"""
     preset: str = setting("default", str, choices=("default", "paper"))
     """the preset under the grid"""
-    env: str | None = setting(None, str, optional=True, metavar="ID")
+    env: str | None = setting(None, str, optional=True, metavar="ID", choices=ENV_CHOICES)
     """the env of every trial (unless --param env=...; none: the preset's)"""
     address: str | None = setting(None, str, optional=True, metavar="ADDR")
     """a Ray head to join (HOST:PORT, e.g. from ray start --head; auto: RAY_ADDRESS; none: a local Ray)"""
