@@ -98,6 +98,7 @@ BAD_INPUT = [
     ("sweep", ["--cpus-per-trial", "nan"], "--cpus-per-trial: expected a number > 0"),
     ("sweep", ["--max-env-steps", "0"], "--max-env-steps: expected a positive integer"),
     ("sweep", ["--scheduler", "hyperband"], "invalid choice"),
+    ("train", ["--config", "/dev/null/x.yaml"], "--config /dev/null/x.yaml: cannot read it"),
     ("sweep", ["--env", "shapesort/Nope-v0"], "argument --env: expected one of shapesort/ShapeSort-v0,"),
     ("train", ["--num-envs", "100000000"], "--num-envs: expected an integer in [1, 4096]"),
     ("train", ["--hidden", "100000000"], "--hidden: expected an integer in [1, 16384]"),

@@ -196,9 +196,14 @@ def test_config_file_reruns_a_run_and_flags_override_it(trained_run, tmp_path):
     assert (cfg.preset, cfg.seed, cfg.gamma) == ("paper", 4, 0.99)
 
 
-@pytest.mark.parametrize("content, message", [('{"gama": 0.9}', "unknown field"), ("{oops", "not valid")])
-def test_bad_config_files_are_argparse_errors(tmp_path, capsys, content, message):
-    path = tmp_path / "c.json"
+@pytest.mark.parametrize(
+    "name, content, message",
+    [("c.json", '{"gama": 0.9}', "unknown field"), ("c.json", "{oops", "not valid JSON"),
+     ("c.yaml", "lr: 0.1\n", "not valid JSON (a config is JSON, or TOML in a .toml file)"),
+     ("c.json", '{"checkpoint_dir": ""}', "checkpoint_dir: expected a string that is not blank, got ''")],
+)  # fmt: skip
+def test_bad_config_files_are_argparse_errors(tmp_path, capsys, name, content, message):
+    path = tmp_path / name
     path.write_text(content)
     with pytest.raises(SystemExit) as exc:
         config_from_args(["--config", str(path)])

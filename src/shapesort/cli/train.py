@@ -71,13 +71,12 @@ def load_config_file(path: Path) -> dict[str, Any]:
     except (OSError, UnicodeDecodeError) as err:
         reason = err.strerror if isinstance(err, OSError) else "not a text file"
         raise ConfigError(f"--config {path}: cannot read it ({reason or err})") from None
+    toml = path.suffix.lower() == ".toml"
     try:
-        if path.suffix.lower() == ".toml":
-            data = _read_toml(text)
-        else:
-            data = json.loads(text)
+        data = _read_toml(text) if toml else json.loads(text)
     except (ValueError, ImportError) as err:
-        raise ConfigError(f"--config {path}: not valid {path.suffix.lstrip('.') or 'JSON'} ({err})") from None
+        kind = "TOML" if toml else "JSON (a config is JSON, or TOML in a .toml file)"
+        raise ConfigError(f"--config {path}: not valid {kind}: {err}") from None
     if not isinstance(data, dict):
         raise ConfigError(f"--config {path}: expected an object of config fields")
     if data.pop("shapesort_version", None) is not None:  # a run's own config.json holds every field,

@@ -25,7 +25,17 @@ from shapesort.training.auto_values import (
     observes_frames,
     resolve_auto,
 )
-from shapesort.training.options import ENV_CHOICES, SEED_BOUNDS, above, at_least, between, flag_of, options, setting
+from shapesort.training.options import (
+    ENV_CHOICES,
+    NOT_BLANK,
+    SEED_BOUNDS,
+    above,
+    at_least,
+    between,
+    flag_of,
+    options,
+    setting,
+)
 
 RENDER_CHOICES = ("none", "human")
 DEVICE_CHOICES = ("auto", "cpu", "cuda")
@@ -82,7 +92,7 @@ class TrainConfig:
     """total episodes to reach, a resumed run's too ('auto': the env's budget from the ladder: 500 for v0)"""
     seed: int = setting(0, int, SEED_BOUNDS, fixed=True)
     """seed of every random stream (env, buffer, exploration, torch)"""
-    checkpoint_dir: str = setting("checkpoints", str, metavar="DIR")
+    checkpoint_dir: str = setting("checkpoints", str, NOT_BLANK, metavar="DIR")
     """folder for checkpoint.pt, model.pt, best.pt, metrics.csv"""
     fresh: bool = setting(False, bool)
     """ignore an existing checkpoint and start over"""

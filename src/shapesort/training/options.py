@@ -41,6 +41,10 @@ def at_least(low: float) -> Bounds:
     return (lambda value: value >= low), f">= {low:g}"
 
 
+#: A name that is not blank: ``--checkpoint-dir ''`` would train into the working folder.
+NOT_BLANK: Bounds = ((lambda value: bool(str(value).strip())), "that is not blank")
+
+
 def above(low: float) -> Bounds:
     return (lambda value: value > low), f"> {low:g}"
 
