@@ -132,7 +132,7 @@ class RunLog:
         self.columns = metrics_columns(self.extra_attributes, level=config.curriculum)
         path = Path(folder) / METRICS_NAME
         lines = None if metrics_rows is None else _read_lines(path)
-        header = tuple(next(csv.reader(lines[:1]), ())) or None if lines else None
+        header = (tuple(next(csv.reader(lines[:1]), ())) or None) if lines else None
         if header == METRICS_COLUMNS:
             # a run begun before the per-attribute columns existed goes on in its own layout
             self.columns, self.extra_attributes = METRICS_COLUMNS, []
