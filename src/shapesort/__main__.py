@@ -10,13 +10,14 @@ COMMANDS = {name: f"shapesort.cli.{name}" for name in ("train", "eval", "play", 
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    choices = ",".join(COMMANDS)
+    if argv and argv[0] in ("-h", "--help"):
+        print(f"usage: python -m shapesort {{{choices}}} [options]\n\nthe console scripts, without installing them;")
+        print("each command's options: python -m shapesort COMMAND --help")
+        return 0
     if not argv or argv[0] not in COMMANDS:
-        choices = ",".join(COMMANDS)
-        print(
-            f"usage: python -m shapesort {{{choices}}} [options]\n"
-            f"python -m shapesort: error: expected one of {choices}",
-            file=sys.stderr,
-        )
+        hint = "see python -m shapesort --help"
+        print(f"python -m shapesort: error: expected one of {choices} ({hint})", file=sys.stderr)
         return 2
     module = importlib.import_module(COMMANDS[argv[0]])
     return int(module.main(argv[1:]))

@@ -141,7 +141,7 @@ def test_bad_eval_and_play_input_is_one_line_and_exit_2(command, argv, words, tr
     assert _exit_code(main, [*argv, *model]) == 2
     err = capsys.readouterr().err
     assert "Traceback" not in err
-    (line,) = [line for line in err.splitlines() if "error:" in line]
+    (line,) = err.strip().splitlines()
     assert line.startswith(f"shapesort-{command}: error:") and words in line and len(line) <= 400
 
 
@@ -151,7 +151,7 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(command, argv, words, c
     assert _exit_code(main, [*argv, FOLDER_FLAG[command], str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert "Traceback" not in err
-    (line,) = [line for line in err.splitlines() if "error:" in line]
+    (line,) = err.strip().splitlines()  # one line, argparse's errors too (no usage before them)
     assert line.startswith(f"shapesort-{command}: error:") and words in line and len(line) <= 400
     assert not (tmp_path / "out").exists()
 
@@ -396,6 +396,9 @@ def test_python_dash_m_shapesort_dispatches():
     for argv in (["dance"], []):
         out = subprocess.run([sys.executable, "-m", "shapesort", *argv], capture_output=True, text=True)
         assert out.returncode == 2 and "expected one of" in out.stderr and "Traceback" not in out.stderr
+        assert len(out.stderr.strip().splitlines()) == 1
+    out = subprocess.run([sys.executable, "-m", "shapesort", "--help"], capture_output=True, text=True)
+    assert out.returncode == 0 and out.stdout.startswith("usage: python -m shapesort {train,eval,")
 
 
 def test_the_train_help_loads_no_torch():

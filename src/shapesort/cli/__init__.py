@@ -21,13 +21,21 @@ import os
 import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from typing import Any
+from typing import Any, NoReturn
 
 from shapesort.errors import ShapeSortError
 
 
+class _OneLineErrors(argparse.ArgumentParser):
+    """argparse, with a bad flag as one line and exit 2, as every other user mistake: argparse's
+    own error prints the whole usage first, dozens of lines for shapesort-train."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def parser(prog: str, description: str) -> argparse.ArgumentParser:
-    return argparse.ArgumentParser(prog=prog, description=description)
+    return _OneLineErrors(prog=prog, description=description)
 
 
 @contextmanager
