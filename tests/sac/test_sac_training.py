@@ -162,9 +162,9 @@ def test_a_sac_model_exports_an_actor_that_onnxruntime_runs_the_same(tmp_path, t
     env = make_env(CONTINUOUS)
     obs = sample_observations(env, 4096, seed=5)
     env.close()
-    (actions,) = ort.InferenceSession(str(tmp_path / "policy.onnx"), providers=["CPUExecutionProvider"]).run(
-        ["action"], {"obs": obs}
-    )
+    session = ort.InferenceSession(str(tmp_path / "policy.onnx"), providers=["CPUExecutionProvider"])
+    assert session.get_outputs()[0].shape == ["batch", 2]  # the graph's own, as the summary says
+    (actions,) = session.run(["action"], {"obs": obs})
     policy, _ = load_policy(tmp_path / "model.pt")
     assert actions.shape == (4096, 2) and np.abs(actions - policy(obs)).max() <= 1e-5
     walked = obs[: 4096 - 4096 // 4]  # the states the random walks met: both ends of x, and every stage

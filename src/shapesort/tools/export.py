@@ -259,6 +259,10 @@ def to_onnx(
                 opset_version=OPSET,
             )
             proto = onnx.load_model(str(raw))
+        if continuous:  # the exporter loses the action's size past the tanh; the graph states it
+            action_dims = proto.graph.output[0].type.tensor_type.shape.dim
+            action_dims[1].Clear()
+            action_dims[1].dim_value = int(graph(example).shape[1])
         proto.producer_name, proto.producer_version = "shapesort", shapesort.__version__
         proto.doc_string = (
             "shapesort SAC policy: obs -> action (the squashed mean)"
