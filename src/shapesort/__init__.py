@@ -1,14 +1,15 @@
-"""shapesort: a two-stage sorting Gymnasium environment and a Double DQN that solves it.
+"""shapesort: a family of Gymnasium sorting envs (the seed paper's two-stage game and its
+variants), with a Double DQN and a SAC that solve them.
 
-Importing the package registers ``shapesort/ShapeSort-v0``::
+Importing the package registers every id of the family, ``shapesort/ShapeSort-v0`` first::
 
     import gymnasium as gym
-    import shapesort  # noqa: F401  (registers the env)
+    import shapesort  # noqa: F401  (registers the envs)
     env = gym.make("shapesort/ShapeSort-v0", render_mode="rgb_array")
 
 ``gym.make("shapesort:shapesort/ShapeSort-v0")`` imports the package for you. The env side
-needs no torch: the learner's names (``TrainConfig``, ``train``, ``evaluate``, ``load_policy``)
-are imported on first use.
+needs no torch: the learner's names (``TrainConfig``, ``train``, ``TrainResult``, ``evaluate``,
+``load_policy``) are imported on first use.
 """
 
 from __future__ import annotations
@@ -60,6 +61,11 @@ def __getattr__(name: str) -> Any:
         globals()[name] = value
         return value
     raise AttributeError(f"module 'shapesort' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    # PEP 562 as well: dir() and help() list the lazy names before they are loaded
+    return sorted({*globals(), *_LAZY})
 
 
 class _Package(_types.ModuleType):

@@ -92,7 +92,8 @@ def train(
     log: Callable[[str], None] | None = None,
     report: Callable[[dict[str, float]], None] | None = None,
 ) -> TrainResult:
-    """Train (or resume) a Double DQN as ``config`` says; the CLI is a thin layer over this.
+    """Train (or resume) a Double DQN, or SAC for continuous actions (``config.algo``), as
+    ``config`` says; the CLI is a thin layer over this.
 
     ``explicit`` names the fields that the user set on purpose: on resume, a learner field among
     them that differs from the checkpoint's is refused, and the fields not among them come from

@@ -1,4 +1,4 @@
-"""``shapesort-train``: train a Double DQN, or resume one, from flags and an optional config file."""
+"""``shapesort-train``: train a Double DQN (SAC for continuous actions), or resume one, from flags and a config file."""
 
 from __future__ import annotations
 
@@ -21,8 +21,8 @@ PROG = "shapesort-train"
 def build_parser() -> argparse.ArgumentParser:
     p = parser(
         PROG,
-        "Train a Double DQN to sort objects by shape, then color. Resumes from "
-        "CHECKPOINT_DIR/checkpoint.pt unless --fresh; writes model.pt at the end.",
+        "Train a Double DQN (SAC where the actions are continuous) to sort objects by shape, then "
+        "color, and more. Resumes from CHECKPOINT_DIR/checkpoint.pt unless --fresh; writes model.pt at the end.",
     )
     paper = {name: f"paper preset: {value}" for name, value in PRESETS["paper"].items()}
     add_options(p, TrainConfig, notes=paper)
