@@ -451,3 +451,15 @@ def test_a_run_short_of_its_stop_says_to_go_on_past_where_it_got():
     assert line.endswith("go on with shapesort-train --episodes 90 --checkpoint-dir R")
     result.stopped_by, result.max_env_steps = "max_env_steps", 3000
     assert "--max-env-steps 6088 --checkpoint-dir R" in _not_solved(result, Path("R"))
+
+
+def test_the_summary_says_in_words_what_no_number_measures():
+    """No greedy evaluation on the whole task yet (-inf), a greedy policy that loops (inf) and
+    no evaluation at all (nan) read as words, not as inf or nan."""
+    import math
+
+    from shapesort.cli.train import _best, _steps
+
+    assert (_best(150.0), _best(-math.inf)) == ("150.0", "none yet on the whole task")
+    assert _steps(14.8125) == "14.81 steps a trial"
+    assert (_steps(math.inf), _steps(math.nan)) == ("trials that never end", "no greedy trial yet")

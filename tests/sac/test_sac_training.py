@@ -47,12 +47,15 @@ def test_auto_picks_sac_for_continuous_actions_and_the_dqn_elsewhere():
     [
         ({"env": CONTINUOUS, "algo": "dqn"}, "takes continuous actions: --algo sac"),
         ({"algo": "sac"}, "takes Discrete(3) actions: --algo dqn"),
-        ({"env": CONTINUOUS, "per": True, "dueling": True}, "algo sac: --per, --dueling: the DQN's alone"),
+        ({"env": CONTINUOUS, "per": True, "dueling": True}, "algo sac: --per, --dueling: the DQN's alone$"),
         ({"env": CONTINUOUS, "loss": "huber", "double": False}, "--loss, --no-double: the DQN's alone"),
         ({"env": CONTINUOUS, "n_step": 3}, "--n-step: the DQN's alone"),
         ({"env": CONTINUOUS, "values_every": 100}, "--values-every: the DQN's alone"),
         ({"env": CONTINUOUS, "autograd": True}, "--autograd: the DQN's alone"),
-        ({"env": "shapesort/ShapeSortPixels-v0", "env_kwargs": {"continuous": True}}, "pixels: the DQN's alone"),
+        (
+            {"env": "shapesort/ShapeSortPixels-v0", "env_kwargs": {"continuous": True}},
+            "pixels: the DQN's alone; SAC takes vector observations",
+        ),
         ({"tau": 0.05}, "--tau: SAC's alone"),
         ({"random_steps": 0}, "--random-steps: SAC's alone"),
         ({"tau": 0.05, "target_entropy": -1.0}, "--tau, --target-entropy: SAC's alone"),
@@ -60,7 +63,7 @@ def test_auto_picks_sac_for_continuous_actions_and_the_dqn_elsewhere():
     ],
 )
 def test_a_learner_that_cannot_play_the_env_is_refused(fields, words):
-    with pytest.raises(ConfigError, match=re.escape(words)):
+    with pytest.raises(ConfigError, match=re.escape(words.removesuffix("$")) + "$" * words.endswith("$")):
         TrainConfig(**fields)
 
 

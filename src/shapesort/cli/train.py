@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from collections.abc import Sequence
 from dataclasses import fields
@@ -156,7 +157,7 @@ def _train(config: TrainConfig, explicit: set[str], as_json: bool) -> int:
     print(
         f"trained {result.episodes} episodes, {result.env_steps} env steps, "
         f"{result.wall_seconds:.1f} s; greedy return {result.greedy_return:.1f} "
-        f"(best {result.best_return:.1f}), {result.greedy_steps:.2f} steps a trial (shortest "
+        f"(best {_best(result.best_return)}), {_steps(result.greedy_steps)} (shortest "
         f"{result.shortest_steps_per_trial:.3f}){solved}\n"
         f"model: {result.model_path}{best}\n"
         f"metrics: {folder / METRICS_NAME}  curve: {curve}  config: {folder / CONFIG_NAME}\n"
@@ -165,6 +166,17 @@ def _train(config: TrainConfig, explicit: set[str], as_json: bool) -> int:
     if result.stop_target is not None and result.stopped_by != "target":
         print(_not_solved(result, folder))
     return 0
+
+
+def _best(best_return: float) -> str:
+    # -inf: no greedy evaluation on the whole task yet (a curriculum below its top level)
+    return f"{best_return:.1f}" if math.isfinite(best_return) else "none yet on the whole task"
+
+
+def _steps(steps: float) -> str:
+    if math.isfinite(steps):
+        return f"{steps:.2f} steps a trial"
+    return "trials that never end" if steps == math.inf else "no greedy trial yet"  # it loops; no evaluation
 
 
 def _not_solved(result: Any, folder: Path) -> str:

@@ -268,7 +268,8 @@ class TrainConfig:
             raise ConfigError(f"--frame-encoder {self.frame_encoder}: frames' alone (env {self.env} observes vectors)")
         dqn_only = [f for f, on in flags.items() if on] + ["pixels"] * pixels
         if self.learner == "sac" and dqn_only:
-            raise ConfigError(f"algo sac: {', '.join(dqn_only)}: the DQN's alone; SAC takes vector observations")
+            why = "; SAC takes vector observations" if pixels else ""
+            raise ConfigError(f"algo sac: {', '.join(dqn_only)}: the DQN's alone{why}")
         sac_only = [flag_of(name) for name in ("tau", "target_entropy", "random_steps")
                     if getattr(self, name) != getattr(TrainConfig, name)]  # fmt: skip
         if self.learner == "dqn" and sac_only:  # the DQN explores by epsilon, and syncs its target by steps
