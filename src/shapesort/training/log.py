@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 
 from shapesort.errors import TrainingError
+from shapesort.files.atomic import atomic_write
 
 if TYPE_CHECKING:
     from shapesort.training.config import TrainConfig
@@ -238,9 +239,8 @@ def _truncate(path: Path, lines: list[str], rows: int, columns: Sequence[str]) -
         if len(row) != len(columns) or not all(_is_number(cell) for cell in row):
             raise TrainingError(f"{path}: row {number} is not a shapesort metrics row; {_MOVE_IT}")
     if lines and keep != lines:
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text("".join(keep))
-        tmp.replace(path)
+        text = "".join(keep).encode()
+        atomic_write(path, lambda fh: fh.write(text))
 
 
 def _is_number(cell: str) -> bool:
