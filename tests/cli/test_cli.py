@@ -80,6 +80,7 @@ BAD_INPUT = [
     ("train", ["--gamma", "2"], "gamma"),
     ("train", ["--bogus"], "unrecognized"),
     ("train", ["--env-kwargs", "{oops"], "--env-kwargs: expected a JSON object"),
+    ("train", ["--env-kwargs", '{"n_bins": 4, "n_bins": 5}'], "5}': the key 'n_bins' is given twice"),
     ("train", ["--env-kwargs", '{"n_bins": 7}'], "n_bins must be an integer in 2..6, got 7"),
     ("train", ["--env-kwargs", '{"weight": 1}'], "unknown keyword 'weight'"),
     ("train", ["--env-kwargs", '{"max_trials": 2}'], "--trials"),

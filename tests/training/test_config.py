@@ -200,7 +200,9 @@ def test_config_file_reruns_a_run_and_flags_override_it(trained_run, tmp_path):
     "name, content, message",
     [("c.json", '{"gama": 0.9}', "unknown field"), ("c.json", "{oops", "not valid JSON"),
      ("c.yaml", "lr: 0.1\n", "not valid JSON (a config is JSON, or TOML in a .toml file)"),
-     ("c.json", '{"checkpoint_dir": ""}', "checkpoint_dir: expected a string that is not blank, got ''")],
+     ("c.json", '{"checkpoint_dir": ""}', "checkpoint_dir: expected a string that is not blank, got ''"),
+     ("c.json", '{"lr": 0.1, "batch_size": 8, "lr": 0.2}', "not valid JSON (a config is JSON, or TOML in a "
+                                                          ".toml file): the key 'lr' is given twice")],
 )  # fmt: skip
 def test_bad_config_files_are_argparse_errors(tmp_path, capsys, name, content, message):
     path = tmp_path / name

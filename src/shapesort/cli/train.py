@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from collections.abc import Sequence
@@ -14,7 +13,7 @@ from typing import Any
 from shapesort.cli import collector_paused, parser, print_json, run
 from shapesort.errors import ConfigError
 from shapesort.training.config import PRESETS, TrainConfig, with_fields_before
-from shapesort.training.options import add_options, check_value
+from shapesort.training.options import add_options, check_value, json_object
 
 PROG = "shapesort-train"
 
@@ -74,7 +73,7 @@ def load_config_file(path: Path) -> dict[str, Any]:
         raise ConfigError(f"--config {path}: cannot read it ({reason or err})") from None
     toml = path.suffix.lower() == ".toml"
     try:
-        data = _read_toml(text) if toml else json.loads(text)
+        data = _read_toml(text) if toml else json_object(text)
     except (ValueError, ImportError) as err:
         kind = "TOML" if toml else "JSON (a config is JSON, or TOML in a .toml file)"
         raise ConfigError(f"--config {path}: not valid {kind}: {err}") from None

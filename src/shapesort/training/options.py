@@ -272,6 +272,24 @@ def flag_of(name: str) -> str:
     return "--" + name.replace("_", "-")
 
 
+class KeyTwice(ValueError):
+    """A JSON object with a key given twice."""
+
+
+def json_object(text: str) -> Any:
+    """``json.loads``, refusing a key given twice (``KeyTwice``, a ValueError as any bad JSON):
+    JSON itself keeps the last, and a setting typed twice with two values would be half ignored."""
+
+    def pairs(items: list[tuple[str, Any]]) -> dict[str, Any]:
+        keys = [key for key, _ in items]
+        twice = sorted({key for key in keys if keys.count(key) > 1})
+        if twice:
+            raise KeyTwice(f"the key {twice[0]!r} is given twice")
+        return dict(items)
+
+    return json.loads(text, object_pairs_hook=pairs)
+
+
 def flag_parser(f: Field) -> Callable[[str], Any]:
     """argparse's ``type=`` for field ``f``: text in, a checked value out."""
     kind = f.metadata["type"]
@@ -284,7 +302,7 @@ def flag_parser(f: Field) -> Callable[[str], Any]:
             return text
         try:
             if kind is dict:
-                value = json.loads(text)
+                value = json_object(text)
             elif kind is int:
                 value = int(text)
             elif kind is float:
@@ -292,8 +310,9 @@ def flag_parser(f: Field) -> Callable[[str], Any]:
             elif kind is bool:  # argparse gives bools --flag/--no-flag; a sweep's --param gives text
                 value = _BOOL_WORDS.get(text.lower(), text)
             return _check_one(f, value)
-        except (ValueError, ConfigError):  # json.JSONDecodeError is a ValueError
-            raise argparse.ArgumentTypeError(f"expected {expected(f)}, got {shortened(text)}") from None
+        except (ValueError, ConfigError) as err:  # json.JSONDecodeError is a ValueError
+            why = f": {err}" if isinstance(err, KeyTwice) else ""
+            raise argparse.ArgumentTypeError(f"expected {expected(f)}, got {shortened(text)}{why}") from None
 
     return parse
 
