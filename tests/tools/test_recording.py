@@ -24,11 +24,19 @@ def test_eval_records_a_small_gif(trained_run, tmp_path, capsys):
     assert [p.name for p in tmp_path.iterdir()] == ["agent.gif"]  # no temp file left
 
 
-@pytest.mark.parametrize("target, message", [("agent.avi", ".gif or .mp4"), ("no/dir/agent.gif", "does not exist")])
+@pytest.mark.parametrize(
+    "target, message",
+    [("agent.avi", ".gif or .mp4"), ("no/dir/agent.gif", "does not exist"),
+     ("made.gif", "made.gif: is a folder; name the file to write"), ("a-file/agent.gif", "a-file is not a folder")],
+)  # fmt: skip
 def test_eval_record_bad_targets_fail_at_start(trained_run, tmp_path, capsys, target, message):
+    made = {"made.gif": lambda p: p.mkdir(), "a-file/agent.gif": lambda p: p.parent.write_text("")}
+    made.get(target, lambda p: None)(tmp_path / target)
+    before = sorted(tmp_path.iterdir())
     assert main(["--model", str(trained_run.folder / "model.pt"), "--record", str(tmp_path / target)]) == 2
-    assert message in capsys.readouterr().err
-    assert list(tmp_path.iterdir()) == []
+    err = capsys.readouterr().err
+    assert message in err and "evaluating" not in err and err.count("\n") == 1  # before any episode
+    assert sorted(tmp_path.iterdir()) == before
 
 
 def test_eval_record_without_imageio_names_the_pip_command(trained_run, tmp_path, capsys, monkeypatch):
@@ -51,6 +59,32 @@ def test_recording_a_human_window_is_refused(trained_run, tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.startswith("shapesort-eval: error: --record") and err.count("\n") == 1
     assert not (tmp_path / "a.gif").exists()
+
+
+def test_a_recording_keeps_each_frame_at_its_own_size_as_it_comes(trained_run, tmp_path, monkeypatch):
+    """Each frame is shrunk to the GIF's size as it arrives: a long evaluation holds a quarter
+    of its full-size frames, not all of them until the end."""
+    import shapesort.tools.recording as recording
+
+    kept = []
+    real_write = recording.write_video
+    monkeypatch.setattr(
+        recording, "write_video", lambda frames, path, **kw: (kept.extend(frames), real_write(frames, path, **kw))
+    )
+    argv = [
+        "--model",
+        str(trained_run.folder / "model.pt"),
+        "--episodes",
+        "1",
+        "--trials",
+        "1",
+        "--record",
+        str(tmp_path / "a.gif"),
+    ]
+    assert main(argv) == 0
+    assert kept and all(frame.shape == (300, 400, 3) for frame in kept)  # the window's 600x800, halved
+    with Image.open(tmp_path / "a.gif") as gif:
+        assert gif.size == (400, 300)
 
 
 def test_write_video_writes_a_downscaled_gif(tmp_path):

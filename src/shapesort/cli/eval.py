@@ -80,7 +80,7 @@ def format_report(metrics: EvalMetrics, model: Path | str, env_id: str = ENV_ID)
 def _evaluate(opts: EvalOptions) -> int:
     with collector_paused():
         from shapesort.evaluate import evaluate, find_model, load_policy, model_env, model_values
-        from shapesort.tools.recording import check_recording, write_video
+        from shapesort.tools.recording import check_recording, shrunk, write_video
 
     model, note = find_model(opts.model if opts.model is not None else Path("checkpoints"))
     if note is not None:
@@ -92,7 +92,11 @@ def _evaluate(opts: EvalOptions) -> int:
         check_recording(opts.record)
         if render == "human":
             raise RecordingError("--record draws rgb_array frames: use it with --render none or rgb_array")
-        render, on_frame = "rgb_array", frames.append
+        render = "rgb_array"
+
+        def on_frame(frame: np.ndarray) -> None:  # kept at the recording's size, not the window's
+            frames.append(shrunk(frame))
+
     elif render == "rgb_array":
         on_frame = lambda frame: None  # noqa: E731  (draw every frame, as asked; keep none)
     policy, model_file = load_policy(model, env_id=opts.env, env_kwargs=opts.env_kwargs)
@@ -114,7 +118,7 @@ def _evaluate(opts: EvalOptions) -> int:
         frame_episodes=opts.record_episodes if opts.record is not None else None,
     )
     if opts.record is not None:
-        write_video(frames, opts.record)
+        write_video(frames, opts.record, scale=1)
         if not opts.json:
             print(
                 f"recorded {min(opts.record_episodes, metrics.episodes)} episode(s), "

@@ -31,16 +31,30 @@ def check_recording(path: Path) -> None:
             ) from None
     if not path.parent.exists():
         raise RecordingError(f"--record {path}: the folder {path.parent} does not exist")
+    if not path.parent.is_dir():
+        raise RecordingError(f"--record {path}: {path.parent} is not a folder")
+    if path.is_dir():
+        raise RecordingError(f"--record {path}: is a folder; name the file to write")
+
+
+def shrunk(frame: np.ndarray, scale: float = 0.5) -> np.ndarray:
+    """``frame`` downscaled by ``scale``, as the recording keeps it: each frame is shrunk as it
+    comes, so an evaluation holds a quarter of its full-size frames (1.4 MB each at 800x600)."""
+    from PIL import Image
+
+    if scale == 1:
+        return frame
+    size = (int(frame.shape[1] * scale), int(frame.shape[0] * scale))
+    return np.asarray(Image.fromarray(frame).resize(size, Image.Resampling.LANCZOS))
 
 
 def write_video(frames: list[np.ndarray], path: Path, *, fps: int = 10, scale: float = 0.5) -> Path:
-    """Write rgb frames to a GIF or MP4, downscaled by ``scale``, atomically."""
+    """Write rgb frames to a GIF or MP4, downscaled by ``scale`` (1: as they are, already
+    :func:`shrunk`), atomically."""
     import imageio.v3 as iio
-    from PIL import Image
 
     if scale != 1:
-        size = (int(frames[0].shape[1] * scale), int(frames[0].shape[0] * scale))
-        frames = [np.asarray(Image.fromarray(f).resize(size, Image.Resampling.LANCZOS)) for f in frames]
+        frames = [shrunk(f, scale) for f in frames]
     path = Path(path)
     suffix = path.suffix.lower()
     video = np.stack(frames)
