@@ -93,6 +93,8 @@ BAD_INPUT = [
     ("sweep", ["--param", "seed=1,2"], "use --seeds"),
     ("sweep", ["--param", "dueling=maybe"], "--param dueling=maybe: expected true or false, got 'maybe'"),
     ("sweep", ["--seeds", "a-b"], "--seeds: expected seeds like 0-4"),
+    ("sweep", ["--seeds", "0-99999999999"], "--seeds: expected at most 10,000 seeds in [0, 2**64 - 1]"),
+    ("sweep", ["--seeds", str(2**64)], "--seeds: expected at most 10,000 seeds in [0, 2**64 - 1]"),
     ("sweep", ["--param", "env=shapesort/Nope-v0"], "env=shapesort/Nope-v0"),
     ("sweep", ["--address", "127.0.0.1:1"], "--address 127.0.0.1:1: no Ray head answers there"),
     ("sweep", ["--cpus-per-trial", "0"], "--cpus-per-trial: expected a number > 0"),
