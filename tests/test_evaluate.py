@@ -1,12 +1,14 @@
 """Greedy evaluation (``evaluate``) and loading a policy from a file (``load_policy``)."""
 
+import re
+
 import numpy as np
 import pytest
 import torch
 
 from conftest import DEFAULT_V0_ARCHITECTURE
 from shapesort.agent import GreedyPolicy, QNetwork
-from shapesort.errors import CheckpointError, EnvOptionError
+from shapesort.errors import CheckpointError, ConfigError, EnvOptionError, ShapeSortError
 from shapesort.evaluate import EvalMetrics, evaluate, find_model, load_policy
 from shapesort.files.checkpoint import ModelFile
 from shapesort.rules.baselines import RandomPolicy, oracle_policy
@@ -153,3 +155,27 @@ def test_a_run_folders_model_is_model_then_best_then_checkpoint(tmp_path):
         assert path == tmp_path / name and str(path) in note and "\n" not in note
     assert find_model(tmp_path / "best.pt") == (tmp_path / "best.pt", None)  # a file is itself
     assert find_model(tmp_path / "nope.pt") == (tmp_path / "nope.pt", None)  # and load_policy says "no such file"
+
+
+@pytest.mark.parametrize(
+    "kwargs, words",
+    [({"episodes": 0}, "episodes must be an integer in 1.."), ({"episodes": 2.5}, "episodes must be an integer"),
+     ({"seed": -1}, "seed must be an integer in 0..18446744073709551615"),
+     ({"env_kwargs": {"max_trials": 2}}, "'max_trials' is an argument of evaluate() itself: pass max_trials=")],
+)  # fmt: skip
+def test_evaluates_bad_arguments_are_shapesort_errors(trained_run, kwargs, words):
+    policy, _ = load_policy(trained_run.folder)
+    with pytest.raises(ShapeSortError, match=re.escape(words)):
+        evaluate(policy, **kwargs)
+
+
+@pytest.mark.parametrize("device", ["bogus", *([] if torch.cuda.is_available() else ["cuda", "cuda:0"])])
+def test_a_device_torch_lacks_is_a_config_error(trained_run, device):
+    with pytest.raises(ConfigError, match="device"):
+        load_policy(trained_run.folder, device)
+
+
+def test_a_config_takes_a_path_where_it_takes_a_folder(tmp_path):
+    from shapesort.training.config import TrainConfig
+
+    assert TrainConfig(checkpoint_dir=tmp_path / "run").checkpoint_dir == str(tmp_path / "run")

@@ -21,6 +21,7 @@ from shapesort.errors import CheckpointError, ConfigError, EnvOptionError, one_l
 from shapesort.files.checkpoint import BEST_NAME, CHECKPOINT_NAME, MODEL_NAME, ModelFile, read_model
 from shapesort.registration import PLAY_OWN_ENV_KWARGS, check_env_kwargs, make_env, shapesort_env
 from shapesort.rules.spec import DEFAULT_EVAL_SEED, DEFAULT_TRIALS, ENV_ID, VARIANTS
+from shapesort.rules.task import check_int
 from shapesort.training.config import TrainConfig, with_fields_before
 from shapesort.training.trial_table import Policy, ValueAccuracy, value_accuracy
 
@@ -105,8 +106,11 @@ def evaluate(
     ``frame_episodes`` episodes (default: all) goes to ``on_frame``.
     With ``"human"``, closing the window ends the evaluation early (``window_closed``).
     """
-    if episodes < 1:
-        raise ValueError(f"episodes must be positive, got {episodes}")
+    check_int("episodes", episodes, 1, 2**63 - 1)  # EnvOptionError: a ShapeSortError and a ValueError
+    check_int("seed", seed, 0, 2**64 - 1)
+    own = sorted(set(env_kwargs or {}) & {"max_trials", "render_mode"})
+    if own:
+        raise ConfigError(f"env_kwargs: {own[0]!r} is an argument of evaluate() itself: pass {own[0]}=")
     env = make_env(env_id, max_trials=max_trials, render_mode=render_mode, **(env_kwargs or {}))
     net = getattr(policy, "net", None)  # a GreedyPolicy's: checked here, not by torch mid-episode
     if net is not None and (mismatch := _spaces_mismatch(net, shapesort_env(env), env_id)):
@@ -230,7 +234,22 @@ def load_policy(
     except (KeyError, TypeError, ValueError, RuntimeError) as err:
         raise CheckpointError(f"{path}: does not hold a matching {kind} ({one_line(err)})") from None
     _check_spaces(path, net, model, env_id, env_kwargs)
-    return GreedyPolicy(net, device), model
+    return GreedyPolicy(net, _device(device)), model
+
+
+def _device(device: Any) -> Any:
+    """``device`` as torch takes it, or a ``ConfigError`` where torch has no such device here."""
+    import torch
+
+    from shapesort.agent import resolve_device
+
+    try:
+        chosen = resolve_device(device) if device in ("auto", "cpu", "cuda") else torch.device(device)
+    except (ValueError, RuntimeError, TypeError) as err:
+        raise ConfigError(f"device: {one_line(err)}") from None
+    if chosen.type == "cuda" and not torch.cuda.is_available():
+        raise ConfigError(f"device {device!r} was asked for, but PyTorch sees no CUDA GPU")
+    return chosen
 
 
 def model_values(

@@ -14,6 +14,7 @@ import ast
 import inspect
 import json
 import math
+import os
 import sys
 import textwrap
 from collections.abc import Callable, Iterable, Sequence
@@ -227,7 +228,8 @@ def _check_one(f: Field, value: Any) -> Any:
         value = Path(value) if ok else value
     elif kind is dict:
         ok = isinstance(value, dict) and all(isinstance(k, str) for k in value)
-    else:
+    else:  # a string; a path where one is given (TrainConfig(checkpoint_dir=result.checkpoint_dir))
+        value = os.fspath(value) if isinstance(value, os.PathLike) else value
         ok = isinstance(value, str)
     ok = ok and (not m["choices"] or value in m["choices"])
     ok = ok and (m["bounds"] is None or m["bounds"][0](value))
