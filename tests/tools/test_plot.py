@@ -84,3 +84,32 @@ def test_an_out_under_a_file_is_a_one_line_plot_error(trained_run, tmp_path):
     (tmp_path / "a-file").write_text("")
     with pytest.raises(PlotError, match="a-file: cannot create the folder"):
         plot_runs([trained_run.folder], tmp_path / "a-file" / "curve.png")
+
+
+def test_the_accuracy_panel_is_the_mean_over_every_stage_the_run_sorts_by(tmp_path):
+    from shapesort.tools.plot import _sorting_accuracy
+
+    (tmp_path / "metrics.csv").write_text(
+        "episode,return,shape_accuracy,color_accuracy,size_accuracy,both_correct_rate\n1,5,1.0,0.5,0.0,0.0\n"
+    )
+    np.testing.assert_allclose(_sorting_accuracy(load_metrics(tmp_path), tmp_path), [0.5])  # not (1 + 0.5) / 2
+
+
+def test_metrics_without_accuracy_columns_are_a_one_line_plot_error(tmp_path):
+    (tmp_path / "metrics.csv").write_text("episode,env_steps,return\n1,5,3\n")
+    with pytest.raises(PlotError, match="no episode, return or accuracy column"):
+        plot_runs([tmp_path], tmp_path / "out.png")
+    assert not (tmp_path / "out.png").exists()
+
+
+def test_runs_of_tasks_with_other_best_returns_are_not_averaged(trained_run, tmp_path):
+    import json
+    import shutil
+
+    size = tmp_path / "size"
+    size.mkdir()
+    shutil.copy(trained_run.folder / "metrics.csv", size / "metrics.csv")
+    (size / "config.json").write_text(json.dumps({"env": "shapesort/ShapeSortSize-v1", "trials": 5}))
+    with pytest.raises(PlotError, match=r"different best returns \(150, 200\): plot each task's runs apart"):
+        plot_runs([trained_run.folder, size], tmp_path / "mixed.png")
+    assert not (tmp_path / "mixed.png").exists()

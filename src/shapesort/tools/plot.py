@@ -119,24 +119,42 @@ def _save(fig: Any, out: Path) -> Path:
     return out
 
 
+def _sorting_accuracy(run: dict[str, np.ndarray], folder: Path) -> np.ndarray:
+    """The mean over the run's stages of each episode's accuracy (shape and color in v0, size and
+    texture too where the variant sorts by them)."""
+    stages = [column for name, column in run.items() if name.endswith("_accuracy")]
+    if not stages or "return" not in run or "episode" not in run:
+        raise PlotError(f"{folder}: is not a shapesort run's metrics (no episode, return or accuracy column)")
+    return np.mean(stages, axis=0)
+
+
 def plot_runs(folders: Sequence[Path], out: Path, *, smooth: int = 10, title: str | None = None) -> Path:
-    """Return and accuracy against episodes; several runs overlaid with their mean and a band."""
+    """Return and accuracy against episodes; several runs overlaid with their mean and a band.
+    The runs must share a best return: a mean of returns on different scales says nothing (the
+    greedy curves over each run's best, :func:`plot_greedy_curves`, compare other tasks)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     runs = [load_metrics(f) for f in folders]
+    accuracy = [_sorting_accuracy(run, folder) for run, folder in zip(runs, folders)]
+    bests = sorted({run_best_return(f) for f in folders})
+    if len(bests) > 1:
+        raise PlotError(
+            f"these runs play tasks of different best returns ({', '.join(f'{b:g}' for b in bests)}): "
+            "plot each task's runs apart"
+        )
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
-    best = max(run_best_return(f) for f in folders)
+    best = bests[0]
     panels = [
         ("return", "episode return", (-best, best + 5)),
-        ("accuracy", "sorting accuracy (shape and color)", (0, 1.02)),
+        ("accuracy", "sorting accuracy, all stages", (0, 1.02)),
     ]
     for ax, (key, label, ylim) in zip(axes, panels):
         curves = []
-        for folder, run in zip(folders, runs):
-            y = run["return"] if key == "return" else (run["shape_accuracy"] + run["color_accuracy"]) / 2
+        for folder, run, right in zip(folders, runs, accuracy):
+            y = run["return"] if key == "return" else right
             y = _smooth(y, smooth)
             curves.append((run["episode"], y))
             ax.plot(
