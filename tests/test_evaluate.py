@@ -179,3 +179,8 @@ def test_a_config_takes_a_path_where_it_takes_a_folder(tmp_path):
     from shapesort.training.config import TrainConfig
 
     assert TrainConfig(checkpoint_dir=tmp_path / "run").checkpoint_dir == str(tmp_path / "run")
+
+
+def test_a_device_or_pipe_is_not_read_as_a_model():
+    with pytest.raises(CheckpointError, match="^/dev/null: is not a regular file"):
+        load_policy("/dev/null")

@@ -42,6 +42,8 @@ def safe_load(path: Path, *, expected_format: str | tuple[str, ...]) -> dict[str
         raise CheckpointError(f"{path}: no such file")
     if path.is_dir():
         raise CheckpointError(f"{path}: is a folder, not a model or checkpoint file")
+    if not path.is_file():  # a device, a pipe or a socket: reading it could block or never end
+        raise CheckpointError(f"{path}: is not a regular file, not a model or checkpoint file")
     if path.stat().st_size == 0:
         raise CheckpointError(f"{path}: is empty")
     try:
