@@ -106,7 +106,7 @@ BAD_INPUT = [
     ("train", ["--num-envs", "100000000"], "--num-envs: expected an integer in [1, 4096]"),
     ("train", ["--hidden", "100000000"], "--hidden: expected an integer in [1, 16384]"),
     ("train", ["--buffer-size", str(2**63 - 1)], "buffer need more memory than this machine can allocate"),
-    ("train", ["--trials", str(2**63 - 1)], "max_trials must be an integer in 1..1000000"),
+    ("train", ["--trials", str(2**63 - 1)], "--trials: expected an integer in [1, 1,000,000]"),
     # a failed start leaves no folder behind (on a machine with a GPU, cuda trains)
     *([("train", ["--device", "cuda"], "PyTorch sees no CUDA GPU")] if not torch.cuda.is_available() else []),
 ]

@@ -12,12 +12,21 @@ import numpy as np
 
 from shapesort.cli import collector_paused, parser, print_json, run
 from shapesort.errors import RecordingError
-from shapesort.training.options import ENV_CHOICES, SEED_BOUNDS, add_options, at_least, options, parse_options, setting
+from shapesort.training.options import (
+    ENV_CHOICES,
+    SEED_BOUNDS,
+    add_options,
+    at_least,
+    between,
+    options,
+    parse_options,
+    setting,
+)
 
 if TYPE_CHECKING:
     from shapesort.evaluate import EvalMetrics
 
-from shapesort.rules.spec import ATTRIBUTE_VALUES, DEFAULT_EVAL_SEED, ENV_ID
+from shapesort.rules.spec import ATTRIBUTE_VALUES, DEFAULT_EVAL_SEED, ENV_ID, MAX_TRIALS
 
 PROG = "shapesort-eval"
 
@@ -35,7 +44,7 @@ class EvalOptions:
     """none (fastest), human (a window), rgb_array (off-screen frames)"""
     seed: int = setting(DEFAULT_EVAL_SEED, int, SEED_BOUNDS)
     """seed of the held-out evaluation stream"""
-    trials: int | None = setting(None, int, at_least(1), optional=True)
+    trials: int | None = setting(None, int, between(1, MAX_TRIALS), optional=True)
     """trials per episode (none: those of the env the model was trained on)"""
     env: str | None = setting(None, str, choices=ENV_CHOICES, optional=True)
     """the env to evaluate on (none: the one the model was trained on, with its kwargs)"""

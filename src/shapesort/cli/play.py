@@ -5,9 +5,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from shapesort.cli import collector_paused, parser, print_json, run
-from shapesort.rules.spec import DEFAULT_TRIALS, ENV_ID, LATEST_IDS, VARIANTS
+from shapesort.rules.spec import DEFAULT_TRIALS, ENV_ID, LATEST_IDS, MAX_TRIALS, VARIANTS
 from shapesort.rules.task import task_of
-from shapesort.training.options import SEED_BOUNDS, add_options, at_least, options, parse_options, setting
+from shapesort.training.options import SEED_BOUNDS, add_options, between, options, parse_options, setting
 
 #: The ids a keyboard plays: every variant but the continuous one, in its newest version (a
 #: superseded -v0 draws the same scene: the bit it lacks is an input, never drawn).
@@ -20,7 +20,7 @@ PROG = "shapesort-play"
 class PlayOptions:
     """The options of shapesort-play; the docstring under each is its --help."""
 
-    trials: int = setting(DEFAULT_TRIALS, int, at_least(1))
+    trials: int = setting(DEFAULT_TRIALS, int, between(1, MAX_TRIALS))
     """trials per episode"""
     env: str = setting(ENV_ID, str, choices=DISCRETE_IDS)
     """the env to play (every variant with Left/Right/Drop actions)"""

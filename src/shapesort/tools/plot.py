@@ -147,10 +147,7 @@ def plot_runs(folders: Sequence[Path], out: Path, *, smooth: int = 10, title: st
         )
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
     best = bests[0]
-    panels = [
-        ("return", "episode return", (-best, best + 5)),
-        ("accuracy", "sorting accuracy, all stages", (0, 1.02)),
-    ]
+    panels = [("return", "episode return", (-best, best + 5)), ("accuracy", "sorting accuracy, all stages", (0, 1.02))]
     for ax, (key, label, ylim) in zip(axes, panels):
         curves = []
         for folder, run, right in zip(folders, runs, accuracy):

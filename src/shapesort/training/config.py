@@ -14,7 +14,7 @@ from dataclasses import fields
 from typing import Any
 
 from shapesort.errors import ConfigError
-from shapesort.rules.spec import DEFAULT_TRIALS, ENV_ID, VARIANTS, same_task_id
+from shapesort.rules.spec import DEFAULT_TRIALS, ENV_ID, MAX_TRIALS, VARIANTS, same_task_id
 from shapesort.rules.task import SortTask, task_of
 from shapesort.training.auto_values import (
     AUTO_ENTROPY_PER_ACTION,
@@ -96,7 +96,7 @@ class TrainConfig:
     """folder for checkpoint.pt, model.pt, best.pt, metrics.csv"""
     fresh: bool = setting(False, bool)
     """ignore an existing checkpoint and start over"""
-    trials: int = setting(DEFAULT_TRIALS, int, at_least(1), fixed=True)
+    trials: int = setting(DEFAULT_TRIALS, int, between(1, MAX_TRIALS), fixed=True)
     """trials per episode (the env's max_trials)"""
     render: str = setting("none", str, choices=RENDER_CHOICES)
     """none, or human to watch training in a window (slow)"""

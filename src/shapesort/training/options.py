@@ -60,7 +60,12 @@ def between(low: float, high: float, *, open_low: bool = False, open_high: bool 
     def check(value: float) -> bool:
         return (low < value if open_low else low <= value) and (value < high if open_high else value <= high)
 
-    return check, f"in {'(' if open_low else '['}{low:g}, {high:g}{')' if open_high else ']'}"
+    return check, f"in {'(' if open_low else '['}{_number(low)}, {_number(high)}{')' if open_high else ']'}"
+
+
+def _number(x: float) -> str:
+    """A bound as a reader writes it: 0.5, 4096, 1,000,000 (not 1e+06)."""
+    return f"{int(x):,}" if float(x).is_integer() and abs(x) >= 1e5 else f"{x:g}"
 
 
 class Choices(tuple):
