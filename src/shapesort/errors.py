@@ -33,6 +33,11 @@ class ConfigError(ShapeSortError, ValueError):
     """A config field, from a flag or a file, of the wrong type or out of its range."""
 
 
+class KeyGivenTwice(ConfigError):
+    """A JSON object (a config file, ``--env-kwargs``) with a key given twice: JSON keeps the
+    last, so a setting typed twice with two values would be half ignored."""
+
+
 class CheckpointError(ShapeSortError):
     """A file that cannot be used as a shapesort checkpoint or model."""
 

@@ -28,7 +28,7 @@ if sys.version_info >= (3, 11):
 else:  # a dependency of gymnasium and torch
     from typing_extensions import dataclass_transform
 
-from shapesort.errors import ConfigError
+from shapesort.errors import ConfigError, KeyGivenTwice
 from shapesort.rules.spec import LATEST_IDS, SUPERSEDED
 from shapesort.rules.task import shown
 
@@ -279,19 +279,14 @@ def flag_of(name: str) -> str:
     return "--" + name.replace("_", "-")
 
 
-class KeyTwice(ValueError):
-    """A JSON object with a key given twice."""
-
-
 def json_object(text: str) -> Any:
-    """``json.loads``, refusing a key given twice (``KeyTwice``, a ValueError as any bad JSON):
-    JSON itself keeps the last, and a setting typed twice with two values would be half ignored."""
+    """``json.loads``, refusing a key given twice (``KeyGivenTwice``, a ValueError as any bad JSON)."""
 
     def pairs(items: list[tuple[str, Any]]) -> dict[str, Any]:
         keys = [key for key, _ in items]
         twice = sorted({key for key in keys if keys.count(key) > 1})
         if twice:
-            raise KeyTwice(f"the key {twice[0]!r} is given twice")
+            raise KeyGivenTwice(f"the key {twice[0]!r} is given twice")
         return dict(items)
 
     return json.loads(text, object_pairs_hook=pairs)
@@ -318,7 +313,7 @@ def flag_parser(f: Field) -> Callable[[str], Any]:
                 value = _BOOL_WORDS.get(text.lower(), text)
             return _check_one(f, value)
         except (ValueError, ConfigError) as err:  # json.JSONDecodeError is a ValueError
-            why = f": {err}" if isinstance(err, KeyTwice) else ""
+            why = f": {err}" if isinstance(err, KeyGivenTwice) else ""
             raise argparse.ArgumentTypeError(f"expected {expected(f)}, got {shortened(text)}{why}") from None
 
     return parse
