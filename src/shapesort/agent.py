@@ -90,15 +90,20 @@ def _skip_dynamo_import() -> None:
             setattr(plain, "__dynamo_disable", plain)
 
 
-def resolve_device(device: str) -> torch.device:
-    """``auto`` picks CUDA when present, else CPU; ``cuda`` without a GPU is an error."""
+def resolve_device(device: str | torch.device) -> torch.device:
+    """``auto`` picks CUDA when present, else CPU; a CUDA device (``cuda``, ``cuda:1``) without a
+    GPU is an error, and so is any device but the CPU and CUDA (a ``ValueError`` each)."""
     if device == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    if device == "cuda" and not torch.cuda.is_available():
-        raise ValueError("device 'cuda' was asked for, but PyTorch sees no CUDA GPU")
-    if device not in ("cpu", "cuda"):
+    try:
+        chosen = torch.device(device)
+    except (RuntimeError, TypeError):  # torch's words for a name it lacks
+        chosen = None
+    if chosen is None or chosen.type not in ("cpu", "cuda"):
         raise ValueError(f"device must be auto, cpu or cuda, got {device!r}")
-    return torch.device(device)
+    if chosen.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError(f"device {str(device)!r} was asked for, but PyTorch sees no CUDA GPU")
+    return chosen
 
 
 class DoubleDQNAgent:

@@ -238,18 +238,13 @@ def load_policy(
 
 
 def _device(device: Any) -> Any:
-    """``device`` as torch takes it, or a ``ConfigError`` where torch has no such device here."""
-    import torch
-
+    """``device`` as torch takes it (``resolve_device``), or a ``ConfigError`` where it has none."""
     from shapesort.agent import resolve_device
 
     try:
-        chosen = resolve_device(device) if device in ("auto", "cpu", "cuda") else torch.device(device)
-    except (ValueError, RuntimeError, TypeError) as err:
-        raise ConfigError(f"device: {one_line(err)}") from None
-    if chosen.type == "cuda" and not torch.cuda.is_available():
-        raise ConfigError(f"device {device!r} was asked for, but PyTorch sees no CUDA GPU")
-    return chosen
+        return resolve_device(device)
+    except ValueError as err:
+        raise ConfigError(str(err)) from None
 
 
 def model_values(

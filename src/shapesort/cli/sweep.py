@@ -73,17 +73,15 @@ def parse_seeds(text: str) -> list[int]:
     """``0-4`` and ``0,3,7`` and ``0-2,9``: the seeds, in order, each once; each a seed that
     training takes (0 .. 2**64 - 1), at most MAX_SEEDS of them."""
     seeds: dict[int, None] = {}  # in order, each once
-    try:
-        for part in text.split(","):
-            low, _, high = part.strip().partition("-")
-            span = range(int(low), int(high) + 1) if high else range(int(low), int(low) + 1)
-            if len(span) + len(seeds) > MAX_SEEDS or (span and not 0 <= span[0] <= span[-1] < 2**64):
-                raise ConfigError(f"--seeds: expected at most {MAX_SEEDS:,} seeds in [0, 2**64 - 1], got {text!r}")
-            seeds.update(dict.fromkeys(span))
-    except ValueError as err:
-        if isinstance(err, ConfigError):
-            raise
-        raise ConfigError(f"--seeds: expected seeds like 0-4 or 0,3,7, got {text!r}") from None
+    for part in text.split(","):
+        low, _, high = part.strip().partition("-")
+        try:
+            span = range(int(low), int(high or low) + 1)
+        except ValueError:
+            raise ConfigError(f"--seeds: expected seeds like 0-4 or 0,3,7, got {text!r}") from None
+        if len(span) + len(seeds) > MAX_SEEDS or (span and not 0 <= span[0] <= span[-1] < 2**64):
+            raise ConfigError(f"--seeds: expected at most {MAX_SEEDS:,} seeds in [0, 2**64 - 1], got {text!r}")
+        seeds.update(dict.fromkeys(span))
     if not seeds:
         raise ConfigError(f"--seeds: no seed in {text!r}")
     return list(seeds)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import collections
 import inspect
 import json
 import math
@@ -283,8 +284,7 @@ def json_object(text: str) -> Any:
     """``json.loads``, refusing a key given twice (``KeyGivenTwice``, a ValueError as any bad JSON)."""
 
     def pairs(items: list[tuple[str, Any]]) -> dict[str, Any]:
-        keys = [key for key, _ in items]
-        twice = sorted({key for key in keys if keys.count(key) > 1})
+        twice = sorted(key for key, n in collections.Counter(key for key, _ in items).items() if n > 1)
         if twice:
             raise KeyGivenTwice(f"the key {twice[0]!r} is given twice")
         return dict(items)
