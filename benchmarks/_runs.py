@@ -38,7 +38,9 @@ def to_flags(settings: dict) -> list[str]:
 #: The repository this benchmark runs from: a frozen clone's own, whose runs/ may link to another's.
 ROOT = Path(__file__).resolve().parents[1]
 _NUMBER = r"-?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?"
-_NUMBER_LIST = re.compile(rf"\[\s*{_NUMBER}(?:,\s*{_NUMBER})*\s*\]")
+#: a list of numbers as ``json.dumps(indent=...)`` lays it out, one a line: the line breaks keep
+#: it from matching text inside a string, where JSON writes a newline as ``\n``
+_NUMBER_LIST = re.compile(rf"\[\n\s*{_NUMBER}(?:,\n\s*{_NUMBER})*\n\s*\]")
 #: The fields of a run's row that name its files.
 PATH_FIELDS = ("checkpoint_dir", "model_path", "curve", "folder")
 
