@@ -305,14 +305,14 @@ def ladder_curves() -> str:
     it. Returns the sentence that says which rungs it shows, and which it cannot."""
     import numpy as np
 
-    from shapesort.rules.spec import LATEST_IDS
+    from shapesort.rules.spec import LATEST_IDS, VARIANTS
     from shapesort.tools.plot import plot_greedy_runs
 
     rows = saved_rows("ladder")
     groups, without = {}, []
     variants = [env_id.removeprefix("shapesort/") for env_id in LATEST_IDS[1:]]  # v0: the time-to-solve figure
     for variant in sorted(variants, key=lambda v: [name in v for name in RUNG_ORDER].index(True)):
-        learner = "sac" if "Continuous" in variant else "default"
+        learner = "sac" if VARIANTS[f"shapesort/{variant}"].get("continuous") else "default"
         arm = [r for r in rows if r["variant"] == variant and r["learner"] == learner]
         if arm and all("greedy_curve" in r for r in arm):
             runs = [{key: np.array(values, dtype=float) for key, values in r["greedy_curve"].items()} for r in arm]
