@@ -3,6 +3,10 @@ errors, Gymnasium's vector wrappers on top, and no torch."""
 
 from __future__ import annotations
 
+import platform
+import subprocess
+import sys
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -170,3 +174,22 @@ def test_gym_make_vec_refuses_what_only_gymnasiums_vector_envs_take() -> None:
     assert frames.render()[0].shape == (600, 800, 3)
     with pytest.raises(gym.error.Error, match="vector_kwargs"):
         gym.make_vec("shapesort/ShapeSort-v0", 2, vector_kwargs={"autoreset_mode": AutoresetMode.SAME_STEP})
+
+
+@pytest.mark.skipif(platform.libc_ver()[0] != "glibc", reason="the trim threshold is glibc's malloc's")
+def test_a_loop_that_only_steps_keeps_its_memory() -> None:
+    # In a fresh process, 4,096 v0 envs' fresh arrays (about a megabyte a step) used to go back to
+    # the OS at each step and be faulted in again: about 130 page faults a step, the step three
+    # times slower. Faults are counted, not timed: the count does not depend on the machine.
+    code = (
+        "import resource, gymnasium as gym, numpy as np, shapesort\n"
+        "envs = gym.make_vec('shapesort/ShapeSort-v0', 4096)\n"
+        "envs.reset(seed=0)\n"
+        "actions = np.random.default_rng(0).integers(0, 3, size=(16, 4096))\n"
+        "for i in range(30): envs.step(actions[i % 16])\n"
+        "before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt\n"
+        "for i in range(200): envs.step(actions[i % 16])\n"
+        "print((resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / 200)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
+    assert float(out.stdout) < 10, out.stdout

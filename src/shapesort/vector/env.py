@@ -26,6 +26,9 @@ from shapesort.vector.streams import DrawStreams
 
 #: The most sub-envs: far past any use; it bounds the arrays a typo could ask for.
 MAX_ENVS = 1 << 20
+#: glibc's cap on its dynamic mmap threshold (DEFAULT_MMAP_THRESHOLD_MAX, 64-bit): freeing a
+#: larger block leaves the thresholds as they were.
+GLIBC_MMAP_THRESHOLD_MAX = 32 << 20
 
 
 class ShapeSortVectorEnv(VectorEnv):
@@ -137,6 +140,8 @@ class ShapeSortVectorEnv(VectorEnv):
         self.queued = np.full((n, task.queue), -1, dtype=np.int64)  # upcoming object indices, -1 past the end
         self._needs_reset = np.ones(n, dtype=bool)  # never reset, or ended (the autoreset's flag)
         self._started = False
+        # what a step allocates: its observations, and a row per info key and per temporary
+        _keep_freed_heap(self.observation_space.shape, self.observation_space.dtype, 8 * n * (len(keys) + 24))
 
     # ------------------------------------------------------------------ resets
     def reset(
@@ -352,6 +357,20 @@ class ShapeSortVectorEnv(VectorEnv):
     def set_rng_state(self, env: int, state: dict[str, Any]) -> None:
         """Restore sub-env ``env``'s stream, so that it draws on as a resumed single env would."""
         self._streams.set_state(env, state)
+
+
+def _keep_freed_heap(shape: Any, dtype: Any, more: int) -> None:
+    """Let the C heap keep what a step frees, rather than hand it back to the OS at every step.
+
+    A step returns fresh arrays (about a megabyte at 4,096 v0 envs), which a loop drops at the
+    next step. glibc's malloc returns the free top of its heap to the OS once it passes
+    M_TRIM_THRESHOLD (128 kB unless raised), so a loop that did nothing but step took that memory
+    back at every step, paying a page fault per 4 kB page. glibc raises the threshold to twice the
+    size of any mmapped block it frees (mallopt(3), M_MMAP_THRESHOLD: "dynamic adjustment"), as
+    it does in any program that once used a large buffer: this allocates and frees such a block,
+    one step's worth. Elsewhere it is a free of memory never touched."""
+    nbytes = int(np.prod(shape, dtype=np.int64)) * np.dtype(dtype).itemsize + more
+    np.empty(min(nbytes, GLIBC_MMAP_THRESHOLD_MAX), dtype=np.uint8)
 
 
 def _no_drops(n: int, attributes: tuple[str, ...]) -> dict[str, np.ndarray]:
