@@ -15,12 +15,21 @@ fresh from a real step's without the rules that compute them (what any env with 
 pays), and a policy's forward over the 4,096 observations, as CleanRL's ``ppo.py`` makes one a
 step (its agent's two 64x64 tanh networks, a categorical sample, log-probabilities and
 entropy, at one torch thread): the env step's share of a rollout step.
+
+The cases above share one process, whose C heap earlier cases have grown. So v0 at 4,096 envs is
+timed once more in fresh processes, each with nothing else in it, beside ``CartPoleVectorEnv``
+in the same way: the step time and the page faults a step, with the native env as it is and with
+its heap keeping (``_keep_freed_heap``) turned off, which is what a loop that only steps paid
+before it.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import statistics
+import subprocess
+import sys
 import time
 
 import gymnasium as gym
@@ -150,6 +159,47 @@ def policy_seconds(n: int, seconds: float, repeats: int) -> float:
     return statistics.median(rates)
 
 
+#: A fresh process: builds one vector env, steps it a while, then times 1,000 steps and counts
+#: their minor page faults; prints {"us": ..., "faults": ...} per step.
+FRESH_PROCESS = """
+import json, resource, sys, time
+import gymnasium as gym, numpy as np
+import shapesort, shapesort.vector.env
+if sys.argv[2] == "off":
+    shapesort.vector.env._keep_freed_heap = lambda *args: None
+envs = gym.make_vec(sys.argv[1], 4096, vectorization_mode="vector_entry_point")
+envs.reset(seed=0)
+actions = [envs.action_space.sample() for _ in range(16)]
+for i in range(100):
+    envs.step(actions[i % 16])
+faults, start = resource.getrusage(resource.RUSAGE_SELF).ru_minflt, time.perf_counter()
+for i in range(1000):
+    envs.step(actions[i % 16])
+seconds = time.perf_counter() - start
+faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt - faults
+print(json.dumps({"us": seconds * 1e3, "faults": faults / 1000}))
+"""
+
+
+def fresh_processes(repeats: int) -> None:
+    """Microseconds and page faults a step at 4,096 envs, each the median of ``repeats`` fresh
+    processes, the cases interleaved."""
+    cases = {"shapesort native (v0)": (V0, "on"), "the same, its heap keeping off": (V0, "off"),
+             "CartPoleVectorEnv": ("CartPole-v1", "on")}  # fmt: skip
+    runs: dict[str, list[dict[str, float]]] = {name: [] for name in cases}
+    for _ in range(repeats):
+        for name, argv in cases.items():
+            out = subprocess.run([sys.executable, "-c", FRESH_PROCESS, *argv], capture_output=True, text=True,
+                                 check=True)  # fmt: skip
+            runs[name].append(json.loads(out.stdout))
+    print(f"at 4,096 envs, each case alone in a fresh process (medians of {repeats}):")
+    median = {name: {key: statistics.median(r[key] for r in rs) for key in ("us", "faults")}
+              for name, rs in runs.items()}  # fmt: skip
+    cart = median["CartPoleVectorEnv"]["us"]
+    rows = [[name, f"{m['us']:,.0f}", f"{m['faults']:,.1f}", f"{cart / m['us']:.2f}x"] for name, m in median.items()]
+    print_table(["step", "us", "page faults a step", "rate / CartPoleVectorEnv"], rows, blank=False)
+
+
 def measured(env, rate, seconds: float) -> float:  # noqa: ANN001  (an env or a vector env)
     try:
         return rate(env, seconds)
@@ -197,6 +247,7 @@ def main() -> None:
     rows = [[name, f"{rate:,.0f}", f"{rate / px['one env']:.1f}x"] for name, rate in px.items()]
     print_table(["env", "frames/s", "ratio to one env"], rows, blank=False)
     print_rollout(median, policy_seconds(TARGET_ENVS, args.seconds, args.repeats))
+    fresh_processes(args.repeats)
     cart = median[(TARGET_ENVS, "shapesort native")] / median[(TARGET_ENVS, "CartPoleVectorEnv")]
     frames = px["native, 256 envs"] / px["one env"]
     print(f"target: v0 at 4,096 envs >= 1.50x CartPoleVectorEnv: {cart:.2f}x ({'met' if cart >= 1.5 else 'missed'}); "
