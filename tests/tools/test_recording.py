@@ -101,3 +101,11 @@ def test_write_video_into_a_missing_folder_is_a_recording_error(tmp_path):
     with pytest.raises(RecordingError, match="could not be written") as err:
         write_video([frame, frame], tmp_path / "missing" / "a.gif")
     assert isinstance(err.value, ShapeSortError) and "\n" not in str(err.value)
+
+
+def test_record_episodes_without_record_is_refused(trained_run, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["--model", str(trained_run.folder / "model.pt"), "--record-episodes", "3"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("shapesort-eval: error: --record-episodes") and "--record OUT" in err
+    assert err.count("\n") == 1 and not list(tmp_path.iterdir())

@@ -55,8 +55,8 @@ class EvalOptions:
     record: Path | None = setting(None, Path, optional=True, metavar="OUT")
     """record the first --record-episodes greedy episodes to OUT.gif (or .mp4 with imageio-ffmpeg);
     needs pip install imageio"""
-    record_episodes: int = setting(1, int, at_least(1))
-    """episodes to record with --record"""
+    record_episodes: int | None = setting(None, int, at_least(1), optional=True)
+    """episodes to record with --record (none: 1)"""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -87,6 +87,9 @@ def format_report(metrics: EvalMetrics, model: Path | str, env_id: str = ENV_ID)
 
 
 def _evaluate(opts: EvalOptions) -> int:
+    if opts.record is None and opts.record_episodes is not None:
+        raise RecordingError("--record-episodes says how many episodes --record records: give --record OUT.gif too")
+    record_episodes = 1 if opts.record_episodes is None else opts.record_episodes
     with collector_paused():
         from shapesort.evaluate import evaluate, find_model, load_policy, model_env, model_values
         from shapesort.tools.recording import check_recording, shrunk, write_video
@@ -124,13 +127,13 @@ def _evaluate(opts: EvalOptions) -> int:
         max_trials=trials,
         render_mode=render,
         on_frame=on_frame,
-        frame_episodes=opts.record_episodes if opts.record is not None else None,
+        frame_episodes=record_episodes if opts.record is not None else None,
     )
     if opts.record is not None:
         write_video(frames, opts.record, scale=1)
         if not opts.json:
             print(
-                f"recorded {min(opts.record_episodes, metrics.episodes)} episode(s), "
+                f"recorded {min(record_episodes, metrics.episodes)} episode(s), "
                 f"{len(frames)} frames: {opts.record}"
             )
     if opts.json:
