@@ -377,15 +377,26 @@ def test_plot_json_is_one_object_and_nothing_else_on_stdout(run_copy, tmp_path, 
         ("plot", []),
         ("plot", ["--smooth", "0", "somewhere"]),
         ("plot", ["--bogus", "somewhere"]),
+        # Path("") is the working folder: a blank path was taken as it
+        ("eval", ["--model", ""]),
+        ("eval", ["--model", "  "]),
+        ("plot", [""]),
+        ("plot", ["somewhere", "--out", ""]),
+        ("export", ["--model", ""]),
+        ("sweep", ["--out", ""]),
     ],
 )
 def test_bad_arguments_are_one_usage_error_and_exit_2(command, argv, capsys):
-    module = {"eval": eval_cli, "play": play_cli, "plot": plot_cli}[command]
+    from shapesort.cli import export as export_cli
+
+    module = {"eval": eval_cli, "play": play_cli, "plot": plot_cli, "export": export_cli, "sweep": sweep_cli}[command]
     with pytest.raises(SystemExit) as exc:
         module.main(argv)
     err = capsys.readouterr().err
     assert exc.value.code == 2 and "Traceback" not in err
     assert err.strip().splitlines()[-1].startswith(f"shapesort-{command}: error:")
+    if "" in argv or "  " in argv:
+        assert "not blank" in err or "none of them blank" in err
 
 
 # --------------------------------------------------------------------------- python -m shapesort

@@ -197,7 +197,9 @@ def expected(f: Field) -> str:
         if m.get("words"):
             words += (", " if m["optional"] else " or ") + ", ".join(m["words"])
     if m["positional"]:
-        words = "one or more of " + words.removeprefix("a ").removeprefix("an ") + "s"
+        words = "one or more " + words.removeprefix("a ").removeprefix("an ") + "s"
+    if kind is Path:
+        words += ", none of them blank" if m["positional"] else " that is not blank"
     return words + (" or none" if m["optional"] else "")
 
 
@@ -230,7 +232,8 @@ def _check_one(f: Field, value: Any) -> Any:
         ok = number and _finite(value)  # inf and nan pass every bound, then poison the run
         value = float(value) if ok else value
     elif kind is Path:
-        ok = isinstance(value, (str, Path))
+        # Path("") is the working folder: a blank path is a slip, never a way to name it
+        ok = isinstance(value, Path) or (isinstance(value, str) and bool(value.strip()))
         value = Path(value) if ok else value
     elif kind is dict:
         ok = isinstance(value, dict) and all(isinstance(k, str) for k in value)
