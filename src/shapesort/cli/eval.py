@@ -132,10 +132,7 @@ def _evaluate(opts: EvalOptions) -> int:
     if opts.record is not None:
         write_video(frames, opts.record, scale=1)
         if not opts.json:
-            print(
-                f"recorded {min(record_episodes, metrics.episodes)} episode(s), "
-                f"{len(frames)} frames: {opts.record}"
-            )
+            print(f"recorded {min(record_episodes, metrics.episodes)} episode(s), {len(frames)} frames: {opts.record}")
     if opts.json:
         values = model_values(policy.q_values, model_file, env_id, env_kwargs)
         print_json(
