@@ -113,6 +113,32 @@ def test_same_seed_same_run_and_other_seed_differs(tmp_path, tiny):
     assert not all(torch.equal(wa[k], wc[k]) for k in wa)
 
 
+def test_the_caller_gets_its_torch_threads_and_generator_back(tmp_path, tiny):
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(1)
+        torch.manual_seed(123)
+        expected = torch.rand(3)
+        torch.manual_seed(123)
+        train(tiny(tmp_path / "run", episodes=2, threads=2))
+        assert torch.get_num_threads() == 1
+        assert torch.equal(torch.rand(3), expected)  # as if no run had drawn from it or seeded it
+    finally:
+        torch.set_num_threads(before)
+
+
+def test_a_field_set_after_the_config_was_made_is_checked_by_train(tmp_path, tiny):
+    from shapesort.errors import ConfigError
+
+    config = tiny(tmp_path / "run", episodes=2)
+    config.lr = -1.0
+    with pytest.raises(ConfigError, match="lr: expected a number > 0, got -1.0"):
+        train(config)
+    assert not (tmp_path / "run").exists()
+    with pytest.raises(ConfigError, match="expected a TrainConfig, got dict"):
+        train({"episodes": 2})  # type: ignore[arg-type]
+
+
 @pytest.mark.parametrize("env", ["shapesort/ShapeSort-v0", "shapesort/ShapeSortPixels-v0"])
 def test_a_run_on_two_threads_repeats_exactly(tmp_path, tiny, env):
     """Both cores, at the default batch (its matrix products and convolutions are large enough

@@ -11,6 +11,7 @@ compares as the value it resolves to for the checkpoint's env.
 
 from __future__ import annotations
 
+import dataclasses
 import shutil
 import signal
 import time
@@ -100,8 +101,23 @@ def train(
     the checkpoint's config. By default every field counts as set.
     ``log`` prints one line (default: stderr). ``report``, when given, receives the episode,
     env steps and latest greedy return after every round (a sweep's scheduler reads them).
+    ``config`` is checked again, fields set after it was made included, and left unchanged; the
+    caller's torch thread count and global generator are as they were when this returns.
     """
-    log = log or print_to_stderr
+    if not isinstance(config, TrainConfig):
+        raise ConfigError(f"config: expected a TrainConfig, got {type(config).__name__}")
+    # checked again, as a copy: a field set after the config was made skipped its checks
+    config = dataclasses.replace(config)
+    with _callers_torch_state_kept():
+        return _train(config, explicit, log or print_to_stderr, report)
+
+
+def _train(
+    config: TrainConfig,
+    explicit: set[str] | None,
+    log: Callable[[str], None],
+    report: Callable[[dict[str, float]], None] | None,
+) -> TrainResult:
     start_time = time.perf_counter()
     created = not Path(config.checkpoint_dir).exists()
     folder = prepare_folder(Path(config.checkpoint_dir), files=RUN_FILES, folders=(SEGMENTS_DIR,))
@@ -163,6 +179,20 @@ def _removed_if_it_fails_untrained(folder: Path, there: set[str] | None) -> Iter
             for path in [folder] if there is None else [p for p in folder.iterdir() if p.name not in there]:
                 shutil.rmtree(path, ignore_errors=True) if path.is_dir() else path.unlink(missing_ok=True)
         raise
+
+
+@contextmanager
+def _callers_torch_state_kept() -> Iterator[None]:
+    """A run sets torch's thread count and seeds its global generator; the caller (a notebook,
+    a sweep's trial) gets both back as they were, however the run ends."""
+    import torch
+
+    threads, generator = torch.get_num_threads(), torch.random.get_rng_state()
+    try:
+        yield
+    finally:
+        torch.set_num_threads(threads)
+        torch.random.set_rng_state(generator)
 
 
 def _start_run(config: TrainConfig, task: SortTask, folder: Path, **kwargs: Any) -> TrainingRun:
