@@ -33,6 +33,13 @@ def test_a_looping_policy_is_truncated_and_counted_as_failures():
     assert m.shape_accuracy == 0 and m.mean_steps_per_trial == 100
 
 
+def test_a_policy_that_returns_no_action_is_refused_as_the_env_refuses_it():
+    from shapesort.errors import InvalidAction
+
+    with pytest.raises(InvalidAction, match="must be an integer in {0, 1, 2}.*got np.float64\\(1.7\\)"):
+        evaluate(lambda obs: np.full(len(obs), 1.7), episodes=1, seed=0)  # it was cut to 1, silently
+
+
 def test_random_policy_is_far_from_solved():
     m = evaluate(RandomPolicy(0), episodes=20, seed=0)
     assert m.mean_return < 0

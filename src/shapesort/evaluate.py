@@ -105,6 +105,8 @@ def evaluate(
     the whole evaluation. With ``render_mode="rgb_array"`` each frame of the first
     ``frame_episodes`` episodes (default: all) goes to ``on_frame``.
     With ``"human"``, closing the window ends the evaluation early (``window_closed``).
+    ``policy`` maps a batch of observations to a batch of actions, which the env checks as its
+    ``step`` does: a discrete action is an integer (1.0 or 1.7 raises ``InvalidAction``).
     """
     check_int("episodes", episodes, 1, 2**63 - 1)  # EnvOptionError: a ShapeSortError and a ValueError
     check_int("seed", seed, 0, 2**64 - 1)
@@ -179,7 +181,7 @@ def _play(
 ) -> _Episode | None:
     """One greedy episode from ``obs``; None if the human window was closed during it."""
     inner = shapesort_env(env)
-    task, discrete = inner.task, not inner.continuous
+    task = inner.task
 
     def draw() -> None:
         frame = inner.render()
@@ -195,7 +197,7 @@ def _play(
     sorted_keys = [f"sorted_{a}" for a in task.attributes]
     while True:
         action = policy(obs[None])[0]
-        obs, reward, terminated, truncated, info = env.step(int(action) if discrete else action)
+        obs, reward, terminated, truncated, info = env.step(action)  # the env checks it: 1.7 is no action
         episode.episode_return += float(reward)
         episode.steps += 1
         if info["dropped"]:
