@@ -226,3 +226,28 @@ def test_an_autoresetting_sub_envs_action_is_ignored_whatever_it_is() -> None:
             assert_same(ref[k], got[k], name)
         assert_same_infos(ref[4], got[4], "info")
         sync.step(np.array([0, 0])), native.step(np.array([0, 0]))  # truncated again: the next step resets
+
+
+@pytest.mark.parametrize("how", ["deepcopy", "pickle"])
+@pytest.mark.parametrize("env_id", ["shapesort/ShapeSort-v0", "shapesort/ShapeSortQueue-v0"])
+def test_a_copy_goes_on_exactly_as_the_env_it_was_made_from(env_id, how):
+    # the state's rows are views of one block; a copy used to give each its own array, so that
+    # a reset no longer zeroed them and a step no longer counted the time limit
+    import copy
+    import pickle
+
+    envs = make_vec(env_id, 8, max_trials=2, max_steps=30)
+    envs.reset(seed=1)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        envs.step(_actions(envs, rng))
+    twin = copy.deepcopy(envs) if how == "deepcopy" else pickle.loads(pickle.dumps(envs))
+    truncations = 0
+    for t in range(300):
+        actions = _actions(envs, rng)
+        ref, got = envs.step(actions), twin.step(actions)
+        for i, name in enumerate(("obs", "rewards", "terminated", "truncated")):
+            assert_same(ref[i], got[i], f"step {t} {name}")
+        assert_same_infos(ref[4], got[4], f"step {t} infos")
+        truncations += int(ref[3].sum())
+    assert truncations > 0  # the time limit was reached, and counted alike

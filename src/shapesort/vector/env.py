@@ -117,11 +117,7 @@ class ShapeSortVectorEnv(VectorEnv):
         # The integer state, a row each, the info's first: one block, so that a reset zeroes them at
         # once; steps_in_trial and elapsed are neighbours, so that a step counts both at once.
         self._ints = np.zeros((stages + 7, n), dtype=np.int64)
-        self.stage, self.trial = self._ints[0], self._ints[1]
-        self.correct = self._ints[2 : 2 + stages]  # [stage, env]: the right drops so far
-        self.all_correct, self.steps_in_trial = self._ints[2 + stages], self._ints[3 + stages]
-        self.elapsed, self.obj, self.level = self._ints[4 + stages], self._ints[5 + stages], self._ints[6 + stages]
-        self._counted = self._ints[3 + stages : 5 + stages]  # steps_in_trial and elapsed
+        self._name_rows()
         self._place_values = task.n_bins ** np.arange(stages - 1, -1, -1)  # an attribute's weight in the flat index
         self._stage_ids = np.arange(stages)[:, None]  # against stage: which row of correct a drop counts in
         # the single env's info keys, in its order, each followed by its mask's
@@ -142,6 +138,19 @@ class ShapeSortVectorEnv(VectorEnv):
         self._started = False
         # what a step allocates: its observations, and a row per info key and per temporary
         _keep_freed_heap(self.observation_space.shape, self.observation_space.dtype, 8 * n * (len(keys) + 24))
+
+    def _name_rows(self) -> None:
+        """Name the rows of ``_ints``: views, which a copy or a pickle makes arrays of their own."""
+        ints, stages = self._ints, self.task.stages
+        self.stage, self.trial = ints[0], ints[1]
+        self.correct = ints[2 : 2 + stages]  # [stage, env]: the right drops so far
+        self.all_correct, self.steps_in_trial = ints[2 + stages], ints[3 + stages]
+        self.elapsed, self.obj, self.level = ints[4 + stages], ints[5 + stages], ints[6 + stages]
+        self._counted = ints[3 + stages : 5 + stages]  # steps_in_trial and elapsed
+
+    def __setstate__(self, state: dict[str, Any]) -> None:  # copy.deepcopy and pickle: one block again
+        self.__dict__.update(state)
+        self._name_rows()
 
     # ------------------------------------------------------------------ resets
     def reset(
