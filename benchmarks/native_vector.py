@@ -19,7 +19,7 @@ entropy, at one torch thread): the env step's share of a rollout step.
 The cases above share one process, whose C heap earlier cases have grown. So v0 at 4,096 envs is
 timed once more in fresh processes, each with nothing else in it, beside ``CartPoleVectorEnv``
 in the same way: the step time and the page faults a step, with the native env as it is and with
-its heap keeping (``_keep_freed_heap``) turned off, which is what a loop that only steps paid
+its heap keeping (``keep_freed_heap``) turned off, which is what a loop that only steps paid
 before it.
 """
 
@@ -166,7 +166,7 @@ import json, resource, sys, time
 import gymnasium as gym, numpy as np
 import shapesort, shapesort.vector.env
 if sys.argv[2] == "off":
-    shapesort.vector.env._keep_freed_heap = lambda *args: None
+    shapesort.vector.env.keep_freed_heap = lambda *args: None
 envs = gym.make_vec(sys.argv[1], 4096, vectorization_mode="vector_entry_point")
 envs.reset(seed=0)
 actions = [envs.action_space.sample() for _ in range(16)]

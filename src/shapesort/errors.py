@@ -21,6 +21,10 @@ class InvalidAction(ShapeSortError, gymnasium.error.InvalidAction, ValueError):
     """
 
 
+class ResetNeeded(ShapeSortError, gymnasium.error.ResetNeeded):
+    """A vector env's sub-env stepped or read before its reset (``gymnasium.error.ResetNeeded`` too)."""
+
+
 class EnvOptionError(ShapeSortError, ValueError):
     """An env keyword argument, ``--env-kwargs`` value or reset option that the env family lacks."""
 

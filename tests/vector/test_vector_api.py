@@ -4,6 +4,7 @@ errors, Gymnasium's vector wrappers on top, and no torch."""
 from __future__ import annotations
 
 import platform
+import re
 import subprocess
 import sys
 
@@ -17,7 +18,7 @@ from gymnasium.wrappers.vector import NormalizeObservation, RecordEpisodeStatist
 import shapesort
 from conftest import modules_loaded_by
 from shapesort import ShapeSortVectorEnv, make_vec
-from shapesort.errors import EnvOptionError, InvalidAction
+from shapesort.errors import EnvOptionError, InvalidAction, ShapeSortError
 from shapesort.registration import ENV_IDS
 
 
@@ -104,7 +105,10 @@ def test_bad_input_is_one_line_errors() -> None:
         with pytest.raises(InvalidAction) as err:
             envs.step(bad)
         assert "\n" not in str(err.value)
-    for good in (np.array([0, 1, 2], dtype=np.int8), np.array([2, 1, 0], dtype=np.uint16)):
+    # an (n, 1) batch is an action of shape (1,) each, as a single env takes; big-endian ints are ints
+    goods = (np.array([0, 1, 2], dtype=np.int8), np.array([2, 1, 0], dtype=np.uint16), np.array([[2], [1], [0]]),
+             np.array([2, 1, 0], dtype=">i8"))  # fmt: skip
+    for good in goods:
         assert envs.step(good)[1].shape == (3,)
     continuous = make_vec("shapesort/ShapeSortContinuous-v0", 2)
     continuous.reset(seed=0)
@@ -117,10 +121,32 @@ def test_bad_input_is_one_line_errors() -> None:
             ShapeSortVectorEnv(**{"num_envs": 2, **kwargs})
     with pytest.raises(EnvOptionError, match="unknown env id"):
         make_vec("CartPole-v1", 2)
-    with pytest.raises(ValueError, match="reset_mask"):
-        envs.reset(options={"reset_mask": np.zeros(3, dtype=bool)})
-    with pytest.raises(ValueError, match="num_envs=3"):
-        envs.reset(seed=[1, 2])
+    bad_resets = [({"options": {"reset_mask": np.zeros(3, dtype=bool)}}, "must reset at least one sub-env"),
+                  ({"options": {"reset_mask": np.ones(64, dtype=int)}}, "got int64 of shape (64,)"),
+                  ({"seed": [1, 2]}, "num_envs=3 of them, got 2"), ({"seed": True}, "got True"),
+                  ({"seed": 1.5}, "got 1.5"), ({"options": "shape"}, "options must be a dict or None, got str"),
+                  ({"options": [("shape", "circle")]}, "got list")]  # fmt: skip
+    for kwargs, words in bad_resets:  # each a ShapeSortError (a ValueError too), on one line
+        with pytest.raises(EnvOptionError, match=re.escape(words)) as err:
+            envs.reset(**kwargs)
+        assert "\n" not in str(err.value)
+    with pytest.raises(ShapeSortError, match="sub-env 1 has not been reset yet"):
+        make_vec("shapesort/ShapeSort-v0", 2).get_rng_state(1)
+
+
+def test_np_random_seed_and_spec_are_those_of_gymnasiums_vector_envs() -> None:
+    envs = make_vec("shapesort/ShapeSort-v0", 3, max_trials=4)
+    sync = gym.make_vec("shapesort/ShapeSort-v0", 3, vectorization_mode="sync")
+    assert envs.np_random_seed == (None, None, None)
+    envs.reset(seed=7)
+    sync.reset(seed=7)
+    assert envs.np_random_seed == (7, 8, 9) == sync.np_random_seed
+    envs.set_rng_state(1, envs.get_rng_state(1))
+    assert envs.np_random_seed == (7, -1, 9)  # as a single env's after set_rng_state
+    assert envs.spec is not None and envs.spec.id == "shapesort/ShapeSort-v0"  # as gym.make_vec gives it
+    assert envs.spec.max_episode_steps == envs.max_episode_steps == 400
+    # gym.make's own flag, which a sync call takes: the native env has no env checker to skip
+    assert isinstance(gym.make_vec("shapesort/ShapeSort-v0", 2, disable_env_checker=True), ShapeSortVectorEnv)
 
 
 def test_disabled_autoreset_refuses_to_step_an_ended_env() -> None:

@@ -37,6 +37,10 @@ def parse_actions(actions: Any, checked: np.ndarray, continuous: bool) -> tuple[
             raise InvalidAction("actions must be finite")
         return np.clip(value[:, 0], -1.0, 1.0), value[:, 1] > 0
     chosen = np.asarray(actions)
+    if chosen.shape == (n, 1):  # an action of shape (1,) per sub-env, as a single env takes it
+        chosen = chosen.reshape(n)
+    if not chosen.dtype.isnative:  # big-endian: the unsigned view below reads the bytes as they lie
+        chosen = chosen.astype(chosen.dtype.newbyteorder("="))
     if chosen.shape != (n,) or chosen.dtype.kind not in "iu":  # signed or unsigned integers (not bool)
         raise InvalidAction(f"actions must be {n} integers in {{0, 1, 2}}, got {chosen.dtype} of shape {chosen.shape}")
     # seen unsigned, a negative action is above 2 too: one comparison finds both

@@ -10,25 +10,24 @@ from __future__ import annotations
 
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
-from gymnasium.error import ResetNeeded
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from shapesort.env import MAX_STEPS, ShapeSortEnv, SpecWithOwnLimit
-from shapesort.errors import EnvOptionError
+from shapesort.errors import EnvOptionError, ResetNeeded
 from shapesort.rules.inputs import parse_options
 from shapesort.rules.spec import BOTH_CORRECT_BONUS, CORRECT_REWARD, MOVE_PX, START_X, WIDTH, WRONG_REWARD
-from shapesort.rules.task import check_int
+from shapesort.rules.task import check_int, shown
 from shapesort.vector.actions import WITHIN_WALLS, parse_actions
 from shapesort.vector.frames import PixelObservations, VectorObservations
+from shapesort.vector.heap import keep_freed_heap
 from shapesort.vector.streams import DrawStreams
 
-#: The most sub-envs: far past any use; it bounds the arrays a typo could ask for.
-MAX_ENVS = 1 << 20
-#: glibc's cap on its dynamic mmap threshold (DEFAULT_MMAP_THRESHOLD_MAX, 64-bit): freeing a
-#: larger block leaves the thresholds as they were.
-GLIBC_MMAP_THRESHOLD_MAX = 32 << 20
+#: The most sub-envs, past any use here: each keeps a block of draws ahead (8 kB,
+#: :data:`~shapesort.vector.streams.BLOCK`), 512 MiB at this bound.
+MAX_ENVS = 1 << 16
 
 
 class ShapeSortVectorEnv(VectorEnv):
@@ -74,6 +73,7 @@ class ShapeSortVectorEnv(VectorEnv):
         max_episode_steps: int | None = None,
         autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
         render_mode: str | None = None,
+        disable_env_checker: bool | None = None,  # gym.make's, for single envs: the native env has none
         **env_kwargs: Any,
     ) -> None:
         if render_mode is not None:
@@ -137,7 +137,7 @@ class ShapeSortVectorEnv(VectorEnv):
         self._needs_reset = np.ones(n, dtype=bool)  # never reset, or ended (the autoreset's flag)
         self._started = False
         # what a step allocates: its observations, and a row per info key and per temporary
-        _keep_freed_heap(self.observation_space.shape, self.observation_space.dtype, 8 * n * (len(keys) + 24))
+        keep_freed_heap(self.observation_space.shape, self.observation_space.dtype, 8 * n * (len(keys) + 24))
 
     def _name_rows(self) -> None:
         """Name the rows of ``_ints``: views, which a copy or a pickle makes arrays of their own."""
@@ -157,6 +157,8 @@ class ShapeSortVectorEnv(VectorEnv):
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         seeds = self._seeds(seed)
+        if options is not None and not isinstance(options, dict):
+            raise EnvOptionError(f"options must be a dict or None, got {type(options).__name__}")
         options = dict(options or {})
         mask = self._reset_mask(options.pop("reset_mask", None))
         if not self._started and not mask.all():
@@ -173,20 +175,23 @@ class ShapeSortVectorEnv(VectorEnv):
     def _seeds(self, seed: Any) -> list[int | None]:
         if seed is None:
             return [None] * self.num_envs
-        if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+        if isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)):
             return [int(seed) + i for i in range(self.num_envs)]
+        if not isinstance(seed, (list, tuple, np.ndarray)):
+            raise EnvOptionError(f"seed must be an int, a list of num_envs ints (or None), or None; got {shown(seed)}")
         seeds = list(seed)
         if len(seeds) != self.num_envs:
-            raise ValueError(f"seed: a list of seeds must have num_envs={self.num_envs} of them, got {len(seeds)}")
+            raise EnvOptionError(f"seed: a list of seeds must have num_envs={self.num_envs} of them, got {len(seeds)}")
         return seeds
 
     def _reset_mask(self, mask: Any) -> np.ndarray:
         if mask is None:
             return np.ones(self.num_envs, dtype=bool)
         if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ or mask.shape != (self.num_envs,):
-            raise ValueError(f"options['reset_mask'] must be a bool array of shape ({self.num_envs},), got {mask!r}")
+            got = f"{mask.dtype} of shape {mask.shape}" if isinstance(mask, np.ndarray) else shown(mask)
+            raise EnvOptionError(f"options['reset_mask'] must be a bool array of shape ({self.num_envs},), got {got}")
         if not mask.any():
-            raise ValueError("options['reset_mask'] must reset at least one sub-env")
+            raise EnvOptionError("options['reset_mask'] must reset at least one sub-env")
         return mask.copy()
 
     def _new_episodes(self, envs: np.ndarray, fixed: dict[str, int] | None = None, *, draw: bool = True) -> None:
@@ -238,8 +243,8 @@ class ShapeSortVectorEnv(VectorEnv):
 
     def _show(self, envs: np.ndarray) -> None:
         obj = self.obj.take(envs)
-        for names, shown in zip(self._object_names, self._shown):
-            shown[envs] = names.take(obj)
+        for names, on_show in zip(self._object_names, self._shown):
+            on_show[envs] = names.take(obj)
 
     # ------------------------------------------------------------------ steps
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
@@ -359,6 +364,12 @@ class ShapeSortVectorEnv(VectorEnv):
         return dict(zip(self._info_keys, items))
 
     # ------------------------------------------------------------------ RNG state
+    @property
+    def np_random_seed(self) -> tuple[int | None, ...]:
+        """Each sub-env's ``np_random_seed``, as ``SyncVectorEnv`` gives them: the seed of its last
+        seeded reset, -1 after ``set_rng_state``, None before its first reset."""
+        return tuple(self._streams.seeds)
+
     def get_rng_state(self, env: int) -> dict[str, Any]:
         """Sub-env ``env``'s ``np_random`` state, as :meth:`ShapeSortEnv.get_rng_state` gives it."""
         return self._streams.get_state(env)
@@ -366,20 +377,6 @@ class ShapeSortVectorEnv(VectorEnv):
     def set_rng_state(self, env: int, state: dict[str, Any]) -> None:
         """Restore sub-env ``env``'s stream, so that it draws on as a resumed single env would."""
         self._streams.set_state(env, state)
-
-
-def _keep_freed_heap(shape: Any, dtype: Any, more: int) -> None:
-    """Let the C heap keep what a step frees, rather than hand it back to the OS at every step.
-
-    A step returns fresh arrays (about a megabyte at 4,096 v0 envs), which a loop drops at the
-    next step. glibc's malloc returns the free top of its heap to the OS once it passes
-    M_TRIM_THRESHOLD (128 kB unless raised), so a loop that did nothing but step took that memory
-    back at every step, paying a page fault per 4 kB page. glibc raises the threshold to twice the
-    size of any mmapped block it frees (mallopt(3), M_MMAP_THRESHOLD: "dynamic adjustment"), as
-    it does in any program that once used a large buffer: this allocates and frees such a block,
-    one step's worth. Elsewhere it is a free of memory never touched."""
-    nbytes = int(np.prod(shape, dtype=np.int64)) * np.dtype(dtype).itemsize + more
-    np.empty(min(nbytes, GLIBC_MMAP_THRESHOLD_MAX), dtype=np.uint8)
 
 
 def _no_drops(n: int, attributes: tuple[str, ...]) -> dict[str, np.ndarray]:
@@ -393,8 +390,10 @@ def _no_drops(n: int, attributes: tuple[str, ...]) -> dict[str, np.ndarray]:
 def make_vec(env_id: str, num_envs: int = 1, **kwargs: Any) -> ShapeSortVectorEnv:
     """The native vector env of a registered shapesort id: ``num_envs`` sub-envs with the id's
     kwargs, overridden by ``kwargs`` (``max_episode_steps``, ``autoreset_mode`` and the env's own)."""
-    from shapesort.rules.spec import ENV_IDS, VARIANTS
+    from shapesort.rules.spec import ENV_IDS  # registered as the package was imported
 
-    if env_id not in VARIANTS:
+    if env_id not in ENV_IDS:
         raise EnvOptionError(f"unknown env id {env_id!r}; shapesort registers {', '.join(ENV_IDS)}")
-    return ShapeSortVectorEnv(num_envs, **{**VARIANTS[env_id], **kwargs})
+    envs = gym.make_vec(env_id, num_envs, vectorization_mode="vector_entry_point", **kwargs)  # with its spec
+    assert isinstance(envs, ShapeSortVectorEnv)
+    return envs

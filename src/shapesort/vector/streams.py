@@ -17,6 +17,8 @@ from typing import Any
 import numpy as np
 from gymnasium.utils import seeding
 
+from shapesort.errors import ResetNeeded
+
 #: Values drawn ahead per stream: a refill every few thousand trials.
 BLOCK = 8192
 
@@ -88,13 +90,13 @@ class DrawStreams:
         """What :meth:`ShapeSortEnv.get_rng_state` would give for this env: its generator's state
         after exactly the values drawn so far."""
         if self.generators[env] is None:
-            raise ValueError(f"sub-env {env} has not been reset yet: it has no random stream")
+            raise ResetNeeded(f"sub-env {env} has not been reset yet: it has no random stream")
         return self._advanced(env, int(self.pos[env]))
 
     def set_state(self, env: int, state: dict[str, Any]) -> None:
         """Continue stream ``env`` from a :meth:`get_state` (or a single env's ``get_rng_state``)."""
         generator = np.random.Generator(np.random.PCG64())
         generator.bit_generator.state = state
-        self.generators[env] = generator
+        self.generators[env], self.seeds[env] = generator, -1  # as Env.np_random_seed after np_random is set
         self.pos[env] = BLOCK
         self._refill(env)
