@@ -90,6 +90,32 @@ def test_a_second_ctrl_c_exits_at_once_without_corrupting(tmp_path, spawn_traini
     assert state.episode >= 1
 
 
+def _pressing_ctrl_c(times: int):
+    """A ``report`` callback that presses Ctrl-C after each of the first ``times`` rounds."""
+    left = [times]
+
+    def report(progress: dict) -> None:
+        if left[0] > 0:
+            left[0] -= 1
+            signal.raise_signal(signal.SIGINT)
+
+    return report
+
+
+def test_ctrl_c_in_a_notebook_stops_the_run_and_a_second_one_raises_keyboard_interrupt(tmp_path, tiny):
+    # in-process, as train() runs in a notebook: the kernel must outlive a second Ctrl-C, which
+    # used to end the process with os._exit
+    first = train(tiny(tmp_path / "once", episodes=50), report=_pressing_ctrl_c(1))
+    assert first.stopped_by == "interrupt" and first.episodes < 50
+    before = signal.getsignal(signal.SIGINT)
+    with pytest.raises(KeyboardInterrupt):
+        train(tiny(tmp_path / "twice", episodes=50), report=_pressing_ctrl_c(2))
+    assert signal.getsignal(signal.SIGINT) is before  # the caller's handler again
+    state, _ = read_latest_checkpoint(tmp_path / "twice", log=lambda m: None)
+    assert state.episode >= 1  # a whole checkpoint, which a resume goes on from
+    assert train(tiny(tmp_path / "twice", episodes=state.episode + 2)).episodes == state.episode + 2
+
+
 def test_resume_from_a_bad_checkpoint_is_one_line_exit_2_and_changes_nothing(
     bad_kind, trained_run, bad_files, tiny_flags, tmp_path, capsys, monkeypatch
 ):

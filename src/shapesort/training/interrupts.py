@@ -24,7 +24,9 @@ class StopFlag:
     """SIGINT and SIGTERM set a flag that the loop reads after each round, so that the round in
     flight is finished and checkpointed and a checkpoint is never cut mid-write.
 
-    A second signal exits at once; that is safe because files are only ever replaced atomically.
+    A second signal stops at once; that is safe because files are only ever replaced atomically.
+    A second SIGINT raises ``KeyboardInterrupt``, as Python's own handler does, so that a
+    notebook's kernel lives on; a second SIGTERM exits the process.
     """
 
     def __init__(self) -> None:
@@ -41,6 +43,8 @@ class StopFlag:
 
     def _handle(self, signum: int, frame: FrameType | None) -> None:
         if self.signal is not None:
+            if signum == signal.SIGINT:
+                raise KeyboardInterrupt
             os._exit(128 + signum)
         self.signal = signum
 
