@@ -90,6 +90,21 @@ def test_a_second_ctrl_c_exits_at_once_without_corrupting(tmp_path, spawn_traini
     assert state.episode >= 1
 
 
+@pytest.mark.parametrize("sig, code, reason", [(signal.SIGINT, 130, "interrupt"), (signal.SIGTERM, 143, "sigterm")])
+def test_json_says_what_a_stopped_run_did(tmp_path, spawn_training, sig, code, reason):
+    import json
+
+    proc = spawn_training(tmp_path, "--json")
+    wait_for_episode(tmp_path, 1, proc)
+    proc.send_signal(sig)
+    out, err = proc.communicate(timeout=30)
+    assert proc.returncode == code and "resume with:" in err
+    (line,) = out.splitlines()  # exactly one JSON object, as --json promises, and nothing else
+    summary = json.loads(line)
+    assert summary["stopped_by"] == reason and summary["episodes"] >= 1 and summary["curve"] is None
+    assert summary["model_path"] is None and summary["checkpoint_dir"] == str(tmp_path)
+
+
 def _pressing_ctrl_c(times: int):
     """A ``report`` callback that presses Ctrl-C after each of the first ``times`` rounds."""
     left = [times]

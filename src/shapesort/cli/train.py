@@ -140,6 +140,8 @@ def _train(config: TrainConfig, explicit: set[str], as_json: bool) -> int:
             f"finished episode; resume with: {PROG} --episodes {result.episode_budget} --checkpoint-dir {folder}",
             file=sys.stderr,
         )
+        if as_json:  # what the run did, as --json promises, with no curve drawn
+            print_json(_summary(result, None))
         return {"interrupt": 130, "sigterm": 143, "window": 0}[result.stopped_by]
     with collector_paused():  # matplotlib's import, and a figure that the process outlives by moments
         curve = plot_runs([folder], folder / CURVE_NAME, title=f"{PROG}, seed {config.seed}")
@@ -191,10 +193,10 @@ def _not_solved(result: Any, folder: Path) -> str:
             f"run ended at its {budget}; go on with {PROG} {more} --checkpoint-dir {folder}")  # fmt: skip
 
 
-def _summary(result: Any, curve: Path) -> dict[str, Any]:
+def _summary(result: Any, curve: Path | None) -> dict[str, Any]:
     data = {f.name: getattr(result, f.name) for f in fields(result)}
     data = {k: str(v) if isinstance(v, Path) else v for k, v in data.items()}
-    return {**data, "curve": str(curve)}
+    return {**data, "curve": None if curve is None else str(curve)}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
