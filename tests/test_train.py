@@ -3,6 +3,7 @@
 import csv
 import json
 import shutil
+import signal
 
 import numpy as np
 import pytest
@@ -88,6 +89,28 @@ def test_resume_continues_to_the_total_and_appends_metrics(tmp_path, tiny):
     assert [int(r["episode"]) for r in rows(tmp_path)] == [1, 2, 3, 4]
     fresh = train(tiny(tmp_path, episodes=1, fresh=True))
     assert fresh.episodes == 1 and len(rows(tmp_path)) == 1
+
+
+def test_a_fresh_start_leaves_nothing_of_the_run_before_it(tmp_path, tiny):
+    # the old model.pt stayed, and eval and export took it for the new run's; the old checkpoint
+    # became the new run's fallback (checkpoint.prev.pt) at its first checkpoint
+    first = train(tiny(tmp_path, episodes=3, seed=2))
+    assert first.model_path is not None and (tmp_path / "best.pt").exists()
+    (tmp_path / "learning_curve.png").write_bytes(b"the first run's curve")
+    lines: list[str] = []
+    presses = [signal.SIGINT]  # one Ctrl-C, after the first round
+
+    def ctrl_c(progress: dict) -> None:
+        if presses:
+            signal.raise_signal(presses.pop())
+
+    second = train(tiny(tmp_path, episodes=50, seed=4, fresh=True), log=lines.append, report=ctrl_c)
+    assert second.stopped_by == "interrupt" and second.model_path is None  # stopped short: no model
+    assert not (tmp_path / "model.pt").exists() and not (tmp_path / "learning_curve.png").exists()
+    for name in ("checkpoint.pt", "checkpoint.prev.pt", "best.pt"):  # the new run's, if any
+        read = read_model if name == "best.pt" else read_checkpoint
+        assert not (tmp_path / name).exists() or read(tmp_path / name).config["seed"] == 4, name
+    assert any("a fresh start: removed the previous run's checkpoint.pt" in line for line in lines)
 
 
 def test_train_n_then_resume_m_equals_one_run_of_n_plus_m(straight_and_split):

@@ -24,7 +24,7 @@ from typing import Any
 from shapesort.errors import CheckpointError, ConfigError, TrainingError, one_line
 from shapesort.files.atomic import remove_stale_temp_files
 from shapesort.files.checkpoint import CHECKPOINT_NAME, MODEL_NAME, read_latest_checkpoint, write_model
-from shapesort.files.names import BEST_NAME, CURVE_NAME, PREVIOUS_NAME
+from shapesort.files.names import BEST_NAME, CURVE_NAME, PREVIOUS_NAME, TENSORBOARD_DIR
 from shapesort.files.run_lock import RunLock, prepare_folder
 from shapesort.files.segments import SEGMENTS_DIR
 from shapesort.registration import shapesort_env
@@ -44,6 +44,9 @@ FINISHED_REASONS = ("episodes", "target", "max_env_steps")
 EARLY_REASONS = ("interrupt", "sigterm", "window")
 #: The files a run keeps in its folder (its replay buffer's segments go in SEGMENTS_DIR).
 RUN_FILES = (CHECKPOINT_NAME, PREVIOUS_NAME, MODEL_NAME, BEST_NAME, CONFIG_NAME, METRICS_NAME, CURVE_NAME)
+#: What a fresh start removes of a run before it: the files it does not write anew at once, and the
+#: checkpoint, which its first checkpoint would otherwise keep as the fallback, checkpoint.prev.pt
+PREVIOUS_RUN_FILES = (CHECKPOINT_NAME, PREVIOUS_NAME, MODEL_NAME, BEST_NAME, CURVE_NAME)
 
 
 @dataclass
@@ -138,6 +141,8 @@ def _train(
                 run.restore(saved, from_previous)
                 read = folder / (PREVIOUS_NAME if from_previous else CHECKPOINT_NAME)
                 log(f"resuming from {read} at episode {run.episode} ({run.env_steps} env steps)")
+            elif config.fresh:  # once the run is built: a start that fails leaves the folder's run whole
+                _previous_run_removed(folder, log)
             run.open_log(resumed=saved is not None)
             stopped_by = _run_rounds(run, report)
         model_path, (greedy_return, greedy_steps) = None, (run.greedy_return, run.greedy_steps)
@@ -179,6 +184,19 @@ def _removed_if_it_fails_untrained(folder: Path, there: set[str] | None) -> Iter
             for path in [folder] if there is None else [p for p in folder.iterdir() if p.name not in there]:
                 shutil.rmtree(path, ignore_errors=True) if path.is_dir() else path.unlink(missing_ok=True)
         raise
+
+
+def _previous_run_removed(folder: Path, log: Callable[[str], None]) -> None:
+    """Remove what a run before this fresh one left, so that no command takes its model, its best
+    policy, its curves or its checkpoint for this run's."""
+    removed = [name for name in PREVIOUS_RUN_FILES if (folder / name).is_file()]
+    for name in removed:
+        (folder / name).unlink()
+    if (folder / TENSORBOARD_DIR).is_dir():
+        shutil.rmtree(folder / TENSORBOARD_DIR)
+        removed.append(f"{TENSORBOARD_DIR}/")
+    if removed:
+        log(f"a fresh start: removed the previous run's {', '.join(removed)}")
 
 
 @contextmanager

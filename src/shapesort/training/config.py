@@ -95,7 +95,8 @@ class TrainConfig:
     checkpoint_dir: str = setting("checkpoints", str, NOT_BLANK, metavar="DIR")
     """folder for checkpoint.pt, model.pt, best.pt, metrics.csv"""
     fresh: bool = setting(False, bool)
-    """ignore an existing checkpoint and start over"""
+    """start over: the folder's previous run (its checkpoints, model, best policy, curve and
+    tensorboard logs) is removed once the new run is built"""
     trials: int = setting(DEFAULT_TRIALS, int, between(1, MAX_TRIALS), fixed=True)
     """trials per episode (the env's max_trials)"""
     render: str = setting("none", str, choices=RENDER_CHOICES)

@@ -16,6 +16,7 @@ import numpy as np
 
 from shapesort.errors import TrainingError
 from shapesort.files.atomic import atomic_write
+from shapesort.files.names import TENSORBOARD_DIR
 
 if TYPE_CHECKING:
     from shapesort.training.config import TrainConfig
@@ -283,7 +284,7 @@ def _tensorboard_writer(folder: Path, global_step: int) -> Any:
     # purge_step drops the events that a killed run logged after its last checkpoint (those at
     # the checkpoint's own step were logged after it was saved, and stay), so that a resumed
     # run continues the same curves (TensorBoard's SummaryWriter documentation: purge_step).
-    return SummaryWriter(log_dir=str(folder / "tensorboard"), purge_step=global_step + 1 if global_step else None)
+    return SummaryWriter(log_dir=str(folder / TENSORBOARD_DIR), purge_step=global_step + 1 if global_step else None)
 
 
 def _log_tensorboard(
