@@ -31,6 +31,15 @@ def error_lines(err: str) -> list[str]:
     return [line for line in err.splitlines() if "error:" in line]
 
 
+def test_a_preset_named_in_python_without_its_values_is_refused():
+    # TrainConfig(preset="paper") trained the default learner, and its config.json said "paper"
+    with pytest.raises(ConfigError, match=r"preset 'paper': none of its values is set.*from_preset\('paper'"):
+        TrainConfig(preset="paper")
+    assert TrainConfig.from_preset("paper", lr=2e-3).gamma == 0.99  # an override keeps the rest
+    assert TrainConfig(preset="paper", **PRESETS["paper"]).lr == 1e-3  # a saved paper config, re-made
+    assert TrainConfig(buffer_size=16, batch_size=16).buffer_size == 16  # one batch fits
+
+
 def test_paper_preset_is_the_papers_values():
     cfg = TrainConfig.from_preset("paper")
     assert (cfg.lr, cfg.gamma, cfg.batch_size, cfg.buffer_size) == (1e-3, 0.99, 64, 50_000)
@@ -264,6 +273,9 @@ def test_a_bad_value_in_a_flag_is_one_line_naming_the_field(tmp_path, capsys):
     [
         ({"target_sync_episodes": 0, "target_sync_steps": 0}, "target_sync_episodes and target_sync_steps"),
         ({"eps_min": 0.5, "eps_start": 0.2}, "eps_min: expected at most eps_start"),
+        # a buffer that never holds a batch: no update, ever, and no word of it
+        ({"buffer_size": 32}, "buffer_size 32: smaller than batch_size 64"),
+        ({"buffer_size": 8, "batch_size": 16}, "buffer_size 8: smaller than batch_size 16"),
     ],
 )
 def test_fields_that_clash_are_one_error_naming_them(overrides, message, capsys):

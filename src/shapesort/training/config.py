@@ -104,7 +104,8 @@ class TrainConfig:
     device: str = setting("auto", str, choices=DEVICE_CHOICES)
     """auto (CUDA when present), cpu or cuda"""
     preset: str = setting("default", str, choices=PRESET_CHOICES, fixed=True)
-    """default (solves the task) or paper (the seed paper's exact values)"""
+    """default (solves the task) or paper (the seed paper's exact values; in Python,
+    TrainConfig.from_preset("paper", ...) sets them)"""
     eval_every: int = setting(1, int, at_least(1))
     """greedy evaluation every this many episodes"""
     values_every: int | str = setting("auto", int, at_least(0), words=("auto",), metavar="N")
@@ -282,6 +283,23 @@ class TrainConfig:
         if self.target_entropy != "auto" and float(self.target_entropy) > 2 * math.log(2):
             raise ConfigError(
                 f"target_entropy: expected at most 2 log 2 (uniform actions), got {self.target_entropy:g}"
+            )
+        self._check_preset_and_buffer(pixels)
+
+    def _check_preset_and_buffer(self, pixels: bool) -> None:
+        """A preset named but none of its values (``TrainConfig(preset="paper")`` trained the
+        default learner under the paper's name), and a buffer that never holds a batch."""
+        defaults = {f.name: f.default for f in fields(TrainConfig)}
+        own = {name: value for name, value in PRESETS[self.preset].items() if value != defaults[name]}
+        if own and all(getattr(self, name) == defaults[name] for name in own):
+            raise ConfigError(
+                f"preset {self.preset!r}: none of its values is set (lr={self.lr:g}, the default's); "
+                f"make it with TrainConfig.from_preset({self.preset!r}, ...)"
+            )
+        if buffer_capacity(self.buffer_size, pixels) < self.batch_size:
+            raise ConfigError(
+                f"buffer_size {self.buffer_size}: smaller than batch_size {self.batch_size}, so no batch is "
+                "ever sampled and the run never learns"
             )
 
     @classmethod
