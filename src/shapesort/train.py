@@ -30,8 +30,15 @@ from shapesort.files.segments import SEGMENTS_DIR
 from shapesort.registration import shapesort_env
 from shapesort.rules.discounting import sorting_gamma, sorting_share
 from shapesort.rules.task import SortTask, task_of
-from shapesort.training.auto_values import RESOLVED, buffer_capacity, observes_frames, resolve_auto
-from shapesort.training.config import FIXED_ON_RESUME, TrainConfig, env_settings, learner_for, with_fields_before
+from shapesort.training.auto_values import (
+    RESOLVED,
+    buffer_capacity,
+    env_settings,
+    learner_for,
+    observes_frames,
+    resolve_auto,
+)
+from shapesort.training.config import FIXED_ON_RESUME, TrainConfig, with_fields_before
 from shapesort.training.interrupts import StopFlag
 from shapesort.training.log import METRICS_NAME, print_to_stderr, require_tensorboard
 from shapesort.training.options import flag_of

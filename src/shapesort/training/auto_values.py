@@ -11,6 +11,7 @@ from collections.abc import Callable
 from typing import Any
 
 from shapesort.rules.discounting import sorting_gamma
+from shapesort.rules.spec import VARIANTS
 from shapesort.rules.task import SortTask
 
 #: ``buffer_size='auto'``. A frame transition takes 24.6 kB at 64x64, so frames keep the paper's
@@ -35,6 +36,16 @@ AUTO_EPISODES: dict[str, int] = {
     "shapesort/ShapeSortContinuous-v0": 5_000, "shapesort/ShapeSortContinuous-v1": 4_000,  # SAC's rows: it learns these
     "shapesort/ShapeSort6-v1": 1_000, "shapesort/ShapeSortSize-v1": 1_000, "shapesort/ShapeSortTexture-v1": 1_000,
 }  # fmt: skip
+
+
+def env_settings(env: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The env's keyword arguments: the id's own (none for an id it does not know), under ``env_kwargs``."""
+    return {**VARIANTS.get(env, {}), **env_kwargs}
+
+
+def learner_for(settings: dict[str, Any]) -> str:
+    """The learner that an env of these keyword arguments takes: sac for continuous actions, else dqn."""
+    return "sac" if settings.get("continuous") else "dqn"
 
 
 def observes_frames(settings: dict[str, Any]) -> bool:

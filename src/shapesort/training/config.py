@@ -14,7 +14,7 @@ from dataclasses import fields
 from typing import Any
 
 from shapesort.errors import ConfigError
-from shapesort.rules.spec import DEFAULT_TRIALS, ENV_ID, MAX_TRIALS, VARIANTS, same_task_id
+from shapesort.rules.spec import DEFAULT_TRIALS, ENV_ID, MAX_TRIALS, same_task_id
 from shapesort.rules.task import SortTask, task_of
 from shapesort.training.auto_values import (
     AUTO_ENTROPY_PER_ACTION,
@@ -22,6 +22,8 @@ from shapesort.training.auto_values import (
     VALUE_STATES_PER_ENV_STEP,
     auto_threads,
     buffer_capacity,
+    env_settings,
+    learner_for,
     observes_frames,
     resolve_auto,
 )
@@ -284,23 +286,11 @@ class TrainConfig:
             raise ConfigError(
                 f"target_entropy: expected at most 2 log 2 (uniform actions), got {self.target_entropy:g}"
             )
-        self._check_preset_and_buffer(pixels)
-
-    def _check_preset_and_buffer(self, pixels: bool) -> None:
-        """A preset named but none of its values (``TrainConfig(preset="paper")`` trained the
-        default learner under the paper's name), and a buffer that never holds a batch."""
-        defaults = {f.name: f.default for f in fields(TrainConfig)}
-        own = {name: value for name, value in PRESETS[self.preset].items() if value != defaults[name]}
-        if own and all(getattr(self, name) == defaults[name] for name in own):
-            raise ConfigError(
-                f"preset {self.preset!r}: none of its values is set (lr={self.lr:g}, the default's); "
-                f"make it with TrainConfig.from_preset({self.preset!r}, ...)"
-            )
-        if buffer_capacity(self.buffer_size, pixels) < self.batch_size:
-            raise ConfigError(
-                f"buffer_size {self.buffer_size}: smaller than batch_size {self.batch_size}, so no batch is "
-                "ever sampled and the run never learns"
-            )
+        own = [name for name, value in PRESETS[self.preset].items() if value != getattr(TrainConfig, name)]
+        if own and all(getattr(self, name) == getattr(TrainConfig, name) for name in own):  # preset="paper" alone
+            raise ConfigError(f"preset {self.preset!r}: none of its values is set; use TrainConfig.from_preset")
+        if buffer_capacity(self.buffer_size, pixels) < self.batch_size:  # no batch is ever sampled
+            raise ConfigError(f"buffer_size {self.buffer_size}: below batch_size {self.batch_size}, nothing is learned")
 
     @classmethod
     def from_preset(cls, preset: str = "default", **overrides: Any) -> TrainConfig:
@@ -387,16 +377,6 @@ class TrainConfig:
 
 #: The fields a resumed run may not change (those marked ``fixed``).
 FIXED_ON_RESUME: tuple[str, ...] = tuple(f.name for f in fields(TrainConfig) if f.metadata["fixed"])
-
-
-def env_settings(env: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
-    """The env's keyword arguments: the id's own (none for an id it does not know), under ``env_kwargs``."""
-    return {**VARIANTS.get(env, {}), **env_kwargs}
-
-
-def learner_for(settings: dict[str, Any]) -> str:
-    """The learner that an env of these keyword arguments takes: sac for continuous actions, else dqn."""
-    return "sac" if settings.get("continuous") else "dqn"
 
 
 #: Learner fields added after 0.1.0: the value a checkpoint or config file written without the

@@ -365,7 +365,7 @@ class ShapeSortVectorEnv(VectorEnv):
 
     # ------------------------------------------------------------------ RNG state
     @property
-    def np_random_seed(self) -> tuple[int | None, ...]:
+    def np_random_seed(self) -> tuple[int | None, ...]:  # type: ignore[override]  # as SyncVectorEnv's
         """Each sub-env's ``np_random_seed``, as ``SyncVectorEnv`` gives them: the seed of its last
         seeded reset, -1 after ``set_rng_state``, None before its first reset."""
         return tuple(self._streams.seeds)
