@@ -274,8 +274,8 @@ def test_a_bad_value_in_a_flag_is_one_line_naming_the_field(tmp_path, capsys):
         ({"target_sync_episodes": 0, "target_sync_steps": 0}, "target_sync_episodes and target_sync_steps"),
         ({"eps_min": 0.5, "eps_start": 0.2}, "eps_min: expected at most eps_start"),
         # a buffer that never holds a batch: no update, ever, and no word of it
-        ({"buffer_size": 32}, "buffer_size 32: smaller than batch_size 64"),
-        ({"buffer_size": 8, "batch_size": 16}, "buffer_size 8: smaller than batch_size 16"),
+        ({"buffer_size": 32}, "buffer_size 32: below batch_size 64, nothing is learned"),
+        ({"buffer_size": 8, "batch_size": 16}, "buffer_size 8: below batch_size 16"),
     ],
 )
 def test_fields_that_clash_are_one_error_naming_them(overrides, message, capsys):

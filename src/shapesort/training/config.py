@@ -288,7 +288,9 @@ class TrainConfig:
             )
         own = [name for name, value in PRESETS[self.preset].items() if value != getattr(TrainConfig, name)]
         if own and all(getattr(self, name) == getattr(TrainConfig, name) for name in own):  # preset="paper" alone
-            raise ConfigError(f"preset {self.preset!r}: none of its values is set; use TrainConfig.from_preset")
+            raise ConfigError(
+                f"preset {self.preset!r}: none of its values is set; TrainConfig.from_preset({self.preset!r}) sets them"
+            )
         if buffer_capacity(self.buffer_size, pixels) < self.batch_size:  # no batch is ever sampled
             raise ConfigError(f"buffer_size {self.buffer_size}: below batch_size {self.batch_size}, nothing is learned")
 
