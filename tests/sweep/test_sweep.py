@@ -71,6 +71,19 @@ def test_seeds_and_params_parse_as_a_user_writes_them():
     assert setting_name((("env", "shapesort/ShapeSort6-v0"), ("lr", 0.001))) == "env-shapesort~ShapeSort6-v0_lr-0.001"
 
 
+@pytest.mark.parametrize("out", ["a-file", "a-file/sub"])
+def test_an_out_folder_under_a_file_is_one_line_before_any_trial(tmp_path, capsys, out):
+    # it was a FileExistsError traceback, after the line that counted the trials
+    from shapesort.cli.sweep import main
+
+    (tmp_path / "a-file").write_text("mine")
+    argv = ["--out", str(tmp_path / out), "--seeds", "0", "--param", "lr=0.001", "--max-env-steps", "10"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err == f"shapesort-sweep: error: --out {tmp_path / out}: {tmp_path / 'a-file'} is a file, not a folder\n"
+    assert (tmp_path / "a-file").read_text() == "mine"
+
+
 def test_a_local_sweep_runs_reuses_finished_trials_and_runs_only_a_new_settings(tmp_path):
     """2 settings x 2 seeds on a local Ray; the same command again runs nothing (no Ray);
     a third lr value runs its own 2 trials, one of which a killed sweep had left half done."""

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from shapesort.cli import parser, print_json, run
-from shapesort.errors import ConfigError, one_line
+from shapesort.errors import ConfigError, SweepError, one_line
 from shapesort.training.options import (
     ENV_CHOICES,
     above,
@@ -134,6 +134,9 @@ def _sweep(opts: SweepOptions, argv: Sequence[str]) -> int:
         base["env"] = opts.env
     if opts.max_env_steps is not None:
         base["max_env_steps"] = opts.max_env_steps
+    existing = next(p for p in (opts.out, *opts.out.parents) if p.exists())  # the root, at worst
+    if not existing.is_dir():
+        raise SweepError(f"--out {opts.out}: {existing} is a file, not a folder")
     plan = plan_sweep(opts.out, base, params, seeds)  # checks every trial's config: nothing written yet
     address = check_address(opts.address)
     rows = {t: row for t in plan.trials if (row := finished_row(plan, t)) is not None}
