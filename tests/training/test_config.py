@@ -4,6 +4,7 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -38,6 +39,18 @@ def test_a_preset_named_in_python_without_its_values_is_refused():
     assert TrainConfig.from_preset("paper", lr=2e-3).gamma == 0.99  # an override keeps the rest
     assert TrainConfig(preset="paper", **PRESETS["paper"]).lr == 1e-3  # a saved paper config, re-made
     assert TrainConfig(buffer_size=16, batch_size=16).buffer_size == 16  # one batch fits
+
+
+def test_numpy_values_are_taken_as_pythons(tmp_path):
+    # a notebook's sweep: np.int64 episodes were refused, and np.int64 env kwargs passed the checks
+    # and then failed writing config.json (int64 is not JSON serializable)
+    config = TrainConfig(episodes=np.int64(3), lr=np.float32(0.5), dueling=np.bool_(True), seed=np.uint64(2**63),
+                         env_kwargs={"n_bins": np.int64(5), "attributes": [np.str_("shape")]})  # fmt: skip
+    assert (config.episodes, config.lr, config.dueling, config.seed) == (3, 0.5, True, 2**63)
+    assert [type(v) for v in (config.episodes, config.lr, config.dueling, config.seed)] == [int, float, bool, int]
+    assert json.loads(json.dumps(config.to_dict()))["env_kwargs"] == {"n_bins": 5, "attributes": ["shape"]}
+    with pytest.raises(ConfigError, match="episodes: expected a positive integer or auto, got 2.5"):
+        TrainConfig(episodes=np.float64(2.5))
 
 
 def test_paper_preset_is_the_papers_values():

@@ -213,8 +213,19 @@ def check_value(f: Field, value: Any) -> Any:
     return _check_one(f, value)
 
 
+def _plain(value: Any) -> Any:
+    """``value`` with numpy's scalars and arrays as Python's (``np.int64(5)`` as 5), inside dicts
+    and lists too: a notebook's values come from numpy, and a config is written as JSON."""
+    if isinstance(value, dict):
+        return {key: _plain(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return type(value)(_plain(item) for item in value)
+    return value.tolist() if type(value).__module__ == "numpy" and hasattr(value, "tolist") else value
+
+
 def _check_one(f: Field, value: Any) -> Any:
     m = f.metadata
+    value = _plain(value)
     if value is None and m["optional"]:
         return None
     if isinstance(value, str) and value in m.get("words", ()):
