@@ -465,6 +465,8 @@ def test_a_run_short_of_its_stop_says_to_go_on_past_where_it_got():
     assert line.endswith("go on with shapesort-train --episodes 90 --checkpoint-dir R")
     result.stopped_by, result.max_env_steps = "max_env_steps", 3000
     assert "--max-env-steps 6088 --checkpoint-dir R" in _not_solved(result, Path("R"))
+    # a hint is a command to paste: a folder with a space or a quote is quoted as the shell needs
+    assert _not_solved(result, Path("my runs/it's")).endswith("""--checkpoint-dir 'my runs/it'"'"'s'""")
 
 
 def test_the_summary_says_in_words_what_no_number_measures():

@@ -8,6 +8,7 @@ import sys
 from collections.abc import Sequence
 from dataclasses import fields
 from pathlib import Path
+from shlex import quote
 from typing import Any
 
 from shapesort.cli import collector_paused, parser, print_json, run
@@ -136,8 +137,8 @@ def _train(config: TrainConfig, explicit: set[str], as_json: bool) -> int:
     if not result.finished:
         how = {"interrupt": "interrupted", "sigterm": "terminated", "window": "window closed"}[result.stopped_by]
         print(
-            f"{how} at episode {result.episodes}: the checkpoint {folder / CHECKPOINT_NAME} holds every "
-            f"finished episode; resume with: {PROG} --episodes {result.episode_budget} --checkpoint-dir {folder}",
+            f"{how} at episode {result.episodes}: the checkpoint {folder / CHECKPOINT_NAME} holds every finished "
+            f"episode; resume with: {PROG} --episodes {result.episode_budget} --checkpoint-dir {quote(str(folder))}",
             file=sys.stderr,
         )
         if as_json:  # what the run did, as --json promises, with no curve drawn
@@ -162,7 +163,7 @@ def _train(config: TrainConfig, explicit: set[str], as_json: bool) -> int:
         f"{result.shortest_steps_per_trial:.3f}){solved}\n"
         f"model: {result.model_path}{best}\n"
         f"metrics: {folder / METRICS_NAME}  curve: {curve}  config: {folder / CONFIG_NAME}\n"
-        f"watch it: shapesort-eval --model {result.model_path} --render human"
+        f"watch it: shapesort-eval --model {quote(str(result.model_path))} --render human"
     )
     if result.stop_target is not None and result.stopped_by != "target":
         print(_not_solved(result, folder))
@@ -190,7 +191,7 @@ def _not_solved(result: Any, folder: Path) -> str:
     ratio = result.stop_steps_ratio
     paths = "" if ratio is None else f" with paths within {ratio:g}x the shortest"
     return (f"not solved: the stop is a greedy return of {result.stop_target:g}{paths}, and this "
-            f"run ended at its {budget}; go on with {PROG} {more} --checkpoint-dir {folder}")  # fmt: skip
+            f"run ended at its {budget}; go on with {PROG} {more} --checkpoint-dir {quote(str(folder))}")  # fmt: skip
 
 
 def _summary(result: Any, curve: Path | None) -> dict[str, Any]:
