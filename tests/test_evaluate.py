@@ -168,7 +168,9 @@ def test_a_run_folders_model_is_model_then_best_then_checkpoint(tmp_path):
     "kwargs, words",
     [({"episodes": 0}, "episodes must be an integer in 1.."), ({"episodes": 2.5}, "episodes must be an integer"),
      ({"seed": -1}, "seed must be an integer in 0..18446744073709551615"),
-     ({"env_kwargs": {"max_trials": 2}}, "'max_trials' is an argument of evaluate() itself: pass max_trials=")],
+     ({"env_kwargs": {"max_trials": 2}}, "'max_trials' is an argument of evaluate() itself: pass max_trials="),
+     # no frame would come: it used to be silently none
+     ({"on_frame": print}, "on_frame: frames come with render_mode='rgb_array', got render_mode=None")],
 )  # fmt: skip
 def test_evaluates_bad_arguments_are_shapesort_errors(trained_run, kwargs, words):
     policy, _ = load_policy(trained_run.folder)

@@ -113,6 +113,8 @@ def evaluate(
     own = sorted(set(env_kwargs or {}) & {"max_trials", "render_mode"})
     if own:
         raise ConfigError(f"env_kwargs: {own[0]!r} is an argument of evaluate() itself: pass {own[0]}=")
+    if on_frame is not None and render_mode != "rgb_array":  # none would come: say so, not nothing
+        raise ConfigError(f"on_frame: frames come with render_mode='rgb_array', got render_mode={render_mode!r}")
     env = make_env(env_id, max_trials=max_trials, render_mode=render_mode, **(env_kwargs or {}))
     net = getattr(policy, "net", None)  # a GreedyPolicy's: checked here, not by torch mid-episode
     if net is not None and (mismatch := _spaces_mismatch(net, shapesort_env(env), env_id)):
@@ -124,10 +126,8 @@ def evaluate(
     try:
         for ep in range(episodes):
             obs, _ = env.reset(seed=seed if ep == 0 else None)
-            wanted = on_frame is not None and render_mode == "rgb_array"
-            episode = _play(
-                env, policy, obs, on_frame if wanted and (frame_episodes is None or ep < frame_episodes) else None
-            )
+            drawn = frame_episodes is None or ep < frame_episodes
+            episode = _play(env, policy, obs, on_frame if drawn else None)
             if episode is None:  # the window was closed: the episode in flight does not count
                 closed = True
                 break

@@ -24,7 +24,7 @@ from typing import Any
 from shapesort.errors import CheckpointError, ConfigError, TrainingError, one_line
 from shapesort.files.atomic import remove_stale_temp_files
 from shapesort.files.checkpoint import CHECKPOINT_NAME, MODEL_NAME, read_latest_checkpoint, write_model
-from shapesort.files.names import BEST_NAME, CURVE_NAME, PREVIOUS_NAME, TENSORBOARD_DIR
+from shapesort.files.names import BEST_NAME, CURVE_NAME, METRICS_NAME, PREVIOUS_NAME, TENSORBOARD_DIR
 from shapesort.files.run_lock import RunLock, prepare_folder
 from shapesort.files.segments import SEGMENTS_DIR
 from shapesort.registration import shapesort_env
@@ -40,7 +40,7 @@ from shapesort.training.auto_values import (
 )
 from shapesort.training.config import FIXED_ON_RESUME, TrainConfig, with_fields_before
 from shapesort.training.interrupts import StopFlag
-from shapesort.training.log import METRICS_NAME, print_to_stderr, require_tensorboard
+from shapesort.training.log import print_to_stderr, require_tensorboard
 from shapesort.training.options import flag_of
 from shapesort.training.run import CONFIG_NAME, TrainingRun
 

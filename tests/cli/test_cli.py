@@ -356,6 +356,12 @@ def test_plot_writes_a_png_for_one_and_several_runs(run_copy, tmp_path, capsys):
     assert "nothing" in err and "no such" in err and err.count("\n") == 1
 
 
+def test_plot_takes_a_runs_metrics_csv_for_its_folder(run_copy, capsys):
+    # it tried to draw into metrics.csv/learning_curve.png: "cannot create the folder"
+    assert plot_cli.main([str(run_copy / "metrics.csv")]) == 0
+    assert capsys.readouterr().out.strip() == str(run_copy / "learning_curve.png")
+
+
 def test_plot_json_is_one_object_and_nothing_else_on_stdout(run_copy, tmp_path, capfd):
     out = tmp_path / "curves.png"
     assert plot_cli.main([str(run_copy), "--out", str(out), "--json", "--title", "t"]) == 0

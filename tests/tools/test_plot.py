@@ -55,6 +55,16 @@ def test_plot_runs_writes_a_png_for_one_and_several_runs(trained_run, tmp_path):
     assert sorted(p.name for p in tmp_path.rglob("*.png")) == ["one.png", "three.png"]
 
 
+def test_one_run_named_alone_is_plotted_and_no_run_or_no_smoothing_window_is_refused(trained_run, tmp_path):
+    # a folder named alone was read as a sequence of its letters ("o: no such file")
+    assert plot_runs(trained_run.folder, tmp_path / "alone.png").read_bytes()[:8] == PNG
+    assert plot_runs(str(trained_run.folder), tmp_path / "alone.png").read_bytes()[:8] == PNG
+    for folders, smooth, words in (([], 10, "no run folder to plot"), ([trained_run.folder], 0, "smooth: expected")):
+        with pytest.raises(PlotError, match=words):
+            plot_runs(folders, tmp_path / "no.png", smooth=smooth)
+    assert not (tmp_path / "no.png").exists()
+
+
 @pytest.mark.parametrize("name", ["curve.txt", "curve", "."])
 def test_an_out_that_names_no_image_format_is_refused_and_nothing_is_written(trained_run, tmp_path, name):
     out = tmp_path / "plots" / name

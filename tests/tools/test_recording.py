@@ -39,6 +39,13 @@ def test_eval_record_bad_targets_fail_at_start(trained_run, tmp_path, capsys, ta
     assert sorted(tmp_path.iterdir()) == before
 
 
+def test_a_bad_recording_is_the_one_line_when_the_model_is_a_run_folder(trained_run, tmp_path, capsys):
+    # the folder's note ("evaluating .../model.pt") came first: two lines for one mistake
+    assert main(["--model", str(trained_run.folder), "--record", str(tmp_path / "no" / "a.gif")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "does not exist" in err
+
+
 def test_eval_record_without_imageio_names_the_pip_command(trained_run, tmp_path, capsys, monkeypatch):
     monkeypatch.setitem(sys.modules, "imageio", None)  # import imageio now raises ImportError
     assert main(["--model", str(trained_run.folder / "model.pt"), "--record", str(tmp_path / "a.gif")]) == 2

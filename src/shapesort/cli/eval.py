@@ -94,16 +94,17 @@ def _evaluate(opts: EvalOptions) -> int:
         from shapesort.evaluate import evaluate, find_model, load_policy, model_env, model_values
         from shapesort.tools.recording import check_recording, shrunk, write_video
 
-    model, note = find_model(opts.model if opts.model is not None else Path("checkpoints"))
-    if note is not None:
-        print(note, file=sys.stderr)
     render = None if opts.render == "none" else opts.render
-    frames: list[np.ndarray] = []
-    on_frame = None
-    if opts.record is not None:
+    if opts.record is not None:  # before the model is looked for: a mistake is the one line
         check_recording(opts.record)
         if render == "human":
             raise RecordingError("--record draws rgb_array frames: use it with --render none or rgb_array")
+    model, note = find_model(opts.model if opts.model is not None else Path("checkpoints"))
+    if note is not None:
+        print(note, file=sys.stderr)
+    frames: list[np.ndarray] = []
+    on_frame = None
+    if opts.record is not None:
         render = "rgb_array"
 
         def on_frame(frame: np.ndarray) -> None:  # kept at the recording's size, not the window's

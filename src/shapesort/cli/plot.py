@@ -6,7 +6,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from shapesort.cli import collector_paused, parser, print_json, run
-from shapesort.files.names import CURVE_NAME
+from shapesort.files.names import CURVE_NAME, METRICS_NAME
 from shapesort.training.options import add_options, at_least, options, parse_options, setting
 
 PROG = "shapesort-plot"
@@ -17,7 +17,7 @@ class PlotOptions:
     """The options of shapesort-plot; the docstring under each is its --help."""
 
     folders: list[Path] = setting([], Path, positional=True, metavar="FOLDER")
-    """training folders (each with a metrics.csv)"""
+    """training folders (each with a metrics.csv), or their metrics.csv files"""
     out: Path | None = setting(None, Path, optional=True, metavar="PNG")
     """image to write, .png (or .svg, .pdf); none: FOLDER/learning_curve.png for one folder, curves.png for several"""
     smooth: int = setting(10, int, at_least(1))
@@ -31,7 +31,7 @@ class PlotOptions:
 def _plot(opts: PlotOptions) -> int:
     from shapesort.tools.plot import plot_runs
 
-    folders = opts.folders
+    folders = [f.parent if f.name == METRICS_NAME and f.is_file() else f for f in opts.folders]  # a run's own csv
     out = opts.out or (folders[0] / CURVE_NAME if len(folders) == 1 else Path("curves.png"))
     with collector_paused():  # matplotlib's import
         written = plot_runs(folders, out, smooth=opts.smooth, title=opts.title)

@@ -127,10 +127,9 @@ def _resumed_env(values: dict[str, Any]) -> dict[str, Any]:
 def _train(config: TrainConfig, explicit: set[str], as_json: bool) -> int:
     with collector_paused():
         from shapesort.files.checkpoint import BEST_NAME, CHECKPOINT_NAME
-        from shapesort.files.names import CURVE_NAME
+        from shapesort.files.names import CURVE_NAME, METRICS_NAME
         from shapesort.tools.plot import plot_runs
         from shapesort.train import CONFIG_NAME, train
-        from shapesort.training.log import METRICS_NAME
 
     result = train(config, explicit=explicit)
     folder = result.checkpoint_dir

@@ -6,6 +6,7 @@ matplotlib runs headless (the Agg backend); nothing here opens a window.
 from __future__ import annotations
 
 import csv
+import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -14,9 +15,9 @@ import numpy as np
 
 from shapesort.errors import PlotError, one_line
 from shapesort.files.atomic import atomic_write
+from shapesort.files.names import METRICS_NAME
 from shapesort.rules.spec import DEFAULT_TRIALS, ENV_ID, VARIANTS
 from shapesort.rules.task import task_of
-from shapesort.training.log import METRICS_NAME
 
 
 def load_metrics(folder: Path) -> dict[str, np.ndarray]:
@@ -132,6 +133,12 @@ def plot_runs(folders: Sequence[Path], out: Path, *, smooth: int = 10, title: st
     """Return and accuracy against episodes; several runs overlaid with their mean and a band.
     The runs must share a best return: a mean of returns on different scales says nothing (the
     greedy curves over each run's best, :func:`plot_greedy_curves`, compare other tasks)."""
+    if isinstance(folders, (str, os.PathLike)):  # one run, named alone: not a sequence of its letters
+        folders = [Path(folders)]
+    if not folders:
+        raise PlotError("no run folder to plot: name one or more")
+    if not isinstance(smooth, int) or isinstance(smooth, bool) or smooth < 1:
+        raise PlotError(f"smooth: expected a positive integer (1: no smoothing), got {smooth!r}")
     import matplotlib
 
     matplotlib.use("Agg")

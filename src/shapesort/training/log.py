@@ -16,13 +16,12 @@ import numpy as np
 
 from shapesort.errors import TrainingError
 from shapesort.files.atomic import atomic_write
-from shapesort.files.names import TENSORBOARD_DIR
+from shapesort.files.names import METRICS_NAME, TENSORBOARD_DIR
 
 if TYPE_CHECKING:
     from shapesort.training.config import TrainConfig
     from shapesort.training.trial_table import ValueAccuracy
 
-METRICS_NAME = "metrics.csv"
 #: One row per episode. ``return``, the accuracies, ``steps`` and ``truncated`` (1 when the time
 #: limit cut the episode) are the episode's own; ``epsilon`` is the exploration rate it was
 #: played with. ``env_steps``, ``loss`` (the mean over the round's updates), ``greedy_return``
