@@ -95,18 +95,20 @@ def test_a_checkpoint_with_its_buffer_inline_resumes_exactly(tmp_path, tiny):
     assert named(split)  # the resumed run keeps its rows in segments from then on
 
 
-def test_a_fresh_run_leaves_the_checkpoint_it_pushed_back_resumable(tmp_path, trained_run, tiny, monkeypatch):
+def test_a_fresh_run_pushes_no_checkpoint_of_the_run_before_back_and_leaves_its_own_resumable(
+    tmp_path, trained_run, tiny, monkeypatch
+):
     folder = shutil.copytree(trained_run.folder, tmp_path / "run")
     seen = []
     real = segments_mod.ReplaySegments.committed
 
     def committed(self, **kw):
         real(self, **kw)
-        if not seen:  # the fresh run's first checkpoint pushed the old run's newest back
-            seen.append(read_resumable_checkpoint(folder / PREVIOUS_NAME).episode)
+        if not seen:  # the fresh run's first checkpoint: the old run's is gone, not pushed back
+            seen.append((folder / PREVIOUS_NAME).exists())
 
     monkeypatch.setattr(segments_mod.ReplaySegments, "committed", committed)
     train(tiny(folder, episodes=1, fresh=True, seed=trained_run.config.seed + 1))
-    assert seen == [trained_run.result.episodes]
+    assert seen == [False]
     for name in (CHECKPOINT_NAME, PREVIOUS_NAME):
         assert read_resumable_checkpoint(folder / name).config["seed"] == trained_run.config.seed + 1
