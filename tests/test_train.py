@@ -202,8 +202,11 @@ def test_stop_at_return_stops_early(tmp_path, tiny, solved_table):
 
 def test_resume_refuses_other_learner_settings(tmp_path, tiny):
     train(tiny(tmp_path, episodes=1))
-    with pytest.raises(TrainingError, match="--gamma"):
-        train(tiny(tmp_path, episodes=2, gamma=0.5), explicit={"gamma"})
+    with pytest.raises(TrainingError, match="--gamma.*drop these flags to resume, or pass --fresh"):
+        train(tiny(tmp_path, episodes=2, gamma=0.5), explicit={"gamma"})  # as the command calls it
+    # called from Python, every field counts as set: the way out is said in Python's terms
+    with pytest.raises(TrainingError, match=r"--gamma.*train\(config, explicit=\.\.\.\), or pass fresh=True"):
+        train(tiny(tmp_path, episodes=2, gamma=0.5))
     # flags that were not given explicitly take the checkpoint's values
     result = train(tiny(tmp_path, episodes=2, gamma=0.5), explicit={"episodes"})
     assert result.episodes == 2

@@ -51,6 +51,11 @@ FINISHED_REASONS = ("episodes", "target", "max_env_steps")
 EARLY_REASONS = ("interrupt", "sigterm", "window")
 #: The files a run keeps in its folder (its replay buffer's segments go in SEGMENTS_DIR).
 RUN_FILES = (CHECKPOINT_NAME, PREVIOUS_NAME, MODEL_NAME, BEST_NAME, CONFIG_NAME, METRICS_NAME, CURVE_NAME)
+#: How to resume a run that train() was called on from Python with other learner settings
+PYTHON_RESUME = (
+    "make the config as the run was made (TrainConfig.from_preset for a preset), or name the fields set "
+    "on purpose with train(config, explicit=...), or pass fresh=True to start over"
+)
 #: What a fresh start removes of a run before it: the files it does not write anew at once, and the
 #: checkpoint, which its first checkpoint would otherwise keep as the fallback, checkpoint.prev.pt
 PREVIOUS_RUN_FILES = (CHECKPOINT_NAME, PREVIOUS_NAME, MODEL_NAME, BEST_NAME, CURVE_NAME)
@@ -140,7 +145,10 @@ def _train(
             require_tensorboard()
         saved, from_previous = (None, False) if config.fresh else read_latest_checkpoint(folder, log)
         if saved is not None:
-            config = resumed_config(saved.config, config, set(config.to_dict()) if explicit is None else explicit)
+            if explicit is None:  # train() called from Python: every field counts as set
+                config = resumed_config(saved.config, config, set(config.to_dict()), PYTHON_RESUME)
+            else:
+                config = resumed_config(saved.config, config, explicit)
         task = config.task  # resolved once: the run and its log read this one
         _warn_of_a_short_horizon(config, task, log)
         with _start_run(config, task, folder, start_time=start_time, log=log) as run:
@@ -289,7 +297,12 @@ def _as_flag(name: str, value: Any, alone: bool = True) -> str:
     return f"{flag} {value}" if alone else f"{value}"
 
 
-def resumed_config(saved_cfg: dict[str, Any], config: TrainConfig, explicit: set[str]) -> TrainConfig:
+def resumed_config(
+    saved_cfg: dict[str, Any],
+    config: TrainConfig,
+    explicit: set[str],
+    how_to_resume: str = "drop these flags to resume, or pass --fresh to start over",
+) -> TrainConfig:
     """The checkpoint's config, with the fields that the user set now on top.
 
     The learner's fields (``fixed``) always come from the checkpoint, and a flag that changes
@@ -304,9 +317,7 @@ def resumed_config(saved_cfg: dict[str, Any], config: TrainConfig, explicit: set
     ]
     if clashes:
         raise TrainingError(
-            "the checkpoint was trained with other settings: "
-            + ", ".join(clashes)
-            + "; drop these flags to resume, or pass --fresh to start over"
+            "the checkpoint was trained with other settings: " + ", ".join(clashes) + f"; {how_to_resume}"
         )
     here = {"checkpoint_dir", "fresh"}  # where the run is now, and how it was started
     kept = {k: v for k, v in saved_cfg.items() if k in FIXED_ON_RESUME or (k not in explicit and k not in here)}
