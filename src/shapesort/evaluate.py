@@ -126,8 +126,8 @@ def evaluate(
     try:
         for ep in range(episodes):
             obs, _ = env.reset(seed=seed if ep == 0 else None)
-            drawn = frame_episodes is None or ep < frame_episodes
-            episode = _play(env, policy, obs, on_frame if drawn else None)
+            framed = frame_episodes is None or ep < frame_episodes
+            episode = _play(env, policy, obs, on_frame if framed else None)
             if episode is None:  # the window was closed: the episode in flight does not count
                 closed = True
                 break
