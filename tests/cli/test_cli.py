@@ -5,6 +5,7 @@ import csv
 import gc
 import json
 import shutil
+import signal
 import subprocess
 import sys
 import weakref
@@ -341,6 +342,18 @@ def test_play_json_is_one_object(capfd, post_quit):
         "best_return": 60,
         "env": "shapesort/ShapeSort-v0",
     }
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_play_stopped_by_a_signal_prints_its_summary_and_exits_with_the_signals_code(capfd, monkeypatch, sig, code):
+    # it exited 0, as a closed window does, so a wrapper could not tell a killed game from a finished one
+    import shapesort.tools.play as play_tool
+
+    monkeypatch.setattr(play_tool, "play", lambda **kwargs: signal.raise_signal(sig))
+    before = signal.getsignal(signal.SIGTERM)
+    assert play_cli.main(["--json"]) == code
+    assert one_json_object(capfd.readouterr().out)["episodes"] == 0
+    assert signal.getsignal(signal.SIGTERM) is before
 
 
 # --------------------------------------------------------------------------- shapesort-plot

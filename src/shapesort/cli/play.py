@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import signal
 from collections.abc import Sequence
+from typing import Any
 
 from shapesort.cli import collector_paused, parser, print_json, run
 from shapesort.rules.spec import DEFAULT_TRIALS, ENV_ID, LATEST_IDS, MAX_TRIALS, VARIANTS
@@ -41,11 +43,20 @@ def _play(opts: PlayOptions) -> int:
 
     check_env_kwargs(opts.env, opts.env_kwargs, KEYBOARD_OWN_ENV_KWARGS)  # as shapesort-train checks them
     best = task_of(opts.env, opts.env_kwargs).best_return(opts.trials)
+    code, terms = 0, []
+
+    def terminated(signum: int, frame: Any) -> None:  # SIGTERM stops the game as Ctrl-C does
+        terms.append(signum)
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, terminated)
     try:
         out = io.StringIO() if opts.json else None
         returns = play(trials=opts.trials, seed=opts.seed, out=out, env_id=opts.env, env_kwargs=opts.env_kwargs)
-    except KeyboardInterrupt:
-        returns = []
+    except KeyboardInterrupt:  # the summary, then the exit code that the signal means
+        returns, code = [], 143 if terms else 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     mean = sum(returns) / len(returns) if returns else None
     if opts.json:
         print_json(
@@ -55,7 +66,7 @@ def _play(opts: PlayOptions) -> int:
         print(f"played {len(returns)} episode(s), mean score {mean:+.1f} of {best:g}")
     else:
         print("no episode finished")
-    return 0
+    return code
 
 
 def main(argv: Sequence[str] | None = None) -> int:
