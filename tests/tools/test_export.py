@@ -2,6 +2,7 @@
 torch policy's actions; bad input is one line, exit 2, and leaves no file."""
 
 import json
+import re
 import subprocess
 import sys
 import tempfile
@@ -216,6 +217,14 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(case, trained_run, tmp_
     }[case]
     assert expected in err
     assert nothing_written(folder, before)
+
+
+def test_bad_check_or_seed_in_python_is_an_export_error_and_writes_nothing(trained_run, tmp_path):
+    for kwargs, words in (({"seed": -1}, "seed: expected an integer in [0, 2**63), got -1"),
+                          ({"check": 1.5}, "check: expected an integer"), ({"seed": True}, "seed:")):  # fmt: skip
+        with pytest.raises(ExportError, match=re.escape(words)):  # numpy's bare ValueError, for seed=-1
+            export_policy(trained_run.folder, tmp_path / "p.onnx", **kwargs)
+    assert not list(tmp_path.iterdir())
 
 
 def test_a_hostile_model_file_is_refused_without_running_it(bad_kind, trained_run, bad_files, tmp_path, capfd):

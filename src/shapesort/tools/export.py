@@ -177,7 +177,10 @@ def export_policy(model: Path, out: Path, *, check: int = MIN_CHECK, seed: int =
     """
     from shapesort.evaluate import find_model, load_policy, model_env
 
-    check = max(int(check), MIN_CHECK)
+    for name, value in (("check", check), ("seed", seed)):  # numpy's own errors would name neither
+        if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < 2**63:
+            raise ExportError(f"{name}: expected an integer in [0, 2**63), got {value!r}")
+    check = max(check, MIN_CHECK)
     out = check_out_path(out)
     onnx, ort = require_onnx()
     model_path, _ = find_model(Path(model))
