@@ -80,11 +80,8 @@ TRAIN_OWN_ENV_KWARGS: dict[str, str] = {
     "level": "is set by --curriculum, not in env_kwargs",
     "max_steps": "cannot be set: training keeps the family's time limit, which its scores assume",
 }
-#: Those that eval sets through its own flags; the level is theirs to choose.
-PLAY_OWN_ENV_KWARGS: dict[str, str] = {
-    "max_trials": "is set by --trials, not in env_kwargs",
-    "render_mode": "is set by --render, not in env_kwargs",
-}
+#: Those that eval sets through its own flags, as training does; the level is theirs to choose.
+PLAY_OWN_ENV_KWARGS: dict[str, str] = {key: TRAIN_OWN_ENV_KWARGS[key] for key in ("max_trials", "render_mode")}
 #: Those of shapesort-play, which always opens a window.
 KEYBOARD_OWN_ENV_KWARGS: dict[str, str] = {**PLAY_OWN_ENV_KWARGS, "render_mode": "is 'human': the game opens a window"}
 

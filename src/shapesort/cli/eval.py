@@ -95,16 +95,12 @@ def _evaluate(opts: EvalOptions) -> int:
         from shapesort.tools.recording import check_recording, shrunk, write_video
 
     render = None if opts.render == "none" else opts.render
-    if opts.record is not None:  # before the model is looked for: a mistake is the one line
+    frames: list[np.ndarray] = []
+    on_frame = None
+    if opts.record is not None:  # checked before the model is looked for: a mistake is the one line
         check_recording(opts.record)
         if render == "human":
             raise RecordingError("--record draws rgb_array frames: use it with --render none or rgb_array")
-    model, note = find_model(opts.model if opts.model is not None else Path("checkpoints"))
-    if note is not None:
-        print(note, file=sys.stderr)
-    frames: list[np.ndarray] = []
-    on_frame = None
-    if opts.record is not None:
         render = "rgb_array"
 
         def on_frame(frame: np.ndarray) -> None:  # kept at the recording's size, not the window's
@@ -112,6 +108,9 @@ def _evaluate(opts: EvalOptions) -> int:
 
     elif render == "rgb_array":
         on_frame = lambda frame: None  # noqa: E731  (draw every frame, as asked; keep none)
+    model, note = find_model(opts.model if opts.model is not None else Path("checkpoints"))
+    if note is not None:
+        print(note, file=sys.stderr)
     policy, model_file = load_policy(model, env_id=opts.env, env_kwargs=opts.env_kwargs)
     own_id, own_kwargs, own_trials = model_env(model_file)
     env_id = own_id if opts.env is None else opts.env
